@@ -1,0 +1,48 @@
+"""terrell: what a camera moving close to the speed of light sees, from ordinary photographs.
+
+Image-based special relativistic rendering (Weiskopf, Kobras & Ruder, IEEE Visualization 2000): a
+360° panorama samples the plenoptic function at one event; a moving observer sees its Lorentz
+transform — aberration (where things appear), Doppler shift (colour) and the searchlight effect
+(brightness). Conventions and formulas: ``DESIGN.md``.
+
+>>> import terrell
+>>> image = terrell.render(terrell.bundled_panorama_path(), beta=0.9, size=(640, 360))
+"""
+
+from importlib.resources import files as _files
+from pathlib import Path as _Path
+
+from terrell.physics import (
+    compose_velocities,
+    doppler_factor,
+    lorentz_factor,
+    observed_direction,
+    rapidity,
+    rest_direction,
+    speed_from_rapidity,
+)
+from terrell.render import auto_exposure_ev, encode_srgb, observer_velocity, render
+from terrell.sampling import Panorama
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Panorama",
+    "auto_exposure_ev",
+    "bundled_panorama_path",
+    "compose_velocities",
+    "doppler_factor",
+    "encode_srgb",
+    "lorentz_factor",
+    "observed_direction",
+    "observer_velocity",
+    "rapidity",
+    "render",
+    "rest_direction",
+    "speed_from_rapidity",
+]
+
+
+def bundled_panorama_path() -> _Path:
+    """Path of the bundled summit panorama (4096×2048 JPEG, CC BY-SA 3.0; see ``data/NOTICE.md``)."""
+    return _Path(str(_files("terrell") / "data" / "summit-4096x2048.jpg"))

@@ -1,0 +1,5 @@
+"""The ``terrell`` command line."""
+
+from terrell.cli.main import main
+
+__all__ = ["main"]

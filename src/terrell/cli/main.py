@@ -1,0 +1,254 @@
+"""``terrell`` command line: ``render`` and ``demo``.
+
+Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
+never a traceback; outputs are written to a temporary name and renamed, so a failed run leaves no
+half-written file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from pathlib import Path
+from typing import NoReturn, Sequence
+
+from terrell.errors import TerrellError
+
+__all__ = ["main", "build_parser"]
+
+#: Exit status for bad input (usage, values, files) and for failures while writing.
+EXIT_INPUT = 2
+EXIT_FAILURE = 1
+
+#: β values of ``terrell demo``.
+DEMO_BETAS = (0.0, 0.5, 0.9, 0.99)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except _UsageError as exc:
+        _error(str(exc))
+        return EXIT_INPUT
+    if not getattr(args, "command", None):
+        parser.print_help(sys.stderr)
+        return EXIT_INPUT
+    try:
+        return args.handler(args)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
+    except (TerrellError, ValueError, TypeError) as exc:
+        _error(_one_line(exc))
+        return EXIT_INPUT
+    except (OSError, MemoryError) as exc:
+        _error(_one_line(exc))
+        return EXIT_FAILURE
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (subcommands ``render`` and ``demo``)."""
+    from terrell.projections.camera import FISHEYE_MODELS, PROJECTIONS
+    from terrell.render.renderer import EFFECTS, SAMPLINGS, TONEMAPS
+
+    parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
+    parser.add_argument("--version", action="version", version=f"terrell {_version()}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    render = sub.add_parser(
+        "render",
+        help="render one view",
+        description="Render the view of a camera moving with speed BETA through the world of a panorama. "
+        "Angles in degrees; write negative values as --look=-90,0,0.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    render.add_argument("input", metavar="IN", help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1) or a directory of six cube faces")
+    render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
+    render.add_argument("--beta", type=_speed, default=0.9, help="speed in units of c, |beta| < 1")
+    render.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
+    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=(0.0, 0.0, 0.0), help="camera orientation")
+    render.add_argument("--fov", type=_positive_float, metavar="DEG", default=90.0, help="horizontal field of view (perspective, fisheye)")
+    render.add_argument("--size", type=_size, metavar="WxH", default=(1920, 1080), help="output size in pixels")
+    render.add_argument("--projection", choices=PROJECTIONS, default="perspective", help="output projection")
+    render.add_argument("--fisheye-model", choices=FISHEYE_MODELS, default="equidistant", help="fisheye lens model")
+    render.add_argument("--effects", choices=EFFECTS, default="geometry", help="geometry = aberration; searchlight = aberration and D^-4 brightness")
+    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=0.0, help="exposure in stops, or auto")
+    render.add_argument("--tonemap", choices=TONEMAPS, default="clip", help="tone mapper for PNG/JPEG output")
+    render.add_argument("--sampling", choices=SAMPLINGS, default="anisotropic", help="panorama filter")
+    render.add_argument("--supersample", type=int, metavar="N", default=1, help="N×N samples per pixel")
+    render.set_defaults(handler=_run_render)
+
+    demo = sub.add_parser(
+        "demo",
+        help="render the bundled panorama at several speeds",
+        description=f"Render the bundled summit panorama looking ahead at beta = {', '.join(f'{b:g}' for b in DEMO_BETAS)} "
+        "and write the images and a labelled contact sheet.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    demo.add_argument("-o", "--output", metavar="DIR", default="terrell-demo", help="output directory")
+    demo.add_argument("--size", type=_size, metavar="WxH", default=(960, 540), help="size of each view")
+    demo.set_defaults(handler=_run_demo)
+
+    for p in (parser, render, demo):
+        # Let "-90,0" be a value (a negative angle list), not an unknown option.
+        p._negative_number_matcher = re.compile(r"^-[\d.]+(,-?[\d.]+)*$")
+    return parser
+
+
+def _run_render(args: argparse.Namespace) -> int:
+    from terrell.io.images import write_image
+    from terrell.render.renderer import render
+    from terrell.sampling.panorama import Panorama
+
+    output = Path(args.output)
+    # Fail before the (long) render if the output cannot be written.
+    _check_output(output)
+    encoding = "linear" if output.suffix.lower() == ".exr" else "srgb"
+    panorama = Panorama.from_file(args.input)
+    image = render(
+        panorama,
+        beta=args.beta,
+        heading_deg=args.heading,
+        look_deg=args.look,
+        fov_deg=args.fov,
+        size=args.size,
+        projection=args.projection,
+        fisheye_model=args.fisheye_model,
+        effects=args.effects,
+        exposure_ev=args.exposure,
+        tonemap=args.tonemap,
+        encoding=encoding,
+        sampling=args.sampling,
+        supersample=args.supersample,
+    )
+    write_image(output, image)
+    print(f"wrote {output}")
+    return 0
+
+
+def _run_demo(args: argparse.Namespace) -> int:
+    from terrell import bundled_panorama_path
+    from terrell.cli.demo import run_demo
+
+    outputs = run_demo(bundled_panorama_path(), Path(args.output), betas=DEMO_BETAS, size=args.size)
+    for path in outputs:
+        print(f"wrote {path}")
+    return 0
+
+
+def _check_output(output: Path) -> None:
+    """An OutputError now, rather than after the render, if ``output`` cannot be written."""
+    import os
+
+    from terrell.errors import OutputError
+    from terrell.io.images import SUPPORTED_OUTPUT_EXTENSIONS
+
+    if output.suffix.lower() not in SUPPORTED_OUTPUT_EXTENSIONS:
+        raise OutputError(
+            f"cannot write '{output}': unsupported output format {output.suffix or '(none)'!r}; "
+            f"use one of {', '.join(SUPPORTED_OUTPUT_EXTENSIONS)}"
+        )
+    parent = output.parent if str(output.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"cannot write '{output}': directory '{parent}' does not exist")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"cannot write '{output}': directory '{parent}' is not writable")
+    if output.is_dir():
+        raise OutputError(f"cannot write '{output}': it is a directory")
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (raised, so main() reports them)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _error(message: str) -> None:
+    print(f"terrell: error: {message}", file=sys.stderr)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
+
+
+def _version() -> str:
+    from terrell import __version__
+
+    return __version__
+
+
+def _speed(text: str) -> float:
+    value = _float(text, "beta")
+    if abs(value) >= 1.0:
+        raise argparse.ArgumentTypeError(f"beta must satisfy |beta| < 1 (a speed in units of c), got {text}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _float(text, "value")
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return value
+
+
+def _float(text: str, name: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+    return value
+
+
+def _angles(count: int):
+    names = ("YAW,PITCH", "YAW,PITCH,ROLL")[count - 2]
+
+    def parse(text: str) -> tuple[float, ...]:
+        parts = text.split(",")
+        try:
+            values = tuple(float(p) for p in parts)
+        except ValueError:
+            values = ()
+        if len(values) != count or not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f"expected {names} in degrees, got {text!r}")
+        if not -90.0 <= values[1] <= 90.0:
+            raise argparse.ArgumentTypeError(f"pitch must be in [-90, 90] degrees, got {values[1]:g}")
+        return values
+
+    return parse
+
+
+def _size(text: str) -> tuple[int, int]:
+    from terrell.render.renderer import MAX_OUTPUT_SIDE
+
+    match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT in pixels, e.g. 1920x1080, got {text!r}")
+    width, height = int(match.group(1)), int(match.group(2))
+    if not (1 <= width <= MAX_OUTPUT_SIDE and 1 <= height <= MAX_OUTPUT_SIDE):
+        raise argparse.ArgumentTypeError(f"each side of the size must be 1..{MAX_OUTPUT_SIDE} pixels, got {text!r}")
+    return width, height
+
+
+def _exposure(text: str) -> float | str:
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return _float(text, "exposure")
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"exposure must be a number of stops (EV) or 'auto', got {text!r}") from None
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

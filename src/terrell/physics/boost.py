@@ -1,0 +1,234 @@
+"""Aberration and Doppler factor of light for an observer moving with velocity beta.
+
+Conventions (``shared/DESIGN.md`` §1, §3): the object frame S is the frame of the photographed world;
+the observer frame S' moves with velocity **β** = v/c (a 3-vector in S, |β| < 1) with axes parallel to
+S. Directions are *view directions* (from the camera towards what is seen); light propagates along
+the opposite direction. With γ = 1/√(1−β²) and d' a view direction in S':
+
+* aberration, observer → object frame (what a renderer needs per output pixel)::
+
+      d = [ d' + ((γ−1)(β̂·d') − γβ) β̂ ] / ( γ (1 − β·d') )
+
+  written here without β̂ as ``d = [d' + (γ²/(γ+1) (β·d') − γ) β] / (γ (1 − β·d'))`` so that
+  β = 0 needs no special case; the inverse map is the same formula with β → −β;
+* Doppler factor, the ratio of observed to rest wavelength λ'/λ::
+
+      D = γ (1 − β·d') = 1 / (γ (1 + β·d)).
+
+References: Weiskopf, Kobras & Ruder (IEEE Visualization 2000), Eq. 1–4; Rindler, *Relativity:
+Special, General, and Cosmological* (2006) §4.3–4.4 for the velocity-addition law.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "compose_velocities",
+    "doppler_factor",
+    "lorentz_factor",
+    "observed_direction",
+    "rapidity",
+    "rest_direction",
+    "speed_from_rapidity",
+]
+
+
+def lorentz_factor(speed: ArrayLike) -> NDArray[np.float64]:
+    """Lorentz factor γ = 1/√(1−β²) of a speed.
+
+    Parameters
+    ----------
+    speed : array_like
+        Speed β = |v|/c, dimensionless, in [0, 1) (negative values are allowed and give the same γ).
+
+    Returns
+    -------
+    ndarray
+        γ ≥ 1, same shape as ``speed``.
+    """
+    beta = _as_speed(speed, "speed")
+    # 1/sqrt((1-β)(1+β)) keeps precision for β close to 1, where 1 - β² cancels.
+    return 1.0 / np.sqrt((1.0 - beta) * (1.0 + beta))
+
+
+def rapidity(speed: ArrayLike) -> NDArray[np.float64]:
+    """Rapidity η = artanh β, which adds linearly for collinear boosts.
+
+    Parameters
+    ----------
+    speed : array_like
+        Signed speed β in (−1, 1).
+
+    Returns
+    -------
+    ndarray
+        η, same shape as ``speed``.
+    """
+    return np.arctanh(_as_speed(speed, "speed"))
+
+
+def speed_from_rapidity(eta: ArrayLike) -> NDArray[np.float64]:
+    """Speed β = tanh η of a rapidity η (any finite real)."""
+    eta_arr = np.asarray(eta, dtype=np.float64)
+    if not np.all(np.isfinite(eta_arr)):
+        raise ValueError("rapidity must be finite")
+    return np.tanh(eta_arr)
+
+
+def compose_velocities(beta_frame: ArrayLike, beta_in_frame: ArrayLike) -> NDArray[np.float64]:
+    """Relativistic velocity addition.
+
+    The velocity, in S, of a body that moves with ``beta_in_frame`` relative to a frame S' which
+    itself moves with ``beta_frame`` relative to S (axes of S' parallel to S)::
+
+        u = [ v + u'/γ_v + γ_v/(1+γ_v) (v·u') v ] / (1 + v·u')
+
+    For collinear velocities this is (β₁ + β₂)/(1 + β₁β₂).
+
+    Parameters
+    ----------
+    beta_frame, beta_in_frame : array_like, shape (..., 3)
+        Velocities in units of c, each of magnitude < 1; they broadcast against each other.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        The composed velocity, of magnitude < 1.
+    """
+    v = _as_beta(beta_frame, "beta_frame")
+    u = _as_beta(beta_in_frame, "beta_in_frame")
+    gamma_v = _gamma_of_vector(v)[..., None]
+    v_dot_u = np.sum(v * u, axis=-1, keepdims=True)
+    return (v + u / gamma_v + gamma_v / (1.0 + gamma_v) * v_dot_u * v) / (1.0 + v_dot_u)
+
+
+def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+    """Object-frame view directions of light seen along ``observed`` by an observer moving with ``beta``.
+
+    This is the aberration map observer → object frame, the map a renderer evaluates for each
+    output pixel (DESIGN.md §3).
+
+    Parameters
+    ----------
+    observed : array_like, shape (..., 3)
+        View directions d' in the observer frame S' (towards what is seen). Any non-zero length;
+        they are normalised.
+    beta : array_like, shape (..., 3)
+        Observer velocity in S in units of c, |β| < 1. Broadcasts against ``observed``.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Unit view directions d in the object frame S.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape, NaN/inf, a zero-length direction or |β| ≥ 1.
+    """
+    d_obs = _as_directions(observed, "observed")
+    b = _as_beta(beta, "beta")
+    return _aberrate(d_obs, b)
+
+
+def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+    """Observer-frame view directions of light arriving from object-frame view directions ``rest``.
+
+    The inverse of :func:`rest_direction` (object → observer frame); the same map as ERFA's ``ab``
+    (stellar aberration) without its gravitational term.
+
+    Parameters
+    ----------
+    rest : array_like, shape (..., 3)
+        View directions d in the object frame S (any non-zero length; normalised).
+    beta : array_like, shape (..., 3)
+        Observer velocity in S in units of c, |β| < 1.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Unit view directions d' in the observer frame S'.
+    """
+    d_rest = _as_directions(rest, "rest")
+    b = _as_beta(beta, "beta")
+    # The inverse boost is the boost with -β (DESIGN.md §3).
+    return _aberrate(d_rest, -b)
+
+
+def doppler_factor(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+    """Doppler factor D = λ_observed / λ_rest = γ (1 − β·d') of light seen along ``observed``.
+
+    D < 1 ahead of the motion (blueshift), D > 1 behind (redshift); D = γ looking perpendicular to
+    the motion in S'. Many texts use δ = 1/D instead.
+
+    Parameters
+    ----------
+    observed : array_like, shape (..., 3)
+        View directions d' in the observer frame (any non-zero length; normalised).
+    beta : array_like, shape (..., 3)
+        Observer velocity in S in units of c, |β| < 1.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        D > 0, dimensionless.
+    """
+    d_obs = _as_directions(observed, "observed")
+    b = _as_beta(beta, "beta")
+    return _gamma_of_vector(b) * (1.0 - np.sum(b * d_obs, axis=-1))
+
+
+def _aberrate(direction: NDArray[np.float64], beta: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Map view directions in the moving frame to the frame in which that frame moves with ``beta``."""
+    gamma = _gamma_of_vector(beta)[..., None]
+    beta_dot_d = np.sum(beta * direction, axis=-1, keepdims=True)
+    # (γ−1)/β² = γ²/(γ+1): the β̂β̂ term without dividing by |β|.
+    numerator = direction + (gamma * gamma / (gamma + 1.0) * beta_dot_d - gamma) * beta
+    return numerator / (gamma * (1.0 - beta_dot_d))
+
+
+def _gamma_of_vector(beta: NDArray[np.float64]) -> NDArray[np.float64]:
+    beta_sq = np.sum(beta * beta, axis=-1)
+    return 1.0 / np.sqrt(1.0 - beta_sq)
+
+
+def _as_speed(speed: ArrayLike, name: str) -> NDArray[np.float64]:
+    arr = np.asarray(speed, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {speed!r}")
+    if np.any(np.abs(arr) >= 1.0):
+        raise ValueError(f"{name} must satisfy |beta| < 1 (a speed in units of c), got max {np.max(np.abs(arr))!r}")
+    return arr
+
+
+def _as_beta(beta: ArrayLike, name: str) -> NDArray[np.float64]:
+    arr = _as_vectors(beta, name)
+    speed_sq = np.sum(arr * arr, axis=-1)
+    if np.any(speed_sq >= 1.0):
+        raise ValueError(
+            f"{name} must have magnitude |beta| < 1 (velocity in units of c), "
+            f"got |beta| = {float(np.sqrt(np.max(speed_sq))):.6g}"
+        )
+    return arr
+
+
+def _as_directions(direction: ArrayLike, name: str) -> NDArray[np.float64]:
+    arr = _as_vectors(direction, name)
+    norm = np.sqrt(np.sum(arr * arr, axis=-1, keepdims=True))
+    if np.any(norm == 0.0):
+        raise ValueError(f"{name} contains a zero-length direction; view directions must be non-zero 3-vectors")
+    return arr / norm
+
+
+def _as_vectors(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an array of real 3-vectors, got {type(value).__name__}") from exc
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise ValueError(f"{name} must have shape (..., 3), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
+    return arr

@@ -1,0 +1,35 @@
+"""Projections: camera orientation, output projections (perspective, equirect, fisheye) and panorama
+formats (equirectangular, cube map). Conventions: DESIGN.md §1–2."""
+
+from terrell.projections.camera import (
+    PROJECTIONS,
+    FISHEYE_MODELS,
+    FisheyeModel,
+    Projection,
+    camera_rays,
+    forward_vector,
+    orientation_matrix,
+)
+from terrell.projections.cubemap import (
+    CUBE_FACE_ORDER,
+    CUBE_FACE_VIEWS_DEG,
+    cube_faces_to_equirect,
+    reorder_cube_faces,
+)
+from terrell.projections.equirect import direction_to_equirect, equirect_to_direction
+
+__all__ = [
+    "CUBE_FACE_ORDER",
+    "CUBE_FACE_VIEWS_DEG",
+    "FISHEYE_MODELS",
+    "FisheyeModel",
+    "PROJECTIONS",
+    "Projection",
+    "camera_rays",
+    "cube_faces_to_equirect",
+    "direction_to_equirect",
+    "equirect_to_direction",
+    "forward_vector",
+    "orientation_matrix",
+    "reorder_cube_faces",
+]

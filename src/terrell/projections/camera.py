@@ -1,0 +1,171 @@
+"""Camera orientation and output projections (DESIGN.md §1–2).
+
+Camera space: x right, y up, z forward; image rows run downwards (image y = −camera y); the centre
+of pixel (i, j) is at (i + 0.5, j + 0.5).
+
+Orientation: yaw ψ about +y (positive turns right, towards +x), pitch θ (positive looks up) and roll
+ρ about the viewing axis. The camera-to-world rotation is
+
+    R(ψ, θ, ρ) = R_y(ψ) · R_x(−θ) · R_z(−ρ),
+
+so the forward ray is R·(0, 0, 1) = (cos θ sin ψ, sin θ, cos θ cos ψ). **Roll sign**: positive roll
+turns the camera clockwise about its forward axis as the photographer sees it — the camera's up
+vector tilts towards its right (at ψ = θ = 0, ρ = +90° the camera's up is world +x), so the scene in
+the image turns anticlockwise. This is the one place that defines it; ``tests/projections`` checks it.
+
+Output projections, each a map pixel → camera-space ray:
+
+* ``perspective``: pinhole, horizontal field of view ``fov``, square pixels, principal point at the
+  image centre; focal length f = (W/2) / tan(fov/2) in pixels.
+* ``equirect``: the full sphere (DESIGN.md §2 mapping), rotated by the camera orientation; ``fov`` is
+  ignored.
+* ``fisheye``: ``equidistant`` r = f·α (default) or ``equisolid`` r = 2f·sin(α/2), with α the angle
+  from the forward axis and f chosen so that the horizontal field of view ``fov`` spans the width
+  (fov up to 360°); pixels whose α would exceed 180° see nothing (background).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal, get_args
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from terrell.projections.equirect import equirect_to_direction_scalar
+
+__all__ = [
+    "FISHEYE_MODELS",
+    "PROJECTIONS",
+    "FisheyeModel",
+    "Projection",
+    "camera_rays",
+    "focal_length",
+    "forward_vector",
+    "orientation_matrix",
+    "projection_code",
+    "camera_ray_scalar",
+]
+
+Projection = Literal["perspective", "equirect", "fisheye"]
+FisheyeModel = Literal["equidistant", "equisolid"]
+PROJECTIONS: tuple[str, ...] = get_args(Projection)
+FISHEYE_MODELS: tuple[str, ...] = get_args(FisheyeModel)
+
+#: Integer codes of the projections inside compiled loops.
+_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID = 0, 1, 2, 3
+
+
+def orientation_matrix(yaw: float, pitch: float, roll: float = 0.0) -> NDArray[np.float64]:
+    """Camera-to-world rotation R_y(yaw)·R_x(−pitch)·R_z(−roll); angles in radians.
+
+    Columns are the camera's right, up and forward vectors in world coordinates.
+    """
+    for name, value in (("yaw", yaw), ("pitch", pitch), ("roll", roll)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be a finite angle in radians, got {value!r}")
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # R_x(−θ): a positive pitch turns +z towards +y.
+    cp, sp = math.cos(-pitch), math.sin(-pitch)
+    # R_z(−ρ): a positive roll turns the camera's up vector towards its right (+x).
+    cr, sr = math.cos(-roll), math.sin(-roll)
+    r_y = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
+    r_x = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
+    r_z = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
+    return r_y @ r_x @ r_z
+
+
+def forward_vector(yaw: float, pitch: float) -> NDArray[np.float64]:
+    """Unit view direction (cos θ sin ψ, sin θ, cos θ cos ψ) of yaw ψ and pitch θ (radians)."""
+    return np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw)])
+
+
+def focal_length(projection: Projection, width: int, fov: float, fisheye_model: FisheyeModel = "equidistant") -> float:
+    """Focal length in pixels for a horizontal field of view ``fov`` (radians) over ``width`` pixels."""
+    if projection == "perspective":
+        if not 0.0 < fov < math.pi:
+            raise ValueError(f"perspective fov must be in (0°, 180°), got {math.degrees(fov):g}°")
+        return 0.5 * width / math.tan(0.5 * fov)
+    if projection == "fisheye":
+        if not 0.0 < fov <= 2.0 * math.pi:
+            raise ValueError(f"fisheye fov must be in (0°, 360°], got {math.degrees(fov):g}°")
+        if fisheye_model == "equidistant":
+            return 0.5 * width / (0.5 * fov)
+        return 0.5 * width / (2.0 * math.sin(0.25 * fov))
+    return 1.0  # equirect: unused
+
+
+def projection_code(projection: Projection, fisheye_model: FisheyeModel = "equidistant") -> int:
+    """Integer code of a projection for the compiled loop; validates the names."""
+    if projection not in PROJECTIONS:
+        raise ValueError(f"projection must be one of {', '.join(PROJECTIONS)}, got {projection!r}")
+    if fisheye_model not in FISHEYE_MODELS:
+        raise ValueError(f"fisheye_model must be one of {', '.join(FISHEYE_MODELS)}, got {fisheye_model!r}")
+    if projection == "perspective":
+        return _PERSPECTIVE
+    if projection == "equirect":
+        return _EQUIRECT
+    return _FISHEYE_EQUIDISTANT if fisheye_model == "equidistant" else _FISHEYE_EQUISOLID
+
+
+def camera_rays(
+    projection: Projection,
+    width: int,
+    height: int,
+    fov: float,
+    fisheye_model: FisheyeModel = "equidistant",
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Camera-space unit rays of every pixel centre, and which pixels see anything.
+
+    A reference implementation in numpy (the renderer evaluates the same map per pixel, compiled).
+
+    Returns
+    -------
+    rays : ndarray, shape (height, width, 3)
+    valid : ndarray of bool, shape (height, width)
+    """
+    code = projection_code(projection, fisheye_model)
+    f = focal_length(projection, width, fov, fisheye_model)
+    rays = np.empty((height, width, 3))
+    valid = np.empty((height, width), dtype=bool)
+    _camera_rays_loop(code, width, height, f, rays, valid)
+    return rays, valid
+
+
+@numba.njit(cache=True)
+def camera_ray_scalar(code, x, y, width, height, focal):
+    """Camera-space unit ray through image point (x, y); returns (rx, ry, rz, valid)."""
+    if code == _EQUIRECT:
+        rx, ry, rz = equirect_to_direction_scalar(x, y, width, height)
+        return rx, ry, rz, True
+    cx = x - 0.5 * width
+    cy = 0.5 * height - y  # image rows run downwards
+    if code == _PERSPECTIVE:
+        inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
+        return cx * inv, cy * inv, focal * inv, True
+    r = math.sqrt(cx * cx + cy * cy)
+    if code == _FISHEYE_EQUIDISTANT:
+        alpha = r / focal
+    else:
+        s = r / (2.0 * focal)
+        if s > 1.0:
+            return 0.0, 0.0, 1.0, False
+        alpha = 2.0 * math.asin(s)
+    if alpha > math.pi:
+        return 0.0, 0.0, 1.0, False
+    if r == 0.0:
+        return 0.0, 0.0, 1.0, True
+    s_alpha = math.sin(alpha) / r
+    return cx * s_alpha, cy * s_alpha, math.cos(alpha), True
+
+
+@numba.njit(cache=True)
+def _camera_rays_loop(code, width, height, focal, rays, valid):
+    for j in range(height):
+        for i in range(width):
+            rx, ry, rz, ok = camera_ray_scalar(code, i + 0.5, j + 0.5, width, height, focal)
+            rays[j, i, 0] = rx
+            rays[j, i, 1] = ry
+            rays[j, i, 2] = rz
+            valid[j, i] = ok

@@ -1,0 +1,91 @@
+"""Equirectangular (longitude/latitude) panoramas: pixel ↔ view direction (DESIGN.md §2).
+
+A W×H panorama (W = 2H) has pixel centres at (u + 0.5, v + 0.5); the pixel coordinate (x, y) maps to
+longitude λ = 2π x/W − π and latitude φ = π/2 − π y/H, and to the view direction
+d = (cos φ sin λ, sin φ, cos φ cos λ). The centre column looks along +z (yaw 0), the top row at the
+zenith (+y); longitude wraps at the left/right edges.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "direction_to_equirect",
+    "equirect_to_direction",
+    "direction_to_equirect_scalar",
+    "equirect_to_direction_scalar",
+]
+
+
+def equirect_to_direction(x: ArrayLike, y: ArrayLike, width: int, height: int) -> NDArray[np.float64]:
+    """View directions of continuous pixel coordinates in a ``width``×``height`` equirect image.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Pixel coordinates (the centre of pixel (u, v) is (u + 0.5, v + 0.5)); they broadcast.
+    width, height : int
+        Image size in pixels (positive).
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Unit view directions.
+    """
+    _check_size(width, height)
+    longitude = 2.0 * np.pi * np.asarray(x, dtype=np.float64) / width - np.pi
+    latitude = 0.5 * np.pi - np.pi * np.asarray(y, dtype=np.float64) / height
+    longitude, latitude = np.broadcast_arrays(longitude, latitude)
+    cos_lat = np.cos(latitude)
+    return np.stack([cos_lat * np.sin(longitude), np.sin(latitude), cos_lat * np.cos(longitude)], axis=-1)
+
+
+def direction_to_equirect(direction: ArrayLike, width: int, height: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Continuous pixel coordinates (x, y) of view directions in a ``width``×``height`` equirect image.
+
+    ``x`` lies in [0, width) (longitude wrapped), ``y`` in [0, height].
+    """
+    _check_size(width, height)
+    d = np.asarray(direction, dtype=np.float64)
+    if d.ndim == 0 or d.shape[-1] != 3:
+        raise ValueError(f"direction must have shape (..., 3), got {d.shape}")
+    norm = np.linalg.norm(d, axis=-1)
+    longitude = np.arctan2(d[..., 0], d[..., 2])
+    latitude = np.arcsin(np.clip(d[..., 1] / norm, -1.0, 1.0))
+    x = np.mod((longitude + np.pi) / (2.0 * np.pi) * width, width)
+    y = (0.5 * np.pi - latitude) / np.pi * height
+    return x, y
+
+
+@numba.njit(cache=True)
+def equirect_to_direction_scalar(x, y, width, height):
+    """Compiled twin of :func:`equirect_to_direction` for one pixel coordinate."""
+    longitude = 2.0 * math.pi * x / width - math.pi
+    latitude = 0.5 * math.pi - math.pi * y / height
+    cos_lat = math.cos(latitude)
+    return cos_lat * math.sin(longitude), math.sin(latitude), cos_lat * math.cos(longitude)
+
+
+@numba.njit(cache=True, inline="always")
+def direction_to_equirect_scalar(dx, dy, dz, width, height):
+    """Compiled twin of :func:`direction_to_equirect` for one unit direction; x unwrapped in [0, W]."""
+    longitude = math.atan2(dx, dz)
+    s = dy
+    if s > 1.0:
+        s = 1.0
+    elif s < -1.0:
+        s = -1.0
+    latitude = math.asin(s)
+    x = (longitude + math.pi) * (width / (2.0 * math.pi))
+    y = (0.5 * math.pi - latitude) * (height / math.pi)
+    return x, y
+
+
+def _check_size(width: int, height: int) -> None:
+    if int(width) != width or int(height) != height or width <= 0 or height <= 0:
+        raise ValueError(f"image size must be positive integers, got {width}x{height}")

@@ -1,0 +1,340 @@
+"""Render what a camera moving with velocity beta sees, from a panorama (the public entry point).
+
+The image-based method of Weiskopf, Kobras & Ruder (IEEE Visualization 2000): the panorama samples
+the plenoptic function at one event; the moving camera sees its Lorentz transform (DESIGN.md §3).
+Effects (paper §5):
+
+* ``geometry``: aberration only (paper §5.2) — where things appear;
+* ``searchlight``: aberration and the D⁻⁴ brightness change of wavelength-integrated radiance.
+
+Everything per pixel runs in one compiled loop (:mod:`terrell.render.kernel`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Literal, get_args
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from terrell.physics.boost import _as_beta
+from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
+from terrell.render.kernel import TONEMAP_CODES, encode_kernel, render_kernel
+from terrell.sampling.kernels import SAMPLING_CODES
+from terrell.sampling.panorama import Panorama
+
+__all__ = [
+    "EFFECTS",
+    "ENCODINGS",
+    "SAMPLINGS",
+    "TONEMAPS",
+    "Effects",
+    "Encoding",
+    "Sampling",
+    "Tonemap",
+    "auto_exposure_ev",
+    "encode_srgb",
+    "observer_velocity",
+    "render",
+]
+
+Effects = Literal["geometry", "searchlight"]
+Sampling = Literal["anisotropic", "trilinear", "bilinear"]
+Tonemap = Literal["clip", "reinhard"]
+Encoding = Literal["srgb", "linear"]
+EFFECTS: tuple[str, ...] = get_args(Effects)
+SAMPLINGS: tuple[str, ...] = get_args(Sampling)
+TONEMAPS: tuple[str, ...] = get_args(Tonemap)
+ENCODINGS: tuple[str, ...] = get_args(Encoding)
+
+#: Radiance exponent of each effect: L' = D^power · L (DESIGN.md §3, wavelength-integrated).
+_RADIANCE_POWER = {"geometry": 0, "searchlight": -4}
+
+#: Middle grey that automatic exposure maps the log-average luminance to (Reinhard et al. 2002).
+AUTO_EXPOSURE_KEY = 0.18
+#: Long side, in pixels, of the preview that automatic exposure measures.
+_AUTO_EXPOSURE_PREVIEW = 256
+#: Keeps log(L) finite for black pixels in the log-average (Reinhard et al. 2002, Eq. 1).
+_LOG_AVERAGE_DELTA = 1e-6
+#: Largest output side accepted (a guard against typos such as 192000x1080).
+MAX_OUTPUT_SIDE = 32768
+#: Default cap on anisotropic taps per lookup (as common GPUs' 16×).
+DEFAULT_MAX_ANISO = 16
+
+
+def render(
+    panorama: Panorama | NDArray | str | os.PathLike[str],
+    *,
+    beta: float | ArrayLike,
+    heading_deg: tuple[float, float] | None = None,
+    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    fov_deg: float = 90.0,
+    size: tuple[int, int] = (1920, 1080),
+    projection: Projection = "perspective",
+    fisheye_model: FisheyeModel = "equidistant",
+    effects: Effects = "geometry",
+    exposure_ev: float | Literal["auto"] = 0.0,
+    tonemap: Tonemap = "clip",
+    encoding: Encoding = "srgb",
+    sampling: Sampling = "anisotropic",
+    supersample: int = 1,
+    max_aniso: int = DEFAULT_MAX_ANISO,
+) -> NDArray:
+    """Render the view of a camera moving with velocity ``beta`` through the panorama's world.
+
+    Parameters
+    ----------
+    panorama : Panorama, ndarray or path
+        The plenoptic function in the object frame: a :class:`~terrell.Panorama`, an (H, 2H, 3)
+        array (float = linear, uint8/uint16 = sRGB) or an image file / cube-face directory.
+    beta : float or array_like of shape (3,)
+        Observer velocity in units of c: a speed (|β| < 1) along ``heading_deg``, or a velocity
+        3-vector in the object frame (then ``heading_deg`` must be None).
+    heading_deg : (yaw, pitch) in degrees, optional
+        Direction of motion; default: the look direction.
+    look_deg : (yaw, pitch, roll) in degrees
+        Camera orientation (DESIGN.md §1; roll sign in :mod:`terrell.projections.camera`).
+    fov_deg : float
+        Horizontal field of view in degrees: (0, 180) for perspective, (0, 360] for fisheye;
+        ignored for equirect.
+    size : (width, height)
+        Output size in pixels.
+    projection : {"perspective", "equirect", "fisheye"}
+    fisheye_model : {"equidistant", "equisolid"}
+    effects : {"geometry", "searchlight"}
+        Aberration only, or aberration and the D⁻⁴ searchlight effect.
+    exposure_ev : float or "auto"
+        Exposure in stops (the image is multiplied by 2**EV), or "auto": the log-average luminance
+        of the view goes to middle grey (:func:`auto_exposure_ev`).
+    tonemap : {"clip", "reinhard"}
+        Tone mapper applied before sRGB encoding (ignored for ``encoding="linear"``).
+    encoding : {"srgb", "linear"}
+        ``"srgb"``: uint8 (H, W, 3) sRGB image; ``"linear"``: float32 (H, W, 3) linear radiance,
+        exposure applied, not tone-mapped or clamped (for EXR).
+    sampling : {"anisotropic", "trilinear", "bilinear"}
+        Footprint filter (bilinear aliases where the view minifies the panorama).
+    supersample : int
+        Samples per pixel along each axis (1–16); each sample is filtered by its own footprint.
+    max_aniso : int
+        Most anisotropic taps per lookup (1–64).
+
+    Returns
+    -------
+    ndarray
+        (height, width, 3) uint8 (sRGB) or float32 (linear).
+    """
+    pano = _as_panorama(panorama)
+    velocity = observer_velocity(beta, heading_deg=heading_deg, look_deg=look_deg)
+    width, height = _check_size(size)
+    _check_choice("effects", effects, EFFECTS)
+    _check_choice("tonemap", tonemap, TONEMAPS)
+    _check_choice("encoding", encoding, ENCODINGS)
+    _check_choice("sampling", sampling, SAMPLINGS)
+    supersample = _check_int("supersample", supersample, 1, 16)
+    max_aniso = _check_int("max_aniso", max_aniso, 1, 64)
+    view = _View(pano, velocity, look_deg, fov_deg, projection, fisheye_model, effects, sampling, supersample, max_aniso)
+
+    if exposure_ev == "auto":
+        exposure = auto_exposure_ev(pano, _view=view, aspect=width / height)
+    else:
+        exposure = _check_finite("exposure_ev", exposure_ev)
+    scale = 2.0**exposure
+    if encoding == "linear":
+        out = np.empty((height, width, 3), dtype=np.float32)
+        view.run(out, None, scale, 0)
+        return out
+    out8 = np.empty((height, width, 3), dtype=np.uint8)
+    view.run(None, out8, scale, TONEMAP_CODES[tonemap])
+    return out8
+
+
+def auto_exposure_ev(
+    panorama: Panorama | NDArray | str | os.PathLike[str],
+    *,
+    aspect: float = 16 / 9,
+    _view: "_View | None" = None,
+    **view_kwargs,
+) -> float:
+    """Exposure (EV) that maps the log-average luminance of a view to middle grey (0.18).
+
+    Measures a small preview (long side 256 px) of the same view, so the cost is independent of
+    the output size and the result is deterministic. ``view_kwargs`` are :func:`render`'s view
+    parameters (``beta``, ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects`` …).
+    Pixels that see nothing (outside a fisheye circle) are left out. A black view gives EV 0.
+    """
+    view = _view
+    if view is None:
+        pano = _as_panorama(panorama)
+        velocity = observer_velocity(view_kwargs.pop("beta"), heading_deg=view_kwargs.pop("heading_deg", None), look_deg=view_kwargs.get("look_deg", (0.0, 0.0, 0.0)))
+        view = _View(
+            pano,
+            velocity,
+            view_kwargs.get("look_deg", (0.0, 0.0, 0.0)),
+            view_kwargs.get("fov_deg", 90.0),
+            view_kwargs.get("projection", "perspective"),
+            view_kwargs.get("fisheye_model", "equidistant"),
+            view_kwargs.get("effects", "geometry"),
+            "anisotropic",
+            1,
+            DEFAULT_MAX_ANISO,
+        )
+    if aspect >= 1.0:
+        w, h = _AUTO_EXPOSURE_PREVIEW, max(1, round(_AUTO_EXPOSURE_PREVIEW / aspect))
+    else:
+        w, h = max(1, round(_AUTO_EXPOSURE_PREVIEW * aspect)), _AUTO_EXPOSURE_PREVIEW
+    preview = np.empty((h, w, 3), dtype=np.float32)
+    view.run(preview, None, 1.0, 0, override_supersample=1)
+    luminance = preview.astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+    _, valid = view.valid_mask(w, h)
+    values = luminance[valid]
+    if values.size == 0 or not np.any(values > 0.0):
+        return 0.0
+    log_average = math.exp(float(np.mean(np.log(_LOG_AVERAGE_DELTA + values))))
+    return math.log2(AUTO_EXPOSURE_KEY / log_average)
+
+
+def observer_velocity(
+    beta: float | ArrayLike,
+    *,
+    heading_deg: tuple[float, float] | None = None,
+    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> NDArray[np.float64]:
+    """The observer's velocity 3-vector (units of c) from a speed and a heading, or a given vector.
+
+    ``beta`` as a number is the speed along ``heading_deg`` = (yaw, pitch) in degrees (default:
+    the look direction's yaw and pitch); as a 3-vector it is the velocity itself.
+    """
+    arr = np.asarray(beta, dtype=np.float64) if not isinstance(beta, str) else None
+    if arr is None or arr.ndim not in (0, 1):
+        raise TypeError(f"beta must be a speed or a velocity 3-vector, got {beta!r}")
+    if arr.ndim == 1:
+        if heading_deg is not None:
+            raise ValueError("give either beta as a 3-vector or a speed with heading_deg, not both")
+        return _as_beta(arr, "beta")
+    speed = float(arr)
+    if not math.isfinite(speed) or abs(speed) >= 1.0:
+        raise ValueError(f"beta must be a speed with |beta| < 1 (units of c), got {speed!r}")
+    if heading_deg is None:
+        yaw_deg, pitch_deg = _check_angles("look_deg", look_deg, 3)[:2]
+    else:
+        yaw_deg, pitch_deg = _check_angles("heading_deg", heading_deg, 2)
+    return speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
+
+
+class _View:
+    """Validated view parameters, turned into the compiled loop's arguments once."""
+
+    def __init__(self, pano, velocity, look_deg, fov_deg, projection, fisheye_model, effects, sampling, supersample, max_aniso):
+        yaw, pitch, roll = (math.radians(a) for a in _check_angles("look_deg", look_deg, 3))
+        self.pano = pano
+        self.beta = np.ascontiguousarray(velocity, dtype=np.float64)
+        self.gamma = 1.0 / math.sqrt(1.0 - float(self.beta @ self.beta))
+        self.rot = orientation_matrix(yaw, pitch, roll)
+        self.projection = projection
+        self.fisheye_model = fisheye_model
+        self.code = projection_code(projection, fisheye_model)
+        self.fov = math.radians(_check_finite("fov_deg", fov_deg))
+        if projection != "equirect":
+            focal_length(projection, 1, self.fov, fisheye_model)  # validates the fov range
+        self.power = _RADIANCE_POWER[effects]
+        self.sampling_code = SAMPLING_CODES[sampling]
+        self.supersample = supersample
+        self.max_aniso = max_aniso
+
+    def valid_mask(self, width, height):
+        from terrell.projections.camera import camera_rays
+
+        return camera_rays(self.projection, width, height, self.fov if self.projection != "equirect" else 1.0, self.fisheye_model)
+
+    def run(self, out_linear, out_srgb, exposure_scale, tonemap_code, override_supersample=None):
+        encode = out_srgb is not None
+        width = out_srgb.shape[1] if encode else out_linear.shape[1]
+        focal = focal_length(self.projection, width, self.fov, self.fisheye_model)
+        empty_linear = np.empty((0, 0, 3), dtype=np.float32)
+        empty_srgb = np.empty((0, 0, 3), dtype=np.uint8)
+        p = self.pano.pyramid
+        render_kernel(
+            p.data,
+            p.offsets,
+            p.widths,
+            p.heights,
+            self.code,
+            focal,
+            self.rot,
+            self.beta,
+            self.gamma,
+            self.power,
+            float(exposure_scale),
+            self.sampling_code,
+            self.max_aniso,
+            override_supersample or self.supersample,
+            tonemap_code,
+            encode,
+            out_linear if out_linear is not None else empty_linear,
+            out_srgb if encode else empty_srgb,
+        )
+
+
+def encode_srgb(linear: NDArray, *, exposure_ev: float = 0.0, tonemap: Tonemap = "clip") -> NDArray[np.uint8]:
+    """Exposure, tone map and 8-bit sRGB encoding of a linear (H, W, 3) image."""
+    _check_choice("tonemap", tonemap, TONEMAPS)
+    arr = np.ascontiguousarray(linear, dtype=np.float32)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise ValueError(f"expected a linear (H, W, 3) image, got shape {arr.shape}")
+    out = np.empty(arr.shape, dtype=np.uint8)
+    encode_kernel(arr, 2.0 ** _check_finite("exposure_ev", exposure_ev), TONEMAP_CODES[tonemap], out)
+    return out
+
+
+def _as_panorama(panorama) -> Panorama:
+    if isinstance(panorama, Panorama):
+        return panorama
+    if isinstance(panorama, np.ndarray):
+        return Panorama(panorama)
+    if isinstance(panorama, (str, os.PathLike)):
+        return Panorama.from_file(panorama)
+    raise TypeError(f"panorama must be a Panorama, an array or a path, got {type(panorama).__name__}")
+
+
+def _check_size(size) -> tuple[int, int]:
+    try:
+        width, height = (int(s) for s in size)
+        exact = all(int(s) == s for s in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"size must be (width, height) in pixels, got {size!r}") from None
+    if not exact or not (1 <= width <= MAX_OUTPUT_SIDE and 1 <= height <= MAX_OUTPUT_SIDE):
+        raise ValueError(f"size must be whole pixels, each side in 1..{MAX_OUTPUT_SIDE}, got {size!r}")
+    return width, height
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+
+
+def _check_int(name: str, value, low: int, high: int) -> int:
+    if isinstance(value, bool) or int(value) != value or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in {low}..{high}, got {value!r}")
+    return int(value)
+
+
+def _check_finite(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return v
+
+
+def _check_angles(name: str, angles, count: int) -> tuple[float, ...]:
+    try:
+        values = tuple(float(a) for a in angles)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {count} angles in degrees, got {angles!r}") from None
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be {count} finite angles in degrees, got {angles!r}")
+    return values

@@ -1,0 +1,125 @@
+"""Compiled texture lookups in an equirectangular mip pyramid (see :mod:`terrell.sampling.mipmap`).
+
+Coordinates are continuous texel coordinates (U, V) of level 0, with texel centres at +0.5, so the
+same point addresses every level after scaling by the level's size. Lookups wrap across the
+longitude seam; past the top or bottom row they continue over the pole (row −1 is row 0 half a turn
+round), so there is no seam and no clamping artefact at the poles.
+
+Filters:
+
+* ``bilinear``: level 0 only (aliases when the map minifies);
+* ``trilinear``: isotropic mip filtering, level log2 of the footprint's longer axis;
+* ``anisotropic``: up to ``max_aniso`` trilinear taps along the footprint's longer axis at the level
+  of its shorter one, as in the EXT_texture_filter_anisotropic rule (the footprint is elongated in
+  longitude near the poles of the panorama, and wherever the camera projection stretches it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+__all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "SAMPLING_CODES"]
+
+#: Integer codes of the filters inside compiled loops.
+SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
+
+
+@numba.njit(cache=True, inline="always")
+def _texel_index(offset, width, height, channels, i, j):
+    # Over the pole: mirror the row and turn half a revolution in longitude.
+    if j < 0:
+        j = -1 - j
+        i += width // 2
+    elif j >= height:
+        j = 2 * height - 1 - j
+        i += width // 2
+    i = i % width
+    return offset + (j * width + i) * channels
+
+
+@numba.njit(cache=True, inline="always")
+def _bilinear_level(data, offset, width, height, u, v):
+    """Bilinear RGB lookup in one level at that level's continuous texel coordinates (u, v)."""
+    x = u - 0.5
+    y = v - 0.5
+    fx0 = math.floor(x)
+    fy0 = math.floor(y)
+    fx = x - fx0
+    fy = y - fy0
+    i0 = int(fx0)
+    j0 = int(fy0)
+    a = _texel_index(offset, width, height, 3, i0, j0)
+    b = _texel_index(offset, width, height, 3, i0 + 1, j0)
+    c = _texel_index(offset, width, height, 3, i0, j0 + 1)
+    d = _texel_index(offset, width, height, 3, i0 + 1, j0 + 1)
+    w_a = (1.0 - fx) * (1.0 - fy)
+    w_b = fx * (1.0 - fy)
+    w_c = (1.0 - fx) * fy
+    w_d = fx * fy
+    r = w_a * data[a] + w_b * data[b] + w_c * data[c] + w_d * data[d]
+    g = w_a * data[a + 1] + w_b * data[b + 1] + w_c * data[c + 1] + w_d * data[d + 1]
+    bl = w_a * data[a + 2] + w_b * data[b + 2] + w_c * data[c + 2] + w_d * data[d + 2]
+    return r, g, bl
+
+
+@numba.njit(cache=True)
+def sample_bilinear(data, offsets, widths, heights, u0, v0):
+    """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0)."""
+    return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+
+
+@numba.njit(cache=True)
+def sample_trilinear(data, offsets, widths, heights, u0, v0, lod):
+    """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
+    top = len(offsets) - 1
+    if lod <= 0.0:
+        return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+    if lod >= top:
+        s = widths[top] / widths[0]
+        return _bilinear_level(data, offsets[top], widths[top], heights[top], u0 * s, v0 * s)
+    k = int(lod)
+    t = lod - k
+    s0 = widths[k] / widths[0]
+    s1 = widths[k + 1] / widths[0]
+    r0, g0, b0 = _bilinear_level(data, offsets[k], widths[k], heights[k], u0 * s0, v0 * s0)
+    r1, g1, b1 = _bilinear_level(data, offsets[k + 1], widths[k + 1], heights[k + 1], u0 * s1, v0 * s1)
+    return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
+
+
+@numba.njit(cache=True)
+def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso):
+    """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
+
+    ``N = min(ceil(P_max / P_min), max_aniso)`` trilinear taps spread evenly along the longer axis,
+    each at level log2(P_max / N).
+    """
+    px = math.sqrt(dudx * dudx + dvdx * dvdx)
+    py = math.sqrt(dudy * dudy + dvdy * dvdy)
+    if px >= py:
+        p_max, p_min, axis_u, axis_v = px, py, dudx, dvdx
+    else:
+        p_max, p_min, axis_u, axis_v = py, px, dudy, dvdy
+    if p_max <= 1.0:
+        # Magnified or 1:1: one bilinear lookup is exact enough and cheapest.
+        return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+    if p_min < 1e-12:
+        p_min = 1e-12
+    n = int(math.ceil(p_max / p_min))
+    if n > max_aniso:
+        n = max_aniso
+    if n < 1:
+        n = 1
+    lod = math.log2(p_max / n)
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    for k in range(n):
+        t = (k + 0.5) / n - 0.5
+        rk, gk, bk = sample_trilinear(data, offsets, widths, heights, u0 + t * axis_u, v0 + t * axis_v, lod)
+        r += rk
+        g += gk
+        b += bk
+    inv = 1.0 / n
+    return r * inv, g * inv, b * inv
