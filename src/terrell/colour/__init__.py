@@ -1,0 +1,31 @@
+"""Colour: transfer curves, colour spaces, exposure and tone mapping (DESIGN.md §4).
+
+Never imports image code; colour-science is a build-time source and a test reference only.
+"""
+
+from terrell.colour.spaces import (
+    BRADFORD_MATRIX,
+    D65_WHITE_XY,
+    LINEAR_SRGB_TO_XYZ,
+    REC709_PRIMARIES_XY,
+    XYZ_TO_LINEAR_SRGB,
+    bradford_adaptation,
+    luminance,
+    rgb_to_linear_srgb_matrix,
+    rgb_to_xyz_matrix,
+)
+from terrell.colour.transfer import srgb_decode, srgb_encode
+
+__all__ = [
+    "srgb_decode",
+    "srgb_encode",
+    "BRADFORD_MATRIX",
+    "D65_WHITE_XY",
+    "LINEAR_SRGB_TO_XYZ",
+    "REC709_PRIMARIES_XY",
+    "XYZ_TO_LINEAR_SRGB",
+    "bradford_adaptation",
+    "luminance",
+    "rgb_to_linear_srgb_matrix",
+    "rgb_to_xyz_matrix",
+]
