@@ -1,0 +1,95 @@
+"""Camera orientation, projections and the heading/look split (DESIGN.md §1–2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import terrell
+from terrell.projections import camera_rays, forward_vector, orientation_matrix
+
+EXACT = 1e-12
+
+
+def test_forward_ray_formula():
+    for yaw, pitch in [(0.3, 0.2), (-2.0, -1.1), (3.0, 1.5)]:
+        expected = (math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw))
+        np.testing.assert_allclose(orientation_matrix(yaw, pitch, 0.7)[:, 2], expected, atol=EXACT)
+        np.testing.assert_allclose(forward_vector(yaw, pitch), expected, atol=EXACT)
+
+
+def test_yaw_turns_right_and_pitch_looks_up():
+    np.testing.assert_allclose(forward_vector(math.pi / 2, 0.0), [1, 0, 0], atol=EXACT)
+    np.testing.assert_allclose(forward_vector(0.0, math.pi / 2), [0, 1, 0], atol=EXACT)
+
+
+def test_positive_roll_tilts_the_camera_up_vector_to_its_right():
+    rotation = orientation_matrix(0.0, 0.0, math.pi / 2)
+    np.testing.assert_allclose(rotation[:, 1], [1, 0, 0], atol=EXACT)  # camera up → world +x
+    np.testing.assert_allclose(rotation[:, 2], [0, 0, 1], atol=EXACT)  # forward unchanged
+
+
+def test_orientation_is_a_rotation():
+    r = orientation_matrix(0.4, -0.3, 1.2)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=EXACT)
+    assert np.linalg.det(r) == pytest.approx(1.0)
+
+
+def test_perspective_rays_span_the_horizontal_fov_at_the_pixel_edges():
+    width, height, fov = 200, 100, math.radians(90)
+    rays, valid = camera_rays("perspective", width, height, fov)
+    assert valid.all()
+    # Centre of the left-most pixel is half a pixel inside the edge at tan = −1.
+    f = (width / 2) / math.tan(fov / 2)
+    assert math.atan2(rays[50, 0, 0], rays[50, 0, 2]) == pytest.approx(math.atan((0.5 - width / 2) / f))
+    # Image rows run downwards: row 0 looks up.
+    assert rays[0, 100, 1] > 0 > rays[-1, 100, 1]
+
+
+@pytest.mark.parametrize("model", ["equidistant", "equisolid"])
+def test_fisheye_maps_the_half_width_to_half_the_fov(model):
+    width, height, fov = 400, 400, math.radians(180)
+    rays, valid = camera_rays("fisheye", width, height, fov, model)
+    # The pixel centres next to the right edge of the middle row look ~90° off axis.
+    angle = math.degrees(math.acos(rays[200, -1, 2]))
+    assert angle == pytest.approx(90.0 * (1 - 0.5 / 200), abs=0.3)
+    assert valid[200, -1]
+    np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=EXACT)
+
+
+def test_fisheye_beyond_180_degrees_sees_nothing():
+    rays, valid = camera_rays("fisheye", 300, 300, math.radians(360))
+    assert valid[150, 150] and valid[150, 1]
+    assert not valid[0, 0]  # corner radius ≈ 1.41 × half width → α ≈ 255° > 180°
+
+
+def _centre_doppler(look, heading, beta):
+    grey = np.ones((16, 32, 3), dtype=np.float32)
+    image = terrell.render(grey, beta=beta, heading_deg=heading, look_deg=look, size=(3, 3), effects="searchlight", encoding="linear")
+    return float(image[1, 1, 0]) ** -0.25
+
+
+def test_heading_defaults_to_the_look_direction():
+    beta = 0.6
+    ahead = math.sqrt((1 - beta) / (1 + beta))
+    assert _centre_doppler((120.0, 30.0, 0.0), None, beta) == pytest.approx(ahead, rel=1e-5)
+
+
+def test_looking_back_while_moving_forward_sees_redshift():
+    beta = 0.6
+    behind = math.sqrt((1 + beta) / (1 - beta))
+    assert _centre_doppler((180.0, 0.0, 0.0), (0.0, 0.0), beta) == pytest.approx(behind, rel=1e-5)
+
+
+def test_looking_sideways_sees_the_transverse_doppler_factor():
+    beta = 0.8
+    assert _centre_doppler((90.0, 0.0, 25.0), (0.0, 0.0), beta) == pytest.approx(1 / math.sqrt(1 - beta**2), rel=1e-5)
+
+
+def test_yaw_ninety_at_rest_shows_the_panorama_three_quarters_across(summit):
+    """Yaw +90° looks at +x: longitude +90°, i.e. x = 3W/4 in the panorama (DESIGN.md §2)."""
+    view = terrell.render(summit, beta=0.0, look_deg=(90.0, 0.0, 0.0), size=(8, 8), fov_deg=1.0, encoding="linear")
+    column = summit.image[1020:1028, 3068:3076].mean(axis=(0, 1))
+    np.testing.assert_allclose(view.mean(axis=(0, 1)), column, rtol=0.05)
