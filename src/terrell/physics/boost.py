@@ -71,7 +71,10 @@ def rapidity(speed: ArrayLike) -> NDArray[np.float64]:
 
 def speed_from_rapidity(eta: ArrayLike) -> NDArray[np.float64]:
     """Speed β = tanh η of a rapidity η (any finite real)."""
-    eta_arr = np.asarray(eta, dtype=np.float64)
+    try:
+        eta_arr = np.asarray(eta, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"rapidity must be a real number or array of numbers, got {type(eta).__name__}") from exc
     if not np.all(np.isfinite(eta_arr)):
         raise ValueError("rapidity must be finite")
     return np.tanh(eta_arr)
@@ -180,6 +183,11 @@ def doppler_factor(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     return _gamma_of_vector(b) * (1.0 - np.sum(b * d_obs, axis=-1))
 
 
+#: Norms between these bounds are computed by plain squaring without overflow or loss of precision.
+_SAFE_NORM_MIN = 1e-150
+_SAFE_NORM_MAX = 1e150
+
+
 def _aberrate(direction: NDArray[np.float64], beta: NDArray[np.float64]) -> NDArray[np.float64]:
     """Map view directions in the moving frame to the frame in which that frame moves with ``beta``."""
     gamma = _gamma_of_vector(beta)[..., None]
@@ -195,7 +203,10 @@ def _gamma_of_vector(beta: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _as_speed(speed: ArrayLike, name: str) -> NDArray[np.float64]:
-    arr = np.asarray(speed, dtype=np.float64)
+    try:
+        arr = np.asarray(speed, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real number or array of numbers, got {type(speed).__name__}") from exc
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {speed!r}")
     if np.any(np.abs(arr) >= 1.0):
@@ -216,9 +227,16 @@ def _as_beta(beta: ArrayLike, name: str) -> NDArray[np.float64]:
 
 def _as_directions(direction: ArrayLike, name: str) -> NDArray[np.float64]:
     arr = _as_vectors(direction, name)
-    norm = np.sqrt(np.sum(arr * arr, axis=-1, keepdims=True))
-    if np.any(norm == 0.0):
+    largest = np.max(np.abs(arr), axis=-1, keepdims=True)
+    if np.any(largest == 0.0):
         raise ValueError(f"{name} contains a zero-length direction; view directions must be non-zero 3-vectors")
+    with np.errstate(over="ignore", under="ignore"):
+        norm = np.sqrt(np.sum(arr * arr, axis=-1, keepdims=True))
+    # Where squaring overflowed or lost precision, scale by the largest component first.
+    extreme = ~((norm > _SAFE_NORM_MIN) & (norm < _SAFE_NORM_MAX))
+    if np.any(extreme):
+        scaled = arr / largest
+        norm = np.where(extreme, largest * np.sqrt(np.sum(scaled * scaled, axis=-1, keepdims=True)), norm)
     return arr / norm
 
 

@@ -35,7 +35,15 @@ def _texel_index(offset, width, height, channels, i, j):
     elif j >= height:
         j = 2 * height - 1 - j
         i += width // 2
-    i = i % width
+    # Taps stay within a turn of the seam, so two compares replace a costly integer modulo.
+    if i < 0:
+        i += width
+        if i < 0:
+            i = i % width
+    elif i >= width:
+        i -= width
+        if i >= width:
+            i = i % width
     return offset + (j * width + i) * channels
 
 
