@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from terrell.physics.boost import doppler_factor, lorentz_factor, rest_direction
-from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
+from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 
 EPS = np.finfo(np.float64).eps
 
@@ -123,3 +123,37 @@ def test_scalar_twins_inline_into_an_njit_loop():
     out, dop = loop(d, beta, g)
     np.testing.assert_allclose(out, rest_direction(d, beta), rtol=0, atol=IDENTICAL_INPUT_ATOL)
     np.testing.assert_allclose(dop, doppler_factor(d, beta), rtol=IDENTICAL_INPUT_ATOL, atol=0)
+
+
+#: Central differences with step h have truncation error ~h²·|∂³r| (≤ ~γ⁶h² here) and rounding
+#: error ~ε·γ²/h; h = 1e-5 keeps both far below 1e-6 relative for β ≤ 0.99.
+DIFFERENCE_STEP = 1e-5
+DIFFERENTIAL_RTOL = 1e-6
+
+
+@pytest.mark.parametrize("max_speed", [0.5, 0.9, 0.99])
+def test_rest_direction_differential_is_the_jacobian_of_the_map(max_speed):
+    """The renderer's footprint uses the closed-form Jacobian: it must equal a numerical derivative
+    of the (independently tested) numpy map along tangent directions on the unit sphere."""
+    rng = np.random.default_rng(int(100 * max_speed))
+    n = 300
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    e = rng.normal(size=(n, 3))
+    e -= np.sum(e * d, axis=-1, keepdims=True) * d  # tangent at d
+    e /= np.linalg.norm(e, axis=-1, keepdims=True)
+    beta = random_velocities(rng, n, max_speed)
+    h = DIFFERENCE_STEP
+    # Move along the great circle through d with tangent e, so both points are exact unit vectors.
+    ahead = d * math.cos(h) + e * math.sin(h)
+    behind = d * math.cos(h) - e * math.sin(h)
+    numeric = (rest_direction(ahead, beta) - rest_direction(behind, beta)) / (2 * math.sin(h))
+    r = rest_direction(d, beta)
+    for i in range(n):
+        g = float(lorentz_factor(np.linalg.norm(beta[i])))
+        got = np.array(rest_direction_differential_scalar(*d[i], *r[i], *e[i], *beta[i], g))
+        scale = np.linalg.norm(numeric[i])
+        assert np.max(np.abs(got - numeric[i])) <= DIFFERENTIAL_RTOL * max(scale, 1.0)
+        # The map is conformal and dΩ'/dΩ = D² (DESIGN.md oracle 4), so it stretches every tangent vector by 1/D.
+        doppler = doppler_factor(d[i], beta[i])
+        assert np.linalg.norm(got) == pytest.approx(1.0 / doppler, rel=DIFFERENTIAL_RTOL)

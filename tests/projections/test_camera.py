@@ -93,3 +93,40 @@ def test_yaw_ninety_at_rest_shows_the_panorama_three_quarters_across(summit):
     view = terrell.render(summit, beta=0.0, look_deg=(90.0, 0.0, 0.0), size=(8, 8), fov_deg=1.0, encoding="linear")
     column = summit.image[1020:1028, 3068:3076].mean(axis=(0, 1))
     np.testing.assert_allclose(view.mean(axis=(0, 1)), column, rtol=0.05)
+
+
+#: Central difference of the numpy rays at ±1e-4 px: truncation ~1e-8·|∂³r| and rounding ~1e-12,
+#: against the kernel's closed forms (perspective, equirect) or its own 1e-3 px difference (fisheye,
+#: truncation ~1e-6 relative).
+RAY_DIFFERENCE_STEP = 1e-4
+RAY_DERIVATIVE_ATOL = {"perspective": 1e-9, "equirect": 1e-9, "fisheye": 1e-6}
+
+
+@pytest.mark.parametrize("projection", ["perspective", "equirect", "fisheye"])
+def test_camera_ray_derivatives_match_numerical_derivatives(projection):
+    """The footprint that drives the mip filter starts from ∂r/∂x and ∂r/∂y of the camera ray."""
+    from terrell.projections.camera import camera_ray_differential_scalar, focal_length, projection_code
+
+    width, height = 64, 48 if projection != "equirect" else 32
+    fov = math.radians(100.0 if projection == "perspective" else 200.0)
+    code = projection_code(projection)
+    f = focal_length(projection, width, fov)
+    rng = np.random.default_rng(5)
+    h = RAY_DIFFERENCE_STEP
+    for x, y in rng.uniform([2, 2], [width - 2, height - 2], size=(50, 2)):
+        *ray, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(code, x, y, width, height, f)
+        if not ok:
+            continue
+
+        def ray_at(px, py):
+            out = camera_ray_differential_scalar(code, px, py, width, height, f)
+            return np.array(out[:3])
+
+        np.testing.assert_allclose((ray_at(x + h, y) - ray_at(x - h, y)) / (2 * h), (ax, ay, az), atol=RAY_DERIVATIVE_ATOL[projection])
+        np.testing.assert_allclose((ray_at(x, y + h) - ray_at(x, y - h)) / (2 * h), (bx, by, bz), atol=RAY_DERIVATIVE_ATOL[projection])
+    # And the ray itself is the one the numpy reference gives for a pixel centre.
+    rays, valid = camera_rays(projection, width, height, fov)
+    for j, i in [(0, 0), (height // 2, width // 3), (height - 1, width - 1)]:
+        *ray, ok = camera_ray_differential_scalar(code, i + 0.5, j + 0.5, width, height, f)[:4]
+        assert ok == valid[j, i]
+        np.testing.assert_allclose(ray, rays[j, i], atol=EXACT)

@@ -1,5 +1,4 @@
-"""The ``terrell`` command line."""
+"""The ``terrell`` command line: :func:`terrell.cli.main.main` (also ``python -m terrell``).
 
-from terrell.cli.main import main
-
-__all__ = ["main"]
+Nothing is imported here, so ``python -m terrell.cli.main`` runs without a double import.
+"""

@@ -26,6 +26,12 @@ EXIT_FAILURE = 1
 DEMO_BETAS = (0.0, 0.5, 0.9, 0.99)
 
 
+#: A negative number or a comma-separated list starting with one ("-0.5", "-1e-3", "-90,0,0"): taken
+#: as an option's value, not as an unknown option.
+_NUMBER = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+_NEGATIVE_NUMBERS = re.compile(rf"^-{_NUMBER}(,[-+]?{_NUMBER})*$")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     parser = build_parser()
@@ -64,19 +70,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="render one view",
         description="Render the view of a camera moving with speed BETA through the world of a panorama. "
         "Angles in degrees; write negative values as --look=-90,0,0.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsFormatter,
     )
     render.add_argument("input", metavar="IN", help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1) or a directory of six cube faces")
     render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
     render.add_argument("--beta", type=_speed, default=0.9, help="speed in units of c, |beta| < 1")
     render.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
-    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=(0.0, 0.0, 0.0), help="camera orientation")
+    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default="0,0,0", help="camera orientation")
     render.add_argument("--fov", type=_positive_float, metavar="DEG", default=90.0, help="horizontal field of view (perspective, fisheye)")
-    render.add_argument("--size", type=_size, metavar="WxH", default=(1920, 1080), help="output size in pixels")
+    render.add_argument("--size", type=_size, metavar="WxH", default="1920x1080", help="output size in pixels")
     render.add_argument("--projection", choices=PROJECTIONS, default="perspective", help="output projection")
     render.add_argument("--fisheye-model", choices=FISHEYE_MODELS, default="equidistant", help="fisheye lens model")
     render.add_argument("--effects", choices=EFFECTS, default="geometry", help="geometry = aberration; searchlight = aberration and D^-4 brightness")
-    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=0.0, help="exposure in stops, or auto")
+    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default="0", help="exposure in stops, or auto")
     render.add_argument("--tonemap", choices=TONEMAPS, default="clip", help="tone mapper for PNG/JPEG output")
     render.add_argument("--sampling", choices=SAMPLINGS, default="anisotropic", help="panorama filter")
     render.add_argument("--supersample", type=int, metavar="N", default=1, help="N×N samples per pixel")
@@ -87,15 +93,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="render the bundled panorama at several speeds",
         description=f"Render the bundled summit panorama looking ahead at beta = {', '.join(f'{b:g}' for b in DEMO_BETAS)} "
         "and write the images and a labelled contact sheet.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsFormatter,
     )
     demo.add_argument("-o", "--output", metavar="DIR", default="terrell-demo", help="output directory")
-    demo.add_argument("--size", type=_size, metavar="WxH", default=(960, 540), help="size of each view")
+    demo.add_argument("--size", type=_size, metavar="WxH", default="960x540", help="size of each view")
     demo.set_defaults(handler=_run_demo)
 
     for p in (parser, render, demo):
         # Let "-90,0" be a value (a negative angle list), not an unknown option.
-        p._negative_number_matcher = re.compile(r"^-[\d.]+(,-?[\d.]+)*$")
+        p._negative_number_matcher = _NEGATIVE_NUMBERS
     return parser
 
 
@@ -159,6 +165,16 @@ def _check_output(output: Path) -> None:
         raise OutputError(f"cannot write '{output}': directory '{parent}' is not writable")
     if output.is_dir():
         raise OutputError(f"cannot write '{output}': it is a directory")
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows "(default: …)" only where there is a default to show and the help does not give one."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default is None or action.required or "(default:" in text:
+            return text
+        return super()._get_help_string(action)
 
 
 class _UsageError(Exception):

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb_encode_scalar"]
+__all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb_encode_scalar", "srgb8_tables", "srgb8_encode_scalar", "SRGB8_TABLE_BINS"]
 
 #: Linear-segment threshold of the encoded value and the matching linear value (IEC 61966-2-1).
 _ENCODED_KNEE = 0.04045
@@ -35,6 +35,45 @@ def srgb_decode_lut(bits: int) -> NDArray[np.float32]:
         raise ValueError(f"bits must be 8 or 16, got {bits!r}")
     levels = (1 << bits) - 1
     return srgb_decode(np.arange(levels + 1) / levels).astype(np.float32)
+
+
+#: Bins of the coarse table over linear [0, 1]. A bin (1/4096 ≈ 2.4e-4) is narrower than the smallest
+#: step between 8-bit sRGB thresholds (1/(255 · 12.92) ≈ 3.0e-4, on the linear segment; the curve is
+#: convex so later steps are wider), so each bin holds at most one threshold and one compare finishes.
+SRGB8_TABLE_BINS = 4096
+
+
+def srgb8_tables() -> tuple[NDArray[np.float64], NDArray[np.int32]]:
+    """Tables for exact 8-bit sRGB encoding by lookup: ``(thresholds, start_codes)``.
+
+    ``thresholds[c]`` (c = 0…254) is the linear value at which the rounded code steps from c to c + 1,
+    decode((c + ½)/255); ``thresholds[255] = +inf``. ``start_codes[k]`` is the code of linear k/N for
+    N = :data:`SRGB8_TABLE_BINS`. Then the code of v in bin k is ``start_codes[k]``, plus one if v has
+    passed the next threshold: ``round(255 · encode(v))`` with one table read and one compare
+    instead of a power function (see :func:`srgb8_encode_scalar`).
+    """
+    thresholds = np.empty(256)
+    thresholds[:255] = srgb_decode((np.arange(255) + 0.5) / 255.0)
+    thresholds[255] = np.inf
+    if np.diff(thresholds[:255]).min() <= 1.0 / SRGB8_TABLE_BINS:
+        raise AssertionError("sRGB table bins must be narrower than the smallest code step")
+    bin_starts = np.arange(SRGB8_TABLE_BINS + 1) / SRGB8_TABLE_BINS
+    start_codes = np.searchsorted(thresholds, bin_starts, side="right").astype(np.int32)
+    return thresholds, start_codes
+
+
+@numba.njit(cache=True, inline="always")
+def srgb8_encode_scalar(linear, thresholds, start_codes):
+    """8-bit sRGB code of one linear value, clipped to [0, 1] (NaN → 0), from :func:`srgb8_tables`."""
+    if not (linear > 0.0):  # also catches NaN
+        return 0
+    if linear >= 1.0:
+        return 255
+    # Multiplying by a power of two is exact, so the bin index is exactly floor(N · v).
+    code = start_codes[int(linear * SRGB8_TABLE_BINS)]
+    if linear >= thresholds[code]:
+        code += 1
+    return code
 
 
 @numba.njit(cache=True)

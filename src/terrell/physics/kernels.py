@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["rest_direction_scalar", "doppler_factor_scalar"]
+__all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar"]
 
 
 @numba.njit(cache=True, fastmath=False, inline="always")
@@ -30,3 +30,23 @@ def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
 def doppler_factor_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     """D = λ_observed/λ_rest = γ (1 − β·d') for an observer-frame view direction d'."""
     return gamma * (1.0 - (beta_x * dx + beta_y * dy + beta_z * dz))
+
+
+@numba.njit(cache=True, fastmath=False, inline="always")
+def rest_direction_differential_scalar(dx, dy, dz, rx, ry, rz, ex, ey, ez, beta_x, beta_y, beta_z, gamma):
+    """Change of the object-frame direction r = rest_direction(d') for a small change e of d'.
+
+    The exact Jacobian of the map in DESIGN.md §3 applied to e (the renderer's pixel footprint):
+    with b = β·d' and δ = β·e,
+
+        ∂r = [e + γ²/(γ+1) δ β + γ δ r] / (γ (1 − b)),
+
+    from differentiating r = (d' + (γ²/(γ+1) b − γ) β) / (γ (1 − b)). ``(rx, ry, rz)`` is the already
+    computed r; e is a tangent change (e·d' = 0), as the derivative of a unit ray is.
+    """
+    beta_dot_d = beta_x * dx + beta_y * dy + beta_z * dz
+    delta = beta_x * ex + beta_y * ey + beta_z * ez
+    inv = 1.0 / (gamma * (1.0 - beta_dot_d))
+    k = gamma * gamma / (gamma + 1.0) * delta
+    m = gamma * delta
+    return (ex + k * beta_x + m * rx) * inv, (ey + k * beta_y + m * ry) * inv, (ez + k * beta_z + m * rz) * inv

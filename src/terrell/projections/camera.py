@@ -46,6 +46,7 @@ __all__ = [
     "orientation_matrix",
     "projection_code",
     "camera_ray_scalar",
+    "camera_ray_differential_scalar",
 ]
 
 Projection = Literal["perspective", "equirect", "fisheye"]
@@ -160,6 +161,46 @@ def camera_ray_scalar(code, x, y, width, height, focal):
     return cx * s_alpha, cy * s_alpha, math.cos(alpha), True
 
 
+#: Step (pixels) of the central difference that differentiates the fisheye rays, which have no
+#: simple closed-form derivative: small against a pixel, large against rounding (error ~ε/step).
+_FISHEYE_DIFFERENCE_STEP = 1e-3
+
+
+@numba.njit(cache=True)
+def camera_ray_differential_scalar(code, x, y, width, height, focal):
+    """Camera-space unit ray through (x, y) and its derivatives along the image axes, per pixel.
+
+    Returns ``(rx, ry, rz, valid, ax, ay, az, bx, by, bz)`` with a = ∂r/∂x and b = ∂r/∂y (x right,
+    y down, in pixels): the renderer's pixel footprint before the orientation and the aberration.
+    Closed forms for perspective and equirect; a central difference for the fisheyes.
+    """
+    if code == _PERSPECTIVE:
+        cx = x - 0.5 * width
+        cy = 0.5 * height - y
+        inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
+        rx, ry, rz = cx * inv, cy * inv, focal * inv
+        # r = q/|q| with q = (cx, cy, f): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −1, 0).
+        return (rx, ry, rz, True,
+                (1.0 - rx * rx) * inv, -ry * rx * inv, -rz * rx * inv,
+                rx * ry * inv, (ry * ry - 1.0) * inv, rz * ry * inv)
+    if code == _EQUIRECT:
+        longitude = 2.0 * math.pi * x / width - math.pi
+        latitude = 0.5 * math.pi - math.pi * y / height
+        cos_lat, sin_lat = math.cos(latitude), math.sin(latitude)
+        cos_lon, sin_lon = math.cos(longitude), math.sin(longitude)
+        # ∂λ/∂x = 2π/W and ∂φ/∂y = −π/H on r = (cos φ sin λ, sin φ, cos φ cos λ).
+        s_lon = 2.0 * math.pi / width
+        s_lat = -math.pi / height
+        return (cos_lat * sin_lon, sin_lat, cos_lat * cos_lon, True,
+                s_lon * cos_lat * cos_lon, 0.0, -s_lon * cos_lat * sin_lon,
+                -s_lat * sin_lat * sin_lon, s_lat * cos_lat, -s_lat * sin_lat * cos_lon)
+    rx, ry, rz, ok = camera_ray_scalar(code, x, y, width, height, focal)
+    h = _FISHEYE_DIFFERENCE_STEP
+    ax, ay, az = _one_axis_difference(code, x, y, width, height, focal, h, 0.0, rx, ry, rz)
+    bx, by, bz = _one_axis_difference(code, x, y, width, height, focal, 0.0, h, rx, ry, rz)
+    return rx, ry, rz, ok, ax, ay, az, bx, by, bz
+
+
 @numba.njit(cache=True)
 def _camera_rays_loop(code, width, height, focal, rays, valid):
     for j in range(height):
@@ -169,3 +210,20 @@ def _camera_rays_loop(code, width, height, focal, rays, valid):
             rays[j, i, 1] = ry
             rays[j, i, 2] = rz
             valid[j, i] = ok
+
+
+@numba.njit(cache=True)
+def _one_axis_difference(code, x, y, width, height, focal, hx, hy, rx, ry, rz):
+    # Central difference; one-sided where a neighbour falls outside the image circle.
+    fx, fy, fz, f_ok = camera_ray_scalar(code, x + hx, y + hy, width, height, focal)
+    gx, gy, gz, g_ok = camera_ray_scalar(code, x - hx, y - hy, width, height, focal)
+    span = 2.0 * (hx + hy)
+    if not f_ok:
+        fx, fy, fz = rx, ry, rz
+        span -= hx + hy
+    if not g_ok:
+        gx, gy, gz = rx, ry, rz
+        span -= hx + hy
+    if span <= 0.0:
+        return 0.0, 0.0, 0.0
+    return (fx - gx) / span, (fy - gy) / span, (fz - gz) / span

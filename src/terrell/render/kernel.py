@@ -9,9 +9,10 @@ image-based method (Weiskopf, Kobras & Ruder 2000, §4):
           → radiance factor D^power (searchlight: power = −4 on wavelength-integrated radiance)
           → exposure → tone map → sRGB encoding
 
-with no full-size temporaries. The footprint comes from the aberration map itself: the object-frame
-directions of the points half a pixel to each side, turned into level-0 texel derivatives with the
-exact Jacobian of the equirect mapping.
+with no full-size temporaries. The footprint comes from the aberration map itself: the camera ray's
+derivatives along the image axes, carried through the orientation and the exact Jacobian of the
+aberration, then turned into level-0 texel derivatives with the Jacobian of the equirect mapping
+(the analytic counterpart of GPU screen-space derivatives, with no extra map evaluations).
 """
 
 from __future__ import annotations
@@ -19,11 +20,10 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
-from terrell.colour.transfer import srgb_encode_scalar
-from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
-from terrell.projections.camera import camera_ray_scalar
+from terrell.colour.transfer import srgb8_encode_scalar
+from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
+from terrell.projections.camera import camera_ray_differential_scalar, camera_ray_scalar
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import sample_anisotropic, sample_bilinear, sample_trilinear
 
@@ -41,29 +41,24 @@ _MIN_COS_LATITUDE = 1e-9
 
 
 @numba.njit(cache=True, inline="always")
-def _rest_direction_of_pixel(code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma):
-    rx, ry, rz, ok = camera_ray_scalar(code, x, y, width, height, focal)
+def _rotate(rot, x, y, z):
     # Camera → world (observer frame): the camera orientation.
-    ox = rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2] * rz
-    oy = rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2] * rz
-    oz = rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2] * rz
-    # Observer frame → object frame: aberration.
-    dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
-    return ox, oy, oz, dx, dy, dz, ok
+    return (
+        rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z,
+        rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z,
+        rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z,
+    )
 
 
 @numba.njit(cache=True, inline="always")
-def _texel_derivative(dx, dy, dz, ex, ey, ez, fx, fy, fz, width0, height0):
-    """Level-0 texel step (du, dv) between object-frame directions e and f around the unit direction d."""
-    ax = fx - ex
-    ay = fy - ey
-    az = fz - ez
+def _texel_derivative(dx, dy, dz, ex, ey, ez, width0, height0):
+    """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
     rho_sq = dx * dx + dz * dz
     if rho_sq < _MIN_COS_LATITUDE * _MIN_COS_LATITUDE:
         rho_sq = _MIN_COS_LATITUDE * _MIN_COS_LATITUDE
     # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π.
-    du = width0 / (2.0 * math.pi) * (dz * ax - dx * az) / rho_sq
-    dv = -height0 / math.pi * ay / math.sqrt(rho_sq)
+    du = width0 / (2.0 * math.pi) * (dz * ex - dx * ez) / rho_sq
+    dv = -height0 / math.pi * ey / math.sqrt(rho_sq)
     return du, dv
 
 
@@ -85,6 +80,8 @@ def render_kernel(
     supersample,
     tonemap_code,
     encode,
+    thresholds,
+    start_codes,
     out_linear,
     out_srgb,
 ):
@@ -99,7 +96,7 @@ def render_kernel(
     height0 = heights[0]
     beta_x, beta_y, beta_z = beta[0], beta[1], beta[2]
     n = supersample
-    h = 0.5 / n  # half a sample spacing: the footprint of one sample
+    spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
     inv_samples = 1.0 / (n * n)
     for j in numba.prange(height):
         for i in range(width):
@@ -110,30 +107,33 @@ def render_kernel(
                 for sx in range(n):
                     x = i + (sx + 0.5) / n
                     y = j + (sy + 0.5) / n
-                    ox, oy, oz, dx, dy, dz, ok = _rest_direction_of_pixel(
-                        projection_code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma
-                    )
+                    if sampling_code == 0:
+                        cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
+                    else:
+                        cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(
+                            projection_code, x, y, width, height, focal
+                        )
                     if not ok:
                         continue
+                    ox, oy, oz = _rotate(rot, cx, cy, cz)
+                    # Observer frame → object frame: aberration.
+                    dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
                     u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
                     if sampling_code == 0:
                         sr, sg, sb = sample_bilinear(data, offsets, widths, heights, u0, v0)
                     else:
-                        # The footprint, from the aberration map at the sample's neighbours.
-                        _, _, _, ax, ay, az, _ = _rest_direction_of_pixel(
-                            projection_code, x - h, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma
+                        # The sample's footprint (one sample spacing, 1/n pixel, each way) carried
+                        # through the orientation and the exact Jacobian of the aberration.
+                        ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
+                        bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
+                        ax, ay, az = rest_direction_differential_scalar(
+                            ox, oy, oz, dx, dy, dz, ax, ay, az, beta_x, beta_y, beta_z, gamma
                         )
-                        _, _, _, bx, by, bz, _ = _rest_direction_of_pixel(
-                            projection_code, x + h, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma
+                        bx, by, bz = rest_direction_differential_scalar(
+                            ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma
                         )
-                        _, _, _, cx, cy, cz, _ = _rest_direction_of_pixel(
-                            projection_code, x, y - h, width, height, focal, rot, beta_x, beta_y, beta_z, gamma
-                        )
-                        _, _, _, ex, ey, ez, _ = _rest_direction_of_pixel(
-                            projection_code, x, y + h, width, height, focal, rot, beta_x, beta_y, beta_z, gamma
-                        )
-                        dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, bx, by, bz, width0, height0)
-                        dudy, dvdy = _texel_derivative(dx, dy, dz, cx, cy, cz, ex, ey, ez, width0, height0)
+                        dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, width0, height0)
+                        dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, width0, height0)
                         if sampling_code == 1:
                             p = max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy)
                             lod = 0.5 * math.log2(p) if p > 1.0 else 0.0
@@ -162,13 +162,13 @@ def render_kernel(
                 out_linear[j, i, 2] = b
                 continue
             r, g, b = _tonemap(r, g, b, tonemap_code)
-            out_srgb[j, i, 0] = _encode_8bit(r)
-            out_srgb[j, i, 1] = _encode_8bit(g)
-            out_srgb[j, i, 2] = _encode_8bit(b)
+            out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
+            out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
+            out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
 @numba.njit(parallel=True, cache=True)
-def encode_kernel(linear, exposure_scale, tonemap_code, out_srgb):
+def encode_kernel(linear, exposure_scale, tonemap_code, thresholds, start_codes, out_srgb):
     """Exposure, tone map and 8-bit sRGB encoding of a linear image (for images rendered linear first)."""
     height, width = linear.shape[0], linear.shape[1]
     for j in numba.prange(height):
@@ -176,9 +176,9 @@ def encode_kernel(linear, exposure_scale, tonemap_code, out_srgb):
             r, g, b = _tonemap(
                 linear[j, i, 0] * exposure_scale, linear[j, i, 1] * exposure_scale, linear[j, i, 2] * exposure_scale, tonemap_code
             )
-            out_srgb[j, i, 0] = _encode_8bit(r)
-            out_srgb[j, i, 1] = _encode_8bit(g)
-            out_srgb[j, i, 2] = _encode_8bit(b)
+            out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
+            out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
+            out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
 @numba.njit(cache=True)
@@ -192,11 +192,3 @@ def _tonemap(r, g, b, tonemap_code):
             g *= s
             b *= s
     return r, g, b
-
-
-@numba.njit(cache=True)
-def _encode_8bit(linear):
-    # NaN-safe: srgb_encode_scalar clips, NaN would fall through both comparisons.
-    if not (linear == linear):
-        return np.uint8(0)
-    return np.uint8(int(srgb_encode_scalar(linear) * 255.0 + 0.5))

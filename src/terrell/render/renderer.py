@@ -19,6 +19,7 @@ from typing import Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
 from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.render.kernel import TONEMAP_CODES, encode_kernel, render_kernel
@@ -60,6 +61,8 @@ _AUTO_EXPOSURE_PREVIEW = 256
 _LOG_AVERAGE_DELTA = 1e-6
 #: Largest output side accepted (a guard against typos such as 192000x1080).
 MAX_OUTPUT_SIDE = 32768
+#: Linear values at which the 8-bit sRGB code steps (see :func:`~terrell.colour.transfer.srgb8_tables`).
+_SRGB8_TABLES = srgb8_tables()
 #: Default cap on anisotropic taps per lookup (as common GPUs' 16×).
 DEFAULT_MAX_ANISO = 16
 
@@ -272,6 +275,7 @@ class _View:
             override_supersample or self.supersample,
             tonemap_code,
             encode,
+            *_SRGB8_TABLES,
             out_linear if out_linear is not None else empty_linear,
             out_srgb if encode else empty_srgb,
         )
@@ -284,7 +288,7 @@ def encode_srgb(linear: NDArray, *, exposure_ev: float = 0.0, tonemap: Tonemap =
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ValueError(f"expected a linear (H, W, 3) image, got shape {arr.shape}")
     out = np.empty(arr.shape, dtype=np.uint8)
-    encode_kernel(arr, 2.0 ** _check_finite("exposure_ev", exposure_ev), TONEMAP_CODES[tonemap], out)
+    encode_kernel(arr, 2.0 ** _check_finite("exposure_ev", exposure_ev), TONEMAP_CODES[tonemap], *_SRGB8_TABLES, out)
     return out
 
 

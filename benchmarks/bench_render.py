@@ -1,0 +1,144 @@
+"""Benchmark: one 8192×4096 panorama → 1920×1080, terrell against the peers a user would pick.
+
+Run by hand (``make bench`` or ``python benchmarks/bench_render.py``), not in the tests. In one run,
+on the same machine and the same panorama (the bundled summit photo upscaled to 8192×4096), it
+times, as medians of ``--repeat`` runs after one warm-up:
+
+* py360convert ``e2p`` (bilinear): the plain projection a user would otherwise use; it caches its
+  coordinate map per view (``lru_cache``), so it is timed both for a repeated view (cached) and for a
+  new view each call (a moving camera);
+* OpenCV ``remap`` with precomputed float32 maps: the gather floor (no map computation at all);
+* terrell ``geometry`` and ``searchlight`` at β = 0.9, with footprint (anisotropic mip) filtering,
+  and ``geometry`` with plain bilinear sampling;
+* terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
+
+Each case runs in a fresh subprocess; peak memory is the largest resident set seen during the timed
+calls minus the resident set just before them (the input panorama already loaded). Ratios are to
+``e2p`` (new view). Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import threading
+import time
+
+CASES = [
+    "e2p (new view each call)",
+    "e2p (same view, cached map)",
+    "OpenCV remap, precomputed maps",
+    "terrell geometry β=0.9",
+    "terrell searchlight β=0.9",
+    "terrell geometry β=0.9, bilinear (no filtering)",
+    "terrell prepare panorama (once)",
+]
+
+WIDTH, HEIGHT, FOV_DEG, BETA = 1920, 1080, 90.0, 0.9
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7, help="timed runs per case (median reported)")
+    parser.add_argument("--case", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.case is not None:
+        print(json.dumps(_run_case(args.case, args.repeat)))
+        return 0
+    results = {}
+    for case in CASES:
+        out = subprocess.run([sys.executable, __file__, "--case", case, "--repeat", str(args.repeat)], check=True,
+                             capture_output=True, text=True)
+        results[case] = json.loads(out.stdout.strip().splitlines()[-1])
+    base = results[CASES[0]]["median_s"]
+    print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, median of {args.repeat} runs")
+    print()
+    print("| case | median time (ms) | ratio to e2p | peak extra memory (MiB) |")
+    print("| --- | ---: | ---: | ---: |")
+    for case in CASES:
+        r = results[case]
+        print(f"| {case} | {r['median_s'] * 1e3:.0f} | {r['median_s'] / base:.2f}× | {r['peak_mib']:.0f} |")
+    return 0
+
+
+def _run_case(case: str, repeat: int) -> dict:
+    import cv2
+    import numpy as np
+
+    import terrell
+
+    panorama = _panorama_8k()
+    calls = _make_calls(case, panorama, np, cv2, terrell)
+    calls[0]()  # warm-up: compile caches, e2p's first map, page faults
+    rss_before = _rss_bytes()
+    peak = [rss_before]
+    stop = threading.Event()
+
+    def sample():
+        while not stop.is_set():
+            peak[0] = max(peak[0], _rss_bytes())
+            time.sleep(0.001)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    times = []
+    for k in range(repeat):
+        call = calls[(k + 1) % len(calls)]
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    stop.set()
+    sampler.join()
+    return {"median_s": statistics.median(times), "peak_mib": (peak[0] - rss_before) / 2**20}
+
+
+def _make_calls(case, panorama, np, cv2, terrell):
+    import py360convert
+
+    t = math.tan(math.radians(FOV_DEG) / 2)
+    fov_pair = (math.degrees(2 * math.atan(t)), math.degrees(2 * math.atan(t * HEIGHT / WIDTH)))
+    if case.startswith("e2p (new view"):
+        # A different yaw each call defeats the per-view map cache, as a moving camera would.
+        return [lambda yaw=yaw: py360convert.e2p(panorama, fov_pair, yaw, 0.0, (HEIGHT, WIDTH)) for yaw in np.linspace(0, 10, 64)]
+    if case.startswith("e2p (same view"):
+        return [lambda: py360convert.e2p(panorama, fov_pair, 0.0, 0.0, (HEIGHT, WIDTH))]
+    if case.startswith("OpenCV remap"):
+        from terrell.projections import camera_rays
+        from terrell.projections.equirect import direction_to_equirect
+
+        rays, _ = camera_rays("perspective", WIDTH, HEIGHT, math.radians(FOV_DEG))
+        x, y = direction_to_equirect(rays, panorama.shape[1], panorama.shape[0])
+        map_x = (x - 0.5).astype(np.float32)
+        map_y = (y - 0.5).astype(np.float32)
+        return [lambda: cv2.remap(panorama, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)]
+    if case.startswith("terrell prepare"):
+        return [lambda: terrell.Panorama(panorama)]
+    prepared = terrell.Panorama(panorama)
+    effects = "searchlight" if "searchlight" in case else "geometry"
+    sampling = "bilinear" if "bilinear" in case else "anisotropic"
+    exposure = "auto" if effects == "searchlight" else 0.0
+    return [lambda: terrell.render(prepared, beta=BETA, size=(WIDTH, HEIGHT), fov_deg=FOV_DEG, effects=effects,
+                                   sampling=sampling, exposure_ev=exposure)]
+
+
+def _panorama_8k():
+    import cv2
+
+    import terrell
+
+    small = cv2.imread(str(terrell.bundled_panorama_path()), cv2.IMREAD_COLOR)[:, :, ::-1]
+    return cv2.resize(small, (8192, 4096), interpolation=cv2.INTER_CUBIC)
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
