@@ -12,8 +12,8 @@ times, as medians of ``--repeat`` runs after one warm-up:
   and ``geometry`` with plain bilinear sampling;
 * terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
 
-Each case runs in a fresh subprocess; peak memory is the largest resident set seen during the timed
-calls minus the resident set just before them (the input panorama already loaded). Ratios are to
+Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
+(untimed) call minus the resident set just before it (the input panorama already loaded). Ratios are to
 ``e2p`` (new view). Prints a Markdown table.
 """
 
@@ -75,6 +75,15 @@ def _run_case(case: str, repeat: int) -> dict:
     panorama = _panorama_8k()
     calls = _make_calls(case, panorama, np, cv2, terrell)
     calls[0]()  # warm-up: compile caches, e2p's first map, page faults
+    # Timed runs with nothing else running: a memory sampler would take a core from the
+    # multi-threaded cases.
+    times = []
+    for k in range(repeat):
+        call = calls[(k + 1) % len(calls)]
+        t0 = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - t0)
+    # Then one more call, untimed, with the resident set sampled every millisecond.
     rss_before = _rss_bytes()
     peak = [rss_before]
     stop = threading.Event()
@@ -86,12 +95,7 @@ def _run_case(case: str, repeat: int) -> dict:
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
-    times = []
-    for k in range(repeat):
-        call = calls[(k + 1) % len(calls)]
-        t0 = time.perf_counter()
-        call()
-        times.append(time.perf_counter() - t0)
+    calls[(repeat + 1) % len(calls)]()
     stop.set()
     sampler.join()
     return {"median_s": statistics.median(times), "peak_mib": (peak[0] - rss_before) / 2**20}

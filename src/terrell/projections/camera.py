@@ -134,7 +134,7 @@ def camera_rays(
     return rays, valid
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def camera_ray_scalar(code, x, y, width, height, focal):
     """Camera-space unit ray through image point (x, y); returns (rx, ry, rz, valid)."""
     if code == _EQUIRECT:
@@ -166,7 +166,7 @@ def camera_ray_scalar(code, x, y, width, height, focal):
 _FISHEYE_DIFFERENCE_STEP = 1e-3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def camera_ray_differential_scalar(code, x, y, width, height, focal):
     """Camera-space unit ray through (x, y) and its derivatives along the image axes, per pixel.
 
@@ -201,7 +201,7 @@ def camera_ray_differential_scalar(code, x, y, width, height, focal):
     return rx, ry, rz, ok, ax, ay, az, bx, by, bz
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _camera_rays_loop(code, width, height, focal, rays, valid):
     for j in range(height):
         for i in range(width):
@@ -212,7 +212,7 @@ def _camera_rays_loop(code, width, height, focal, rays, valid):
             valid[j, i] = ok
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _one_axis_difference(code, x, y, width, height, focal, hx, hy, rx, ry, rz):
     # Central difference; one-sided where a neighbour falls outside the image circle.
     fx, fy, fz, f_ok = camera_ray_scalar(code, x + hx, y + hy, width, height, focal)

@@ -62,7 +62,7 @@ def direction_to_equirect(direction: ArrayLike, width: int, height: int) -> tupl
     return x, y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def equirect_to_direction_scalar(x, y, width, height):
     """Compiled twin of :func:`equirect_to_direction` for one pixel coordinate."""
     longitude = 2.0 * math.pi * x / width - math.pi
@@ -71,7 +71,7 @@ def equirect_to_direction_scalar(x, y, width, height):
     return cos_lat * math.sin(longitude), math.sin(latitude), cos_lat * math.cos(longitude)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def direction_to_equirect_scalar(dx, dy, dz, width, height):
     """Compiled twin of :func:`direction_to_equirect` for one unit direction; x unwrapped in [0, W]."""
     longitude = math.atan2(dx, dz)

@@ -39,8 +39,11 @@ _LUMA_R, _LUMA_G, _LUMA_B = 0.2126, 0.7152, 0.0722
 #: the exact pole, where the footprint covers whole rows anyway.
 _MIN_COS_LATITUDE = 1e-9
 
+#: Side of the square pixel tiles the threads work on.
+_TILE = 16
 
-@numba.njit(cache=True, inline="always")
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _rotate(rot, x, y, z):
     # Camera → world (observer frame): the camera orientation.
     return (
@@ -50,7 +53,7 @@ def _rotate(rot, x, y, z):
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _texel_derivative(dx, dy, dz, ex, ey, ez, width0, height0):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
     rho_sq = dx * dx + dz * dz
@@ -62,7 +65,7 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, width0, height0):
     return du, dv
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, error_model="numpy")
 def render_kernel(
     data,
     offsets,
@@ -92,82 +95,56 @@ def render_kernel(
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:
         height, width = out_linear.shape[0], out_linear.shape[1]
-    width0 = widths[0]
-    height0 = heights[0]
     beta_x, beta_y, beta_z = beta[0], beta[1], beta[2]
     n = supersample
     spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
     inv_samples = 1.0 / (n * n)
-    for j in numba.prange(height):
-        for i in range(width):
-            r = 0.0
-            g = 0.0
-            b = 0.0
-            for sy in range(n):
-                for sx in range(n):
-                    x = i + (sx + 0.5) / n
-                    y = j + (sy + 0.5) / n
-                    if sampling_code == 0:
-                        cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
-                    else:
-                        cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(
-                            projection_code, x, y, width, height, focal
+    # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
+    # lookups stay in cache (the panorama's level 0 is far larger than any cache).
+    tiles_x = (width + _TILE - 1) // _TILE
+    tiles_y = (height + _TILE - 1) // _TILE
+    for tile in numba.prange(tiles_x * tiles_y):
+        tile_j = tile // tiles_x
+        tile_i = tile - tile_j * tiles_x
+        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+            for i in range(tile_i * _TILE, min(width, (tile_i + 1) * _TILE)):
+                r = 0.0
+                g = 0.0
+                b = 0.0
+                for sy in range(n):
+                    for sx in range(n):
+                        sr, sg, sb, doppler, ok = _sample(
+                            data, offsets, widths, heights, projection_code, i + (sx + 0.5) * spacing,
+                            j + (sy + 0.5) * spacing, width, height, focal, rot, beta_x, beta_y, beta_z, gamma,
+                            spacing, sampling_code, max_aniso,
                         )
-                    if not ok:
-                        continue
-                    ox, oy, oz = _rotate(rot, cx, cy, cz)
-                    # Observer frame → object frame: aberration.
-                    dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
-                    u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
-                    if sampling_code == 0:
-                        sr, sg, sb = sample_bilinear(data, offsets, widths, heights, u0, v0)
-                    else:
-                        # The sample's footprint (one sample spacing, 1/n pixel, each way) carried
-                        # through the orientation and the exact Jacobian of the aberration.
-                        ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
-                        bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
-                        ax, ay, az = rest_direction_differential_scalar(
-                            ox, oy, oz, dx, dy, dz, ax, ay, az, beta_x, beta_y, beta_z, gamma
-                        )
-                        bx, by, bz = rest_direction_differential_scalar(
-                            ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma
-                        )
-                        dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, width0, height0)
-                        dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, width0, height0)
-                        if sampling_code == 1:
-                            p = max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy)
-                            lod = 0.5 * math.log2(p) if p > 1.0 else 0.0
-                            sr, sg, sb = sample_trilinear(data, offsets, widths, heights, u0, v0, lod)
-                        else:
-                            sr, sg, sb = sample_anisotropic(
-                                data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso
-                            )
-                    if radiance_power != 0:
-                        # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
-                        doppler = doppler_factor_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
-                        factor = doppler**radiance_power
-                        sr *= factor
-                        sg *= factor
-                        sb *= factor
-                    r += sr
-                    g += sg
-                    b += sb
-            scale = exposure_scale * inv_samples
-            r *= scale
-            g *= scale
-            b *= scale
-            if not encode:
-                out_linear[j, i, 0] = r
-                out_linear[j, i, 1] = g
-                out_linear[j, i, 2] = b
-                continue
-            r, g, b = _tonemap(r, g, b, tonemap_code)
-            out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
-            out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
-            out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
+                        if not ok:
+                            continue
+                        if radiance_power != 0:
+                            # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
+                            factor = doppler**radiance_power
+                            sr *= factor
+                            sg *= factor
+                            sb *= factor
+                        r += sr
+                        g += sg
+                        b += sb
+                scale = exposure_scale * inv_samples
+                r *= scale
+                g *= scale
+                b *= scale
+                if not encode:
+                    out_linear[j, i, 0] = r
+                    out_linear[j, i, 1] = g
+                    out_linear[j, i, 2] = b
+                    continue
+                r, g, b = _tonemap(r, g, b, tonemap_code)
+                out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
+                out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
+                out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, error_model="numpy")
 def encode_kernel(linear, exposure_scale, tonemap_code, thresholds, start_codes, out_srgb):
     """Exposure, tone map and 8-bit sRGB encoding of a linear image (for images rendered linear first)."""
     height, width = linear.shape[0], linear.shape[1]
@@ -181,7 +158,7 @@ def encode_kernel(linear, exposure_scale, tonemap_code, thresholds, start_codes,
             out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _tonemap(r, g, b, tonemap_code):
     if tonemap_code == 1:
         # Reinhard's global operator on luminance, L/(1+L), applied as a common scale so hue stays.
@@ -192,3 +169,44 @@ def _tonemap(r, g, b, tonemap_code):
             g *= s
             b *= s
     return r, g, b
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sample(
+    data, offsets, widths, heights, projection_code, x, y, width, height, focal, rot,
+    beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+):
+    """One sample at image point (x, y): its filtered object-frame radiance (r, g, b), its Doppler
+    factor D and whether the camera sees anything there."""
+    if sampling_code == 0:
+        cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
+        ax = ay = az = bx = by = bz = 0.0
+    else:
+        cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
+    if not ok:
+        return 0.0, 0.0, 0.0, 1.0, False
+    ox, oy, oz = _rotate(rot, cx, cy, cz)
+    # Observer frame → object frame: aberration.
+    dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
+    doppler = doppler_factor_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
+    width0 = widths[0]
+    height0 = heights[0]
+    u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
+    if sampling_code == 0:
+        sr, sg, sb = sample_bilinear(data, offsets, widths, heights, u0, v0)
+        return sr, sg, sb, doppler, True
+    # The sample's footprint (one sample spacing each way) carried through the orientation and the
+    # exact Jacobian of the aberration, then into level-0 texels.
+    ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
+    bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
+    ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, beta_x, beta_y, beta_z, gamma)
+    bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma)
+    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, width0, height0)
+    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, width0, height0)
+    if sampling_code == 1:
+        p = max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy)
+        lod = 0.5 * math.log2(p) if p > 1.0 else 0.0
+        sr, sg, sb = sample_trilinear(data, offsets, widths, heights, u0, v0, lod)
+    else:
+        sr, sg, sb = sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso)
+    return sr, sg, sb, doppler, True

@@ -26,7 +26,7 @@ __all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "SAMPLIN
 SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _texel_index(offset, width, height, channels, i, j):
     # Over the pole: mirror the row and turn half a revolution in longitude.
     if j < 0:
@@ -47,7 +47,7 @@ def _texel_index(offset, width, height, channels, i, j):
     return offset + (j * width + i) * channels
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _bilinear_level(data, offset, width, height, u, v):
     """Bilinear RGB lookup in one level at that level's continuous texel coordinates (u, v)."""
     x = u - 0.5
@@ -58,10 +58,18 @@ def _bilinear_level(data, offset, width, height, u, v):
     fy = y - fy0
     i0 = int(fx0)
     j0 = int(fy0)
-    a = _texel_index(offset, width, height, 3, i0, j0)
-    b = _texel_index(offset, width, height, 3, i0 + 1, j0)
-    c = _texel_index(offset, width, height, 3, i0, j0 + 1)
-    d = _texel_index(offset, width, height, 3, i0 + 1, j0 + 1)
+    if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
+        # Inside: the four texels are two neighbours in two neighbouring rows.
+        a = offset + (j0 * width + i0) * 3
+        b = a + 3
+        c = a + width * 3
+        d = c + 3
+    else:
+        # At the seam or a pole: wrap and cross over per texel.
+        a = _texel_index(offset, width, height, 3, i0, j0)
+        b = _texel_index(offset, width, height, 3, i0 + 1, j0)
+        c = _texel_index(offset, width, height, 3, i0, j0 + 1)
+        d = _texel_index(offset, width, height, 3, i0 + 1, j0 + 1)
     w_a = (1.0 - fx) * (1.0 - fy)
     w_b = fx * (1.0 - fy)
     w_c = (1.0 - fx) * fy
@@ -72,31 +80,42 @@ def _bilinear_level(data, offset, width, height, u, v):
     return r, g, bl
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sample_bilinear(data, offsets, widths, heights, u0, v0):
     """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0)."""
     return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sample_trilinear(data, offsets, widths, heights, u0, v0, lod):
     """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
+    k, t, s0, s1 = _levels(offsets, widths, lod)
+    return _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _levels(offsets, widths, lod):
+    """Lower level k, blend t towards level k + 1, and the two levels' scales from level-0 texels."""
     top = len(offsets) - 1
     if lod <= 0.0:
-        return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+        return 0, 0.0, 1.0, 1.0
     if lod >= top:
         s = widths[top] / widths[0]
-        return _bilinear_level(data, offsets[top], widths[top], heights[top], u0 * s, v0 * s)
+        return top, 0.0, s, s
     k = int(lod)
-    t = lod - k
-    s0 = widths[k] / widths[0]
-    s1 = widths[k + 1] / widths[0]
+    return k, lod - k, widths[k] / widths[0], widths[k + 1] / widths[0]
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1):
     r0, g0, b0 = _bilinear_level(data, offsets[k], widths[k], heights[k], u0 * s0, v0 * s0)
+    if t == 0.0:
+        return r0, g0, b0
     r1, g1, b1 = _bilinear_level(data, offsets[k + 1], widths[k + 1], heights[k + 1], u0 * s1, v0 * s1)
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 
@@ -119,13 +138,14 @@ def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy,
         n = max_aniso
     if n < 1:
         n = 1
-    lod = math.log2(p_max / n)
+    # All taps share one level pair: find it once.
+    level, blend, s0, s1 = _levels(offsets, widths, math.log2(p_max / n))
     r = 0.0
     g = 0.0
     b = 0.0
     for k in range(n):
         t = (k + 0.5) / n - 0.5
-        rk, gk, bk = sample_trilinear(data, offsets, widths, heights, u0 + t * axis_u, v0 + t * axis_v, lod)
+        rk, gk, bk = _trilinear(data, offsets, widths, heights, u0 + t * axis_u, v0 + t * axis_v, level, blend, s0, s1)
         r += rk
         g += gk
         b += bk
