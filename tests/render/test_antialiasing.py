@@ -51,3 +51,25 @@ def test_filtered_render_matches_supersampled_far_better_than_bilinear(renders, 
 def test_anisotropic_beats_isotropic_trilinear(renders):
     """Isotropic mip filtering over-blurs where the footprint is elongated (near the panorama's poles)."""
     assert _error(renders["anisotropic"], renders["ss8"]) < _error(renders["trilinear"], renders["ss8"])
+
+
+
+#: Within 10° of a pole the filtered render's error against the supersampled reference must be at
+#: most this fraction of plain bilinear's there. Measured with footprints measured on the sphere:
+#: 0.37 (nadir), 0.46 (zenith); with footprints measured in raw equirect texels, which blur a "star"
+#: into the poles: 0.44 and 0.89.
+POLE_FILTERED_TO_BILINEAR_ERROR_RATIO = 0.6
+
+
+@pytest.mark.parametrize("pitch_deg", [-90.0, 90.0])
+def test_poles_are_not_blurred(summit, pitch_deg):
+    """Near a pole the equirect map stretches rings by 1/cos φ; the filter must not turn that into blur."""
+    kwargs = dict(beta=0.0, look_deg=(0.0, pitch_deg, 0.0), fov_deg=60.0, size=(160, 160), encoding="linear")
+    reference = terrell.render(summit, sampling="bilinear", supersample=8, **kwargs)
+    y, x = np.mgrid[0:160, 0:160] + 0.5
+    near_pole = np.hypot(x - 80, y - 80) < 27  # 10° of a 60° view of 160 px ≈ 27 px
+
+    def pole_error(sampling):
+        return float(np.abs(terrell.render(summit, sampling=sampling, **kwargs) - reference).mean(axis=-1)[near_pole].mean())
+
+    assert pole_error("anisotropic") < POLE_FILTERED_TO_BILINEAR_ERROR_RATIO * pole_error("bilinear")

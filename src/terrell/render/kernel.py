@@ -25,7 +25,7 @@ from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import camera_ray_differential_scalar, camera_ray_scalar
 from terrell.projections.equirect import direction_to_equirect_scalar
-from terrell.sampling.kernels import sample_anisotropic, sample_bilinear, sample_trilinear
+from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
 __all__ = ["render_kernel", "TONEMAP_CODES"]
 
@@ -203,10 +203,13 @@ def _sample(
     bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma)
     dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, width0, height0)
     dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, width0, height0)
+    cos_latitude = math.sqrt(dx * dx + dz * dz)
     if sampling_code == 1:
-        p = max(dudx * dudx + dvdx * dvdx, dudy * dudy + dvdy * dvdy)
-        lod = 0.5 * math.log2(p) if p > 1.0 else 0.0
+        p = max(footprint_length(dudx, dvdx, cos_latitude), footprint_length(dudy, dvdy, cos_latitude))
+        lod = math.log2(p) if p > 1.0 else 0.0
         sr, sg, sb = sample_trilinear(data, offsets, widths, heights, u0, v0, lod)
     else:
-        sr, sg, sb = sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso)
+        sr, sg, sb = sample_anisotropic(
+            data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
+        )
     return sr, sg, sb, doppler, True

@@ -10,8 +10,10 @@ Filters:
 * ``bilinear``: level 0 only (aliases when the map minifies);
 * ``trilinear``: isotropic mip filtering, level log2 of the footprint's longer axis;
 * ``anisotropic``: up to ``max_aniso`` trilinear taps along the footprint's longer axis at the level
-  of its shorter one, as in the EXT_texture_filter_anisotropic rule (the footprint is elongated in
-  longitude near the poles of the panorama, and wherever the camera projection stretches it).
+  of its shorter one, as in the EXT_texture_filter_anisotropic rule (wherever the camera projection
+  stretches the footprint). Footprint lengths are measured on the sphere: near the poles the equirect
+  map stretches rings by 1/cos φ, and measured in raw texels that stretch would call for more taps
+  than the cap and blur a "star" into each pole.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import math
 
 import numba
 
-__all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "SAMPLING_CODES"]
+__all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "footprint_length", "SAMPLING_CODES"]
 
 #: Integer codes of the filters inside compiled loops.
 SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
@@ -115,19 +117,40 @@ def _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1):
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def footprint_length(du, dv, cos_latitude):
+    """Length on the sphere, in level-0 texels of the equator, of a texel step (du, dv) at latitude φ.
+
+    A step of du texels along a ring spans cos φ · du equatorial texels of arc: the equirect map
+    samples a ring near a pole many times more densely than the photograph it was made from, so
+    those extra texels carry no finer detail to filter away (DESIGN.md §6 oracle 9's supersampled
+    reference agrees: see tests/render/test_antialiasing.py).
+    """
+    su = du * cos_latitude
+    return math.sqrt(su * su + dv * dv)
+
+
 @numba.njit(cache=True, error_model="numpy")
-def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, max_aniso):
+def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 
     ``N = min(ceil(P_max / P_min), max_aniso)`` trilinear taps spread evenly along the longer axis,
-    each at level log2(P_max / N).
+    each at level log2(P_max / N). The axis lengths P are measured on the sphere, in texels of the
+    equator (see :func:`footprint_length`), so the rings near the poles, which the equirect map
+    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have.
     """
-    px = math.sqrt(dudx * dudx + dvdx * dvdx)
-    py = math.sqrt(dudy * dudy + dvdy * dvdy)
+    px = footprint_length(dudx, dvdx, cos_latitude)
+    py = footprint_length(dudy, dvdy, cos_latitude)
     if px >= py:
         p_max, p_min, axis_u, axis_v = px, py, dudx, dvdx
     else:
         p_max, p_min, axis_u, axis_v = py, px, dudy, dvdy
+    # Taps never need to go round a ring more than once.
+    width0 = widths[0]
+    if axis_u > width0:
+        axis_u = width0
+    elif axis_u < -width0:
+        axis_u = -width0
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest.
         return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
