@@ -81,5 +81,7 @@ class MipPyramid:
         for k in range(1, self.levels):
             source = self.level(k - 1)
             target = self.level(k)
-            resized = cv2.resize(source, (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA)
-            target[...] = resized.reshape(target.shape)
+            # Straight into the level's slot of the buffer (no full-size temporary).
+            resized = cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
+            if resized is not target and not np.shares_memory(resized, target):
+                target[...] = resized.reshape(target.shape)

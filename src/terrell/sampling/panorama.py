@@ -55,21 +55,20 @@ class Panorama:
         pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3)
         level0 = pyramid.level(0)
         is_integer = np.issubdtype(arr.dtype, np.integer)
-        if encoding == "srgb" or (encoding == "auto" and is_integer):
+        srgb_decoded = encoding == "srgb" or (encoding == "auto" and is_integer)
+        if srgb_decoded:
             if arr.dtype == np.uint8:
-                np.take(srgb_decode_lut(8), arr, out=level0)
+                _decode_rows(srgb_decode_lut(8), arr, level0)
             elif arr.dtype == np.uint16:
-                np.take(srgb_decode_lut(16), arr, out=level0)
+                _decode_rows(srgb_decode_lut(16), arr, level0)
             else:
                 raise TypeError(f"sRGB-encoded panoramas must be uint8 or uint16, got {arr.dtype}")
         elif np.issubdtype(arr.dtype, np.floating) or is_integer:
             level0[...] = arr
         else:
             raise TypeError(f"a panorama must be a numeric array, got dtype {arr.dtype}")
-        if not np.all(np.isfinite(level0)):
-            raise InputError("the panorama contains NaN or infinite values")
-        if np.any(level0 < 0.0):
-            raise InputError("the panorama contains negative radiance")
+        if not srgb_decoded:
+            _check_radiance(level0)
         pyramid.build()
         self.pyramid = pyramid
 
@@ -128,3 +127,25 @@ def _find_cube_faces(directory: Path) -> tuple[CubeFaceOrder, list[Path]]:
     raise InputError(f"'{directory}' is a directory but does not hold six cube faces named {names}")
 
 
+
+
+#: Rows decoded or checked per step: bounds the temporaries (np.take widens indices to int64, and the
+#: checks make boolean arrays) to a few MiB instead of several times the panorama.
+_ROWS_PER_STEP = 64
+
+
+def _decode_rows(lut: NDArray[np.float32], codes: NDArray, out: NDArray[np.float32]) -> None:
+    """out = lut[codes], a block of rows at a time."""
+    for start in range(0, codes.shape[0], _ROWS_PER_STEP):
+        rows = slice(start, start + _ROWS_PER_STEP)
+        np.take(lut, codes[rows], out=out[rows])
+
+
+def _check_radiance(image: NDArray[np.float32]) -> None:
+    """Linear input must be finite and non-negative (decoded sRGB always is)."""
+    for start in range(0, image.shape[0], _ROWS_PER_STEP):
+        block = image[start : start + _ROWS_PER_STEP]
+        if not np.all(np.isfinite(block)):
+            raise InputError("the panorama contains NaN or infinite values")
+        if np.any(block < 0.0):
+            raise InputError("the panorama contains negative radiance")
