@@ -3,6 +3,7 @@
 Never imports image code; colour-science is a build-time source and a test reference only.
 """
 
+from terrell.colour.cmf import cmf, cmf_table, cumulative_cmf, spectrum_to_xyz
 from terrell.colour.spaces import (
     BRADFORD_MATRIX,
     D65_WHITE_XY,
@@ -28,4 +29,8 @@ __all__ = [
     "luminance",
     "rgb_to_linear_srgb_matrix",
     "rgb_to_xyz_matrix",
+    "cmf",
+    "cmf_table",
+    "cumulative_cmf",
+    "spectrum_to_xyz",
 ]
