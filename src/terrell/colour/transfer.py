@@ -10,7 +10,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb_encode_scalar", "srgb8_tables", "srgb8_encode_scalar", "SRGB8_TABLE_BINS"]
+__all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb8_tables", "srgb8_encode_scalar", "SRGB8_TABLE_BINS"]
 
 #: Linear-segment threshold of the encoded value and the matching linear value (IEC 61966-2-1).
 _ENCODED_KNEE = 0.04045
@@ -74,15 +74,3 @@ def srgb8_encode_scalar(linear, thresholds, start_codes):
     if linear >= thresholds[code]:
         code += 1
     return code
-
-
-@numba.njit(cache=True, error_model="numpy")
-def srgb_encode_scalar(linear):
-    """One linear value → sRGB-encoded value in [0, 1] (clipped), for compiled loops."""
-    if linear <= _LINEAR_KNEE:
-        if linear <= 0.0:
-            return 0.0
-        return 12.92 * linear
-    if linear >= 1.0:
-        return 1.0
-    return 1.055 * linear ** (1.0 / 2.4) - 0.055

@@ -54,14 +54,11 @@ def _rotate(rot, x, y, z):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _texel_derivative(dx, dy, dz, ex, ey, ez, width0, height0):
+def _texel_derivative(dx, dy, dz, ex, ey, ez, cos_latitude, width0, height0):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
-    rho_sq = dx * dx + dz * dz
-    if rho_sq < _MIN_COS_LATITUDE * _MIN_COS_LATITUDE:
-        rho_sq = _MIN_COS_LATITUDE * _MIN_COS_LATITUDE
     # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π.
-    du = width0 / (2.0 * math.pi) * (dz * ex - dx * ez) / rho_sq
-    dv = -height0 / math.pi * ey / math.sqrt(rho_sq)
+    du = width0 / (2.0 * math.pi) * (dz * ex - dx * ez) / (cos_latitude * cos_latitude)
+    dv = -height0 / math.pi * ey / cos_latitude
     return du, dv
 
 
@@ -201,9 +198,10 @@ def _sample(
     bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
     ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, beta_x, beta_y, beta_z, gamma)
     bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma)
-    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, width0, height0)
-    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, width0, height0)
-    cos_latitude = math.sqrt(dx * dx + dz * dz)
+    # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
+    cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
+    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, cos_latitude, width0, height0)
+    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, cos_latitude, width0, height0)
     if sampling_code == 1:
         p = max(footprint_length(dudx, dvdx, cos_latitude), footprint_length(dudy, dvdy, cos_latitude))
         lod = math.log2(p) if p > 1.0 else 0.0
