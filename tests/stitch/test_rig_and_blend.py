@@ -67,9 +67,40 @@ def test_stitch_reproduces_panorama(stitched, source):
     reference = cv2.resize(source, (2 * PANO_H, PANO_H), interpolation=cv2.INTER_AREA)
     seen = coverage > 0
     psnr = _psnr(panorama[seen], reference[seen])
-    # Measured 37.9 dB (linear values, peak 1; 37.6 dB sRGB-encoded): the views are filtered once by the renderer and again
-    # bilinearly here, so the stitch is a slightly blurred copy of the area-downscaled original.
-    assert psnr > 35.0, psnr
+    # Measured 38.9 dB (linear values, peak 1): the views are filtered once by the renderer and again
+    # here (about 1.6 camera pixels per texel), so the stitch is a slightly blurred copy of the
+    # area-downscaled original.
+    assert psnr > 36.0, psnr
+
+
+def test_coarse_stitch_is_filtered_not_aliased(rig_dir, source):
+    """A panorama far coarser than the photos (12.6 camera pixels per texel at the views' centres) is the
+    area average of what the cameras saw, not a point sample of it: the mip-filtered stitch stays close
+    to the area-downscaled original, where bilinear point samples of the same views are far off."""
+    rig = load_rig(rig_dir / "rig.toml")
+    height = 64
+    panorama, coverage = stitch_equirect(rig, height, exposure_compensation=False)
+    reference = cv2.resize(source, (2 * height, height), interpolation=cv2.INTER_AREA)
+    seen = coverage > 0
+    # Point samples: the bilinear lookup of each view at each texel's direction, with
+    # OpenCV's remap (independent of the stitcher), for the camera facing each direction.
+    width = 2 * height
+    d = equirect_to_direction((np.arange(width) + 0.5)[None, :], (np.arange(height) + 0.5)[:, None], width, height)
+    point = np.zeros_like(panorama)
+    for i, cam in enumerate(rig.cameras):
+        local = d @ cam.matrix
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = cam.focal_px * local[..., 0] / local[..., 2] + cam.cx
+            v = -cam.focal_px * local[..., 1] / local[..., 2] + cam.cy
+        facing = np.abs(np.angle(np.exp(1j * (np.arctan2(d[..., 0], d[..., 2]) - math.radians(YAWS[i]))))) <= math.radians(30)
+        image = read_image(rig_dir / f"cam{i}.exr")
+        sample = cv2.remap(image, (u - 0.5).astype(np.float32), (v - 0.5).astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        point[facing] = sample[facing]
+    filtered_psnr = _psnr(panorama[seen], reference[seen])
+    point_psnr = _psnr(point[seen], reference[seen])
+    # Measured 37.7 dB filtered, 24.0 dB point-sampled.
+    assert filtered_psnr > 36.0, filtered_psnr
+    assert filtered_psnr > point_psnr + 6.0, (filtered_psnr, point_psnr)
 
 
 def test_coverage_is_exactly_where_cameras_look(stitched):
@@ -106,8 +137,8 @@ def test_exposure_offset_leaves_no_seam(rig_dir, tmp_path):
     (tmp_path / "even.toml").write_text(_rig_text(even))
     (tmp_path / "bright.toml").write_text(_rig_text([cams[0], dict(cams[1], exposure_ev=1.0)]))
     (tmp_path / "unknown.toml").write_text(_rig_text(cams))
-    ref, cov = stitch_equirect(load_rig(tmp_path / "even.toml"), 256)
-    out, cov2 = stitch_equirect(load_rig(tmp_path / "bright.toml"), 256)
+    ref, cov = stitch_equirect(load_rig(tmp_path / "even.toml"), 256, exposure_compensation=False)
+    out, cov2 = stitch_equirect(load_rig(tmp_path / "bright.toml"), 256, exposure_compensation=False)
     np.testing.assert_array_equal(cov, cov2)
     np.testing.assert_allclose(out, ref, rtol=1e-5, atol=1e-7)
 
@@ -118,13 +149,13 @@ def test_exposure_offset_leaves_no_seam(rig_dir, tmp_path):
     cols = np.nonzero(cov[row] > 0)[0]
     ratio_ok = (out[row, cols] @ luma) / (ref[row, cols] @ luma)
     assert np.max(np.abs(ratio_ok - 1.0)) < 1e-4
-    wrong, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256)
+    wrong, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, exposure_compensation=False)
     ratio_bad = (wrong[row, cols] @ luma) / (ref[row, cols] @ luma)
     assert ratio_bad.min() < 1.01 and ratio_bad.max() > 1.99
     # Feathered: a ramp over the 30° overlap (measured largest step 0.078 per texel), where the
     # unfeathered blend jumps at the border of camera 1 (average of 1 and 2 → a step of ≥ 0.5).
     assert np.max(np.abs(np.diff(ratio_bad))) < 0.15
-    hard, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, feather=False)
+    hard, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, feather=False, exposure_compensation=False)
     ratio_hard = (hard[row, cols] @ luma) / (ref[row, cols] @ luma)
     assert np.max(np.abs(np.diff(ratio_hard))) > 0.45
 

@@ -53,7 +53,6 @@ class Recording:
         self.frame_numbers = numbers
         self._cache: OrderedDict[int, object] = OrderedDict()
         self._video = None
-        self._video_next = 0
 
     @property
     def length_m(self) -> float:
@@ -128,22 +127,8 @@ class Recording:
 
     def _video_frame(self, number: int) -> NDArray[np.uint8]:
         """Frame ``number`` of the video (sRGB uint8), decoding forwards (restarting if asked back)."""
-        import imageio_ffmpeg
+        from terrell.film.video import VideoFrameReader
 
-        if self._video is None or number < self._video_next:
-            if self._video is not None:
-                self._video.close()
-            self._video = imageio_ffmpeg.read_frames(str(self.source.path))
-            meta = next(self._video)
-            self._size = meta["size"]
-            self._video_next = 0
-        width, height = self._size
-        frame = None
-        while self._video_next <= number:
-            try:
-                data = next(self._video)
-            except StopIteration:
-                raise InputError(f"'{self.source.path}': the video ends before frame {number}") from None
-            self._video_next += 1
-            frame = data
-        return np.frombuffer(frame, dtype=np.uint8).reshape(height, width, 3).copy()
+        if self._video is None:
+            self._video = VideoFrameReader(self.source.path)
+        return self._video.frame(number)

@@ -63,6 +63,7 @@ from terrell.io.atomic import atomic_path
 __all__ = [
     "X264_PRESETS",
     "Mp4Writer",
+    "VideoFrameReader",
     "inject_spherical_metadata",
     "read_spherical_metadata",
     "read_video_info",
@@ -546,6 +547,63 @@ def read_video_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         "height": height,
         "duration_s": float(sum(durations) * time_base),
     }
+
+
+class VideoFrameReader:
+    """Frames of a video file by number, decoded forwards (8-bit sRGB RGB, as ffmpeg gives them).
+
+    Films and stitched rig recordings only move forwards, so frames are decoded in order from the last
+    one asked for; asking for an earlier frame restarts decoding from the start of the file.
+    ``close()`` (or the ``with`` block) stops ffmpeg.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        self._frames = None
+        self._next = 0
+        self._size: tuple[int, int] = (0, 0)
+
+    def frame(self, number: int) -> np.ndarray:
+        """Frame ``number`` (from 0) as an (H, W, 3) uint8 array (a copy)."""
+        import imageio_ffmpeg
+
+        if isinstance(number, bool) or not isinstance(number, numbers.Integral) or number < 0:
+            raise ValueError(f"frame number must be an integer >= 0, got {number!r}")
+        if self._frames is None or number < self._next:
+            self.close()
+            if not self.path.is_file():
+                raise InputError(f"cannot read video '{self.path}': no such file")
+            try:
+                self._frames = imageio_ffmpeg.read_frames(str(self.path))
+                meta = next(self._frames)
+            except (OSError, RuntimeError, StopIteration) as exc:
+                self._frames = None
+                raise InputError(f"cannot read video '{self.path}': {' '.join(str(exc).split())[:300]}") from None
+            self._size = tuple(meta["size"])  # (width, height)
+            self._next = 0
+        data = None
+        while self._next <= number:
+            try:
+                data = next(self._frames)
+            except StopIteration:
+                self.close()
+                raise InputError(f"'{self.path}': the video ends before frame {number}") from None
+            self._next += 1
+        width, height = self._size
+        return np.frombuffer(data, dtype=np.uint8).reshape(height, width, 3).copy()
+
+    def close(self) -> None:
+        """Stop the decoder (a later :meth:`frame` starts it again)."""
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+        self._next = 0
+
+    def __enter__(self) -> "VideoFrameReader":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 # --- ISO base media file format boxes ---------------------------------------------------------------

@@ -1,12 +1,13 @@
 """Stitching a rotation-only rig into an equirect panorama, with feathered blending.
 
 Every output texel's direction d (:func:`terrell.projections.equirect.equirect_to_direction`, pixel
-centres at +0.5) is looked up in every camera: the camera-space direction is Rᵀd, it is in front of the
-camera if its z > 0, and it projects to the image point (u, v) with the pinhole + radial distortion
-model of :mod:`terrell.stitch.rig` (terrell's pixel convention: continuous coordinates from the image
-corner, pixel centres at +0.5, so an undistorted camera with the default principal point is the exact
-inverse of terrell's ``perspective`` projection). The image is sampled bilinearly (``cv2.remap`` at
-(u − 0.5, v − 0.5), borders replicated; OpenCV quantises the bilinear weights to 1/32 pixel).
+centres at +0.5) is looked up in every camera by one compiled loop (:mod:`terrell.stitch.kernel`):
+the camera-space direction Rᵀd is projected with the pinhole + radial distortion model of
+:mod:`terrell.stitch.rig` (terrell's pixel convention: continuous coordinates from the image corner,
+pixel centres at +0.5, so an undistorted camera with the default principal point is the exact inverse
+of terrell's ``perspective`` projection), and the image is sampled trilinearly from its mip pyramid at
+the level the texel's footprint in the image asks for, so a panorama coarser than the photos does not
+alias.
 
 Blend: c(d) = Σ wᵢ·gᵢ·cᵢ(d) / Σ wᵢ with
 
@@ -21,28 +22,39 @@ Blend: c(d) = Σ wᵢ·gᵢ·cᵢ(d) / Σ wᵢ with
 Directions that no camera sees (Σ w = 0) get ``background`` and coverage 0. Coverage is min(1, Σ w):
 1 wherever some camera sees the direction at least one pixel inside its border (with ``feather=False``:
 anywhere inside), ramping to 0 at the edge of what the rig sees — an alpha for compositing.
+
+**Why an intermediate panorama** (rather than sampling the cameras while rendering): the renderer's
+anti-aliasing filters each output pixel's footprint over a mip pyramid of one equirect texture
+(:mod:`terrell.sampling`); the strongly minified view ahead at high β needs that prefiltering, which
+for raw cameras would mean a pyramid and a footprint transform per camera inside the hot loop, for
+every output pixel of every frame. Stitching once makes the blend, the exposure compensation and the
+coverage a one-off cost, gives the browser viewer one texture to upload, and lets every later stage
+(render, viewer, films, spectral colour) treat a rig exactly as a panorama. The price is one extra
+resampling, kept small by the automatic height (:func:`terrell.stitch.rig.auto_height`: about one
+texel per camera pixel at the cameras' centres) and by the trilinear filter here.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.io.images import read_image
-from terrell.projections.equirect import equirect_to_direction
-from terrell.stitch.rig import Rig, RigCamera
+from terrell.stitch.kernel import stitch_rows
+from terrell.stitch.rig import Rig, RigCamera, auto_height
 
-__all__ = ["stitch_equirect", "estimate_exposure_gains"]
+__all__ = ["stitch_equirect", "estimate_exposure_gains", "camera_gains", "read_rig_images", "decode_video_frame"]
 
-#: Output texels processed at once (bounds the temporary arrays to a few tens of MB per camera).
-_BLOCK_TEXELS = 1 << 18
+#: Output rows per call of the compiled loop (bounds nothing large: the loop writes into the result).
+_BLOCK_ROWS = 256
 
 #: Rec.709 luminance weights.
-_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float32)
+_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float64)
 
 #: Height of the panorama on which exposure gains are estimated, and the weight of the prior.
 _GAIN_HEIGHT = 128
@@ -51,13 +63,30 @@ _GAIN_PRIOR = 1e-3
 
 def stitch_equirect(
     rig: Rig,
-    height: int,
+    height: int | None = None,
     *,
-    feather: bool = True,
-    exposure_compensation: bool = False,
-    background: Sequence[float] = (0.0, 0.0, 0.0),
+    feather: bool | None = None,
+    exposure_compensation: bool | None = None,
+    background: Sequence[float] | None = None,
+    images: Sequence[NDArray[np.float32]] | None = None,
+    gains: Sequence[float] | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Stitch the rig's images into an equirect panorama of ``height``×``2·height`` texels.
+
+    Parameters
+    ----------
+    rig : Rig
+        The cameras; its ``[stitch]`` settings give every option left as None.
+    height : int, optional
+        Panorama height in texels; None: the rig's, else :func:`terrell.stitch.rig.auto_height`.
+    feather, exposure_compensation, background : optional
+        Blend settings (module docstring); None: the rig's.
+    images : sequence of (H, W, 3) float32 arrays, optional
+        Linear images to use instead of reading the rig's files (one per camera, the rig's sizes):
+        a frame of a video rig (:func:`read_rig_images`).
+    gains : sequence of float, optional
+        Per-camera multipliers to use as they are (instead of 2^(−EV) and the estimated compensation),
+        e.g. :func:`camera_gains` measured once for all frames of a film.
 
     Returns
     -------
@@ -72,37 +101,39 @@ def stitch_equirect(
     InputError
         If an image cannot be read or its size differs from the rig's.
     ValueError
-        For a bad ``height`` or ``background``.
+        For a bad ``height``, ``background``, ``images`` or ``gains``.
     """
-    if isinstance(height, bool) or int(height) != height or height <= 0:
-        raise ValueError(f"height must be a positive integer, got {height!r}")
-    height = int(height)
-    bg = np.asarray(background, dtype=np.float32)
-    if bg.shape != (3,) or not np.all(np.isfinite(bg)):
-        raise ValueError(f"background must be three finite numbers (linear RGB), got {background!r}")
     if not rig.cameras:
         raise ValueError("the rig has no cameras")
-    images = [_load_image(cam) for cam in rig.cameras]
-    gains = np.array([2.0 ** (-cam.exposure_ev) for cam in rig.cameras])
-    if exposure_compensation:
-        gains = gains * estimate_exposure_gains(rig, images, gains, feather=feather)
+    settings = rig.stitch
+    if height is None:
+        height = settings.height if settings.height is not None else auto_height(rig)
+    if isinstance(height, bool) or not isinstance(height, (int, np.integer)) or height <= 0:
+        raise ValueError(f"height must be a positive integer, got {height!r}")
+    height = int(height)
+    feather = settings.feather if feather is None else bool(feather)
+    compensate = settings.exposure_compensation if exposure_compensation is None else bool(exposure_compensation)
+    bg = np.asarray(settings.background if background is None else background, dtype=np.float32)
+    if bg.shape != (3,) or not np.all(np.isfinite(bg)):
+        raise ValueError(f"background must be three finite numbers (linear RGB), got {background!r}")
+    images = read_rig_images(rig) if images is None else _check_images(rig, images)
+    if gains is None:
+        gains_arr = camera_gains(rig, images, exposure_compensation=compensate, feather=feather)
+    else:
+        gains_arr = np.asarray(gains, dtype=np.float64)
+        if gains_arr.shape != (len(rig.cameras),) or not np.all(np.isfinite(gains_arr)) or np.any(gains_arr < 0):
+            raise ValueError(f"gains must be {len(rig.cameras)} finite numbers >= 0, got {gains!r}")
+    return _stitch(rig, images, height, feather, gains_arr, bg)
 
-    width = 2 * height
-    panorama = np.empty((height, width, 3), dtype=np.float32)
-    coverage = np.empty((height, width), dtype=np.float32)
-    for r0, r1, samples in _blocks(rig, images, height, feather):
-        num = np.zeros((r1 - r0, width, 3), dtype=np.float32)
-        den = np.zeros((r1 - r0, width), dtype=np.float32)
-        for i, (w, colour) in samples:
-            num += (w * np.float32(gains[i]))[..., None] * colour
-            den += w
-        seen = den > 0.0
-        block = np.empty_like(num)
-        block[:] = bg
-        block[seen] = num[seen] / den[seen][:, None]
-        panorama[r0:r1] = block
-        coverage[r0:r1] = np.minimum(den, 1.0)
-    return panorama, coverage
+
+def camera_gains(
+    rig: Rig, images: Sequence[NDArray[np.float32]], *, exposure_compensation: bool = True, feather: bool = True
+) -> NDArray[np.float64]:
+    """Per-camera multipliers: 2^(−EV) of the rig file, times the estimated compensation if asked."""
+    gains = np.array([2.0 ** (-cam.exposure_ev) for cam in rig.cameras])
+    if exposure_compensation and len(rig.cameras) > 1:
+        gains = gains * estimate_exposure_gains(rig, images, gains, feather=feather)
+    return gains
 
 
 def estimate_exposure_gains(
@@ -116,41 +147,76 @@ def estimate_exposure_gains(
     """
     n = len(rig.cameras)
     height = _GAIN_HEIGHT
-    sums = np.zeros((n, n))  # sums[i, j]: Σ over overlap(i, j) of luminance of camera i
-    counts = np.zeros((n, n))  # solid-angle weight of overlap(i, j)
-    for r0, r1, samples in _blocks(rig, images, height, feather):
-        y = np.arange(r0, r1) + 0.5
-        area = np.cos(0.5 * np.pi - np.pi * y / height)[:, None]
-        seen = {i: (w > 0.0, colour @ _LUMA * gains[i]) for i, (w, colour) in samples}
-        for i in seen:
-            for j in seen:
-                if i == j:
-                    continue
-                both = seen[i][0] & seen[j][0]
-                if np.any(both):
-                    a = np.broadcast_to(area, both.shape)[both]
-                    sums[i, j] += float(np.sum(a * seen[i][1][both]))
-                    counts[i, j] += float(np.sum(a))
-    total = counts.sum()
+    y = np.arange(height) + 0.5
+    area = np.broadcast_to(np.cos(0.5 * np.pi - np.pi * y / height)[:, None], (height, 2 * height))
+    # Each camera on its own: where it sees, and its luminance there (gain applied).
+    seen, luminance = [], []
+    for i in range(n):
+        single = Rig((rig.cameras[i],), rig.stitch)
+        colour, cover = _stitch(single, [images[i]], height, feather, np.array([gains[i]]), np.zeros(3, np.float32))
+        seen.append(cover > 0.0)
+        luminance.append(colour.astype(np.float64) @ _LUMA)
+    total = 0.0
     matrix = _GAIN_PRIOR * np.eye(n)
     rhs = np.zeros(n)
     tiny = 1e-12
+    pairs = []
     for i in range(n):
         for j in range(i + 1, n):
-            if counts[i, j] <= 0.0 or sums[i, j] <= tiny or sums[j, i] <= tiny:
+            both = seen[i] & seen[j]
+            if not np.any(both):
                 continue
-            weight = counts[i, j] / total
-            diff = np.log2(sums[i, j]) - np.log2(sums[j, i])  # L_ij − L_ji (same count cancels)
-            # residual a_i − a_j + diff
-            matrix[i, i] += weight
-            matrix[j, j] += weight
-            matrix[i, j] -= weight
-            matrix[j, i] -= weight
-            rhs[i] -= weight * diff
-            rhs[j] += weight * diff
+            a = area[both]
+            count = float(np.sum(a))
+            sum_i = float(np.sum(a * luminance[i][both]))
+            sum_j = float(np.sum(a * luminance[j][both]))
+            if count <= 0.0 or sum_i <= tiny or sum_j <= tiny:
+                continue
+            pairs.append((i, j, count, np.log2(sum_i) - np.log2(sum_j)))  # L_ij − L_ji (same count cancels)
+            total += count
+    for i, j, count, diff in pairs:
+        weight = count / total
+        # residual a_i − a_j + diff
+        matrix[i, i] += weight
+        matrix[j, j] += weight
+        matrix[i, j] -= weight
+        matrix[j, i] -= weight
+        rhs[i] -= weight * diff
+        rhs[j] += weight * diff
     log_gain = np.linalg.solve(matrix, rhs)
     log_gain -= log_gain.mean()
     return 2.0**log_gain
+
+
+def read_rig_images(rig: Rig, frame: int = 0) -> list[NDArray[np.float32]]:
+    """The rig's images in linear light: the files of a still rig, or frame ``frame`` (+ each camera's
+    ``frame_offset``) of a video rig.
+
+    Raises
+    ------
+    InputError
+        An unreadable file, a size that differs from the rig's, or a video shorter than the frame.
+    """
+    if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)) or frame < 0:
+        raise ValueError(f"frame must be an integer >= 0, got {frame!r}")
+    if not rig.is_video:
+        return [_load_image(cam) for cam in rig.cameras]
+    from terrell.film.video import VideoFrameReader
+
+    out = []
+    for cam in rig.cameras:
+        with VideoFrameReader(cam.image_path) as reader:
+            out.append(decode_video_frame(cam, reader.frame(int(frame) + cam.frame_offset)))
+    return out
+
+
+def decode_video_frame(cam: RigCamera, frame: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """A camera's 8-bit sRGB video frame in linear light, its size checked against the rig's."""
+    if frame.shape[:2] != (cam.height, cam.width):
+        raise InputError(
+            f"'{cam.image_path}': expected {cam.width}x{cam.height} frames as the rig says, got {frame.shape[1]}x{frame.shape[0]}"
+        )
+    return srgb_decode_lut(8)[frame]
 
 
 # --------------------------------------------------------------------------------------------------
@@ -166,52 +232,66 @@ def _load_image(cam: RigCamera) -> NDArray[np.float32]:
     return image
 
 
-def _project(cam: RigCamera, directions: NDArray[np.float64], feather: bool) -> tuple[NDArray, NDArray, NDArray]:
-    """Image coordinates (u, v) (pixel centres at +0.5) and blend weight of world directions."""
-    local = directions @ cam.matrix  # (Rᵀ d) for row vectors d
-    z = local[..., 2]
-    front = z > 0.0
-    safe_z = np.where(front, z, 1.0)
-    x = local[..., 0] / safe_z
-    y = -local[..., 1] / safe_z  # image rows run downwards
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (cam.k1 + cam.k2 * r2)
-    monotonic = 1.0 + r2 * (3.0 * cam.k1 + 5.0 * cam.k2 * r2) > 0.0
-    u = cam.focal_px * x * radial + cam.cx
-    v = cam.focal_px * y * radial + cam.cy
-    inside = front & monotonic & (u >= 0.0) & (u <= cam.width) & (v >= 0.0) & (v <= cam.height)
-    if feather:
-        border = np.minimum(np.minimum(u, cam.width - u), np.minimum(v, cam.height - v))
-        weight = np.where(inside, border, 0.0)
-    else:
-        weight = inside.astype(np.float64)
-    u = np.where(inside, u, -1.0)
-    v = np.where(inside, v, -1.0)
-    return u, v, weight.astype(np.float32)
+def _check_images(rig: Rig, images: Sequence[NDArray]) -> list[NDArray[np.float32]]:
+    if len(images) != len(rig.cameras):
+        raise ValueError(f"expected {len(rig.cameras)} images (one per camera), got {len(images)}")
+    out = []
+    for i, (cam, image) in enumerate(zip(rig.cameras, images)):
+        arr = np.asarray(image, dtype=np.float32)
+        if arr.shape != (cam.height, cam.width, 3):
+            raise ValueError(f"images[{i}] must have shape {(cam.height, cam.width, 3)}, got {arr.shape}")
+        out.append(arr)
+    return out
 
 
-def _blocks(
-    rig: Rig, images: Sequence[NDArray[np.float32]], height: int, feather: bool
-) -> Iterator[tuple[int, int, list[tuple[int, tuple[NDArray[np.float32], NDArray[np.float32]]]]]]:
-    """Row blocks of the panorama: (r0, r1, [(camera index, (weight, sampled colour))...]) for seeing cameras."""
-    width = 2 * height
-    rows = max(1, _BLOCK_TEXELS // width)
-    x = np.arange(width) + 0.5
-    for r0 in range(0, height, rows):
-        r1 = min(height, r0 + rows)
-        y = np.arange(r0, r1) + 0.5
-        directions = equirect_to_direction(x[None, :], y[:, None], width, height)
-        samples = []
-        for i, (cam, image) in enumerate(zip(rig.cameras, images)):
-            u, v, w = _project(cam, directions, feather)
-            if not np.any(w > 0.0):
-                continue
-            colour = cv2.remap(
-                image,
-                (u - 0.5).astype(np.float32),
-                (v - 0.5).astype(np.float32),
-                interpolation=cv2.INTER_LINEAR,
-                borderMode=cv2.BORDER_REPLICATE,
-            )
-            samples.append((i, (w, colour)))
-        yield r0, r1, samples
+def _pyramids(images: Sequence[NDArray[np.float32]]):
+    """Every camera's mip pyramid (area-averaged halvings) in one flat buffer with offset tables."""
+    levels_per_camera = []
+    for image in images:
+        level = np.ascontiguousarray(image, dtype=np.float32)
+        chain = [level]
+        while level.shape[0] > 1 or level.shape[1] > 1:
+            h, w = max(1, level.shape[0] // 2), max(1, level.shape[1] // 2)
+            # Linear light, area weights: a box filter, exact also for odd sizes.
+            level = cv2.resize(level, (w, h), interpolation=cv2.INTER_AREA)
+            if level.ndim == 2:  # OpenCV drops the channel axis of 1-pixel-wide results
+                level = level.reshape(h, w, 3)
+            chain.append(np.ascontiguousarray(level))
+        levels_per_camera.append(chain)
+    n = len(images)
+    most = max(len(chain) for chain in levels_per_camera)
+    offsets = np.zeros((n, most), dtype=np.int64)
+    widths = np.ones((n, most), dtype=np.int64)
+    heights = np.ones((n, most), dtype=np.int64)
+    counts = np.array([len(chain) for chain in levels_per_camera], dtype=np.int64)
+    total = 0
+    for i, chain in enumerate(levels_per_camera):
+        for k, level in enumerate(chain):
+            offsets[i, k] = total
+            heights[i, k], widths[i, k] = level.shape[:2]
+            total += level.size
+    data = np.empty(total, dtype=np.float32)
+    for i, chain in enumerate(levels_per_camera):
+        for k, level in enumerate(chain):
+            data[offsets[i, k] : offsets[i, k] + level.size] = level.ravel()
+    return data, offsets, widths, heights, counts
+
+
+def _stitch(rig, images, height, feather, gains, background):
+    """Run the compiled loop over row blocks."""
+    data, offsets, widths, heights, counts = _pyramids(images)
+    rotations = np.array([cam.matrix for cam in rig.cameras], dtype=np.float64)
+    intrinsics = np.array(
+        [[cam.focal_px, cam.cx, cam.cy, cam.k1, cam.k2, cam.width, cam.height] for cam in rig.cameras], dtype=np.float64
+    )
+    panorama = np.empty((height, 2 * height, 3), dtype=np.float32)
+    coverage = np.empty((height, 2 * height), dtype=np.float32)
+    bg = np.asarray(background, dtype=np.float32)
+    gains = np.asarray(gains, dtype=np.float64)
+    for r0 in range(0, height, _BLOCK_ROWS):
+        r1 = min(height, r0 + _BLOCK_ROWS)
+        stitch_rows(
+            r0, r1, height, rotations, intrinsics, bool(feather), data, offsets, widths, heights, counts, gains, bg,
+            panorama[r0:r1], coverage[r0:r1],
+        )  # fmt: skip
+    return panorama, coverage

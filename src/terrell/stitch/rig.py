@@ -3,8 +3,16 @@
 A rig is a set of cameras that share one centre of projection (the cameras only rotate, so their
 images can be stitched into one panorama without parallax). The rig file is TOML::
 
+    [stitch]                 # optional: how the rig becomes a panorama (all keys optional)
+    height = 2048            # panorama height in texels (width 2·height); default: automatic
+    exposure_compensation = true   # match the cameras' brightness in their overlaps (default true)
+    feather = true           # blend by distance to each image's border (default true)
+    background = [0.0, 0.0, 0.0]   # linear RGB of directions no camera sees (default black)
+
     [[cameras]]
-    image = "front.exr"      # relative to the rig file
+    image = "front.exr"      # relative to the rig file ...
+    # video = "front.mp4"    # ... or a video (exactly one of the two); frame n of every video is
+    # frame_offset = 0       # one instant, or frame n + frame_offset of this one (synchronisation)
     focal_px = 256.0         # focal length in pixels ...
     # fov_deg = 90.0         # ... or the horizontal field of view (exactly one of the two)
     cx = 256.0               # principal point (optional, default: the image centre)
@@ -16,6 +24,14 @@ images can be stitched into one panorama without parallax). The rig file is TOML
     roll_deg = 0.0
     # rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # ... or the camera-to-world matrix
     exposure_ev = 0.0        # how many stops brighter than the reference this image was exposed
+
+**Automatic height**: ⌈π·f⌉ rounded up to even, f the longest focal length in pixels (the cameras'
+centres are then sampled about one pixel per texel: a camera's pixels subtend 1/f radians there, a
+texel π/height), at most :data:`AUTO_HEIGHT_LIMIT`.
+
+**Video rigs**: with ``video`` the cameras are synchronised videos taken while the rig moved (a film
+source, :mod:`terrell.film`); all must have the same frame rate. Used as one panorama, a video rig
+gives the instant of frame 0 (``terrell stitch --frame`` picks another).
 
 **Pixel convention** (terrell's, as in :mod:`terrell.projections.camera`): the image plane's
 continuous coordinates run from (0, 0) at the top-left *corner* of the image to (W, H) at the
@@ -52,7 +68,7 @@ from terrell.io.atomic import atomic_path
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.projections.camera import orientation_matrix
 
-__all__ = ["Rig", "RigCamera", "load_rig", "write_rig"]
+__all__ = ["Rig", "RigCamera", "StitchSettings", "load_rig", "write_rig", "auto_height", "VIDEO_EXTENSIONS", "AUTO_HEIGHT_LIMIT"]
 
 #: Largest |k1|, |k2| accepted: beyond this the radial model is meaningless for any real lens.
 MAX_ABS_DISTORTION = 10.0
@@ -60,8 +76,19 @@ MAX_ABS_DISTORTION = 10.0
 #: Tolerance of the orthonormality check of a rotation matrix (max |RᵀR − I| and |det R − 1|).
 ROTATION_TOLERANCE = 1e-6
 
+#: Largest automatic panorama height (texels): 4096 × 8192 float32 RGB is 400 MB before its mip pyramid.
+AUTO_HEIGHT_LIMIT = 4096
+
+#: Largest panorama height a rig file may ask for.
+MAX_STITCH_HEIGHT = 16384
+
+#: Files taken as videos (decoded by the ffmpeg of imageio-ffmpeg).
+VIDEO_EXTENSIONS = (".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi")
+
+_STITCH_KEYS = frozenset({"height", "exposure_compensation", "feather", "background"})
+
 _CAMERA_KEYS = frozenset(
-    {"image", "focal_px", "fov_deg", "cx", "cy", "k1", "k2", "yaw_deg", "pitch_deg", "roll_deg", "rotation", "exposure_ev"}
+    {"image", "video", "frame_offset", "focal_px", "fov_deg", "cx", "cy", "k1", "k2", "yaw_deg", "pitch_deg", "roll_deg", "rotation", "exposure_ev"}
 )
 
 
@@ -83,6 +110,8 @@ class RigCamera:
     k2: float
     rotation: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
     exposure_ev: float
+    is_video: bool = False
+    frame_offset: int = 0
 
     @property
     def matrix(self) -> NDArray[np.float64]:
@@ -91,10 +120,34 @@ class RigCamera:
 
 
 @dataclass(frozen=True)
+class StitchSettings:
+    """How a rig becomes a panorama (the optional ``[stitch]`` table; ``height=None``: automatic)."""
+
+    height: int | None = None
+    exposure_compensation: bool = True
+    feather: bool = True
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Rig:
-    """A rotation-only rig: cameras sharing one centre of projection."""
+    """A rotation-only rig: cameras sharing one centre of projection, and its stitch settings."""
 
     cameras: tuple[RigCamera, ...]
+    stitch: StitchSettings = StitchSettings()
+
+    @property
+    def is_video(self) -> bool:
+        """Whether the cameras are videos (all or none are: :func:`load_rig` checks)."""
+        return bool(self.cameras) and self.cameras[0].is_video
+
+
+def auto_height(rig: Rig) -> int:
+    """The automatic panorama height of ``rig``: ⌈π·f_max⌉ rounded up to even, at most AUTO_HEIGHT_LIMIT."""
+    focal = max(cam.focal_px for cam in rig.cameras)
+    height = math.ceil(math.pi * focal)
+    height += height % 2
+    return int(min(AUTO_HEIGHT_LIMIT, max(2, height)))
 
 
 def load_rig(path: str | os.PathLike[str]) -> Rig:
@@ -118,14 +171,24 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"'{file}': expected valid TOML, got {' '.join(str(exc).split())}") from None
 
-    extra = sorted(set(data) - {"cameras"})
+    extra = sorted(set(data) - {"cameras", "stitch"})
     if extra:
-        raise InputError(f"'{file}': [{extra[0]}] expected only the key 'cameras', got unknown key {extra[0]!r}")
+        raise InputError(f"'{file}': [{extra[0]}] expected only [stitch] and [[cameras]], got unknown key {extra[0]!r}")
     cameras = data.get("cameras")
     if not isinstance(cameras, list) or not cameras or not all(isinstance(c, dict) for c in cameras):
         raise InputError(f"'{file}': [cameras] expected a non-empty array of tables [[cameras]], got {_show(cameras)}")
+    settings = _parse_stitch(file, data.get("stitch", {}))
     base = file.parent
-    return Rig(tuple(_parse_camera(file, base, i, entry) for i, entry in enumerate(cameras)))
+    parsed = tuple(_parse_camera(file, base, i, entry) for i, entry in enumerate(cameras))
+    kinds = {cam.is_video for cam in parsed}
+    if len(kinds) > 1:
+        first_video = next(i for i, cam in enumerate(parsed) if cam.is_video)
+        raise InputError(
+            f"'{file}': [cameras[{first_video}].video] expected every camera to be a still image or every camera a video, got both"
+        )
+    if parsed[0].is_video:
+        _check_video_rates(file, parsed)
+    return Rig(parsed, settings)
 
 
 def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
@@ -137,6 +200,19 @@ def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
     file = Path(path)
     base = file.absolute().parent
     lines = ["# terrell camera rig (rotation-only); pixel centres at +0.5, see terrell.stitch.rig", ""]
+    settings = rig.stitch
+    lines += ["[stitch]"]
+    if settings.height is None:
+        lines += ["# height = 2048  (not set: automatic, from the focal lengths)"]
+    else:
+        lines += [f"height = {int(settings.height)}"]
+    background = ", ".join(repr(float(v)) for v in settings.background)
+    lines += [
+        f"exposure_compensation = {str(bool(settings.exposure_compensation)).lower()}",
+        f"feather = {str(bool(settings.feather)).lower()}",
+        f"background = [{background}]",
+        "",
+    ]
     for cam in rig.cameras:
         image = Path(cam.image_path)
         try:
@@ -144,9 +220,12 @@ def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
         except ValueError:  # other drive on Windows
             shown = str(image.absolute())
         rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in cam.rotation)
+        lines += ["[[cameras]]"]
+        if cam.is_video:
+            lines += [f"video = {_toml_string(Path(shown).as_posix())}", f"frame_offset = {int(cam.frame_offset)}"]
+        else:
+            lines += [f"image = {_toml_string(Path(shown).as_posix())}"]
         lines += [
-            "[[cameras]]",
-            f"image = {_toml_string(Path(shown).as_posix())}",
             f"focal_px = {float(cam.focal_px)!r}",
             f"cx = {float(cam.cx)!r}",
             f"cy = {float(cam.cy)!r}",
@@ -219,11 +298,26 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
         raise InputError(
             f"'{file}': [{where}.{unknown[0]}] expected one of {', '.join(sorted(_CAMERA_KEYS))}, got unknown key {unknown[0]!r}"
         )
-    image_value = entry.get("image")
+    if "image" in entry and "video" in entry:
+        raise InputError(f"'{file}': [{where}.video] expected either image or video, got both")
+    is_video = "video" in entry
+    key = "video" if is_video else "image"
+    image_value = entry.get(key)
     if not isinstance(image_value, str) or not image_value:
-        raise InputError(f"'{file}': [{where}.image] expected an image file name, got {_show(image_value)}")
-    image = (base / image_value).resolve()
-    width, height = _image_size(file, where, image, image_value)
+        raise InputError(f"'{file}': [{where}.{key}] expected {'a video' if is_video else 'an image'} file name, got {_show(image_value)}")
+    image = (base / image_value).expanduser().resolve()
+    if is_video:
+        width, height = _video_size(file, where, image, image_value)
+    else:
+        width, height = _image_size(file, where, image, image_value)
+    frame_offset = 0
+    if "frame_offset" in entry:
+        value = entry["frame_offset"]
+        if not is_video:
+            raise InputError(f"'{file}': [{where}.frame_offset] expected no frame_offset for a still image, got {_show(value)}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise InputError(f"'{file}': [{where}.frame_offset] expected an integer number of frames >= 0, got {_show(value)}")
+        frame_offset = value
 
     if "focal_px" in entry and "fov_deg" in entry:
         raise InputError(f"'{file}': [{where}.fov_deg] expected either focal_px or fov_deg, got both")
@@ -275,6 +369,65 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
         k2=ks[1],
         rotation=tuple(tuple(float(v) for v in row) for row in rotation),  # type: ignore[arg-type]
         exposure_ev=float(exposure),
+        is_video=is_video,
+        frame_offset=int(frame_offset),
+    )
+
+
+def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, int]:
+    if not video.is_file():
+        raise InputError(f"'{file}': [{where}.video] expected an existing video file, got {shown!r}")
+    if video.suffix.lower() not in VIDEO_EXTENSIONS:
+        raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {shown!r}")
+    from terrell.film.video import read_video_info
+
+    try:
+        info = read_video_info(video)
+    except InputError:
+        raise InputError(f"'{file}': [{where}.video] expected a readable video, got {shown!r}") from None
+    return int(info["width"]), int(info["height"])
+
+
+def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
+    """Synchronised videos need one frame rate (frame n of each is one instant)."""
+    from terrell.film.video import read_video_info
+
+    rates = [read_video_info(cam.image_path)["fps_rational"] for cam in cameras]
+    for i, rate in enumerate(rates[1:], start=1):
+        if rate != rates[0]:
+            raise InputError(
+                f"'{file}': [cameras[{i}].video] expected the frame rate of cameras[0] ({float(rates[0]):g}/s), got {float(rate):g}/s"
+            )
+
+
+def _parse_stitch(file: Path, table: object) -> StitchSettings:
+    if not isinstance(table, dict):
+        raise InputError(f"'{file}': [stitch] expected a table, got {_show(table)}")
+    unknown = sorted(set(table) - _STITCH_KEYS)
+    if unknown:
+        raise InputError(f"'{file}': [stitch.{unknown[0]}] expected one of {', '.join(sorted(_STITCH_KEYS))}, got unknown key {unknown[0]!r}")
+    height = table.get("height")
+    if height is not None and (isinstance(height, bool) or not isinstance(height, int) or not 1 <= height <= MAX_STITCH_HEIGHT):
+        raise InputError(f"'{file}': [stitch.height] expected an integer height in texels in 1..{MAX_STITCH_HEIGHT}, got {_show(height)}")
+    flags = {}
+    for key in ("exposure_compensation", "feather"):
+        value = table.get(key, True)
+        if not isinstance(value, bool):
+            raise InputError(f"'{file}': [stitch.{key}] expected true or false, got {_show(value)}")
+        flags[key] = value
+    background = table.get("background", [0.0, 0.0, 0.0])
+    ok = (
+        isinstance(background, list)
+        and len(background) == 3
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in background)
+    )
+    if not ok:
+        raise InputError(f"'{file}': [stitch.background] expected three finite linear RGB values >= 0, got {_show(background)}")
+    return StitchSettings(
+        height=height,
+        exposure_compensation=flags["exposure_compensation"],
+        feather=flags["feather"],
+        background=tuple(float(v) for v in background),  # type: ignore[arg-type]
     )
 
 
