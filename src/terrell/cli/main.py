@@ -75,7 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "input",
         metavar="IN",
-        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a spectral EXR (channels S0.<wavelength>nm) or a directory of six cube faces",
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a spectral EXR (channels S0.<wavelength>nm), a directory of six cube faces "
+        "or a camera rig file (.toml, stitched with its [stitch] settings)",
     )
     render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
     render.add_argument("--beta", type=_speed, default=0.9, help="speed in units of c, |beta| < 1")
@@ -125,7 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PANORAMA",
         nargs="?",
         default=None,
-        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1) or a directory of six cube faces (default: the bundled summit panorama)",
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces or a camera rig file (.toml) "
+        "(default: the bundled summit panorama)",
     )
     view.add_argument("--port", type=_port, metavar="N", default=0, help="TCP port on 127.0.0.1; 0 = a free one")
     view.add_argument("--no-browser", action="store_true", help="only print the URL (default: open it in the default browser)")
@@ -163,7 +165,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     stitch.add_argument("rig", metavar="RIG.toml", help="the rig file")
     stitch.add_argument("-o", "--output", metavar="PANO", required=True, help="output panorama: .exr, .png or .jpg")
-    stitch.add_argument("--height", type=_positive_int, metavar="H", default=1024, help="panorama height in texels (width 2H)")
+    stitch.add_argument(
+        "--height", type=_positive_int, metavar="H", default=None,
+        help="panorama height in texels, width 2H (default: the rig's [stitch] height, else about one texel per camera pixel)",
+    )  # fmt: skip
+    stitch.add_argument(
+        "--exposure-compensation", action=argparse.BooleanOptionalAction, default=None,
+        help="match the cameras' brightness in their overlaps (default: the rig's [stitch] setting, on unless it says false)",
+    )  # fmt: skip
+    stitch.add_argument("--frame", type=_non_negative_int, metavar="N", default=0, help="video rigs: the frame (instant) to stitch")
     stitch.set_defaults(handler=_run_stitch)
 
     for p in (parser, render, demo, view, movie, calib, stitch):
@@ -246,13 +256,17 @@ def _run_calibrate(args: argparse.Namespace) -> int:
 
 def _run_stitch(args: argparse.Namespace) -> int:
     from terrell.io.images import write_image
-    from terrell.stitch.blend import stitch_equirect
+    from terrell.errors import InputError
+    from terrell.stitch.blend import read_rig_images, stitch_equirect
     from terrell.stitch.rig import load_rig
 
     output = Path(args.output)
     _check_output(output)
     rig = load_rig(args.rig)
-    panorama, _coverage = stitch_equirect(rig, args.height)
+    if args.frame and not rig.is_video:
+        raise InputError(f"'{args.rig}': --frame is for a rig of videos, this rig's cameras are still images")
+    images = read_rig_images(rig, args.frame)
+    panorama, _coverage = stitch_equirect(rig, args.height, exposure_compensation=args.exposure_compensation, images=images)
     write_image(output, panorama)
     print(f"wrote {output}")
     return 0
@@ -337,6 +351,12 @@ def _port(text: str) -> int:
 def _positive_int(text: str) -> int:
     if not re.fullmatch(r"\s*\d+\s*", text) or int(text) <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
+
+
+def _non_negative_int(text: str) -> int:
+    if not re.fullmatch(r"\s*\d+\s*", text):
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return int(text)
 
 

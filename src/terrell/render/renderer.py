@@ -120,11 +120,12 @@ def render(
 
     Parameters
     ----------
-    panorama : Panorama, SpectralPanorama, ndarray, (bands, wavelengths_nm) or path
+    panorama : Panorama, SpectralPanorama, Rig, ndarray, (bands, wavelengths_nm) or path
         The plenoptic function in the object frame: a :class:`~terrell.Panorama`, a
-        :class:`~terrell.SpectralPanorama`, an (H, 2H, 3) array (float = linear, uint8/uint16 = sRGB),
-        a pair of spectral bands (H, 2H, N) and their wavelengths in nm (N,), or an image file /
-        spectral EXR / cube-face directory.
+        :class:`~terrell.SpectralPanorama`, a camera rig (:class:`terrell.stitch.Rig`, stitched with
+        its settings), an (H, 2H, 3) array (float = linear, uint8/uint16 = sRGB), a pair of spectral
+        bands (H, 2H, N) and their wavelengths in nm (N,), or an image file / spectral EXR /
+        cube-face directory / rig file (``.toml``).
     beta : float or array_like of shape (3,)
         Observer velocity in units of c: a speed (|β| < 1) along ``heading_deg``, or a velocity
         3-vector in the object frame (then ``heading_deg`` must be None).
@@ -408,8 +409,12 @@ def encode_srgb(linear: NDArray, *, exposure_ev: float = 0.0, tonemap: Tonemap =
 
 
 def _as_panorama(panorama) -> Panorama | SpectralPanorama:
+    from terrell.stitch.rig import Rig
+
     if isinstance(panorama, (Panorama, SpectralPanorama)):
         return panorama
+    if isinstance(panorama, Rig):
+        return Panorama.from_rig(panorama)
     if isinstance(panorama, np.ndarray):
         return Panorama(panorama)
     if isinstance(panorama, tuple) and len(panorama) == 2 and isinstance(panorama[0], np.ndarray):
@@ -421,7 +426,7 @@ def _as_panorama(panorama) -> Panorama | SpectralPanorama:
             return SpectralPanorama.from_file(panorama)
         return Panorama.from_file(panorama)
     raise TypeError(
-        "panorama must be a Panorama, a SpectralPanorama, an array, a (bands, wavelengths_nm) pair or a path, "
+        "panorama must be a Panorama, a SpectralPanorama, a Rig, an array, a (bands, wavelengths_nm) pair or a path, "
         f"got {type(panorama).__name__}"
     )
 

@@ -2,14 +2,15 @@
 
 A :class:`Panorama` holds linear Rec.709 radiance (float32) in an equirectangular mip pyramid
 (:mod:`terrell.sampling.mipmap`), made once and sampled by every render. It can be made from an
-array, an image file (JPEG/PNG/TIFF are sRGB-decoded, EXR and .hdr are linear) or six cube faces.
+array, an image file (JPEG/PNG/TIFF are sRGB-decoded, EXR and .hdr are linear), six cube faces or a
+camera rig (stitched, :mod:`terrell.stitch`).
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import TYPE_CHECKING, Literal, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,9 @@ from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, cube_faces_to_equirect, reorder_cube_faces
 from terrell.sampling.mipmap import MipPyramid
+
+if TYPE_CHECKING:
+    from terrell.stitch.rig import Rig
 
 __all__ = ["Panorama", "ArrayEncoding"]
 
@@ -89,14 +93,19 @@ class Panorama:
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> "Panorama":
-        """Read an equirect panorama file, or a directory of six cube faces (see :meth:`from_cube_faces`).
+        """Read an equirect panorama file, a directory of six cube faces (see :meth:`from_cube_faces`)
+        or a camera rig file.
 
         A directory must hold ``face0…face5`` (front, right, back, left, up, down: the Pannellum
         order of ``shared/data/cube/summit``) or ``posx, negx, posy, negy, posz, negz`` images.
+        A ``.toml`` file is a rig (:mod:`terrell.stitch.rig`), stitched with its ``[stitch]``
+        settings (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
         """
         from terrell.io.images import read_image
 
         p = Path(path)
+        if p.suffix.lower() == ".toml" and not p.is_dir():
+            return cls.from_rig(p)
         if p.is_dir():
             order, files = _find_cube_faces(p)
             return cls.from_cube_faces([read_image(f) for f in files], order=order)
@@ -106,6 +115,18 @@ class Panorama:
                 f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)"
             )
         return cls(image, encoding="linear")
+
+    @classmethod
+    def from_rig(cls, rig: "Rig | str | os.PathLike[str]", *, frame: int = 0) -> "Panorama":
+        """Stitch a rotation-only camera rig (a :class:`terrell.stitch.Rig` or its TOML file) with its
+        ``[stitch]`` settings; ``frame`` picks the instant of a video rig. Uncovered directions hold the
+        rig's background colour."""
+        from terrell.stitch.blend import read_rig_images, stitch_equirect
+        from terrell.stitch.rig import Rig, load_rig
+
+        loaded = rig if isinstance(rig, Rig) else load_rig(rig)
+        panorama, _coverage = stitch_equirect(loaded, images=read_rig_images(loaded, frame))
+        return cls(panorama, encoding="linear")
 
     @classmethod
     def from_cube_faces(cls, faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None) -> "Panorama":

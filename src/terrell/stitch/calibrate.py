@@ -4,7 +4,9 @@
 images alone, with OpenCV's stitching machinery (M. Brown & D. Lowe, "Automatic panoramic image
 stitching using invariant features", IJCV 74 (2007)):
 
-1. features: SIFT (ORB where SIFT is missing) through ``cv2.detail.computeImageFeatures2``;
+1. features: SIFT (ORB where SIFT is missing) through ``cv2.detail.computeImageFeatures2``, on the
+   images scaled down (area filter, one scale for all) to at most :data:`REGISTRATION_MEGAPIXELS`,
+   as OpenCV's ``stitching_detailed`` does; focal lengths scale back exactly by the same factor;
 2. pairwise matches with a RANSAC homography per pair (``cv2.detail_BestOf2NearestMatcher``); every
    image must be connected to the others by confident matches (``cv2.detail.leaveBiggestComponent``);
 3. an initial guess of focal lengths and rotations from the homographies
@@ -45,7 +47,7 @@ from numpy.typing import NDArray
 from terrell.errors import InputError
 from terrell.stitch.rig import Rig, RigCamera
 
-__all__ = ["calibrate", "MATCH_CONFIDENCE", "COMPONENT_CONFIDENCE"]
+__all__ = ["calibrate", "MATCH_CONFIDENCE", "COMPONENT_CONFIDENCE", "REGISTRATION_MEGAPIXELS"]
 
 #: Match confidence of the nearest-neighbour ratio test of ``BestOf2NearestMatcher`` (OpenCV's default
 #: for SIFT-like features is 0.65 for ORB, 0.3 for SURF; 0.3 suits SIFT).
@@ -53,6 +55,13 @@ MATCH_CONFIDENCE = 0.3
 
 #: Pairwise confidence (inliers / (8 + 0.3·matches)) above which two images count as overlapping.
 COMPONENT_CONFIDENCE = 1.0
+
+#: Largest image area (in megapixels) on which features are found and the rig is adjusted (OpenCV's
+#: ``stitching_detailed`` default ``work_megapix``). Rotations do not depend on the resolution. Measured
+#: on the Petra photos (3000×1987, handheld): 11.4 s at full size, 4.2 s at 0.6 MP, with median
+#: residuals of independent SIFT matches through the calibrated rig of 1.2–1.8 px and 1.2–1.9 px
+#: (full-size pixels; 1.3–1.9 px at 3 MP: the handheld parallax, not the scale, limits them).
+REGISTRATION_MEGAPIXELS = 0.6
 
 #: The y-flip between OpenCV's camera/world frames (y down) and terrell's (y up).
 _FLIP = np.diag([1.0, -1.0, 1.0])
@@ -91,6 +100,7 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
             raise InputError(f"focal_px must be a positive focal length in pixels, got {focal_px!r}")
 
     images = []
+    sizes = []
     for path in paths:
         try:
             linear = read_image(path)
@@ -98,7 +108,13 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
             raise InputError(" ".join(str(exc).split())) from None
         except Exception as exc:  # noqa: BLE001 - any decoder failure is a bad input
             raise InputError(f"'{path}': expected a readable image, got {type(exc).__name__}") from None
+        sizes.append(linear.shape[:2])
         images.append(_to_srgb8_bgr(linear))
+    # One registration scale for all images (from the largest), so that focal lengths scale uniformly.
+    largest = max(h * w for h, w in sizes)
+    scale = min(1.0, math.sqrt(REGISTRATION_MEGAPIXELS * 1e6 / largest))
+    if scale < 1.0:
+        images = [_downscale(image, scale) for image in images]
 
     finder = cv2.SIFT_create() if hasattr(cv2, "SIFT_create") else cv2.ORB_create(nfeatures=4000)
     features = []
@@ -134,7 +150,7 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         cam.ppy = 0.5 * (h - 1)
         cam.aspect = 1.0
         if focal_px is not None:
-            cam.focal = float(focal_px)
+            cam.focal = float(focal_px) * scale
 
     if focal_px is None:
         adjuster = cv2.detail_BundleAdjusterRay()
@@ -152,9 +168,9 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
     rotations = [_orthonormalise(r) for r in rotations]
     reference = rotations[0].T
     out = []
-    for path, image, cam, rotation in zip(paths, images, cameras, rotations):
-        h, w = image.shape[:2]
-        focal = float(focal_px) if focal_px is not None else float(cam.focal)
+    for path, (h, w), image, cam, rotation in zip(paths, sizes, images, cameras, rotations):
+        # Back to full-size pixels with this image's own (rounded) scale.
+        focal = float(focal_px) if focal_px is not None else float(cam.focal) * w / image.shape[1]
         if not math.isfinite(focal) or focal <= 0:
             raise InputError(f"'{path}': expected a positive estimated focal length, got {focal!r}")
         relative = _orthonormalise(reference @ rotation)
@@ -189,6 +205,14 @@ def _restore_close_pairs(pairwise):
             info.confidence = float(info.num_inliers) / (8.0 + 0.3 * len(info.matches))
         restored.append(info)
     return restored
+
+
+def _downscale(image: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
+    """``image`` resized by ``scale`` (area filter). The sizes round, so the scale is exact only to half a
+    pixel over the image: a relative focal-length error below 1/(2·min(w, h)·scale)."""
+    h, w = image.shape[:2]
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
 
 
 def _to_srgb8_bgr(linear: NDArray[np.float32]) -> NDArray[np.uint8]:
