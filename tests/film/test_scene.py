@@ -354,7 +354,7 @@ ERRORS = [
     ("keyframe beta range", with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": [0, 1.5]}), "motion.beta", ["1.5 at index 1"]),
     ("keyframe beta a number", with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": 0.5}), "motion.beta", ["a list of speeds"]),
     # source
-    ("no source", with_(source=("replace", {"select": "nearest"})), "source", ["one of panorama, frames or video", "got none"]),
+    ("no source", with_(source=("replace", {"select": "nearest"})), "source", ["one of panorama, frames, video or rig", "got none"]),
     ("two sources", with_(source={"video": "a.mp4"}), "source.video", ["got both panorama and video"]),
     ("empty path", with_(source={"panorama": ""}), "source.panorama", ['got ""']),
     ("panorama with speed", with_(source={"speed_m_s": 1.4}), "source.speed_m_s", ["recorded source", "remove it"]),

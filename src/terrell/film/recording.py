@@ -11,6 +11,13 @@ the end of the path. :meth:`Recording.tangent` gives the path's direction there 
 
 Video frames are decoded in order (films only move forward along the path), with the two most
 recent kept; an image sequence is read frame by frame. Frames are sRGB-decoded to linear light.
+
+A ``rig`` source is the paper's multi-camera footage: a rotation-only rig of synchronised videos
+(:mod:`terrell.stitch.rig`; frame n + ``frame_offset`` of each camera is one instant). Recorded frame n
+is the stitch of the cameras' frames at that instant (:func:`terrell.stitch.stitch_equirect`, with the
+rig's ``[stitch]`` settings). The cameras' exposure gains (offsets and, if on, the compensation) are
+measured once, on the first recorded frame, and held for the whole film so that the stitch does not
+flicker; the recording has as many frames as its shortest camera (after its offset).
 """
 
 from __future__ import annotations
@@ -35,8 +42,20 @@ class Recording:
 
     def __init__(self, source: Source) -> None:
         if not source.recorded:
-            raise ValueError("a Recording needs a recorded source (frames or video)")
+            raise ValueError("a Recording needs a recorded source (frames, video or rig)")
         self.source = source
+        self._rig = None
+        self._rig_gains = None
+        self._rig_readers: list = []
+        if source.kind == "rig":
+            from terrell.stitch.rig import load_rig
+
+            self._rig = load_rig(source.path)
+            if not self._rig.is_video:
+                raise InputError(
+                    f"'{source.path}': a rig source needs cameras that are videos; a rig of still images is one panorama "
+                    f"(give it as [source] panorama)"
+                )
         if source.positions is not None:
             numbers = np.array([p[0] for p in source.positions], dtype=np.int64)
             points = np.array([p[1:] for p in source.positions], dtype=np.float64)
@@ -96,6 +115,8 @@ class Recording:
             return self._cache[index]
         if self.source.kind == "frames":
             panorama = Panorama.from_file(self.source.frame_path(int(self.frame_numbers[index])))
+        elif self.source.kind == "rig":
+            panorama = Panorama(self._rig_frame(int(self.frame_numbers[index])), encoding="linear")
         else:
             panorama = Panorama(self._video_frame(int(self.frame_numbers[index])))
         self._cache[index] = panorama
@@ -121,9 +142,37 @@ class Recording:
             return first, count, float(source.recorded_fps)
         from terrell.film.video import read_video_info
 
+        if source.kind == "rig":
+            infos = [read_video_info(cam.image_path) for cam in self._rig.cameras]
+            count = min(int(info["frames"]) - cam.frame_offset for info, cam in zip(infos, self._rig.cameras))
+            if count < 1:
+                raise InputError(f"'{source.path}': the rig's videos have no frame in common after their frame offsets")
+            return 0, count, float(source.recorded_fps or infos[0]["fps"])
         info = read_video_info(source.path)
         fps = float(source.recorded_fps or info["fps"])
         return 0, int(info["frames"]), fps
+
+    def _rig_frame(self, number: int) -> NDArray[np.float32]:
+        """The stitched panorama of the rig's instant ``number`` (linear light)."""
+        from terrell.stitch.blend import camera_gains, stitch_equirect
+
+        rig = self._rig
+        if self._rig_gains is None:
+            # Measured once, always on the recording's first frame (whatever frame a resumed film
+            # starts with), and held: no flicker, and the same film on every run.
+            first = self._rig_images(int(self.frame_numbers[0]))
+            self._rig_gains = camera_gains(rig, first, exposure_compensation=rig.stitch.exposure_compensation, feather=rig.stitch.feather)
+        panorama, _coverage = stitch_equirect(rig, images=self._rig_images(number), gains=self._rig_gains)
+        return panorama
+
+    def _rig_images(self, number: int) -> list[NDArray[np.float32]]:
+        """Every camera's frame of instant ``number`` (frame number + its offset), in linear light."""
+        from terrell.film.video import VideoFrameReader
+        from terrell.stitch.blend import decode_video_frame
+
+        if not self._rig_readers:
+            self._rig_readers = [VideoFrameReader(cam.image_path) for cam in self._rig.cameras]
+        return [decode_video_frame(cam, reader.frame(number + cam.frame_offset)) for cam, reader in zip(self._rig.cameras, self._rig_readers)]
 
     def _video_frame(self, number: int) -> NDArray[np.uint8]:
         """Frame ``number`` of the video (sRGB uint8), decoding forwards (restarting if asked back)."""

@@ -2,7 +2,7 @@
 
 The format's reference is ``docs/scene-format.md``. In short::
 
-    [source]     exactly one of panorama | frames | video; for frames/video: speed_m_s | positions_csv
+    [source]     exactly one of panorama | frames | video | rig; for frames/video/rig: speed_m_s | positions_csv
     [motion]     kind = "uniform" | "accelerate" | "keyframes"; speed_of_light_m_s
     [direction]  heading_deg | along = "path" | heading_keyframes          (optional table)
     [camera]     projection, fov_deg, size, look_deg (relative to travel), … (optional table)
@@ -71,7 +71,7 @@ MAX_FPS = 240.0
 #: Most keyframes in one list (a guard against a runaway generator).
 MAX_KEYFRAMES = 100_000
 
-SOURCE_KINDS = ("panorama", "frames", "video")
+SOURCE_KINDS = ("panorama", "frames", "video", "rig")
 MOTION_KINDS = ("uniform", "accelerate", "keyframes")
 SELECTS = ("nearest", "blend")
 OUTPUT_FORMATS = ("mp4", "png", "exr")
@@ -80,7 +80,7 @@ POSITION_COLUMNS = ("frame", "x_m", "y_m", "z_m")
 DEFAULT_FRAME_NAME = "frame-%06d"
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "source": ("panorama", "frames", "video", "first", "last", "recorded_fps", "speed_m_s", "positions_csv", "select"),
+    "source": ("panorama", "frames", "video", "rig", "first", "last", "recorded_fps", "speed_m_s", "positions_csv", "select"),
     "motion": (
         "kind",
         "beta",
@@ -116,7 +116,9 @@ class Source:
     takes: an image, linear or spectral EXR, ``.hdr`` or a cube-face folder); every recorded-path
     field is None. ``"frames"``: ``path`` is a printf pattern (``…/frame-%04d.jpg``) of panoramas
     numbered ``first`` … ``last`` (None: up to the first missing file). ``"video"``: ``path`` is an
-    equirectangular 360° video, frames counted from 0.
+    equirectangular 360° video, frames counted from 0. ``"rig"``: ``path`` is a camera rig file
+    (:mod:`terrell.stitch.rig`) of synchronised videos, each instant stitched into the panorama
+    recorded there; frames counted from 0 like a video's.
 
     Positions of a recorded source: either ``speed_m_s`` (a constant recording speed; frame n lies
     ``speed_m_s·(n − first)/recorded_fps`` metres along the path, ``recorded_fps`` None for a video
@@ -138,7 +140,7 @@ class Source:
 
     @property
     def recorded(self) -> bool:
-        """Whether the source is panoramas recorded along a path (frames or video)."""
+        """Whether the source is panoramas recorded along a path (frames, video or rig)."""
         return self.kind != "panorama"
 
     def frame_path(self, number: int) -> Path:
@@ -361,13 +363,13 @@ def parse_scene(mapping: Mapping[str, Any], base_dir: str | os.PathLike[str], *,
 def _parse_source(r: _Reader, base: Path) -> Source:
     given = [k for k in SOURCE_KINDS if r.has(k)]
     if not given:
-        r.fail(None, "expected one of panorama, frames or video, got none")
+        r.fail(None, "expected one of panorama, frames, video or rig, got none")
     if len(given) > 1:
-        r.fail(given[1], f"expected one of panorama, frames or video, got both {given[0]} and {given[1]}")
+        r.fail(given[1], f"expected one of panorama, frames, video or rig, got both {given[0]} and {given[1]}")
     kind = given[0]
     recorded_keys = ("first", "last", "recorded_fps", "speed_m_s", "positions_csv", "select")
     if kind == "panorama":
-        r.unused(recorded_keys, "is only for a recorded source (frames or video), not a panorama")
+        r.unused(recorded_keys, "is only for a recorded source (frames, video or rig), not a panorama")
         path = r.path("panorama", base, "a panorama file or cube-face folder")
         r.finish()
         return Source("panorama", path)
@@ -376,8 +378,10 @@ def _parse_source(r: _Reader, base: Path) -> Source:
         pattern = r.string("frames", "a printf pattern of numbered panoramas such as \"walk/frame-%04d.jpg\"")
         _check_pattern(r, "frames", pattern, "a file pattern with one %d (or %04d …) for the frame number")
         path = _resolve(pattern, base)
-    else:
+    elif kind == "video":
         path = r.path("video", base, "an equirectangular 360° video file")
+    else:
+        path = r.path("rig", base, "a camera rig file (.toml) of synchronised videos")
 
     has_speed, has_csv = r.has("speed_m_s"), r.has("positions_csv")
     if has_speed == has_csv:
@@ -393,7 +397,7 @@ def _parse_source(r: _Reader, base: Path) -> Source:
                 last = r.integer("last", first, 10**9)
             recorded_fps = r.number("recorded_fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s", required_why="with speed_m_s and frames")
         else:
-            r.unused(("first", "last"), "is only for a frames source (a video's frames count from 0)")
+            r.unused(("first", "last"), f"is only for a frames source (a {kind}'s frames count from 0)")
             if r.has("recorded_fps"):
                 recorded_fps = r.number("recorded_fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s")
     else:
@@ -464,7 +468,7 @@ def _parse_direction(r: _Reader, source: Source) -> Direction:
     if kind == "along":
         r.choice("along", ("path",))
         if not source.recorded:
-            r.fail("along", 'expected a recorded source (frames or video) for along = "path", got a single panorama')
+            r.fail("along", 'expected a recorded source (frames, video or rig) for along = "path", got a single panorama')
         if source.positions is None:
             r.fail(
                 "along",
