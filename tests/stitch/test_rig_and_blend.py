@@ -235,3 +235,89 @@ def test_pixel_convention_matches_perspective_render(source, tmp_path):
     # Measured 34.5 dB centred, 31.2–31.3 dB half a pixel off either way.
     assert psnr[0.0] > 33.0
     assert psnr[0.0] > psnr[0.5] + 2.0 and psnr[0.0] > psnr[-0.5] + 2.0
+
+
+def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys):
+    """terrell.render, terrell render, the viewer and films take the rig file, stitched with its settings."""
+    from terrell.cli.main import main
+    from terrell.film import load_scene
+    from terrell.film.movie import render_movie
+    from terrell.viewer.server import ViewerServer
+
+    rig_file = rig_dir / "rig.toml"
+    rig = load_rig(rig_file)
+    stitched, _ = stitch_equirect(rig)
+    assert stitched.shape == (806, 1612, 3)  # automatic height: ⌈π · 256⌉ rounded up to even
+    kwargs = dict(beta=0.5, look_deg=(30.0, 0.0, 0.0), size=(64, 32), encoding="linear")
+    expected = terrell.render(terrell.Panorama(stitched), **kwargs)
+    np.testing.assert_array_equal(terrell.render(str(rig_file), **kwargs), expected)
+    np.testing.assert_array_equal(terrell.render(rig, **kwargs), expected)
+
+    out = tmp_path / "view.exr"
+    assert main(["render", str(rig_file), "-o", str(out), "--beta", "0.5", "--look=30,0,0", "--size", "64x32"]) == 0
+    np.testing.assert_allclose(read_image(out), expected, rtol=1e-6)
+
+    with ViewerServer(rig_file) as server:
+        _name, shown = server._panoramas[next(reversed(server._panoramas))]
+        np.testing.assert_array_equal(shown.image, stitched)
+
+    scene = tmp_path / "film.toml"
+    scene.write_text(
+        f'[source]\npanorama = "{rig_file.as_posix()}"\n[motion]\nkind = "uniform"\nbeta = 0.5\n'
+        '[direction]\nheading_deg = [30, 0]\n[camera]\nsize = [64, 32]\n[film]\nduration_s = 0.1\nfps = 10\n'
+        f'[output]\npath = "{(tmp_path / "f-%02d.exr").as_posix()}"\n',
+        encoding="utf-8",
+    )
+
+    class _Sink:
+        def write(self, text):
+            return len(text)
+
+        def flush(self):
+            pass
+
+    render_movie(load_scene(scene), progress=_Sink())
+    np.testing.assert_allclose(read_image(tmp_path / "f-00.exr"), expected, rtol=1e-6)
+    capsys.readouterr()
+
+
+def test_stitch_settings_round_trip_and_apply(rig_dir, tmp_path):
+    text = (rig_dir / "rig.toml").read_text()
+    settings = "[stitch]\nheight = 96\nexposure_compensation = false\nfeather = false\nbackground = [0.5, 0.25, 1.0]\n\n"
+    (rig_dir / "set.toml").write_text(settings + text)
+    rig = load_rig(rig_dir / "set.toml")
+    assert (rig.stitch.height, rig.stitch.exposure_compensation, rig.stitch.feather, rig.stitch.background) == (96, False, False, (0.5, 0.25, 1.0))
+    write_rig(rig, tmp_path / "copy.toml")
+    assert load_rig(tmp_path / "copy.toml") == rig
+    panorama, coverage = stitch_equirect(rig)
+    assert panorama.shape == (96, 192, 3)
+    assert np.all(panorama[coverage == 0] == np.array([0.5, 0.25, 1.0], dtype=np.float32))
+    assert set(np.unique(coverage)) <= {0.0, 1.0}  # no feathering: weights are 0 or 1
+    # Arguments override the file.
+    feathered, feathered_coverage = stitch_equirect(rig, 48, feather=True, background=(0, 0, 0))
+    hard, hard_coverage = stitch_equirect(rig, 48)
+    assert feathered.shape == (48, 96, 3)
+    np.testing.assert_array_equal(feathered_coverage > 0, hard_coverage > 0)
+    assert np.all(feathered[feathered_coverage == 0] == 0.0)
+    assert np.max(np.abs(feathered - hard)[hard_coverage > 0]) > 1e-3  # the overlaps blend differently
+
+
+@pytest.mark.parametrize(
+    ("arguments", "text"),
+    [
+        (["stitch", "{rig}", "-o", "{out}", "--frame", "1"], "--frame is for a rig of videos"),
+        (["stitch", "{bad}", "-o", "{out}"], "[cameras[0].focal_px] expected"),
+        (["render", "{bad}", "-o", "{out}"], "[cameras[0].focal_px] expected"),
+        (["stitch", "{rig}", "-o", "{out}", "--height", "0"], "--height"),
+    ],
+)
+def test_cli_rig_errors_are_one_line(rig_dir, tmp_path, capsys, arguments, text):
+    from terrell.cli.main import main
+
+    (tmp_path / "bad.toml").write_text(f'[[cameras]]\nimage = "{(rig_dir / "cam0.exr").as_posix()}"\nfocal_px = -1.0\n')
+    out = tmp_path / "out.png"
+    names = {"rig": str(rig_dir / "rig.toml"), "bad": str(tmp_path / "bad.toml"), "out": str(out)}
+    assert main([a.format(**names) for a in arguments]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("terrell: error: ") and text in err, err
+    assert not out.exists()
