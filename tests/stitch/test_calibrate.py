@@ -142,3 +142,30 @@ def test_cli_calibrate_then_stitch(views, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("terrell: error: ") and "nope.toml" in err, err
     assert not (tmp_path / "out.png").exists()
+
+
+def test_calibrating_a_rig_of_videos(views, tmp_path, capsys):
+    """Synchronised videos are calibrated on one frame each; the rig written names the videos."""
+    from terrell.film.video import Mp4Writer
+
+    videos = []
+    for i, view in enumerate(views):
+        image = np.round(255 * terrell.colour.transfer.srgb_encode(np.clip(read_image(view), 0, 1))).astype(np.uint8)
+        path = tmp_path / f"cam{i}.mp4"
+        with Mp4Writer(path, fps=10, size=(VIEW_W, VIEW_H), crf=0, preset="veryfast") as film:
+            film.write(np.zeros_like(image))  # frame 0: black (the cameras were still starting)
+            film.write(image)
+        videos.append(path)
+    rig_file = tmp_path / "rig.toml"
+    assert main(["calibrate", *map(str, videos), "--frame", "1", "-o", str(rig_file)]) == 0
+    rig = load_rig(rig_file)
+    assert rig.is_video and [c.image_path.name for c in rig.cameras] == [v.name for v in videos]
+    # H.264 at crf 0 keeps the luma: measured 0, 0.008, 0.037, 0.131, 0.013 degrees (stills: up to 0.119).
+    assert max(_errors_deg(rig)) < 0.2
+    capsys.readouterr()
+    # Frame 0 is black: nothing to match, one line.
+    assert main(["calibrate", *map(str, videos), "-o", str(tmp_path / "none.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "features" in err, err
+    with pytest.raises(InputError, match="only still images or only videos"):
+        calibrate([views[0], videos[1]])

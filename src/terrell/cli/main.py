@@ -152,9 +152,13 @@ def build_parser() -> argparse.ArgumentParser:
         "photos taken from one point, and write a rig file. Orientations are relative: camera 0 gets yaw, pitch and roll 0.",
         formatter_class=_DefaultsFormatter,
     )
-    calib.add_argument("images", metavar="IMAGE", nargs="+", help="two or more overlapping images (JPEG/PNG/TIFF/EXR/HDR)")
+    calib.add_argument(
+        "images", metavar="IMAGE", nargs="+",
+        help="two or more overlapping images (JPEG/PNG/TIFF/EXR/HDR), or the synchronised videos of a rig",
+    )  # fmt: skip
     calib.add_argument("-o", "--output", metavar="RIG.toml", required=True, help="the rig file to write")
     calib.add_argument("--focal", type=_positive_float, metavar="PX", default=None, help="known focal length in pixels (default: estimated)")
+    calib.add_argument("--frame", type=_non_negative_int, metavar="N", default=0, help="videos: the frame of each that is matched")
     calib.set_defaults(handler=_run_calibrate)
 
     stitch = sub.add_parser(
@@ -248,7 +252,7 @@ def _run_calibrate(args: argparse.Namespace) -> int:
     parent = output.parent if str(output.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(f"cannot write '{output}': directory '{parent}' does not exist")
-    rig = calibrate(args.images, focal_px=args.focal)
+    rig = calibrate(args.images, focal_px=args.focal, frame=args.frame)
     write_rig(rig, output)
     print(f"wrote {output}")
     return 0

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrell.errors import InputError
-from terrell.stitch.rig import Rig, RigCamera
+from terrell.stitch.rig import VIDEO_EXTENSIONS, Rig, RigCamera
 
 __all__ = ["calibrate", "MATCH_CONFIDENCE", "COMPONENT_CONFIDENCE", "REGISTRATION_MEGAPIXELS"]
 
@@ -67,7 +67,7 @@ REGISTRATION_MEGAPIXELS = 0.6
 _FLIP = np.diag([1.0, -1.0, 1.0])
 
 
-def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float | None = None) -> Rig:
+def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float | None = None, frame: int = 0) -> Rig:
     """Estimate a rotation-only rig from overlapping photos (method and conventions: module docstring).
 
     Parameters
@@ -77,6 +77,10 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         :func:`terrell.io.images.read_image` reads). Camera 0 defines the reference orientation.
     focal_px : float, optional
         Known focal length in pixels, the same for every camera; estimated when None.
+    frame : int
+        For videos (all paths must then be videos of a synchronised rig,
+        :data:`terrell.stitch.rig.VIDEO_EXTENSIONS`): the frame (from 0) of each that is matched. The
+        rig written names the videos, with frame offset 0.
 
     Returns
     -------
@@ -99,11 +103,17 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         if isinstance(focal_px, bool) or not isinstance(focal_px, (int, float)) or not math.isfinite(focal_px) or focal_px <= 0:
             raise InputError(f"focal_px must be a positive focal length in pixels, got {focal_px!r}")
 
+    is_video = [p.suffix.lower() in VIDEO_EXTENSIONS for p in paths]
+    if any(is_video) and not all(is_video):
+        raise InputError(f"expected only still images or only videos, got both ('{paths[is_video.index(True)]}' is a video)")
+    if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
+        raise InputError(f"frame must be an integer >= 0, got {frame!r}")
+
     images = []
     sizes = []
     for path in paths:
         try:
-            linear = read_image(path)
+            linear = _read_frame(path, frame) if is_video[0] else read_image(path)
         except InputError as exc:
             raise InputError(" ".join(str(exc).split())) from None
         except Exception as exc:  # noqa: BLE001 - any decoder failure is a bad input
@@ -186,9 +196,19 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
                 k2=0.0,
                 rotation=tuple(tuple(float(v) for v in row) for row in relative),  # type: ignore[arg-type]
                 exposure_ev=0.0,
+                is_video=is_video[0],
             )
         )
     return Rig(tuple(out))
+
+
+def _read_frame(path: Path, frame: int) -> NDArray[np.float32]:
+    """Frame ``frame`` of a video in linear light."""
+    from terrell.colour.transfer import srgb_decode_lut
+    from terrell.film.video import VideoFrameReader
+
+    with VideoFrameReader(path) as reader:
+        return srgb_decode_lut(8)[reader.frame(frame)]
 
 
 def _restore_close_pairs(pairwise):
