@@ -37,6 +37,7 @@ texel per camera pixel at the cameras' centres) and by the trilinear filter here
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -117,23 +118,21 @@ def stitch_equirect(
     if bg.shape != (3,) or not np.all(np.isfinite(bg)):
         raise ValueError(f"background must be three finite numbers (linear RGB), got {background!r}")
     images = read_rig_images(rig) if images is None else _check_images(rig, images)
+    prepared = _prepare(rig, images)  # once, for the gains and the stitch
     if gains is None:
-        gains_arr = camera_gains(rig, images, exposure_compensation=compensate, feather=feather)
+        gains_arr = _camera_gains(rig, prepared, compensate, feather)
     else:
         gains_arr = np.asarray(gains, dtype=np.float64)
         if gains_arr.shape != (len(rig.cameras),) or not np.all(np.isfinite(gains_arr)) or np.any(gains_arr < 0):
             raise ValueError(f"gains must be {len(rig.cameras)} finite numbers >= 0, got {gains!r}")
-    return _stitch(rig, images, height, feather, gains_arr, bg)
+    return _stitch(prepared, height, feather, gains_arr, bg)
 
 
 def camera_gains(
     rig: Rig, images: Sequence[NDArray[np.float32]], *, exposure_compensation: bool = True, feather: bool = True
 ) -> NDArray[np.float64]:
     """Per-camera multipliers: 2^(−EV) of the rig file, times the estimated compensation if asked."""
-    gains = np.array([2.0 ** (-cam.exposure_ev) for cam in rig.cameras])
-    if exposure_compensation and len(rig.cameras) > 1:
-        gains = gains * estimate_exposure_gains(rig, images, gains, feather=feather)
-    return gains
+    return _camera_gains(rig, _prepare(rig, _check_images(rig, images)), exposure_compensation, feather)
 
 
 def estimate_exposure_gains(
@@ -145,47 +144,7 @@ def estimate_exposure_gains(
     log2 mean luminance of camera i over the overlap (solid-angle weighted), the log gains a minimise
     Σ Nᵢⱼ (aᵢ + Lᵢⱼ − aⱼ − Lⱼᵢ)² + λ Σ aᵢ², Nᵢⱼ the overlap's share of the sphere.
     """
-    n = len(rig.cameras)
-    height = _GAIN_HEIGHT
-    y = np.arange(height) + 0.5
-    area = np.broadcast_to(np.cos(0.5 * np.pi - np.pi * y / height)[:, None], (height, 2 * height))
-    # Each camera on its own: where it sees, and its luminance there (gain applied).
-    seen, luminance = [], []
-    for i in range(n):
-        single = Rig((rig.cameras[i],), rig.stitch)
-        colour, cover = _stitch(single, [images[i]], height, feather, np.array([gains[i]]), np.zeros(3, np.float32))
-        seen.append(cover > 0.0)
-        luminance.append(colour.astype(np.float64) @ _LUMA)
-    total = 0.0
-    matrix = _GAIN_PRIOR * np.eye(n)
-    rhs = np.zeros(n)
-    tiny = 1e-12
-    pairs = []
-    for i in range(n):
-        for j in range(i + 1, n):
-            both = seen[i] & seen[j]
-            if not np.any(both):
-                continue
-            a = area[both]
-            count = float(np.sum(a))
-            sum_i = float(np.sum(a * luminance[i][both]))
-            sum_j = float(np.sum(a * luminance[j][both]))
-            if count <= 0.0 or sum_i <= tiny or sum_j <= tiny:
-                continue
-            pairs.append((i, j, count, np.log2(sum_i) - np.log2(sum_j)))  # L_ij − L_ji (same count cancels)
-            total += count
-    for i, j, count, diff in pairs:
-        weight = count / total
-        # residual a_i − a_j + diff
-        matrix[i, i] += weight
-        matrix[j, j] += weight
-        matrix[i, j] -= weight
-        matrix[j, i] -= weight
-        rhs[i] -= weight * diff
-        rhs[j] += weight * diff
-    log_gain = np.linalg.solve(matrix, rhs)
-    log_gain -= log_gain.mean()
-    return 2.0**log_gain
+    return _estimate_gains(_prepare(rig, _check_images(rig, images)), np.asarray(gains, dtype=np.float64), feather)
 
 
 def read_rig_images(rig: Rig, frame: int = 0) -> list[NDArray[np.float32]]:
@@ -244,6 +203,57 @@ def _check_images(rig: Rig, images: Sequence[NDArray]) -> list[NDArray[np.float3
     return out
 
 
+def _camera_gains(rig: Rig, prepared: "_Prepared", compensate: bool, feather: bool) -> NDArray[np.float64]:
+    gains = np.array([2.0 ** (-cam.exposure_ev) for cam in rig.cameras])
+    if compensate and len(rig.cameras) > 1:
+        gains = gains * _estimate_gains(prepared, gains, feather)
+    return gains
+
+
+def _estimate_gains(prepared: "_Prepared", gains: NDArray[np.float64], feather: bool) -> NDArray[np.float64]:
+    """:func:`estimate_exposure_gains` on prepared pyramids."""
+    n = prepared.rotations.shape[0]
+    height = _GAIN_HEIGHT
+    y = np.arange(height) + 0.5
+    area = np.broadcast_to(np.cos(0.5 * np.pi - np.pi * y / height)[:, None], (height, 2 * height))
+    # Each camera on its own: where it sees, and its luminance there (gain applied).
+    seen, luminance = [], []
+    for i in range(n):
+        colour, cover = _stitch(prepared, height, feather, gains[i : i + 1], np.zeros(3, np.float32), camera=i)
+        seen.append(cover > 0.0)
+        luminance.append(colour.astype(np.float64) @ _LUMA)
+    total = 0.0
+    matrix = _GAIN_PRIOR * np.eye(n)
+    rhs = np.zeros(n)
+    tiny = 1e-12
+    pairs = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            both = seen[i] & seen[j]
+            if not np.any(both):
+                continue
+            a = area[both]
+            count = float(np.sum(a))
+            sum_i = float(np.sum(a * luminance[i][both]))
+            sum_j = float(np.sum(a * luminance[j][both]))
+            if count <= 0.0 or sum_i <= tiny or sum_j <= tiny:
+                continue
+            pairs.append((i, j, count, np.log2(sum_i) - np.log2(sum_j)))  # L_ij − L_ji (same count cancels)
+            total += count
+    for i, j, count, diff in pairs:
+        weight = count / total
+        # residual a_i − a_j + diff
+        matrix[i, i] += weight
+        matrix[j, j] += weight
+        matrix[i, j] -= weight
+        matrix[j, i] -= weight
+        rhs[i] -= weight * diff
+        rhs[j] += weight * diff
+    log_gain = np.linalg.solve(matrix, rhs)
+    log_gain -= log_gain.mean()
+    return 2.0**log_gain
+
+
 def _pyramids(images: Sequence[NDArray[np.float32]]):
     """Every camera's mip pyramid (area-averaged halvings) in one flat buffer with offset tables."""
     levels_per_camera = []
@@ -277,21 +287,40 @@ def _pyramids(images: Sequence[NDArray[np.float32]]):
     return data, offsets, widths, heights, counts
 
 
-def _stitch(rig, images, height, feather, gains, background):
-    """Run the compiled loop over row blocks."""
+class _Prepared(NamedTuple):
+    """Everything the compiled loop reads about the cameras (pyramids in one buffer, poses, intrinsics)."""
+
+    data: NDArray[np.float32]
+    offsets: NDArray[np.int64]
+    widths: NDArray[np.int64]
+    heights: NDArray[np.int64]
+    counts: NDArray[np.int64]
+    rotations: NDArray[np.float64]
+    intrinsics: NDArray[np.float64]
+
+
+def _prepare(rig: Rig, images: Sequence[NDArray[np.float32]]) -> _Prepared:
     data, offsets, widths, heights, counts = _pyramids(images)
     rotations = np.array([cam.matrix for cam in rig.cameras], dtype=np.float64)
     intrinsics = np.array(
         [[cam.focal_px, cam.cx, cam.cy, cam.k1, cam.k2, cam.width, cam.height] for cam in rig.cameras], dtype=np.float64
     )
+    return _Prepared(data, offsets, widths, heights, counts, rotations, intrinsics)
+
+
+def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int | None = None):
+    """Run the compiled loop over row blocks, for every camera or only ``camera``."""
+    pick = slice(None) if camera is None else slice(camera, camera + 1)
     panorama = np.empty((height, 2 * height, 3), dtype=np.float32)
     coverage = np.empty((height, 2 * height), dtype=np.float32)
     bg = np.asarray(background, dtype=np.float32)
-    gains = np.asarray(gains, dtype=np.float64)
+    gains = np.ascontiguousarray(gains, dtype=np.float64)
+    arrays = [np.ascontiguousarray(a[pick]) for a in (prepared.rotations, prepared.intrinsics)]
+    tables = [np.ascontiguousarray(a[pick]) for a in (prepared.offsets, prepared.widths, prepared.heights, prepared.counts)]
     for r0 in range(0, height, _BLOCK_ROWS):
         r1 = min(height, r0 + _BLOCK_ROWS)
         stitch_rows(
-            r0, r1, height, rotations, intrinsics, bool(feather), data, offsets, widths, heights, counts, gains, bg,
+            r0, r1, height, arrays[0], arrays[1], bool(feather), prepared.data, tables[0], tables[1], tables[2], tables[3], gains, bg,
             panorama[r0:r1], coverage[r0:r1],
         )  # fmt: skip
     return panorama, coverage

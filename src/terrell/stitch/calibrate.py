@@ -119,12 +119,14 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         except Exception as exc:  # noqa: BLE001 - any decoder failure is a bad input
             raise InputError(f"'{path}': expected a readable image, got {type(exc).__name__}") from None
         sizes.append(linear.shape[:2])
-        images.append(_to_srgb8_bgr(linear))
+        images.append(linear)
     # One registration scale for all images (from the largest), so that focal lengths scale uniformly.
     largest = max(h * w for h, w in sizes)
     scale = min(1.0, math.sqrt(REGISTRATION_MEGAPIXELS * 1e6 / largest))
+    # Scaled in linear light (where averaging is right), then encoded as the 8-bit sRGB the detectors expect.
     if scale < 1.0:
         images = [_downscale(image, scale) for image in images]
+    images = [_to_srgb8_bgr(image) for image in images]
 
     finder = cv2.SIFT_create() if hasattr(cv2, "SIFT_create") else cv2.ORB_create(nfeatures=4000)
     features = []
@@ -227,7 +229,7 @@ def _restore_close_pairs(pairwise):
     return restored
 
 
-def _downscale(image: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
+def _downscale(image: NDArray[np.float32], scale: float) -> NDArray[np.float32]:
     """``image`` resized by ``scale`` (area filter). The sizes round, so the scale is exact only to half a
     pixel over the image: a relative focal-length error below 1/(2·min(w, h)·scale)."""
     h, w = image.shape[:2]
