@@ -75,7 +75,7 @@ def expect_error(mapping: dict, where: str, *phrases: str, base: Path = BASE) ->
 
 
 def test_doc_has_the_examples():
-    assert set(EXAMPLES) == {"flight", "milky-way", "flight-360", "walk"}
+    assert set(EXAMPLES) == {"flight", "milky-way", "flight-360", "walk", "rig"}
 
 
 def test_example_flight():
@@ -133,6 +133,17 @@ def test_example_walk():
     assert s.camera.look == Look(math.pi, 0.0, 0.0)
     assert s.colour.exposure_ev == -1.0 and s.colour.tonemap is None  # EXR: linear
     assert s.output.format == "exr" and s.output.frame_path(3) == BASE / "walk-frames" / "back-00003.exr"
+
+
+def test_example_rig(tmp_path):
+    # The CSV is read when the scene is parsed: give it one.
+    (tmp_path / "drive.csv").write_text("frame,x_m,y_m,z_m\n0,0,1.8,0\n25,0,1.8,10\n50,5,1.8,18\n", encoding="utf-8")
+    s = parse(tomllib.loads(EXAMPLES["rig"]), tmp_path)
+    src = s.source
+    assert (src.kind, src.path, src.select) == ("rig", tmp_path / "rig.toml", "blend")
+    assert src.recorded and src.positions == ((0, 0.0, 1.8, 0.0), (25, 0.0, 1.8, 10.0), (50, 5.0, 1.8, 18.0))
+    assert s.direction.kind == "path"
+    assert parse(s.to_dict(), tmp_path) == s
 
 
 def test_defaults():
@@ -449,6 +460,7 @@ def test_output_forms():
 
 def variants(tmp_path: Path) -> list:
     write(tmp_path / "walk.csv", "frame,x_m,y_m,z_m\n0,0,1.6,0\n30,0.1,1.6,1.4\n60,0.3,1.6,2.7\n")
+    write(tmp_path / "drive.csv", "frame,x_m,y_m,z_m\n0,0,1.8,0\n25,0,1.8,10\n50,5,1.8,18\n")  # example "rig"
     scenes = [parse(tomllib.loads(text), tmp_path) for text in EXAMPLES.values()]
     scenes += [
         parse(minimal(), tmp_path),
