@@ -321,3 +321,23 @@ def test_cli_rig_errors_are_one_line(rig_dir, tmp_path, capsys, arguments, text)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("terrell: error: ") and text in err, err
     assert not out.exists()
+
+
+def test_cli_stitch_writes_the_coverage_as_an_alpha(rig_dir, tmp_path, capsys):
+    from terrell.cli.main import main
+
+    rig = load_rig(rig_dir / "rig.toml")
+    panorama, coverage = stitch_equirect(rig, 64)
+    for suffix in (".exr", ".png"):
+        mask = tmp_path / f"mask{suffix}"
+        assert main(["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--height", "64", "--coverage", str(mask)]) == 0
+        np.testing.assert_array_equal(read_image(tmp_path / "p.exr"), panorama)
+        if suffix == ".exr":
+            got = read_image(mask)[..., 0]  # grey EXR (Y) reads as RGB
+            np.testing.assert_array_equal(got, coverage)
+        else:
+            got = cv2.imread(str(mask), cv2.IMREAD_UNCHANGED)
+            np.testing.assert_array_equal(got, np.rint(coverage * 255).astype(np.uint8))
+    capsys.readouterr()
+    assert main(["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--coverage", str(tmp_path / "p.exr")]) == 2
+    assert "must differ" in capsys.readouterr().err

@@ -178,6 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="match the cameras' brightness in their overlaps (default: the rig's [stitch] setting, on unless it says false)",
     )  # fmt: skip
     stitch.add_argument("--frame", type=_non_negative_int, metavar="N", default=0, help="video rigs: the frame (instant) to stitch")
+    stitch.add_argument(
+        "--coverage", metavar="MASK", default=None,
+        help="also write the coverage (0 where no camera sees, 1 well inside the photos; an alpha) as a grey .exr, or .png (linear 8 bit)",
+    )  # fmt: skip
     stitch.set_defaults(handler=_run_stitch)
 
     for p in (parser, render, demo, view, movie, calib, stitch):
@@ -260,19 +264,30 @@ def _run_calibrate(args: argparse.Namespace) -> int:
 
 def _run_stitch(args: argparse.Namespace) -> int:
     from terrell.io.images import write_image
+    import numpy as np
+
     from terrell.errors import InputError
     from terrell.stitch.blend import read_rig_images, stitch_equirect
     from terrell.stitch.rig import load_rig
 
     output = Path(args.output)
     _check_output(output)
+    mask = None if args.coverage is None else Path(args.coverage)
+    if mask is not None:
+        _check_output(mask)
+        if mask.resolve() == output.resolve():
+            raise InputError(f"--coverage '{mask}' must differ from the panorama's output")
     rig = load_rig(args.rig)
     if args.frame and not rig.is_video:
         raise InputError(f"'{args.rig}': --frame is for a rig of videos, this rig's cameras are still images")
     images = read_rig_images(rig, args.frame)
-    panorama, _coverage = stitch_equirect(rig, args.height, exposure_compensation=args.exposure_compensation, images=images)
+    panorama, coverage = stitch_equirect(rig, args.height, exposure_compensation=args.exposure_compensation, images=images)
     write_image(output, panorama)
     print(f"wrote {output}")
+    if mask is not None:
+        # An alpha is linear: 8-bit files get round(255·coverage), not the sRGB curve.
+        write_image(mask, coverage if mask.suffix.lower() == ".exr" else np.rint(coverage * 255.0).astype(np.uint8))
+        print(f"wrote {mask}")
     return 0
 
 
