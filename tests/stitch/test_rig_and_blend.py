@@ -341,3 +341,17 @@ def test_cli_stitch_writes_the_coverage_as_an_alpha(rig_dir, tmp_path, capsys):
     capsys.readouterr()
     assert main(["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--coverage", str(tmp_path / "p.exr")]) == 2
     assert "must differ" in capsys.readouterr().err
+
+
+def test_an_image_that_changed_size_since_the_rig_was_read(rig_dir, tmp_path):
+    """The rig records each image's size; a file replaced by one of another size is one clear error."""
+    write_image(tmp_path / "cam0.exr", read_image(rig_dir / "cam0.exr"))
+    (tmp_path / "one.toml").write_text(_rig_text([{"image": "cam0.exr", "fov_deg": FOV}]))
+    rig = load_rig(tmp_path / "one.toml")
+    write_image(tmp_path / "cam0.exr", np.zeros((100, 120, 3), dtype=np.float32))
+    with pytest.raises(InputError) as info:
+        stitch_equirect(rig, 32)
+    message = str(info.value)
+    assert "\n" not in message and f"expected a {VIEW_W}x{VIEW_H} image as the rig says, got 120x100" in message, message
+    with pytest.raises(ValueError, match="images\\[0\\] must have shape"):
+        stitch_equirect(rig, 32, images=[np.zeros((100, 120, 3), dtype=np.float32)])
