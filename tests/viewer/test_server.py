@@ -466,6 +466,9 @@ def test_upload_rules(upload_server):
         status, _, _ = request(s, "POST", "/api/upload", headers=[("X-Filename", "a.png"), ("Origin", origin)], body=body)
         assert status == 403, origin
     assert request(s, "POST", "/api/upload", headers=[("X-Filename", "a.exe")], body=body)[0] == 400
+    # A rig file names other local files: the server shows only what it was given, so no rigs by upload.
+    rig = b'[[cameras]]\nimage = "/etc/hostname"\nfov_deg = 90.0\n'
+    assert request(s, "POST", "/api/upload", headers=[("X-Filename", "rig.toml")], body=rig)[0] == 400
     assert request(s, "POST", "/api/upload", body=body)[0] == 400  # no X-Filename
     assert request(s, "POST", "/api/upload", headers=[("X-Filename", "a.png")])[0] == 411  # no Content-Length
     bad_length = [("X-Filename", "a.png"), ("Content-Length", "-5")]
