@@ -243,7 +243,9 @@ def _tonemap(r, g, b, tonemap_code):
     return r, g, b
 
 
-@numba.njit(cache=True, error_model="numpy")
+#: Inlined (like the samplers it calls) so the arrays it is handed are not reference-counted once per
+#: sample: those atomic counts on one shared counter cost both threads several per cent.
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _sample(
     data, offsets, widths, heights, projection_code, x, y, width, height, focal, rot,
     beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,

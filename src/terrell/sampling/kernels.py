@@ -21,11 +21,39 @@ from __future__ import annotations
 import math
 
 import numba
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 __all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "footprint_length", "SAMPLING_CODES"]
 
 #: Integer codes of the filters inside compiled loops.
 SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
+
+#: How many samples ahead along the image row (the order the render loop walks) the anisotropic
+#: filter asks for its texels. The pyramid is far larger than the caches, and every new texel row a
+#: footprint reaches is a cache miss that the CPU would otherwise wait for; one sample's work is
+#: about as long as a miss takes, so two samples ahead is early enough and still close to where the
+#: footprint will really be (profiled at β = 0.9 on 8192×4096: ~8 % fewer cycles; 1–4 ahead all help).
+_PREFETCH_AHEAD = 2.0
+
+
+@intrinsic
+def _prefetch(typingctx, data, index):
+    """Hint to the CPU to bring ``data[index]`` into the cache (LLVM's ``llvm.prefetch``: a read, kept
+    in all cache levels). It changes no value and cannot fault."""
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        address = builder.bitcast(builder.gep(array.data, [args[1]]), ir.IntType(8).as_pointer())
+        i32 = ir.IntType(32)
+        function_type = ir.FunctionType(ir.VoidType(), [address.type, i32, i32, i32])
+        function = cgutils.get_or_insert_function(builder.module, function_type, "llvm.prefetch.p0")
+        # Arguments: read (0, not write), locality 3 (keep in every cache level), data cache (1).
+        builder.call(function, [address, i32(0), i32(3), i32(1)])
+        return context.get_dummy_value()
+
+    return types.void(data, types.intp), codegen
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -82,13 +110,27 @@ def _bilinear_level(data, offset, width, height, u, v):
     return r, g, bl
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _prefetch_level(data, offset, width, height, u, v):
+    """Prefetch the two texel rows a bilinear lookup at (u, v) of one level will read (inside the level
+    only: the rare lookups at the seam or a pole are left to the cache)."""
+    i0 = int(math.floor(u - 0.5))
+    j0 = int(math.floor(v - 0.5))
+    if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
+        a = offset + (j0 * width + i0) * 3
+        _prefetch(data, a)
+        _prefetch(data, a + width * 3)
+
+
+# The public samplers are inlined into the render loop: a call would reference-count the pyramid's
+# arrays once per sample (atomic operations on counters both threads share).
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def sample_bilinear(data, offsets, widths, heights, u0, v0):
     """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0)."""
     return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def sample_trilinear(data, offsets, widths, heights, u0, v0, lod):
     """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
     k, t, s0, s1 = _levels(offsets, widths, lod)
@@ -130,7 +172,7 @@ def footprint_length(du, dv, cos_latitude):
     return math.sqrt(su * su + dv * dv)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 
@@ -168,7 +210,16 @@ def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy,
     b = 0.0
     for k in range(n):
         t = (k + 0.5) / n - 0.5
-        rk, gk, bk = _trilinear(data, offsets, widths, heights, u0 + t * axis_u, v0 + t * axis_v, level, blend, s0, s1)
+        u = u0 + t * axis_u
+        v = v0 + t * axis_v
+        # The same tap of the sample _PREFETCH_AHEAD steps further along the row (one step is
+        # (du/dx, dv/dx)): start fetching its texels now, so they are in cache when it needs them.
+        u_ahead = u + _PREFETCH_AHEAD * dudx
+        v_ahead = v + _PREFETCH_AHEAD * dvdx
+        _prefetch_level(data, offsets[level], widths[level], heights[level], u_ahead * s0, v_ahead * s0)
+        if blend != 0.0:
+            _prefetch_level(data, offsets[level + 1], widths[level + 1], heights[level + 1], u_ahead * s1, v_ahead * s1)
+        rk, gk, bk = _trilinear(data, offsets, widths, heights, u, v, level, blend, s0, s1)
         r += rk
         g += gk
         b += bk
