@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numba
+from llvmlite import binding as _llvm
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
@@ -37,6 +38,10 @@ SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
 #: footprint will really be (profiled at β = 0.9 on 8192×4096: ~8 % fewer cycles; 1–4 ahead all help).
 _PREFETCH_AHEAD = 2.0
 
+#: The prefetch intrinsic's mangled name: LLVM 15 and later have opaque pointers (``p0``); the LLVM 14
+#: of older llvmlite releases (numba 0.59–0.60) mangles the i8* argument type (``p0i8``).
+_PREFETCH_NAME = "llvm.prefetch.p0" if _llvm.llvm_version_info >= (15,) else "llvm.prefetch.p0i8"
+
 
 @intrinsic
 def _prefetch(typingctx, data, index):
@@ -48,7 +53,7 @@ def _prefetch(typingctx, data, index):
         address = builder.bitcast(builder.gep(array.data, [args[1]]), ir.IntType(8).as_pointer())
         i32 = ir.IntType(32)
         function_type = ir.FunctionType(ir.VoidType(), [address.type, i32, i32, i32])
-        function = cgutils.get_or_insert_function(builder.module, function_type, "llvm.prefetch.p0")
+        function = cgutils.get_or_insert_function(builder.module, function_type, _PREFETCH_NAME)
         # Arguments: read (0, not write), locality 3 (keep in every cache level), data cache (1).
         builder.call(function, [address, i32(0), i32(3), i32(1)])
         return context.get_dummy_value()
