@@ -233,6 +233,8 @@ def _run_demo(args: argparse.Namespace) -> int:
     from terrell import bundled_panorama_path
     from terrell.cli.demo import run_demo
 
+    # Printed first (and flushed) because the first run after installing compiles the kernels quietly.
+    print(f"rendering the demo into {args.output} (the first run after installing also compiles terrell's kernels: about a minute)", flush=True)
     outputs = run_demo(bundled_panorama_path(), Path(args.output), betas=DEMO_BETAS, size=args.size)
     for path in outputs:
         print(f"wrote {path}")
