@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import tomllib
 from pathlib import Path
 
 import cv2
@@ -12,6 +14,7 @@ import pytest
 import terrell
 from terrell.errors import InputError
 from terrell.io.images import read_image, write_image
+from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import equirect_to_direction
 from terrell.stitch import Rig, load_rig, stitch_equirect, write_rig
 
@@ -174,11 +177,36 @@ def test_rig_round_trip(rig_dir, tmp_path):
     assert (cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2)
     np.testing.assert_allclose(cam.matrix[:, 2], [math.sin(math.radians(60)), 0, math.cos(math.radians(60))], atol=1e-15)
     write_rig(rig, rig_dir / "copy.toml")
-    assert load_rig(rig_dir / "copy.toml") == rig
+    _assert_same_rig(load_rig(rig_dir / "copy.toml"), rig)
+    # Written for people: the angles, not the matrix.
+    written = tomllib.loads((rig_dir / "copy.toml").read_text())["cameras"][1]
+    assert "rotation" not in written and written["yaw_deg"] == pytest.approx(60.0, abs=1e-12)
+    assert written["pitch_deg"] == pytest.approx(0.0, abs=1e-12) and written["roll_deg"] == pytest.approx(0.0, abs=1e-12)
     sub = tmp_path / "elsewhere"
     sub.mkdir()
     write_rig(rig, sub / "moved.toml")
-    assert load_rig(sub / "moved.toml") == rig
+    _assert_same_rig(load_rig(sub / "moved.toml"), rig)
+
+
+def _assert_same_rig(got: Rig, want: Rig) -> None:
+    """Equal rigs, the rotations within float64 rounding (the file holds yaw/pitch/roll in degrees)."""
+    assert got.stitch == want.stitch and len(got.cameras) == len(want.cameras)
+    for a, b in zip(got.cameras, want.cameras):
+        np.testing.assert_allclose(a.matrix, b.matrix, rtol=0, atol=1e-15)
+        assert dataclasses.replace(a, rotation=b.rotation) == b
+
+
+def test_written_angles_read_back_for_any_orientation(tmp_path, rig_dir):
+    """Yaw/pitch/roll written for edits give back the rotation, including looking straight up or down."""
+    rng = np.random.default_rng(3)
+    cams = []
+    base = load_rig(rig_dir / "rig.toml").cameras[0]
+    for angles in [*(rng.uniform(-180, 180, 3) * (1, 0.5, 1) for _ in range(20)), (30, 90, 10), (-50, -90, 0), (0, 0, 180)]:
+        rotation = orientation_matrix(*(math.radians(a) for a in angles))
+        cams.append(dataclasses.replace(base, rotation=tuple(tuple(map(float, row)) for row in rotation)))
+    rig = Rig(tuple(cams))
+    write_rig(rig, tmp_path / "angles.toml")
+    _assert_same_rig(load_rig(tmp_path / "angles.toml"), rig)
 
 
 GOOD = {"image": "cam0.exr", "focal_px": 256.0}
@@ -288,7 +316,7 @@ def test_stitch_settings_round_trip_and_apply(rig_dir, tmp_path):
     rig = load_rig(rig_dir / "set.toml")
     assert (rig.stitch.height, rig.stitch.exposure_compensation, rig.stitch.feather, rig.stitch.background) == (96, False, False, (0.5, 0.25, 1.0))
     write_rig(rig, tmp_path / "copy.toml")
-    assert load_rig(tmp_path / "copy.toml") == rig
+    _assert_same_rig(load_rig(tmp_path / "copy.toml"), rig)
     panorama, coverage = stitch_equirect(rig)
     assert panorama.shape == (96, 192, 3)
     assert np.all(panorama[coverage == 0] == np.array([0.5, 0.25, 1.0], dtype=np.float32))

@@ -47,7 +47,7 @@ from terrell.errors import InputError, OutputError
 from terrell.film.recording import Recording
 from terrell.film.scene import Scene, load_scene
 from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
-from terrell.projections.camera import forward_vector, orientation_matrix
+from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
 
 __all__ = ["FramePlan", "plan_frames", "render_movie", "SIDECAR_COLUMNS", "PREVIEW_SCALE"]
 
@@ -239,13 +239,7 @@ def _heading(scene: Scene, tau: float) -> tuple[float, float]:
 
 def _angles_deg(rotation: np.ndarray) -> tuple[float, float, float]:
     """(yaw, pitch, roll) in degrees of a camera rotation R = R_y(ψ)·R_x(−θ)·R_z(−roll)."""
-    forward = rotation[:, 2]
-    yaw = math.atan2(forward[0], forward[2])
-    pitch = math.asin(max(-1.0, min(1.0, forward[1])))
-    # Undo yaw and pitch; what is left is the roll about the forward axis.
-    rest = orientation_matrix(yaw, pitch, 0.0).T @ rotation
-    roll = math.atan2(rest[0, 1], rest[0, 0])
-    return math.degrees(yaw), math.degrees(pitch), math.degrees(roll)
+    return tuple(math.degrees(a) for a in orientation_angles(rotation))  # type: ignore[return-value]
 
 
 def _exposures(scene, plans, panorama, common, auto_exposure_ev, recording=None) -> list[float]:

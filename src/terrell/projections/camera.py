@@ -44,6 +44,7 @@ __all__ = [
     "focal_length",
     "forward_vector",
     "orientation_matrix",
+    "orientation_angles",
     "projection_code",
     "camera_ray_scalar",
     "camera_ray_differential_scalar",
@@ -75,6 +76,23 @@ def orientation_matrix(yaw: float, pitch: float, roll: float = 0.0) -> NDArray[n
     r_x = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
     r_z = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
     return r_y @ r_x @ r_z
+
+
+def orientation_angles(rotation: NDArray[np.float64]) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) in radians of a camera-to-world rotation: the inverse of
+    :func:`orientation_matrix` (yaw in (−π, π], pitch in [−π/2, π/2], roll in (−π, π]; looking
+    straight up or down, where yaw and roll turn about the same axis, yaw is taken as 0)."""
+    rotation = np.asarray(rotation, dtype=np.float64)
+    if rotation.shape != (3, 3) or not np.all(np.isfinite(rotation)):
+        raise ValueError(f"rotation must be a finite (3, 3) matrix, got shape {rotation.shape}")
+    forward = rotation[:, 2]
+    # Straight up or down the yaw is undefined; atan2(0, 0) = 0 picks yaw 0.
+    yaw = math.atan2(forward[0], forward[2]) if math.hypot(forward[0], forward[2]) > 1e-15 else 0.0
+    pitch = math.asin(max(-1.0, min(1.0, forward[1])))
+    # Undo yaw and pitch; what is left is the roll about the forward axis.
+    rest = orientation_matrix(yaw, pitch, 0.0).T @ rotation
+    roll = math.atan2(rest[0, 1], rest[0, 0])
+    return yaw, pitch, roll
 
 
 def forward_vector(yaw: float, pitch: float) -> NDArray[np.float64]:

@@ -66,7 +66,7 @@ from numpy.typing import NDArray
 from terrell.errors import InputError
 from terrell.io.atomic import atomic_path
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
-from terrell.projections.camera import orientation_matrix
+from terrell.projections.camera import orientation_angles, orientation_matrix
 
 __all__ = ["Rig", "RigCamera", "StitchSettings", "load_rig", "write_rig", "auto_height", "VIDEO_EXTENSIONS", "AUTO_HEIGHT_LIMIT"]
 
@@ -195,7 +195,8 @@ def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
     """Write ``rig`` as a TOML rig file, atomically; :func:`load_rig` reads back an equal rig.
 
     Image paths are written relative to the rig file's directory where possible; the focal length is
-    written in pixels and the orientation as the rotation matrix (floats in full precision).
+    written in pixels and the orientation as yaw, pitch and roll in degrees (what a person reads and
+    edits; floats in full precision, so the rotation reads back within 1e-15).
     """
     file = Path(path)
     base = file.absolute().parent
@@ -219,7 +220,7 @@ def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
             shown = os.path.relpath(image.absolute(), base)
         except ValueError:  # other drive on Windows
             shown = str(image.absolute())
-        rows = ", ".join("[" + ", ".join(repr(float(v)) for v in row) + "]" for row in cam.rotation)
+        yaw, pitch, roll = (math.degrees(a) for a in orientation_angles(cam.matrix))
         lines += ["[[cameras]]"]
         if cam.is_video:
             lines += [f"video = {_toml_string(Path(shown).as_posix())}", f"frame_offset = {int(cam.frame_offset)}"]
@@ -231,7 +232,9 @@ def write_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
             f"cy = {float(cam.cy)!r}",
             f"k1 = {float(cam.k1)!r}",
             f"k2 = {float(cam.k2)!r}",
-            f"rotation = [{rows}]",
+            f"yaw_deg = {yaw!r}",
+            f"pitch_deg = {pitch!r}",
+            f"roll_deg = {roll!r}",
             f"exposure_ev = {float(cam.exposure_ev)!r}",
             "",
         ]
