@@ -29,8 +29,9 @@ import os
 import statistics
 import subprocess
 import sys
-import threading
 import time
+
+from peak_memory import peak_extra_mib
 
 CASES = [
     "e2p (new view each call)",
@@ -98,21 +99,8 @@ def _run_case(case: str, repeat: int) -> dict:
         call()
         times.append(time.perf_counter() - t0)
     # Then one more call, untimed, with the resident set sampled every millisecond.
-    rss_before = _rss_bytes()
-    peak = [rss_before]
-    stop = threading.Event()
-
-    def sample():
-        while not stop.is_set():
-            peak[0] = max(peak[0], _rss_bytes())
-            time.sleep(0.001)
-
-    sampler = threading.Thread(target=sample, daemon=True)
-    sampler.start()
-    calls[(repeat + 1) % len(calls)]()
-    stop.set()
-    sampler.join()
-    return {"median_s": statistics.median(times), "peak_mib": (peak[0] - rss_before) / 2**20}
+    peak_mib = peak_extra_mib(calls[(repeat + 1) % len(calls)])
+    return {"median_s": statistics.median(times), "peak_mib": peak_mib}
 
 
 def _make_calls(case, panorama, np, cv2, terrell):
@@ -166,11 +154,6 @@ def _panorama_8k():
 
     small = cv2.imread(str(terrell.bundled_panorama_path()), cv2.IMREAD_COLOR)[:, :, ::-1]
     return cv2.resize(small, (8192, 4096), interpolation=cv2.INTER_CUBIC)
-
-
-def _rss_bytes() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
 
 
 if __name__ == "__main__":

@@ -25,9 +25,10 @@ import os
 import statistics
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
+
+from peak_memory import peak_extra_mib
 
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "stitching"
 SETS = {
@@ -99,26 +100,8 @@ def _run_case(name: str, case: str, repeat: int) -> dict:
         t0 = time.perf_counter()
         call()
         times.append(time.perf_counter() - t0)
-    rss_before = _rss_bytes()
-    peak = [rss_before]
-    stop = threading.Event()
-
-    def sample():
-        while not stop.is_set():
-            peak[0] = max(peak[0], _rss_bytes())
-            time.sleep(0.002)
-
-    sampler = threading.Thread(target=sample, daemon=True)
-    sampler.start()
-    call()
-    stop.set()
-    sampler.join()
-    return {"median_s": statistics.median(times), "peak_mib": (peak[0] - rss_before) / 2**20, "output": output["size"] or "rig file"}
-
-
-def _rss_bytes() -> int:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    peak_mib = peak_extra_mib(call, interval_s=0.002)
+    return {"median_s": statistics.median(times), "peak_mib": peak_mib, "output": output["size"] or "rig file"}
 
 
 if __name__ == "__main__":
