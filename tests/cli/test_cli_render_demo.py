@@ -324,7 +324,10 @@ def test_demo_writes_views_contact_sheet_and_attribution(capsys, tmp_path):
     # stdout names every file written.
     for path in [*beta_views, *(target / name for name in sheets), target / "ATTRIBUTION.txt"]:
         assert str(path) in out, (path, out)
-    assert len(out.splitlines()) == 11
+    lines = out.splitlines()
+    # First what it is doing (the first run compiles quietly for a minute), then one line per file.
+    assert lines[0].startswith("rendering the demo into ") and "compiles" in lines[0]
+    assert len(lines) == 12 and all(line.startswith("wrote ") for line in lines[1:])
 
 
 def test_demo_into_existing_directory(capsys, tmp_path):
