@@ -157,12 +157,18 @@ class Recording:
         from terrell.stitch.blend import camera_gains, stitch_equirect
 
         rig = self._rig
+        images = None
         if self._rig_gains is None:
             # Measured once, always on the recording's first frame (whatever frame a resumed film
             # starts with), and held: no flicker, and the same film on every run.
-            first = self._rig_images(int(self.frame_numbers[0]))
+            first_number = int(self.frame_numbers[0])
+            first = self._rig_images(first_number)
             self._rig_gains = camera_gains(rig, first, exposure_compensation=rig.stitch.exposure_compensation, feather=rig.stitch.feather)
-        panorama, _coverage = stitch_equirect(rig, images=self._rig_images(number), gains=self._rig_gains)
+            if number == first_number:
+                images = first  # not decoded twice
+        if images is None:
+            images = self._rig_images(number)
+        panorama, _coverage = stitch_equirect(rig, images=images, gains=self._rig_gains)
         return panorama
 
     def _rig_images(self, number: int) -> list[NDArray[np.float32]]:

@@ -46,13 +46,10 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.io.images import read_image
-from terrell.stitch.kernel import stitch_rows
+from terrell.stitch.kernel import INTRINSICS_FIELDS, stitch_rows
 from terrell.stitch.rig import Rig, RigCamera, auto_height
 
 __all__ = ["stitch_equirect", "estimate_exposure_gains", "camera_gains", "read_rig_images", "decode_video_frame"]
-
-#: Output rows per call of the compiled loop (bounds nothing large: the loop writes into the result).
-_BLOCK_ROWS = 256
 
 #: Rec.709 luminance weights.
 _LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float64)
@@ -302,14 +299,12 @@ class _Prepared(NamedTuple):
 def _prepare(rig: Rig, images: Sequence[NDArray[np.float32]]) -> _Prepared:
     data, offsets, widths, heights, counts = _pyramids(images)
     rotations = np.array([cam.matrix for cam in rig.cameras], dtype=np.float64)
-    intrinsics = np.array(
-        [[cam.focal_px, cam.cx, cam.cy, cam.k1, cam.k2, cam.width, cam.height] for cam in rig.cameras], dtype=np.float64
-    )
+    intrinsics = np.array([[getattr(cam, field) for field in INTRINSICS_FIELDS] for cam in rig.cameras], dtype=np.float64)
     return _Prepared(data, offsets, widths, heights, counts, rotations, intrinsics)
 
 
 def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int | None = None):
-    """Run the compiled loop over row blocks, for every camera or only ``camera``."""
+    """Run the compiled loop over the whole panorama, for every camera or only ``camera``."""
     pick = slice(None) if camera is None else slice(camera, camera + 1)
     panorama = np.empty((height, 2 * height, 3), dtype=np.float32)
     coverage = np.empty((height, 2 * height), dtype=np.float32)
@@ -317,10 +312,8 @@ def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int
     gains = np.ascontiguousarray(gains, dtype=np.float64)
     arrays = [np.ascontiguousarray(a[pick]) for a in (prepared.rotations, prepared.intrinsics)]
     tables = [np.ascontiguousarray(a[pick]) for a in (prepared.offsets, prepared.widths, prepared.heights, prepared.counts)]
-    for r0 in range(0, height, _BLOCK_ROWS):
-        r1 = min(height, r0 + _BLOCK_ROWS)
-        stitch_rows(
-            r0, r1, height, arrays[0], arrays[1], bool(feather), prepared.data, tables[0], tables[1], tables[2], tables[3], gains, bg,
-            panorama[r0:r1], coverage[r0:r1],
-        )  # fmt: skip
+    stitch_rows(
+        0, height, height, arrays[0], arrays[1], bool(feather), prepared.data, tables[0], tables[1], tables[2], tables[3], gains, bg,
+        panorama, coverage,
+    )  # fmt: skip
     return panorama, coverage
