@@ -48,6 +48,8 @@ __all__ = [
     "projection_code",
     "camera_ray_scalar",
     "camera_ray_differential_scalar",
+    "perspective_ray_differential_scalar",
+    "PERSPECTIVE_CODE",
 ]
 
 Projection = Literal["perspective", "equirect", "fisheye"]
@@ -57,6 +59,8 @@ FISHEYE_MODELS: tuple[str, ...] = get_args(FisheyeModel)
 
 #: Integer codes of the projections inside compiled loops.
 _PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID = 0, 1, 2, 3
+#: The perspective code, for loops that inline its closed form and call for the others.
+PERSPECTIVE_CODE = _PERSPECTIVE
 
 
 def orientation_matrix(yaw: float, pitch: float, roll: float = 0.0) -> NDArray[np.float64]:
@@ -184,6 +188,24 @@ def camera_ray_scalar(code, x, y, width, height, focal):
 _FISHEYE_DIFFERENCE_STEP = 1e-3
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def perspective_ray_differential_scalar(x, y, width, height, focal):
+    """:func:`camera_ray_differential_scalar` of the perspective projection, for inlining.
+
+    The render loop inlines this closed form and calls the general function for the others: a call
+    returns its ten values through memory and makes the compiler save the loop's live registers,
+    while inlining every projection would make the loop body too large to keep in registers.
+    """
+    cx = x - 0.5 * width
+    cy = 0.5 * height - y
+    inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
+    rx, ry, rz = cx * inv, cy * inv, focal * inv
+    # r = q/|q| with q = (cx, cy, f): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −1, 0).
+    return (rx, ry, rz, True,
+            (1.0 - rx * rx) * inv, -ry * rx * inv, -rz * rx * inv,
+            rx * ry * inv, (ry * ry - 1.0) * inv, rz * ry * inv)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def camera_ray_differential_scalar(code, x, y, width, height, focal):
     """Camera-space unit ray through (x, y) and its derivatives along the image axes, per pixel.
@@ -193,14 +215,7 @@ def camera_ray_differential_scalar(code, x, y, width, height, focal):
     Closed forms for perspective and equirect; a central difference for the fisheyes.
     """
     if code == _PERSPECTIVE:
-        cx = x - 0.5 * width
-        cy = 0.5 * height - y
-        inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
-        rx, ry, rz = cx * inv, cy * inv, focal * inv
-        # r = q/|q| with q = (cx, cy, f): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −1, 0).
-        return (rx, ry, rz, True,
-                (1.0 - rx * rx) * inv, -ry * rx * inv, -rz * rx * inv,
-                rx * ry * inv, (ry * ry - 1.0) * inv, rz * ry * inv)
+        return perspective_ray_differential_scalar(x, y, width, height, focal)
     if code == _EQUIRECT:
         longitude = 2.0 * math.pi * x / width - math.pi
         latitude = 0.5 * math.pi - math.pi * y / height

@@ -101,7 +101,8 @@ def atan2_scalar(y, x):
     else:
         num, den, swapped = ay, ax, False
     if den == 0.0:
-        return math.atan2(y, x)  # both zero: libm's signed-zero rules
+        # Both zero: libm's signed-zero rules (±0 towards +0, ±π towards −0), without its call.
+        return math.copysign(math.pi if math.copysign(1.0, x) < 0.0 else 0.0, y)
     if num > _TAN_PI_8 * den:
         # One division for both steps: (t − 1)/(t + 1) = (num − den)/(num + den).
         t = (num - den) / (num + den)

@@ -26,7 +26,12 @@ from terrell.colour.kernels import gamut_map_scalar
 from terrell.colour.models import shift_colour_scalar
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
-from terrell.projections.camera import camera_ray_differential_scalar, camera_ray_scalar
+from terrell.projections.camera import (
+    PERSPECTIVE_CODE,
+    camera_ray_differential_scalar,
+    camera_ray_scalar,
+    perspective_ray_differential_scalar,
+)
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
@@ -57,11 +62,12 @@ def _rotate(rot, x, y, z):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _texel_derivative(dx, dy, dz, ex, ey, ez, cos_latitude, width0, height0):
+def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_per_radian):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
-    # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π.
-    du = width0 / (2.0 * math.pi) * (dz * ex - dx * ez) / (cos_latitude * cos_latitude)
-    dv = -height0 / math.pi * ey / cos_latitude
+    # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π. The caller's
+    # 1/cos φ replaces three divisions per sample by multiplications.
+    du = u_per_radian * (dz * ex - dx * ez) * (inv_cos_latitude * inv_cos_latitude)
+    dv = -v_per_radian * ey * inv_cos_latitude
     return du, dv
 
 
@@ -71,6 +77,7 @@ def render_kernel(
     offsets,
     widths,
     heights,
+    scales,
     projection_code,
     focal,
     rot,
@@ -107,6 +114,11 @@ def render_kernel(
     else:
         height, width = out_linear.shape[0], out_linear.shape[1]
     beta_x, beta_y, beta_z = beta[0], beta[1], beta[2]
+    # Level 0's size and texels per radian, once per frame rather than per sample.
+    width0 = widths[0]
+    height0 = heights[0]
+    u_per_radian = width0 / (2.0 * math.pi)
+    v_per_radian = height0 / math.pi
     n = supersample
     spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
     inv_samples = 1.0 / (n * n)
@@ -125,9 +137,9 @@ def render_kernel(
                 for sy in range(n):
                     for sx in range(n):
                         sr, sg, sb, doppler, ok = _sample(
-                            data, offsets, widths, heights, projection_code, i + (sx + 0.5) * spacing,
-                            j + (sy + 0.5) * spacing, width, height, focal, rot, beta_x, beta_y, beta_z, gamma,
-                            spacing, sampling_code, max_aniso,
+                            data, offsets, widths, heights, scales, width0, height0, u_per_radian, v_per_radian,
+                            projection_code, i + (sx + 0.5) * spacing, j + (sy + 0.5) * spacing, width, height,
+                            focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
                         )
                         if not ok:
                             continue
@@ -247,14 +259,17 @@ def _tonemap(r, g, b, tonemap_code):
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
 @numba.njit(cache=True, error_model="numpy", inline="always")
 def _sample(
-    data, offsets, widths, heights, projection_code, x, y, width, height, focal, rot,
-    beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+    data, offsets, widths, heights, scales, width0, height0, u_per_radian, v_per_radian, projection_code,
+    x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
 ):
     """One sample at image point (x, y): its filtered object-frame radiance (r, g, b), its Doppler
     factor D and whether the camera sees anything there."""
     if sampling_code == 0:
         cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
         ax = ay = az = bx = by = bz = 0.0
+    elif projection_code == PERSPECTIVE_CODE:
+        # The common case inline (see perspective_ray_differential_scalar), the others called.
+        cx, cy, cz, ok, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(x, y, width, height, focal)
     else:
         cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
     if not ok:
@@ -263,8 +278,6 @@ def _sample(
     # Observer frame → object frame: aberration.
     dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
     doppler = doppler_factor_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
-    width0 = widths[0]
-    height0 = heights[0]
     u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
     if sampling_code == 0:
         sr, sg, sb = sample_bilinear(data, offsets, widths, heights, u0, v0)
@@ -277,14 +290,15 @@ def _sample(
     bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma)
     # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
     cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
-    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, cos_latitude, width0, height0)
-    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, cos_latitude, width0, height0)
+    inv_cos_latitude = 1.0 / cos_latitude
+    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, inv_cos_latitude, u_per_radian, v_per_radian)
+    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, inv_cos_latitude, u_per_radian, v_per_radian)
     if sampling_code == 1:
         p = max(footprint_length(dudx, dvdx, cos_latitude), footprint_length(dudy, dvdy, cos_latitude))
         lod = math.log2(p) if p > 1.0 else 0.0
-        sr, sg, sb = sample_trilinear(data, offsets, widths, heights, u0, v0, lod)
+        sr, sg, sb = sample_trilinear(data, offsets, widths, heights, scales, u0, v0, lod)
     else:
         sr, sg, sb = sample_anisotropic(
-            data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
+            data, offsets, widths, heights, scales, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
         )
     return sr, sg, sb, doppler, True

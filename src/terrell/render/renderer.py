@@ -354,6 +354,7 @@ class _View:
             p.offsets,
             p.widths,
             p.heights,
+            p.scales,
             self.code,
             focal,
             self.rot,

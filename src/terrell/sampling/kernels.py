@@ -148,23 +148,25 @@ def sample_bilinear(data, offsets, widths, heights, u0, v0):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def sample_trilinear(data, offsets, widths, heights, u0, v0, lod):
-    """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
-    k, t, s0, s1 = _levels(offsets, widths, lod)
+def sample_trilinear(data, offsets, widths, heights, scales, u0, v0, lod):
+    """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly. ``scales`` are
+    the levels' sizes relative to level 0 (:attr:`~terrell.sampling.mipmap.MipPyramid.scales`)."""
+    k, t, s0, s1 = _levels(scales, lod)
     return _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def _levels(offsets, widths, lod):
-    """Lower level k, blend t towards level k + 1, and the two levels' scales from level-0 texels."""
-    top = len(offsets) - 1
+def _levels(scales, lod):
+    """Lower level k, blend t towards level k + 1, and the two levels' scales from level-0 texels
+    (looked up, not divided: a division per sample sits on the loop's critical path)."""
+    top = len(scales) - 1
     if lod <= 0.0:
         return 0, 0.0, 1.0, 1.0
     if lod >= top:
-        s = widths[top] / widths[0]
+        s = scales[top]
         return top, 0.0, s, s
     k = int(lod)
-    return k, lod - k, widths[k] / widths[0], widths[k + 1] / widths[0]
+    return k, lod - k, scales[k], scales[k + 1]
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -190,13 +192,14 @@ def footprint_length(du, dv, cos_latitude):
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
+def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 
     ``N = min(ceil(P_max / P_min), max_aniso)`` trilinear taps spread evenly along the longer axis,
     each at level log2(P_max / N). The axis lengths P are measured on the sphere, in texels of the
     equator (see :func:`footprint_length`), so the rings near the poles, which the equirect map
-    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have.
+    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have. ``scales``
+    are the levels' sizes relative to level 0.
     """
     px = footprint_length(dudx, dvdx, cos_latitude)
     py = footprint_length(dudy, dvdy, cos_latitude)
@@ -210,8 +213,14 @@ def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy,
         axis_u = width0
     elif axis_u < -width0:
         axis_u = -width0
+    # From this sample to the one _PREFETCH_AHEAD steps further along the row (one step is
+    # (du/dx, dv/dx)), whose texels are prefetched.
+    step_u = _PREFETCH_AHEAD * dudx
+    step_v = _PREFETCH_AHEAD * dvdx
     if p_max <= 1.0:
-        # Magnified or 1:1: one bilinear lookup is exact enough and cheapest.
+        # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
+        # later sample are fetched now too: level 0 is the largest level and the likeliest to miss.
+        _prefetch_level(data, offsets[0], widths[0], heights[0], u0 + step_u, v0 + step_v)
         return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
     if p_min < 1e-12:
         p_min = 1e-12
@@ -220,19 +229,22 @@ def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy,
         n = max_aniso
     if n < 1:
         n = 1
+    # One reciprocal serves the level, the tap positions and the average (divisions are the slowest
+    # arithmetic on the loop's critical path).
+    inv_n = 1.0 / n
     # All taps share one level pair: find it once.
-    level, blend, s0, s1 = _levels(offsets, widths, math.log2(p_max / n))
+    level, blend, s0, s1 = _levels(scales, math.log2(p_max * inv_n))
     r = 0.0
     g = 0.0
     b = 0.0
     for k in range(n):
-        t = (k + 0.5) / n - 0.5
+        t = (k + 0.5) * inv_n - 0.5
         u = u0 + t * axis_u
         v = v0 + t * axis_v
-        # The same tap of the sample _PREFETCH_AHEAD steps further along the row (one step is
-        # (du/dx, dv/dx)): start fetching its texels now, so they are in cache when it needs them.
-        u_ahead = u + _PREFETCH_AHEAD * dudx
-        v_ahead = v + _PREFETCH_AHEAD * dvdx
+        # The same tap of that later sample: start fetching its texels now, so they are in cache
+        # when it needs them.
+        u_ahead = u + step_u
+        v_ahead = v + step_v
         _prefetch_level(data, offsets[level], widths[level], heights[level], u_ahead * s0, v_ahead * s0)
         if blend != 0.0:
             _prefetch_level(data, offsets[level + 1], widths[level + 1], heights[level + 1], u_ahead * s1, v_ahead * s1)
@@ -240,5 +252,4 @@ def sample_anisotropic(data, offsets, widths, heights, u0, v0, dudx, dvdx, dudy,
         r += rk
         g += gk
         b += bk
-    inv = 1.0 / n
-    return r * inv, g * inv, b * inv
+    return r * inv_n, g * inv_n, b * inv_n

@@ -11,7 +11,7 @@ table: texel (i, j, c) of level k is ``data[offsets[k] + (j·W_k + i)·C + c]``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -32,6 +32,9 @@ class MipPyramid:
         Start index and size of each level.
     channels : int
         Channels per texel.
+    scales : ndarray, float64, shape (levels,)
+        Each level's size relative to level 0 (W_k / W_0): level-0 texel coordinates times it are
+        level-k coordinates. Derived, for compiled loops that would otherwise divide per sample.
     """
 
     data: NDArray[np.float32]
@@ -39,6 +42,10 @@ class MipPyramid:
     widths: NDArray[np.int64]
     heights: NDArray[np.int64]
     channels: int
+    scales: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scales", self.widths / float(self.widths[0]))
 
     @classmethod
     def allocate(cls, height: int, width: int, channels: int) -> "MipPyramid":
