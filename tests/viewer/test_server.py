@@ -333,7 +333,7 @@ def test_panorama_pyramid_round_trips_in_float16(server):
         status, headers, data = get(server, description["url"])
         assert status == 200 and headers["Content-Type"] == "application/octet-stream"
         for k, level in zip(range(first, pyramid.levels), _decode_levels(description, data)):
-            expected = np.minimum(pyramid.level(k), 65504.0)
+            expected = np.minimum(pyramid.linear_level(k), 65504.0)
             np.testing.assert_allclose(level, expected, rtol=1e-3, atol=0)
         assert np.isfinite(level).all()
 
@@ -434,7 +434,7 @@ def test_upload_replaces_the_panorama(upload_server, tmp_path):
     reference = terrell.Panorama.from_file(path).pyramid
     data = get(s, description["url"])[2]
     for k, level in enumerate(_decode_levels(description, data)):
-        np.testing.assert_allclose(level, reference.level(k), rtol=1e-3, atol=1e-7)
+        np.testing.assert_allclose(level, reference.linear_level(k), rtol=1e-3, atol=1e-7)
     # The panorama before is still there (a page may have asked for it just before).
     assert get(s, before["url"])[0] == 200
     # No Origin (not a browser) is fine too.

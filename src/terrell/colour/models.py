@@ -206,8 +206,14 @@ class ColourShift:
         self.table_params = np.array([first * _MATRIX_LOG_STEP, 1.0 / _MATRIX_LOG_STEP])
 
     def arguments(self) -> tuple:
-        """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop."""
-        return self.code, self.dominant, self.matrices, self.chroma, self.table_params
+        """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop.
+
+        Every table is handed over read-only, whether or not it is cached: numba types a read-only
+        array apart from a writable one, and one argument signature lets one compiled loop serve every
+        model (a second signature would compile the whole loop again).
+        """
+        dominant = tuple(_readonly(table) for table in self.dominant)
+        return self.code, dominant, _readonly(self.matrices), _readonly(self.chroma), _readonly(self.table_params)
 
 
 def log_grid(doppler_min: float, doppler_max: float, step: float = _MATRIX_LOG_STEP) -> tuple[int, int]:
@@ -220,6 +226,13 @@ def log_grid(doppler_min: float, doppler_max: float, step: float = _MATRIX_LOG_S
 
 
 # --- private helpers --------------------------------------------------------------------------------
+
+
+def _readonly(table: NDArray) -> NDArray:
+    """A read-only view of ``table`` (no copy)."""
+    view = table.view()
+    view.flags.writeable = False
+    return view
 
 
 def _check_colours(spectrum, rgb, doppler_factor) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -279,7 +292,7 @@ _EMPTY_MATRICES = np.zeros((2, 3, 3))
 _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def shift_colour_scalar(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged)."""
     if code == 1:

@@ -62,7 +62,7 @@ def srgb8_tables() -> tuple[NDArray[np.float64], NDArray[np.int32]]:
     return thresholds, start_codes
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def srgb8_encode_scalar(linear, thresholds, start_codes):
     """8-bit sRGB code of one linear value, clipped to [0, 1] (NaN → 0), from :func:`srgb8_tables`."""
     if not (linear > 0.0):  # also catches NaN

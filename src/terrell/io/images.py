@@ -49,6 +49,7 @@ __all__ = [
     "SUPPORTED_INPUT_EXTENSIONS",
     "SUPPORTED_OUTPUT_EXTENSIONS",
     "read_image",
+    "read_image_codes",
     "write_image",
 ]
 
@@ -91,8 +92,40 @@ def read_image(path: str | os.PathLike[str]) -> NDArray[np.float32]:
     elif extension == ".hdr":
         image = _read_radiance(file)
     else:
-        image = _read_with_opencv(file, extension)
+        codes = _read_codes_with_opencv(file, extension)
+        # Integer samples are sRGB-encoded: decode through an exact lookup table (one entry per code).
+        image = codes if codes.dtype == np.float32 else _decode_lut(8 if codes.dtype == np.uint8 else 16)[codes]
     return np.ascontiguousarray(image, dtype=np.float32)
+
+
+def read_image_codes(path: str | os.PathLike[str]) -> tuple[NDArray, str]:
+    """Read an image file as it is stored: sRGB codes as codes, linear formats as linear floats.
+
+    The panorama loader's reader: 8- and 16-bit images are not widened to float (a quarter or half of
+    the memory), and the array returned is the decoder's own buffer, which the loader adopts as level 0
+    of the mip pyramid.
+
+    Returns
+    -------
+    (ndarray (H, W, 3), str)
+        ``(uint8 or uint16 codes, "srgb")`` for 8- and 16-bit PNG, JPEG and TIFF, or ``(float32,
+        "linear")`` for EXR, Radiance .hdr and float TIFF (as :func:`read_image` returns them). The
+        array is C-contiguous and owns its data.
+
+    Raises
+    ------
+    InputError, TypeError
+        As :func:`read_image`.
+    """
+    file = _as_path(path)
+    extension = file.suffix.lower()
+    _check_input_file(file, extension)
+    if extension in (".exr", ".hdr"):
+        return read_image(file), "linear"
+    codes = _read_codes_with_opencv(file, extension)
+    if codes.dtype == np.float32:
+        return codes, "linear"
+    return codes, "srgb"
 
 
 def write_image(
@@ -223,24 +256,26 @@ def _decode_with_opencv(file: Path, data: bytes, extension: str) -> NDArray:
     return decoded
 
 
-def _read_with_opencv(file: Path, extension: str) -> NDArray[np.float32]:
-    """PNG, JPEG or TIFF → linear RGB: sRGB decode for integer samples, floats taken as linear."""
+def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
+    """PNG, JPEG or TIFF → RGB (H, W, 3) as stored: uint8/uint16 codes, or float32 (finite) for float
+    TIFF. C-contiguous and owning its data (three-channel images are turned round in place)."""
     decoded = _decode_with_opencv(file, _read_bytes(file), extension)
-    rgb = _opencv_channels_to_rgb(file, decoded)
-    # Integer samples are sRGB-encoded: decode through an exact lookup table (one entry per code).
-    if rgb.dtype == np.uint8:
-        linear = _decode_lut(8)[rgb]
-    elif rgb.dtype == np.uint16:
-        linear = _decode_lut(16)[rgb]
-    elif rgb.dtype.kind == "f":
-        linear = rgb.astype(np.float32)
-        _check_finite(file, linear)
-    else:
+    if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
-            f"cannot read '{file}': unsupported sample type {rgb.dtype} "
+            f"cannot read '{file}': unsupported sample type {decoded.dtype} "
             "(expected 8- or 16-bit unsigned, or float)"
         )
-    return _grey_to_rgb(linear)
+    if decoded.dtype.kind == "f" and decoded.dtype != np.float32:
+        decoded = decoded.astype(np.float32)
+    if decoded.ndim == 3 and decoded.shape[2] == 3 and decoded.flags.c_contiguous and decoded.flags.owndata:
+        # BGR → RGB in the decoder's buffer: no second full-size array.
+        cv2.cvtColor(decoded, cv2.COLOR_BGR2RGB, dst=decoded)
+        rgb = decoded
+    else:
+        rgb = np.ascontiguousarray(_grey_to_rgb(_opencv_channels_to_rgb(file, decoded)))
+    if rgb.dtype == np.float32:
+        _check_finite(file, rgb)
+    return rgb
 
 
 def _opencv_channels_to_rgb(file: Path, decoded: NDArray) -> NDArray:

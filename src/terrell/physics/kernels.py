@@ -13,7 +13,7 @@ import numba
 __all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar"]
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
 def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     """Observer-frame view direction d' → object-frame view direction d (DESIGN.md §3)."""
     beta_dot_d = beta_x * dx + beta_y * dy + beta_z * dz
@@ -26,13 +26,13 @@ def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     return rx, ry, rz
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
 def doppler_factor_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     """D = λ_observed/λ_rest = γ (1 − β·d') for an observer-frame view direction d'."""
     return gamma * (1.0 - (beta_x * dx + beta_y * dy + beta_z * dz))
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, inline="always")
+@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
 def rest_direction_differential_scalar(dx, dy, dz, rx, ry, rz, ex, ey, ez, beta_x, beta_y, beta_z, gamma):
     """Change of the object-frame direction r = rest_direction(d') for a small change e of d'.
 

@@ -188,7 +188,7 @@ def camera_ray_scalar(code, x, y, width, height, focal):
 _FISHEYE_DIFFERENCE_STEP = 1e-3
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def perspective_ray_differential_scalar(x, y, width, height, focal):
     """:func:`camera_ray_differential_scalar` of the perspective projection, for inlining.
 

@@ -18,6 +18,8 @@ aberration, then turned into level-0 texel derivatives with the Jacobian of the 
 
 from __future__ import annotations
 
+import concurrent.futures
+import functools
 import math
 
 import numba
@@ -35,7 +37,7 @@ from terrell.projections.camera import (
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
-__all__ = ["render_kernel", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
+__all__ = ["render_kernel", "tile_count", "run_tiles", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
 
 #: Integer codes of the tone mappers inside the compiled loop.
 TONEMAP_CODES = {"clip": 0, "reinhard": 1, "aces": 2}
@@ -50,8 +52,40 @@ _MIN_COS_LATITUDE = 1e-9
 #: Side of the square pixel tiles the threads work on.
 _TILE = 16
 
+#: Tile ranges handed out per thread and image: a few each, taken as threads come free, so a thread
+#: slowed by a busy neighbour on the machine does not hold the image up (numba's prange split its
+#: range into one fixed half per thread).
+_RANGES_PER_THREAD = 8
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+
+def tile_count(width: int, height: int) -> int:
+    """Number of tiles of an image of ``width`` × ``height`` pixels."""
+    return ((width + _TILE - 1) // _TILE) * ((height + _TILE - 1) // _TILE)
+
+
+def run_tiles(kernel, tiles: int, *arguments) -> None:
+    """Run ``kernel(first, last, *arguments)`` over tiles 0 … ``tiles − 1`` on numba's thread count
+    (``NUMBA_NUM_THREADS``), a range at a time. The kernels release the GIL, so the threads run at once.
+
+    Plain threads rather than numba's ``parallel=True``: the parallel loop's compiler passes cost more
+    than the whole rest of the compile, and a fresh install pays for them before its first image.
+    """
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, tiles))
+    if threads == 1:
+        kernel(0, tiles, *arguments)
+        return
+    step = max(1, -(-tiles // (threads * _RANGES_PER_THREAD)))
+    ranges = [(first, min(tiles, first + step)) for first in range(0, tiles, step)]
+    for future in [_pool(threads).submit(kernel, first, last, *arguments) for first, last in ranges]:
+        future.result()
+
+
+@functools.lru_cache(maxsize=1)
+def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
+    return concurrent.futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="terrell-render")
+
+
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _rotate(rot, x, y, z):
     # Camera → world (observer frame): the camera orientation.
     return (
@@ -61,7 +95,7 @@ def _rotate(rot, x, y, z):
     )
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_per_radian):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
     # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π. The caller's
@@ -71,13 +105,11 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
     return du, dv
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
+@numba.njit(nogil=True, cache=True, error_model="numpy")
 def render_kernel(
-    data,
-    offsets,
-    widths,
-    heights,
-    scales,
+    first_tile,
+    last_tile,
+    texture,
     projection_code,
     focal,
     rot,
@@ -103,9 +135,11 @@ def render_kernel(
     out_linear,
     out_srgb,
 ):
-    """Render into ``out_linear`` (float32, linear, exposure applied; added to it if ``accumulate``)
-    or, if ``encode``, ``out_srgb`` (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused
-    one may be empty. ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s
+    """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of the view of
+    the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
+    (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
+    (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. The GIL is
+    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`). ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s
     arguments; ``keep_luminance`` rescales each shifted sample to its luminance at rest (the colour
     change alone); ``gamut`` maps each sample into the sRGB gamut. Returns nothing; pixels that see
     nothing (outside a fisheye circle) are black."""
@@ -115,8 +149,8 @@ def render_kernel(
         height, width = out_linear.shape[0], out_linear.shape[1]
     beta_x, beta_y, beta_z = beta[0], beta[1], beta[2]
     # Level 0's size and texels per radian, once per frame rather than per sample.
-    width0 = widths[0]
-    height0 = heights[0]
+    width0 = texture[7][0]
+    height0 = texture[8][0]
     u_per_radian = width0 / (2.0 * math.pi)
     v_per_radian = height0 / math.pi
     n = supersample
@@ -125,64 +159,79 @@ def render_kernel(
     # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
     # lookups stay in cache (the panorama's level 0 is far larger than any cache).
     tiles_x = (width + _TILE - 1) // _TILE
-    tiles_y = (height + _TILE - 1) // _TILE
-    for tile in numba.prange(tiles_x * tiles_y):
-        tile_j = tile // tiles_x
-        tile_i = tile - tile_j * tiles_x
-        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
-            for i in range(tile_i * _TILE, min(width, (tile_i + 1) * _TILE)):
-                r = 0.0
-                g = 0.0
-                b = 0.0
-                for sy in range(n):
-                    for sx in range(n):
-                        sr, sg, sb, doppler, ok = _sample(
-                            data, offsets, widths, heights, scales, width0, height0, u_per_radian, v_per_radian,
-                            projection_code, i + (sx + 0.5) * spacing, j + (sy + 0.5) * spacing, width, height,
-                            focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
-                        )
-                        if not ok:
-                            continue
-                        if colour_code != 0:
-                            rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
-                            # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-                            sr, sg, sb = shift_colour_scalar(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
-                            if keep_luminance:
-                                # Colour alone: the shifted colour at the luminance it had at rest.
-                                seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
-                                k = rest_luminance / seen if seen > 0.0 else 0.0
-                                sr *= k
-                                sg *= k
-                                sb *= k
-                        if radiance_power != 0:
-                            # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
-                            factor = doppler**radiance_power
-                            sr *= factor
-                            sg *= factor
-                            sb *= factor
-                        if gamut:
-                            sr, sg, sb = gamut_map_scalar(sr, sg, sb)
-                        r += sr
-                        g += sg
-                        b += sb
-                scale = exposure_scale * inv_samples
-                r *= scale
-                g *= scale
-                b *= scale
-                if accumulate:
-                    out_linear[j, i, 0] += r
-                    out_linear[j, i, 1] += g
-                    out_linear[j, i, 2] += b
-                    continue
-                if not encode:
-                    out_linear[j, i, 0] = r
-                    out_linear[j, i, 1] = g
-                    out_linear[j, i, 2] = b
-                    continue
-                r, g, b = _tonemap(r, g, b, tonemap_code)
-                out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
-                out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
-                out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
+    for tile in range(first_tile, last_tile):
+        _render_tile(
+            tile, tiles_x, width, height, texture, width0, height0, u_per_radian,
+            v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
+            dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
+            n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+        )
+
+
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
+def _render_tile(
+    tile, tiles_x, width, height, texture, width0, height0, u_per_radian,
+    v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
+    dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
+    n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+):
+    """One square tile of output pixels (everything per sample inlined into it)."""
+    tile_j = tile // tiles_x
+    tile_i = tile - tile_j * tiles_x
+    for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+        for i in range(tile_i * _TILE, min(width, (tile_i + 1) * _TILE)):
+            r = 0.0
+            g = 0.0
+            b = 0.0
+            for sy in range(n):
+                for sx in range(n):
+                    sr, sg, sb, doppler, ok = _sample(
+                        texture, width0, height0, u_per_radian, v_per_radian,
+                        projection_code, i + (sx + 0.5) * spacing, j + (sy + 0.5) * spacing, width, height,
+                        focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+                    )
+                    if not ok:
+                        continue
+                    if colour_code != 0:
+                        rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
+                        # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
+                        sr, sg, sb = shift_colour_scalar(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
+                        if keep_luminance:
+                            # Colour alone: the shifted colour at the luminance it had at rest.
+                            seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
+                            k = rest_luminance / seen if seen > 0.0 else 0.0
+                            sr *= k
+                            sg *= k
+                            sb *= k
+                    if radiance_power != 0:
+                        # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
+                        factor = doppler**radiance_power
+                        sr *= factor
+                        sg *= factor
+                        sb *= factor
+                    if gamut:
+                        sr, sg, sb = gamut_map_scalar(sr, sg, sb)
+                    r += sr
+                    g += sg
+                    b += sb
+            scale = exposure_scale * inv_samples
+            r *= scale
+            g *= scale
+            b *= scale
+            if accumulate:
+                out_linear[j, i, 0] += r
+                out_linear[j, i, 1] += g
+                out_linear[j, i, 2] += b
+                continue
+            if not encode:
+                out_linear[j, i, 0] = r
+                out_linear[j, i, 1] = g
+                out_linear[j, i, 2] = b
+                continue
+            r, g, b = _tonemap(r, g, b, tonemap_code)
+            out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
+            out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
+            out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -218,7 +267,7 @@ _ACES_INPUT = ((0.59719, 0.35458, 0.04823), (0.07600, 0.90834, 0.01566), (0.0284
 _ACES_OUTPUT = ((1.60475, -0.53108, -0.07367), (-0.10208, 1.10813, -0.00605), (-0.00327, -0.07276, 1.07602))
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _aces_curve(v):
     return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081)
 
@@ -227,7 +276,7 @@ def _aces_curve(v):
 _TONEMAP_INPUT_LIMIT = 1e30
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _tonemap(r, g, b, tonemap_code):
     if tonemap_code != 0:
         r = min(r, _TONEMAP_INPUT_LIMIT)
@@ -257,10 +306,9 @@ def _tonemap(r, g, b, tonemap_code):
 
 #: Inlined (like the samplers it calls) so the arrays it is handed are not reference-counted once per
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _sample(
-    data, offsets, widths, heights, scales, width0, height0, u_per_radian, v_per_radian, projection_code,
-    x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+    texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
 ):
     """One sample at image point (x, y): its filtered object-frame radiance (r, g, b), its Doppler
     factor D and whether the camera sees anything there."""
@@ -280,7 +328,7 @@ def _sample(
     doppler = doppler_factor_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
     u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
     if sampling_code == 0:
-        sr, sg, sb = sample_bilinear(data, offsets, widths, heights, u0, v0)
+        sr, sg, sb = sample_bilinear(texture, u0, v0)
         return sr, sg, sb, doppler, True
     # The sample's footprint (one sample spacing each way) carried through the orientation and the
     # exact Jacobian of the aberration, then into level-0 texels.
@@ -296,9 +344,9 @@ def _sample(
     if sampling_code == 1:
         p = max(footprint_length(dudx, dvdx, cos_latitude), footprint_length(dudy, dvdy, cos_latitude))
         lod = math.log2(p) if p > 1.0 else 0.0
-        sr, sg, sb = sample_trilinear(data, offsets, widths, heights, scales, u0, v0, lod)
+        sr, sg, sb = sample_trilinear(texture, u0, v0, lod)
     else:
         sr, sg, sb = sample_anisotropic(
-            data, offsets, widths, heights, scales, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
+            texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
         )
     return sr, sg, sb, doppler, True

@@ -35,7 +35,7 @@ from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
 from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
 from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
-from terrell.render.kernel import TONEMAP_CODES, encode_kernel, gamut_map_kernel, render_kernel
+from terrell.render.kernel import TONEMAP_CODES, encode_kernel, gamut_map_kernel, render_kernel, run_tiles, tile_count
 from terrell.sampling.kernels import SAMPLING_CODES
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama
@@ -348,13 +348,11 @@ class _View:
 
     def _call(self, pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample):
         encode = out_srgb is not None
-        p = pano.pyramid
-        render_kernel(
-            p.data,
-            p.offsets,
-            p.widths,
-            p.heights,
-            p.scales,
+        target = out_srgb if encode else out_linear
+        run_tiles(
+            render_kernel,
+            tile_count(target.shape[1], target.shape[0]),
+            pano.pyramid.texture,
             self.code,
             focal,
             self.rot,

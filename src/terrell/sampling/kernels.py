@@ -61,7 +61,7 @@ def _prefetch(typingctx, data, index):
     return types.void(data, types.intp), codegen
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _texel_index(offset, width, height, channels, i, j):
     # Over the pole: mirror the row and turn half a revolution in longitude.
     if j < 0:
@@ -82,9 +82,10 @@ def _texel_index(offset, width, height, channels, i, j):
     return offset + (j * width + i) * channels
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _bilinear_level(data, offset, width, height, u, v):
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _bilinear_level(texture, level, u, v):
     """Bilinear RGB lookup in one level at that level's continuous texel coordinates (u, v)."""
+    offset, width, height = texture[6][level], texture[7][level], texture[8][level]
     x = u - 0.5
     y = v - 0.5
     fx0 = math.floor(x)
@@ -109,56 +110,92 @@ def _bilinear_level(data, offset, width, height, u, v):
     w_b = fx * (1.0 - fy)
     w_c = (1.0 - fx) * fy
     w_d = fx * fy
+    # One branch per lookup on the level's storage (the same for every lookup of a level, so the CPU
+    # predicts it); codes are decoded to linear before they are blended, as sRGB textures are.
+    read = texture[0][level]
+    if read == 0:
+        return _blend_codes(texture[1], texture[4], a, b, c, d, w_a, w_b, w_c, w_d)
+    if read == 1:
+        return _blend_codes(texture[2], texture[5], a, b, c, d, w_a, w_b, w_c, w_d)
+    return _blend_linear(texture[3], a, b, c, d, w_a, w_b, w_c, w_d)
+
+
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _blend_codes(codes, decode, a, b, c, d, w_a, w_b, w_c, w_d):
+    """Weighted sum of four RGB texels stored as codes, each decoded to linear by table."""
+    r = w_a * decode[codes[a]] + w_b * decode[codes[b]] + w_c * decode[codes[c]] + w_d * decode[codes[d]]
+    g = w_a * decode[codes[a + 1]] + w_b * decode[codes[b + 1]] + w_c * decode[codes[c + 1]] + w_d * decode[codes[d + 1]]
+    bl = w_a * decode[codes[a + 2]] + w_b * decode[codes[b + 2]] + w_c * decode[codes[c + 2]] + w_d * decode[codes[d + 2]]
+    return r, g, bl
+
+
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _blend_linear(data, a, b, c, d, w_a, w_b, w_c, w_d):
+    """Weighted sum of four linear float32 RGB texels."""
     r = w_a * data[a] + w_b * data[b] + w_c * data[c] + w_d * data[d]
     g = w_a * data[a + 1] + w_b * data[b + 1] + w_c * data[c + 1] + w_d * data[d + 1]
     bl = w_a * data[a + 2] + w_b * data[b + 2] + w_c * data[c + 2] + w_d * data[d + 2]
     return r, g, bl
 
 
-#: Index, from a bilinear lookup's first float, of the last float it reads in the same texel row (the
+#: Index, from a bilinear lookup's first value, of the last value it reads in the same texel row (the
 #: blue of the right-hand texel): two RGB float32 texels are 24 bytes, and a quarter of such pairs
-#: straddle a 64-byte cache line, so prefetching the first float alone leaves the second line to a
+#: straddle a 64-byte cache line, so prefetching the first value alone leaves the second line to a
 #: miss (prefetching both ends measured ~6 % fewer CPU cycles at β = 0.9 on 8192×4096; where both ends
-#: share a line the second hint costs next to nothing).
-_PAIR_LAST_FLOAT = 5
+#: share a line, as most 6-byte pairs of 8-bit texels do, the second hint costs next to nothing).
+_PAIR_LAST = 5
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _prefetch_level(data, offset, width, height, u, v):
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _prefetch_level(texture, level, u, v):
     """Prefetch the texels a bilinear lookup at (u, v) of one level will read: both ends of the texel
     pair in each of its two rows (inside the level only: the rare lookups at the seam or a pole are
     left to the cache)."""
+    offset, width, height = texture[6][level], texture[7][level], texture[8][level]
     i0 = int(math.floor(u - 0.5))
     j0 = int(math.floor(v - 0.5))
     if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
         a = offset + (j0 * width + i0) * 3
         c = a + width * 3
-        _prefetch(data, a)
-        _prefetch(data, a + _PAIR_LAST_FLOAT)
-        _prefetch(data, c)
-        _prefetch(data, c + _PAIR_LAST_FLOAT)
+        read = texture[0][level]
+        if read == 0:
+            _prefetch_pairs(texture[1], a, c)
+        elif read == 1:
+            _prefetch_pairs(texture[2], a, c)
+        else:
+            _prefetch_pairs(texture[3], a, c)
 
 
-# The public samplers are inlined into the render loop: a call would reference-count the pyramid's
-# arrays once per sample (atomic operations on counters both threads share).
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def sample_bilinear(data, offsets, widths, heights, u0, v0):
-    """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0)."""
-    return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _prefetch_pairs(data, a, c):
+    _prefetch(data, a)
+    _prefetch(data, a + _PAIR_LAST)
+    _prefetch(data, c)
+    _prefetch(data, c + _PAIR_LAST)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def sample_trilinear(data, offsets, widths, heights, scales, u0, v0, lod):
-    """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly. ``scales`` are
-    the levels' sizes relative to level 0 (:attr:`~terrell.sampling.mipmap.MipPyramid.scales`)."""
-    k, t, s0, s1 = _levels(scales, lod)
-    return _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1)
+# The public samplers are inlined into the render loop by LLVM (forceinline) and keep no reference
+# counts (_nrt=False: they only read arrays their caller holds): a call would otherwise count the
+# pyramid's arrays up and down once per sample, with atomic operations on counters both threads share.
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def sample_bilinear(texture, u0, v0):
+    """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0). ``texture`` is a
+    :attr:`~terrell.sampling.mipmap.MipPyramid.texture`."""
+    return _bilinear_level(texture, 0, u0, v0)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def sample_trilinear(texture, u0, v0, lod):
+    """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
+    k, t, s0, s1 = _levels(texture[9], lod)
+    return _trilinear(texture, u0, v0, k, t, s0, s1)
+
+
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _levels(scales, lod):
     """Lower level k, blend t towards level k + 1, and the two levels' scales from level-0 texels
-    (looked up, not divided: a division per sample sits on the loop's critical path)."""
+    (looked up, not divided: a division per sample sits on the loop's critical path). ``scales`` are
+    the levels' sizes relative to level 0 (:attr:`~terrell.sampling.mipmap.MipPyramid.scales`)."""
     top = len(scales) - 1
     if lod <= 0.0:
         return 0, 0.0, 1.0, 1.0
@@ -169,16 +206,16 @@ def _levels(scales, lod):
     return k, lod - k, scales[k], scales[k + 1]
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def _trilinear(data, offsets, widths, heights, u0, v0, k, t, s0, s1):
-    r0, g0, b0 = _bilinear_level(data, offsets[k], widths[k], heights[k], u0 * s0, v0 * s0)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def _trilinear(texture, u0, v0, k, t, s0, s1):
+    r0, g0, b0 = _bilinear_level(texture, k, u0 * s0, v0 * s0)
     if t == 0.0:
         return r0, g0, b0
-    r1, g1, b1 = _bilinear_level(data, offsets[k + 1], widths[k + 1], heights[k + 1], u0 * s1, v0 * s1)
+    r1, g1, b1 = _bilinear_level(texture, k + 1, u0 * s1, v0 * s1)
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def footprint_length(du, dv, cos_latitude):
     """Length on the sphere, in level-0 texels of the equator, of a texel step (du, dv) at latitude φ.
 
@@ -191,15 +228,14 @@ def footprint_length(du, dv, cos_latitude):
     return math.sqrt(su * su + dv * dv)
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
-def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 
     ``N = min(ceil(P_max / P_min), max_aniso)`` trilinear taps spread evenly along the longer axis,
     each at level log2(P_max / N). The axis lengths P are measured on the sphere, in texels of the
     equator (see :func:`footprint_length`), so the rings near the poles, which the equirect map
-    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have. ``scales``
-    are the levels' sizes relative to level 0.
+    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have.
     """
     px = footprint_length(dudx, dvdx, cos_latitude)
     py = footprint_length(dudy, dvdy, cos_latitude)
@@ -208,7 +244,7 @@ def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvd
     else:
         p_max, p_min, axis_u, axis_v = py, px, dudy, dvdy
     # Taps never need to go round a ring more than once.
-    width0 = widths[0]
+    width0 = texture[7][0]
     if axis_u > width0:
         axis_u = width0
     elif axis_u < -width0:
@@ -220,8 +256,8 @@ def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvd
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
         # later sample are fetched now too: level 0 is the largest level and the likeliest to miss.
-        _prefetch_level(data, offsets[0], widths[0], heights[0], u0 + step_u, v0 + step_v)
-        return _bilinear_level(data, offsets[0], widths[0], heights[0], u0, v0)
+        _prefetch_level(texture, 0, u0 + step_u, v0 + step_v)
+        return _bilinear_level(texture, 0, u0, v0)
     if p_min < 1e-12:
         p_min = 1e-12
     n = int(math.ceil(p_max / p_min))
@@ -233,7 +269,7 @@ def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvd
     # arithmetic on the loop's critical path).
     inv_n = 1.0 / n
     # All taps share one level pair: find it once.
-    level, blend, s0, s1 = _levels(scales, math.log2(p_max * inv_n))
+    level, blend, s0, s1 = _levels(texture[9], math.log2(p_max * inv_n))
     r = 0.0
     g = 0.0
     b = 0.0
@@ -245,10 +281,10 @@ def sample_anisotropic(data, offsets, widths, heights, scales, u0, v0, dudx, dvd
         # when it needs them.
         u_ahead = u + step_u
         v_ahead = v + step_v
-        _prefetch_level(data, offsets[level], widths[level], heights[level], u_ahead * s0, v_ahead * s0)
+        _prefetch_level(texture, level, u_ahead * s0, v_ahead * s0)
         if blend != 0.0:
-            _prefetch_level(data, offsets[level + 1], widths[level + 1], heights[level + 1], u_ahead * s1, v_ahead * s1)
-        rk, gk, bk = _trilinear(data, offsets, widths, heights, u, v, level, blend, s0, s1)
+            _prefetch_level(texture, level + 1, u_ahead * s1, v_ahead * s1)
+        rk, gk, bk = _trilinear(texture, u, v, level, blend, s0, s1)
         r += rk
         g += gk
         b += bk

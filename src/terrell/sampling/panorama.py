@@ -1,8 +1,10 @@
 """The panorama: the plenoptic function at one event, as a filtered equirectangular texture.
 
-A :class:`Panorama` holds linear Rec.709 radiance (float32) in an equirectangular mip pyramid
-(:mod:`terrell.sampling.mipmap`), made once and sampled by every render. It can be made from an
-array, an image file (JPEG/PNG/TIFF are sRGB-decoded, EXR and .hdr are linear), six cube faces or a
+A :class:`Panorama` holds linear Rec.709 radiance in an equirectangular mip pyramid
+(:mod:`terrell.sampling.mipmap`), made once and sampled by every render, at the precision of its
+source: 8- and 16-bit sRGB codes stay codes (decoded by table in the samplers), HDR files are held as
+half floats, float arrays as float32. It can be made from an array, an image file (JPEG/PNG/TIFF are
+sRGB-encoded, EXR and .hdr are linear; the decoder writes straight into level 0), six cube faces or a
 camera rig (stitched, :mod:`terrell.stitch`).
 """
 
@@ -10,7 +12,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal, Sequence
+from typing import TYPE_CHECKING, Literal, Sequence, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,14 +20,16 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, cube_faces_to_equirect, reorder_cube_faces
-from terrell.sampling.mipmap import MipPyramid
+from terrell.sampling.mipmap import MipPyramid, half_scale
 
 if TYPE_CHECKING:
     from terrell.stitch.rig import Rig
 
-__all__ = ["Panorama", "ArrayEncoding"]
+__all__ = ["Panorama", "ArrayEncoding", "Storage", "STORAGES"]
 
 ArrayEncoding = Literal["auto", "linear", "srgb"]
+Storage = Literal["auto", "half", "float32"]
+STORAGES: tuple[str, ...] = get_args(Storage)
 
 #: File stems of cube faces in a directory, for each supported order.
 _CUBE_FACE_STEMS: dict[str, tuple[str, ...]] = {
@@ -44,9 +48,14 @@ class Panorama:
         uint8/uint16 arrays are sRGB-encoded and are decoded (unless ``encoding="linear"``).
     encoding : {"auto", "linear", "srgb"}
         How to read the values: ``"auto"`` = float → linear, integer → sRGB.
+    storage : {"auto", "half", "float32"}
+        How the texels are held (:mod:`terrell.sampling.mipmap`): ``"auto"`` keeps the source's
+        precision (sRGB uint8 → 8-bit codes, sRGB uint16 → 16-bit codes, float16 → half floats, other
+        floats and linear integers → float32); ``"half"`` holds floats as half floats (HDR files are loaded so); ``"float32"`` decodes
+        everything to linear float32 (4 bytes a channel: exact, and the most memory).
     """
 
-    def __init__(self, image: NDArray, *, encoding: ArrayEncoding = "auto") -> None:
+    def __init__(self, image: NDArray, *, encoding: ArrayEncoding = "auto", storage: Storage = "auto") -> None:
         arr = np.asarray(image)
         if arr.ndim != 3 or arr.shape[2] != 3:
             raise ValueError(f"a panorama must be an (H, W, 3) RGB array, got shape {arr.shape}")
@@ -54,27 +63,44 @@ class Panorama:
             raise InputError(
                 f"an equirectangular panorama must be 2:1 (width = 2 × height), got {arr.shape[1]}x{arr.shape[0]}"
             )
-        if encoding not in ("auto", "linear", "srgb"):
+        if encoding not in get_args(ArrayEncoding):
             raise ValueError(f"encoding must be 'auto', 'linear' or 'srgb', got {encoding!r}")
-        pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3)
-        level0 = pyramid.level(0)
+        if storage not in STORAGES:
+            raise ValueError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
         is_integer = np.issubdtype(arr.dtype, np.integer)
         srgb_decoded = encoding == "srgb" or (encoding == "auto" and is_integer)
-        if srgb_decoded:
-            if arr.dtype == np.uint8:
-                _decode_rows(srgb_decode_lut(8), arr, level0)
-            elif arr.dtype == np.uint16:
-                _decode_rows(srgb_decode_lut(16), arr, level0)
-            else:
-                raise TypeError(f"sRGB-encoded panoramas must be uint8 or uint16, got {arr.dtype}")
-        elif np.issubdtype(arr.dtype, np.floating) or is_integer:
-            level0[...] = arr
-        else:
+        if srgb_decoded and arr.dtype not in (np.uint8, np.uint16):
+            raise TypeError(f"sRGB-encoded panoramas must be uint8 or uint16, got {arr.dtype}")
+        if not (np.issubdtype(arr.dtype, np.floating) or is_integer):
             raise TypeError(f"a panorama must be a numeric array, got dtype {arr.dtype}")
-        if not srgb_decoded:
-            _check_radiance(level0)
+        texel_format = _texel_format(arr.dtype, srgb_decoded, storage)
+        if texel_format == "float32":
+            pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3)
+            level0 = pyramid.level(0)
+            if srgb_decoded:
+                _decode_rows(srgb_decode_lut(8 if arr.dtype == np.uint8 else 16), arr, level0)
+            else:
+                level0[...] = arr
+                _check_radiance(level0)
+        elif texel_format == "half":
+            scale = half_scale(_brightest(arr))
+            pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3, "half", half_scale=scale)
+            _store_half(arr, pyramid.level(0), scale)
+        else:
+            # Integer codes are held as they are: level 0 is a copy of the array's codes.
+            pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3, texel_format)
+            pyramid.level(0)[...] = arr
         pyramid.build()
         self.pyramid = pyramid
+
+    @classmethod
+    def from_pyramid(cls, pyramid: MipPyramid) -> "Panorama":
+        """A panorama of a built RGB pyramid (as the loader makes, decoding straight into level 0)."""
+        if pyramid.channels != 3:
+            raise ValueError(f"a panorama's pyramid must have 3 channels, got {pyramid.channels}")
+        panorama = cls.__new__(cls)
+        panorama.pyramid = pyramid
+        return panorama
 
     @property
     def height(self) -> int:
@@ -88,8 +114,14 @@ class Panorama:
 
     @property
     def image(self) -> NDArray[np.float32]:
-        """The full-resolution linear image (a view; do not modify)."""
-        return self.pyramid.level(0)
+        """The full-resolution linear image, float32 (H, 2H, 3): a view of float32 texels (do not
+        modify), a decoded copy of compact ones."""
+        return self.pyramid.linear_level(0)
+
+    @property
+    def texel_format(self) -> str:
+        """How the texels are stored (one of :data:`~terrell.sampling.mipmap.TEXEL_FORMATS`)."""
+        return self.pyramid.texel_format
 
     @classmethod
     def from_file(cls, path: str | os.PathLike[str]) -> "Panorama":
@@ -101,7 +133,7 @@ class Panorama:
         A ``.toml`` file is a rig (:mod:`terrell.stitch.rig`), stitched with its ``[stitch]``
         settings (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
         """
-        from terrell.io.images import read_image
+        from terrell.io.images import read_image, read_image_codes
 
         p = Path(path)
         if p.suffix.lower() == ".toml" and not p.is_dir():
@@ -109,12 +141,16 @@ class Panorama:
         if p.is_dir():
             order, files = _find_cube_faces(p)
             return cls.from_cube_faces([read_image(f) for f in files], order=order)
-        image = read_image(p)
+        image, encoding = read_image_codes(p)
         if image.shape[1] != 2 * image.shape[0]:
             raise InputError(
                 f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)"
             )
-        return cls(image, encoding="linear")
+        if encoding == "srgb":
+            # 8- and 16-bit sRGB codes stay codes: the decoder's own buffer becomes level 0.
+            return cls.from_pyramid(MipPyramid.adopt(image, "srgb8" if image.dtype == np.uint8 else "srgb16"))
+        # HDR sources (EXR, Radiance, float TIFF) are held as half floats.
+        return cls(image, encoding="linear", storage="half")
 
     @classmethod
     def from_rig(cls, rig: "Rig | str | os.PathLike[str]", *, frame: int = 0) -> "Panorama":
@@ -174,3 +210,36 @@ def _check_radiance(image: NDArray[np.float32]) -> None:
         if not np.all(np.isfinite(block)):
             raise InputError("the panorama contains NaN or infinite values")
         np.maximum(block, 0.0, out=block)
+
+
+def _texel_format(dtype: np.dtype, srgb_decoded: bool, storage: str) -> str:
+    """The pyramid's texel format for an array of ``dtype`` (see :class:`Panorama`'s ``storage``)."""
+    if storage == "float32":
+        return "float32"
+    if srgb_decoded:
+        return "srgb8" if dtype == np.uint8 else "srgb16"
+    if storage == "half" or dtype == np.float16:
+        return "half"
+    # Linear floats, and integers that are linear values already (rare), as float32.
+    return "float32"
+
+
+def _brightest(image: NDArray) -> float:
+    """The largest value of a linear image (checked finite), a block of rows at a time."""
+    brightest = 0.0
+    for start in range(0, image.shape[0], _ROWS_PER_STEP):
+        block = image[start : start + _ROWS_PER_STEP]
+        if not np.all(np.isfinite(block)):
+            raise InputError("the panorama contains NaN or infinite values")
+        brightest = max(brightest, float(block.max(initial=0.0)))
+    return brightest
+
+
+def _store_half(image: NDArray, out: NDArray[np.uint16], scale: float) -> None:
+    """out = half(max(image, 0) / scale) as bit patterns, a block of rows at a time (negatives are
+    clipped as :func:`_check_radiance` does; dividing by a power of two is exact)."""
+    inverse = 1.0 / scale
+    for start in range(0, image.shape[0], _ROWS_PER_STEP):
+        rows = slice(start, start + _ROWS_PER_STEP)
+        block = np.maximum(image[rows], 0.0) * inverse
+        out[rows] = block.astype(np.float16).view(np.uint16)

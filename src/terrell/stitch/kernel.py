@@ -43,7 +43,7 @@ LOD_BIAS = 1.0
 INTRINSICS_FIELDS = ("focal_px", "cx", "cy", "k1", "k2", "width", "height")
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def project_scalar(rotation, intrinsics, dx, dy, dz):
     """Image point (u, v) of the world direction (dx, dy, dz) in one camera, and whether it is valid.
 
@@ -71,7 +71,7 @@ def project_scalar(rotation, intrinsics, dx, dy, dz):
     return focal * x * radial + intrinsics[1], focal * y * radial + intrinsics[2], True
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _bilinear_clamped(data, offset, width, height, x, y, c):
     """Bilinear tap of channel c at integer-centred coordinates (x, y), clamped to the image."""
     if x < 0.0:
@@ -95,7 +95,7 @@ def _bilinear_clamped(data, offset, width, height, x, y, c):
     return (1.0 - fy) * top + fy * bottom
 
 
-@numba.njit(cache=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 def _footprint(rotation, intrinsics, u, v, ex, ey, ez):
     """Length in level-0 pixels of the image step made by the direction step (ex, ey, ez); 0 if invalid."""
     u1, v1, ok = project_scalar(rotation, intrinsics, ex, ey, ez)

@@ -313,11 +313,17 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             if cached is not None:
                 return cached
             # The levels from `start` on are one contiguous run of the pyramid's buffer, in order.
-            source = pyramid.data[int(pyramid.offsets[start]) :]
-            out = np.empty(source.size, dtype="<f2")
-            for begin in range(0, source.size, _CHUNK):
-                part = slice(begin, begin + _CHUNK)
-                np.minimum(source[part], np.float32(_FLOAT16_MAX), out=out[part], casting="same_kind")
+            total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
+            out = np.empty(total, dtype="<f2")
+            at = 0
+            for k in range(start, pyramid.levels):
+                # Decoded to linear a band of rows at a time (compact texels are codes).
+                width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
+                rows = max(1, _CHUNK // (3 * width))
+                for row in range(0, height, rows):
+                    linear = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
+                    np.minimum(linear, np.float32(_FLOAT16_MAX), out=out[at : at + linear.size], casting="same_kind")
+                    at += linear.size
             out.flags.writeable = False
             if ident in self._panoramas:
                 self._pyramid_bytes[key] = out
