@@ -17,6 +17,9 @@ from terrell.cli.main import DEMO_BETAS, main
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
 GREY = 0.18
+#: The grey as the renderer holds it: an EXR's texels are half floats (docs: texel formats), and 0.18
+#: rounds to 0.1800537 there (11 significant bits, the pyramid's power-of-two scale changes nothing).
+GREY_HELD = float(np.float16(GREY))
 
 
 # --- fixtures and helpers --------------------------------------------------------------------------
@@ -370,12 +373,12 @@ def test_searchlight_factor_at_the_centre(capsys, panos, tmp_path, beta, options
     # Odd size: the centre pixel's ray is exactly the optical axis.
     render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", "33x19", "--beta", str(beta), "--effects", "searchlight", *options])
     image = read_exr(out)
-    expected = GREY * ((1.0 + beta) / (1.0 - beta)) ** power
+    expected = GREY_HELD * ((1.0 + beta) / (1.0 - beta)) ** power
     np.testing.assert_allclose(image[9, 16], expected, rtol=1e-5)
     # Geometry alone leaves a uniform world uniform.
     geometry = tmp_path / "geometry.exr"
     render_ok(capsys, [str(panos["grey"]), "-o", str(geometry), "--size", "33x19", "--beta", str(beta), *options])
-    np.testing.assert_allclose(read_exr(geometry), GREY, rtol=1e-5)
+    np.testing.assert_allclose(read_exr(geometry), GREY_HELD, rtol=1e-5)
 
 
 def test_searchlight_ahead_brighter_than_rest_of_view(capsys, panos, tmp_path):

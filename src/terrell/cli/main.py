@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
 
+from terrell.cli.progress import COMPILE_ESTIMATE, heartbeat
 from terrell.errors import TerrellError
 
 __all__ = ["main", "build_parser"]
@@ -201,11 +202,20 @@ def _run_render(args: argparse.Namespace) -> int:
     # Fail before the (long) render if the output cannot be written.
     _check_output(output)
     encoding = "linear" if output.suffix.lower() == ".exr" else "srgb"
-    if is_spectral_exr(args.input):
-        panorama = SpectralPanorama.from_file(args.input)
-    else:
-        panorama = Panorama.from_file(args.input)
-    image = render(
+    with heartbeat(f"reading {args.input}"):
+        if is_spectral_exr(args.input):
+            panorama = SpectralPanorama.from_file(args.input)
+        else:
+            panorama = Panorama.from_file(args.input)
+    with heartbeat(f"rendering {args.size[0]}x{args.size[1]}", COMPILE_ESTIMATE):
+        image = _render_view(render, panorama, args, encoding)
+    write_image(output, image)
+    print(f"wrote {output}")
+    return 0
+
+
+def _render_view(render, panorama, args: argparse.Namespace, encoding: str):
+    return render(
         panorama,
         beta=args.beta,
         heading_deg=args.heading,
@@ -224,18 +234,16 @@ def _run_render(args: argparse.Namespace) -> int:
         sampling=args.sampling,
         supersample=args.supersample,
     )
-    write_image(output, image)
-    print(f"wrote {output}")
-    return 0
 
 
 def _run_demo(args: argparse.Namespace) -> int:
     from terrell import bundled_panorama_path
     from terrell.cli.demo import run_demo
 
-    # Printed first (and flushed) because the first run after installing compiles the kernels quietly.
-    print(f"rendering the demo into {args.output} (the first run after installing also compiles terrell's kernels: about a minute)", flush=True)
-    outputs = run_demo(bundled_panorama_path(), Path(args.output), betas=DEMO_BETAS, size=args.size)
+    # Printed first (and flushed): the first run after installing compiles the render loop.
+    print(f"rendering the demo into {args.output} ({COMPILE_ESTIMATE})", flush=True)
+    with heartbeat("rendering the demo", COMPILE_ESTIMATE):
+        outputs = run_demo(bundled_panorama_path(), Path(args.output), betas=DEMO_BETAS, size=args.size)
     for path in outputs:
         print(f"wrote {path}")
     return 0
