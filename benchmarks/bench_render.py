@@ -15,7 +15,8 @@ times, as medians of ``--repeat`` runs after one warm-up:
   speed and model), and their one-off cost is timed as cases of its own;
 * terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
 
-Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
+``--baseline OTHER/src`` also times another checkout's terrell cases, each right after the same case
+here, for before/after ratios in one run. Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
 (untimed) call minus the resident set just before it (the input panorama already loaded). Ratios are to
 ``e2p`` (new view) and, for the ``full`` cases, to terrell ``geometry``. Prints a Markdown table.
 """
@@ -29,6 +30,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 from peak_memory import peak_extra_mib
@@ -59,26 +61,49 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7, help="timed runs per case (median reported)")
     parser.add_argument("--case", help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--baseline", type=os.path.abspath, metavar="SRC",
+        help="another checkout's src folder (e.g. a worktree of an older commit): its terrell cases run too, "
+        "each right after the same case of this one, and the table gains a column of ratios to it",
+    )
     args = parser.parse_args()
     if args.case is not None:
         print(json.dumps(_run_case(args.case, args.repeat)))
         return 0
     results = {}
+    baseline = {}
     for case in CASES:
-        out = subprocess.run([sys.executable, __file__, "--case", case, "--repeat", str(args.repeat)], check=True,
-                             capture_output=True, text=True)
-        results[case] = json.loads(out.stdout.strip().splitlines()[-1])
+        results[case] = _subprocess_case(case, args.repeat, None)
+        if args.baseline and case.startswith("terrell"):
+            baseline[case] = _subprocess_case(case, args.repeat, args.baseline)
     base = results[CASES[0]]["median_s"]
     print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, median of {args.repeat} runs")
     print()
     geometry = results["terrell geometry β=0.9"]["median_s"]
-    print("| case | median time (ms) | ratio to e2p | ratio to geometry | peak extra memory (MiB) |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    extra = " baseline (ms) | ratio to baseline |" if baseline else ""
+    print(f"| case | median time (ms) | ratio to e2p | ratio to geometry | peak extra memory (MiB) |{extra}")
+    print("| --- | ---: | ---: | ---: | ---: |" + (" ---: | ---: |" if baseline else ""))
     for case in CASES:
         r = results[case]
         to_geometry = f"{r['median_s'] / geometry:.2f}×" if " full " in case else ""
-        print(f"| {case} | {r['median_s'] * 1e3:.0f} | {r['median_s'] / base:.2f}× | {to_geometry} | {r['peak_mib']:.0f} |")
+        row = f"| {case} | {r['median_s'] * 1e3:.0f} | {r['median_s'] / base:.2f}× | {to_geometry} | {r['peak_mib']:.0f} |"
+        if baseline:
+            old = baseline.get(case)
+            row += f" {old['median_s'] * 1e3:.0f} | {r['median_s'] / old['median_s']:.2f}× |" if old else " | |"
+        print(row)
     return 0
+
+
+def _subprocess_case(case: str, repeat: int, source: str | None) -> dict:
+    """One case in a fresh process, of this checkout or of the ``source`` folder (with a compile cache
+    of its own, so the two never share cached kernels)."""
+    env = dict(os.environ)
+    if source is not None:
+        env["PYTHONPATH"] = source
+        env["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "terrell-bench-baseline-cache")
+    out = subprocess.run([sys.executable, __file__, "--case", case, "--repeat", str(repeat)], check=True,
+                         capture_output=True, text=True, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def _run_case(case: str, repeat: int) -> dict:
