@@ -186,7 +186,7 @@ def test_hdr_half_storage_renders_within_1e_3_of_float32_storage():
         np.testing.assert_allclose(a, b, rtol=HDR_RELATIVE, atol=HDR_RELATIVE * 1e-3 * b.max())
 
 
-def test_one_compiled_render_loop_serves_every_mode_and_format(summit_pair, tmp_path):
+def test_two_compiled_render_loops_serve_every_mode_and_format(summit_pair, tmp_path):
     compact, exact = summit_pair
     half = terrell.Panorama(exact.image, storage="half")
     spectral = terrell.blackbody_panorama(5000.0, height=8, wavelengths_nm=np.linspace(300.0, 900.0, 7))
@@ -199,5 +199,10 @@ def test_one_compiled_render_loop_serves_every_mode_and_format(summit_pair, tmp_
                 for encoding in ("srgb", "linear"):
                     terrell.render(panorama, beta=0.6, size=(8, 6), projection=projection, fov_deg=fov,
                                    sampling=sampling, encoding=encoding, supersample=2)
+    # Two compiled loops in all: one without the spectral models (geometry, searchlight), compiled for
+    # the first image, and one with them, compiled at the first colour view; every texel format,
+    # projection, sampling mode, encoding and model shares them.
     kernel = sys.modules["terrell.render.kernel"].render_kernel
-    assert len(kernel.signatures) == 1
+    assert len(kernel.signatures) == 2
+    first, second = kernel.signatures
+    assert [a for a, b in zip(first, second) if a != b] == [first[2]]

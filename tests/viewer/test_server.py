@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+import colour
 import cv2
 import numpy as np
 import pytest
@@ -308,12 +309,23 @@ def test_malformed_request_is_a_one_line_error(server):
 # --- the panorama --------------------------------------------------------------------------------
 
 
+#: Float rounding on top of half an 8-bit code when the mips are compared in encoded terms.
+SRGB8_SLACK = 1e-6
+
+
 def _decode_levels(description: dict, data: bytes) -> list[np.ndarray]:
+    """Linear float32 levels of a payload: float16 as they are, 8-bit sRGB through colour-science's
+    IEC 61966-2-1 curve (an independent decoder)."""
     assert sum(level["length"] for level in description["levels"]) == len(data)
     out = []
     for level in description["levels"]:
-        chunk = np.frombuffer(data, dtype="<f2", count=level["length"] // 2, offset=level["offset"])
-        out.append(chunk.reshape(level["height"], level["width"], 3).astype(np.float32))
+        shape = (level["height"], level["width"], 3)
+        if description["format"] == "srgb8":
+            codes = np.frombuffer(data, dtype=np.uint8, count=level["length"], offset=level["offset"])
+            out.append(colour.models.eotf_sRGB(codes.reshape(shape) / 255.0).astype(np.float32))
+        else:
+            chunk = np.frombuffer(data, dtype="<f2", count=level["length"] // 2, offset=level["offset"])
+            out.append(chunk.reshape(shape).astype(np.float32))
     return out
 
 
@@ -433,8 +445,14 @@ def test_upload_replaces_the_panorama(upload_server, tmp_path):
     path.write_bytes(body)
     reference = terrell.Panorama.from_file(path).pyramid
     data = get(s, description["url"])[2]
+    # An 8-bit PNG goes up as an SRGB8 texture: level 0 is the file's codes themselves, and each mip
+    # is the 16-bit sRGB mip rounded to the nearest 8-bit code (half a code in encoded terms).
+    assert description["format"] == "srgb8" and len(data) == sum(lv["length"] for lv in description["levels"])
+    np.testing.assert_array_equal(np.frombuffer(data, np.uint8, count=srgb.size).reshape(srgb.shape), srgb)
     for k, level in enumerate(_decode_levels(description, data)):
-        np.testing.assert_allclose(level, reference.linear_level(k), rtol=1e-3, atol=1e-7)
+        encoded = colour.models.eotf_inverse_sRGB(level.astype(np.float64))
+        expected = colour.models.eotf_inverse_sRGB(reference.linear_level(k).astype(np.float64))
+        assert np.max(np.abs(encoded - expected)) <= 0.5 / 255 + SRGB8_SLACK
     # The panorama before is still there (a page may have asked for it just before).
     assert get(s, before["url"])[0] == 200
     # No Origin (not a browser) is fine too.

@@ -307,6 +307,13 @@ def shift_colour_scalar(r, g, b, doppler, code, dominant, matrices, chroma, tabl
     return r, g, b
 
 
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+def unchanged_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
+    """The colour stage of views without a colour shift: rgb as it is (the same arguments as
+    :func:`shift_colour_scalar`, whose place it takes in a render loop compiled without the models)."""
+    return r, g, b
+
+
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def _shift_many(rgb, doppler, power, gamut, code, dominant, matrices, chroma, table_params, out):
     for n in numba.prange(rgb.shape[0]):

@@ -25,7 +25,6 @@ import math
 import numba
 
 from terrell.colour.kernels import gamut_map_scalar
-from terrell.colour.models import shift_colour_scalar
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
@@ -85,7 +84,7 @@ def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
     return concurrent.futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="terrell-render")
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _rotate(rot, x, y, z):
     # Camera → world (observer frame): the camera orientation.
     return (
@@ -95,7 +94,7 @@ def _rotate(rot, x, y, z):
     )
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_per_radian):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
     # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π. The caller's
@@ -109,6 +108,7 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
 def render_kernel(
     first_tile,
     last_tile,
+    colour_stage,
     texture,
     projection_code,
     focal,
@@ -139,7 +139,12 @@ def render_kernel(
     the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
     (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
     (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. The GIL is
-    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`). ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s
+    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`).
+
+    ``colour_stage`` is :func:`~terrell.colour.models.shift_colour_scalar` for views that shift colour and
+    :func:`~terrell.colour.models.unchanged_colour` for the others: numba compiles one loop for each, so
+    the first image (geometry) does not wait for the spectral models to compile, and a colour view
+    compiles only them and its own loop (the samplers and the physics are compiled once and shared). ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s
     arguments; ``keep_luminance`` rescales each shifted sample to its luminance at rest (the colour
     change alone); ``gamut`` maps each sample into the sRGB gamut. Returns nothing; pixels that see
     nothing (outside a fisheye circle) are black."""
@@ -161,16 +166,16 @@ def render_kernel(
     tiles_x = (width + _TILE - 1) // _TILE
     for tile in range(first_tile, last_tile):
         _render_tile(
-            tile, tiles_x, width, height, texture, width0, height0, u_per_radian,
+            tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
             v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
             dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
             n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
         )
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+@numba.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _render_tile(
-    tile, tiles_x, width, height, texture, width0, height0, u_per_radian,
+    tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
     v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
     dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
     n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
@@ -195,7 +200,7 @@ def _render_tile(
                     if colour_code != 0:
                         rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
                         # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-                        sr, sg, sb = shift_colour_scalar(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
+                        sr, sg, sb = colour_stage(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
                         if keep_luminance:
                             # Colour alone: the shifted colour at the luminance it had at rest.
                             seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
@@ -267,7 +272,7 @@ _ACES_INPUT = ((0.59719, 0.35458, 0.04823), (0.07600, 0.90834, 0.01566), (0.0284
 _ACES_OUTPUT = ((1.60475, -0.53108, -0.07367), (-0.10208, 1.10813, -0.00605), (-0.00327, -0.07276, 1.07602))
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _aces_curve(v):
     return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081)
 
@@ -276,7 +281,7 @@ def _aces_curve(v):
 _TONEMAP_INPUT_LIMIT = 1e30
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _tonemap(r, g, b, tonemap_code):
     if tonemap_code != 0:
         r = min(r, _TONEMAP_INPUT_LIMIT)
@@ -306,7 +311,7 @@ def _tonemap(r, g, b, tonemap_code):
 
 #: Inlined (like the samplers it calls) so the arrays it is handed are not reference-counted once per
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _sample(
     texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
 ):

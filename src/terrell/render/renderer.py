@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM, check_band
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
+from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range, log_grid, shift_colour_scalar, unchanged_colour
 from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
 from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
@@ -352,6 +352,7 @@ class _View:
         run_tiles(
             render_kernel,
             tile_count(target.shape[1], target.shape[0]),
+            shift_colour_scalar if shift.code != 0 else unchanged_colour,
             pano.pyramid.texture,
             self.code,
             focal,

@@ -15,8 +15,9 @@ Routes
 ``GET /api/panorama?max_width=N[&id=K]``
     JSON describing the mip pyramid (:class:`terrell.sampling.mipmap.MipPyramid`) of the current
     panorama (or panorama ``K``) from the first level at most ``N`` pixels wide down to the 2×1
-    level, as float16 little-endian RGB: ``{"name", "id", "width", "height", "format": "rgb16f-le",
-    "levels": [{"width", "height", "offset", "length"}, ...], "url"}``.
+    level: ``{"name", "id", "width", "height", "format", "levels": [{"width", "height", "offset",
+    "length"}, ...], "url"}``. ``format`` is ``"srgb8"`` (8-bit sRGB codes, for an SRGB8 texture) for
+    8-bit sources and ``"rgb16f-le"`` (float16 little-endian linear RGB) for every other.
 ``GET /api/panorama.bin?id=K&max_width=N``
     Those bytes (``application/octet-stream``).
 ``GET /api/tables?spectrum=S&beta=B`` and ``GET /api/tables.bin?spectrum=S&beta=B``
@@ -279,9 +280,10 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         start = _start_level(pyramid, max_width)
         levels = []
         offset = 0
+        texel_format = _upload_format(pyramid)
         for k in range(start, pyramid.levels):
             w, h = int(pyramid.widths[k]), int(pyramid.heights[k])
-            length = w * h * 3 * 2
+            length = w * h * 3 * _UPLOAD_BYTES[texel_format]
             levels.append({"width": w, "height": h, "offset": offset, "length": length})
             offset += length
         width, height = levels[0]["width"], levels[0]["height"]
@@ -290,15 +292,15 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             "id": ident,
             "width": width,
             "height": height,
-            "format": "rgb16f-le",
+            "format": texel_format,
             "levels": levels,
             "url": f"/api/panorama.bin?id={ident}&max_width={width}",
         }
 
     def pyramid_bytes(self, ident: int, max_width: int | None = None) -> np.ndarray | None:
-        """The bytes of ``/api/panorama.bin``: levels ``start…`` as little-endian float16 RGB, one array.
+        """The bytes of ``/api/panorama.bin``: levels ``start…`` in the description's format, one array.
 
-        Values above 65504 (the largest float16) are clipped to it. Made once per (id, start level)
+        Float16 values above 65504 (the largest float16) are clipped to it. Made once per (id, start level)
         and kept while the panorama is held. None if ``ident`` is unknown.
         """
         found = self.panorama(ident)
@@ -312,18 +314,7 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             cached = self._pyramid_bytes.get(key)
             if cached is not None:
                 return cached
-            # The levels from `start` on are one contiguous run of the pyramid's buffer, in order.
-            total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
-            out = np.empty(total, dtype="<f2")
-            at = 0
-            for k in range(start, pyramid.levels):
-                # Decoded to linear a band of rows at a time (compact texels are codes).
-                width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
-                rows = max(1, _CHUNK // (3 * width))
-                for row in range(0, height, rows):
-                    linear = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
-                    np.minimum(linear, np.float32(_FLOAT16_MAX), out=out[at : at + linear.size], casting="same_kind")
-                    at += linear.size
+            out = _upload_bytes(pyramid, start)
             out.flags.writeable = False
             if ident in self._panoramas:
                 self._pyramid_bytes[key] = out
@@ -757,6 +748,39 @@ def _read_file(file: Path) -> bytes | None:
         return file.read_bytes()
     except OSError:
         return None
+
+
+#: Bytes per channel of each upload format.
+_UPLOAD_BYTES = {"srgb8": 1, "rgb16f-le": 2}
+
+
+def _upload_format(pyramid) -> str:
+    """``srgb8`` (an SRGB8 texture: the GPU decodes to linear before filtering, as the CPU samplers do)
+    for 8-bit sRGB panoramas, ``rgb16f-le`` (RGB16F) for every other."""
+    return "srgb8" if pyramid.texel_format == "srgb8" else "rgb16f-le"
+
+
+def _upload_bytes(pyramid, start: int) -> np.ndarray:
+    """Levels ``start…`` in the upload format, one array. ``srgb8``: level 0's own codes, and the
+    16-bit sRGB mips rounded to 8 bits (a WebGL texture has one format for all its levels).
+    ``rgb16f-le``: linear values as float16, decoded a band of rows at a time, clipped to 65504."""
+    texel_format = _upload_format(pyramid)
+    total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
+    out = np.empty(total, dtype=np.uint8 if texel_format == "srgb8" else "<f2")
+    at = 0
+    for k in range(start, pyramid.levels):
+        width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
+        rows = max(1, _CHUNK // (3 * width))
+        for row in range(0, height, rows):
+            if texel_format == "srgb8":
+                codes = pyramid.level(k)[row : row + rows].reshape(-1)
+                part = codes if codes.dtype == np.uint8 else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+                out[at : at + part.size] = part
+            else:
+                part = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
+                np.minimum(part, np.float32(_FLOAT16_MAX), out=out[at : at + part.size], casting="same_kind")
+            at += part.size
+    return out
 
 
 def _start_level(pyramid, max_width: int | None) -> int:

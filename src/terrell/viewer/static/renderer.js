@@ -100,8 +100,14 @@ export class Renderer {
         h = Math.max(1, h >> 1);
         if (level.width !== w || level.height !== h) break;
       }
-      const data = new Uint16Array(buffer.slice(level.offset, level.offset + level.length));
-      gl.texImage2D(gl.TEXTURE_2D, k, gl.RGB16F, level.width, level.height, 0, gl.RGB, gl.HALF_FLOAT, data);
+      if (meta.format === "srgb8") {
+        // 8-bit sRGB codes: the GPU decodes them to linear before filtering, as terrell's samplers do.
+        const data = new Uint8Array(buffer, level.offset, level.length);
+        gl.texImage2D(gl.TEXTURE_2D, k, gl.SRGB8, level.width, level.height, 0, gl.RGB, gl.UNSIGNED_BYTE, data);
+      } else {
+        const data = new Uint16Array(buffer.slice(level.offset, level.offset + level.length));
+        gl.texImage2D(gl.TEXTURE_2D, k, gl.RGB16F, level.width, level.height, 0, gl.RGB, gl.HALF_FLOAT, data);
+      }
       uploaded = k + 1;
     }
     gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_BASE_LEVEL, 0);
