@@ -199,10 +199,10 @@ def test_two_compiled_render_loops_serve_every_mode_and_format(summit_pair, tmp_
                 for encoding in ("srgb", "linear"):
                     terrell.render(panorama, beta=0.6, size=(8, 6), projection=projection, fov_deg=fov,
                                    sampling=sampling, encoding=encoding, supersample=2)
-    # Two compiled loops in all: one without the spectral models (geometry, searchlight), compiled for
-    # the first image, and one with them, compiled at the first colour view; every texel format,
-    # projection, sampling mode, encoding and model shares them.
-    kernel = sys.modules["terrell.render.kernel"].render_kernel
-    assert len(kernel.signatures) == 2
-    first, second = kernel.signatures
-    assert [a for a, b in zip(first, second) if a != b] == [first[2]]
+    # Two compiled loops in all, one signature each: one without the spectral models (geometry,
+    # searchlight), compiled for the first image, and one with them, compiled at the first colour view;
+    # every texel format, projection, sampling mode, encoding and model shares them.
+    kernels = sys.modules["terrell.render.kernel"]
+    assert len(kernels.render_kernel.signatures) == 1
+    assert len(kernels.render_colour_kernel.signatures) == 1
+    assert kernels.render_kernel.signatures == kernels.render_colour_kernel.signatures

@@ -25,6 +25,7 @@ import math
 import numba
 
 from terrell.colour.kernels import gamut_map_scalar
+from terrell.colour.models import shift_colour_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
@@ -36,7 +37,7 @@ from terrell.projections.camera import (
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
-__all__ = ["render_kernel", "tile_count", "run_tiles", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
+__all__ = ["render_kernel", "render_colour_kernel", "tile_count", "run_tiles", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
 
 #: Integer codes of the tone mappers inside the compiled loop.
 TONEMAP_CODES = {"clip": 0, "reinhard": 1, "aces": 2}
@@ -108,7 +109,6 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
 def render_kernel(
     first_tile,
     last_tile,
-    colour_stage,
     texture,
     projection_code,
     focal,
@@ -138,16 +138,97 @@ def render_kernel(
     """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of the view of
     the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
     (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
-    (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. The GIL is
-    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`).
+    (uint8 sRGB after tone mapping), with no colour shift (``colour_code`` 0). Both are (H, W, 3); the
+    unused one may be empty. The GIL is released: threads render disjoint tile ranges of one image at
+    once (:func:`run_tiles`). ``colour_code`` … ``table_params`` are a
+    :class:`~terrell.colour.models.ColourShift`'s arguments (unused here); ``keep_luminance`` rescales
+    each shifted sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample
+    into the sRGB gamut. Returns nothing; pixels that see nothing (outside a fisheye circle) are black.
 
-    ``colour_stage`` is :func:`~terrell.colour.models.shift_colour_scalar` for views that shift colour and
-    :func:`~terrell.colour.models.unchanged_colour` for the others: numba compiles one loop for each, so
-    the first image (geometry) does not wait for the spectral models to compile, and a colour view
-    compiles only them and its own loop (the samplers and the physics are compiled once and shared). ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s
-    arguments; ``keep_luminance`` rescales each shifted sample to its luminance at rest (the colour
-    change alone); ``gamut`` maps each sample into the sRGB gamut. Returns nothing; pixels that see
-    nothing (outside a fisheye circle) are black."""
+    Views that shift colour run :func:`render_colour_kernel` instead. The two are one loop
+    (:func:`_render_tiles`) compiled with two colour stages, so the first image (geometry) does not wait
+    for the spectral models to compile, and the first colour view compiles only them and its own loop
+    (the samplers and the physics are compiled once and shared).
+    """
+    _render_tiles(
+        first_tile, last_tile, unchanged_colour, texture, projection_code, focal, rot, beta, gamma, radiance_power, colour_code, dominant, matrices, chroma,
+        table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso, supersample, tonemap_code, encode,
+        accumulate, thresholds, start_codes, out_linear, out_srgb,
+    )
+
+
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def render_colour_kernel(
+    first_tile,
+    last_tile,
+    texture,
+    projection_code,
+    focal,
+    rot,
+    beta,
+    gamma,
+    radiance_power,
+    colour_code,
+    dominant,
+    matrices,
+    chroma,
+    table_params,
+    keep_luminance,
+    gamut,
+    exposure_scale,
+    sampling_code,
+    max_aniso,
+    supersample,
+    tonemap_code,
+    encode,
+    accumulate,
+    thresholds,
+    start_codes,
+    out_linear,
+    out_srgb,
+):
+    """:func:`render_kernel` with the Doppler colour shift of the spectral model ``colour_code``
+    (:func:`~terrell.colour.models.shift_colour_scalar`)."""
+    _render_tiles(
+        first_tile, last_tile, shift_colour_scalar, texture, projection_code, focal, rot, beta, gamma, radiance_power, colour_code, dominant, matrices, chroma,
+        table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso, supersample, tonemap_code, encode,
+        accumulate, thresholds, start_codes, out_linear, out_srgb,
+    )
+
+
+# Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
+# two kernels that call it are, with its code inlined.
+@numba.njit(error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def _render_tiles(
+    first_tile,
+    last_tile,
+    colour_stage,
+    texture,
+    projection_code,
+    focal,
+    rot,
+    beta,
+    gamma,
+    radiance_power,
+    colour_code,
+    dominant,
+    matrices,
+    chroma,
+    table_params,
+    keep_luminance,
+    gamut,
+    exposure_scale,
+    sampling_code,
+    max_aniso,
+    supersample,
+    tonemap_code,
+    encode,
+    accumulate,
+    thresholds,
+    start_codes,
+    out_linear,
+    out_srgb,
+):
     if encode:
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:

@@ -30,12 +30,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM, check_band
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range, log_grid, shift_colour_scalar, unchanged_colour
+from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
 from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
 from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
 from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
-from terrell.render.kernel import TONEMAP_CODES, encode_kernel, gamut_map_kernel, render_kernel, run_tiles, tile_count
+from terrell.render.kernel import (
+    TONEMAP_CODES,
+    encode_kernel,
+    gamut_map_kernel,
+    render_colour_kernel,
+    render_kernel,
+    run_tiles,
+    tile_count,
+)
 from terrell.sampling.kernels import SAMPLING_CODES
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama
@@ -350,9 +358,8 @@ class _View:
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
         run_tiles(
-            render_kernel,
+            render_colour_kernel if shift.code != 0 else render_kernel,
             tile_count(target.shape[1], target.shape[0]),
-            shift_colour_scalar if shift.code != 0 else unchanged_colour,
             pano.pyramid.texture,
             self.code,
             focal,
