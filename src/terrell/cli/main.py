@@ -192,24 +192,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_render(args: argparse.Namespace) -> int:
-    from terrell.io.images import write_image
-    from terrell.render.renderer import render
-    from terrell.io.spectral import is_spectral_exr
-    from terrell.sampling.panorama import Panorama
-    from terrell.sampling.spectral import SpectralPanorama
+    with heartbeat() as beat:
+        from terrell.io.images import write_image
+        from terrell.io.spectral import is_spectral_exr
+        from terrell.render.renderer import render
+        from terrell.sampling.panorama import Panorama
+        from terrell.sampling.spectral import SpectralPanorama
 
-    output = Path(args.output)
-    # Fail before the (long) render if the output cannot be written.
-    _check_output(output)
-    encoding = "linear" if output.suffix.lower() == ".exr" else "srgb"
-    with heartbeat(f"reading {args.input}"):
+        output = Path(args.output)
+        # Fail before the (long) render if the output cannot be written.
+        _check_output(output)
+        encoding = "linear" if output.suffix.lower() == ".exr" else "srgb"
+        beat.step(f"reading {args.input}")
         if is_spectral_exr(args.input):
             panorama = SpectralPanorama.from_file(args.input)
         else:
             panorama = Panorama.from_file(args.input)
-    with heartbeat(f"rendering {args.size[0]}x{args.size[1]}", COMPILE_ESTIMATE):
+        beat.step(f"rendering {args.size[0]}x{args.size[1]}", COMPILE_ESTIMATE)
         image = _render_view(render, panorama, args, encoding)
-    write_image(output, image)
+        beat.step(f"writing {output}")
+        write_image(output, image)
     print(f"wrote {output}")
     return 0
 
@@ -242,7 +244,8 @@ def _run_demo(args: argparse.Namespace) -> int:
 
     # Printed first (and flushed): the first run after installing compiles the render loop.
     print(f"rendering the demo into {args.output} ({COMPILE_ESTIMATE})", flush=True)
-    with heartbeat("rendering the demo", COMPILE_ESTIMATE):
+    with heartbeat() as beat:
+        beat.step("rendering the demo", COMPILE_ESTIMATE)
         outputs = run_demo(bundled_panorama_path(), Path(args.output), betas=DEMO_BETAS, size=args.size)
     for path in outputs:
         print(f"wrote {path}")
