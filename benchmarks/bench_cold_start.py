@@ -4,7 +4,8 @@ What a new user meets right after installing: every process here is fresh and nu
 (``NUMBA_CACHE_DIR``) starts empty, so the first ``terrell render`` pays for compiling the render loop.
 The modes then run one after another on the same cache, as a user trying them would: each row's time
 includes whatever that mode still had to compile. A last column gives the same command once the cache
-is warm, and "compile" is the difference. ``terrell view`` is timed to the line with its URL.
+is warm, and "compile" is the difference. ``terrell view`` is timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once
+the packages are installed) from an empty cache of its own.
 
 Run from a checkout (it renders the bundled summit panorama); ``--source DIR`` times another checkout's
 ``src`` (e.g. a worktree of an older commit) with the same script, for before/after tables:
@@ -66,6 +67,11 @@ def main() -> None:
             rows.append((name, cold, warm, silence))
             print(f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s", file=sys.stderr, flush=True)
         view_s, view_silence = _time_to_url([sys.executable, "-m", "terrell", "view", str(panorama), "--no-browser"], env)
+        # make demo's job on an empty cache of its own (what a fresh clone's `make demo` runs once the
+        # packages are installed).
+        demo_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache-demo"))
+        demo_s, demo_silence = _timed([sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env)
+        print(f"  terrell demo: {demo_s:.1f} s, longest silence {demo_silence:.1f} s", file=sys.stderr, flush=True)
     total = sum(cold for _, cold, _, _ in rows)
     if args.markdown:
         print(f"| mode (in this order, one cache) | first run (s) | warm run (s) | compile (s) | longest silence (s) |")
@@ -74,10 +80,12 @@ def main() -> None:
             print(f"| {name} | {cold:.1f} | {warm:.1f} | {cold - warm:.1f} | {silence:.1f} |")
         print(f"| all of the above | {total:.1f} | | | |")
         print(f"| `terrell view` to its URL (after the above) | {view_s:.1f} | | | {view_silence:.1f} |")
+        print(f"| `terrell demo` (make demo's job), empty cache of its own | {demo_s:.1f} | | | {demo_silence:.1f} |")
     else:
         for name, cold, warm, silence in rows:
             print(f"{name:40s} {cold:7.1f} {warm:7.1f} {cold - warm:7.1f} {silence:6.1f}")
         print(f"{'terrell view to its URL':40s} {view_s:7.1f}")
+        print(f"{'terrell demo, empty cache':40s} {demo_s:7.1f}")
 
 
 def _render_command(panorama: Path, tmp: Path, flags: tuple[str, ...]) -> list[str]:
