@@ -25,7 +25,7 @@ HEARTBEAT_S = 2.0
 
 #: When the first line comes, in seconds after the command's code starts: Python's start and terrell's
 #: imports (numba, OpenCV) take about another second before that.
-FIRST_BEAT_S = 1.0
+FIRST_BEAT_S = 0.75
 
 #: What the first run after installing costs, for the messages (measured on 2 cores: see the README's
 #: cold-start table).
