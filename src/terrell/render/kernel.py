@@ -106,94 +106,24 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def render_kernel(
-    first_tile,
-    last_tile,
-    texture,
-    projection_code,
-    focal,
-    rot,
-    beta,
-    gamma,
-    radiance_power,
-    colour_code,
-    dominant,
-    matrices,
-    chroma,
-    table_params,
-    keep_luminance,
-    gamut,
-    exposure_scale,
-    sampling_code,
-    max_aniso,
-    supersample,
-    tonemap_code,
-    encode,
-    accumulate,
-    thresholds,
-    start_codes,
-    out_linear,
-    out_srgb,
-):
-    """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of the view of
-    the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
-    (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
-    (uint8 sRGB after tone mapping), with no colour shift (``colour_code`` 0). Both are (H, W, 3); the
-    unused one may be empty. The GIL is released: threads render disjoint tile ranges of one image at
-    once (:func:`run_tiles`). ``colour_code`` … ``table_params`` are a
-    :class:`~terrell.colour.models.ColourShift`'s arguments (unused here); ``keep_luminance`` rescales
-    each shifted sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample
-    into the sRGB gamut. Returns nothing; pixels that see nothing (outside a fisheye circle) are black.
+def render_kernel(first_tile, last_tile, *arguments):
+    """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of a view
+    with no colour shift; ``arguments`` are :func:`_render_tiles`' after its colour stage. The GIL is
+    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`).
 
     Views that shift colour run :func:`render_colour_kernel` instead. The two are one loop
     (:func:`_render_tiles`) compiled with two colour stages, so the first image (geometry) does not wait
     for the spectral models to compile, and the first colour view compiles only them and its own loop
     (the samplers and the physics are compiled once and shared).
     """
-    _render_tiles(
-        first_tile, last_tile, unchanged_colour, texture, projection_code, focal, rot, beta, gamma, radiance_power, colour_code, dominant, matrices, chroma,
-        table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso, supersample, tonemap_code, encode,
-        accumulate, thresholds, start_codes, out_linear, out_srgb,
-    )
+    _render_tiles(first_tile, last_tile, unchanged_colour, *arguments)
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
-def render_colour_kernel(
-    first_tile,
-    last_tile,
-    texture,
-    projection_code,
-    focal,
-    rot,
-    beta,
-    gamma,
-    radiance_power,
-    colour_code,
-    dominant,
-    matrices,
-    chroma,
-    table_params,
-    keep_luminance,
-    gamut,
-    exposure_scale,
-    sampling_code,
-    max_aniso,
-    supersample,
-    tonemap_code,
-    encode,
-    accumulate,
-    thresholds,
-    start_codes,
-    out_linear,
-    out_srgb,
-):
+def render_colour_kernel(first_tile, last_tile, *arguments):
     """:func:`render_kernel` with the Doppler colour shift of the spectral model ``colour_code``
     (:func:`~terrell.colour.models.shift_colour_scalar`)."""
-    _render_tiles(
-        first_tile, last_tile, shift_colour_scalar, texture, projection_code, focal, rot, beta, gamma, radiance_power, colour_code, dominant, matrices, chroma,
-        table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso, supersample, tonemap_code, encode,
-        accumulate, thresholds, start_codes, out_linear, out_srgb,
-    )
+    _render_tiles(first_tile, last_tile, shift_colour_scalar, *arguments)
 
 
 # Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
@@ -229,6 +159,15 @@ def _render_tiles(
     out_linear,
     out_srgb,
 ):
+    """The loop of both kernels: the view of the panorama ``texture``
+    (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear`` (float32, linear, exposure
+    applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb`` (uint8 sRGB after tone
+    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_stage`` shifts each sample's
+    colour (:func:`~terrell.colour.models.shift_colour_scalar` or
+    :func:`~terrell.colour.models.unchanged_colour`); ``colour_code`` … ``table_params`` are a
+    :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
+    sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the sRGB
+    gamut. Pixels that see nothing (outside a fisheye circle) are black."""
     if encode:
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:
