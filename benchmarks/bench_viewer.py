@@ -34,6 +34,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--chromium", default=None, help="Chromium executable (default: TERRELL_CHROMIUM or /usr/bin/chromium)")
     parser.add_argument("--gpu", action="store_true", help="use the machine's GPU instead of SwiftShader")
     parser.add_argument("--sampling", action="store_true", help="also time the other footprint filters")
+    parser.add_argument("--first-frame", action="store_true",
+                        help="instead: time a fresh page to its first frame, with the panorama uploaded as SRGB8 "
+                        "(8-bit sources) and as RGB16F (the same panorama held as float32)")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
 
@@ -50,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     source = args.panorama or terrell.bundled_panorama_path()
     panorama = terrell.Panorama.from_file(source)
+    flags = COMMON_ARGS + ([] if args.gpu else SWIFTSHADER_ARGS)
+    if args.first_frame:
+        return _first_frame(panorama, chromium, flags, args.repeat, sync_playwright, ViewerServer, terrell)
     server = ViewerServer(panorama, port=0, name=Path(source).name)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -59,7 +65,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.sampling:
         cases += [(f"geometry, sampling={s}", {"effects": "geometry", "sampling": s}) for s in ("trilinear", "bilinear", "gpu")]
         cases += [("full, dominant-wavelength, sampling=gpu", {"effects": "full", "exposure": -6, "sampling": "gpu"})]
-    flags = COMMON_ARGS + ([] if args.gpu else SWIFTSHADER_ARGS)
     rows = []
     try:
         with sync_playwright() as playwright:
@@ -91,6 +96,46 @@ def main(argv: list[str] | None = None) -> int:
     print("|---|---:|---:|")
     for name, ms in rows:
         print(f"| {name} | {ms:.1f} | {ms / base:.2f} |")
+    return 0
+
+
+def _first_frame(panorama, chromium, flags, repeat, sync_playwright, ViewerServer, terrell) -> int:
+    """Seconds from a fresh page (its own browser context: no cached bytes) to its first drawn frame,
+    for the panorama's own upload format and for RGB16F, in alternation; prints a Markdown table."""
+    import time
+
+    cases = [(panorama.texel_format, panorama), ("float32", terrell.Panorama(panorama.image, storage="float32"))]
+    servers = []
+    for _, held in cases:
+        server = ViewerServer(held, port=0, name="bench")
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        servers.append(server)
+    times = {name: [] for name, _ in cases}
+    sizes = {}
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=chromium, args=flags)
+            for _ in range(repeat):
+                for (name, _), server in zip(cases, servers):
+                    context = browser.new_context(viewport={"width": 640, "height": 360})
+                    page = context.new_page()
+                    start = time.perf_counter()
+                    page.goto(server.url)
+                    page.evaluate("window.terrell.ready")
+                    page.evaluate("terrell.renderNow()")
+                    times[name].append(time.perf_counter() - start)
+                    sizes[name] = (page.evaluate("terrell.info()")["panorama"], server.pyramid_bytes(server.current_id).nbytes)
+                    context.close()
+            browser.close()
+    finally:
+        for server in servers:
+            server.shutdown()
+    print(f"terrell viewer, fresh page to its first frame (640×360), median of {repeat}\n")
+    print("| panorama held as | upload format | upload (MB) | first frame (s) |")
+    print("|---|---|---:|---:|")
+    for name, _ in cases:
+        upload = "SRGB8" if name == "srgb8" else "RGB16F"
+        print(f"| {name} | {upload} | {sizes[name][1] / 1e6:.1f} | {statistics.median(times[name]):.2f} |")
     return 0
 
 
