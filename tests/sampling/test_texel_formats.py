@@ -129,6 +129,21 @@ def test_the_loader_keeps_file_precision(tmp_path, summit_srgb8):
     assert terrell.Panorama.from_file(DATA / "hdr" / "quarry_01_1k.hdr").texel_format == "half"
 
 
+@pytest.mark.parametrize("texel_format", list(TEXEL_FORMATS))
+def test_from_image_builds_every_format_like_the_panorama_does(texel_format):
+    rng = np.random.default_rng(11)
+    if texel_format.startswith("srgb"):
+        image = rng.integers(0, 256 if texel_format == "srgb8" else 65536, (16, 32, 3)).astype(TEXEL_FORMATS[texel_format][0])
+        reference = terrell.Panorama(image).pyramid
+    else:
+        image = rng.uniform(0.0, 3e5, (16, 32, 3)).astype(np.float32)
+        reference = terrell.Panorama(image, storage=texel_format).pyramid
+    pyramid = MipPyramid.from_image(image, texel_format)
+    assert pyramid.texel_format == texel_format == reference.texel_format
+    for k in range(pyramid.levels):
+        np.testing.assert_array_equal(pyramid.level(k), reference.level(k))
+
+
 def test_adopt_refuses_arrays_it_cannot_own():
     codes = np.zeros((4, 8, 3), dtype=np.uint8)
     with pytest.raises(ValueError, match="owns its data"):

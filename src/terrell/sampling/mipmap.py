@@ -147,11 +147,18 @@ class MipPyramid:
 
     @classmethod
     def from_image(cls, image: NDArray, texel_format: str = "float32") -> "MipPyramid":
-        """Build the pyramid of an (H, 2H, C) image of codes (linear floats for ``float32``)."""
+        """Build the pyramid of an (H, 2H, C) image: sRGB codes for ``srgb8``/``srgb16``, linear values
+        for ``half`` (scaled by :func:`half_scale` of its brightest value, negatives clipped) and
+        ``float32``."""
         if image.ndim != 3:
             raise ValueError(f"expected an (H, W, C) image, got shape {image.shape}")
-        pyramid = cls.allocate(image.shape[0], image.shape[1], image.shape[2], texel_format)
-        pyramid.level(0)[...] = image
+        if texel_format == "half":
+            scale = half_scale(float(np.max(image, initial=0.0)))
+            pyramid = cls.allocate(image.shape[0], image.shape[1], image.shape[2], "half", half_scale=scale)
+            pyramid.level(0)[...] = (np.maximum(image, 0.0) / scale).astype(np.float16).view(np.uint16)
+        else:
+            pyramid = cls.allocate(image.shape[0], image.shape[1], image.shape[2], texel_format)
+            pyramid.level(0)[...] = image
         pyramid.build()
         return pyramid
 
