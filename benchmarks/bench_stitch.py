@@ -1,7 +1,7 @@
 """Benchmark: calibrating and stitching real photo sets, terrell against OpenCV's own Stitcher.
 
 Run by hand (``python benchmarks/bench_stitch.py``), not in the tests. On the photo sets in
-``tests/data/stitching`` (copies of ``../shared/data/stitching``), in one run, it times as medians of
+``tests/data/stitching`` (with their licence in ``tests/data/NOTICE.md``), in one run, it times as medians of
 ``--repeat`` runs after one warm-up, each case in a fresh subprocess:
 
 * OpenCV ``cv2.Stitcher`` in PANORAMA mode, ``stitch(images)``: the peer a user would otherwise pick —

@@ -6,12 +6,12 @@ Two panels side by side, against the viewing angle θ' in the observer's frame (
 direction of motion, 180° = looking back), for β = 0.3, 0.6, 0.9 and 0.99, both with a logarithmic y
 axis:
 
-* left: the Doppler factor D = λ_obs/λ_rest = γ (1 − β·d') (``shared/DESIGN.md`` §3);
+* left: the Doppler factor D = λ_obs/λ_rest = γ (1 − β·d') (``docs/design.md`` §3);
 * right: the searchlight factor D⁻⁴ of wavelength-integrated radiance.
 
 D comes from terrell's own :func:`terrell.physics.doppler_factor` (velocity along +z, view directions
 at angle θ' from +z in the observer frame), checked before plotting against the closed forms
-√((1−β)/(1+β)) ahead, √((1+β)/(1−β)) behind and γ at θ' = 90° (DESIGN.md §6, oracle 2), so a wrong
+√((1−β)/(1+β)) ahead, √((1+β)/(1−β)) behind and γ at θ' = 90° (docs/design.md §6, oracle 2), so a wrong
 sign cannot get into the README.
 
 The SVG is written by hand with the standard library only (no plotting dependency); the output is
@@ -82,7 +82,7 @@ def _require(condition: object, message: str) -> None:
 
 
 def _check(beta: float, theta_deg: NDArrayF, d: NDArrayF) -> None:
-    """Assert the axial and transverse closed forms (DESIGN.md §6, oracle 2) and the expected shape."""
+    """Assert the axial and transverse closed forms (docs/design.md §6, oracle 2) and the expected shape."""
     ahead = math.sqrt((1.0 - beta) / (1.0 + beta))
     behind = math.sqrt((1.0 + beta) / (1.0 - beta))
     gamma = 1.0 / math.sqrt(1.0 - beta * beta)  # closed form, independent of terrell

@@ -1,4 +1,4 @@
-"""Fit terrell's sigmoid-polynomial spectral table for linear sRGB (Jakob & Hanika 2019; DESIGN.md §4).
+"""Fit terrell's sigmoid-polynomial spectral table for linear sRGB (Jakob & Hanika 2019; docs/design.md §4).
 
 The model is S(λ) = ½ + x/(2√(1+x²)) with x = c0·λ² + c1·λ + c2 and λ in nm (not normalised, so a
 Doppler shift λ → λ/D is exactly (c0, c1, c2) → (c0/D², c1/D, c2)). A linear sRGB colour rgb ≥ 0 with
@@ -40,7 +40,7 @@ References
   Computer Graphics Forum 38(2) (Eurographics 2019), 147–155.
 - M. Pharr, W. Jakob, G. Humphreys, *Physically Based Rendering*, 4th ed. (2023), §4.6.6
   (``RGBToSpectrumTable``, ``RGBUnboundedSpectrum``).
-- DESIGN.md §4, "Colour".
+- docs/design.md §4, "Colour".
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Write terrell's colour-matching-function table from colour-science (DESIGN.md §4).
+"""Write terrell's colour-matching-function table from colour-science (docs/design.md §4).
 
 The CIE 1931 2° standard observer (CIE 015:2018), 360–830 nm at 1 nm, is taken from colour-science's
 ``colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]`` and written as package data to

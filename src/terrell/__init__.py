@@ -3,7 +3,7 @@
 Image-based special relativistic rendering (Weiskopf, Kobras & Ruder, IEEE Visualization 2000): a
 360° panorama samples the plenoptic function at one event; a moving observer sees its Lorentz
 transform — aberration (where things appear), Doppler shift (colour) and the searchlight effect
-(brightness). Conventions and formulas: ``DESIGN.md``.
+(brightness). Conventions and formulas: ``docs/design.md``.
 
 >>> import terrell
 >>> image = terrell.render(terrell.bundled_panorama_path(), beta=0.9, size=(640, 360))

@@ -25,7 +25,7 @@ from terrell.sampling.spectral import DEFAULT_BLACKBODY_WAVELENGTHS_NM
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
 #: "full" at β = 0 against "geometry": D = 1 everywhere, and every model is the identity there
-#: (DESIGN.md §4); float32 rounding of the spectral round trip (~1e-7) is all that may differ.
+#: (docs/design.md §4); float32 rounding of the spectral round trip (~1e-7) is all that may differ.
 IDENTITY_RELATIVE = 1e-6
 #: A spectral panorama's colour at rest, rendered, against its band → colour sum: float32 filtering
 #: and the accumulation over 32 groups of three bands.

@@ -1,4 +1,4 @@
-"""Tests of the spectral models and their Doppler shift (DESIGN.md §4; §6 oracles 5, 6, 8).
+"""Tests of the spectral models and their Doppler shift (docs/design.md §4; §6 oracles 5, 6, 8).
 
 References, independent of the code under test:
 

@@ -1,4 +1,4 @@
-"""Physics of :mod:`terrell.physics.boost` against independent references (DESIGN.md §6, oracles 1–4).
+"""Physics of :mod:`terrell.physics.boost` against independent references (docs/design.md §6, oracles 1–4).
 
 Every expected value here comes from somewhere other than the code under test:
 
@@ -215,13 +215,13 @@ def test_direction_and_doppler_match_lorentz_matrix(speed):
     # The matrix route has its own O(γ²ε) rounding; allow the sum of two budgets.
     assert np.linalg.norm(d_obs - d_ref, axis=-1).max() <= 2 * rounding_tol(speed)
     np.testing.assert_allclose(doppler_factor(d_obs, beta), doppler_ref, rtol=2 * rounding_tol(speed))
-    # D from the two formulas of DESIGN.md §3: γ(1 − β·d') = 1/(γ(1 + β·d)).
+    # D from the two formulas of docs/design.md §3: γ(1 − β·d') = 1/(γ(1 + β·d)).
     g = math.sqrt(gamma_sq(speed))
     np.testing.assert_allclose(doppler_factor(d_obs, beta), 1.0 / (g * (1.0 + d @ beta)), rtol=2 * rounding_tol(speed))
 
 
 def test_forward_view_spans_160_degrees_at_099():
-    # DESIGN.md §3: at β = 0.99 a 90° forward view (45° half-angle) spans about 160° from the axis.
+    # docs/design.md §3: at β = 0.99 a 90° forward view (45° half-angle) spans about 160° from the axis.
     beta = np.array([0.0, 0.0, 0.99])
     edge = np.array([math.sin(math.radians(45.0)), 0.0, math.cos(math.radians(45.0))])
     theta_rest = math.degrees(angle_between(rest_direction(edge, beta), np.array([0.0, 0.0, 1.0])))
@@ -591,7 +591,7 @@ def test_property_round_trip_and_doppler_consistency(d, beta):
     assert np.linalg.norm(rest_direction(d_obs, beta) - d) <= tol
     assert np.linalg.norm(observed_direction(rest_direction(d, beta), beta) - d) <= tol
     g = math.sqrt(gamma_sq(speed))
-    # The two forms of D in DESIGN.md §3, one in each frame.
+    # The two forms of D in docs/design.md §3, one in each frame.
     assert float(doppler_factor(d_obs, beta)) == pytest.approx(1.0 / (g * (1.0 + d @ beta)), rel=tol)
 
 

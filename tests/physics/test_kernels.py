@@ -154,6 +154,6 @@ def test_rest_direction_differential_is_the_jacobian_of_the_map(max_speed):
         got = np.array(rest_direction_differential_scalar(*d[i], *r[i], *e[i], *beta[i], g))
         scale = np.linalg.norm(numeric[i])
         assert np.max(np.abs(got - numeric[i])) <= DIFFERENTIAL_RTOL * max(scale, 1.0)
-        # The map is conformal and dΩ'/dΩ = D² (DESIGN.md oracle 4), so it stretches every tangent vector by 1/D.
+        # The map is conformal and dΩ'/dΩ = D² (docs/design.md oracle 4), so it stretches every tangent vector by 1/D.
         doppler = doppler_factor(d[i], beta[i])
         assert np.linalg.norm(got) == pytest.approx(1.0 / doppler, rel=DIFFERENTIAL_RTOL)

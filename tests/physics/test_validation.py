@@ -1,4 +1,4 @@
-"""Input validation at the public boundary of :mod:`terrell.physics.boost` (DESIGN.md §1, §3).
+"""Input validation at the public boundary of :mod:`terrell.physics.boost` (docs/design.md §1, §3).
 
 Bad input must raise ValueError or TypeError with a message that names the offending argument;
 good input of any real dtype and any broadcastable shape must be accepted.

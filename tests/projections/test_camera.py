@@ -1,4 +1,4 @@
-"""Camera orientation, projections and the heading/look split (DESIGN.md §1–2)."""
+"""Camera orientation, projections and the heading/look split (docs/design.md §1–2)."""
 
 from __future__ import annotations
 
@@ -89,7 +89,7 @@ def test_looking_sideways_sees_the_transverse_doppler_factor():
 
 
 def test_yaw_ninety_at_rest_shows_the_panorama_three_quarters_across(summit):
-    """Yaw +90° looks at +x: longitude +90°, i.e. x = 3W/4 in the panorama (DESIGN.md §2)."""
+    """Yaw +90° looks at +x: longitude +90°, i.e. x = 3W/4 in the panorama (docs/design.md §2)."""
     view = terrell.render(summit, beta=0.0, look_deg=(90.0, 0.0, 0.0), size=(8, 8), fov_deg=1.0, encoding="linear")
     column = summit.image[1020:1028, 3068:3076].mean(axis=(0, 1))
     np.testing.assert_allclose(view.mean(axis=(0, 1)), column, rtol=0.05)

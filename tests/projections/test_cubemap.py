@@ -1,4 +1,4 @@
-"""Cube map ↔ equirect on the real summit faces (DESIGN.md §2).
+"""Cube map ↔ equirect on the real summit faces (docs/design.md §2).
 
 The six faces and the equirect panorama in tests/data are the same scene published by Pannellum as
 two separately encoded JPEG sets, so they agree only up to JPEG and resampling error; the tests

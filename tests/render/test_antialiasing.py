@@ -1,4 +1,4 @@
-"""Footprint filtering at β = 0.99 ahead (DESIGN.md §6 oracle 9).
+"""Footprint filtering at β = 0.99 ahead (docs/design.md §6 oracle 9).
 
 Ahead, the map minifies the panorama by 1/D ≈ 14 (β = 0.99), so one output pixel covers ~50×50
 texels of the 4096-wide summit panorama. The reference is an 8×8 supersampled render (each sample a

@@ -1,4 +1,4 @@
-"""Full relativistic colour through the whole renderer (DESIGN.md §4; §6 oracles 5, 6, 7).
+"""Full relativistic colour through the whole renderer (docs/design.md §4; §6 oracles 5, 6, 7).
 
 References independent of the code under test: colour-science's blackbody spectra and their
 tristimulus values (oracle 5), Planck's law and Wien's displacement law from their closed forms

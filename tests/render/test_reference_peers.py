@@ -1,8 +1,8 @@
-"""β = 0 renders against real peers (DESIGN.md §6 oracle 7), and the aberration map against an
+"""β = 0 renders against real peers (docs/design.md §6 oracle 7), and the aberration map against an
 independent numpy + OpenCV implementation of the same inverse map.
 
 py360convert's ``e2p`` places its first and last pixel *centres* on the field-of-view edges
-(``linspace(-tan, tan, n)``), this package puts the pixel *edges* there (DESIGN.md §2), so e2p is
+(``linspace(-tan, tan, n)``), this package puts the pixel *edges* there (docs/design.md §2), so e2p is
 given the field of view spanning pixel centres: tan(fov'/2) = tan(fov/2)·(n−1)/n. e2p samples with
 OpenCV's fixed-point maps (1/32 pixel), which bounds how closely two bilinear samplers can agree.
 """

@@ -1,4 +1,4 @@
-"""Searchlight effect: L' = D⁻⁴ L for wavelength-integrated radiance (DESIGN.md §3, §6 oracle 4)."""
+"""Searchlight effect: L' = D⁻⁴ L for wavelength-integrated radiance (docs/design.md §3, §6 oracle 4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Exposure, tone mapping and automatic exposure (DESIGN.md §4: "exposure and tone mapping are
+"""Exposure, tone mapping and automatic exposure (docs/design.md §4: "exposure and tone mapping are
 separate from physics … never clamp before the physics"), and the "full" effect's output range.
 
 The tone mappers are checked against formulas written here from their published definitions (S. Hill's

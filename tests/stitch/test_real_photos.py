@@ -1,4 +1,4 @@
-"""The real photo sets of ../shared/data/stitching: they calibrate, stitch, and their overlaps agree.
+"""The real photo sets in tests/data/stitching (with their licence): they calibrate, stitch, and their overlaps agree.
 
 Three sets of handheld photos, all taken with a Nikon D7000 (APS-C, 23.6 mm sensor width; EXIF and
 the licence file): Arches at 18 mm (three portrait 477×720 photos), Arches at 40 mm (three landscape
@@ -29,7 +29,7 @@ from terrell.stitch import Rig, stitch_equirect
 from terrell.stitch.blend import camera_gains, read_rig_images
 from terrell.stitch.calibrate import calibrate
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "stitching"  # copies of ../shared/data/stitching
+DATA = Path(__file__).resolve().parents[1] / "data" / "stitching"  # the photo sets, with their licence
 
 #: (files, nominal focal length in mm, long side in pixels).
 SETS = {

@@ -1,5 +1,5 @@
 """Colour: transfer curves, colour spaces, colour matching, spectral models and their Doppler shift
-(DESIGN.md §4).
+(docs/design.md §4).
 
 Never imports image code; colour-science is a build-time source and a test reference only.
 """

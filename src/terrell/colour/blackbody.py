@@ -1,7 +1,7 @@
 """Planck's law: the spectral radiance of a blackbody, for spectral panoramas and the Planck oracle.
 
 B_λ(λ, T) = 2hc² / λ⁵ · 1 / (exp(hc / (λ k_B T)) − 1), returned per nanometre of wavelength. It is the
-test case the Lorentz transformation leaves in its family (DESIGN.md §6, oracle 5): D⁻⁵ B_λ(λ'/D, T) =
+test case the Lorentz transformation leaves in its family (docs/design.md §6, oracle 5): D⁻⁵ B_λ(λ'/D, T) =
 B_λ(λ', T/D), so a blackbody seen with Doppler factor D is a blackbody at T/D; and its Wien peak
 λ_max = b/T moves by the factor D.
 

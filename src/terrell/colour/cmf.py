@@ -1,7 +1,7 @@
 """CIE 1931 2° colour-matching functions: the table, interpolation, cumulative integral, spectrum → XYZ.
 
 The colour-matching functions x̄(λ), ȳ(λ), z̄(λ) of the CIE 1931 2° standard observer, tabulated at
-every nanometre from 360 to 830 nm, are the bridge between a spectrum and CIE XYZ (DESIGN.md §4). The
+every nanometre from 360 to 830 nm, are the bridge between a spectrum and CIE XYZ (docs/design.md §4). The
 table ships as package data (``terrell/colour/data/cie1931_2deg_1nm.csv``, written from
 colour-science by ``tools/make_colour_tables.py``, with its provenance in the file's header);
 colour-science itself is never imported here, so it stays off the render path.
@@ -20,7 +20,7 @@ References
 ----------
 - CIE 015:2018, *Colorimetry*, 4th edition, Commission Internationale de l'Éclairage (the 1931
   standard observer and its tables, and tristimulus values as integrals against them).
-- DESIGN.md §4, "Colour" (the 1 nm table from colour-science as package data, the closed form with
+- docs/design.md §4, "Colour" (the 1 nm table from colour-science as package data, the closed form with
   the cumulative integral C).
 """
 

@@ -5,7 +5,7 @@ a spike at the colour's dominant wavelength λ_d on top of a flat part. Colour =
 part) + white (the unsaturated part); the flat part is widened beyond the visible, to a band
 [λ_min, λ_max], so that colour survives the Doppler shift instead of sliding out of the window.
 
-Decomposition (DESIGN.md §4):
+Decomposition (docs/design.md §4):
 
 1. rgb → XYZ adapted to the flat spectrum's own white W_E (:mod:`terrell.colour.equal_energy`), so that
    grey is the flat part alone and the model is the identity at D = 1.

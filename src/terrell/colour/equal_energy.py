@@ -1,7 +1,7 @@
 """The bridge between linear sRGB and spectra: white ↔ the equal-energy (flat) spectrum.
 
 Every spectral model in terrell reconstructs a spectrum from a linear sRGB colour and integrates the
-(Doppler-shifted) spectrum back to linear sRGB (DESIGN.md §4). For that round trip to be the identity
+(Doppler-shifted) spectrum back to linear sRGB (docs/design.md §4). For that round trip to be the identity
 at D = 1, the models must agree on which spectrum sRGB white is. terrell's answer is the paper's: white
 is the flat, equal-energy spectrum (Weiskopf, Kobras & Ruder 2000, §5.3, after Foley et al.), so that
 the flat part of the dominant-wavelength model, the sigmoid model's constant spectrum and a grey
@@ -20,7 +20,7 @@ References
 ----------
 - D. Weiskopf, U. Kobras, H. Ruder, "Real-world relativity: image-based special relativistic
   visualization", IEEE Visualization 2000, §5.3.
-- DESIGN.md §4 (decompose against the flat part's own white, after adapting D65 → E).
+- docs/design.md §4 (decompose against the flat part's own white, after adapting D65 → E).
 """
 
 from __future__ import annotations

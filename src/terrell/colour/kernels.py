@@ -16,7 +16,7 @@ Stages (``COLOUR_CODES``):
 * ``chroma-table``: models that are not linear (sigmoid): a table over (max channel, the other two
   channels' ratios to it, ln D), interpolated trilinearly, times the max channel.
 
-References: DESIGN.md §4 (fast path: homogeneous of degree 1, tabulate over chromaticity and log D).
+References: docs/design.md §4 (fast path: homogeneous of degree 1, tabulate over chromaticity and log D).
 """
 
 from __future__ import annotations

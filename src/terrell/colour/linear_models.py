@@ -2,7 +2,7 @@
 
 A model that writes the spectrum as a combination of fixed basis functions, L(λ) = Σ_k a_k B_k(λ),
 is linear in its coefficients, and so is its Doppler-shifted colour: D⁴·rgb' = M(D)·rgb with one 3×3
-matrix per D (DESIGN.md §4). With λ' = Dλ and L'_λ(λ') = D⁻⁵ L_λ(λ'/D),
+matrix per D (docs/design.md §4). With λ' = Dλ and L'_λ(λ') = D⁻⁵ L_λ(λ'/D),
 
     ∫ L'(λ') cmf(λ') dλ' = D⁻⁴ Σ_k a_k P_k(D),   P_k(D) = ∫ B_k(λ) cmf(Dλ) dλ = (1/D) ∫ B_k(λ'/D) cmf(λ') dλ'.
 

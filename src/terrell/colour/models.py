@@ -11,7 +11,7 @@ the CMFs again. Models (``spectrum=``):
 * ``sigmoid``: Jakob & Hanika's sigmoid polynomials from a table fitted offline, blended between
   the table's nodes as spectra (:mod:`terrell.colour.sigmoid`).
 
-Two paths (DESIGN.md §4): :func:`doppler_shift_rgb` is the exact one (closed form or direct
+Two paths (docs/design.md §4): :func:`doppler_shift_rgb` is the exact one (closed form or direct
 integration), for tests and for few colours; :func:`doppler_shift_rgb_fast` runs the very stages the
 render loop runs (:mod:`terrell.colour.kernels`) on tables made by :class:`ColourShift`. Tables are
 over ln D on one global grid, made only for the range of D a view needs and cached.
@@ -83,7 +83,7 @@ def doppler_shift_rgb(
     rgb : array_like, shape (..., 3)
         Linear sRGB in the object frame (relative radiance, ≥ 0; negatives are clipped).
     doppler_factor : array_like, broadcastable to rgb's leading shape
-        D = λ_observed/λ_rest, finite and > 0 (DESIGN.md §3).
+        D = λ_observed/λ_rest, finite and > 0 (docs/design.md §3).
     spectrum : str
         One of :data:`SPECTRA`.
     band_nm : (float, float)

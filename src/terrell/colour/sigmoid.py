@@ -35,7 +35,7 @@ References
 - W. Jakob, J. Hanika, "A Low-Dimensional Function Space for Efficient Spectral Upsampling",
   Computer Graphics Forum 38(2) (Eurographics 2019), 147–155.
 - M. Pharr, W. Jakob, G. Humphreys, *Physically Based Rendering*, 4th ed. (2023), §4.6.6.
-- DESIGN.md §4, "Colour".
+- docs/design.md §4, "Colour".
 """
 
 from __future__ import annotations

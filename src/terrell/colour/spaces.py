@@ -1,4 +1,4 @@
-"""RGB colour spaces: RGB ↔ CIE XYZ matrices, Bradford white adaptation, luminance (DESIGN.md §4).
+"""RGB colour spaces: RGB ↔ CIE XYZ matrices, Bradford white adaptation, luminance (docs/design.md §4).
 
 The working space of terrell is linear Rec.709/sRGB (primaries and D65 white of IEC 61966-2-1 and
 ITU-R BT.709). The matrices between it and CIE 1931 XYZ are derived once here, at import, from the

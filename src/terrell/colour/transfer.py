@@ -1,7 +1,7 @@
 """The sRGB transfer curve (IEC 61966-2-1:1999), numpy and compiled scalar forms.
 
 8-bit JPEG/PNG images are sRGB-encoded; all filtering and physics happens on linear values, so
-images are decoded on read and encoded only as the last step of a render (DESIGN.md §4).
+images are decoded on read and encoded only as the last step of a render (docs/design.md §4).
 """
 
 from __future__ import annotations

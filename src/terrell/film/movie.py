@@ -2,7 +2,7 @@
 
 The paper's *Off-Terdingen* films (Weiskopf, Kobras & Ruder 2000, §5.4): the camera's path is
 sampled at equal steps of its proper time τ (what the moving camera records); each frame's speed
-comes from the motion's closed-form kinematics (:mod:`terrell.physics.kinematics`, DESIGN.md §5)
+comes from the motion's closed-form kinematics (:mod:`terrell.physics.kinematics`, docs/design.md §5)
 and the frame is the single-frame renderer's view (:func:`terrell.render`) with that velocity.
 
 Guarantees a film maker relies on:
@@ -24,7 +24,7 @@ References
 ----------
 - D. Weiskopf, U. Kobras, H. Ruder, "Real-world relativity: image-based special relativistic
   visualization", IEEE Visualization 2000, §5.4.
-- DESIGN.md §5 (kinematics for films).
+- docs/design.md §5 (kinematics for films).
 """
 
 from __future__ import annotations

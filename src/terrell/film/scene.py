@@ -171,7 +171,7 @@ class Motion:
 
 @dataclass(frozen=True)
 class Direction:
-    """The direction of travel in the object frame (radians; yaw about +y, pitch up, DESIGN.md §1).
+    """The direction of travel in the object frame (radians; yaw about +y, pitch up, docs/design.md §1).
 
     ``kind`` ``"heading"``: fixed (``yaw``, ``pitch``). ``"path"``: the recorded path's tangent at the
     camera's position. ``"keyframes"``: ``yaws`` and ``pitches`` at proper times ``tau_s``, linear in

@@ -1,4 +1,4 @@
-"""Image input and output: linear Rec.709 float32 in, atomic writes out (DESIGN.md §4).
+"""Image input and output: linear Rec.709 float32 in, atomic writes out (docs/design.md §4).
 
 See :mod:`terrell.io.images` for the formats and :mod:`terrell.io.atomic` for the write guarantee.
 """

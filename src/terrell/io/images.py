@@ -1,4 +1,4 @@
-"""Reading panoramas as linear Rec.709 RGB, and writing renders (DESIGN.md §4).
+"""Reading panoramas as linear Rec.709 RGB, and writing renders (docs/design.md §4).
 
 Every image enters terrell as a float32 (H, W, 3) array of *linear* Rec.709/sRGB values (D65 white):
 

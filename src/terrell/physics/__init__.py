@@ -1,6 +1,6 @@
 """Special-relativistic kinematics of light (aberration, Doppler factor, boosts) and of the camera.
 
-See ``shared/DESIGN.md`` §3 (the view-direction form of the Lorentz transformation of the plenoptic
+See ``docs/design.md`` §3 (the view-direction form of the Lorentz transformation of the plenoptic
 function) and Weiskopf, Kobras & Ruder, *An Image-Based Approach to Special Relativistic Rendering*,
 IEEE Visualization 2000, §3–4; §5 for the camera's motion in films (:mod:`terrell.physics.kinematics`).
 """

@@ -1,6 +1,6 @@
 """Aberration and Doppler factor of light for an observer moving with velocity beta.
 
-Conventions (``shared/DESIGN.md`` §1, §3): the object frame S is the frame of the photographed world;
+Conventions (``docs/design.md`` §1, §3): the object frame S is the frame of the photographed world;
 the observer frame S' moves with velocity **β** = v/c (a 3-vector in S, |β| < 1) with axes parallel to
 S. Directions are *view directions* (from the camera towards what is seen); light propagates along
 the opposite direction. With γ = 1/√(1−β²) and d' a view direction in S':
@@ -111,7 +111,7 @@ def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     """Object-frame view directions of light seen along ``observed`` by an observer moving with ``beta``.
 
     This is the aberration map observer → object frame, the map a renderer evaluates for each
-    output pixel (DESIGN.md §3).
+    output pixel (docs/design.md §3).
 
     Parameters
     ----------
@@ -156,7 +156,7 @@ def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     """
     d_rest = _as_directions(rest, "rest")
     b = _as_beta(beta, "beta")
-    # The inverse boost is the boost with -β (DESIGN.md §3).
+    # The inverse boost is the boost with -β (docs/design.md §3).
     return _aberrate(d_rest, -b)
 
 

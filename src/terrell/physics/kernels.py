@@ -1,6 +1,6 @@
 """Scalar, compiled twins of :mod:`terrell.physics.boost` for use inside the fused render loop.
 
-Same formulas and symbols as the vectorised numpy core (DESIGN.md §3); they take one unit view
+Same formulas and symbols as the vectorised numpy core (docs/design.md §3); they take one unit view
 direction (dx, dy, dz) and the observer velocity (beta_x, beta_y, beta_z) with its precomputed
 ``gamma``, and do no validation (the public boundary has validated everything already).
 Tests check them against the numpy versions.
@@ -15,7 +15,7 @@ __all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppl
 
 @numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
 def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
-    """Observer-frame view direction d' → object-frame view direction d (DESIGN.md §3)."""
+    """Observer-frame view direction d' → object-frame view direction d (docs/design.md §3)."""
     beta_dot_d = beta_x * dx + beta_y * dy + beta_z * dz
     # (γ−1)/β² = γ²/(γ+1), so β = 0 needs no special case.
     k = gamma * gamma / (gamma + 1.0) * beta_dot_d - gamma
@@ -36,7 +36,7 @@ def doppler_factor_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
 def rest_direction_differential_scalar(dx, dy, dz, rx, ry, rz, ex, ey, ez, beta_x, beta_y, beta_z, gamma):
     """Change of the object-frame direction r = rest_direction(d') for a small change e of d'.
 
-    The exact Jacobian of the map in DESIGN.md §3 applied to e (the renderer's pixel footprint):
+    The exact Jacobian of the map in docs/design.md §3 applied to e (the renderer's pixel footprint):
     with b = β·d' and δ = β·e,
 
         ∂r = [e + γ²/(γ+1) δ β + γ δ r] / (γ (1 − b)),

@@ -1,6 +1,6 @@
 """Kinematics of a relativistic camera moving along a straight path, for films.
 
-Conventions (``shared/DESIGN.md`` §1, §5): the object frame S is the frame of the photographed world;
+Conventions (``docs/design.md`` §1, §5): the object frame S is the frame of the photographed world;
 the camera moves along a fixed direction of S with speed β = v/c ≥ 0. A motion is a function of the
 camera's *proper time* τ (what its clock, and so the film, records); for each τ it gives the coordinate
 time t in S, the distance x travelled along the path in S since τ = 0, the speed β, the Lorentz factor
@@ -28,7 +28,7 @@ whose world line is the hyperbola (x + c²/α)² − (ct)² = (c²/α)².
 
 The speed of light is a parameter of every motion (``speed_of_light``, m/s, default
 :data:`SPEED_OF_LIGHT`): a small value, say 3 m/s, makes walking-speed footage relativistic, the
-"slower speed of light" idea of DESIGN.md §5.
+"slower speed of light" idea of docs/design.md §5.
 
 Range: rapidities beyond ~710 overflow float64 (γ = cosh η > 1.8e308) and give γ, t, x = inf; β then
 rounds to exactly 1.0 long before (η ≳ 19), so use ``gamma``/``rapidity`` rather than recomputing γ
@@ -37,7 +37,7 @@ from ``beta`` at extreme speeds.
 References: Rindler, *Relativity: Special, General, and Cosmological* (2nd ed., 2006) §3.8
 (hyperbolic motion); Rau, Weiskopf & Ruder, *Special Relativity in
 Virtual Reality*, in Mathematical Visualization (Springer, 1998) — films of an accelerated observer;
-``shared/DESIGN.md`` §5.
+``docs/design.md`` §5.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ class Motion(Protocol):
 
 @dataclass(frozen=True)
 class UniformMotion:
-    """Motion at constant speed from the start: t = γτ, x = γβcτ (DESIGN.md §5).
+    """Motion at constant speed from the start: t = γτ, x = γβcτ (docs/design.md §5).
 
     Parameters
     ----------

@@ -1,5 +1,5 @@
 """Projections: camera orientation, output projections (perspective, equirect, fisheye) and panorama
-formats (equirectangular, cube map). Conventions: DESIGN.md §1–2."""
+formats (equirectangular, cube map). Conventions: docs/design.md §1–2."""
 
 from terrell.projections.camera import (
     PROJECTIONS,

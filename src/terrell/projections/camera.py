@@ -1,4 +1,4 @@
-"""Camera orientation and output projections (DESIGN.md §1–2).
+"""Camera orientation and output projections (docs/design.md §1–2).
 
 Camera space: x right, y up, z forward; image rows run downwards (image y = −camera y); the centre
 of pixel (i, j) is at (i + 0.5, j + 0.5).
@@ -17,7 +17,7 @@ Output projections, each a map pixel → camera-space ray:
 
 * ``perspective``: pinhole, horizontal field of view ``fov``, square pixels, principal point at the
   image centre; focal length f = (W/2) / tan(fov/2) in pixels.
-* ``equirect``: the full sphere (DESIGN.md §2 mapping), rotated by the camera orientation; ``fov`` is
+* ``equirect``: the full sphere (docs/design.md §2 mapping), rotated by the camera orientation; ``fov`` is
   ignored.
 * ``fisheye``: ``equidistant`` r = f·α (default) or ``equisolid`` r = 2f·sin(α/2), with α the angle
   from the forward axis and f chosen so that the horizontal field of view ``fov`` spans the width

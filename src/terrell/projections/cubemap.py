@@ -1,4 +1,4 @@
-"""Cube maps: six square faces → equirectangular panorama (DESIGN.md §2).
+"""Cube maps: six square faces → equirectangular panorama (docs/design.md §2).
 
 Face convention: the OpenGL / three.js order ``posx, negx, posy, negy, posz, negz``. Each face is
 exactly what a 90° perspective camera of this package sees (x right, y up, image rows downwards):
@@ -14,8 +14,8 @@ posz  +z (front)   0°, 0°       +x / −y
 negz  −z (back)    180°, 0°     −x / −y
 ===== ============ ============ ==================================
 
-which matches the OpenGL cube-map lookup rules (e.g. posx: s = −z, t = −y). The sample faces in
-``shared/data/cube/summit`` (Pannellum's) come in the order front, right, back, left, up, down:
+which matches the OpenGL cube-map lookup rules (e.g. posx: s = −z, t = −y). The summit faces in
+``tests/data/cube-summit`` (Pannellum's) come in the order front, right, back, left, up, down:
 :func:`reorder_cube_faces` with ``order="pannellum"`` converts them.
 """
 
@@ -55,7 +55,7 @@ def reorder_cube_faces(faces: Sequence[NDArray], order: CubeFaceOrder) -> list[N
     """Faces given in ``order`` → faces in :data:`CUBE_FACE_ORDER`.
 
     ``"gl"``: already posx, negx, posy, negy, posz, negz; ``"pannellum"``: front, right, back, left,
-    up, down (the order of ``shared/data/cube/summit``).
+    up, down (the order of the faces in ``tests/data/cube-summit``).
     """
     if order not in CUBE_FACE_ORDERS:
         raise ValueError(f"order must be one of {', '.join(CUBE_FACE_ORDERS)}, got {order!r}")

@@ -1,4 +1,4 @@
-"""Equirectangular (longitude/latitude) panoramas: pixel ↔ view direction (DESIGN.md §2).
+"""Equirectangular (longitude/latitude) panoramas: pixel ↔ view direction (docs/design.md §2).
 
 A W×H panorama (W = 2H) has pixel centres at (u + 0.5, v + 0.5); the pixel coordinate (x, y) maps to
 longitude λ = 2π x/W − π and latitude φ = π/2 − π y/H, and to the view direction

@@ -4,7 +4,7 @@ For every output pixel (and every supersample in it) the loop runs the whole inv
 image-based method (Weiskopf, Kobras & Ruder 2000, §4):
 
     pixel → camera ray → observer-frame view direction d' (camera orientation)
-          → object-frame view direction d (aberration, DESIGN.md §3)
+          → object-frame view direction d (aberration, docs/design.md §3)
           → panorama lookup at d, filtered by the pixel's footprint (mip pyramid)
           → colour change of the spectral model at D (Doppler shift, :mod:`terrell.colour.kernels`)
           → radiance factor D^power (searchlight: power = −4 on wavelength-integrated radiance)

@@ -1,7 +1,7 @@
 """Render what a camera moving with velocity beta sees, from a panorama (the public entry point).
 
 The image-based method of Weiskopf, Kobras & Ruder (IEEE Visualization 2000): the panorama samples
-the plenoptic function at one event; the moving camera sees its Lorentz transform (DESIGN.md §3).
+the plenoptic function at one event; the moving camera sees its Lorentz transform (docs/design.md §3).
 Effects (paper §5):
 
 * ``geometry``: aberration only (paper §5.2) — where things appear;
@@ -78,7 +78,7 @@ SAMPLINGS: tuple[str, ...] = get_args(Sampling)
 TONEMAPS: tuple[str, ...] = get_args(Tonemap)
 ENCODINGS: tuple[str, ...] = get_args(Encoding)
 
-#: Radiance exponent of each effect: L' = D^power · L (DESIGN.md §3, wavelength-integrated).
+#: Radiance exponent of each effect: L' = D^power · L (docs/design.md §3, wavelength-integrated).
 _RADIANCE_POWER = {"geometry": 0, "searchlight": -4, "doppler": 0, "full": -4}
 #: Effects that shift colour through a spectral model.
 _SHIFTS_COLOUR = ("doppler", "full")
@@ -140,7 +140,7 @@ def render(
     heading_deg : (yaw, pitch) in degrees, optional
         Direction of motion; default: the look direction.
     look_deg : (yaw, pitch, roll) in degrees
-        Camera orientation (DESIGN.md §1; roll sign in :mod:`terrell.projections.camera`).
+        Camera orientation (docs/design.md §1; roll sign in :mod:`terrell.projections.camera`).
     fov_deg : float
         Horizontal field of view in degrees: (0, 180) for perspective, (0, 360] for fisheye;
         ignored for equirect.

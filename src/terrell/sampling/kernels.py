@@ -221,7 +221,7 @@ def footprint_length(du, dv, cos_latitude):
 
     A step of du texels along a ring spans cos φ · du equatorial texels of arc: the equirect map
     samples a ring near a pole many times more densely than the photograph it was made from, so
-    those extra texels carry no finer detail to filter away (DESIGN.md §6 oracle 9's supersampled
+    those extra texels carry no finer detail to filter away (docs/design.md §6 oracle 9's supersampled
     reference agrees: see tests/render/test_antialiasing.py).
     """
     su = du * cos_latitude

@@ -129,7 +129,7 @@ class Panorama:
         or a camera rig file.
 
         A directory must hold ``face0…face5`` (front, right, back, left, up, down: the Pannellum
-        order of ``shared/data/cube/summit``) or ``posx, negx, posy, negy, posz, negz`` images.
+        order of the faces in ``tests/data/cube-summit``) or ``posx, negx, posy, negy, posz, negz`` images.
         A ``.toml`` file is a rig (:mod:`terrell.stitch.rig`), stitched with its ``[stitch]``
         settings (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
         """

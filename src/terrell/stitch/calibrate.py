@@ -18,7 +18,7 @@ stitching using invariant features", IJCV 74 (2007)):
    focal length at ``focal_px``.
 
 **Conventions.** OpenCV's camera rotation R' maps camera coordinates with x right, **y down**, z
-forward to a world frame with y down. terrell's cameras (DESIGN.md §1) have y up, so with
+forward to a world frame with y down. terrell's cameras (docs/design.md §1) have y up, so with
 F = diag(1, −1, 1) the terrell camera-to-world matrix is F·R'·F. The result is a **relative**
 calibration: photos carry no absolute orientation, so the global rotation is fixed such that camera 0
 has yaw 0, pitch 0 and roll 0 (its rotation is the identity) and every other camera is expressed

@@ -1,7 +1,7 @@
 """The compiled stitching loop: equirect texel → direction → every camera → filtered sample → blend.
 
 One inverse map, like the renderer's (:mod:`terrell.render.kernel`): for each output texel of the
-equirect panorama the loop makes its view direction d (DESIGN.md §2, pixel centres at +0.5), and for
+equirect panorama the loop makes its view direction d (docs/design.md §2, pixel centres at +0.5), and for
 every camera of the rig
 
 1. turns d into camera space, l = Rᵀd (R camera-to-world, :mod:`terrell.stitch.rig`), and projects it

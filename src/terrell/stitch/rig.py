@@ -19,7 +19,7 @@ images can be stitched into one panorama without parallax). The rig file is TOML
     cy = 200.0
     k1 = 0.0                 # OpenCV radial distortion (optional, default 0)
     k2 = 0.0
-    yaw_deg = 0.0            # orientation per DESIGN.md §1 (optional, default 0) ...
+    yaw_deg = 0.0            # orientation per docs/design.md §1 (optional, default 0) ...
     pitch_deg = 0.0
     roll_deg = 0.0
     # rotation = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]   # ... or the camera-to-world matrix

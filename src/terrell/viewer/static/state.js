@@ -1,6 +1,6 @@
 // The viewer's state, its URL form and the view geometry (same names and units as the CLI:
 // `terrell render --beta --look --heading --fov --effects --spectrum --exposure --tonemap --projection`).
-// Conventions of DESIGN.md §1: y up, z forward (yaw 0), x right (yaw +90°); angles in degrees here.
+// Conventions of docs/design.md §1: y up, z forward (yaw 0), x right (yaw +90°); angles in degrees here.
 
 export const EFFECTS = ["geometry", "searchlight", "doppler", "full"];
 export const SPECTRA = ["dominant-wavelength", "primaries", "gaussian", "fourier", "sigmoid"];

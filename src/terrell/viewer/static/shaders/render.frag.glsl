@@ -1,7 +1,7 @@
 #version 300 es
 // terrell's render loop per pixel, on the GPU: a line-by-line port of
 // src/terrell/render/kernel.py (render_kernel, _sample, _tonemap), with the same symbols and the
-// conventions of DESIGN.md (y up, z forward, x right; view directions, not propagation directions):
+// conventions of docs/design.md (y up, z forward, x right; view directions, not propagation directions):
 //
 //   pixel → camera ray (projections/camera.py camera_ray_scalar / camera_ray_differential_scalar)
 //         → observer frame (rot: camera → world)
