@@ -25,6 +25,8 @@ import math
 
 import numba
 
+from terrell.jit import INLINE
+
 __all__ = [
     "COLOUR_CODES",
     "cmf_scalar",
@@ -48,7 +50,7 @@ _LUMA_R, _LUMA_G, _LUMA_B = 0.2126, 0.7152, 0.0722
 
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def cmf_scalar(wavelength, nodes):
     """x̄, ȳ, z̄ at ``wavelength`` (nm): linear between the 1 nm nodes (471, 3), zero outside."""
     if not (wavelength >= _FIRST_NM and wavelength <= _LAST_NM):
@@ -63,7 +65,7 @@ def cmf_scalar(wavelength, nodes):
     )
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def cumulative_cmf_scalar(wavelength, nodes, cumulative):
     """C(λ) = ∫ from 360 nm to λ of cmf, exactly for the linear interpolant (``cumulative`` at the nodes)."""
     if not (wavelength > _FIRST_NM):
@@ -81,7 +83,7 @@ def cumulative_cmf_scalar(wavelength, nodes, cumulative):
     )
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def pseudo_angle_scalar(dx, dy):
     """A monotonic stand-in for atan2(dy, dx) mod 2π, in [0, 4): one division, no arctangent."""
     if dy >= 0.0:
@@ -93,7 +95,7 @@ def pseudo_angle_scalar(dx, dy):
     return 3.0 + dx / (dx - dy)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def dominant_wavelength_shift_scalar(
     r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cumulative, to_xyz, to_rgb, purple_inverse, params
 ):
@@ -174,7 +176,7 @@ def dominant_wavelength_shift_scalar(
     )
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def _log_index(doppler, table_params, count):
     # Position on the uniform ln D grid, clamped to the table (colour beyond its ends is frozen).
     position = (math.log(doppler) - table_params[0]) * table_params[1]
@@ -186,7 +188,7 @@ def _log_index(doppler, table_params, count):
     return k, position - k
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def matrix_shift_scalar(r, g, b, doppler, matrices, table_params):
     """D⁴·rgb' = M(ln D)·(r, g, b), M interpolated linearly between the table's ln D nodes."""
     k, t = _log_index(doppler, table_params, matrices.shape[0])
@@ -205,7 +207,7 @@ def matrix_shift_scalar(r, g, b, doppler, matrices, table_params):
     return out_r, out_g, out_b
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def chroma_table_shift_scalar(r, g, b, doppler, table, table_params):
     """D⁴·rgb' from a table (3, R, R, N_D, 3) over (max channel, ratios a and b to it, ln D) × max."""
     r = max(r, 0.0)
@@ -244,7 +246,7 @@ def chroma_table_shift_scalar(r, g, b, doppler, table, table_params):
     return m * out0, m * out1, m * out2
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def gamut_map_scalar(r, g, b):
     """Bring a linear colour into the sRGB gamut (no negative component) at constant luminance.
 

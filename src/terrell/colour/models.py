@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour import dominant_wavelength, kernels, linear_models
+from terrell.jit import INLINE
 
 __all__ = [
     "Spectrum",
@@ -292,7 +293,7 @@ _EMPTY_MATRICES = np.zeros((2, 3, 3))
 _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def shift_colour_scalar(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged)."""
     if code == 1:
@@ -307,7 +308,7 @@ def shift_colour_scalar(r, g, b, doppler, code, dominant, matrices, chroma, tabl
     return r, g, b
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def unchanged_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage of views without a colour shift: rgb as it is (the same arguments as
     :func:`shift_colour_scalar`, whose place it takes in a render loop compiled without the models)."""

@@ -10,6 +10,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.jit import INLINE
+
 __all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb8_tables", "srgb8_encode_scalar", "SRGB8_TABLE_BINS"]
 
 #: Linear-segment threshold of the encoded value and the matching linear value (IEC 61966-2-1).
@@ -62,7 +64,7 @@ def srgb8_tables() -> tuple[NDArray[np.float64], NDArray[np.int32]]:
     return thresholds, start_codes
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def srgb8_encode_scalar(linear, thresholds, start_codes):
     """8-bit sRGB code of one linear value, clipped to [0, 1] (NaN → 0), from :func:`srgb8_tables`."""
     if not (linear > 0.0):  # also catches NaN

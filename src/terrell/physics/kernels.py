@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import numba
 
+from terrell.jit import INLINE
+
 __all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar"]
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
+@numba.njit(fastmath=False, **INLINE)
 def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     """Observer-frame view direction d' → object-frame view direction d (docs/design.md §3)."""
     beta_dot_d = beta_x * dx + beta_y * dy + beta_z * dz
@@ -26,13 +28,13 @@ def rest_direction_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     return rx, ry, rz
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
+@numba.njit(fastmath=False, **INLINE)
 def doppler_factor_scalar(dx, dy, dz, beta_x, beta_y, beta_z, gamma):
     """D = λ_observed/λ_rest = γ (1 − β·d') for an observer-frame view direction d'."""
     return gamma * (1.0 - (beta_x * dx + beta_y * dy + beta_z * dz))
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=False, forceinline=True, _nrt=False)
+@numba.njit(fastmath=False, **INLINE)
 def rest_direction_differential_scalar(dx, dy, dz, rx, ry, rz, ex, ey, ez, beta_x, beta_y, beta_z, gamma):
     """Change of the object-frame direction r = rest_direction(d') for a small change e of d'.
 

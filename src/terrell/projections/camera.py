@@ -33,6 +33,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.jit import INLINE
 from terrell.projections.equirect import equirect_to_direction_scalar
 
 __all__ = [
@@ -188,7 +189,7 @@ def camera_ray_scalar(code, x, y, width, height, focal):
 _FISHEYE_DIFFERENCE_STEP = 1e-3
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def perspective_ray_differential_scalar(x, y, width, height, focal):
     """:func:`camera_ray_differential_scalar` of the perspective projection, for inlining.
 

@@ -14,6 +14,8 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.jit import INLINE
+
 __all__ = [
     "direction_to_equirect",
     "equirect_to_direction",
@@ -84,7 +86,7 @@ _TAN_PI_8 = 0.41421356237309504880
 _PI_4_LOW = 3.061616997868382943065e-17
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def atan2_scalar(y, x):
     """atan2(y, x) within 2 ulp of libm's, about twice as fast in the render loop.
 
@@ -122,7 +124,7 @@ def atan2_scalar(y, x):
     return math.copysign(angle, y)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def direction_to_equirect_scalar(dx, dy, dz, width, height):
     """Compiled twin of :func:`direction_to_equirect` for one unit direction; x unwrapped in [0, W]."""
     longitude = atan2_scalar(dx, dz)

@@ -23,10 +23,10 @@ import functools
 import math
 
 import numba
-
 from terrell.colour.kernels import gamut_map_scalar
 from terrell.colour.models import shift_colour_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
+from terrell.jit import INTERNAL
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
     PERSPECTIVE_CODE,
@@ -85,7 +85,7 @@ def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
     return concurrent.futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="terrell-render")
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _rotate(rot, x, y, z):
     # Camera → world (observer frame): the camera orientation.
     return (
@@ -95,7 +95,7 @@ def _rotate(rot, x, y, z):
     )
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_per_radian):
     """Level-0 texel change (du, dv) for a small change e of the unit object-frame direction d."""
     # dλ = (z dx − x dz)/(x² + z²), dφ = dy / cos φ; U = W(λ+π)/2π, V = H(π/2 − φ)/π. The caller's
@@ -128,7 +128,7 @@ def render_colour_kernel(first_tile, last_tile, *arguments):
 
 # Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
 # two kernels that call it are, with its code inlined.
-@numba.njit(error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**dict(INTERNAL, cache=False))
 def _render_tiles(
     first_tile,
     last_tile,
@@ -292,7 +292,7 @@ _ACES_INPUT = ((0.59719, 0.35458, 0.04823), (0.07600, 0.90834, 0.01566), (0.0284
 _ACES_OUTPUT = ((1.60475, -0.53108, -0.07367), (-0.10208, 1.10813, -0.00605), (-0.00327, -0.07276, 1.07602))
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _aces_curve(v):
     return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081)
 
@@ -301,7 +301,7 @@ def _aces_curve(v):
 _TONEMAP_INPUT_LIMIT = 1e30
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _tonemap(r, g, b, tonemap_code):
     if tonemap_code != 0:
         r = min(r, _TONEMAP_INPUT_LIMIT)
@@ -331,7 +331,7 @@ def _tonemap(r, g, b, tonemap_code):
 
 #: Inlined (like the samplers it calls) so the arrays it is handed are not reference-counted once per
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _sample(
     texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
 ):

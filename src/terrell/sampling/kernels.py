@@ -26,6 +26,8 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from terrell.jit import INTERNAL
+
 __all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "footprint_length", "SAMPLING_CODES"]
 
 #: Integer codes of the filters inside compiled loops.
@@ -61,7 +63,7 @@ def _prefetch(typingctx, data, index):
     return types.void(data, types.intp), codegen
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _texel_index(offset, width, height, channels, i, j):
     # Over the pole: mirror the row and turn half a revolution in longitude.
     if j < 0:
@@ -82,7 +84,7 @@ def _texel_index(offset, width, height, channels, i, j):
     return offset + (j * width + i) * channels
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _bilinear_level(texture, level, u, v):
     """Bilinear RGB lookup in one level at that level's continuous texel coordinates (u, v)."""
     offset, width, height = texture[6][level], texture[7][level], texture[8][level]
@@ -120,7 +122,7 @@ def _bilinear_level(texture, level, u, v):
     return _blend_linear(texture[3], a, b, c, d, w_a, w_b, w_c, w_d)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _blend_codes(codes, decode, a, b, c, d, w_a, w_b, w_c, w_d):
     """Weighted sum of four RGB texels stored as codes, each decoded to linear by table."""
     r = w_a * decode[codes[a]] + w_b * decode[codes[b]] + w_c * decode[codes[c]] + w_d * decode[codes[d]]
@@ -129,7 +131,7 @@ def _blend_codes(codes, decode, a, b, c, d, w_a, w_b, w_c, w_d):
     return r, g, bl
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _blend_linear(data, a, b, c, d, w_a, w_b, w_c, w_d):
     """Weighted sum of four linear float32 RGB texels."""
     r = w_a * data[a] + w_b * data[b] + w_c * data[c] + w_d * data[d]
@@ -146,7 +148,7 @@ def _blend_linear(data, a, b, c, d, w_a, w_b, w_c, w_d):
 _PAIR_LAST = 5
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _prefetch_level(texture, level, u, v):
     """Prefetch the texels a bilinear lookup at (u, v) of one level will read: both ends of the texel
     pair in each of its two rows (inside the level only: the rare lookups at the seam or a pole are
@@ -166,7 +168,7 @@ def _prefetch_level(texture, level, u, v):
             _prefetch_pairs(texture[3], a, c)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _prefetch_pairs(data, a, c):
     _prefetch(data, a)
     _prefetch(data, a + _PAIR_LAST)
@@ -174,24 +176,23 @@ def _prefetch_pairs(data, a, c):
     _prefetch(data, c + _PAIR_LAST)
 
 
-# The public samplers are inlined into the render loop by LLVM (forceinline) and keep no reference
-# counts (_nrt=False: they only read arrays their caller holds): a call would otherwise count the
-# pyramid's arrays up and down once per sample, with atomic operations on counters both threads share.
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+# The public samplers are inlined into the render loop by LLVM and keep no reference counts
+# (terrell.jit.INTERNAL).
+@numba.njit(**INTERNAL)
 def sample_bilinear(texture, u0, v0):
     """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0). ``texture`` is a
     :attr:`~terrell.sampling.mipmap.MipPyramid.texture`."""
     return _bilinear_level(texture, 0, u0, v0)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def sample_trilinear(texture, u0, v0, lod):
     """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
     k, t, s0, s1 = _levels(texture[9], lod)
     return _trilinear(texture, u0, v0, k, t, s0, s1)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _levels(scales, lod):
     """Lower level k, blend t towards level k + 1, and the two levels' scales from level-0 texels
     (looked up, not divided: a division per sample sits on the loop's critical path). ``scales`` are
@@ -206,7 +207,7 @@ def _levels(scales, lod):
     return k, lod - k, scales[k], scales[k + 1]
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def _trilinear(texture, u0, v0, k, t, s0, s1):
     r0, g0, b0 = _bilinear_level(texture, k, u0 * s0, v0 * s0)
     if t == 0.0:
@@ -215,7 +216,7 @@ def _trilinear(texture, u0, v0, k, t, s0, s1):
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def footprint_length(du, dv, cos_latitude):
     """Length on the sphere, in level-0 texels of the equator, of a texel step (du, dv) at latitude φ.
 
@@ -228,7 +229,7 @@ def footprint_length(du, dv, cos_latitude):
     return math.sqrt(su * su + dv * dv)
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@numba.njit(**INTERNAL)
 def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso):
     """Anisotropic lookup for a footprint with level-0 texel derivatives (du/dx, dv/dx, du/dy, dv/dy).
 

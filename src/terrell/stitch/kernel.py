@@ -30,6 +30,8 @@ import math
 import numba
 import numpy as np
 
+from terrell.jit import INLINE
+
 __all__ = ["stitch_rows", "project_scalar", "INTRINSICS_FIELDS", "LOD_BIAS"]
 
 #: Levels subtracted from log2(footprint). A bilinear tap at level k spreads over about 2^(k+1) level-0
@@ -43,7 +45,7 @@ LOD_BIAS = 1.0
 INTRINSICS_FIELDS = ("focal_px", "cx", "cy", "k1", "k2", "width", "height")
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def project_scalar(rotation, intrinsics, dx, dy, dz):
     """Image point (u, v) of the world direction (dx, dy, dz) in one camera, and whether it is valid.
 
@@ -71,7 +73,7 @@ def project_scalar(rotation, intrinsics, dx, dy, dz):
     return focal * x * radial + intrinsics[1], focal * y * radial + intrinsics[2], True
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def _bilinear_clamped(data, offset, width, height, x, y, c):
     """Bilinear tap of channel c at integer-centred coordinates (x, y), clamped to the image."""
     if x < 0.0:
@@ -95,7 +97,7 @@ def _bilinear_clamped(data, offset, width, height, x, y, c):
     return (1.0 - fy) * top + fy * bottom
 
 
-@numba.njit(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+@numba.njit(**INLINE)
 def _footprint(rotation, intrinsics, u, v, ex, ey, ez):
     """Length in level-0 pixels of the image step made by the direction step (ex, ey, ez); 0 if invalid."""
     u1, v1, ok = project_scalar(rotation, intrinsics, ex, ey, ez)
