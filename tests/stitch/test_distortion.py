@@ -18,7 +18,7 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import direction_to_equirect
 from terrell.stitch import load_rig, stitch_equirect
-from terrell.stitch.kernel import project_scalar
+from terrell.projections.pinhole import pinhole_project_scalar as project_scalar
 
 #: The y flip between terrell's camera axes (y up) and OpenCV's (y down).
 FLIP = np.diag([1.0, -1.0, 1.0])

@@ -13,7 +13,7 @@ from terrell.projections.camera import (
 from terrell.projections.cubemap import (
     CUBE_FACE_ORDER,
     CUBE_FACE_VIEWS_DEG,
-    cube_faces_to_equirect,
+    cube_face_rotations,
     reorder_cube_faces,
 )
 from terrell.projections.equirect import direction_to_equirect, equirect_to_direction
@@ -26,7 +26,7 @@ __all__ = [
     "PROJECTIONS",
     "Projection",
     "camera_rays",
-    "cube_faces_to_equirect",
+    "cube_face_rotations",
     "direction_to_equirect",
     "equirect_to_direction",
     "forward_vector",

@@ -21,6 +21,7 @@ __all__ = [
     "equirect_to_direction",
     "direction_to_equirect_scalar",
     "equirect_to_direction_scalar",
+    "equirect_differential_scalar",
     "atan2_scalar",
 ]
 
@@ -72,6 +73,29 @@ def equirect_to_direction_scalar(x, y, width, height):
     latitude = 0.5 * math.pi - math.pi * y / height
     cos_lat = math.cos(latitude)
     return cos_lat * math.sin(longitude), math.sin(latitude), cos_lat * math.cos(longitude)
+
+
+@numba.njit(**INLINE)
+def equirect_differential_scalar(x, y, width, height):
+    """View direction d of the pixel coordinate (x, y), and its changes ∂d/∂x and ∂d/∂y per pixel.
+
+    Returns nine numbers: d, then ∂d/∂x = (2π/W)·∂d/∂λ (one pixel east along the ring) and
+    ∂d/∂y = −(π/H)·∂d/∂φ (one pixel south). d + ∂d/∂x and d + ∂d/∂y bound the pixel's extent on the
+    sphere, for measuring its footprint in another image.
+    """
+    step_longitude = 2.0 * math.pi / width
+    step_latitude = math.pi / height
+    longitude = step_longitude * x - math.pi
+    latitude = 0.5 * math.pi - step_latitude * y
+    sin_lat = math.sin(latitude)
+    cos_lat = math.cos(latitude)
+    sin_lon = math.sin(longitude)
+    cos_lon = math.cos(longitude)
+    return (
+        cos_lat * sin_lon, sin_lat, cos_lat * cos_lon,
+        step_longitude * cos_lat * cos_lon, 0.0, -step_longitude * cos_lat * sin_lon,
+        step_latitude * sin_lat * sin_lon, -step_latitude * cos_lat, step_latitude * sin_lat * cos_lon,
+    )  # fmt: skip
 
 
 #: Cephes' rational approximation of atan on [0, tan(π/8)] (S. L. Moshier, Cephes Math Library,

@@ -1,9 +1,14 @@
-"""Compiled texture lookups in an equirectangular mip pyramid (see :mod:`terrell.sampling.mipmap`).
+"""Compiled texture lookups in mip pyramids (see :mod:`terrell.sampling.mipmap`): the one sampling
+engine of the renderer, the stitcher and the cube-map conversion.
 
 Coordinates are continuous texel coordinates (U, V) of level 0, with texel centres at +0.5, so the
-same point addresses every level after scaling by the level's size. Lookups wrap across the
-longitude seam; past the top or bottom row they continue over the pole (row −1 is row 0 half a turn
-round), so there is no seam and no clamping artefact at the poles.
+same point addresses every level after scaling by the level's size. Past an image's edge the
+pyramid's addressing decides:
+
+* ``wrap`` (equirect panoramas): lookups wrap across the longitude seam, and past the top or bottom
+  row they continue over the pole (row −1 is row 0 half a turn round), so there is no seam and no
+  clamping artefact at the poles;
+* ``clamp`` (camera images, cube faces): the edge texel repeats (OpenGL's ``CLAMP_TO_EDGE``).
 
 Filters:
 
@@ -27,8 +32,17 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from terrell.jit import INTERNAL
+from terrell.sampling.mipmap import ADDRESSING
 
-__all__ = ["sample_bilinear", "sample_trilinear", "sample_anisotropic", "footprint_length", "SAMPLING_CODES"]
+__all__ = [
+    "sample_bilinear",
+    "sample_trilinear",
+    "sample_anisotropic",
+    "sample_image_bilinear",
+    "sample_image_trilinear",
+    "footprint_length",
+    "SAMPLING_CODES",
+]
 
 #: Integer codes of the filters inside compiled loops.
 SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
@@ -63,8 +77,17 @@ def _prefetch(typingctx, data, index):
     return types.void(data, types.intp), codegen
 
 
+#: :data:`terrell.sampling.mipmap.ADDRESSING`'s code of ``clamp`` (the compiled loops see only codes).
+_CLAMP = ADDRESSING["clamp"]
+
+
 @numba.njit(**INTERNAL)
-def _texel_index(offset, width, height, channels, i, j):
+def _texel_index(offset, width, height, channels, i, j, addressing):
+    if addressing == _CLAMP:
+        # Clamp to the edge: the nearest texel of the image.
+        i = min(max(i, 0), width - 1)
+        j = min(max(j, 0), height - 1)
+        return offset + (j * width + i) * channels
     # Over the pole: mirror the row and turn half a revolution in longitude.
     if j < 0:
         j = -1 - j
@@ -103,11 +126,12 @@ def _bilinear_level(texture, level, u, v):
         c = a + width * 3
         d = c + 3
     else:
-        # At the seam or a pole: wrap and cross over per texel.
-        a = _texel_index(offset, width, height, 3, i0, j0)
-        b = _texel_index(offset, width, height, 3, i0 + 1, j0)
-        c = _texel_index(offset, width, height, 3, i0, j0 + 1)
-        d = _texel_index(offset, width, height, 3, i0 + 1, j0 + 1)
+        # At an edge (the seam or a pole of a panorama, the border of an image): per texel.
+        addressing = texture[13]
+        a = _texel_index(offset, width, height, 3, i0, j0, addressing)
+        b = _texel_index(offset, width, height, 3, i0 + 1, j0, addressing)
+        c = _texel_index(offset, width, height, 3, i0, j0 + 1, addressing)
+        d = _texel_index(offset, width, height, 3, i0 + 1, j0 + 1, addressing)
     w_a = (1.0 - fx) * (1.0 - fy)
     w_b = fx * (1.0 - fy)
     w_c = (1.0 - fx) * fy
@@ -290,3 +314,31 @@ def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, ma
         g += gk
         b += bk
     return r * inv_n, g * inv_n, b * inv_n
+
+
+@numba.njit(**INTERNAL)
+def sample_image_bilinear(texture, image, u0, v0):
+    """Bilinear lookup in level 0 of image ``image`` of a stack (clamp addressing), at that image's
+    level-0 texel coordinates (u0, v0) from its corner."""
+    return _bilinear_level(texture, texture[10][image], u0, v0)
+
+
+@numba.njit(**INTERNAL)
+def sample_image_trilinear(texture, image, u0, v0, lod):
+    """Trilinear lookup in image ``image`` of a stack: bilinear in its two levels around ``lod``,
+    blended linearly. Each level's width and height scale apart (odd sizes halve unevenly)."""
+    first = texture[10][image]
+    top = texture[11][image] - 1
+    if lod <= 0.0 or top == 0:
+        return _bilinear_level(texture, first, u0, v0)
+    if lod >= top:
+        level = first + top
+        return _bilinear_level(texture, level, u0 * texture[9][level], v0 * texture[12][level])
+    k = int(lod)
+    t = lod - k
+    level = first + k
+    r0, g0, b0 = _bilinear_level(texture, level, u0 * texture[9][level], v0 * texture[12][level])
+    if t == 0.0:
+        return r0, g0, b0
+    r1, g1, b1 = _bilinear_level(texture, level + 1, u0 * texture[9][level + 1], v0 * texture[12][level + 1])
+    return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)

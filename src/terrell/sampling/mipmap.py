@@ -1,9 +1,17 @@
-"""Mip pyramids of equirectangular panoramas, stored compactly in flat buffers for compiled loops.
+"""Mip pyramids of panoramas and camera images, stored compactly in flat buffers for compiled loops.
 
-Level 0 is the panorama itself; level k+1 halves the height (H_{k+1} = max(1, H_k // 2), W = 2H always)
-by area averaging, down to a 2×1 image. Area averaging (OpenCV's ``INTER_AREA``) is the box filter
-for even sizes and the exact area-weighted filter for odd ones. Filtering happens on linear values,
-never on encoded ones.
+One type serves every texture terrell samples (:mod:`terrell.sampling.kernels`), told apart by how a
+lookup past an image's edge is addressed (:data:`ADDRESSING`):
+
+* ``wrap``: one equirectangular panorama. Lookups wrap across the longitude seam and continue over
+  the poles. Level 0 is the panorama; level k+1 halves the height (H_{k+1} = max(1, H_k // 2),
+  W = 2H always), down to a 2×1 image.
+* ``clamp``: a stack of images of any sizes (a rig's cameras, a cube map's six faces), each with its
+  own chain of levels. Lookups past an edge repeat the edge texel, as OpenGL's ``CLAMP_TO_EDGE``.
+  Level k+1 halves both sides (max(1, W_k // 2) × max(1, H_k // 2)), down to 1×1.
+
+Mips are made by area averaging (OpenCV's ``INTER_AREA``): the box filter for even sizes and the exact
+area-weighted filter for odd ones. Filtering happens on linear values, never on encoded ones.
 
 Texels keep the precision of their source, as GPUs' texture formats do (:data:`TEXEL_FORMATS`):
 
@@ -20,9 +28,11 @@ Texels keep the precision of their source, as GPUs' texture formats do (:data:`T
   those below 2⁻³⁹ of it become 0. The 65536-entry table holds every half value times the scale.
 * ``float32``: linear float32, exact (arrays given as floats, spectral bands, stitched rigs).
 
-Level 0 lives in :attr:`MipPyramid.level_data` (for files, the decoder's own buffer: no copy) and the
-mips in :attr:`MipPyramid.mip_data` (the same array for one-buffer formats), each level row-major
-(H_k, W_k, C) from ``offsets[k]`` in its buffer: texel (i, j, c) of level k is
+The levels of all images are numbered one after the other: image m's level k is entry
+``first_levels[m] + k`` of the level tables (``level_counts[m]`` levels). Every level 0 lives in
+:attr:`MipPyramid.level_data` (for files, the decoder's own buffer: no copy) and the mips in
+:attr:`MipPyramid.mip_data` (the same array for one-buffer formats), each level row-major
+(H_k, W_k, C) from ``offsets[k]`` in its buffer: texel (i, j, c) of level entry k is
 ``buffer[offsets[k] + (j·W_k + i)·C + c]``. The compiled samplers read them through
 :attr:`MipPyramid.texture`.
 """
@@ -30,6 +40,7 @@ mips in :attr:`MipPyramid.mip_data` (the same array for one-buffer formats), eac
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -37,7 +48,7 @@ from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 
-__all__ = ["MipPyramid", "TEXEL_FORMATS", "half_scale"]
+__all__ = ["MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "half_scale"]
 
 #: Storage formats: the dtype of level 0 and of the mips.
 TEXEL_FORMATS: dict[str, tuple[type, type]] = {
@@ -46,6 +57,9 @@ TEXEL_FORMATS: dict[str, tuple[type, type]] = {
     "half": (np.uint16, np.uint16),  # the half floats' bit patterns, decoded by table
     "float32": (np.float32, np.float32),
 }
+
+#: Addressing modes (module docstring) and their codes inside compiled loops.
+ADDRESSING: dict[str, int] = {"wrap": 0, "clamp": 1}
 
 #: How the compiled samplers read a level, by its buffer's dtype: 0 = 8-bit codes through the 256-entry
 #: table, 1 = 16-bit codes through the 65536-entry table, 2 = float32 as they are.
@@ -63,16 +77,16 @@ for _array in _EMPTY.values():
 
 @dataclass(frozen=True)
 class MipPyramid:
-    """A mip pyramid of an equirectangular panorama.
+    """A mip pyramid of an equirectangular panorama (``wrap``) or of a stack of images (``clamp``).
 
     Attributes
     ----------
     level_data : ndarray, 1-D
-        Level 0's texels (dtype: the format's first, :data:`TEXEL_FORMATS`).
+        Every image's level 0 (dtype: the format's first, :data:`TEXEL_FORMATS`).
     mip_data : ndarray, 1-D
-        Levels 1… one after the other (the same array as ``level_data`` when both have one dtype).
+        The other levels (the same array as ``level_data`` when both have one dtype).
     offsets, widths, heights : ndarray, int64, shape (levels,)
-        Start index (in the level's buffer) and size of each level.
+        Start index (in the level's buffer) and size of each level entry.
     channels : int
         Channels per texel.
     texel_format : str
@@ -80,9 +94,14 @@ class MipPyramid:
     decode8, decode16 : ndarray, float32
         Linear value of each 8-bit (256 entries) and 16-bit (65536 entries) code the pyramid holds
         (one-element stand-ins where it holds none).
-    scales : ndarray, float64, shape (levels,)
-        Each level's size relative to level 0 (W_k / W_0): level-0 texel coordinates times it are
-        level-k coordinates. Derived, for compiled loops that would otherwise divide per sample.
+    addressing : str
+        One of :data:`ADDRESSING`; ``wrap`` pyramids hold one 2:1 image.
+    first_levels, level_counts : ndarray, int64, shape (images,)
+        The entry of each image's level 0 and its number of levels (default: one image, every entry).
+    scales, scales_v : ndarray, float64, shape (levels,)
+        Each level's width and height relative to its image's level 0 (W_k / W_0, H_k / H_0): level-0
+        texel coordinates times them are level-k coordinates (the full extents map onto each other,
+        so odd sizes stay exact). Derived, for compiled loops that would otherwise divide per sample.
     """
 
     level_data: NDArray
@@ -94,7 +113,11 @@ class MipPyramid:
     texel_format: str = "float32"
     decode8: NDArray[np.float32] = field(default_factory=lambda: _EMPTY[np.dtype(np.float32)])
     decode16: NDArray[np.float32] = field(default_factory=lambda: _EMPTY[np.dtype(np.float32)])
+    addressing: str = "wrap"
+    first_levels: NDArray[np.int64] | None = None
+    level_counts: NDArray[np.int64] | None = None
     scales: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    scales_v: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         level_type, mip_type = TEXEL_FORMATS[_check_format(self.texel_format)]
@@ -103,69 +126,83 @@ class MipPyramid:
                 f"{self.texel_format} texels must be {np.dtype(level_type)} and {np.dtype(mip_type)}, "
                 f"got {self.level_data.dtype} and {self.mip_data.dtype}"
             )
-        object.__setattr__(self, "scales", self.widths / float(self.widths[0]))
+        _check_addressing(self.addressing)
+        if self.first_levels is None:
+            object.__setattr__(self, "first_levels", np.zeros(1, dtype=np.int64))
+            object.__setattr__(self, "level_counts", np.array([len(self.offsets)], dtype=np.int64))
+        if self.addressing == "wrap" and len(self.first_levels) != 1:
+            raise ValueError(f"a wrap-addressed pyramid holds one panorama, got {len(self.first_levels)} images")
+        # Each entry's image level 0, for the scales.
+        base = np.repeat(self.first_levels, self.level_counts)
+        object.__setattr__(self, "scales", self.widths / self.widths[base].astype(np.float64))
+        object.__setattr__(self, "scales_v", self.heights / self.heights[base].astype(np.float64))
 
     @classmethod
     def allocate(cls, height: int, width: int, channels: int, texel_format: str = "float32", *, half_scale: float = 1.0) -> "MipPyramid":
-        """An empty pyramid whose level 0 (see :meth:`level`) the caller fills, then :meth:`build`.
-        For ``half``, level 0 holds the half floats of the values divided by ``half_scale`` (see
-        :func:`half_scale`)."""
-        level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
-        offsets, widths, heights, total = _layout(height, width, channels)
-        if level_type is mip_type:
-            level_data = mip_data = np.empty(total, dtype=level_type)
-        else:
-            level_data = np.empty(int(offsets[1]) if len(offsets) > 1 else total, dtype=level_type)
-            mip_data = np.empty(max(1, total - level_data.size), dtype=mip_type)
-            offsets = np.where(np.arange(len(offsets)) == 0, 0, offsets - level_data.size)
-        return cls(level_data, mip_data, offsets, widths, heights, channels, texel_format, *_decode_tables(texel_format, half_scale))
+        """An empty pyramid of one equirect panorama whose level 0 (see :meth:`level`) the caller
+        fills, then :meth:`build`. For ``half``, level 0 holds the half floats of the values divided by
+        ``half_scale`` (see :func:`half_scale`)."""
+        return cls._allocate([(height, width)], channels, texel_format, "wrap", half_scale)
+
+    @classmethod
+    def allocate_images(
+        cls, shapes: "list[tuple[int, int]]", channels: int, texel_format: str = "float32", *, half_scale: float = 1.0
+    ) -> "MipPyramid":
+        """An empty clamp-addressed pyramid of images of the given (height, width) sizes; the caller
+        fills each :meth:`image_level` 0, then :meth:`build`."""
+        return cls._allocate(list(shapes), channels, texel_format, "clamp", half_scale)
 
     @classmethod
     def adopt(cls, image: NDArray, texel_format: str) -> "MipPyramid":
-        """A built pyramid whose level 0 *is* ``image``'s memory (8- or 16-bit sRGB codes): no copy of
-        the texels. ``image`` (H, 2H, C) must own its C-contiguous data and nothing else may refer to it
-        (a 16-bit one is grown in place by ``realloc`` to hold the mips too, and is unusable afterwards).
-        The loader uses this to decode straight into level 0."""
+        """A built pyramid of one equirect panorama whose level 0 *is* ``image``'s memory (8- or 16-bit
+        sRGB codes): no copy of the texels. ``image`` (H, 2H, C) must own its C-contiguous data and
+        nothing else may refer to it (a 16-bit one is grown in place by ``realloc`` to hold the mips
+        too, and is unusable afterwards). The loader uses this to decode straight into level 0."""
         level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
         if image.ndim != 3 or not image.flags.c_contiguous or not image.flags.owndata:
             raise ValueError("adopt needs a C-contiguous (H, W, C) array that owns its data")
         if image.dtype != level_type or texel_format == "half":
             raise TypeError(f"adopt takes {texel_format} codes as {np.dtype(level_type)}, got {image.dtype}")
         channels = image.shape[2]
-        offsets, widths, heights, total = _layout(image.shape[0], image.shape[1], channels)
-        level0 = int(image.size)
+        layout = _layout([image.shape[:2]], channels, "wrap", level_type is mip_type)
         if level_type is mip_type:
-            image.resize(total, refcheck=False)
+            image.resize(layout.base_size, refcheck=False)
             level_data = mip_data = image
         else:
             level_data = image.reshape(-1)
-            mip_data = np.empty(max(1, total - level0), dtype=mip_type)
-            offsets = np.where(np.arange(len(offsets)) == 0, 0, offsets - level0)
-        pyramid = cls(level_data, mip_data, offsets, widths, heights, channels, texel_format, *_decode_tables(texel_format))
+            mip_data = np.empty(layout.mip_size, dtype=mip_type)
+        pyramid = cls._from_layout(layout, level_data, mip_data, channels, texel_format, "wrap", 1.0)
         pyramid.build()
         return pyramid
 
     @classmethod
     def from_image(cls, image: NDArray, texel_format: str = "float32") -> "MipPyramid":
-        """Build the pyramid of an (H, 2H, C) image: sRGB codes for ``srgb8``/``srgb16``, linear values
-        for ``half`` (scaled by :func:`half_scale` of its brightest value, negatives clipped) and
-        ``float32``."""
+        """Build the pyramid of an (H, 2H, C) equirect image: sRGB codes for ``srgb8``/``srgb16``,
+        linear values for ``half`` (scaled by :func:`half_scale` of its brightest value, negatives
+        clipped) and ``float32``."""
         if image.ndim != 3:
             raise ValueError(f"expected an (H, W, C) image, got shape {image.shape}")
-        if texel_format == "half":
-            scale = half_scale(float(np.max(image, initial=0.0)))
-            pyramid = cls.allocate(image.shape[0], image.shape[1], image.shape[2], "half", half_scale=scale)
-            pyramid.level(0)[...] = (np.maximum(image, 0.0) / scale).astype(np.float16).view(np.uint16)
-        else:
-            pyramid = cls.allocate(image.shape[0], image.shape[1], image.shape[2], texel_format)
-            pyramid.level(0)[...] = image
-        pyramid.build()
-        return pyramid
+        return cls._filled([image], texel_format, "wrap")
+
+    @classmethod
+    def from_images(cls, images: "list[NDArray]", texel_format: str = "float32") -> "MipPyramid":
+        """Build the clamp-addressed pyramid of a stack of (H_m, W_m, C) images (any sizes, one channel
+        count), in the encodings :meth:`from_image` takes."""
+        if not images or any(np.ndim(image) != 3 for image in images):
+            raise ValueError(f"expected one or more (H, W, C) images, got shapes {[np.shape(i) for i in images]}")
+        if len({image.shape[2] for image in images}) != 1:
+            raise ValueError(f"all images need one channel count, got shapes {[image.shape for image in images]}")
+        return cls._filled(list(images), texel_format, "clamp")
 
     @property
     def levels(self) -> int:
-        """Number of levels, including level 0."""
+        """Number of level entries, over all images (each image's level 0 included)."""
         return len(self.offsets)
+
+    @property
+    def images(self) -> int:
+        """Number of images (1 for a panorama)."""
+        return len(self.first_levels)
 
     @property
     def nbytes(self) -> int:
@@ -178,9 +215,10 @@ class MipPyramid:
     def texture(self) -> tuple:
         """The compiled samplers' view of the pyramid (:mod:`terrell.sampling.kernels`):
         ``(read codes per level, uint8 texels, uint16 texels, float32 texels, 8-bit table, 16-bit
-        table, offsets, widths, heights, scales)``. Each level's read code (0: 8-bit codes, 1: 16-bit
-        codes, 2: float32) says which buffer holds it; the buffers of dtypes the pyramid does not use are
-        one-element stand-ins, so every format shares one argument signature."""
+        table, offsets, widths, heights, scales, first_levels, level_counts, scales_v, addressing
+        code)``. Each level's read code (0: 8-bit codes, 1: 16-bit codes, 2: float32) says which buffer
+        holds it; the buffers of dtypes the pyramid does not use are one-element stand-ins, so every
+        format and addressing mode shares one argument signature."""
         buffers = {np.dtype(t): _EMPTY[np.dtype(t)] for t in (np.uint8, np.uint16, np.float32)}
         buffers[self.mip_data.dtype] = self.mip_data
         buffers[self.level_data.dtype] = self.level_data
@@ -196,19 +234,29 @@ class MipPyramid:
             self.widths,
             self.heights,
             self.scales,
+            self.first_levels,
+            self.level_counts,
+            self.scales_v,
         )
         # All read-only (numba types a read-only array apart from a writable one).
-        return tuple(_readonly(array) for array in arrays)
+        return tuple(_readonly(array) for array in arrays) + (ADDRESSING[self.addressing],)
 
     def level(self, k: int) -> NDArray:
-        """View (H_k, W_k, C) of level ``k``'s stored texels (writable; shares memory with the buffer)."""
+        """View (H_k, W_k, C) of level entry ``k``'s stored texels (writable; shares memory with the
+        buffer). For a panorama, entry k is level k."""
         h, w = int(self.heights[k]), int(self.widths[k])
         start = int(self.offsets[k])
         return self._buffer(k)[start : start + h * w * self.channels].reshape(h, w, self.channels)
 
+    def image_level(self, image: int, k: int = 0) -> NDArray:
+        """View of level ``k`` of image ``image`` (see :meth:`level`)."""
+        if not 0 <= k < int(self.level_counts[image]):
+            raise IndexError(f"image {image} has {int(self.level_counts[image])} levels, asked for level {k}")
+        return self.level(int(self.first_levels[image]) + k)
+
     def linear_level(self, k: int, rows: slice = slice(None)) -> NDArray[np.float32]:
-        """Rows of level ``k`` as linear float32 (n, W_k, C): a view of float32 texels, a decoded copy
-        of codes."""
+        """Rows of level entry ``k`` as linear float32 (n, W_k, C): a view of float32 texels, a decoded
+        copy of codes."""
         stored = self.level(k)[rows]
         if stored.dtype == np.float32:
             return stored
@@ -218,30 +266,68 @@ class MipPyramid:
         return self.decode16[stored]
 
     def build(self) -> None:
-        """Fill levels 1… from level 0 by successive area averaging in linear light."""
-        for k in range(1, self.levels):
-            source = self.level(k - 1)
-            target = self.level(k)
-            if self.texel_format == "float32":
-                # Straight into the level's slot of the buffer (no full-size temporary).
-                resized = cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
-                if resized is not target and not np.shares_memory(resized, target):
-                    target[...] = resized.reshape(target.shape)
-            elif source.shape[0] % 2 == 0:
-                # Even: 2×2 boxes, so a band of rows at a time is exact (and bounds the temporaries).
-                for row in range(0, target.shape[0], _MIP_ROWS // 2):
-                    band = self.linear_level(k - 1, slice(2 * row, 2 * row + _MIP_ROWS))
-                    averaged = cv2.resize(band, (target.shape[1], band.shape[0] // 2), interpolation=cv2.INTER_AREA)
-                    target[row : row + band.shape[0] // 2] = self._encode(averaged.reshape(-1, target.shape[1], self.channels))
-            else:
-                # Odd: area weights straddle any band; the whole (already small) level at once.
-                averaged = cv2.resize(self.linear_level(k - 1), (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA)
-                target[...] = self._encode(averaged.reshape(target.shape))
+        """Fill every image's levels 1… from its level 0 by successive area averaging in linear light."""
+        for first, count in zip(self.first_levels.tolist(), self.level_counts.tolist()):
+            for k in range(first + 1, first + count):
+                self._build_level(k)
 
     # --- private ------------------------------------------------------------------------------------
 
+    @classmethod
+    def _allocate(cls, shapes, channels, texel_format, addressing, half_scale) -> "MipPyramid":
+        level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
+        layout = _layout(shapes, channels, _check_addressing(addressing), level_type is mip_type)
+        level_data = np.empty(layout.base_size, dtype=level_type)
+        mip_data = level_data if level_type is mip_type else np.empty(layout.mip_size, dtype=mip_type)
+        return cls._from_layout(layout, level_data, mip_data, channels, texel_format, addressing, half_scale)
+
+    @classmethod
+    def _from_layout(cls, layout, level_data, mip_data, channels, texel_format, addressing, half_scale) -> "MipPyramid":
+        return cls(
+            level_data, mip_data, layout.offsets, layout.widths, layout.heights, channels, texel_format,
+            *_decode_tables(texel_format, half_scale), addressing, layout.first_levels, layout.level_counts,
+        )  # fmt: skip
+
+    @classmethod
+    def _filled(cls, images, texel_format, addressing) -> "MipPyramid":
+        """Allocate for ``images``, copy them into the level 0s (half: scaled) and build."""
+        shapes = [image.shape[:2] for image in images]
+        channels = images[0].shape[2]
+        scale = 1.0
+        if texel_format == "half":
+            scale = half_scale(max(float(np.max(image, initial=0.0)) for image in images))
+        pyramid = cls._allocate(shapes, channels, texel_format, addressing, scale)
+        for m, image in enumerate(images):
+            target = pyramid.image_level(m)
+            if texel_format == "half":
+                target[...] = (np.maximum(image, 0.0) / scale).astype(np.float16).view(np.uint16)
+            else:
+                target[...] = image
+        pyramid.build()
+        return pyramid
+
     def _buffer(self, k: int) -> NDArray:
-        return self.level_data if k == 0 else self.mip_data
+        return self.level_data if k in self.first_levels else self.mip_data
+
+    def _build_level(self, k: int) -> None:
+        """Level entry ``k`` from entry k − 1 (the next larger level of the same image)."""
+        source = self.level(k - 1)
+        target = self.level(k)
+        if self.texel_format == "float32":
+            # Straight into the level's slot of the buffer (no full-size temporary).
+            resized = cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
+            if resized is not target and not np.shares_memory(resized, target):
+                target[...] = resized.reshape(target.shape)  # OpenCV drops the channel axis of 1-wide results
+        elif source.shape[0] == 2 * target.shape[0] and source.shape[1] == 2 * target.shape[1]:
+            # Even: 2×2 boxes, so a band of rows at a time is exact (and bounds the temporaries).
+            for row in range(0, target.shape[0], _MIP_ROWS // 2):
+                band = self.linear_level(k - 1, slice(2 * row, 2 * row + _MIP_ROWS))
+                averaged = cv2.resize(band, (target.shape[1], band.shape[0] // 2), interpolation=cv2.INTER_AREA)
+                target[row : row + band.shape[0] // 2] = self._encode(averaged.reshape(-1, target.shape[1], self.channels))
+        else:
+            # Odd: area weights straddle any band; the whole (already small) level at once.
+            averaged = cv2.resize(self.linear_level(k - 1), (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA)
+            target[...] = self._encode(averaged.reshape(target.shape))
 
     def _encode(self, linear: NDArray[np.float32]) -> NDArray[np.uint16]:
         """Linear values → the nearest 16-bit codes of the mips' format."""
@@ -272,18 +358,56 @@ def _check_format(texel_format: str) -> str:
     return texel_format
 
 
-def _layout(height: int, width: int, channels: int) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int]:
-    """Offsets, widths and heights of every level, and the buffer's total length."""
-    if width != 2 * height or height < 1:
-        raise ValueError(f"an equirectangular panorama must be 2:1 (width = 2 × height), got {width}x{height}")
-    heights = [height]
-    while heights[-1] > 1:
-        heights.append(heights[-1] // 2)
-    heights_arr = np.array(heights, dtype=np.int64)
-    widths_arr = 2 * heights_arr
-    sizes = widths_arr * heights_arr * channels
-    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-    return offsets, widths_arr, heights_arr, int(sizes.sum())
+def _check_addressing(addressing: str) -> str:
+    if addressing not in ADDRESSING:
+        raise ValueError(f"addressing must be one of {', '.join(ADDRESSING)}, got {addressing!r}")
+    return addressing
+
+
+class _Layout(NamedTuple):
+    """Where every level of every image lives (see the module docstring)."""
+
+    offsets: NDArray[np.int64]
+    widths: NDArray[np.int64]
+    heights: NDArray[np.int64]
+    first_levels: NDArray[np.int64]
+    level_counts: NDArray[np.int64]
+    base_size: int  # values in the level-0 buffer (all levels, for one-buffer formats)
+    mip_size: int  # values in the mip buffer of two-buffer formats (at least 1)
+
+
+def _layout(shapes, channels: int, addressing: str, one_buffer: bool) -> _Layout:
+    """The level tables of images of (height, width) ``shapes``: each image's levels in order, every
+    level 0 in the first buffer and the mips in the second (or all in one)."""
+    sizes: list[tuple[int, int]] = []
+    firsts, counts = [], []
+    for height, width in shapes:
+        height, width = int(height), int(width)
+        if addressing == "wrap" and (width != 2 * height or height < 1):
+            raise ValueError(f"an equirectangular panorama must be 2:1 (width = 2 × height), got {width}x{height}")
+        if height < 1 or width < 1:
+            raise ValueError(f"an image needs at least one texel, got {width}x{height}")
+        firsts.append(len(sizes))
+        sizes.append((height, width))
+        # Halve down to the smallest level: 2×1 for a panorama (W = 2H), 1×1 for an image.
+        while (height > 1) if addressing == "wrap" else (height > 1 or width > 1):
+            height, width = max(1, height // 2), max(1, width // 2)
+            if addressing == "wrap":
+                width = 2 * height
+            sizes.append((height, width))
+        counts.append(len(sizes) - firsts[-1])
+    bases = set(firsts)
+    offsets = np.zeros(len(sizes), dtype=np.int64)
+    filled = [0, 0]  # values placed so far in the level-0 buffer and the mip buffer
+    for k, (height, width) in enumerate(sizes):
+        buffer = 0 if one_buffer or k in bases else 1
+        offsets[k] = filled[buffer]
+        filled[buffer] += height * width * channels
+    heights = np.array([h for h, _ in sizes], dtype=np.int64)
+    widths = np.array([w for _, w in sizes], dtype=np.int64)
+    return _Layout(
+        offsets, widths, heights, np.array(firsts, dtype=np.int64), np.array(counts, dtype=np.int64), filled[0], max(1, filled[1])
+    )
 
 
 def _decode_tables(texel_format: str, half_scale: float = 1.0) -> tuple[NDArray[np.float32], NDArray[np.float32]]:

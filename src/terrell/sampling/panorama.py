@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
-from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, cube_faces_to_equirect, reorder_cube_faces
+from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, reorder_cube_faces
 from terrell.sampling.mipmap import MipPyramid, half_scale
 
 if TYPE_CHECKING:
@@ -167,6 +167,8 @@ class Panorama:
     @classmethod
     def from_cube_faces(cls, faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None) -> "Panorama":
         """Make a panorama from six linear cube faces given in ``order`` (see :mod:`terrell.projections.cubemap`)."""
+        from terrell.stitch.cube import cube_faces_to_equirect  # a floor above: loaded when used
+
         faces_gl = reorder_cube_faces(faces, order)
         try:
             equirect = cube_faces_to_equirect(faces_gl, height=height)

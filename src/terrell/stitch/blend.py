@@ -39,14 +39,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.io.images import read_image
-from terrell.stitch.kernel import INTRINSICS_FIELDS, stitch_rows
+from terrell.projections.pinhole import INTRINSICS_FIELDS
+from terrell.sampling.mipmap import MipPyramid
+from terrell.stitch.kernel import stitch_rows
 from terrell.stitch.rig import Rig, RigCamera, auto_height
 
 __all__ = ["stitch_equirect", "estimate_exposure_gains", "camera_gains", "read_rig_images", "decode_video_frame"]
@@ -216,7 +217,7 @@ def _estimate_gains(prepared: "_Prepared", gains: NDArray[np.float64], feather: 
     # Each camera on its own: where it sees, and its luminance there (gain applied).
     seen, luminance = [], []
     for i in range(n):
-        colour, cover = _stitch(prepared, height, feather, gains[i : i + 1], np.zeros(3, np.float32), camera=i)
+        colour, cover = _stitch(prepared, height, feather, gains, np.zeros(3, np.float32), camera=i)
         seen.append(cover > 0.0)
         luminance.append(colour.astype(np.float64) @ _LUMA)
     total = 0.0
@@ -251,69 +252,29 @@ def _estimate_gains(prepared: "_Prepared", gains: NDArray[np.float64], feather: 
     return 2.0**log_gain
 
 
-def _pyramids(images: Sequence[NDArray[np.float32]]):
-    """Every camera's mip pyramid (area-averaged halvings) in one flat buffer with offset tables."""
-    levels_per_camera = []
-    for image in images:
-        level = np.ascontiguousarray(image, dtype=np.float32)
-        chain = [level]
-        while level.shape[0] > 1 or level.shape[1] > 1:
-            h, w = max(1, level.shape[0] // 2), max(1, level.shape[1] // 2)
-            # Linear light, area weights: a box filter, exact also for odd sizes.
-            level = cv2.resize(level, (w, h), interpolation=cv2.INTER_AREA)
-            if level.ndim == 2:  # OpenCV drops the channel axis of 1-pixel-wide results
-                level = level.reshape(h, w, 3)
-            chain.append(np.ascontiguousarray(level))
-        levels_per_camera.append(chain)
-    n = len(images)
-    most = max(len(chain) for chain in levels_per_camera)
-    offsets = np.zeros((n, most), dtype=np.int64)
-    widths = np.ones((n, most), dtype=np.int64)
-    heights = np.ones((n, most), dtype=np.int64)
-    counts = np.array([len(chain) for chain in levels_per_camera], dtype=np.int64)
-    total = 0
-    for i, chain in enumerate(levels_per_camera):
-        for k, level in enumerate(chain):
-            offsets[i, k] = total
-            heights[i, k], widths[i, k] = level.shape[:2]
-            total += level.size
-    data = np.empty(total, dtype=np.float32)
-    for i, chain in enumerate(levels_per_camera):
-        for k, level in enumerate(chain):
-            data[offsets[i, k] : offsets[i, k] + level.size] = level.ravel()
-    return data, offsets, widths, heights, counts
-
-
 class _Prepared(NamedTuple):
-    """Everything the compiled loop reads about the cameras (pyramids in one buffer, poses, intrinsics)."""
+    """Everything the compiled loop reads about the cameras (their images' pyramid, poses, intrinsics)."""
 
-    data: NDArray[np.float32]
-    offsets: NDArray[np.int64]
-    widths: NDArray[np.int64]
-    heights: NDArray[np.int64]
-    counts: NDArray[np.int64]
+    pyramid: MipPyramid
     rotations: NDArray[np.float64]
     intrinsics: NDArray[np.float64]
 
 
 def _prepare(rig: Rig, images: Sequence[NDArray[np.float32]]) -> _Prepared:
-    data, offsets, widths, heights, counts = _pyramids(images)
+    # One clamp-addressed pyramid holds every camera's image (area-averaged halvings in linear light).
+    pyramid = MipPyramid.from_images([np.ascontiguousarray(image, dtype=np.float32) for image in images])
     rotations = np.array([cam.matrix for cam in rig.cameras], dtype=np.float64)
     intrinsics = np.array([[getattr(cam, field) for field in INTRINSICS_FIELDS] for cam in rig.cameras], dtype=np.float64)
-    return _Prepared(data, offsets, widths, heights, counts, rotations, intrinsics)
+    return _Prepared(pyramid, rotations, intrinsics)
 
 
 def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int | None = None):
     """Run the compiled loop over the whole panorama, for every camera or only ``camera``."""
-    pick = slice(None) if camera is None else slice(camera, camera + 1)
+    count = prepared.rotations.shape[0]
+    cameras = np.arange(count, dtype=np.int64) if camera is None else np.array([camera], dtype=np.int64)
     panorama = np.empty((height, 2 * height, 3), dtype=np.float32)
     coverage = np.empty((height, 2 * height), dtype=np.float32)
     bg = np.asarray(background, dtype=np.float32)
     gains = np.ascontiguousarray(gains, dtype=np.float64)
-    arrays = [np.ascontiguousarray(a[pick]) for a in (prepared.rotations, prepared.intrinsics)]
-    tables = [np.ascontiguousarray(a[pick]) for a in (prepared.offsets, prepared.widths, prepared.heights, prepared.counts)]
-    stitch_rows(
-        0, height, height, arrays[0], arrays[1], bool(feather), prepared.data, tables[0], tables[1], tables[2], tables[3], gains, bg,
-        panorama, coverage,
-    )  # fmt: skip
+    stitch_rows(cameras, prepared.rotations, prepared.intrinsics, bool(feather), prepared.pyramid.texture, gains, bg, panorama, coverage)
     return panorama, coverage
