@@ -1,4 +1,4 @@
-"""numba's options for terrell's compiled helpers, written once.
+"""numba's options for terrell's compiled helpers, and the threads that run the compiled loops, written once.
 
 Helpers of the render, stitch and colour loops are inlined by LLVM (``forceinline``: LLVM's
 ``alwaysinline``) rather than by numba's IR inliner, whose copies of whole scopes made the first compile
@@ -7,15 +7,50 @@ holds, and a counted call would count the caller's arrays up and down once per s
 operations on counters every thread shares. :data:`INTERNAL` helpers, never called from Python, also
 skip the CPython and C wrappers numba would otherwise compile for each.
 
+The loops (render, stitch, cube maps) are ``nogil`` functions over a range of work items (tiles or
+rows) that :func:`run_tiles` hands to plain threads, rather than numba's ``parallel=True``: the
+parallel loop's compiler passes cost more than the whole rest of a compile, and a fresh install pays
+for them before its first image.
+
 This module imports nothing of terrell: every floor may use it.
 """
 
 from __future__ import annotations
 
-__all__ = ["INLINE", "INTERNAL"]
+import concurrent.futures
+import functools
+
+import numba
+
+__all__ = ["INLINE", "INTERNAL", "run_tiles"]
 
 #: Helpers that Python (the tests) may call too.
 INLINE: dict = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 
 #: Helpers called only from compiled code.
 INTERNAL: dict = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+
+#: Ranges of work handed out per thread and call: a few each, taken as threads come free, so a thread
+#: slowed by a busy neighbour on the machine does not hold the image up (numba's prange split its
+#: range into one fixed part per thread).
+_RANGES_PER_THREAD = 8
+
+
+def run_tiles(kernel, tiles: int, *arguments) -> None:
+    """Run ``kernel(first, last, *arguments)`` over work items 0 … ``tiles − 1`` on numba's thread
+    count (``NUMBA_NUM_THREADS``), a range at a time. The kernels release the GIL (``nogil=True``), so
+    the threads run at once."""
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, tiles))
+    if threads == 1:
+        kernel(0, tiles, *arguments)
+        return
+    step = max(1, -(-tiles // (threads * _RANGES_PER_THREAD)))
+    ranges = [(first, min(tiles, first + step)) for first in range(0, tiles, step)]
+    for future in [_pool(threads).submit(kernel, first, last, *arguments) for first, last in ranges]:
+        future.result()
+
+
+@functools.lru_cache(maxsize=1)
+def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
+    return concurrent.futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="terrell-loop")

@@ -18,8 +18,6 @@ aberration, then turned into level-0 texel derivatives with the Jacobian of the 
 
 from __future__ import annotations
 
-import concurrent.futures
-import functools
 import math
 
 import numba
@@ -37,7 +35,7 @@ from terrell.projections.camera import (
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
-__all__ = ["render_kernel", "render_colour_kernel", "tile_count", "run_tiles", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
+__all__ = ["render_kernel", "render_colour_kernel", "tile_count", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
 
 #: Integer codes of the tone mappers inside the compiled loop.
 TONEMAP_CODES = {"clip": 0, "reinhard": 1, "aces": 2}
@@ -52,37 +50,10 @@ _MIN_COS_LATITUDE = 1e-9
 #: Side of the square pixel tiles the threads work on.
 _TILE = 16
 
-#: Tile ranges handed out per thread and image: a few each, taken as threads come free, so a thread
-#: slowed by a busy neighbour on the machine does not hold the image up (numba's prange split its
-#: range into one fixed half per thread).
-_RANGES_PER_THREAD = 8
-
 
 def tile_count(width: int, height: int) -> int:
     """Number of tiles of an image of ``width`` × ``height`` pixels."""
     return ((width + _TILE - 1) // _TILE) * ((height + _TILE - 1) // _TILE)
-
-
-def run_tiles(kernel, tiles: int, *arguments) -> None:
-    """Run ``kernel(first, last, *arguments)`` over tiles 0 … ``tiles − 1`` on numba's thread count
-    (``NUMBA_NUM_THREADS``), a range at a time. The kernels release the GIL, so the threads run at once.
-
-    Plain threads rather than numba's ``parallel=True``: the parallel loop's compiler passes cost more
-    than the whole rest of the compile, and a fresh install pays for them before its first image.
-    """
-    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, tiles))
-    if threads == 1:
-        kernel(0, tiles, *arguments)
-        return
-    step = max(1, -(-tiles // (threads * _RANGES_PER_THREAD)))
-    ranges = [(first, min(tiles, first + step)) for first in range(0, tiles, step)]
-    for future in [_pool(threads).submit(kernel, first, last, *arguments) for first, last in ranges]:
-        future.result()
-
-
-@functools.lru_cache(maxsize=1)
-def _pool(threads: int) -> concurrent.futures.ThreadPoolExecutor:
-    return concurrent.futures.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="terrell-render")
 
 
 @numba.njit(**INTERNAL)
@@ -109,7 +80,7 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
 def render_kernel(first_tile, last_tile, *arguments):
     """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of a view
     with no colour shift; ``arguments`` are :func:`_render_tiles`' after its colour stage. The GIL is
-    released: threads render disjoint tile ranges of one image at once (:func:`run_tiles`).
+    released: threads render disjoint tile ranges of one image at once (:func:`terrell.jit.run_tiles`).
 
     Views that shift colour run :func:`render_colour_kernel` instead. The two are one loop
     (:func:`_render_tiles`) compiled with two colour stages, so the first image (geometry) does not wait

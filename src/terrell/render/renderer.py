@@ -35,13 +35,13 @@ from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
 from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
 from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
+from terrell.jit import run_tiles
 from terrell.render.kernel import (
     TONEMAP_CODES,
     encode_kernel,
     gamut_map_kernel,
     render_colour_kernel,
     render_kernel,
-    run_tiles,
     tile_count,
 )
 from terrell.sampling.kernels import SAMPLING_CODES

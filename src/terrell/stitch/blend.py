@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.io.images import read_image
+from terrell.jit import run_tiles
 from terrell.projections.pinhole import INTRINSICS_FIELDS
 from terrell.sampling.mipmap import MipPyramid
 from terrell.stitch.kernel import stitch_rows
@@ -276,5 +277,5 @@ def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int
     coverage = np.empty((height, 2 * height), dtype=np.float32)
     bg = np.asarray(background, dtype=np.float32)
     gains = np.ascontiguousarray(gains, dtype=np.float64)
-    stitch_rows(cameras, prepared.rotations, prepared.intrinsics, bool(feather), prepared.pyramid.texture, gains, bg, panorama, coverage)
+    run_tiles(stitch_rows, height, cameras, prepared.rotations, prepared.intrinsics, bool(feather), prepared.pyramid.texture, gains, bg, panorama, coverage)
     return panorama, coverage

@@ -16,6 +16,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.jit import run_tiles
 from terrell.projections.cubemap import CUBE_FACE_ORDER, cube_face_rotations
 from terrell.projections.pinhole import INTRINSICS_FIELDS
 from terrell.sampling.mipmap import MipPyramid
@@ -64,5 +65,5 @@ def cube_faces_to_equirect(faces: Sequence[NDArray], height: int | None = None) 
     camera = {"focal_px": 0.5 * size, "cx": 0.5 * size, "cy": 0.5 * size, "k1": 0.0, "k2": 0.0, "width": size, "height": size}
     intrinsics = np.tile(np.array([camera[name] for name in INTRINSICS_FIELDS], dtype=np.float64), (6, 1))
     out = np.empty((int(out_height), 2 * int(out_height), 3), dtype=np.float32)
-    cube_rows(cube_face_rotations(), intrinsics, pyramid.texture, out)
+    run_tiles(cube_rows, out.shape[0], cube_face_rotations(), intrinsics, pyramid.texture, out)
     return out

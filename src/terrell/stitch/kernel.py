@@ -69,17 +69,18 @@ def _filtered_sample(texture, image, rotation, intrinsics, u, v, dx, dy, dz, ex,
     return sample_image_trilinear(texture, image, u, v, lod)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def stitch_rows(cameras, rotations, intrinsics, feather, texture, gains, background, panorama, coverage):
-    """Stitch the ``cameras`` (indices into the rig) into the equirect ``panorama`` (H, 2H, 3) and its
-    ``coverage`` (H, 2H), both written (method: module docstring).
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def stitch_rows(first_row, last_row, cameras, rotations, intrinsics, feather, texture, gains, background, panorama, coverage):
+    """Stitch the ``cameras`` (indices into the rig) into rows ``first_row`` … ``last_row − 1`` of the
+    equirect ``panorama`` (H, 2H, 3) and its ``coverage`` (H, 2H) (method: module docstring). The GIL
+    is released: :func:`terrell.jit.run_tiles` runs row ranges on threads.
 
     ``rotations`` (n, 3, 3) and ``intrinsics`` (n, 7) describe the rig's cameras; ``texture`` is the
     clamp-addressed :attr:`~terrell.sampling.mipmap.MipPyramid.texture` of their images (image i is
     camera i); ``gains`` (n,) multiply each camera's samples.
     """
     height, width = coverage.shape
-    for j in numba.prange(height):
+    for j in range(first_row, last_row):
         for i in range(width):
             dx, dy, dz, ex, ey, ez, sx, sy, sz = equirect_differential_scalar(i + 0.5, j + 0.5, width, height)
             total = 0.0
@@ -120,13 +121,13 @@ def stitch_rows(cameras, rotations, intrinsics, feather, texture, gains, backgro
             coverage[j, i] = min(1.0, total)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def cube_rows(rotations, intrinsics, texture, panorama):
-    """Resample a cube map into the equirect ``panorama`` (H, 2H, 3), written: each texel from the face
-    that sees it. ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama):
+    """Resample a cube map into rows ``first_row`` … ``last_row − 1`` of the equirect ``panorama``
+    (H, 2H, 3): each texel from the face that sees it (GIL released, as :func:`stitch_rows`). ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the
     clamp-addressed texture of the faces in :data:`~terrell.projections.cubemap.CUBE_FACE_ORDER`."""
     height, width = panorama.shape[:2]
-    for j in numba.prange(height):
+    for j in range(first_row, last_row):
         for i in range(width):
             dx, dy, dz, ex, ey, ez, sx, sy, sz = equirect_differential_scalar(i + 0.5, j + 0.5, width, height)
             face = cube_face_scalar(dx, dy, dz)
