@@ -563,3 +563,34 @@ def test_exr_writer_failure_is_output_error(tmp_path, monkeypatch):
 def test_output_error_is_an_os_error(tmp_path):
     with pytest.raises(OSError):
         write_image(tmp_path / "missing" / "x.exr", np.zeros((1, 1, 3)))
+
+
+def _jpeg_variants() -> dict[str, bytes]:
+    """JPEG files whose headers differ: what the loader's size parsing must walk or refuse."""
+    rng = np.random.default_rng(8)
+    colour = (rng.random((37, 53, 3)) * 255).astype(np.uint8)
+    baseline = cv2.imencode(".jpg", colour)[1].tobytes()
+    # An application segment of 60 KB before the frame (cameras write EXIF, XMP and ICC profiles so).
+    payload = b"Exif\x00\x00" + bytes(60000)
+    app1 = b"\xff\xe1" + (len(payload) + 2).to_bytes(2, "big") + payload
+    return {
+        "baseline": baseline,
+        "large application segment": baseline[:2] + app1 + baseline[2:],
+        "progressive": cv2.imencode(".jpg", colour, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])[1].tobytes(),
+        "grey": cv2.imencode(".jpg", colour[:, :, 0])[1].tobytes(),
+        "data after the image": baseline + b"trailer written by a camera",
+    }
+
+
+@pytest.mark.parametrize("variant", list(_jpeg_variants()))
+def test_jpeg_codes_are_what_opencv_decodes_from_the_bytes(tmp_path, variant):
+    """Every JPEG reads as OpenCV's decoding of its bytes (RGB order, grey as three equal channels),
+    into an array the loader may adopt (C-contiguous, owning its data)."""
+    data = _jpeg_variants()[variant]
+    path = tmp_path / "photo.jpg"
+    path.write_bytes(data)
+    codes, encoding = images.read_image_codes(path)
+    reference = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+    assert encoding == "srgb" and codes.dtype == np.uint8
+    np.testing.assert_array_equal(codes, reference)
+    assert codes.flags.c_contiguous and codes.flags.owndata

@@ -18,7 +18,7 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import direction_to_equirect
 from terrell.stitch import load_rig, stitch_equirect
-from terrell.projections.pinhole import pinhole_project_scalar as project_scalar
+from terrell.projections.pinhole import pinhole_project_scalar
 
 #: The y flip between terrell's camera axes (y up) and OpenCV's (y down).
 FLIP = np.diag([1.0, -1.0, 1.0])
@@ -44,8 +44,8 @@ def test_projection_matches_opencv(k1, k2):
     # Directions within ±40° of the optical axis (inside the monotonic range of every model here).
     local = np.column_stack([rng.uniform(-0.8, 0.8, 400), rng.uniform(-0.6, 0.6, 400), np.ones(400)])
     world = local @ rotation.T
-    ours = np.array([project_scalar(rotation, intr, *d)[:2] for d in world])
-    assert all(project_scalar(rotation, intr, *d)[2] for d in world)
+    ours = np.array([pinhole_project_scalar(rotation, intr, *d)[:2] for d in world])
+    assert all(pinhole_project_scalar(rotation, intr, *d)[2] for d in world)
     # OpenCV: camera-space points with y down, pixel centres at integers (terrell's minus 0.5).
     camera_cv = (world @ rotation) @ FLIP
     k = np.array([[f, 0, cx - 0.5], [0, f, cy - 0.5], [0, 0, 1]])
@@ -60,10 +60,10 @@ def test_directions_past_the_turning_point_are_refused():
     intr = _intrinsics(100.0, 500.0, 500.0, k1, 0.0, 1000, 1000)
     identity = np.eye(3)
     for r in (0.5 * r_turn, 0.99 * r_turn):
-        assert project_scalar(identity, intr, r, 0.0, 1.0)[2]
+        assert pinhole_project_scalar(identity, intr, r, 0.0, 1.0)[2]
     for r in (1.01 * r_turn, 2.0 * r_turn):
-        assert not project_scalar(identity, intr, r, 0.0, 1.0)[2]
-    assert not project_scalar(identity, intr, 0.0, 0.0, -1.0)[2]  # behind the camera
+        assert not pinhole_project_scalar(identity, intr, r, 0.0, 1.0)[2]
+    assert not pinhole_project_scalar(identity, intr, 0.0, 0.0, -1.0)[2]  # behind the camera
 
 
 def _distorted_view(source_small, yaw_deg, k1, k2):

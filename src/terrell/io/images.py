@@ -259,6 +259,10 @@ def _decode_with_opencv(file: Path, data: bytes, extension: str) -> NDArray:
 def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
     """PNG, JPEG or TIFF → RGB (H, W, 3) as stored: uint8/uint16 codes, or float32 (finite) for float
     TIFF. C-contiguous and owning its data (three-channel images are turned round in place)."""
+    if extension in (".jpg", ".jpeg"):
+        rgb = _decode_jpeg_in_place(file)
+        if rgb is not None:
+            return rgb
     decoded = _decode_with_opencv(file, _read_bytes(file), extension)
     if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
@@ -276,6 +280,72 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
     if rgb.dtype == np.float32:
         _check_finite(file, rgb)
     return rgb
+
+
+def _decode_jpeg_in_place(file: Path) -> NDArray[np.uint8] | None:
+    """A JPEG decoded by OpenCV straight into an RGB buffer allocated here from the size in its header,
+    or None where that cannot be done (the caller then decodes from the file's bytes, with its errors).
+
+    ``cv2.imdecode`` and a plain ``cv2.imread`` hold a second full-size image while they decode (a
+    12000×6000 panorama peaked at 2 × 206 MiB); ``cv2.imread`` into a given array of the right shape
+    (OpenCV ≥ 4.11) writes into it and nothing else. The EXIF orientation is ignored, as everywhere in
+    terrell: a panorama's pixels are used as stored.
+    """
+    size = _jpeg_size(file)
+    if size is None:
+        return None
+    rgb = np.empty((size[0], size[1], 3), dtype=np.uint8)
+    try:
+        decoded = cv2.imread(os.fspath(file), rgb, cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION)
+    except (cv2.error, TypeError, AttributeError):
+        return None  # an OpenCV without the overload or the flag, or a path it cannot open
+    if decoded is None or decoded.size == 0:
+        return None
+    # OpenCV reallocates if the header misled us (the result is still right, only not in place).
+    return decoded if decoded.flags.c_contiguous and decoded.flags.owndata else np.ascontiguousarray(decoded)
+
+
+#: JPEG start-of-frame markers (SOF0–SOF15 less DHT, JPG and DAC), which carry the image size.
+_JPEG_FRAME_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def _jpeg_size(file: Path) -> tuple[int, int] | None:
+    """(height, width) from a JPEG's start-of-frame segment, walking the marker segments before it;
+    None for anything unexpected (the full decoder then reports what is wrong).
+
+    The file must also end with the end-of-image marker: decoding into a given array, OpenCV fills
+    the missing part of a truncated file with grey instead of failing, so such files (and those with
+    data appended after the image) go the way that reports them.
+    """
+    try:
+        with open(file, "rb") as stream:
+            stream.seek(-2, os.SEEK_END)
+            if stream.read(2) != b"\xff\xd9":
+                return None
+            stream.seek(0)
+            if stream.read(2) != b"\xff\xd8":
+                return None
+            while True:
+                marker = stream.read(2)
+                if len(marker) != 2 or marker[0] != 0xFF:
+                    return None
+                while marker[1] == 0xFF:  # fill bytes before a marker
+                    marker = marker[1:] + stream.read(1)
+                length_bytes = stream.read(2)
+                if len(length_bytes) != 2:
+                    return None
+                length = int.from_bytes(length_bytes, "big")
+                if marker[1] in _JPEG_FRAME_MARKERS:
+                    frame = stream.read(5)  # precision, height, width
+                    if len(frame) != 5:
+                        return None
+                    height, width = int.from_bytes(frame[1:3], "big"), int.from_bytes(frame[3:5], "big")
+                    return (height, width) if height > 0 and width > 0 else None
+                if length < 2 or marker[1] == 0xDA:  # a scan before any frame: not a JPEG we know
+                    return None
+                stream.seek(length - 2, os.SEEK_CUR)
+    except OSError:
+        return None
 
 
 def _opencv_channels_to_rgb(file: Path, decoded: NDArray) -> NDArray:
