@@ -4,7 +4,8 @@ What a new user meets right after installing: every process here is fresh and nu
 (``NUMBA_CACHE_DIR``) starts empty, so the first ``terrell render`` pays for compiling the render loop.
 The modes then run one after another on the same cache, as a user trying them would: each row's time
 includes whatever that mode still had to compile. A last column gives the same command once the cache
-is warm, and "compile" is the difference. ``terrell view`` is timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once
+is warm, and "compile" is the difference. Two more rows render other sources on the same cache: a
+cube-face folder and a rig file (the first use of the cube and stitch loops). ``terrell view`` is timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once
 the packages are installed) from an empty cache of its own.
 
 Run from a checkout (it renders the bundled summit panorama); ``--source DIR`` times another checkout's
@@ -62,6 +63,19 @@ def main() -> None:
         print(f"timing {source} with an empty numba cache in {tmp} ({os.cpu_count()} cores)", file=sys.stderr, flush=True)
         for name, flags in MODES:
             command = _render_command(panorama, Path(tmp), flags)
+            cold, silence = _timed(command, env)
+            warm, _ = _timed(command, env)
+            rows.append((name, cold, warm, silence))
+            print(f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s", file=sys.stderr, flush=True)
+        # Other sources, on the same cache: a cube-face folder and a rig file (three Arches photos,
+        # calibrated first), whose first use compiles the cube and stitch loops.
+        data = source.parent / "tests" / "data"
+        rig = Path(tmp) / "arches.toml"
+        photos = sorted(str(p) for p in (data / "stitching" / "arches").glob("JDW_03*.jpg"))
+        subprocess.run([sys.executable, "-m", "terrell", "calibrate", *photos, "-o", str(rig)], env=env, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        for name, path in (("a cube-face folder (summit faces)", data / "cube-summit"), ("a rig file (Arches, 3 photos)", rig)):
+            command = _render_command(Path(path), Path(tmp), ())
             cold, silence = _timed(command, env)
             warm, _ = _timed(command, env)
             rows.append((name, cold, warm, silence))
