@@ -68,7 +68,7 @@ def main() -> int:
         folder = Path(tmp)
         scene_path = _scene(folder, args.frames, "pure.mp4")
         scene = load_scene(scene_path)
-        panorama = terrell.Panorama.from_file(terrell.bundled_panorama_path())
+        panorama = terrell.load_panorama(terrell.bundled_panorama_path())
         plans = plan_frames(scene)
         # Warm-up: compile caches and the colour tables of the speeds the flight reaches.
         terrell.render(panorama, beta=plans[-1].velocity, size=(64, 36), effects="full")

@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         print(CHROMIUM_MESSAGE, file=sys.stderr)
         return 1
     source = args.panorama or terrell.bundled_panorama_path()
-    panorama = terrell.Panorama.from_file(source)
+    panorama = terrell.load_panorama(source)
     flags = COMMON_ARGS + ([] if args.gpu else SWIFTSHADER_ARGS)
     if args.first_frame:
         return _first_frame(panorama, chromium, flags, args.repeat, sync_playwright, ViewerServer, terrell)

@@ -31,7 +31,7 @@ def main() -> int:
         plans = movie.plan_frames(scene)
         width, height = scene.camera.size
         size = (STILL_WIDTH, round(STILL_WIDTH * height / width))
-        panorama = terrell.Panorama.from_file(scene.source.path)
+        panorama = terrell.load_panorama(scene.source.path)
         view = dict(
             projection=scene.camera.projection,
             fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else 90.0,

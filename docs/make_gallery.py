@@ -231,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check-cli", action="store_true", help="check the Fig. 4 image against `python -m terrell render`")
     args = parser.parse_args(argv)
-    pano = terrell.Panorama.from_file(terrell.bundled_panorama_path())
+    pano = terrell.load_panorama(terrell.bundled_panorama_path())
     _speeds(pano)
     _models(pano)
     _fig4(pano, args.check_cli)

@@ -9,8 +9,7 @@ transform — aberration (where things appear), Doppler shift (colour) and the s
 >>> image = terrell.render(terrell.bundled_panorama_path(), beta=0.9, size=(640, 360))
 """
 
-from importlib.resources import files as _files
-from pathlib import Path as _Path
+from importlib.metadata import version as _version
 
 from terrell.physics import (
     compose_velocities,
@@ -24,8 +23,10 @@ from terrell.physics import (
 from terrell.render import auto_exposure_ev, encode_srgb, observer_velocity, render
 from terrell.colour.models import doppler_shift_rgb
 from terrell.sampling import Panorama, SpectralPanorama, blackbody_panorama
+from terrell.sources import bundled_panorama_path, load_panorama
 
-__version__ = "0.1.0"
+#: The installed distribution's version (pyproject.toml is its one source).
+__version__ = _version("terrell")
 
 __all__ = [
     "Panorama",
@@ -37,6 +38,7 @@ __all__ = [
     "doppler_factor",
     "doppler_shift_rgb",
     "encode_srgb",
+    "load_panorama",
     "lorentz_factor",
     "observed_direction",
     "observer_velocity",
@@ -45,8 +47,3 @@ __all__ = [
     "rest_direction",
     "speed_from_rapidity",
 ]
-
-
-def bundled_panorama_path() -> _Path:
-    """Path of the bundled summit panorama (4096×2048 JPEG, CC BY-SA 3.0; see ``data/NOTICE.md``)."""
-    return _Path(str(_files("terrell") / "data" / "summit-4096x2048.jpg"))

@@ -39,7 +39,7 @@ def test_example_parses_and_its_data_ships(path):
 def test_example_frames_render(path):
     scene = load_scene(path)
     plans = plan_frames(scene)
-    panorama = terrell.Panorama.from_file(scene.source.path)
+    panorama = terrell.load_panorama(scene.source.path)
     for plan in (plans[0], plans[len(plans) // 2], plans[-1]):
         image = terrell.render(panorama, beta=plan.velocity, look_deg=plan.look_deg, size=(64, 32 if scene.camera.projection == "equirect" else 36),
                                projection=scene.camera.projection, effects=scene.colour.effects, exposure_ev="auto", tonemap="aces")

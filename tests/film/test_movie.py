@@ -8,7 +8,6 @@ ffmpeg's own decoder for the MP4, and an uninterrupted run for resuming.
 from __future__ import annotations
 
 import csv
-import importlib
 import math
 
 import cv2
@@ -57,7 +56,7 @@ path = "{output}"
 
 @pytest.fixture(scope="module")
 def summit():
-    return terrell.Panorama.from_file(terrell.bundled_panorama_path())
+    return terrell.load_panorama(terrell.bundled_panorama_path())
 
 
 def test_frame_kinematics_follow_hyperbolic_motion(tmp_path):
@@ -105,7 +104,7 @@ def test_a_killed_run_resumes_to_byte_identical_frames(tmp_path, monkeypatch):
     resumed_dir.mkdir()
     scene = _scene(resumed_dir)
 
-    renderer = importlib.import_module("terrell.render.renderer")
+    renderer = movie_module  # the film renders through the name it imported
 
     real_render = renderer.render
     calls = []
@@ -135,7 +134,7 @@ def test_a_killed_run_resumes_to_byte_identical_frames(tmp_path, monkeypatch):
 
 def test_a_changed_scene_renders_again(tmp_path, monkeypatch):
     render_movie(_scene(tmp_path), progress=_Sink())
-    renderer = importlib.import_module("terrell.render.renderer")
+    renderer = movie_module  # the film renders through the name it imported
 
     real_render = renderer.render
     counted = []
@@ -163,7 +162,7 @@ def test_mp4_decodes_to_the_frames(tmp_path, summit):
 
 
 def test_equirect_mp4_carries_spherical_metadata(tmp_path):
-    from terrell.film.video import read_spherical_metadata
+    from terrell.io.spherical_metadata import read_spherical_metadata
 
     path = _scene(tmp_path, output="sphere.mp4", camera='projection = "equirect"', film="duration_s = 0.5\nfps = 4")
     text = path.read_text().replace(f"size = [{SIZE[0]}, {SIZE[1]}]", "size = [64, 32]")

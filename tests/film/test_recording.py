@@ -110,7 +110,7 @@ def test_csv_positions_and_travel_along_the_path(tmp_path):
 
 
 def test_a_360_video_recording(tmp_path):
-    from terrell.film.video import Mp4Writer
+    from terrell.io.video import Mp4Writer
 
     with Mp4Writer(tmp_path / "walk.mp4", fps=10, size=(32, 16), spherical=True) as writer:
         for colour in COLOURS:

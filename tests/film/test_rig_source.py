@@ -20,7 +20,7 @@ from terrell.errors import InputError
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames, render_movie
 from terrell.film.recording import Recording
-from terrell.film.video import Mp4Writer
+from terrell.io.video import Mp4Writer
 from terrell.io.images import read_image, write_image
 from terrell.stitch import load_rig, stitch_equirect
 from terrell.stitch.blend import read_rig_images
@@ -143,7 +143,7 @@ def test_stitched_instants_reproduce_the_panorama_they_were_filmed_in(tmp_path):
     np.testing.assert_allclose(np.array(means) / means[-1], scales, rtol=0.02)
 
     # Used as one panorama, a video rig is its frame 0; terrell stitch --frame picks another instant.
-    frame0 = terrell.Panorama.from_file(tmp_path / "rig.toml").image
+    frame0 = terrell.load_panorama(tmp_path / "rig.toml").image
     np.testing.assert_array_equal(frame0, recording.panorama(0).image)
     assert main(["stitch", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "third.exr"), "--frame", "2", "--no-exposure-compensation"]) == 0
     third = read_image(tmp_path / "third.exr")

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import terrell
+from terrell.sources import panorama_from_cube_faces
 from terrell.projections import CUBE_FACE_VIEWS_DEG, reorder_cube_faces
 
 #: Mean |difference| (8-bit codes) of a face rendered from the equirect vs the published face, both
@@ -52,7 +53,7 @@ def _bands(panorama: terrell.Panorama, reference: terrell.Panorama) -> dict[str,
 
 
 def test_cube_directory_loads_as_the_same_equirect_panorama(summit, cube_dir):
-    from_cube = terrell.Panorama.from_file(cube_dir)
+    from_cube = terrell.load_panorama(cube_dir)
     assert (from_cube.width, from_cube.height) == (4 * 1584, 2 * 1584)
     for band, error in _bands(from_cube, summit).items():
         assert error <= BAND_MEAN_LINEAR[band], band
@@ -60,7 +61,7 @@ def test_cube_directory_loads_as_the_same_equirect_panorama(summit, cube_dir):
 
 def test_swapped_up_and_down_faces_are_detected(summit, faces_srgb8):
     order = [0, 1, 2, 3, 5, 4]  # up and down exchanged
-    wrong = terrell.Panorama.from_cube_faces([_decode(faces_srgb8[k]) for k in order], order="pannellum", height=512)
+    wrong = panorama_from_cube_faces([_decode(faces_srgb8[k]) for k in order], order="pannellum", height=512)
     errors = _bands(wrong, summit)
     assert errors["top"] > 5 * BAND_MEAN_LINEAR["top"] and errors["bottom"] > 2 * BAND_MEAN_LINEAR["bottom"]
 
@@ -69,7 +70,7 @@ def test_faces_of_unequal_size_are_rejected(faces_srgb8):
     faces = [_decode(f) for f in faces_srgb8]
     faces[3] = faces[3][:100, :100]
     with pytest.raises(ValueError, match="same size"):
-        terrell.Panorama.from_cube_faces(faces, order="pannellum")
+        panorama_from_cube_faces(faces, order="pannellum")
 
 
 def _decode(srgb8):

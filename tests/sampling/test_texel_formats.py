@@ -116,17 +116,17 @@ def test_float_arrays_stay_float32_and_float16_arrays_stay_half():
 
 def test_the_loader_keeps_file_precision(tmp_path, summit_srgb8):
     # JPEG: 8-bit codes, the decoder's own buffer as level 0.
-    jpeg = terrell.Panorama.from_file(terrell.bundled_panorama_path())
+    jpeg = terrell.load_panorama(terrell.bundled_panorama_path())
     assert jpeg.texel_format == "srgb8"
     np.testing.assert_array_equal(jpeg.pyramid.level(0), summit_srgb8)
     # 16-bit PNG: 16-bit codes.
     codes16 = (np.random.default_rng(5).random((32, 64, 3)) * 65535).astype(np.uint16)
     cv2.imwrite(str(tmp_path / "p16.png"), codes16[:, :, ::-1])
-    png16 = terrell.Panorama.from_file(tmp_path / "p16.png")
+    png16 = terrell.load_panorama(tmp_path / "p16.png")
     assert png16.texel_format == "srgb16"
     np.testing.assert_array_equal(png16.pyramid.level(0), codes16)
     # Radiance HDR: half floats.
-    assert terrell.Panorama.from_file(DATA / "hdr" / "quarry_01_1k.hdr").texel_format == "half"
+    assert terrell.load_panorama(DATA / "hdr" / "quarry_01_1k.hdr").texel_format == "half"
 
 
 @pytest.mark.parametrize("texel_format", list(TEXEL_FORMATS))
@@ -191,7 +191,7 @@ def test_level0_lookups_are_bit_identical_across_the_seam_and_the_poles(summit_p
 
 
 def test_hdr_half_storage_renders_within_1e_3_of_float32_storage():
-    linear = terrell.Panorama.from_file(DATA / "hdr" / "quarry_01_1k.hdr")
+    linear = terrell.load_panorama(DATA / "hdr" / "quarry_01_1k.hdr")
     exact = terrell.Panorama(linear.image, storage="float32")
     for effects in ("geometry", "full"):
         kwargs = dict(beta=0.9, size=(128, 72), effects=effects, encoding="linear")

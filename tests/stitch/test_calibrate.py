@@ -146,7 +146,7 @@ def test_cli_calibrate_then_stitch(views, tmp_path, capsys):
 
 def test_calibrating_a_rig_of_videos(views, tmp_path, capsys):
     """Synchronised videos are calibrated on one frame each; the rig written names the videos."""
-    from terrell.film.video import Mp4Writer
+    from terrell.io.video import Mp4Writer
 
     videos = []
     for i, view in enumerate(views):

@@ -443,7 +443,7 @@ def test_upload_replaces_the_panorama(upload_server, tmp_path):
     # The decoded file, exactly as terrell reads it from disk.
     path = tmp_path / "same.png"
     path.write_bytes(body)
-    reference = terrell.Panorama.from_file(path).pyramid
+    reference = terrell.load_panorama(path).pyramid
     data = get(s, description["url"])[2]
     # An 8-bit PNG goes up as an SRGB8 texture: level 0 is the file's codes themselves, and each mip
     # is the 16-bit sRGB mip rounded to the nearest 8-bit code (half a code in encoded terms).

@@ -14,7 +14,7 @@ from terrell.errors import OutputError
 from terrell.io.images import write_image
 from terrell.physics.boost import lorentz_factor
 from terrell.render.renderer import auto_exposure_ev, render
-from terrell.sampling.panorama import Panorama
+from terrell.sources import panorama_from_file
 
 __all__ = ["run_demo"]
 
@@ -42,7 +42,7 @@ def run_demo(panorama_path: Path, output_dir: Path, *, betas: Sequence[float], s
         output_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"cannot create '{output_dir}': {exc.strerror or exc}") from None
-    panorama = Panorama.from_file(panorama_path)
+    panorama = panorama_from_file(panorama_path)
     written: list[Path] = []
     for effects, stem, sheet_name in (("geometry", "summit", "contact-sheet.png"), ("full", "summit-full", "contact-sheet-full.png")):
         tiles = []

@@ -194,20 +194,15 @@ def build_parser() -> argparse.ArgumentParser:
 def _run_render(args: argparse.Namespace) -> int:
     with heartbeat() as beat:
         from terrell.io.images import write_image
-        from terrell.io.spectral import is_spectral_exr
         from terrell.render.renderer import render
-        from terrell.sampling.panorama import Panorama
-        from terrell.sampling.spectral import SpectralPanorama
+        from terrell.sources import load_panorama
 
         output = Path(args.output)
         # Fail before the (long) render if the output cannot be written.
         _check_output(output)
         encoding = "linear" if output.suffix.lower() == ".exr" else "srgb"
         beat.step(f"reading {args.input}")
-        if is_spectral_exr(args.input):
-            panorama = SpectralPanorama.from_file(args.input)
-        else:
-            panorama = Panorama.from_file(args.input)
+        panorama = load_panorama(args.input)
         beat.step(f"rendering {args.size[0]}x{args.size[1]}", COMPILE_ESTIMATE)
         image = _render_view(render, panorama, args, encoding)
         beat.step(f"writing {output}")
@@ -239,7 +234,7 @@ def _render_view(render, panorama, args: argparse.Namespace, encoding: str):
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from terrell import bundled_panorama_path
+    from terrell.sources import bundled_panorama_path
     from terrell.cli.demo import run_demo
 
     # Printed first (and flushed): the first run after installing compiles the render loop.
@@ -362,9 +357,9 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _version() -> str:
-    from terrell import __version__
+    from importlib.metadata import version
 
-    return __version__
+    return version("terrell")
 
 
 def _speed(text: str) -> float:

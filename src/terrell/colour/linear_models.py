@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import cmf
+from terrell.colour.dominant_wavelength import decompose
 from terrell.colour.equal_energy import LINEAR_SRGB_TO_XYZ_E, SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 
 __all__ = [
@@ -202,8 +203,6 @@ def _basis_integrals(model: str, doppler: NDArray[np.float64]) -> NDArray[np.flo
 @functools.cache
 def _primaries() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Dominant wavelengths of the sRGB primaries and their excitation purities (xy distance ratio)."""
-    from terrell.colour.dominant_wavelength import decompose
-
     parts = decompose(np.eye(3))
     return parts.wavelength_nm, _purity(np.eye(3), parts.wavelength_nm)
 

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour import dominant_wavelength, kernels, linear_models
+from terrell.colour.sigmoid import node_shift_table, sigmoid_blend_rgb_exact
 from terrell.jit import INLINE
 
 __all__ = [
@@ -102,8 +103,6 @@ def doppler_shift_rgb(
     if spectrum == "dominant-wavelength":
         out = dominant_wavelength.dominant_wavelength_rgb_exact(values, doppler, band_nm)
     elif spectrum == "sigmoid":
-        from terrell.colour.sigmoid import sigmoid_blend_rgb_exact
-
         out = sigmoid_blend_rgb_exact(values, doppler)
     else:
         # One matrix per distinct D (images share few D values per colour batch).
@@ -269,8 +268,6 @@ def _matrix_table(model: str, first: int, last: int) -> NDArray[np.float64]:
 @functools.lru_cache(maxsize=8)
 def _sigmoid_table(first: int, last: int) -> NDArray[np.float64]:
     """(3, R, R, n_D, 3): D⁴·rgb' of the sigmoid node spectra (largest component 1) on the ln D grid."""
-    from terrell.colour.sigmoid import node_shift_table
-
     # float32 halves the memory the loop's scattered lookups touch; its 6e-8 relative rounding is far
     # below the ln D interpolation error.
     table = np.ascontiguousarray(node_shift_table(np.exp(np.arange(first, last + 1) * _CHROMA_LOG_STEP)), dtype=np.float32)

@@ -15,7 +15,7 @@ Guarantees a film maker relies on:
   at 1080p; removed once the MP4 is written);
 * **sidecar**: ``<output>.csv`` with ``frame,tau_s,t_s,x_m,beta,gamma,doppler_min,doppler_max``
   per frame (x_m: distance travelled in the object frame; D over the whole sphere);
-* equirect MP4s carry the spherical-video metadata (:mod:`terrell.film.video`);
+* equirect MP4s carry the spherical-video metadata (:mod:`terrell.io.spherical_metadata`);
 * footage recorded along a path (:mod:`terrell.film.recording`): each frame sees the recording at
   the camera's position (the nearest, or a blend of the two neighbours in linear light), and can
   travel along the path's tangent.
@@ -46,8 +46,13 @@ import numpy as np
 from terrell.errors import InputError, OutputError
 from terrell.film.recording import Recording
 from terrell.film.scene import Scene, load_scene
+from terrell.io.atomic import atomic_path
+from terrell.io.images import write_image
+from terrell.io.video import Mp4Writer
 from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
+from terrell.render.renderer import auto_exposure_ev, encode_srgb, render
+from terrell.sources import load_panorama
 
 __all__ = ["FramePlan", "plan_frames", "render_movie", "SIDECAR_COLUMNS", "PREVIEW_SCALE"]
 
@@ -146,8 +151,6 @@ def render_movie(
     progress : text stream, optional
         Where the progress bar goes (default: stderr).
     """
-    from terrell.render.renderer import _as_panorama, auto_exposure_ev, encode_srgb, render
-
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     stream = sys.stderr if progress is None else progress
@@ -156,7 +159,7 @@ def render_movie(
     recording = Recording(scene.source) if scene.source.recorded else None
     plans = plan_frames(scene, recording)
     # The renderer's own loader: a spectral EXR becomes a SpectralPanorama, anything else a Panorama.
-    panorama = None if recording else _as_panorama(scene.source.path)
+    panorama = None if recording else load_panorama(scene.source.path)
 
     common = dict(
         projection=scene.camera.projection,
@@ -312,8 +315,6 @@ def _sidecar_path(fmt: str, target: Path) -> Path:
 
 
 def _write_sidecar(path: Path, plans: list[FramePlan]) -> None:
-    from terrell.io.atomic import atomic_path
-
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(SIDECAR_COLUMNS)
@@ -336,17 +337,12 @@ def _resume_state(folder: Path, key: dict) -> set[int]:
 
 
 def _save_state(folder: Path, key: dict, done: set[int]) -> None:
-    from terrell.io.atomic import atomic_path
-
     with atomic_path(folder / _STATE_NAME) as temporary:
         Path(temporary).write_text(json.dumps({"key": key, "done": sorted(done)}), encoding="utf-8")
 
 
 def _write_frame(path: Path, image: np.ndarray) -> None:
     """Write one frame atomically (a temporary name, then rename)."""
-    from terrell.io.atomic import atomic_path
-    from terrell.io.images import write_image
-
     if path.suffix == ".npy":
         with atomic_path(path) as temporary:
             with open(temporary, "wb") as handle:
@@ -357,8 +353,6 @@ def _write_frame(path: Path, image: np.ndarray) -> None:
 
 def _encode(scene: Scene, pattern: Path, count: int, target: Path, width: int, height: int) -> None:
     """The cached frames → H.264 MP4 (atomic; 360° metadata for equirect films)."""
-    from terrell.film.video import Mp4Writer
-
     spherical = scene.camera.projection == "equirect"
     crf = scene.output.crf if scene.output.crf is not None else 18
     # crf sets the quality; x264's "veryfast" encodes these detailed frames ~3× faster than

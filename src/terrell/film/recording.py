@@ -30,6 +30,11 @@ from numpy.typing import NDArray
 
 from terrell.errors import InputError
 from terrell.film.scene import Source
+from terrell.io.video import read_video_info, VideoFrameReader
+from terrell.sampling.panorama import Panorama
+from terrell.sources import panorama_from_file
+from terrell.stitch.blend import camera_gains, decode_video_frame, stitch_equirect
+from terrell.stitch.rig import load_rig
 
 __all__ = ["Recording"]
 
@@ -48,8 +53,6 @@ class Recording:
         self._rig_gains = None
         self._rig_readers: list = []
         if source.kind == "rig":
-            from terrell.stitch.rig import load_rig
-
             self._rig = load_rig(source.path)
             if not self._rig.is_video:
                 raise InputError(
@@ -108,13 +111,11 @@ class Recording:
 
     def panorama(self, index: int):
         """The recorded panorama ``index`` (into :attr:`frame_numbers`) as a :class:`Panorama`."""
-        from terrell.sampling.panorama import Panorama
-
         if index in self._cache:
             self._cache.move_to_end(index)
             return self._cache[index]
         if self.source.kind == "frames":
-            panorama = Panorama.from_file(self.source.frame_path(int(self.frame_numbers[index])))
+            panorama = panorama_from_file(self.source.frame_path(int(self.frame_numbers[index])))
         elif self.source.kind == "rig":
             panorama = Panorama(self._rig_frame(int(self.frame_numbers[index])), encoding="linear")
         else:
@@ -140,7 +141,6 @@ class Recording:
             if count < 1:
                 raise InputError(f"'{source.frame_path(first)}': the first frame of the recording is missing")
             return first, count, float(source.recorded_fps)
-        from terrell.film.video import read_video_info
 
         if source.kind == "rig":
             infos = [read_video_info(cam.image_path) for cam in self._rig.cameras]
@@ -154,8 +154,6 @@ class Recording:
 
     def _rig_frame(self, number: int) -> NDArray[np.float32]:
         """The stitched panorama of the rig's instant ``number`` (linear light)."""
-        from terrell.stitch.blend import camera_gains, stitch_equirect
-
         rig = self._rig
         images = None
         if self._rig_gains is None:
@@ -173,17 +171,12 @@ class Recording:
 
     def _rig_images(self, number: int) -> list[NDArray[np.float32]]:
         """Every camera's frame of instant ``number`` (frame number + its offset), in linear light."""
-        from terrell.film.video import VideoFrameReader
-        from terrell.stitch.blend import decode_video_frame
-
         if not self._rig_readers:
             self._rig_readers = [VideoFrameReader(cam.image_path) for cam in self._rig.cameras]
         return [decode_video_frame(cam, reader.frame(number + cam.frame_offset)) for cam, reader in zip(self._rig.cameras, self._rig_readers)]
 
     def _video_frame(self, number: int) -> NDArray[np.uint8]:
         """Frame ``number`` of the video (sRGB uint8), decoding forwards (restarting if asked back)."""
-        from terrell.film.video import VideoFrameReader
-
         if self._video is None:
             self._video = VideoFrameReader(self.source.path)
         return self._video.frame(number)

@@ -34,7 +34,7 @@ from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range,
 from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
 from terrell.colour.transfer import srgb8_tables
 from terrell.physics.boost import _as_beta
-from terrell.projections.camera import FisheyeModel, Projection, focal_length, forward_vector, orientation_matrix, projection_code
+from terrell.projections.camera import FisheyeModel, Projection, camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
 from terrell.render.kernel import (
     TONEMAP_CODES,
@@ -47,6 +47,7 @@ from terrell.render.kernel import (
 from terrell.sampling.kernels import SAMPLING_CODES
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama
+from terrell.sources import load_panorama
 
 __all__ = [
     "AUTO_EXPOSURES",
@@ -180,7 +181,7 @@ def render(
         (height, width, 3) uint8 (sRGB) or float32 (linear, never negative with a colour shift:
         colours outside the sRGB gamut are desaturated at constant luminance).
     """
-    pano = _as_panorama(panorama)
+    pano = load_panorama(panorama)
     velocity = observer_velocity(beta, heading_deg=heading_deg, look_deg=look_deg)
     width, height = _check_size(size)
     _check_choice("effects", effects, EFFECTS)
@@ -231,7 +232,7 @@ def auto_exposure_ev(
     _check_choice("method", method, AUTO_EXPOSURES)
     view = _view
     if view is None:
-        pano = _as_panorama(panorama)
+        pano = load_panorama(panorama)
         look = view_kwargs.get("look_deg", (0.0, 0.0, 0.0))
         velocity = observer_velocity(view_kwargs.pop("beta"), heading_deg=view_kwargs.pop("heading_deg", None), look_deg=look)
         effects = view_kwargs.get("effects", "geometry")
@@ -333,8 +334,6 @@ class _View:
             self.gamut = shifts
 
     def valid_mask(self, width, height):
-        from terrell.projections.camera import camera_rays
-
         return camera_rays(self.projection, width, height, self.fov if self.projection != "equirect" else 1.0, self.fisheye_model)
 
     def run(self, out_linear, out_srgb, exposure_scale, tonemap_code, override_supersample=None):
@@ -413,29 +412,6 @@ def encode_srgb(linear: NDArray, *, exposure_ev: float = 0.0, tonemap: Tonemap =
     out = np.empty(arr.shape, dtype=np.uint8)
     encode_kernel(arr, 2.0 ** _check_exposure(exposure_ev), TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
     return out
-
-
-def _as_panorama(panorama) -> Panorama | SpectralPanorama:
-    from terrell.stitch.rig import Rig
-
-    if isinstance(panorama, (Panorama, SpectralPanorama)):
-        return panorama
-    if isinstance(panorama, Rig):
-        return Panorama.from_rig(panorama)
-    if isinstance(panorama, np.ndarray):
-        return Panorama(panorama)
-    if isinstance(panorama, tuple) and len(panorama) == 2 and isinstance(panorama[0], np.ndarray):
-        return SpectralPanorama(*panorama)  # (bands (H, 2H, N), wavelengths_nm (N,))
-    if isinstance(panorama, (str, os.PathLike)):
-        from terrell.io.spectral import is_spectral_exr
-
-        if is_spectral_exr(panorama):
-            return SpectralPanorama.from_file(panorama)
-        return Panorama.from_file(panorama)
-    raise TypeError(
-        "panorama must be a Panorama, a SpectralPanorama, a Rig, an array, a (bands, wavelengths_nm) pair or a path, "
-        f"got {type(panorama).__name__}"
-    )
 
 
 def _check_size(size) -> tuple[int, int]:

@@ -3,39 +3,27 @@
 A :class:`Panorama` holds linear Rec.709 radiance in an equirectangular mip pyramid
 (:mod:`terrell.sampling.mipmap`), made once and sampled by every render, at the precision of its
 source: 8- and 16-bit sRGB codes stay codes (decoded by table in the samplers), HDR files are held as
-half floats, float arrays as float32. It can be made from an array, an image file (JPEG/PNG/TIFF are
-sRGB-encoded, EXR and .hdr are linear; the decoder writes straight into level 0), six cube faces or a
-camera rig (stitched, :mod:`terrell.stitch`).
+half floats, float arrays as float32. It is made from an array or from a built pyramid; files, cube
+faces and rigs become panoramas through the loader (:mod:`terrell.sources`), as a datatype knows
+nothing of files.
 """
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-from typing import TYPE_CHECKING, Literal, Sequence, get_args
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
-from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, reorder_cube_faces
 from terrell.sampling.mipmap import MipPyramid, half_scale
-
-if TYPE_CHECKING:
-    from terrell.stitch.rig import Rig
 
 __all__ = ["Panorama", "ArrayEncoding", "Storage", "STORAGES"]
 
 ArrayEncoding = Literal["auto", "linear", "srgb"]
 Storage = Literal["auto", "half", "float32"]
 STORAGES: tuple[str, ...] = get_args(Storage)
-
-#: File stems of cube faces in a directory, for each supported order.
-_CUBE_FACE_STEMS: dict[str, tuple[str, ...]] = {
-    "pannellum": tuple(f"face{k}" for k in range(6)),
-    "gl": CUBE_FACE_ORDER,
-}
 
 
 class Panorama:
@@ -122,70 +110,6 @@ class Panorama:
     def texel_format(self) -> str:
         """How the texels are stored (one of :data:`~terrell.sampling.mipmap.TEXEL_FORMATS`)."""
         return self.pyramid.texel_format
-
-    @classmethod
-    def from_file(cls, path: str | os.PathLike[str]) -> "Panorama":
-        """Read an equirect panorama file, a directory of six cube faces (see :meth:`from_cube_faces`)
-        or a camera rig file.
-
-        A directory must hold ``face0…face5`` (front, right, back, left, up, down: the Pannellum
-        order of the faces in ``tests/data/cube-summit``) or ``posx, negx, posy, negy, posz, negz`` images.
-        A ``.toml`` file is a rig (:mod:`terrell.stitch.rig`), stitched with its ``[stitch]``
-        settings (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
-        """
-        from terrell.io.images import read_image, read_image_codes
-
-        p = Path(path)
-        if p.suffix.lower() == ".toml" and not p.is_dir():
-            return cls.from_rig(p)
-        if p.is_dir():
-            order, files = _find_cube_faces(p)
-            return cls.from_cube_faces([read_image(f) for f in files], order=order)
-        image, encoding = read_image_codes(p)
-        if image.shape[1] != 2 * image.shape[0]:
-            raise InputError(
-                f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)"
-            )
-        if encoding == "srgb":
-            # 8- and 16-bit sRGB codes stay codes: the decoder's own buffer becomes level 0.
-            return cls.from_pyramid(MipPyramid.adopt(image, "srgb8" if image.dtype == np.uint8 else "srgb16"))
-        # HDR sources (EXR, Radiance, float TIFF) are held as half floats.
-        return cls(image, encoding="linear", storage="half")
-
-    @classmethod
-    def from_rig(cls, rig: "Rig | str | os.PathLike[str]", *, frame: int = 0) -> "Panorama":
-        """Stitch a rotation-only camera rig (a :class:`terrell.stitch.Rig` or its TOML file) with its
-        ``[stitch]`` settings; ``frame`` picks the instant of a video rig. Uncovered directions hold the
-        rig's background colour."""
-        from terrell.stitch.blend import read_rig_images, stitch_equirect
-        from terrell.stitch.rig import Rig, load_rig
-
-        loaded = rig if isinstance(rig, Rig) else load_rig(rig)
-        panorama, _coverage = stitch_equirect(loaded, images=read_rig_images(loaded, frame))
-        return cls(panorama, encoding="linear")
-
-    @classmethod
-    def from_cube_faces(cls, faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None) -> "Panorama":
-        """Make a panorama from six linear cube faces given in ``order`` (see :mod:`terrell.projections.cubemap`)."""
-        from terrell.stitch.cube import cube_faces_to_equirect  # a floor above: loaded when used
-
-        faces_gl = reorder_cube_faces(faces, order)
-        try:
-            equirect = cube_faces_to_equirect(faces_gl, height=height)
-        except ValueError as exc:
-            raise InputError(str(exc)) from exc
-        return cls(equirect, encoding="linear")
-
-
-def _find_cube_faces(directory: Path) -> tuple[CubeFaceOrder, list[Path]]:
-    entries = {f.stem.lower(): f for f in sorted(directory.iterdir()) if f.is_file()}
-    for order, stems in _CUBE_FACE_STEMS.items():
-        if all(stem in entries for stem in stems):
-            return order, [entries[stem] for stem in stems]  # type: ignore[return-value]
-    names = ", ".join(_CUBE_FACE_STEMS["pannellum"]) + " or " + ", ".join(_CUBE_FACE_STEMS["gl"])
-    raise InputError(f"'{directory}' is a directory but does not hold six cube faces named {names}")
-
-
 
 
 #: Rows decoded or checked per step: bounds the temporaries (np.take widens indices to int64, and the

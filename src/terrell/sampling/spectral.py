@@ -17,13 +17,13 @@ Files: multi-channel OpenEXR with channels named by wavelength (:mod:`terrell.io
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.blackbody import planck_radiance
 from terrell.colour.linear_models import band_matrix_exact
+from terrell.colour.models import gamut_map
+from terrell.colour.spaces import LINEAR_SRGB_TO_XYZ
 from terrell.errors import InputError
 from terrell.sampling.panorama import Panorama
 
@@ -86,22 +86,12 @@ class SpectralPanorama:
     def rgb(self) -> NDArray[np.float32]:
         """The panorama's colour at rest: linear sRGB (H, 2H, 3), gamut-mapped as the renderer does
         (spectra outside the sRGB gamut are desaturated at constant luminance)."""
-        from terrell.colour.models import gamut_map
-
         matrix = band_matrix_exact(self.wavelengths_nm, 1.0)
         out = np.zeros((self.height, self.width, 3), dtype=np.float32)
         for k, group in enumerate(self.groups):
             block = matrix[:, 3 * k : 3 * k + 3]
             out += group.image[..., : block.shape[1]] @ block.T.astype(np.float32)
         return gamut_map(out).astype(np.float32)
-
-    @classmethod
-    def from_file(cls, path: str | os.PathLike[str]) -> "SpectralPanorama":
-        """Read a spectral OpenEXR (:func:`terrell.io.spectral.read_spectral_exr`)."""
-        from terrell.io.spectral import read_spectral_exr
-
-        bands, wavelengths = read_spectral_exr(path)
-        return cls(bands, wavelengths)
 
 
 def blackbody_panorama(
@@ -136,7 +126,6 @@ def blackbody_panorama(
     bands = planck_radiance(wavelengths, temperature[..., np.newaxis])
     if scale is None:
         luminance_row = band_matrix_exact(wavelengths, 1.0)
-        from terrell.colour.spaces import LINEAR_SRGB_TO_XYZ
 
         y = LINEAR_SRGB_TO_XYZ[1] @ luminance_row
         brightest = float(np.max(bands @ y))

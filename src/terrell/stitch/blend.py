@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.io.images import read_image
+from terrell.io.video import VideoFrameReader
 from terrell.jit import run_tiles
 from terrell.projections.pinhole import INTRINSICS_FIELDS
 from terrell.sampling.mipmap import MipPyramid
@@ -159,7 +160,6 @@ def read_rig_images(rig: Rig, frame: int = 0) -> list[NDArray[np.float32]]:
         raise ValueError(f"frame must be an integer >= 0, got {frame!r}")
     if not rig.is_video:
         return [_load_image(cam) for cam in rig.cameras]
-    from terrell.film.video import VideoFrameReader
 
     out = []
     for cam in rig.cameras:

@@ -44,7 +44,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
+from terrell.io.images import read_image
+from terrell.io.video import VideoFrameReader
 from terrell.stitch.rig import VIDEO_EXTENSIONS, Rig, RigCamera
 
 __all__ = ["calibrate", "MATCH_CONFIDENCE", "COMPONENT_CONFIDENCE", "REGISTRATION_MEGAPIXELS"]
@@ -94,8 +97,6 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         Fewer than two images, an unreadable image, images that do not overlap (no confident matches)
         or a failed estimation.
     """
-    from terrell.io.images import read_image
-
     paths = [Path(p) for p in image_paths]
     if len(paths) < 2:
         raise InputError(f"calibration needs at least 2 overlapping images, got {len(paths)}")
@@ -206,9 +207,6 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
 
 def _read_frame(path: Path, frame: int) -> NDArray[np.float32]:
     """Frame ``frame`` of a video in linear light."""
-    from terrell.colour.transfer import srgb_decode_lut
-    from terrell.film.video import VideoFrameReader
-
     with VideoFrameReader(path) as reader:
         return srgb_decode_lut(8)[reader.frame(frame)]
 

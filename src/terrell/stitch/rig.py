@@ -66,6 +66,7 @@ from numpy.typing import NDArray
 from terrell.errors import InputError
 from terrell.io.atomic import atomic_path
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
+from terrell.io.video import read_video_info
 from terrell.projections.camera import orientation_angles, orientation_matrix
 
 __all__ = ["Rig", "RigCamera", "StitchSettings", "load_rig", "write_rig", "auto_height", "VIDEO_EXTENSIONS", "AUTO_HEIGHT_LIMIT"]
@@ -382,7 +383,6 @@ def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, i
         raise InputError(f"'{file}': [{where}.video] expected an existing video file, got {shown!r}")
     if video.suffix.lower() not in VIDEO_EXTENSIONS:
         raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {shown!r}")
-    from terrell.film.video import read_video_info
 
     try:
         info = read_video_info(video)
@@ -393,8 +393,6 @@ def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, i
 
 def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
     """Synchronised videos need one frame rate (frame n of each is one instant)."""
-    from terrell.film.video import read_video_info
-
     rates = [read_video_info(cam.image_path)["fps_rational"] for cam in cameras]
     for i, rate in enumerate(rates[1:], start=1):
         if rate != rates[0]:

@@ -52,8 +52,11 @@ from typing import Any
 
 import numpy as np
 
+from terrell.colour.models import ColourShift, doppler_range, SPECTRA
 from terrell.errors import TerrellError
+from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.sampling.panorama import Panorama
+from terrell.sources import bundled_panorama_path, panorama_from_file
 
 __all__ = ["ViewerServer", "view", "HOST", "MAX_UPLOAD_BYTES", "STATIC_DIR", "TABLE_ARRAY_NAMES"]
 
@@ -136,7 +139,7 @@ class ViewerServer(http.server.ThreadingHTTPServer):
     Parameters
     ----------
     panorama : Panorama or path-like
-        The panorama to show, or a file (anything :meth:`Panorama.from_file` reads).
+        The panorama to show, or a file (anything :func:`terrell.sources.panorama_from_file` reads).
     port : int
         TCP port, 0..65535; 0 picks a free one (see :attr:`url`).
     static_dir : path-like, optional
@@ -176,7 +179,7 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             raise ValueError(f"port must be an integer in 0..65535, got {port!r}")
         if not isinstance(panorama, Panorama):
             path = Path(panorama)
-            panorama = Panorama.from_file(path)
+            panorama = panorama_from_file(path)
             name = path.name if name is None else name
         self.verbose = bool(verbose)
         self.static_dir = Path(STATIC_DIR if static_dir is None else static_dir)
@@ -330,8 +333,6 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         to little-endian float32 (the float64 tables are rounded to float32) except ``bin_start``
         (int32). Cached per spectrum and table range, so speeds whose tables coincide share one entry.
         """
-        from terrell.colour.models import SPECTRA, ColourShift, doppler_range
-
         if spectrum not in SPECTRA:
             raise ValueError(f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
         if not (math.isfinite(beta) and 0.0 <= beta < 1.0):
@@ -407,8 +408,6 @@ def view(
     """
     global active_server
     if panorama is None:
-        from terrell import bundled_panorama_path
-
         panorama = bundled_panorama_path()
     server = ViewerServer(panorama, port=port)
     try:
@@ -636,8 +635,6 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         self._send(200, data, "application/octet-stream")
 
     def _tables(self, params: dict[str, str], *, binary: bool) -> None:
-        from terrell.colour.models import SPECTRA
-
         spectrum = params.get("spectrum", "")
         if spectrum not in SPECTRA:
             self._text(400, f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
@@ -663,7 +660,6 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             self.close_connection = True
             self._text(403, "forbidden: the upload must come from the viewer's own page")
             return
-        from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 
         length_text = self.headers.get("Content-Length")
         if length_text is None or "chunked" in self.headers.get("Transfer-Encoding", "").lower():
@@ -701,7 +697,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
                 self._text(400, f"upload ended after {length - left} of {length} bytes")
                 return
             try:
-                panorama = Panorama.from_file(file)
+                panorama = panorama_from_file(file)
             except (TerrellError, ValueError, TypeError) as exc:
                 message = " ".join(str(exc).replace(str(file), name).split()) or type(exc).__name__
                 self._text(400, message)

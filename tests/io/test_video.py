@@ -1,9 +1,11 @@
-"""Tests of terrell.film.video: H.264 MP4 writing, determinism, atomicity and 360° metadata.
+"""Tests of terrell.io.video and terrell.io.spherical_metadata: H.264 MP4 writing, determinism,
+atomicity and 360° metadata.
 
 Every check decodes with the real bundled ffmpeg (imageio-ffmpeg). Decoding back to RGB uses
 ``-sws_flags accurate_rnd+full_chroma_int``: ffmpeg's default YUV→RGB path truncates and shifts
 colours by about one level (240 grey comes back as 239 even from a lossless file), which would measure
-the decoder instead of the writer.
+the decoder instead of the writer. The files' boxes are read by a small ISO-BMFF walker written here
+from ISO/IEC 14496-12 (box headers, ``stsd``, the 78 bytes of a VisualSampleEntry, ``stco``/``co64``).
 """
 
 from __future__ import annotations
@@ -20,13 +22,9 @@ import numpy as np
 import pytest
 
 from terrell.errors import InputError, OutputError
-from terrell.film import video
-from terrell.film.video import (
-    Mp4Writer,
-    inject_spherical_metadata,
-    read_spherical_metadata,
-    read_video_info,
-)
+from terrell.io import video
+from terrell.io.spherical_metadata import inject_spherical_metadata, read_spherical_metadata
+from terrell.io.video import Mp4Writer, read_video_info
 
 FFMPEG = imageio_ffmpeg.get_ffmpeg_exe()
 WIDTH, HEIGHT = 64, 32
@@ -136,8 +134,12 @@ def test_float_ntsc_rate_becomes_exact_fraction(tmp_path):
     finally:
         writer.abort()
     assert files_in(tmp_path) == []
-    assert video._as_frame_rate(23.976023976023978) == Fraction(24000, 1001)
-    assert video._as_frame_rate(Fraction(60000, 1001)) == Fraction(60000, 1001)
+    for fps, exact in ((23.976023976023978, Fraction(24000, 1001)), (Fraction(60000, 1001), Fraction(60000, 1001))):
+        writer = Mp4Writer(tmp_path / "rate.mp4", fps=fps, size=(WIDTH, HEIGHT))
+        try:
+            assert writer.fps == exact
+        finally:
+            writer.abort()
 
 
 def test_bt709_limited_range_conversion_and_colour_tags(tmp_path):
@@ -185,30 +187,92 @@ def test_same_frames_give_byte_identical_files(tmp_path):
 
 def test_faststart_puts_moov_before_mdat(tmp_path):
     path = write_film(tmp_path / "fast.mp4", solid_frames())
-    with open(path, "rb") as file:
-        order = [box_type for box_type, _, _ in video._top_level_boxes(file)]
+    order = [box.type for box in boxes(path.read_bytes())]
     assert order.index(b"moov") < order.index(b"mdat")
 
 
 # --- spherical metadata ---------------------------------------------------------------------------
 
 
+class Box:
+    """One box of a file: its type, its whole bytes and, for containers, its children."""
+
+    def __init__(self, box_type: bytes, data: bytes, children: list["Box"], header: int = 8):
+        self.type, self.data, self.children, self.header = box_type, data, children, header
+
+    def serialise(self) -> bytes:
+        """The box again, containers rebuilt from their (possibly replaced) children, 32-bit sizes."""
+        if not self.children:
+            return self.data
+        prefix = self.data[self.header : self.header + PREFIX.get(self.type, 0)]
+        body = prefix + b"".join(child.serialise() for child in self.children)
+        return struct.pack(">I4s", 8 + len(body), self.type) + body
+
+    def find(self, *path: bytes) -> "Box | None":
+        box = self
+        for box_type in path:
+            box = next((child for child in box.children if child.type == box_type), None)
+            if box is None:
+                return None
+        return box
+
+
+#: Boxes made of child boxes, and the fields some of them have before their children.
+CONTAINERS = {b"moov", b"trak", b"mdia", b"minf", b"stbl", b"edts", b"dinf"}
+PREFIX = {b"stsd": 8, b"avc1": 78}
+
+
+def boxes(data: bytes, start: int = 0, end: int | None = None) -> list[Box]:
+    """The boxes in data[start:end], containers walked (32- and 64-bit sizes)."""
+    end = len(data) if end is None else end
+    out = []
+    while start < end:
+        size, box_type = struct.unpack(">I4s", data[start : start + 8])
+        header = 8
+        if size == 1:
+            (size,) = struct.unpack(">Q", data[start + 8 : start + 16])
+            header = 16
+        elif size == 0:
+            size = end - start
+        body = start + header
+        children = []
+        if box_type in CONTAINERS or box_type in PREFIX:
+            children = boxes(data, body + PREFIX.get(box_type, 0), start + size)
+        out.append(Box(box_type, data[start : start + size], children, header))
+        start += size
+    return out
+
+
+def moov(path) -> Box:
+    return next(box for box in boxes(Path(path).read_bytes()) if box.type == b"moov")
+
+
 def chunk_offsets(path) -> list[int]:
-    with open(path, "rb") as file:
-        moov, _, _ = video._read_moov(file, Path(path))
-    return [value for _, offsets in video._chunk_offset_tables(moov) for value in offsets]
+    """Every stco/co64 entry of every track."""
+    out = []
+    for trak in moov(path).children:
+        table = trak.find(b"mdia", b"minf", b"stbl") if trak.type == b"trak" else None
+        for box in table.children if table else []:
+            if box.type in (b"stco", b"co64"):
+                (count,) = struct.unpack(">I", box.data[12:16])
+                width = 4 if box.type == b"stco" else 8
+                fmt = ">I" if width == 4 else ">Q"
+                out += [struct.unpack(fmt, box.data[16 + width * k : 16 + width * (k + 1)])[0] for k in range(count)]
+    return out
 
 
 def moov_size(path) -> int:
-    with open(path, "rb") as file:
-        return next(size for box_type, _, size in video._top_level_boxes(file) if box_type == b"moov")
+    return len(moov(path).data)
 
 
 def sample_entry_boxes(path) -> dict[bytes, bytes]:
-    with open(path, "rb") as file:
-        moov, _, _ = video._read_moov(file, Path(path))
-    _, entry = video._video_track(moov, Path(path))
-    return {child.type: child.serialise() for child in entry.children}
+    """The child boxes of the video track's sample entry, by type, in file order."""
+    for trak in moov(path).children:
+        handler = trak.find(b"mdia", b"hdlr") if trak.type == b"trak" else None
+        if handler is not None and handler.data[16:20] == b"vide":
+            entry = trak.find(b"mdia", b"minf", b"stbl", b"stsd", b"avc1")
+            return {child.type: child.data for child in entry.children}
+    raise AssertionError("no video track")
 
 
 @pytest.fixture(scope="module")
@@ -301,8 +365,7 @@ def test_inject_is_idempotent_and_works_with_moov_at_the_end(films, tmp_path):
     # Without faststart the index comes last: inserting into it moves no media data.
     tail = tmp_path / "tail.mp4"
     subprocess.run([FFMPEG, "-v", "error", "-i", str(plain), "-c", "copy", str(tail)], check=True)
-    with open(tail, "rb") as file:
-        order = [box_type for box_type, _, _ in video._top_level_boxes(file)]
+    order = [box.type for box in boxes(tail.read_bytes())]
     assert order.index(b"mdat") < order.index(b"moov")
     before = chunk_offsets(tail)
     inject_spherical_metadata(tail)
@@ -312,28 +375,34 @@ def test_inject_is_idempotent_and_works_with_moov_at_the_end(films, tmp_path):
     assert len(got) == N_FRAMES
 
 
-def test_box_walker_handles_64_bit_sizes_and_promotes_stco():
-    # A leaf with a 64-bit largesize header parses like the ordinary one.
-    payload = b"hello"
-    large = struct.pack(">I4sQ", 1, b"free", 16 + len(payload)) + payload
-    (box,) = video._parse_boxes(large, 0, len(large))
-    assert (box.type, box.payload) == (b"free", payload)
-    assert box.serialise() == struct.pack(">I4s", 8 + len(payload), b"free") + payload
+def test_64_bit_box_sizes_are_walked_and_overflowing_offsets_promote_stco(films, tmp_path):
+    """A film whose top-level boxes use 64-bit sizes, and whose 32-bit chunk offsets would overflow
+    once shifted: injecting walks the former and turns the table into co64 with every offset moved."""
+    plain, _ = films
+    data = plain.read_bytes()
+    top = boxes(data)
+    # Rebuild the file with its moov's stco offsets replaced by two that sit near 2³² (pointing past
+    # moov: the injection must shift them) and a 64-bit-size free box at the front.
+    moov_box = next(box for box in top if box.type == b"moov")
+    video_trak = next(trak for trak in moov_box.children if trak.type == b"trak" and trak.find(b"mdia", b"hdlr").data[16:20] == b"vide")
+    table = video_trak.find(b"mdia", b"minf", b"stbl")
+    offsets = [0xFFFFFF00, 0xFFFFFFF0]
+    stco = next(box for box in table.children if box.type == b"stco")
+    stco.data = struct.pack(">I4sII", 16 + 8, b"stco", 0, 2) + struct.pack(">2I", *offsets)
+    moov_bytes = moov_box.serialise()
+    large_free = struct.pack(">I4sQ", 1, b"free", 16 + 5) + b"hello"
+    rebuilt = b"".join(box.data if box.type != b"moov" else large_free + moov_bytes for box in top)
+    path = tmp_path / "large.mp4"
+    path.write_bytes(rebuilt)
+    assert chunk_offsets(path)[-2:] == offsets
 
-    # A 32-bit chunk offset table whose shifted offsets overflow becomes co64.
-    offsets = [100, 0xFFFFFFF0]
-    stco = video._Box(b"stco", payload=struct.pack(">II", 0, 2) + struct.pack(">2I", *offsets))
-    stbl = video._Box(b"stbl", children=[stco])
-    moov = video._Box(b"moov", children=[video._Box(b"trak", children=[stbl])])
-    old = moov.serialise()
-    moov.children.append(video._Box(b"free", payload=b"x" * 24))  # grow moov by 32 bytes
-    new = video._serialise_moov(moov, 0, len(old))
-    assert stco.type == b"co64"
-    grown = len(new) - len(old)
-    assert grown == 32 + 8  # the free box and four more bytes for each of the two offsets
-    (reparsed,) = video._parse_boxes(new, 0, len(new))
-    ((_, shifted),) = video._chunk_offset_tables(reparsed)
-    assert shifted == [value + grown for value in offsets]
+    inject_spherical_metadata(path)
+    assert read_spherical_metadata(path)["v2"]["projection"] == "equirectangular"
+    grown = moov_size(path) - len(moov_bytes)
+    trak = next(t for t in moov(path).children if t.type == b"trak" and t.find(b"mdia", b"hdlr").data[16:20] == b"vide")
+    assert trak.find(b"mdia", b"minf", b"stbl", b"co64") is not None
+    assert trak.find(b"mdia", b"minf", b"stbl", b"stco") is None
+    assert chunk_offsets(path)[-2:] == [value + grown for value in offsets]
 
 
 def test_metadata_functions_reject_non_mp4(tmp_path):

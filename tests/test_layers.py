@@ -1,0 +1,100 @@
+"""The import graph runs downhill (docs/design.md §8): read from the source with ast, not by importing.
+
+Every module of ``src/terrell`` belongs to a floor; it may import the floors below its own and its own
+package, never a floor above, nor a neighbour on its floor. No module but the CLI's imports terrell
+inside a function (the CLI defers its heavy imports so that ``--help`` stays fast).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: Floors, bottom first: each package's floor (docs/design.md §8).
+FLOORS: dict[str, int] = {
+    "terrell.errors": 0,
+    "terrell.jit": 0,
+    "terrell.physics": 1,
+    "terrell.colour": 1,
+    "terrell.projections": 1,
+    "terrell.sampling": 2,
+    "terrell.io": 2,
+    "terrell.stitch": 3,
+    "terrell.sources": 4,
+    "terrell.render": 5,
+    "terrell.film": 6,
+    "terrell.viewer": 6,
+    "terrell.cli": 7,
+    "terrell": 8,  # the package root and __main__
+}
+
+#: Packages allowed to import function-locally (deferred, for a fast start).
+DEFERRING = {"terrell.cli"}
+
+
+def _package(module: str) -> str:
+    """The FLOORS key a module belongs to: its first two name parts, or the root."""
+    parts = module.split(".")
+    name = ".".join(parts[:2])
+    return name if name in FLOORS else "terrell"
+
+
+def _imports() -> list[tuple[str, str, int, bool]]:
+    """(importing module, imported terrell module, line, inside a function) for every import."""
+    found = []
+    for file in sorted((SRC / "terrell").rglob("*.py")):
+        module = ".".join(file.relative_to(SRC).with_suffix("").parts)
+        if module.endswith(".__init__"):
+            module = module[: -len(".__init__")]
+        tree = ast.parse(file.read_text(encoding="utf-8"))
+        functions = [node for node in ast.walk(tree) if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))]
+        local = {id(node) for function in functions for node in ast.walk(function)}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:  # relative imports are not used in terrell; resolve them anyway
+                    base = module.split(".")[: -node.level] if not file.name == "__init__.py" else module.split(".")[: len(module.split(".")) - node.level + 1]
+                    names = [".".join(base + ([node.module] if node.module else []))]
+                else:
+                    names = [node.module or ""]
+            elif isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            else:
+                continue
+            for name in names:
+                if name == "terrell" or name.startswith("terrell."):
+                    found.append((module, name, node.lineno, id(node) in local))
+    return found
+
+
+IMPORTS = _imports()
+
+
+def test_the_graph_was_read():
+    # The walk found the package's modules and their imports (a broken walk would pass everything).
+    assert len({module for module, *_ in IMPORTS}) > 30
+    assert ("terrell.render.kernel", "terrell.sampling.kernels") in {(a, b) for a, b, *_ in IMPORTS}
+
+
+def test_imports_run_downhill():
+    uphill = [
+        f"{module}:{line} (floor {FLOORS[_package(module)]}) imports {imported} (floor {FLOORS[_package(imported)]})"
+        for module, imported, line, _ in IMPORTS
+        if _package(module) != _package(imported) and FLOORS[_package(imported)] >= FLOORS[_package(module)]
+    ]
+    assert not uphill, "imports that do not run downhill (docs/design.md §8):\n" + "\n".join(uphill)
+
+
+def test_no_function_local_imports_outside_the_cli():
+    local = [f"{module}:{line} imports {imported}" for module, imported, line, inside in IMPORTS
+             if inside and _package(module) not in DEFERRING]
+    assert not local, "terrell imported inside functions:\n" + "\n".join(local)
+
+
+def test_every_package_has_a_floor():
+    packages = {_package(module) for module, *_ in IMPORTS} | {_package(imported) for _, imported, *_ in IMPORTS}
+    top_level = {f"terrell.{p.stem if p.is_file() else p.name}" for p in (SRC / "terrell").iterdir()
+                 if (p.is_dir() and (p / "__init__.py").exists()) or (p.suffix == ".py" and p.stem not in ("__init__", "__main__"))}
+    assert top_level <= set(FLOORS), f"packages without a floor: {sorted(top_level - set(FLOORS))}"
+    assert packages <= set(FLOORS)
