@@ -16,6 +16,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 FLOORS: dict[str, int] = {
     "terrell.errors": 0,
     "terrell.jit": 0,
+    "terrell.constants": 0,
     "terrell.physics": 1,
     "terrell.colour": 1,
     "terrell.projections": 1,

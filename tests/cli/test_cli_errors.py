@@ -8,6 +8,7 @@ Inputs are tiny panoramas written here (64×32), and renders that get as far as 
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,6 @@ import OpenEXR
 import pytest
 
 from terrell.cli.main import main
-from terrell.io import images
 
 SMALL = ["--size", "32x18"]
 
@@ -272,20 +272,24 @@ def test_existing_output_survives_failed_render(capsys, inputs, out_dir, argumen
 
 
 @pytest.mark.parametrize("suffix", [".png", ".exr"])
-def test_write_failure_half_way_leaves_nothing(capsys, inputs, out_dir, monkeypatch, suffix):
-    """A write that fails after writing part of the file (disk full): one line, status != 0, the old
-    file untouched, the partial temporary file gone."""
-
-    def failing_writer(temporary, final, pixels, quality):
-        Path(temporary).write_bytes(b"half an image")
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setitem(images._WRITERS, suffix, failing_writer)
+def test_write_failure_half_way_leaves_nothing(capsys, inputs, out_dir, suffix):
+    """A write that fails after writing part of the file (as on a full disk: here the process may not
+    write files past 1000 bytes, and Python ignores SIGXFSZ): one line, status != 0, the old file
+    untouched, the partial temporary file gone."""
+    # The same render once first: whatever it compiles and caches is written before the limit.
+    warm = out_dir / f"warm{suffix}"
+    assert run_main(capsys, ["render", str(inputs.pano), "-o", str(warm), *SMALL])[0] == 0
+    warm.unlink()
     target = out_dir / f"view{suffix}"
     target.write_bytes(PRECIOUS)
     before = listing(out_dir)
-    code, out, err = run_main(capsys, ["render", str(inputs.pano), "-o", str(target), *SMALL])
-    assert_one_error_line(code, err, target.name, "space")
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (1000, hard))
+    try:
+        code, out, err = run_main(capsys, ["render", str(inputs.pano), "-o", str(target), *SMALL])
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+    assert_one_error_line(code, err, target.name, "too large")
     assert "wrote" not in out
     assert target.read_bytes() == PRECIOUS
     assert_nothing_left(out_dir, before)

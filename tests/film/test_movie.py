@@ -18,8 +18,8 @@ import terrell
 from terrell.cli.main import main
 from terrell.film import load_scene
 from terrell.film import movie as movie_module
-from terrell.film.movie import SIDECAR_COLUMNS, _angles_deg, plan_frames, render_movie
-from terrell.projections.camera import orientation_matrix
+from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
+from terrell.projections.camera import orientation_angles, orientation_matrix
 
 #: Relative accuracy of the closed-form kinematics against the textbook formulas (float64 rounding).
 KINEMATICS_RTOL = 1e-12
@@ -198,10 +198,8 @@ def test_automatic_exposure_is_smoothed_in_proper_time(tmp_path):
 @pytest.mark.parametrize("yaw, pitch, roll", [(0, 0, 0), (30, 10, 0), (-120, 45, 20), (179, -80, -170), (90, 0, 90)])
 def test_camera_angles_round_trip(yaw, pitch, roll):
     rotation = orientation_matrix(math.radians(yaw), math.radians(pitch), math.radians(roll))
-    back = _angles_deg(rotation)
-    np.testing.assert_allclose(
-        orientation_matrix(*(math.radians(a) for a in back)), rotation, atol=1e-12
-    )
+    back = orientation_angles(rotation)
+    np.testing.assert_allclose(orientation_matrix(*back), rotation, atol=1e-12)
 
 
 def test_cli_movie_and_its_errors(tmp_path, capsys):

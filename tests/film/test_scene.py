@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from terrell.errors import InputError
-from terrell.film import SPEED_OF_LIGHT_M_S, Look, load_scene, parse_scene
-from terrell.film.scene import _deg
+from terrell.constants import SPEED_OF_LIGHT_M_S
+from terrell.film import Look, load_scene, parse_scene
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "scene-format.md"
 BASE = Path("/scenes")
@@ -490,12 +490,18 @@ def test_round_trip(tmp_path):
 
 
 def test_degrees_round_trip_exactly():
+    """Scene.to_dict() writes angles that read back as exactly the radians parsed, and the degrees a
+    person wrote (90, 100, 0.1) as they were written."""
     rng = random.Random(1)
-    for _ in range(2000):
-        d = rng.uniform(-720, 720) if rng.random() < 0.8 else round(rng.uniform(-360, 360), rng.randrange(4))
-        r = math.radians(d)
-        assert math.radians(_deg(r)) == r
-    assert _deg(math.radians(90)) == 90.0 and _deg(math.radians(100)) == 100.0 and _deg(math.radians(0.1)) == 0.1
+    for _ in range(400):
+        yaw = rng.uniform(-720, 720) if rng.random() < 0.8 else round(rng.uniform(-360, 360), rng.randrange(4))
+        pitch = rng.uniform(-90, 90) if rng.random() < 0.8 else round(rng.uniform(-90, 90), rng.randrange(4))
+        roll = rng.uniform(-720, 720)
+        scene = parse(with_(camera={"look_deg": [yaw, pitch, roll]}))
+        written = scene.to_dict()["camera"]["look_deg"]
+        assert [math.radians(a) for a in written] == [scene.camera.look.yaw, scene.camera.look.pitch, scene.camera.look.roll]
+    for degrees in (90, 100, 0.1):
+        assert parse(with_(camera={"look_deg": [degrees, 0, 0]})).to_dict()["camera"]["look_deg"][0] == degrees
 
 
 def test_scene_hash_is_stable_and_sensitive(tmp_path):

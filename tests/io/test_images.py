@@ -6,7 +6,9 @@ made directly with OpenCV or the OpenEXR API, hand-made Radiance bytes, and publ
 
 from __future__ import annotations
 
+import contextlib
 import os
+import resource
 from pathlib import Path
 
 import cv2
@@ -518,22 +520,31 @@ def test_write_rejects_bad_quality(tmp_path, quality, error):
     assert files_in(tmp_path) == []
 
 
-def test_write_failing_midway_leaves_old_file_and_no_temporary(tmp_path, monkeypatch):
-    target = tmp_path / "out.png"
-    write_image(target, np.zeros((2, 2, 3), dtype=np.uint8))
+@contextlib.contextmanager
+def file_size_limit(nbytes: int):
+    """Files this process writes may not grow past ``nbytes``: writes beyond fail with EFBIG, as a full
+    disk fails them (Python ignores SIGXFSZ, so the process is not killed)."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+
+
+@pytest.mark.parametrize("suffix", [".png", ".exr"])
+def test_write_failing_midway_leaves_old_file_and_no_temporary(tmp_path, suffix):
+    target = tmp_path / f"out{suffix}"
+    write_image(target, np.zeros((2, 2, 3), dtype=np.float32 if suffix == ".exr" else np.uint8))
     before = target.read_bytes()
-
-    def failing_writer(temporary, final, pixels, quality):
-        # Write part of a file, then fail as a full disk would.
-        temporary.write_bytes(b"\x89PNG partial")
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setitem(images._WRITERS, ".png", failing_writer)
-    with pytest.raises(OutputError, match="no space left on device") as info:
-        write_image(target, np.ones((2, 2, 3), dtype=np.uint8))
-    assert_one_line_naming(info, target)
+    noise = np.random.default_rng(0).random((64, 64, 3))
+    image = noise.astype(np.float32) if suffix == ".exr" else (noise * 255).astype(np.uint8)
+    # The new file would need ~10 KB: the write stops part of the way, as on a full disk.
+    with file_size_limit(1000), pytest.raises(OutputError, match="too large") as info:
+        write_image(target, image)
+    assert str(target) in str(info.value) and "\n" not in str(info.value)
     assert target.read_bytes() == before
-    assert files_in(tmp_path) == ["out.png"]
+    assert files_in(tmp_path) == [target.name]
 
 
 def test_encoder_refusal_is_output_error(tmp_path, monkeypatch):

@@ -32,8 +32,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.physics.kinematics import (
-    SPEED_OF_LIGHT,
     HyperbolicMotion,
     KeyframedMotion,
     Motion,
@@ -95,8 +95,8 @@ def collinear_addition(b1, b2):
 
 
 def test_speed_of_light_is_the_si_value():
-    assert SPEED_OF_LIGHT == 299_792_458.0
-    assert UniformMotion(0.5).speed_of_light == SPEED_OF_LIGHT
+    assert SPEED_OF_LIGHT_M_S == 299_792_458.0
+    assert UniformMotion(0.5).speed_of_light == SPEED_OF_LIGHT_M_S
 
 
 @pytest.mark.parametrize(
@@ -134,9 +134,9 @@ def test_start_is_at_rest_at_the_origin():
 # --------------------------------------------------------------------------------------------------
 
 HYPERBOLIC_CASES = [
-    pytest.param(G0, SPEED_OF_LIGHT, id="1g-true-c"),
+    pytest.param(G0, SPEED_OF_LIGHT_M_S, id="1g-true-c"),
     pytest.param(1.0, SLOW_C, id="walking-c"),
-    pytest.param(1e9, SPEED_OF_LIGHT, id="violent"),
+    pytest.param(1e9, SPEED_OF_LIGHT_M_S, id="violent"),
 ]
 
 
@@ -168,7 +168,7 @@ def test_non_relativistic_limit_is_newtonian_to_rounding():
     """1 g with the true c: η ≤ 3e-6, where naive cosh η − 1 would lose everything but ~3 digits."""
     tau = np.geomspace(1e-3, 100.0, 200)
     s = HyperbolicMotion(G0).evaluate(tau)
-    eta = G0 * tau / SPEED_OF_LIGHT
+    eta = G0 * tau / SPEED_OF_LIGHT_M_S
     np.testing.assert_allclose(s.x_m, 0.5 * G0 * tau**2 * (1.0 + eta**2 / 12.0), rtol=8 * EPS)
     np.testing.assert_allclose(s.t_s, tau * (1.0 + eta**2 / 6.0), rtol=8 * EPS)
     np.testing.assert_allclose(s.beta, eta * (1.0 - eta**2 / 3.0), rtol=8 * EPS)
@@ -180,7 +180,7 @@ def test_slow_speed_of_light_makes_walking_relativistic():
     tau = 3.0
     fast = HyperbolicMotion(1.0).evaluate(tau)
     slow = HyperbolicMotion(1.0, speed_of_light=SLOW_C).evaluate(tau)
-    assert float(fast.beta) * SPEED_OF_LIGHT == pytest.approx(3.0, rel=1e-12)  # v = aτ
+    assert float(fast.beta) * SPEED_OF_LIGHT_M_S == pytest.approx(3.0, rel=1e-12)  # v = aτ
     assert float(slow.beta) == pytest.approx(math.tanh(1.0), rel=ROUNDING)  # η = 1
     assert float(slow.beta) * SLOW_C < 3.0  # never beyond c
 
@@ -189,7 +189,7 @@ def test_dimensionless_world_line_depends_only_on_rapidity():
     """x α/c² and t α/c are functions of η = ατ/c alone, whatever α and c."""
     eta = np.linspace(0.0, 5.0, 51)
     scaled = []
-    for alpha, c in [(1.0, SLOW_C), (G0, SPEED_OF_LIGHT), (123.0, 0.5)]:
+    for alpha, c in [(1.0, SLOW_C), (G0, SPEED_OF_LIGHT_M_S), (123.0, 0.5)]:
         s = HyperbolicMotion(alpha, speed_of_light=c).evaluate(eta * c / alpha)
         scaled.append((s.x_m * alpha / c**2, s.t_s * alpha / c))
     for x_scaled, t_scaled in scaled[1:]:
@@ -331,7 +331,7 @@ def test_uniform_motion(beta):
     s = UniformMotion(beta).evaluate(tau)
     gamma = 1.0 / math.sqrt(1.0 - beta) / math.sqrt(1.0 + beta)
     np.testing.assert_allclose(s.t_s, gamma * tau, rtol=ROUNDING)
-    np.testing.assert_allclose(np.diff(s.x_m), gamma * beta * SPEED_OF_LIGHT * np.diff(tau), rtol=ROUNDING)
+    np.testing.assert_allclose(np.diff(s.x_m), gamma * beta * SPEED_OF_LIGHT_M_S * np.diff(tau), rtol=ROUNDING)
     assert np.all(s.beta == beta)
     np.testing.assert_allclose(s.gamma, gamma, rtol=ROUNDING)
     np.testing.assert_allclose(s.rapidity, 0.5 * math.log1p(2 * beta / (1 - beta)), rtol=1e-12)
@@ -351,7 +351,7 @@ def test_walking_speed_with_slow_light():
 # --------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("c", [SLOW_C, SPEED_OF_LIGHT])
+@pytest.mark.parametrize("c", [SLOW_C, SPEED_OF_LIGHT_M_S])
 def test_single_segment_equals_hyperbolic_motion_with_cruise(c):
     beta, duration = 0.99, 10.0
     alpha = proper_acceleration_for(beta, duration, speed_of_light=c)
@@ -442,7 +442,7 @@ def test_keyframes_accept_arrays_and_are_stored_as_tuples():
 # --------------------------------------------------------------------------------------------------
 
 speeds = st.floats(0.0, 0.999999)
-light = st.floats(0.5, SPEED_OF_LIGHT)
+light = st.floats(0.5, SPEED_OF_LIGHT_M_S)
 
 
 @st.composite
@@ -616,4 +616,4 @@ def test_bad_input_names_the_parameter(call, error, name):
 def test_good_scalars_of_any_real_type_are_accepted():
     UniformMotion(np.float32(0.5), speed_of_light=np.int64(3))
     HyperbolicMotion(np.array(2.0), cruise_beta=Fraction(1, 2), speed_of_light=3)
-    assert proper_acceleration_for(np.float64(0.5), 2) == pytest.approx(SPEED_OF_LIGHT * math.atanh(0.5) / 2)
+    assert proper_acceleration_for(np.float64(0.5), 2) == pytest.approx(SPEED_OF_LIGHT_M_S * math.atanh(0.5) / 2)

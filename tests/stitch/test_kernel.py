@@ -13,7 +13,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import equirect_to_direction

@@ -286,7 +286,7 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
     np.testing.assert_allclose(read_image(out), expected, rtol=1e-6)
 
     with ViewerServer(rig_file) as server:
-        _name, shown = server._panoramas[next(reversed(server._panoramas))]
+        _ident, _name, shown = server.panorama()
         np.testing.assert_array_equal(shown.image, stitched)
 
     scene = tmp_path / "film.toml"

@@ -16,14 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["PLANCK_CONSTANT", "SPEED_OF_LIGHT", "BOLTZMANN_CONSTANT", "WIEN_CONSTANT_NM_K", "planck_radiance", "wien_peak_nm"]
+from terrell.constants import BOLTZMANN_CONSTANT_J_K, PLANCK_CONSTANT_J_S, SPEED_OF_LIGHT_M_S
 
-#: Planck constant h (J s), exact since the 2019 SI.
-PLANCK_CONSTANT = 6.62607015e-34
-#: Speed of light in vacuum c (m/s), exact.
-SPEED_OF_LIGHT = 299792458.0
-#: Boltzmann constant k_B (J/K), exact since the 2019 SI.
-BOLTZMANN_CONSTANT = 1.380649e-23
+__all__ = ["WIEN_CONSTANT_NM_K", "planck_radiance", "wien_peak_nm"]
+
 #: Wien's displacement constant b = hc / (k_B x), x the root of x = 5(1 − e⁻ˣ), in nm·K (2.897771955e6).
 WIEN_CONSTANT_NM_K = 2.897771955e6
 
@@ -45,10 +41,10 @@ def planck_radiance(wavelength_nm: ArrayLike, temperature_k: ArrayLike) -> NDArr
     if not (np.all(np.isfinite(temperature)) and np.all(temperature > 0.0)):
         raise ValueError("temperature_k must be finite and > 0 (K)")
     metres = wavelength * 1e-9
-    exponent = PLANCK_CONSTANT * SPEED_OF_LIGHT / (metres * BOLTZMANN_CONSTANT * temperature)
+    exponent = PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S / (metres * BOLTZMANN_CONSTANT_J_K * temperature)
     # expm1 keeps the Rayleigh–Jeans end accurate; past ~700 the exponential overflows to inf → 0.
     with np.errstate(over="ignore"):
-        radiance = 2.0 * PLANCK_CONSTANT * SPEED_OF_LIGHT**2 / metres**5 / np.expm1(exponent)
+        radiance = 2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2 / metres**5 / np.expm1(exponent)
     return radiance * 1e-9
 
 

@@ -32,6 +32,8 @@ from importlib import resources
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.constants import CMF_RANGE_NM
+
 __all__ = ["cmf_table", "cmf", "cumulative_cmf", "spectrum_to_xyz", "check_increasing"]
 
 #: The package-data file holding the table, inside ``terrell/colour/data``.
@@ -39,8 +41,7 @@ _TABLE_FILE = "cie1931_2deg_1nm.csv"
 #: Its CSV header row, after the ``#`` provenance lines.
 _HEADER_ROW = "wavelength_nm,x_bar,y_bar,z_bar"
 #: First and last tabulated wavelengths (nm); the step is 1 nm.
-_FIRST_NM = 360
-_LAST_NM = 830
+_FIRST_NM, _LAST_NM = (int(nm) for nm in CMF_RANGE_NM)
 _SAMPLES = _LAST_NM - _FIRST_NM + 1
 
 

@@ -25,6 +25,7 @@ import math
 
 import numba
 
+from terrell.constants import CMF_RANGE_NM, REC709_LUMA
 from terrell.jit import INLINE
 
 __all__ = [
@@ -42,11 +43,10 @@ __all__ = [
 COLOUR_CODES = {"none": 0, "dominant-wavelength": 1, "matrix": 2, "chroma-table": 3}
 
 #: First and last wavelengths of the 1 nm CMF table (nm).
-_FIRST_NM = 360.0
-_LAST_NM = 830.0
+_FIRST_NM, _LAST_NM = CMF_RANGE_NM
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
-_LUMA_R, _LUMA_G, _LUMA_B = 0.2126, 0.7152, 0.0722
+_LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 
 
 

@@ -42,6 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import cmf
 from terrell.colour.dominant_wavelength import decompose
 from terrell.colour.equal_energy import LINEAR_SRGB_TO_XYZ_E, SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
+from terrell.constants import CMF_RANGE_NM
 
 __all__ = [
     "LinearModel",
@@ -57,7 +58,7 @@ LinearModel = Literal["primaries", "gaussian", "fourier"]
 LINEAR_MODELS: tuple[str, ...] = get_args(LinearModel)
 
 #: Support of the Fourier basis (nm): the CMF table's visible window.
-FOURIER_BAND_NM = (360.0, 830.0)
+FOURIER_BAND_NM = CMF_RANGE_NM
 
 #: Gauss–Legendre nodes per piece of the integration: with pieces ≤ 1 nm and smooth integrands
 #: (Gaussians ≥ 10 nm wide, one Fourier period over 470 nm, linear hats) 4 nodes (exact for degree 7)
@@ -159,7 +160,7 @@ def _quadrature(doppler: NDArray[np.float64], breaks_rest_nm: ArrayLike) -> tupl
     nodes and at the shifted rest-frame break points D·λ_b. Shapes (n_D, P)."""
     nodes, gauss_weights = np.polynomial.legendre.leggauss(_GAUSS_NODES)
     breaks = np.asarray(breaks_rest_nm, dtype=np.float64)
-    grid = np.arange(360.0, 831.0)
+    grid = np.arange(CMF_RANGE_NM[0], CMF_RANGE_NM[1] + 1.0)
     edges = np.concatenate(
         [np.broadcast_to(grid, (doppler.size, grid.size)), np.clip(doppler[:, np.newaxis] * breaks, 360.0, 830.0)], axis=1
     )

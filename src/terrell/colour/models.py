@@ -35,6 +35,7 @@ from terrell.colour.sigmoid import node_shift_table, sigmoid_blend_rgb_exact
 from terrell.jit import INLINE
 
 __all__ = [
+    "MATRIX_LOG_STEP",
     "Spectrum",
     "SPECTRA",
     "DOPPLER_TABLE_RANGE",
@@ -55,7 +56,7 @@ DOPPLER_TABLE_RANGE = (1.0 / 1024.0, 1024.0)
 
 #: ln D step of the matrix tables: 1/4096 of ln 1024 (a 1 nm shift at 600 nm, the CMF table's step).
 #: With 4× this step line spectra crossing a CMF kink were off by ΔE2000 ≈ 30 (measured).
-_MATRIX_LOG_STEP = math.log(1024.0) / 4096
+MATRIX_LOG_STEP = math.log(1024.0) / 4096
 #: ln D step of the sigmoid's (chromaticity, ln D) table (a 8 nm shift at 600 nm): its spectra are
 #: smooth; twice this step gave ΔE2000 up to 0.8 against the exact path, this one 0.23 (measured), and
 #: the table of a β = 0.9 view is 3·32·32·222 colours (15 MiB, built in ~2 s on 2 cores).
@@ -184,7 +185,7 @@ class ColourShift:
         if matrices is not None:
             self.code = kernels.COLOUR_CODES["matrix"]
             self.matrices = np.ascontiguousarray(matrices, dtype=np.float64)
-            self.table_params = np.array([log_start, 1.0 / _MATRIX_LOG_STEP])
+            self.table_params = np.array([log_start, 1.0 / MATRIX_LOG_STEP])
             return
         if spectrum is None:
             self.code = kernels.COLOUR_CODES["none"]
@@ -200,10 +201,10 @@ class ColourShift:
             self.chroma = _sigmoid_table(first, last)
             self.table_params = np.array([first * _CHROMA_LOG_STEP, 1.0 / _CHROMA_LOG_STEP])
             return
-        first, last = log_grid(doppler_min, doppler_max, _MATRIX_LOG_STEP)
+        first, last = log_grid(doppler_min, doppler_max, MATRIX_LOG_STEP)
         self.code = kernels.COLOUR_CODES["matrix"]
         self.matrices = _matrix_table(spectrum, first, last)
-        self.table_params = np.array([first * _MATRIX_LOG_STEP, 1.0 / _MATRIX_LOG_STEP])
+        self.table_params = np.array([first * MATRIX_LOG_STEP, 1.0 / MATRIX_LOG_STEP])
 
     def arguments(self) -> tuple:
         """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop.
@@ -216,7 +217,7 @@ class ColourShift:
         return self.code, dominant, _readonly(self.matrices), _readonly(self.chroma), _readonly(self.table_params)
 
 
-def log_grid(doppler_min: float, doppler_max: float, step: float = _MATRIX_LOG_STEP) -> tuple[int, int]:
+def log_grid(doppler_min: float, doppler_max: float, step: float = MATRIX_LOG_STEP) -> tuple[int, int]:
     """Indices (first, last) of the global ln D grid (nodes k·step) that cover [doppler_min, doppler_max],
     clipped to :data:`DOPPLER_TABLE_RANGE`, with at least two nodes."""
     limit = round(_LOG_LIMIT / step)
@@ -259,7 +260,7 @@ def _dominant_tables(band: tuple[float, float]) -> tuple:
 
 @functools.lru_cache(maxsize=16)
 def _matrix_table(model: str, first: int, last: int) -> NDArray[np.float64]:
-    doppler = np.exp(np.arange(first, last + 1) * _MATRIX_LOG_STEP)
+    doppler = np.exp(np.arange(first, last + 1) * MATRIX_LOG_STEP)
     table = np.ascontiguousarray(linear_models.shift_matrix_exact(model, doppler))
     table.flags.writeable = False
     return table

@@ -5,13 +5,12 @@
 """
 
 from terrell.film.scene import (
-    SPEED_OF_LIGHT_M_S,
     Camera,
     Colour,
     Direction,
     Film,
     Look,
-    Motion,
+    MotionSettings,
     Output,
     Scene,
     Source,
@@ -20,13 +19,12 @@ from terrell.film.scene import (
 )
 
 __all__ = [
-    "SPEED_OF_LIGHT_M_S",
     "Camera",
     "Colour",
     "Direction",
     "Film",
     "Look",
-    "Motion",
+    "MotionSettings",
     "Output",
     "Scene",
     "Source",

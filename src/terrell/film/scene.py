@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from terrell.constants import CMF_RANGE_NM, SPEED_OF_LIGHT_M_S
 from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM
 from terrell.errors import InputError
 from terrell.projections.camera import FISHEYE_MODELS, PROJECTIONS
@@ -44,14 +45,13 @@ from terrell.render import AUTO_EXPOSURES, EFFECTS, SAMPLINGS, SPECTRA, TONEMAPS
 from terrell.render.renderer import MAX_EXPOSURE_EV, MAX_OUTPUT_SIDE
 
 __all__ = [
-    "SPEED_OF_LIGHT_M_S",
     "SCENE_FORMAT_VERSION",
     "Camera",
     "Colour",
     "Direction",
     "Film",
     "Look",
-    "Motion",
+    "MotionSettings",
     "Output",
     "Scene",
     "Source",
@@ -60,7 +60,6 @@ __all__ = [
 ]
 
 #: The speed of light in vacuum (m/s, exact): the default of ``[motion] speed_of_light_m_s``.
-SPEED_OF_LIGHT_M_S = 299_792_458.0
 #: Part of :meth:`Scene.scene_hash`: bump it when the meaning of a scene changes, so old sidecars
 #: no longer match.
 SCENE_FORMAT_VERSION = 1
@@ -151,7 +150,7 @@ class Source:
 
 
 @dataclass(frozen=True)
-class Motion:
+class MotionSettings:
     """The observer's speed over its proper time τ (the numbers for ``terrell.physics.kinematics``).
 
     ``kind`` ``"uniform"``: ``beta``. ``"accelerate"``: constant ``proper_acceleration_m_s2`` from
@@ -265,7 +264,7 @@ class Scene:
     """A validated film scene (see :func:`load_scene`)."""
 
     source: Source
-    motion: Motion
+    motion: MotionSettings
     direction: Direction
     camera: Camera
     colour: Colour
@@ -410,7 +409,7 @@ def _parse_source(r: _Reader, base: Path) -> Source:
     return Source(kind, path, first, last, recorded_fps, speed, csv_path, positions, select)
 
 
-def _parse_motion(r: _Reader) -> Motion:
+def _parse_motion(r: _Reader) -> MotionSettings:
     kind = r.choice("kind", MOTION_KINDS)
     c = r.number("speed_of_light_m_s", 0.0, math.inf, lo_open=True, unit=" m/s", default=SPEED_OF_LIGHT_M_S)
     if kind == "uniform":
@@ -418,13 +417,13 @@ def _parse_motion(r: _Reader) -> Motion:
         r.unused(("tau_s",), 'is only for kind = "keyframes"')
         beta = r.number("beta", 0.0, 1.0, hi_open=True, what="a speed β (units of c)")
         r.finish()
-        return Motion("uniform", c, beta=beta)
+        return MotionSettings("uniform", c, beta=beta)
     if kind == "keyframes":
         r.unused(("proper_acceleration_m_s2", "reach_beta", "in_proper_time_s", "cruise_beta"), 'is only for kind = "accelerate"')
         tau = _keyframe_times(r, "tau_s")
         betas = r.number_list("beta", len(tau), 0.0, 1.0, hi_open=True, what="speeds β (units of c)", count_why="one per tau_s")
         r.finish()
-        return Motion("keyframes", c, tau_s=tau, betas=betas)
+        return MotionSettings("keyframes", c, tau_s=tau, betas=betas)
 
     r.unused(("beta",), 'is only for kind = "uniform" or "keyframes" (use cruise_beta or reach_beta)')
     r.unused(("tau_s",), 'is only for kind = "keyframes"')
@@ -453,7 +452,7 @@ def _parse_motion(r: _Reader) -> Motion:
         what = "a speed β (units of c)" + ("" if reach is None else " ≥ reach_beta")
         cruise = r.number("cruise_beta", low, 1.0, lo_open=reach is None, hi_open=True, what=what)
     r.finish()
-    return Motion("accelerate", c, proper_acceleration_m_s2=alpha, cruise_beta=cruise)
+    return MotionSettings("accelerate", c, proper_acceleration_m_s2=alpha, cruise_beta=cruise)
 
 
 def _parse_direction(r: _Reader, source: Source) -> Direction:
@@ -738,8 +737,8 @@ class _Reader:
         values = self._list(key, expected, default, 2)
         if values is default and key not in self.mapping:
             return tuple(default)
-        low = self._check_number(key, values[0], 0.0, 360.0, True, False, expected, _show(values))
-        high = self._check_number(key, values[1], 830.0, math.inf, False, True, expected, _show(values))
+        low = self._check_number(key, values[0], 0.0, CMF_RANGE_NM[0], True, False, expected, _show(values))
+        high = self._check_number(key, values[1], CMF_RANGE_NM[1], math.inf, False, True, expected, _show(values))
         return low, high
 
 

@@ -15,7 +15,6 @@ from terrell.physics.boost import (
     speed_from_rapidity,
 )
 from terrell.physics.kinematics import (
-    SPEED_OF_LIGHT,
     HyperbolicMotion,
     KeyframedMotion,
     Motion,
@@ -26,7 +25,6 @@ from terrell.physics.kinematics import (
 )
 
 __all__ = [
-    "SPEED_OF_LIGHT",
     "HyperbolicMotion",
     "KeyframedMotion",
     "Motion",

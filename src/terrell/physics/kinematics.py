@@ -27,7 +27,7 @@ true speed of light). Hyperbolic motion from rest (Rindler §3.8) is the special
 whose world line is the hyperbola (x + c²/α)² − (ct)² = (c²/α)².
 
 The speed of light is a parameter of every motion (``speed_of_light``, m/s, default
-:data:`SPEED_OF_LIGHT`): a small value, say 3 m/s, makes walking-speed footage relativistic, the
+:data:`terrell.constants.SPEED_OF_LIGHT_M_S`): a small value, say 3 m/s, makes walking-speed footage relativistic, the
 "slower speed of light" idea of docs/design.md §5.
 
 Range: rapidities beyond ~710 overflow float64 (γ = cosh η > 1.8e308) and give γ, t, x = inf; β then
@@ -48,10 +48,12 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.constants import SPEED_OF_LIGHT_M_S
+
 __all__ = [
-    "SPEED_OF_LIGHT",
     "HyperbolicMotion",
     "KeyframedMotion",
     "Motion",
@@ -60,10 +62,6 @@ __all__ = [
     "frame_times",
     "proper_acceleration_for",
 ]
-
-#: Speed of light in vacuum, m/s (exact, SI definition of the metre).
-SPEED_OF_LIGHT = 299_792_458.0
-
 
 @dataclass(frozen=True, eq=False)
 class State:
@@ -125,11 +123,11 @@ class UniformMotion:
     beta : float
         Speed β = v/c in [0, 1). The state reports this β exactly.
     speed_of_light : float, optional
-        c in m/s, positive and finite; default :data:`SPEED_OF_LIGHT`.
+        c in m/s, positive and finite; default :data:`terrell.constants.SPEED_OF_LIGHT_M_S`.
     """
 
     beta: float
-    speed_of_light: float = SPEED_OF_LIGHT
+    speed_of_light: float = SPEED_OF_LIGHT_M_S
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "beta", _as_speed_scalar(self.beta, "beta"))
@@ -179,12 +177,12 @@ class HyperbolicMotion:
     cruise_beta : float or None, optional
         Final cruise speed β_c in [0, 1), or None (default) to accelerate for ever.
     speed_of_light : float, optional
-        c in m/s, positive and finite; default :data:`SPEED_OF_LIGHT`.
+        c in m/s, positive and finite; default :data:`terrell.constants.SPEED_OF_LIGHT_M_S`.
     """
 
     proper_acceleration_m_s2: float
     cruise_beta: float | None = None
-    speed_of_light: float = SPEED_OF_LIGHT
+    speed_of_light: float = SPEED_OF_LIGHT_M_S
 
     def __post_init__(self) -> None:
         alpha = _as_real_scalar(self.proper_acceleration_m_s2, "proper_acceleration_m_s2")
@@ -250,7 +248,7 @@ class KeyframedMotion:
     beta : sequence of float
         Speeds β at the keyframes, each in [0, 1), as many as ``tau_s``.
     speed_of_light : float, optional
-        c in m/s, positive and finite; default :data:`SPEED_OF_LIGHT`.
+        c in m/s, positive and finite; default :data:`terrell.constants.SPEED_OF_LIGHT_M_S`.
 
     Notes
     -----
@@ -259,7 +257,7 @@ class KeyframedMotion:
 
     tau_s: tuple[float, ...]
     beta: tuple[float, ...]
-    speed_of_light: float = SPEED_OF_LIGHT
+    speed_of_light: float = SPEED_OF_LIGHT_M_S
 
     def __post_init__(self) -> None:
         times = _as_real_vector(self.tau_s, "tau_s")
@@ -312,7 +310,7 @@ class KeyframedMotion:
         return _evaluate_piecewise(tau, knots_tau, knots_eta, slopes, self.speed_of_light)
 
 
-def proper_acceleration_for(beta_final: float, tau_s: float, speed_of_light: float = SPEED_OF_LIGHT) -> float:
+def proper_acceleration_for(beta_final: float, tau_s: float, speed_of_light: float = SPEED_OF_LIGHT_M_S) -> float:
     """Proper acceleration that takes a camera from rest to ``beta_final`` in proper time ``tau_s``.
 
     α = c·artanh(β)/τ, e.g. β = 0.99 in 10 s: α ≈ 7.9e7 m/s² (with the true c).
@@ -324,7 +322,7 @@ def proper_acceleration_for(beta_final: float, tau_s: float, speed_of_light: flo
     tau_s : float
         Proper time to reach it, s, positive and finite.
     speed_of_light : float, optional
-        c in m/s, positive and finite; default :data:`SPEED_OF_LIGHT`.
+        c in m/s, positive and finite; default :data:`terrell.constants.SPEED_OF_LIGHT_M_S`.
 
     Returns
     -------

@@ -24,6 +24,7 @@ import numba
 from terrell.colour.kernels import gamut_map_scalar
 from terrell.colour.models import shift_colour_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
+from terrell.constants import REC709_LUMA
 from terrell.jit import INTERNAL
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
@@ -41,7 +42,7 @@ __all__ = ["render_kernel", "render_colour_kernel", "tile_count", "encode_kernel
 TONEMAP_CODES = {"clip": 0, "reinhard": 1, "aces": 2}
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
-_LUMA_R, _LUMA_G, _LUMA_B = 0.2126, 0.7152, 0.0722
+_LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 
 #: Lower bound of cos(latitude) in the equirect Jacobian: keeps the longitude derivative finite at
 #: the exact pole, where the footprint covers whole rows anyway.

@@ -30,9 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM, check_band
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
-from terrell.colour.models import _MATRIX_LOG_STEP as _BAND_LOG_STEP
+from terrell.colour.models import MATRIX_LOG_STEP, SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
 from terrell.colour.transfer import srgb8_tables
+from terrell.constants import REC709_LUMA
 from terrell.physics.boost import _as_beta
 from terrell.projections.camera import FisheyeModel, Projection, camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
@@ -259,7 +259,7 @@ def auto_exposure_ev(
         w, h = max(1, round(_AUTO_EXPOSURE_PREVIEW * aspect)), _AUTO_EXPOSURE_PREVIEW
     preview = np.empty((h, w, 3), dtype=np.float32)
     view.run(preview, None, 1.0, 0, override_supersample=1)
-    luminance = preview.astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+    luminance = preview.astype(np.float64) @ np.array(REC709_LUMA)
     _, valid = view.valid_mask(w, h)
     values = luminance[valid]
     if values.size == 0 or not np.any(values > 0.0):
@@ -388,18 +388,18 @@ _EMPTY_SRGB = np.empty((0, 0, 3), dtype=np.uint8)
 
 def _band_shifts(wavelengths_nm, doppler_min, doppler_max) -> list[ColourShift]:
     """Per group of three bands, the colour stage with its 3×3 blocks of M(D) over the view's D range."""
-    first, last = log_grid(doppler_min, doppler_max, _BAND_LOG_STEP)
+    first, last = log_grid(doppler_min, doppler_max, MATRIX_LOG_STEP)
     if doppler_min == doppler_max == 1.0:
         first, last = 0, 1  # no shift: M(1) at both nodes
         doppler = np.ones(2)
     else:
-        doppler = np.exp(np.arange(first, last + 1) * _BAND_LOG_STEP)
+        doppler = np.exp(np.arange(first, last + 1) * MATRIX_LOG_STEP)
     matrices = band_matrix_exact(wavelengths_nm, doppler)
     shifts = []
     for start in range(0, matrices.shape[2], 3):
         block = np.zeros((doppler.size, 3, 3))
         block[:, :, : min(3, matrices.shape[2] - start)] = matrices[:, :, start : start + 3]
-        shifts.append(ColourShift(None, matrices=block, log_start=first * _BAND_LOG_STEP))
+        shifts.append(ColourShift(None, matrices=block, log_start=first * MATRIX_LOG_STEP))
     return shifts
 
 

@@ -7,7 +7,7 @@
 :func:`cube_faces_to_equirect` resamples a cube map, six 90° cameras (:mod:`terrell.stitch.cube`).
 """
 
-from terrell.stitch.blend import camera_gains, estimate_exposure_gains, read_rig_images, stitch_equirect
+from terrell.stitch.blend import camera_gains, read_rig_images, stitch_equirect
 from terrell.stitch.calibrate import calibrate
 from terrell.stitch.cube import cube_faces_to_equirect
 from terrell.stitch.rig import Rig, RigCamera, StitchSettings, auto_height, load_rig, write_rig
@@ -20,7 +20,6 @@ __all__ = [
     "calibrate",
     "camera_gains",
     "cube_faces_to_equirect",
-    "estimate_exposure_gains",
     "load_rig",
     "read_rig_images",
     "stitch_equirect",

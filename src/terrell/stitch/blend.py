@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut
+from terrell.constants import REC709_LUMA
 from terrell.errors import InputError
 from terrell.io.images import read_image
 from terrell.io.video import VideoFrameReader
@@ -52,10 +53,10 @@ from terrell.sampling.mipmap import MipPyramid
 from terrell.stitch.kernel import stitch_rows
 from terrell.stitch.rig import Rig, RigCamera, auto_height
 
-__all__ = ["stitch_equirect", "estimate_exposure_gains", "camera_gains", "read_rig_images", "decode_video_frame"]
+__all__ = ["stitch_equirect", "camera_gains", "read_rig_images", "decode_video_frame"]
 
 #: Rec.709 luminance weights.
-_LUMA = np.array([0.2126, 0.7152, 0.0722], dtype=np.float64)
+_LUMA = np.array(REC709_LUMA, dtype=np.float64)
 
 #: Height of the panorama on which exposure gains are estimated, and the weight of the prior.
 _GAIN_HEIGHT = 128
@@ -135,18 +136,6 @@ def camera_gains(
     return _camera_gains(rig, _prepare(rig, _check_images(rig, images)), exposure_compensation, feather)
 
 
-def estimate_exposure_gains(
-    rig: Rig, images: Sequence[NDArray[np.float32]], gains: NDArray[np.float64], *, feather: bool = True
-) -> NDArray[np.float64]:
-    """Relative gains (multipliers, geometric mean pulled to 1) that match the cameras in their overlaps.
-
-    ``gains`` are the gains already applied (2^(−EV)). For each overlapping pair (i, j), with Lᵢⱼ the
-    log2 mean luminance of camera i over the overlap (solid-angle weighted), the log gains a minimise
-    Σ Nᵢⱼ (aᵢ + Lᵢⱼ − aⱼ − Lⱼᵢ)² + λ Σ aᵢ², Nᵢⱼ the overlap's share of the sphere.
-    """
-    return _estimate_gains(_prepare(rig, _check_images(rig, images)), np.asarray(gains, dtype=np.float64), feather)
-
-
 def read_rig_images(rig: Rig, frame: int = 0) -> list[NDArray[np.float32]]:
     """The rig's images in linear light: the files of a still rig, or frame ``frame`` (+ each camera's
     ``frame_offset``) of a video rig.
@@ -210,7 +199,12 @@ def _camera_gains(rig: Rig, prepared: "_Prepared", compensate: bool, feather: bo
 
 
 def _estimate_gains(prepared: "_Prepared", gains: NDArray[np.float64], feather: bool) -> NDArray[np.float64]:
-    """:func:`estimate_exposure_gains` on prepared pyramids."""
+    """Relative gains (multipliers, geometric mean pulled to 1) that match the cameras in their overlaps.
+
+    ``gains`` are the gains already applied (2^(−EV)). For each overlapping pair (i, j), with Lᵢⱼ the
+    log2 mean luminance of camera i over the overlap (solid-angle weighted), the log gains a minimise
+    Σ Nᵢⱼ (aᵢ + Lᵢⱼ − aⱼ − Lⱼᵢ)² + λ Σ aᵢ², Nᵢⱼ the overlap's share of the sphere.
+    """
     n = prepared.rotations.shape[0]
     height = _GAIN_HEIGHT
     y = np.arange(height) + 0.5
