@@ -20,7 +20,7 @@ from terrell.physics import (
     rest_direction,
     speed_from_rapidity,
 )
-from terrell.render import auto_exposure_ev, encode_srgb, observer_velocity, render
+from terrell.render import View, auto_exposure_ev, encode_srgb, observer_velocity, render, render_view
 from terrell.colour.models import doppler_shift_rgb
 from terrell.sampling import Panorama, SpectralPanorama, blackbody_panorama
 from terrell.sources import bundled_panorama_path, load_panorama
@@ -31,6 +31,7 @@ __version__ = _version("terrell")
 __all__ = [
     "Panorama",
     "SpectralPanorama",
+    "View",
     "auto_exposure_ev",
     "blackbody_panorama",
     "bundled_panorama_path",
@@ -44,6 +45,7 @@ __all__ = [
     "observer_velocity",
     "rapidity",
     "render",
+    "render_view",
     "rest_direction",
     "speed_from_rapidity",
 ]

@@ -16,6 +16,7 @@ import pytest
 
 import terrell
 from terrell.cli.main import main
+from terrell.io.images import read_image
 from terrell.film import load_scene
 from terrell.film import movie as movie_module
 from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
@@ -106,7 +107,7 @@ def test_a_killed_run_resumes_to_byte_identical_frames(tmp_path, monkeypatch):
 
     renderer = movie_module  # the film renders through the name it imported
 
-    real_render = renderer.render
+    real_render = renderer.render_view
     calls = []
 
     def dying_render(*args, **kwargs):
@@ -115,16 +116,16 @@ def test_a_killed_run_resumes_to_byte_identical_frames(tmp_path, monkeypatch):
         calls.append(1)
         return real_render(*args, **kwargs)
 
-    monkeypatch.setattr(renderer, "render", dying_render)
+    monkeypatch.setattr(renderer, "render_view", dying_render)
     with pytest.raises(KeyboardInterrupt):
         render_movie(scene, progress=_Sink())
-    monkeypatch.setattr(renderer, "render", real_render)
+    monkeypatch.setattr(renderer, "render_view", real_render)
     written = sorted(p.name for p in (resumed_dir / "frames").glob("f-*.png"))
     assert written == ["f-000.png", "f-001.png"]  # nothing half-written
     assert not [p for p in (resumed_dir / "frames").iterdir() if p.name.startswith(".") and p.suffix == ".png"]
 
     counted = []
-    monkeypatch.setattr(renderer, "render", lambda *a, **k: counted.append(1) or real_render(*a, **k))
+    monkeypatch.setattr(renderer, "render_view", lambda *a, **k: counted.append(1) or real_render(*a, **k))
     render_movie(scene, progress=_Sink())
     assert len(counted) == 2  # only the missing frames
     for k in range(4):
@@ -136,9 +137,9 @@ def test_a_changed_scene_renders_again(tmp_path, monkeypatch):
     render_movie(_scene(tmp_path), progress=_Sink())
     renderer = movie_module  # the film renders through the name it imported
 
-    real_render = renderer.render
+    real_render = renderer.render_view
     counted = []
-    monkeypatch.setattr(renderer, "render", lambda *a, **k: counted.append(1) or real_render(*a, **k))
+    monkeypatch.setattr(renderer, "render_view", lambda *a, **k: counted.append(1) or real_render(*a, **k))
     render_movie(_scene(tmp_path, extra_colour='tonemap = "aces"'), progress=_Sink())
     assert len(counted) == 4
 
@@ -180,19 +181,26 @@ def test_preview_renders_small_into_its_own_output(tmp_path):
     assert image.shape[1] <= SIZE[0] // 2
 
 
-def test_automatic_exposure_is_smoothed_in_proper_time(tmp_path):
-    path = _scene(tmp_path, film="duration_s = 1.0\nfps = 4")
+def test_automatic_exposure_is_smoothed_in_proper_time(tmp_path, summit):
+    """Each frame's EV follows the EV measured for its view (terrell.auto_exposure_ev) exponentially,
+    with the time constant in proper time: EV_k = EV_{k−1} + (measured_k − EV_{k−1})·(1 − e^{−Δτ/T}).
+    Read back from linear EXR frames, which are 2^EV times the unexposed render of the same view."""
+    path = _scene(tmp_path, output="frames/f-%03d.exr", film="duration_s = 1.0\nfps = 4")
     path.write_text(path.read_text().replace("exposure_ev = -1.0", 'exposure_ev = "auto"\nexposure_smoothing_s = 0.5'))
     scene = load_scene(path)
-    # A measured EV that jumps from 0 to 4 after the first frame: the film's EV follows it
-    # exponentially with the time constant in proper time (0.5 s; frames 0.25 s apart).
-    measured = iter([0.0, 4.0, 4.0, 4.0])
-    exposures = movie_module._exposures(scene, plan_frames(scene), None, {"size": SIZE}, lambda *a, **k: next(measured))
-    weight = 1 - math.exp(-0.25 / 0.5)
-    expected = [0.0]
-    for value in (4.0, 4.0, 4.0):
-        expected.append(expected[-1] + (value - expected[-1]) * weight)
-    np.testing.assert_allclose(exposures, expected, rtol=1e-14)
+    render_movie(scene, progress=_Sink())
+    weight = 1 - math.exp(-0.25 / 0.5)  # frames 1/fps = 0.25 s of proper time apart
+    expected = []
+    for plan in plan_frames(scene):
+        view = terrell.View(beta=tuple(plan.velocity), look_deg=plan.look_deg, effects="full")
+        measured = terrell.auto_exposure_ev(summit, view, aspect=SIZE[0] / SIZE[1])
+        expected.append(measured if not expected else expected[-1] + (measured - expected[-1]) * weight)
+        unexposed = terrell.render_view(summit, view, size=SIZE, encoding="linear").astype(np.float64)
+        frame = read_image(tmp_path / "frames" / f"f-{plan.index:03d}.exr").astype(np.float64)
+        lit = unexposed > 1e-3
+        # 2^EV scales every pixel alike (float32 storage: a few ulps).
+        np.testing.assert_allclose(frame[lit] / unexposed[lit], 2.0 ** expected[-1], rtol=1e-5)
+    assert expected[1] != expected[0]  # the view changed enough to show the smoothing
 
 
 @pytest.mark.parametrize("yaw, pitch, roll", [(0, 0, 0), (30, 10, 0), (-120, 45, 20), (179, -80, -170), (90, 0, 90)])

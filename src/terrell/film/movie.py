@@ -30,6 +30,7 @@ References
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -51,7 +52,7 @@ from terrell.io.images import write_image
 from terrell.io.video import Mp4Writer
 from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
-from terrell.render.renderer import auto_exposure_ev, encode_srgb, render
+from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
 from terrell.sources import load_panorama
 
 __all__ = ["FramePlan", "plan_frames", "render_movie", "SIDECAR_COLUMNS", "PREVIEW_SCALE"]
@@ -161,20 +162,19 @@ def render_movie(
     # The renderer's own loader: a spectral EXR becomes a SpectralPanorama, anything else a Panorama.
     panorama = None if recording else load_panorama(scene.source.path)
 
-    common = dict(
+    # The scene's view; each frame replaces the motion and the look (dataclasses.replace).
+    optional = {"fisheye_model": scene.camera.fisheye_model, "band_nm": scene.colour.band_nm}
+    scene_view = View(
         projection=scene.camera.projection,
         fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else 90.0,
-        size=(width, height),
         effects=scene.colour.effects,
         spectrum=scene.colour.spectrum or "dominant-wavelength",
         sampling=scene.camera.sampling,
         supersample=1 if preview else scene.camera.supersample,
+        **{name: value for name, value in optional.items() if value},
     )
-    if scene.camera.fisheye_model:
-        common["fisheye_model"] = scene.camera.fisheye_model
-    if scene.colour.band_nm:
-        common["band_nm"] = scene.colour.band_nm
-    exposures = _exposures(scene, plans, panorama, common, auto_exposure_ev, recording)
+    size = (width, height)
+    exposures = _exposures(scene, plans, panorama, scene_view, size, auto_exposure_ev, recording)
 
     # Frames go to their final place (a sequence) or to a lossless cache beside the MP4.
     frames_dir, pattern = _frame_location(fmt, target)
@@ -188,14 +188,14 @@ def render_movie(
         path = Path(str(pattern) % plan.index)
         if plan.index in done and path.is_file():
             continue
-        frame_kwargs = dict(beta=plan.velocity, look_deg=plan.look_deg, **common)
+        view = _frame_view(scene_view, plan)
         tonemap = scene.colour.tonemap or "clip"
         if recording is not None and plan.source[2] > 0.0:
             # Blend of the two recordings around the camera, in linear light, then the exposure
             # and tone map of a single frame.
             i, j, w = plan.source
-            first = render(recording.panorama(i), encoding="linear", **frame_kwargs)
-            second = render(recording.panorama(j), encoding="linear", **frame_kwargs)
+            first = render_view(recording.panorama(i), view, size=size, encoding="linear")
+            second = render_view(recording.panorama(j), view, size=size, encoding="linear")
             mixed = np.ascontiguousarray((1.0 - w) * first + w * second, dtype=np.float32)
             if encoding == "linear":
                 image = mixed * np.float32(2.0 ** exposures[plan.index])
@@ -203,7 +203,7 @@ def render_movie(
                 image = encode_srgb(mixed, exposure_ev=exposures[plan.index], tonemap=tonemap)
         else:
             source = recording.panorama(plan.source[0]) if recording is not None else panorama
-            image = render(source, exposure_ev=exposures[plan.index], tonemap=tonemap, encoding=encoding, **frame_kwargs)
+            image = render_view(source, view, size=size, exposure_ev=exposures[plan.index], tonemap=tonemap, encoding=encoding)
         _write_frame(path, image)
         done.add(plan.index)
         _save_state(frames_dir, key, done)
@@ -245,19 +245,21 @@ def _angles_deg(rotation: np.ndarray) -> tuple[float, float, float]:
     return tuple(math.degrees(a) for a in orientation_angles(rotation))  # type: ignore[return-value]
 
 
-def _exposures(scene, plans, panorama, common, auto_exposure_ev, recording=None) -> list[float]:
+def _frame_view(scene_view: View, plan: FramePlan) -> View:
+    """The scene's view with a frame's velocity (a 3-vector) and look."""
+    return dataclasses.replace(scene_view, beta=tuple(plan.velocity), heading_deg=None, look_deg=plan.look_deg)
+
+
+def _exposures(scene, plans, panorama, scene_view, size, auto_exposure_ev, recording=None) -> list[float]:
     """Each frame's EV: fixed, or measured per frame and smoothed exponentially in proper time."""
     colour = scene.colour
     if colour.exposure_ev != "auto":
         return [float(colour.exposure_ev)] * len(plans)
-    width, height = common["size"]
-    view = {k: v for k, v in common.items() if k in ("projection", "fov_deg", "effects", "spectrum", "fisheye_model", "band_nm")}
+    width, height = size
     smoothed: list[float] = []
     for plan in plans:
         seen = recording.panorama(plan.source[0]) if recording is not None else panorama
-        measured = auto_exposure_ev(
-            seen, beta=plan.velocity, look_deg=plan.look_deg, aspect=width / height, method=colour.auto_exposure, **view
-        )
+        measured = auto_exposure_ev(seen, _frame_view(scene_view, plan), aspect=width / height, method=colour.auto_exposure)
         if not smoothed or not colour.exposure_smoothing_s:
             smoothed.append(measured)
             continue

@@ -11,10 +11,12 @@ from terrell.render.renderer import (
     Sampling,
     Spectrum,
     Tonemap,
+    View,
     auto_exposure_ev,
     encode_srgb,
     observer_velocity,
     render,
+    render_view,
 )
 
 __all__ = [
@@ -28,8 +30,10 @@ __all__ = [
     "Sampling",
     "Spectrum",
     "Tonemap",
+    "View",
     "auto_exposure_ev",
     "encode_srgb",
     "observer_velocity",
     "render",
+    "render_view",
 ]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
@@ -62,10 +63,12 @@ __all__ = [
     "Spectrum",
     "Sampling",
     "Tonemap",
+    "View",
     "auto_exposure_ev",
     "encode_srgb",
     "observer_velocity",
     "render",
+    "render_view",
 ]
 
 Effects = Literal["geometry", "searchlight", "doppler", "full"]
@@ -102,6 +105,46 @@ MAX_OUTPUT_SIDE = 32768
 _SRGB8_TABLES = srgb8_tables()
 #: Default cap on anisotropic taps per lookup (as common GPUs' 16×).
 DEFAULT_MAX_ANISO = 16
+
+
+@dataclass(frozen=True)
+class View:
+    """What a render looks at and how: the observer's motion, the camera and the effects.
+
+    The fields are :func:`render`'s parameters of the same names (see there), checked when the view
+    is made; a view is all of :func:`render` but the panorama, the output size, the exposure and the
+    encoding. :func:`render_view` renders one, :func:`auto_exposure_ev` measures one, and a film
+    makes one per frame with :func:`dataclasses.replace`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For a field out of its range or of the wrong kind (the message names the field).
+    """
+
+    beta: float | tuple[float, float, float] = 0.0
+    heading_deg: tuple[float, float] | None = None
+    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    fov_deg: float = 90.0
+    projection: Projection = "perspective"
+    fisheye_model: FisheyeModel = "equidistant"
+    effects: Effects = "geometry"
+    spectrum: Spectrum = "dominant-wavelength"
+    band_nm: tuple[float, float] = DEFAULT_BAND_NM
+    sampling: Sampling = "anisotropic"
+    supersample: int = 1
+    max_aniso: int = DEFAULT_MAX_ANISO
+    velocity: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # The order of the checks is render()'s: the first bad field is the one reported.
+        object.__setattr__(self, "velocity", observer_velocity(self.beta, heading_deg=self.heading_deg, look_deg=self.look_deg))
+        _check_choice("effects", self.effects, EFFECTS)
+        _check_choice("spectrum", self.spectrum, SPECTRA)
+        _check_choice("sampling", self.sampling, SAMPLINGS)
+        object.__setattr__(self, "supersample", _check_int("supersample", self.supersample, 1, 16))
+        object.__setattr__(self, "max_aniso", _check_int("max_aniso", self.max_aniso, 1, 64))
+        object.__setattr__(self, "band_nm", check_band(self.band_nm))
 
 
 def render(
@@ -182,77 +225,73 @@ def render(
         colours outside the sRGB gamut are desaturated at constant luminance).
     """
     pano = load_panorama(panorama)
-    velocity = observer_velocity(beta, heading_deg=heading_deg, look_deg=look_deg)
+    view = View(
+        beta, heading_deg, look_deg, fov_deg, projection, fisheye_model, effects, spectrum, band_nm, sampling, supersample, max_aniso
+    )
+    return render_view(pano, view, size=size, exposure_ev=exposure_ev, auto_exposure=auto_exposure, tonemap=tonemap, encoding=encoding)
+
+
+def render_view(
+    panorama: Panorama | SpectralPanorama | NDArray | str | os.PathLike[str],
+    view: View,
+    *,
+    size: tuple[int, int] = (1920, 1080),
+    exposure_ev: float | Literal["auto"] = 0.0,
+    auto_exposure: AutoExposure = "log-average",
+    tonemap: Tonemap = "clip",
+    encoding: Encoding = "srgb",
+) -> NDArray:
+    """Render a :class:`View` of the panorama: :func:`render` with the view's fields given as one
+    value (parameters and result as there)."""
+    if not isinstance(view, View):
+        raise TypeError(f"view must be a terrell.render.View, got {type(view).__name__}")
+    compiled = _Compiled(load_panorama(panorama), view)
     width, height = _check_size(size)
-    _check_choice("effects", effects, EFFECTS)
-    _check_choice("spectrum", spectrum, SPECTRA)
     _check_choice("tonemap", tonemap, TONEMAPS)
     _check_choice("encoding", encoding, ENCODINGS)
-    _check_choice("sampling", sampling, SAMPLINGS)
     _check_choice("auto_exposure", auto_exposure, AUTO_EXPOSURES)
-    supersample = _check_int("supersample", supersample, 1, 16)
-    max_aniso = _check_int("max_aniso", max_aniso, 1, 64)
-    band_nm = check_band(band_nm)
-    view = _View(
-        pano, velocity, look_deg, fov_deg, projection, fisheye_model, effects, spectrum, band_nm, sampling, supersample, max_aniso
-    )
-
     if exposure_ev == "auto":
-        exposure = auto_exposure_ev(pano, _view=view, aspect=width / height, method=auto_exposure)
+        exposure = _measure_exposure(compiled, width / height, auto_exposure)
     else:
         exposure = _check_exposure(exposure_ev)
     scale = 2.0**exposure
     if encoding == "linear":
         out = np.empty((height, width, 3), dtype=np.float32)
-        view.run(out, None, scale, 0)
+        compiled.run(out, None, scale, 0)
         return out
     out8 = np.empty((height, width, 3), dtype=np.uint8)
-    view.run(None, out8, scale, TONEMAP_CODES[tonemap])
+    compiled.run(None, out8, scale, TONEMAP_CODES[tonemap])
     return out8
 
 
 def auto_exposure_ev(
     panorama: Panorama | SpectralPanorama | NDArray | str | os.PathLike[str],
+    view: View | None = None,
     *,
     aspect: float = 16 / 9,
     method: AutoExposure = "log-average",
-    _view: "_View | None" = None,
-    **view_kwargs,
+    **view_fields,
 ) -> float:
     """Exposure (EV) for a view: its log-average luminance to middle grey 0.18, or its 99th
     percentile of luminance to 1 (``method="percentile"``).
 
     Measures a small preview (long side 256 px) of the same view, so the cost is independent of
-    the output size and the result is deterministic. ``view_kwargs`` are :func:`render`'s view
-    parameters (``beta``, ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects``,
-    ``spectrum`` …). Pixels that see nothing (outside a fisheye circle) are left out. A black view
+    the output size and the result is deterministic. The view is ``view`` (a :class:`View`) or, if
+    that is None, ``View(**view_fields)``: :func:`render`'s view parameters (``beta``,
+    ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects``, ``spectrum`` …). Pixels that see nothing (outside a fisheye circle) are left out. A black view
     gives EV 0. To keep a film's exposure fixed, call this once (e.g. on its first or brightest
     frame) and pass the result as ``exposure_ev`` to every frame.
     """
     _check_choice("method", method, AUTO_EXPOSURES)
-    view = _view
     if view is None:
-        pano = load_panorama(panorama)
-        look = view_kwargs.get("look_deg", (0.0, 0.0, 0.0))
-        velocity = observer_velocity(view_kwargs.pop("beta"), heading_deg=view_kwargs.pop("heading_deg", None), look_deg=look)
-        effects = view_kwargs.get("effects", "geometry")
-        spectrum = view_kwargs.get("spectrum", "dominant-wavelength")
-        _check_choice("effects", effects, EFFECTS)
-        _check_choice("spectrum", spectrum, SPECTRA)
-        view = _View(
-            pano,
-            velocity,
-            look,
-            view_kwargs.get("fov_deg", 90.0),
-            view_kwargs.get("projection", "perspective"),
-            view_kwargs.get("fisheye_model", "equidistant"),
-            effects,
-            spectrum,
-            view_kwargs.get("band_nm", DEFAULT_BAND_NM),
-            "anisotropic",
-            1,
-            DEFAULT_MAX_ANISO,
-        )
+        view = View(**view_fields)
+    elif view_fields:
+        raise TypeError(f"give either a view or its fields, not both (got {', '.join(sorted(view_fields))})")
+    return _measure_exposure(_Compiled(load_panorama(panorama), view), aspect, method)
+
+
+def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
+    """:func:`auto_exposure_ev` of a view already turned into the loop's arguments."""
     if aspect >= 1.0:
         w, h = _AUTO_EXPOSURE_PREVIEW, max(1, round(_AUTO_EXPOSURE_PREVIEW / aspect))
     else:
@@ -300,15 +339,15 @@ def observer_velocity(
     return speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
 
 
-class _View:
-    """Validated view parameters, turned into the compiled loop's arguments once."""
+class _Compiled:
+    """A view of one panorama, turned into the compiled loop's arguments once."""
 
-    def __init__(
-        self, pano, velocity, look_deg, fov_deg, projection, fisheye_model, effects, spectrum, band_nm, sampling, supersample, max_aniso
-    ):
+    def __init__(self, pano: Panorama | SpectralPanorama, view: View):
+        look_deg, fov_deg, projection, fisheye_model = view.look_deg, view.fov_deg, view.projection, view.fisheye_model
+        effects, spectrum, band_nm, sampling = view.effects, view.spectrum, view.band_nm, view.sampling
         yaw, pitch, roll = (math.radians(a) for a in _check_angles("look_deg", look_deg, 3))
         self.pano = pano
-        self.beta = np.ascontiguousarray(velocity, dtype=np.float64)
+        self.beta = np.ascontiguousarray(view.velocity, dtype=np.float64)
         self.gamma = 1.0 / math.sqrt(1.0 - float(self.beta @ self.beta))
         self.rot = orientation_matrix(yaw, pitch, roll)
         self.projection = projection
@@ -320,8 +359,8 @@ class _View:
         self.power = _RADIANCE_POWER[effects]
         self.keep_luminance = effects == "doppler"
         self.sampling_code = SAMPLING_CODES[sampling]
-        self.supersample = supersample
-        self.max_aniso = max_aniso
+        self.supersample = view.supersample
+        self.max_aniso = view.max_aniso
         shifts = effects in _SHIFTS_COLOUR
         low, high = doppler_range(math.sqrt(float(self.beta @ self.beta))) if shifts else (1.0, 1.0)
         if isinstance(pano, SpectralPanorama):
