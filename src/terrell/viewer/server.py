@@ -392,7 +392,7 @@ def view(
     Returns
     -------
     int
-        0 once stopped (by KeyboardInterrupt or :meth:`ViewerServer.shutdown`).
+        0 once stopped (by KeyboardInterrupt).
 
     Raises
     ------
@@ -403,10 +403,9 @@ def view(
 
     Notes
     -----
-    While serving, the server is this module's ``active_server`` (None otherwise), so a test or an
-    embedding program can stop it with ``active_server.shutdown()`` from another thread.
+    A program that embeds the viewer and stops it itself uses :class:`ViewerServer` directly: it is a
+    context manager, and :meth:`ViewerServer.shutdown` from another thread ends ``serve_forever``.
     """
-    global active_server
     if panorama is None:
         panorama = bundled_panorama_path()
     server = ViewerServer(panorama, port=port)
@@ -417,20 +416,14 @@ def view(
         if open_browser:
             # In the background: a console browser (no display) would otherwise block serving.
             threading.Thread(target=_open_browser, args=(url,), daemon=True).start()
-        active_server = server
         try:
             server.serve_forever()
         except KeyboardInterrupt:
             pass
     finally:
-        active_server = None
         server.shutdown()
     print("stopped", flush=True)
     return 0
-
-
-#: The server :func:`view` is running, while it runs.
-active_server: ViewerServer | None = None
 
 
 def _open_browser(url: str) -> None:
