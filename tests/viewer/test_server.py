@@ -11,9 +11,14 @@ from __future__ import annotations
 import contextlib
 import http.client
 import json
+import re
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
+import types
 from pathlib import Path
 
 import colour
@@ -546,23 +551,27 @@ def pano_file(tmp_path_factory) -> Path:
     return path
 
 
-def test_cli_view_serves_until_stopped(pano_file, capsys):
-    result = {}
-    thread = threading.Thread(target=lambda: result.setdefault("rc", main(["view", str(pano_file), "--no-browser", "--port", "0"])))
-    thread.start()
-    deadline = time.monotonic() + 10
-    while server_module.active_server is None and time.monotonic() < deadline:
-        time.sleep(0.01)
-    active = server_module.active_server
-    assert active is not None
-    assert get_json(active, "/api/panorama")["name"] == "pano.png"
-    assert get(active, "/")[0] == 200
-    active.shutdown()
-    thread.join(10)
-    assert result["rc"] == 0
-    out = capsys.readouterr().out.splitlines()
-    assert out == [f"terrell viewer: {active.url}", "press Ctrl-C to stop", "stopped"]
-    assert server_module.active_server is None
+def test_cli_view_serves_until_ctrl_c(pano_file):
+    """``terrell view`` as a user runs it: it prints its loopback URL, serves the page and the
+    panorama, and Ctrl-C (SIGINT) stops it cleanly with status 0."""
+    command = [sys.executable, "-m", "terrell", "view", str(pano_file), "--no-browser", "--port", "0"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = process.stdout.readline().strip()
+        match = re.fullmatch(r"terrell viewer: http://127\.0\.0\.1:(\d+)/", first)
+        assert match, first
+        assert process.stdout.readline().strip() == "press Ctrl-C to stop"
+        served = types.SimpleNamespace(port=int(match.group(1)))
+        assert get_json(served, "/api/panorama")["name"] == "pano.png"
+        assert get(served, "/")[0] == 200
+        process.send_signal(signal.SIGINT)
+        out, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, err
+    assert out.strip().splitlines() == ["stopped"]
 
 
 def test_view_ctrl_c_and_browser(pano_file, capsys, monkeypatch):
