@@ -30,7 +30,8 @@ import terrell
 from terrell.cli.main import main
 from terrell.colour.models import SPECTRA, ColourShift, doppler_range
 from terrell.viewer import server as server_module
-from terrell.viewer.server import TABLE_ARRAY_NAMES, ViewerServer
+from terrell.viewer.payloads import TABLE_ARRAY_NAMES
+from terrell.viewer.server import ViewerServer
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
 STATIC_FILES = {

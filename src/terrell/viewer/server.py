@@ -1,5 +1,7 @@
 """The local web server of ``terrell view``: the viewer's static page, the panorama and the colour tables.
 
+HTTP only: what the panorama and table routes send is made by :mod:`terrell.viewer.payloads`.
+
 Standard library only (:class:`http.server.ThreadingHTTPServer`). The server listens on 127.0.0.1 and
 nowhere else, and answers only requests whose ``Host`` header names the loopback address and port it
 serves (``127.0.0.1:PORT`` or ``localhost:PORT``): a page on another site cannot reach it through DNS
@@ -52,13 +54,14 @@ from typing import Any
 
 import numpy as np
 
-from terrell.colour.models import ColourShift, doppler_range, SPECTRA
+from terrell.colour.models import SPECTRA, ColourShift, doppler_range
 from terrell.errors import TerrellError
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.sampling.panorama import Panorama
 from terrell.sources import bundled_panorama_path, panorama_from_file
+from terrell.viewer.payloads import pyramid_bytes, pyramid_description, start_level, table_key, table_payload
 
-__all__ = ["ViewerServer", "view", "HOST", "MAX_UPLOAD_BYTES", "STATIC_DIR", "TABLE_ARRAY_NAMES"]
+__all__ = ["ViewerServer", "view", "HOST", "MAX_UPLOAD_BYTES", "STATIC_DIR"]
 
 #: The only address the server listens on.
 HOST = "127.0.0.1"
@@ -68,24 +71,6 @@ MAX_UPLOAD_BYTES = 1 << 30
 
 #: The viewer's static files, shipped inside the package.
 STATIC_DIR = Path(__file__).parent / "static"
-
-#: Names of the arrays of ``/api/tables``, in order: the 9 dominant-wavelength tables
-#: (:func:`terrell.colour.dominant_wavelength.kernel_tables`), then the matrix table, the chroma table
-#: and the table parameters (:class:`terrell.colour.models.ColourShift`).
-TABLE_ARRAY_NAMES = (
-    "locus_psi",
-    "bin_start",
-    "segment_inverse",
-    "cmf_nodes",
-    "cumulative",
-    "to_xyz",
-    "to_rgb",
-    "purple_inverse",
-    "params",
-    "matrices",
-    "chroma",
-    "table_params",
-)
 
 #: Content types of the static files, by extension; files of other types are not served.
 CONTENT_TYPES = {
@@ -117,13 +102,12 @@ _ALLOWED_METHODS = "GET, HEAD, POST"
 _GET_ROUTES = ("/", "/api/panorama", "/api/panorama.bin", "/api/tables", "/api/tables.bin")
 _POST_ROUTES = ("/api/upload",)
 
-#: Largest finite float16: brighter texels (an HDR sun) are clipped to it rather than sent as inf.
-_FLOAT16_MAX = 65504.0
 #: Panoramas held at once (the current one and the one before, so a page that asked for the old one
 #: just before an upload still gets its bytes); older ones are dropped with their cached bytes.
 _HELD_PANORAMAS = 2
 #: Colour tables kept (the sigmoid model's is ~8 MiB at β = 0.9).
 _CACHED_TABLES = 8
+#: Bytes read or written per step of an upload or a response.
 _CHUNK = 1 << 20
 
 _MISSING_INDEX = """<!doctype html>
@@ -279,26 +263,7 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         if found is None:
             return None
         ident, name, panorama = found
-        pyramid = panorama.pyramid
-        start = _start_level(pyramid, max_width)
-        levels = []
-        offset = 0
-        texel_format = _upload_format(pyramid)
-        for k in range(start, pyramid.levels):
-            w, h = int(pyramid.widths[k]), int(pyramid.heights[k])
-            length = w * h * 3 * _UPLOAD_BYTES[texel_format]
-            levels.append({"width": w, "height": h, "offset": offset, "length": length})
-            offset += length
-        width, height = levels[0]["width"], levels[0]["height"]
-        return {
-            "name": name,
-            "id": ident,
-            "width": width,
-            "height": height,
-            "format": texel_format,
-            "levels": levels,
-            "url": f"/api/panorama.bin?id={ident}&max_width={width}",
-        }
+        return pyramid_description(panorama.pyramid, name, ident, max_width)
 
     def pyramid_bytes(self, ident: int, max_width: int | None = None) -> np.ndarray | None:
         """The bytes of ``/api/panorama.bin``: levels ``start…`` in the description's format, one array.
@@ -311,13 +276,13 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             return None
         _, _, panorama = found
         pyramid = panorama.pyramid
-        start = _start_level(pyramid, max_width)
+        start = start_level(pyramid, max_width)
         key = (ident, start)
         with self._lock:
             cached = self._pyramid_bytes.get(key)
             if cached is not None:
                 return cached
-            out = _upload_bytes(pyramid, start)
+            out = pyramid_bytes(pyramid, start)
             out.flags.writeable = False
             if ident in self._panoramas:
                 self._pyramid_bytes[key] = out
@@ -342,26 +307,13 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         # ColourShift's own caches (the sigmoid table of a β = 0.9 view takes seconds).
         with self._build_lock:
             shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
-        code, dominant, matrices, chroma, table_params = shift.arguments()
-        arrays = (*dominant, matrices, chroma, table_params)
-        key = (spectrum, int(code), tuple(float(v) for v in table_params), tuple(np.shape(a) for a in arrays))
+        key = table_key(spectrum, shift)
         with self._lock:
             cached = self._tables.get(key)
             if cached is not None:
                 self._tables.move_to_end(key)
                 return cached
-        described = []
-        chunks = []
-        offset = 0
-        for name, array in zip(TABLE_ARRAY_NAMES, arrays):
-            dtype = "<i4" if name == "bin_start" else "<f4"
-            data = np.ascontiguousarray(array, dtype=dtype).tobytes()
-            kind = "i32" if dtype == "<i4" else "f32"
-            described.append({"name": name, "dtype": kind, "shape": list(np.shape(array)), "offset": offset, "length": len(data)})
-            chunks.append(data)
-            offset += len(data)
-        description = {"spectrum": spectrum, "code": int(code), "arrays": described}
-        result = (description, b"".join(chunks))
+        result = table_payload(spectrum, shift)
         with self._lock:
             self._tables[key] = result
             while len(self._tables) > _CACHED_TABLES:
@@ -739,47 +691,6 @@ def _read_file(file: Path) -> bytes | None:
         return None
 
 
-#: Bytes per channel of each upload format.
-_UPLOAD_BYTES = {"srgb8": 1, "rgb16f-le": 2}
-
-
-def _upload_format(pyramid) -> str:
-    """``srgb8`` (an SRGB8 texture: the GPU decodes to linear before filtering, as the CPU samplers do)
-    for 8-bit sRGB panoramas, ``rgb16f-le`` (RGB16F) for every other."""
-    return "srgb8" if pyramid.texel_format == "srgb8" else "rgb16f-le"
-
-
-def _upload_bytes(pyramid, start: int) -> np.ndarray:
-    """Levels ``start…`` in the upload format, one array. ``srgb8``: level 0's own codes, and the
-    16-bit sRGB mips rounded to 8 bits (a WebGL texture has one format for all its levels).
-    ``rgb16f-le``: linear values as float16, decoded a band of rows at a time, clipped to 65504."""
-    texel_format = _upload_format(pyramid)
-    total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
-    out = np.empty(total, dtype=np.uint8 if texel_format == "srgb8" else "<f2")
-    at = 0
-    for k in range(start, pyramid.levels):
-        width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
-        rows = max(1, _CHUNK // (3 * width))
-        for row in range(0, height, rows):
-            if texel_format == "srgb8":
-                codes = pyramid.level(k)[row : row + rows].reshape(-1)
-                part = codes if codes.dtype == np.uint8 else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
-                out[at : at + part.size] = part
-            else:
-                part = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
-                np.minimum(part, np.float32(_FLOAT16_MAX), out=out[at : at + part.size], casting="same_kind")
-            at += part.size
-    return out
-
-
-def _start_level(pyramid, max_width: int | None) -> int:
-    """The first level at most ``max_width`` wide (the last, 2×1, if none is; 0 without a limit)."""
-    if max_width is None:
-        return 0
-    for k in range(pyramid.levels):
-        if int(pyramid.widths[k]) <= max_width:
-            return k
-    return pyramid.levels - 1
 
 
 def _parse_query(query: str) -> dict[str, str] | None:

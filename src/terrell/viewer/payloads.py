@@ -1,0 +1,142 @@
+"""The viewer's payloads: a panorama's mip pyramid and the colour tables as the browser uploads them.
+
+Pure functions of the data (no HTTP, no caches): :mod:`terrell.viewer.server` serves what they make.
+
+* Pyramids (``/api/panorama`` and ``.bin``): ``srgb8`` (8-bit sRGB codes, for an SRGB8 texture) for
+  8-bit sources and ``rgb16f-le`` (float16 little-endian linear RGB) for every other, from the first
+  level at most ``max_width`` pixels wide down to the 2×1 level.
+* Colour tables (``/api/tables`` and ``.bin``): the CPU renderer's Doppler-stage arrays
+  (:meth:`terrell.colour.models.ColourShift.arguments`), little-endian float32 (``bin_start``: int32),
+  described by name, dtype, shape, offset and length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from terrell.colour.models import ColourShift
+
+__all__ = [
+    "TABLE_ARRAY_NAMES",
+    "UPLOAD_BYTES",
+    "pyramid_description",
+    "pyramid_bytes",
+    "start_level",
+    "table_key",
+    "table_payload",
+    "upload_format",
+]
+
+#: Names of the arrays of ``/api/tables``, in order: the 9 dominant-wavelength tables
+#: (:func:`terrell.colour.dominant_wavelength.kernel_tables`), then the matrix table, the chroma table
+#: and the table parameters (:class:`terrell.colour.models.ColourShift`).
+TABLE_ARRAY_NAMES = (
+    "locus_psi",
+    "bin_start",
+    "segment_inverse",
+    "cmf_nodes",
+    "cumulative",
+    "to_xyz",
+    "to_rgb",
+    "purple_inverse",
+    "params",
+    "matrices",
+    "chroma",
+    "table_params",
+)
+
+#: Largest finite float16: brighter texels (an HDR sun) are clipped to it rather than sent as inf.
+_FLOAT16_MAX = 65504.0
+#: Rows of a level converted per step (about 1 MiB of texels): bounds the float temporaries.
+_CHUNK = 1 << 20
+
+#: Bytes per channel of each upload format.
+UPLOAD_BYTES = {"srgb8": 1, "rgb16f-le": 2}
+
+
+def pyramid_description(pyramid, name: str, ident: int, max_width: int | None = None) -> dict:
+    """The JSON of ``/api/panorama`` for a panorama's pyramid, its ``name`` and its ``ident``: the
+    levels from :func:`start_level` down to the 2×1 level, each with its offset and length in the
+    bytes of :func:`pyramid_bytes`."""
+    start = start_level(pyramid, max_width)
+    levels = []
+    offset = 0
+    texel_format = upload_format(pyramid)
+    for k in range(start, pyramid.levels):
+        w, h = int(pyramid.widths[k]), int(pyramid.heights[k])
+        length = w * h * 3 * UPLOAD_BYTES[texel_format]
+        levels.append({"width": w, "height": h, "offset": offset, "length": length})
+        offset += length
+    width, height = levels[0]["width"], levels[0]["height"]
+    return {
+        "name": name,
+        "id": ident,
+        "width": width,
+        "height": height,
+        "format": texel_format,
+        "levels": levels,
+        "url": f"/api/panorama.bin?id={ident}&max_width={width}",
+    }
+
+
+def table_key(spectrum: str, shift: ColourShift) -> tuple:
+    """What identifies a :func:`table_payload` (speeds whose tables coincide share one key)."""
+    code, dominant, matrices, chroma, table_params = shift.arguments()
+    arrays = (*dominant, matrices, chroma, table_params)
+    return (spectrum, int(code), tuple(float(v) for v in table_params), tuple(np.shape(a) for a in arrays))
+
+
+def table_payload(spectrum: str, shift: ColourShift) -> tuple[dict, bytes]:
+    """The JSON and bytes of ``/api/tables`` for a spectral model's :class:`ColourShift`."""
+    code, dominant, matrices, chroma, table_params = shift.arguments()
+    arrays = (*dominant, matrices, chroma, table_params)
+    described = []
+    chunks = []
+    offset = 0
+    for name, array in zip(TABLE_ARRAY_NAMES, arrays):
+        dtype = "<i4" if name == "bin_start" else "<f4"
+        data = np.ascontiguousarray(array, dtype=dtype).tobytes()
+        kind = "i32" if dtype == "<i4" else "f32"
+        described.append({"name": name, "dtype": kind, "shape": list(np.shape(array)), "offset": offset, "length": len(data)})
+        chunks.append(data)
+        offset += len(data)
+    return {"spectrum": spectrum, "code": int(code), "arrays": described}, b"".join(chunks)
+
+
+def upload_format(pyramid) -> str:
+    """``srgb8`` (an SRGB8 texture: the GPU decodes to linear before filtering, as the CPU samplers do)
+    for 8-bit sRGB panoramas, ``rgb16f-le`` (RGB16F) for every other."""
+    return "srgb8" if pyramid.texel_format == "srgb8" else "rgb16f-le"
+
+
+def pyramid_bytes(pyramid, start: int) -> np.ndarray:
+    """Levels ``start…`` in the upload format, one array. ``srgb8``: level 0's own codes, and the
+    16-bit sRGB mips rounded to 8 bits (a WebGL texture has one format for all its levels).
+    ``rgb16f-le``: linear values as float16, decoded a band of rows at a time, clipped to 65504."""
+    texel_format = upload_format(pyramid)
+    total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
+    out = np.empty(total, dtype=np.uint8 if texel_format == "srgb8" else "<f2")
+    at = 0
+    for k in range(start, pyramid.levels):
+        width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
+        rows = max(1, _CHUNK // (3 * width))
+        for row in range(0, height, rows):
+            if texel_format == "srgb8":
+                codes = pyramid.level(k)[row : row + rows].reshape(-1)
+                part = codes if codes.dtype == np.uint8 else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+                out[at : at + part.size] = part
+            else:
+                part = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
+                np.minimum(part, np.float32(_FLOAT16_MAX), out=out[at : at + part.size], casting="same_kind")
+            at += part.size
+    return out
+
+
+def start_level(pyramid, max_width: int | None) -> int:
+    """The first level at most ``max_width`` wide (the last, 2×1, if none is; 0 without a limit)."""
+    if max_width is None:
+        return 0
+    for k in range(pyramid.levels):
+        if int(pyramid.widths[k]) <= max_width:
+            return k
+    return pyramid.levels - 1
