@@ -244,7 +244,7 @@ def test_bad_rig_gives_one_line_naming_the_key(rig_dir, tmp_path, change, key):
 
 
 def test_missing_rig_file(tmp_path):
-    with pytest.raises(InputError, match="expected an existing rig file"):
+    with pytest.raises(InputError, match="cannot read the rig file"):
         load_rig(tmp_path / "nope.toml")
 
 

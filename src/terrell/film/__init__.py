@@ -14,9 +14,8 @@ from terrell.film.scene import (
     Output,
     Scene,
     Source,
-    load_scene,
-    parse_scene,
 )
+from terrell.film.scene_file import load_scene, parse_scene
 
 __all__ = [
     "Camera",

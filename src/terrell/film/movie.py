@@ -46,7 +46,8 @@ import numpy as np
 
 from terrell.errors import InputError, OutputError
 from terrell.film.recording import Recording
-from terrell.film.scene import Scene, load_scene
+from terrell.film.scene import Scene
+from terrell.film.scene_file import load_scene
 from terrell.io.atomic import atomic_path
 from terrell.io.images import write_image
 from terrell.io.video import Mp4Writer

@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,6 +64,7 @@ from numpy.typing import NDArray
 
 from terrell.errors import InputError
 from terrell.io.atomic import atomic_path
+from terrell.io.config import read_toml, show
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.io.video import read_video_info
 from terrell.projections.camera import orientation_angles, orientation_matrix
@@ -163,21 +163,14 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
         One line ``'<file>': [cameras[i].key] expected …, got …`` for any problem.
     """
     file = Path(path)
-    try:
-        data = tomllib.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"'{file}': expected an existing rig file, got none") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"'{file}': expected a readable UTF-8 rig file, got {type(exc).__name__}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"'{file}': expected valid TOML, got {' '.join(str(exc).split())}") from None
+    data = read_toml(file, "rig")
 
     extra = sorted(set(data) - {"cameras", "stitch"})
     if extra:
         raise InputError(f"'{file}': [{extra[0]}] expected only [stitch] and [[cameras]], got unknown key {extra[0]!r}")
     cameras = data.get("cameras")
     if not isinstance(cameras, list) or not cameras or not all(isinstance(c, dict) for c in cameras):
-        raise InputError(f"'{file}': [cameras] expected a non-empty array of tables [[cameras]], got {_show(cameras)}")
+        raise InputError(f"'{file}': [cameras] expected a non-empty array of tables [[cameras]], got {show(cameras)}")
     settings = _parse_stitch(file, data.get("stitch", {}))
     base = file.parent
     parsed = tuple(_parse_camera(file, base, i, entry) for i, entry in enumerate(cameras))
@@ -251,21 +244,12 @@ def _toml_string(text: str) -> str:
     return f'"{escaped}"'
 
 
-def _show(value: object) -> str:
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, bool):
-        return repr(value).lower()
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _number(file: Path, where: str, entry: dict, key: str, default: float | None, what: str) -> float | None:
     if key not in entry:
         return default
     value = entry[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {_show(value)}")
+        raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {show(value)}")
     return float(value)
 
 
@@ -308,7 +292,7 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
     key = "video" if is_video else "image"
     image_value = entry.get(key)
     if not isinstance(image_value, str) or not image_value:
-        raise InputError(f"'{file}': [{where}.{key}] expected {'a video' if is_video else 'an image'} file name, got {_show(image_value)}")
+        raise InputError(f"'{file}': [{where}.{key}] expected {'a video' if is_video else 'an image'} file name, got {show(image_value)}")
     image = (base / image_value).expanduser().resolve()
     if is_video:
         width, height = _video_size(file, where, image, image_value)
@@ -318,9 +302,9 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
     if "frame_offset" in entry:
         value = entry["frame_offset"]
         if not is_video:
-            raise InputError(f"'{file}': [{where}.frame_offset] expected no frame_offset for a still image, got {_show(value)}")
+            raise InputError(f"'{file}': [{where}.frame_offset] expected no frame_offset for a still image, got {show(value)}")
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise InputError(f"'{file}': [{where}.frame_offset] expected an integer number of frames >= 0, got {_show(value)}")
+            raise InputError(f"'{file}': [{where}.frame_offset] expected an integer number of frames >= 0, got {show(value)}")
         frame_offset = value
 
     if "focal_px" in entry and "fov_deg" in entry:
@@ -328,12 +312,12 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
     if "focal_px" in entry:
         focal = _number(file, where, entry, "focal_px", None, "a positive focal length in pixels")
         if focal <= 0.0:
-            raise InputError(f"'{file}': [{where}.focal_px] expected a positive focal length in pixels, got {_show(entry['focal_px'])}")
+            raise InputError(f"'{file}': [{where}.focal_px] expected a positive focal length in pixels, got {show(entry['focal_px'])}")
     elif "fov_deg" in entry:
         fov = _number(file, where, entry, "fov_deg", None, "a horizontal field of view in (0, 180) degrees")
         if not 0.0 < fov < 180.0:
             raise InputError(
-                f"'{file}': [{where}.fov_deg] expected a horizontal field of view in (0, 180) degrees, got {_show(entry['fov_deg'])}"
+                f"'{file}': [{where}.fov_deg] expected a horizontal field of view in (0, 180) degrees, got {show(entry['fov_deg'])}"
             )
         focal = 0.5 * width / math.tan(math.radians(0.5 * fov))
     else:
@@ -341,16 +325,16 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
 
     cx = _number(file, where, entry, "cx", 0.5 * width, f"a principal point x in [0, {width}] pixels")
     if not 0.0 <= cx <= width:
-        raise InputError(f"'{file}': [{where}.cx] expected a principal point x in [0, {width}] pixels, got {_show(entry['cx'])}")
+        raise InputError(f"'{file}': [{where}.cx] expected a principal point x in [0, {width}] pixels, got {show(entry['cx'])}")
     cy = _number(file, where, entry, "cy", 0.5 * height, f"a principal point y in [0, {height}] pixels")
     if not 0.0 <= cy <= height:
-        raise InputError(f"'{file}': [{where}.cy] expected a principal point y in [0, {height}] pixels, got {_show(entry['cy'])}")
+        raise InputError(f"'{file}': [{where}.cy] expected a principal point y in [0, {height}] pixels, got {show(entry['cy'])}")
     ks = []
     for key in ("k1", "k2"):
         what = f"a radial distortion coefficient with |{key}| <= {MAX_ABS_DISTORTION:g}"
         k = _number(file, where, entry, key, 0.0, what)
         if abs(k) > MAX_ABS_DISTORTION:
-            raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {_show(entry[key])}")
+            raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {show(entry[key])}")
         ks.append(k)
 
     angle_keys = [k for k in ("yaw_deg", "pitch_deg", "roll_deg") if k in entry]
@@ -403,18 +387,18 @@ def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
 
 def _parse_stitch(file: Path, table: object) -> StitchSettings:
     if not isinstance(table, dict):
-        raise InputError(f"'{file}': [stitch] expected a table, got {_show(table)}")
+        raise InputError(f"'{file}': [stitch] expected a table, got {show(table)}")
     unknown = sorted(set(table) - _STITCH_KEYS)
     if unknown:
         raise InputError(f"'{file}': [stitch.{unknown[0]}] expected one of {', '.join(sorted(_STITCH_KEYS))}, got unknown key {unknown[0]!r}")
     height = table.get("height")
     if height is not None and (isinstance(height, bool) or not isinstance(height, int) or not 1 <= height <= MAX_STITCH_HEIGHT):
-        raise InputError(f"'{file}': [stitch.height] expected an integer height in texels in 1..{MAX_STITCH_HEIGHT}, got {_show(height)}")
+        raise InputError(f"'{file}': [stitch.height] expected an integer height in texels in 1..{MAX_STITCH_HEIGHT}, got {show(height)}")
     flags = {}
     for key in ("exposure_compensation", "feather"):
         value = table.get(key, True)
         if not isinstance(value, bool):
-            raise InputError(f"'{file}': [stitch.{key}] expected true or false, got {_show(value)}")
+            raise InputError(f"'{file}': [stitch.{key}] expected true or false, got {show(value)}")
         flags[key] = value
     background = table.get("background", [0.0, 0.0, 0.0])
     ok = (
@@ -423,7 +407,7 @@ def _parse_stitch(file: Path, table: object) -> StitchSettings:
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in background)
     )
     if not ok:
-        raise InputError(f"'{file}': [stitch.background] expected three finite linear RGB values >= 0, got {_show(background)}")
+        raise InputError(f"'{file}': [stitch.background] expected three finite linear RGB values >= 0, got {show(background)}")
     return StitchSettings(
         height=height,
         exposure_compensation=flags["exposure_compensation"],
@@ -440,10 +424,10 @@ def _rotation(file: Path, where: str, value: object) -> NDArray[np.float64]:
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in value for v in r)
     )
     if not rows_ok:
-        raise InputError(f"'{file}': [{where}.rotation] expected a 3x3 array of numbers, got {_show(value)}")
+        raise InputError(f"'{file}': [{where}.rotation] expected a 3x3 array of numbers, got {show(value)}")
     matrix = np.array(value, dtype=np.float64)
     if not np.all(np.isfinite(matrix)):
-        raise InputError(f"'{file}': [{where}.rotation] expected finite numbers, got {_show(value)}")
+        raise InputError(f"'{file}': [{where}.rotation] expected finite numbers, got {show(value)}")
     error = float(np.max(np.abs(matrix.T @ matrix - np.eye(3))))
     det = float(np.linalg.det(matrix))
     if error > ROTATION_TOLERANCE or abs(det - 1.0) > ROTATION_TOLERANCE:
