@@ -137,6 +137,14 @@ class TableReader:
             self.fail(key, f"expected {expected}, got {show(value)}")
         return int(value)
 
+    def boolean(self, key, *, default=MISSING) -> bool:
+        value = self._take(key, "true or false", default)
+        if value is default and key not in self.mapping:
+            return value
+        if not isinstance(value, bool):
+            self.fail(key, f"expected true or false, got {show(value)}")
+        return value
+
     def string(self, key, expected, *, default=MISSING) -> str:
         value = self._take(key, expected, default)
         if value is default and key not in self.mapping:

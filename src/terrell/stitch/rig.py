@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 
 from terrell.errors import InputError
 from terrell.io.atomic import atomic_path
-from terrell.io.config import read_toml, show
+from terrell.io.config import TableReader, one_line, read_toml, show, unknown_message
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.io.video import read_video_info
 from terrell.projections.camera import orientation_angles, orientation_matrix
@@ -86,11 +86,12 @@ MAX_STITCH_HEIGHT = 16384
 #: Files taken as videos (decoded by the ffmpeg of imageio-ffmpeg).
 VIDEO_EXTENSIONS = (".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi")
 
-_STITCH_KEYS = frozenset({"height", "exposure_compensation", "feather", "background"})
-
-_CAMERA_KEYS = frozenset(
-    {"image", "video", "frame_offset", "focal_px", "fov_deg", "cx", "cy", "k1", "k2", "yaw_deg", "pitch_deg", "roll_deg", "rotation", "exposure_ev"}
-)
+#: Keys of the [stitch] table and of each [[cameras]] table, in the order the messages list them.
+_STITCH_KEYS = ("height", "exposure_compensation", "feather", "background")
+_CAMERA_KEYS = (
+    "image", "video", "frame_offset", "focal_px", "fov_deg", "cx", "cy", "k1", "k2", "yaw_deg", "pitch_deg", "roll_deg", "rotation",
+    "exposure_ev",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -165,15 +166,17 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
     file = Path(path)
     data = read_toml(file, "rig")
 
-    extra = sorted(set(data) - {"cameras", "stitch"})
-    if extra:
-        raise InputError(f"'{file}': [{extra[0]}] expected only [stitch] and [[cameras]], got unknown key {extra[0]!r}")
+    for table in data:
+        if table not in ("cameras", "stitch"):
+            raise InputError(one_line(f"'{file}': [{table}] {unknown_message('table', table, ('cameras', 'stitch'))}"))
     cameras = data.get("cameras")
     if not isinstance(cameras, list) or not cameras or not all(isinstance(c, dict) for c in cameras):
         raise InputError(f"'{file}': [cameras] expected a non-empty array of tables [[cameras]], got {show(cameras)}")
-    settings = _parse_stitch(file, data.get("stitch", {}))
+    settings = _parse_stitch(TableReader(str(file), "stitch", data.get("stitch", {}), _STITCH_KEYS, kind="rig"))
     base = file.parent
-    parsed = tuple(_parse_camera(file, base, i, entry) for i, entry in enumerate(cameras))
+    parsed = tuple(
+        _parse_camera(file, base, TableReader(str(file), f"cameras[{i}]", entry, _CAMERA_KEYS, kind="rig")) for i, entry in enumerate(cameras)
+    )
     kinds = {cam.is_video for cam in parsed}
     if len(kinds) > 1:
         first_video = next(i for i, cam in enumerate(parsed) if cam.is_video)
@@ -244,22 +247,13 @@ def _toml_string(text: str) -> str:
     return f'"{escaped}"'
 
 
-def _number(file: Path, where: str, entry: dict, key: str, default: float | None, what: str) -> float | None:
-    if key not in entry:
-        return default
-    value = entry[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {show(value)}")
-    return float(value)
-
-
 def _image_size(file: Path, where: str, image: Path, shown: str) -> tuple[int, int]:
     if not image.is_file():
-        raise InputError(f"'{file}': [{where}.image] expected an existing image file, got {shown!r}")
+        raise InputError(f"'{file}': [{where}.image] expected an existing image file, got {show(shown)}")
     ext = image.suffix.lower()
     if ext not in SUPPORTED_INPUT_EXTENSIONS:
         raise InputError(
-            f"'{file}': [{where}.image] expected an image ({', '.join(SUPPORTED_INPUT_EXTENSIONS)}), got {shown!r}"
+            f"'{file}': [{where}.image] expected an image ({', '.join(SUPPORTED_INPUT_EXTENSIONS)}), got {show(shown)}"
         )
     try:
         if ext == ".exr":
@@ -273,79 +267,53 @@ def _image_size(file: Path, where: str, image: Path, shown: str) -> tuple[int, i
                 raise ValueError
             height, width = decoded.shape[:2]
     except Exception:
-        raise InputError(f"'{file}': [{where}.image] expected a readable image, got {shown!r}") from None
+        raise InputError(f"'{file}': [{where}.image] expected a readable image, got {show(shown)}") from None
     if width <= 0 or height <= 0:
-        raise InputError(f"'{file}': [{where}.image] expected a non-empty image, got {width}x{height} in {shown!r}")
+        raise InputError(f"'{file}': [{where}.image] expected a non-empty image, got {width}x{height} in {show(shown)}")
     return width, height
 
 
-def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
-    where = f"cameras[{index}]"
-    unknown = sorted(set(entry) - _CAMERA_KEYS)
-    if unknown:
-        raise InputError(
-            f"'{file}': [{where}.{unknown[0]}] expected one of {', '.join(sorted(_CAMERA_KEYS))}, got unknown key {unknown[0]!r}"
-        )
-    if "image" in entry and "video" in entry:
-        raise InputError(f"'{file}': [{where}.video] expected either image or video, got both")
-    is_video = "video" in entry
+def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
+    """One [[cameras]] table; every key checked by ``r`` (unknown keys refused as it is made)."""
+    where = r.table
+    if r.has("image") and r.has("video"):
+        r.fail("video", "expected either image or video, got both")
+    is_video = r.has("video")
     key = "video" if is_video else "image"
-    image_value = entry.get(key)
-    if not isinstance(image_value, str) or not image_value:
-        raise InputError(f"'{file}': [{where}.{key}] expected {'a video' if is_video else 'an image'} file name, got {show(image_value)}")
+    image_value = r.string(key, "a video file name" if is_video else "an image file name")
     image = (base / image_value).expanduser().resolve()
     if is_video:
         width, height = _video_size(file, where, image, image_value)
+        frame_offset = r.integer("frame_offset", 0, 2**31 - 1, default=0)
     else:
         width, height = _image_size(file, where, image, image_value)
-    frame_offset = 0
-    if "frame_offset" in entry:
-        value = entry["frame_offset"]
-        if not is_video:
-            raise InputError(f"'{file}': [{where}.frame_offset] expected no frame_offset for a still image, got {show(value)}")
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise InputError(f"'{file}': [{where}.frame_offset] expected an integer number of frames >= 0, got {show(value)}")
-        frame_offset = value
+        r.unused(("frame_offset",), "is for video cameras, and this one is a still image")
+        frame_offset = 0
 
-    if "focal_px" in entry and "fov_deg" in entry:
-        raise InputError(f"'{file}': [{where}.fov_deg] expected either focal_px or fov_deg, got both")
-    if "focal_px" in entry:
-        focal = _number(file, where, entry, "focal_px", None, "a positive focal length in pixels")
-        if focal <= 0.0:
-            raise InputError(f"'{file}': [{where}.focal_px] expected a positive focal length in pixels, got {show(entry['focal_px'])}")
-    elif "fov_deg" in entry:
-        fov = _number(file, where, entry, "fov_deg", None, "a horizontal field of view in (0, 180) degrees")
-        if not 0.0 < fov < 180.0:
-            raise InputError(
-                f"'{file}': [{where}.fov_deg] expected a horizontal field of view in (0, 180) degrees, got {show(entry['fov_deg'])}"
-            )
+    if r.has("focal_px") and r.has("fov_deg"):
+        r.fail("fov_deg", "expected either focal_px or fov_deg, got both")
+    if r.has("focal_px"):
+        focal = r.number("focal_px", 0.0, math.inf, lo_open=True, what="a focal length", unit=" pixels")
+    elif r.has("fov_deg"):
+        fov = r.number("fov_deg", 0.0, 180.0, lo_open=True, hi_open=True, what="a horizontal field of view", unit=" degrees")
         focal = 0.5 * width / math.tan(math.radians(0.5 * fov))
     else:
-        raise InputError(f"'{file}': [{where}.focal_px] expected focal_px or fov_deg, got neither")
+        r.fail("focal_px", "expected focal_px or fov_deg, got neither")
 
-    cx = _number(file, where, entry, "cx", 0.5 * width, f"a principal point x in [0, {width}] pixels")
-    if not 0.0 <= cx <= width:
-        raise InputError(f"'{file}': [{where}.cx] expected a principal point x in [0, {width}] pixels, got {show(entry['cx'])}")
-    cy = _number(file, where, entry, "cy", 0.5 * height, f"a principal point y in [0, {height}] pixels")
-    if not 0.0 <= cy <= height:
-        raise InputError(f"'{file}': [{where}.cy] expected a principal point y in [0, {height}] pixels, got {show(entry['cy'])}")
-    ks = []
-    for key in ("k1", "k2"):
-        what = f"a radial distortion coefficient with |{key}| <= {MAX_ABS_DISTORTION:g}"
-        k = _number(file, where, entry, key, 0.0, what)
-        if abs(k) > MAX_ABS_DISTORTION:
-            raise InputError(f"'{file}': [{where}.{key}] expected {what}, got {show(entry[key])}")
-        ks.append(k)
+    cx = r.number("cx", 0.0, width, what="a principal point x", unit=" pixels", default=0.5 * width)
+    cy = r.number("cy", 0.0, height, what="a principal point y", unit=" pixels", default=0.5 * height)
+    ks = [r.number(k, -MAX_ABS_DISTORTION, MAX_ABS_DISTORTION, what="a radial distortion coefficient", default=0.0) for k in ("k1", "k2")]
 
-    angle_keys = [k for k in ("yaw_deg", "pitch_deg", "roll_deg") if k in entry]
-    if "rotation" in entry:
+    angle_keys = [k for k in ("yaw_deg", "pitch_deg", "roll_deg") if r.has(k)]
+    if r.has("rotation"):
         if angle_keys:
-            raise InputError(f"'{file}': [{where}.rotation] expected either rotation or yaw/pitch/roll, got both (rotation and {angle_keys[0]})")
-        rotation = _rotation(file, where, entry["rotation"])
+            r.fail("rotation", f"expected either rotation or yaw/pitch/roll, got both (rotation and {angle_keys[0]})")
+        rotation = _rotation(r, r.raw("rotation"))
     else:
-        angles = [_number(file, where, entry, k, 0.0, "an angle in degrees") for k in ("yaw_deg", "pitch_deg", "roll_deg")]
+        angles = [r.number(k, -math.inf, math.inf, what="an angle", unit=" degrees", default=0.0) for k in ("yaw_deg", "pitch_deg", "roll_deg")]
         rotation = orientation_matrix(*(math.radians(a) for a in angles))
-    exposure = _number(file, where, entry, "exposure_ev", 0.0, "an exposure offset in stops (EV)")
+    exposure = r.number("exposure_ev", -math.inf, math.inf, what="an exposure offset", unit=" stops (EV)", default=0.0)
+    r.finish()
     return RigCamera(
         image_path=image,
         width=int(width),
@@ -364,14 +332,14 @@ def _parse_camera(file: Path, base: Path, index: int, entry: dict) -> RigCamera:
 
 def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, int]:
     if not video.is_file():
-        raise InputError(f"'{file}': [{where}.video] expected an existing video file, got {shown!r}")
+        raise InputError(f"'{file}': [{where}.video] expected an existing video file, got {show(shown)}")
     if video.suffix.lower() not in VIDEO_EXTENSIONS:
-        raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {shown!r}")
+        raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {show(shown)}")
 
     try:
         info = read_video_info(video)
     except InputError:
-        raise InputError(f"'{file}': [{where}.video] expected a readable video, got {shown!r}") from None
+        raise InputError(f"'{file}': [{where}.video] expected a readable video, got {show(shown)}") from None
     return int(info["width"]), int(info["height"])
 
 
@@ -385,38 +353,20 @@ def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
             )
 
 
-def _parse_stitch(file: Path, table: object) -> StitchSettings:
-    if not isinstance(table, dict):
-        raise InputError(f"'{file}': [stitch] expected a table, got {show(table)}")
-    unknown = sorted(set(table) - _STITCH_KEYS)
-    if unknown:
-        raise InputError(f"'{file}': [stitch.{unknown[0]}] expected one of {', '.join(sorted(_STITCH_KEYS))}, got unknown key {unknown[0]!r}")
-    height = table.get("height")
-    if height is not None and (isinstance(height, bool) or not isinstance(height, int) or not 1 <= height <= MAX_STITCH_HEIGHT):
-        raise InputError(f"'{file}': [stitch.height] expected an integer height in texels in 1..{MAX_STITCH_HEIGHT}, got {show(height)}")
-    flags = {}
-    for key in ("exposure_compensation", "feather"):
-        value = table.get(key, True)
-        if not isinstance(value, bool):
-            raise InputError(f"'{file}': [stitch.{key}] expected true or false, got {show(value)}")
-        flags[key] = value
-    background = table.get("background", [0.0, 0.0, 0.0])
-    ok = (
-        isinstance(background, list)
-        and len(background) == 3
-        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v >= 0 for v in background)
-    )
-    if not ok:
-        raise InputError(f"'{file}': [stitch.background] expected three finite linear RGB values >= 0, got {show(background)}")
-    return StitchSettings(
+def _parse_stitch(r: TableReader) -> StitchSettings:
+    """The optional [stitch] table."""
+    height = r.integer("height", 1, MAX_STITCH_HEIGHT, default=None)
+    settings = StitchSettings(
         height=height,
-        exposure_compensation=flags["exposure_compensation"],
-        feather=flags["feather"],
-        background=tuple(float(v) for v in background),  # type: ignore[arg-type]
+        exposure_compensation=r.boolean("exposure_compensation", default=True),
+        feather=r.boolean("feather", default=True),
+        background=r.number_list("background", 3, 0.0, math.inf, hi_open=True, what="linear RGB values", default=(0.0, 0.0, 0.0)),
     )
+    r.finish()
+    return settings
 
 
-def _rotation(file: Path, where: str, value: object) -> NDArray[np.float64]:
+def _rotation(r: TableReader, value: object) -> NDArray[np.float64]:
     rows_ok = (
         isinstance(value, list)
         and len(value) == 3
@@ -424,15 +374,16 @@ def _rotation(file: Path, where: str, value: object) -> NDArray[np.float64]:
         and all(isinstance(v, (int, float)) and not isinstance(v, bool) for r in value for v in r)
     )
     if not rows_ok:
-        raise InputError(f"'{file}': [{where}.rotation] expected a 3x3 array of numbers, got {show(value)}")
+        r.fail("rotation", f"expected a 3x3 array of numbers, got {show(value)}")
     matrix = np.array(value, dtype=np.float64)
     if not np.all(np.isfinite(matrix)):
-        raise InputError(f"'{file}': [{where}.rotation] expected finite numbers, got {show(value)}")
+        r.fail("rotation", f"expected finite numbers, got {show(value)}")
     error = float(np.max(np.abs(matrix.T @ matrix - np.eye(3))))
     det = float(np.linalg.det(matrix))
     if error > ROTATION_TOLERANCE or abs(det - 1.0) > ROTATION_TOLERANCE:
-        raise InputError(
-            f"'{file}': [{where}.rotation] expected an orthonormal matrix with determinant +1 (tolerance {ROTATION_TOLERANCE:g}), "
-            f"got max|RᵀR − I| = {error:.3g}, det = {det:.6g}"
+        r.fail(
+            "rotation",
+            f"expected an orthonormal matrix with determinant +1 (tolerance {ROTATION_TOLERANCE:g}), "
+            f"got max|RᵀR − I| = {error:.3g}, det = {det:.6g}",
         )
     return matrix
