@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.spaces import D65_WHITE_XY, REC709_PRIMARIES_XY, rgb_to_linear_srgb_matrix
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError, OutputError
+from terrell.io._files import as_path, check_input_file, describe_extension, os_reason, read_bytes
 from terrell.io.atomic import atomic_path
 
 __all__ = [
@@ -83,9 +84,9 @@ def read_image(path: str | os.PathLike[str]) -> NDArray[np.float32]:
     TypeError
         If ``path`` is not a str or path-like object.
     """
-    file = _as_path(path)
+    file = as_path(path)
     extension = file.suffix.lower()
-    _check_input_file(file, extension)
+    check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
     # Pick the decoder by extension; each returns float32 (H, W, 3) linear RGB.
     if extension == ".exr":
         image = _read_exr(file)
@@ -117,9 +118,9 @@ def read_image_codes(path: str | os.PathLike[str]) -> tuple[NDArray, str]:
     InputError, TypeError
         As :func:`read_image`.
     """
-    file = _as_path(path)
+    file = as_path(path)
     extension = file.suffix.lower()
-    _check_input_file(file, extension)
+    check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
     if extension in (".exr", ".hdr"):
         return read_image(file), "linear"
     codes = _read_codes_with_opencv(file, extension)
@@ -160,11 +161,11 @@ def write_image(
         If the shape is not (H, W, 3) or (H, W) with H, W > 0, ``quality`` is outside 0–100, or a float
         image holds NaN (or, for EXR, infinite values).
     """
-    file = _as_path(path)
+    file = as_path(path)
     extension = file.suffix.lower()
     if extension not in SUPPORTED_OUTPUT_EXTENSIONS:
         raise OutputError(
-            f"cannot write '{file}': {_describe_extension(extension)} "
+            f"cannot write '{file}': {describe_extension(extension)} "
             f"(expected one of {', '.join(SUPPORTED_OUTPUT_EXTENSIONS)})"
         )
     _check_quality(quality)
@@ -177,7 +178,7 @@ def write_image(
         except OutputError:
             raise
         except OSError as error:
-            raise OutputError(f"cannot write '{file}': {_os_reason(error)}") from error
+            raise OutputError(f"cannot write '{file}': {os_reason(error)}") from error
 
 
 # --- private: input ----------------------------------------------------------------------------------
@@ -203,46 +204,6 @@ _SAME_CHROMATICITY_ATOL = 1e-4
 _MAX_RADIANCE_HEADER_BYTES = 1 << 16
 
 
-def _as_path(path: object) -> Path:
-    """``path`` as a Path, or a TypeError saying what was expected."""
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
-    return Path(path)
-
-
-def _describe_extension(extension: str) -> str:
-    """What is wrong with an unsupported extension, for an error message."""
-    return f"unsupported extension '{extension}'" if extension else "no file extension"
-
-
-def _check_input_file(file: Path, extension: str | None) -> None:
-    """Raise InputError unless ``file`` is an existing, non-empty regular file of a supported type
-    (any type if ``extension`` is None: the caller judges the content)."""
-    try:
-        status = file.stat()
-    except FileNotFoundError:
-        raise InputError(f"cannot read '{file}': no such file") from None
-    except OSError as error:
-        raise InputError(f"cannot read '{file}': {_os_reason(error)}") from None
-    if file.is_dir():
-        raise InputError(f"cannot read '{file}': it is a directory, not an image file")
-    if extension is not None and extension not in SUPPORTED_INPUT_EXTENSIONS:
-        raise InputError(
-            f"cannot read '{file}': {_describe_extension(extension)} "
-            f"(expected one of {', '.join(SUPPORTED_INPUT_EXTENSIONS)})"
-        )
-    if status.st_size == 0:
-        raise InputError(f"cannot read '{file}': the file is empty")
-
-
-def _read_bytes(file: Path) -> bytes:
-    """The whole file, or an InputError with the OS's reason."""
-    try:
-        return file.read_bytes()
-    except OSError as error:
-        raise InputError(f"cannot read '{file}': {_os_reason(error)}") from None
-
-
 def _decode_with_opencv(file: Path, data: bytes, extension: str) -> NDArray:
     """OpenCV's decoding of ``data`` (BGR order, native depth), or an InputError."""
     try:
@@ -263,7 +224,7 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
         rgb = _decode_jpeg_in_place(file)
         if rgb is not None:
             return rgb
-    decoded = _decode_with_opencv(file, _read_bytes(file), extension)
+    decoded = _decode_with_opencv(file, read_bytes(file), extension)
     if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
             f"cannot read '{file}': unsupported sample type {decoded.dtype} "
@@ -457,7 +418,7 @@ def _is_rec709(primaries: NDArray[np.float64], white: NDArray[np.float64]) -> bo
 
 def _read_radiance(file: Path) -> NDArray[np.float32]:
     """Radiance RGBE → linear RGB, undoing EXPOSURE/COLORCORR and honouring PRIMARIES."""
-    data = _read_bytes(file)
+    data = read_bytes(file)
     exposure, colour_correction, primaries = _parse_radiance_header(file, data)
     decoded = _decode_with_opencv(file, data, ".hdr")
     if decoded.ndim != 3 or decoded.shape[2] != 3 or decoded.dtype != np.float32:
@@ -647,13 +608,3 @@ _WRITERS: dict[str, Callable[[Path, Path, NDArray, int], None]] = {
     ".jpg": _write_with_opencv,
     ".jpeg": _write_with_opencv,
 }
-
-
-def _os_reason(error: OSError) -> str:
-    """A short, one-line description of an OS error."""
-    if isinstance(error, PermissionError):
-        return "permission denied"
-    if isinstance(error, IsADirectoryError):
-        return "it is a directory"
-    text = (error.strerror or str(error) or type(error).__name__).splitlines()[0]
-    return text[:1].lower() + text[1:]

@@ -66,7 +66,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import check_increasing
 from terrell.errors import InputError, OutputError
 from terrell.io.atomic import atomic_path
-from terrell.io.images import _as_path, _check_input_file, _os_reason
+from terrell.io._files import as_path, check_input_file, os_reason
 
 __all__ = [
     "EMISSIVE_UNITS",
@@ -189,7 +189,7 @@ def is_spectral_exr(path: str | os.PathLike[str]) -> bool:
     TypeError
         If ``path`` is not a str or path-like object.
     """
-    file = _as_path(path)
+    file = as_path(path)
     if not file.is_file():
         return False
     try:
@@ -228,8 +228,8 @@ def read_spectral_exr(
     TypeError
         If ``path`` is not a str or path-like object.
     """
-    file = _as_path(path)
-    _check_input_file(file, None)
+    file = as_path(path)
+    check_input_file(file, None)
     try:
         exr = OpenEXR.File(str(file), separate_channels=True)
         planes = {name: channel.pixels for name, channel in exr.channels().items()}
@@ -288,7 +288,7 @@ def write_spectral_exr(
         strictly increasing (or two round to the same channel name), or a value is NaN, infinite,
         beyond float32 or negative.
     """
-    file = _as_path(path)
+    file = as_path(path)
     extension = file.suffix.lower()
     if extension != ".exr":
         what = f"unsupported extension '{file.suffix}'" if file.suffix else "no file extension"
@@ -307,7 +307,7 @@ def write_spectral_exr(
         try:
             OpenEXR.File(header, channels).write(str(temporary))
         except OSError as error:
-            raise OutputError(f"cannot write '{file}': {_os_reason(error)}") from None
+            raise OutputError(f"cannot write '{file}': {os_reason(error)}") from None
         except Exception as error:  # OpenEXR reports I/O failures as RuntimeError
             message = str(error).splitlines()[0] if str(error) else type(error).__name__
             raise OutputError(f"cannot write '{file}': OpenEXR failed ({message})") from None

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "as_velocity",
     "compose_velocities",
     "doppler_factor",
     "lorentz_factor",
@@ -100,8 +101,8 @@ def compose_velocities(beta_frame: ArrayLike, beta_in_frame: ArrayLike) -> NDArr
     ndarray, shape (..., 3)
         The composed velocity, of magnitude < 1.
     """
-    v = _as_beta(beta_frame, "beta_frame")
-    u = _as_beta(beta_in_frame, "beta_in_frame")
+    v = as_velocity(beta_frame, "beta_frame")
+    u = as_velocity(beta_in_frame, "beta_in_frame")
     gamma_v = _gamma_of_vector(v)[..., None]
     v_dot_u = np.sum(v * u, axis=-1, keepdims=True)
     return (v + u / gamma_v + gamma_v / (1.0 + gamma_v) * v_dot_u * v) / (1.0 + v_dot_u)
@@ -132,7 +133,7 @@ def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         For a wrong shape, NaN/inf, a zero-length direction or |β| ≥ 1.
     """
     d_obs = _as_directions(observed, "observed")
-    b = _as_beta(beta, "beta")
+    b = as_velocity(beta, "beta")
     return _aberrate(d_obs, b)
 
 
@@ -155,7 +156,7 @@ def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         Unit view directions d' in the observer frame S'.
     """
     d_rest = _as_directions(rest, "rest")
-    b = _as_beta(beta, "beta")
+    b = as_velocity(beta, "beta")
     # The inverse boost is the boost with -β (docs/design.md §3).
     return _aberrate(d_rest, -b)
 
@@ -179,7 +180,7 @@ def doppler_factor(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         D > 0, dimensionless.
     """
     d_obs = _as_directions(observed, "observed")
-    b = _as_beta(beta, "beta")
+    b = as_velocity(beta, "beta")
     return _gamma_of_vector(b) * (1.0 - np.sum(b * d_obs, axis=-1))
 
 
@@ -214,7 +215,8 @@ def _as_speed(speed: ArrayLike, name: str) -> NDArray[np.float64]:
     return arr
 
 
-def _as_beta(beta: ArrayLike, name: str) -> NDArray[np.float64]:
+def as_velocity(beta: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``beta`` as float64 velocity 3-vector(s) (..., 3) in units of c, checked |β| < 1 (errors name ``name``)."""
     arr = _as_vectors(beta, name)
     speed_sq = np.sum(arr * arr, axis=-1)
     if np.any(speed_sq >= 1.0):

@@ -34,7 +34,7 @@ from terrell.colour.linear_models import band_matrix_exact
 from terrell.colour.models import MATRIX_LOG_STEP, SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
-from terrell.physics.boost import _as_beta
+from terrell.physics.boost import as_velocity
 from terrell.projections.camera import FisheyeModel, Projection, camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
 from terrell.render.kernel import (
@@ -328,7 +328,7 @@ def observer_velocity(
     if arr.ndim == 1:
         if heading_deg is not None:
             raise ValueError("give either beta as a 3-vector or a speed with heading_deg, not both")
-        return _as_beta(arr, "beta")
+        return as_velocity(arr, "beta")
     speed = float(arr)
     if not math.isfinite(speed) or abs(speed) >= 1.0:
         raise ValueError(f"beta must be a speed with |beta| < 1 (units of c), got {speed!r}")

@@ -1,0 +1,60 @@
+"""File helpers the io modules share: path arguments, input checks and one-line OS error reasons.
+
+Private to :mod:`terrell.io` (images, spectral EXR): every message names the file and says what is
+wrong in one line.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from terrell.errors import InputError
+
+__all__ = ["as_path", "describe_extension", "check_input_file", "read_bytes", "os_reason"]
+
+
+def as_path(path: object) -> Path:
+    """``path`` as a Path, or a TypeError saying what was expected."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    return Path(path)
+
+def describe_extension(extension: str) -> str:
+    """What is wrong with an unsupported extension, for an error message."""
+    return f"unsupported extension '{extension}'" if extension else "no file extension"
+
+def check_input_file(file: Path, extension: str | None, supported: tuple[str, ...] = ()) -> None:
+    """Raise InputError unless ``file`` is an existing, non-empty regular file whose ``extension`` is
+    one of ``supported`` (any type if ``extension`` is None: the caller judges the content)."""
+    try:
+        status = file.stat()
+    except FileNotFoundError:
+        raise InputError(f"cannot read '{file}': no such file") from None
+    except OSError as error:
+        raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
+    if file.is_dir():
+        raise InputError(f"cannot read '{file}': it is a directory, not an image file")
+    if extension is not None and extension not in supported:
+        raise InputError(
+            f"cannot read '{file}': {describe_extension(extension)} "
+            f"(expected one of {', '.join(supported)})"
+        )
+    if status.st_size == 0:
+        raise InputError(f"cannot read '{file}': the file is empty")
+
+def read_bytes(file: Path) -> bytes:
+    """The whole file, or an InputError with the OS's reason."""
+    try:
+        return file.read_bytes()
+    except OSError as error:
+        raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
+
+def os_reason(error: OSError) -> str:
+    """A short, one-line description of an OS error."""
+    if isinstance(error, PermissionError):
+        return "permission denied"
+    if isinstance(error, IsADirectoryError):
+        return "it is a directory"
+    text = (error.strerror or str(error) or type(error).__name__).splitlines()[0]
+    return text[:1].lower() + text[1:]
