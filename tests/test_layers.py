@@ -54,17 +54,14 @@ def _imports() -> list[tuple[str, str, int, bool]]:
         local = {id(node) for function in functions for node in ast.walk(function)}
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
-                if node.level:  # relative imports are not used in terrell; resolve them anyway
-                    base = module.split(".")[: -node.level] if not file.name == "__init__.py" else module.split(".")[: len(module.split(".")) - node.level + 1]
-                    names = [".".join(base + ([node.module] if node.module else []))]
-                else:
-                    names = [node.module or ""]
+                # terrell imports absolutely: a relative import is reported as such (test below).
+                names = [("." * node.level) + (node.module or "")] if node.level else [node.module or ""]
             elif isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             else:
                 continue
             for name in names:
-                if name == "terrell" or name.startswith("terrell."):
+                if name == "terrell" or name.startswith("terrell.") or name.startswith("."):
                     found.append((module, name, node.lineno, id(node) in local))
     return found
 
@@ -85,6 +82,11 @@ def test_imports_run_downhill():
         if _package(module) != _package(imported) and FLOORS[_package(imported)] >= FLOORS[_package(module)]
     ]
     assert not uphill, "imports that do not run downhill (docs/design.md §8):\n" + "\n".join(uphill)
+
+
+def test_imports_are_absolute():
+    relative = [f"{module}:{line} imports {imported}" for module, imported, line, _ in IMPORTS if imported.startswith(".")]
+    assert not relative, "relative imports (terrell imports absolutely, so the graph reads plainly):\n" + "\n".join(relative)
 
 
 def test_no_function_local_imports_outside_the_cli():

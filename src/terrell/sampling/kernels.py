@@ -213,7 +213,7 @@ def sample_bilinear(texture, u0, v0):
 def sample_trilinear(texture, u0, v0, lod):
     """Trilinear lookup: bilinear in the two levels around ``lod``, blended linearly."""
     k, t, s0, s1 = _levels(texture[9], lod)
-    return _trilinear(texture, u0, v0, k, t, s0, s1)
+    return _trilinear(texture, u0, v0, k, t, s0, s0, s1, s1)
 
 
 @numba.njit(**INTERNAL)
@@ -232,11 +232,13 @@ def _levels(scales, lod):
 
 
 @numba.njit(**INTERNAL)
-def _trilinear(texture, u0, v0, k, t, s0, s1):
-    r0, g0, b0 = _bilinear_level(texture, k, u0 * s0, v0 * s0)
+def _trilinear(texture, u0, v0, k, t, su0, sv0, su1, sv1):
+    """Bilinear in level entries k and k + 1 at level-0 coordinates scaled by each level's width and
+    height scales, blended by t (level k alone when t is 0)."""
+    r0, g0, b0 = _bilinear_level(texture, k, u0 * su0, v0 * sv0)
     if t == 0.0:
         return r0, g0, b0
-    r1, g1, b1 = _bilinear_level(texture, k + 1, u0 * s1, v0 * s1)
+    r1, g1, b1 = _bilinear_level(texture, k + 1, u0 * su1, v0 * sv1)
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
@@ -309,7 +311,7 @@ def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, ma
         _prefetch_level(texture, level, u_ahead * s0, v_ahead * s0)
         if blend != 0.0:
             _prefetch_level(texture, level + 1, u_ahead * s1, v_ahead * s1)
-        rk, gk, bk = _trilinear(texture, u, v, level, blend, s0, s1)
+        rk, gk, bk = _trilinear(texture, u, v, level, blend, s0, s0, s1, s1)
         r += rk
         g += gk
         b += bk
@@ -330,15 +332,12 @@ def sample_image_trilinear(texture, image, u0, v0, lod):
     first = texture[10][image]
     top = texture[11][image] - 1
     if lod <= 0.0 or top == 0:
-        return _bilinear_level(texture, first, u0, v0)
-    if lod >= top:
-        level = first + top
-        return _bilinear_level(texture, level, u0 * texture[9][level], v0 * texture[12][level])
-    k = int(lod)
-    t = lod - k
+        k, t = 0, 0.0
+    elif lod >= top:
+        k, t = top, 0.0
+    else:
+        k = int(lod)
+        t = lod - k
     level = first + k
-    r0, g0, b0 = _bilinear_level(texture, level, u0 * texture[9][level], v0 * texture[12][level])
-    if t == 0.0:
-        return r0, g0, b0
-    r1, g1, b1 = _bilinear_level(texture, level + 1, u0 * texture[9][level + 1], v0 * texture[12][level + 1])
-    return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
+    upper = level + 1 if t != 0.0 else level  # read only when blended (t > 0 implies k < top)
+    return _trilinear(texture, u0, v0, level, t, texture[9][level], texture[12][level], texture[9][upper], texture[12][upper])
