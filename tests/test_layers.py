@@ -17,18 +17,19 @@ FLOORS: dict[str, int] = {
     "terrell.errors": 0,
     "terrell.jit": 0,
     "terrell.constants": 0,
-    "terrell.physics": 1,
-    "terrell.colour": 1,
-    "terrell.projections": 1,
-    "terrell.sampling": 2,
-    "terrell.io": 2,
-    "terrell.stitch": 3,
-    "terrell.sources": 4,
-    "terrell.render": 5,
-    "terrell.film": 6,
-    "terrell.viewer": 6,
-    "terrell.cli": 7,
-    "terrell": 8,  # the package root and __main__
+    "terrell.options": 1,
+    "terrell.physics": 2,
+    "terrell.colour": 2,
+    "terrell.projections": 2,
+    "terrell.sampling": 3,
+    "terrell.io": 3,
+    "terrell.stitch": 4,
+    "terrell.sources": 5,
+    "terrell.render": 6,
+    "terrell.film": 7,
+    "terrell.viewer": 7,
+    "terrell.cli": 8,
+    "terrell": 9,  # the package root and __main__
 }
 
 #: Packages allowed to import function-locally (deferred, for a fast start).
@@ -56,6 +57,9 @@ def _imports() -> list[tuple[str, str, int, bool]]:
             if isinstance(node, ast.ImportFrom):
                 # terrell imports absolutely: a relative import is reported as such (test below).
                 names = [("." * node.level) + (node.module or "")] if node.level else [node.module or ""]
+                if names == ["terrell"]:
+                    # "from terrell import options" imports the module terrell.options.
+                    names = [f"terrell.{alias.name}" for alias in node.names]
             elif isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             else:

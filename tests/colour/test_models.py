@@ -28,6 +28,7 @@ from terrell.colour.equal_energy import (
 )
 from terrell.colour.models import SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
 from terrell.colour.spaces import D65_WHITE_XY, LINEAR_SRGB_TO_XYZ
+from terrell.options import DEFAULT_BAND_NM
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -221,7 +222,7 @@ def test_dominant_wavelength_closed_form_equals_brute_force_integration():
     def cmf_cs(w):
         return np.array([np.interp(w, lam, table[:, k], left=0.0, right=0.0) for k in range(3)])
 
-    low, high = dominant_wavelength.DEFAULT_BAND_NM
+    low, high = DEFAULT_BAND_NM
     for rgb in ([0.2, 0.5, 0.9], [1.0, 0.0, 1.0], [0.9, 0.6, 0.1]):
         parts = dominant_wavelength.decompose(np.array(rgb))
         for doppler in (0.37, 1.0, 1.9, 12.0):
@@ -239,7 +240,7 @@ def test_flat_spectrum_keeps_its_shape_and_its_total_power_scales_as_d_to_the_mi
     # Grey is the flat band [λ_min, λ_max]: after the shift it is flat at D⁻⁵ over [Dλ_min, Dλ_max],
     # so its colour stays white (while the visible stays inside the band) at D⁻⁵ per nm, and its
     # power over the whole band, D⁻⁵ · D(λ_max − λ_min), is D⁻⁴ times the rest power.
-    low, high = dominant_wavelength.DEFAULT_BAND_NM
+    low, high = DEFAULT_BAND_NM
     for doppler in (0.1, 0.5, 2.0, 10.0):
         out = doppler_shift_rgb(np.array([1.0, 1.0, 1.0]), doppler)
         np.testing.assert_allclose(out, doppler**-5, rtol=1e-12)

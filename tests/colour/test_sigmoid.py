@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import terrell.colour
 from terrell.colour.cmf import cmf
 from terrell.colour.equal_energy import (
     EQUAL_ENERGY_WHITE_XYZ,
@@ -26,6 +27,7 @@ from terrell.colour.equal_energy import (
 )
 from terrell.colour.sigmoid import (
     TABLE_RESOLUTION,
+    parse_sigmoid_table,
     shift_coefficients,
     sigmoid,
     sigmoid_coefficients,
@@ -269,12 +271,20 @@ def test_bad_inputs_raise(call, error):
 
 
 def test_broken_table_raises_runtime_error():
-    from terrell.colour import sigmoid as module
-
-    with pytest.raises(RuntimeError):
-        module._parse_table("channel,k,l,c0,c1,c2\n0,0,0,1,2,3\n")
-    with pytest.raises(RuntimeError):
-        module._parse_table("something else\n")
+    shipped = (Path(terrell.colour.__file__).parent / "data" / f"sigmoid_srgb_{TABLE_RESOLUTION}.csv").read_text(encoding="utf-8")
+    assert np.array_equal(parse_sigmoid_table(shipped), sigmoid_table())
+    lines = shipped.splitlines()
+    broken = {
+        "too few rows": "channel,k,l,c0,c1,c2\n0,0,0,1,2,3\n",
+        "no header": "something else\n",
+        "a non-number": "\n".join(lines[:-1] + [lines[-1].rsplit(",", 1)[0] + ",x"]),
+        "a non-finite value": "\n".join(lines[:-1] + [lines[-1].rsplit(",", 1)[0] + ",inf"]),
+        "rows out of order": "\n".join(lines[:-2] + [lines[-1], lines[-2]]),
+    }
+    for why, text in broken.items():
+        with pytest.raises(RuntimeError, match="sigmoid table"):
+            parse_sigmoid_table(text)
+            pytest.fail(f"a table with {why} was accepted")
 
 
 # (i) the fitter -------------------------------------------------------------------------------------

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import struct
 import subprocess
+import time
 from fractions import Fraction
 from pathlib import Path
 
@@ -448,8 +450,7 @@ def test_failed_encode_raises_one_line_output_error_and_leaves_no_file(tmp_path)
     path.write_bytes(b"previous film")
     film = Mp4Writer(path, fps=24, size=(WIDTH, HEIGHT))
     film.write(smooth_frames()[0])
-    film._process.kill()  # the encoder dies mid-film
-    film._process.wait()
+    _kill_encoders()  # the encoder dies mid-film
     with pytest.raises(OutputError) as caught:
         for frame in smooth_frames() * 50:  # the pipe buffer hides the death for a while
             film.write(frame)
@@ -459,6 +460,28 @@ def test_failed_encode_raises_one_line_output_error_and_leaves_no_file(tmp_path)
     assert film.closed
     assert path.read_bytes() == b"previous film"
     assert files_in(tmp_path) == ["film.mp4"]
+
+
+def _kill_encoders() -> None:
+    """Kill this test process's ffmpeg children (found in /proc, as an outside event would) and wait."""
+    killed = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        parent = int(stat.rsplit(")", 1)[1].split()[1])
+        if parent == os.getpid() and b"ffmpeg" in command:
+            os.kill(int(entry.name), signal.SIGKILL)
+            killed.append(entry)
+    assert killed, "no ffmpeg encoder was running"
+    deadline = time.monotonic() + 10
+    while any((e / "stat").exists() and (e / "stat").read_text().rsplit(")", 1)[1].split()[0] not in "ZX" for e in killed):
+        assert time.monotonic() < deadline, "the killed encoder did not stop"
+        time.sleep(0.01)
 
 
 def test_no_frames_is_an_output_error(tmp_path):

@@ -27,6 +27,8 @@ import numpy as np
 import pytest
 
 import terrell
+import terrell.constants
+import terrell.options
 from terrell.cli.main import main
 from terrell.colour.models import SPECTRA, ColourShift, doppler_range
 from terrell.viewer import server as server_module
@@ -163,6 +165,36 @@ def test_index_and_static_files_with_content_types(server):
         assert (status, body) == (200, content), rel
         assert headers["Content-Type"] == CONTENT_TYPES[rel]
         assert int(headers["Content-Length"]) == len(content)
+
+
+def test_options_script_is_terrells_options(server):
+    # /static/options.js is made by the server from terrell.options, not read from the static folder:
+    # the page's lists, codes and constants are the renderer's own.
+    status, headers, body = get(server, "/static/options.js")
+    assert status == 200 and headers["Content-Type"] == "text/javascript; charset=utf-8"
+    match = re.fullmatch(rb"(//[^\n]*\n)export const OPTIONS = (.*);\n", body, flags=re.S)
+    assert match, body[:200]
+    sent = json.loads(match.group(2))
+    assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
+    assert sent["menus"]["effects"]["choices"] == list(terrell.options.EFFECTS)
+    assert sent["codes"]["sampling"] == {"bilinear": 0, "trilinear": 1, "anisotropic": 2, "gpu": 3}
+    assert sent["rec709_luma"] == list(terrell.constants.REC709_LUMA)
+    assert get(server, "/static/options.js?x=1")[0] == 404
+
+
+def test_the_page_copies_no_option_by_hand():
+    # The viewer's own files (not the test folder above) hold no list, code or constant that
+    # terrell.options or terrell.constants define: they read them from options.js.
+    texts = {f.name: f.read_text(encoding="utf-8") for f in server_module.STATIC_DIR.rglob("*") if f.is_file()}
+    assert {"state.js", "renderer.js", "viewer.js", "index.html", "render.frag.glsl"} <= set(texts)
+    copied = [repr(f"{w}") for w in terrell.constants.REC709_LUMA]
+    copied += [repr(terrell.options.AUTO_EXPOSURE_KEY), repr(terrell.options.VIEWER_MAX_BETA), "<option"]
+    for option in (terrell.options.effects, terrell.options.spectrum, terrell.options.tonemap, terrell.options.projection):
+        copied.append(", ".join(f'"{c}"' for c in option.choices))  # a JS array literal of the choices
+    for name, text in texts.items():
+        for fact in copied:
+            assert fact not in text, f"{name} copies {fact} (take it from options.js)"
+    assert "// TERRELL_CONSTANTS\n" in texts["render.frag.glsl"]
 
 
 def test_security_headers_on_every_response(server):

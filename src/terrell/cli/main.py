@@ -14,8 +14,10 @@ import sys
 from pathlib import Path
 from typing import NoReturn, Sequence
 
+from terrell import options
 from terrell.cli.progress import COMPILE_ESTIMATE, heartbeat
 from terrell.errors import TerrellError
+from terrell.options import DEFAULT_BAND_NM, DEFAULT_BETA, DEFAULT_FOV_DEG, DEFAULT_LOOK_DEG, DEFAULT_SIZE
 
 __all__ = ["main", "build_parser"]
 
@@ -59,9 +61,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands ``render``, ``demo``, ``view``, ``movie``, ``calibrate``, ``stitch``)."""
-    from terrell.projections.camera import FISHEYE_MODELS, PROJECTIONS
-    from terrell.render.renderer import AUTO_EXPOSURES, EFFECTS, SAMPLINGS, SPECTRA, TONEMAPS
-
     parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -80,28 +79,25 @@ def build_parser() -> argparse.ArgumentParser:
         "or a camera rig file (.toml, stitched with its [stitch] settings)",
     )
     render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
-    render.add_argument("--beta", type=_speed, default=0.9, help="speed in units of c, |beta| < 1")
+    render.add_argument("--beta", type=_speed, default=DEFAULT_BETA, help="speed in units of c, |beta| < 1")
     render.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
-    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default="0,0,0", help="camera orientation")
-    render.add_argument("--fov", type=_positive_float, metavar="DEG", default=90.0, help="horizontal field of view (perspective, fisheye)")
-    render.add_argument("--size", type=_size, metavar="WxH", default="1920x1080", help="output size in pixels")
-    render.add_argument("--projection", choices=PROJECTIONS, default="perspective", help="output projection")
-    render.add_argument("--fisheye-model", choices=FISHEYE_MODELS, default="equidistant", help="fisheye lens model")
+    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=_text(DEFAULT_LOOK_DEG), help="camera orientation")
+    render.add_argument("--fov", type=_positive_float, metavar="DEG", default=DEFAULT_FOV_DEG, help="horizontal field of view (perspective, fisheye)")
+    render.add_argument("--size", type=_size, metavar="WxH", default="x".join(map(str, DEFAULT_SIZE)), help="output size in pixels")
+    _choice(render, options.projection, "output projection")
+    _choice(render, options.fisheye_model, "fisheye lens model")
+    _choice(render, options.effects, options.effects.describe())
+    _choice(render, options.spectrum, "spectral model for doppler/full (RGB input): " + options.spectrum.describe())
     render.add_argument(
-        "--effects",
-        choices=EFFECTS,
-        default="geometry",
-        help="geometry = aberration; searchlight = and D^-4 brightness; doppler = and colour shift (rest luminance); full = all three",
+        "--band", type=_band, metavar="MIN,MAX", default=_text(DEFAULT_BAND_NM), help="flat band of the dominant-wavelength model in nm"
     )
-    render.add_argument("--spectrum", choices=SPECTRA, default="dominant-wavelength", help="spectral model for doppler/full (RGB input)")
+    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=_text([options.DEFAULT_EXPOSURE_EV]), help="exposure in stops, or auto")
+    _choice(render, options.auto_exposure, "method of --exposure auto", flag="--auto-exposure")
+    _choice(render, options.tonemap, "tone mapper for PNG/JPEG output")
+    _choice(render, options.sampling, "panorama filter")
     render.add_argument(
-        "--band", type=_band, metavar="MIN,MAX", default="36,8300", help="flat band of the dominant-wavelength model in nm"
+        "--supersample", type=_supersample, metavar="N", default=options.DEFAULT_SUPERSAMPLE, help="N×N samples per pixel"
     )
-    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default="0", help="exposure in stops, or auto")
-    render.add_argument("--auto-exposure", choices=AUTO_EXPOSURES, default="log-average", help="method of --exposure auto")
-    render.add_argument("--tonemap", choices=TONEMAPS, default="clip", help="tone mapper for PNG/JPEG output")
-    render.add_argument("--sampling", choices=SAMPLINGS, default="anisotropic", help="panorama filter")
-    render.add_argument("--supersample", type=int, metavar="N", default=1, help="N×N samples per pixel")
     render.set_defaults(handler=_run_render)
 
     demo = sub.add_parser(
@@ -362,11 +358,35 @@ def _version() -> str:
     return version("terrell")
 
 
+def _choice(parser: argparse.ArgumentParser, option: options.Choice, help: str, flag: str | None = None) -> None:
+    """An option of :mod:`terrell.options` as ``--name`` (its choices and default from there)."""
+    flag = flag or "--" + option.name.replace("_", "-")
+    parser.add_argument(flag, dest=option.name, choices=option.choices, default=option.default, help=help)
+
+
+def _text(values) -> str:
+    """Numbers as the command line writes them: ``0,0,0``, ``36,8300``."""
+    return ",".join(f"{v:g}" for v in values)
+
+
+def _checked(text: str, check, *args):
+    """``check(*args)`` of :mod:`terrell.options`, its ``ValueError`` as argparse's message, which
+    shows what was typed (the checks' messages end in ``, got <value>``)."""
+    try:
+        return check(*args)
+    except ValueError as exc:
+        expected = str(exc).rsplit(", got ", 1)[0]
+        raise argparse.ArgumentTypeError(f"{expected}, got {text!r}") from None
+
+
 def _speed(text: str) -> float:
-    value = _float(text, "beta")
-    if abs(value) >= 1.0:
-        raise argparse.ArgumentTypeError(f"beta must satisfy |beta| < 1 (a speed in units of c), got {text}")
-    return value
+    return _checked(text, options.check_speed, "beta", _float(text, "beta"))
+
+
+def _supersample(text: str) -> int:
+    if not re.fullmatch(r"\s*\d+\s*", text):
+        raise argparse.ArgumentTypeError(f"supersample must be an integer, got {text!r}")
+    return _checked(text, options.check_int, "supersample", int(text), *options.SUPERSAMPLE_RANGE)
 
 
 def _port(text: str) -> int:
@@ -415,33 +435,23 @@ def _angles(count: int):
             values = ()
         if len(values) != count or not all(math.isfinite(v) for v in values):
             raise argparse.ArgumentTypeError(f"expected {names} in degrees, got {text!r}")
-        if not -90.0 <= values[1] <= 90.0:
-            raise argparse.ArgumentTypeError(f"pitch must be in [-90, 90] degrees, got {values[1]:g}")
-        return values
+        return _checked(text, options.check_angles, ("heading", "look")[count - 2], values, count)
 
     return parse
 
 
 def _size(text: str) -> tuple[int, int]:
-    from terrell.render.renderer import MAX_OUTPUT_SIDE
-
     match = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text)
     if not match:
         raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT in pixels, e.g. 1920x1080, got {text!r}")
-    width, height = int(match.group(1)), int(match.group(2))
-    if not (1 <= width <= MAX_OUTPUT_SIDE and 1 <= height <= MAX_OUTPUT_SIDE):
-        raise argparse.ArgumentTypeError(f"each side of the size must be 1..{MAX_OUTPUT_SIDE} pixels, got {text!r}")
-    return width, height
+    return _checked(text, options.check_size, (int(match.group(1)), int(match.group(2))))
 
 
 def _band(text: str) -> tuple[float, float]:
     parts = text.split(",")
     if len(parts) != 2:
         raise argparse.ArgumentTypeError(f"band must be MIN,MAX in nm, got {text!r}")
-    low, high = (_float(p, "band") for p in parts)
-    if not (0.0 < low <= 360.0 and high >= 830.0):
-        raise argparse.ArgumentTypeError(f"band must cover the visible: 0 < MIN ≤ 360 and MAX ≥ 830 nm, got {text!r}")
-    return low, high
+    return _checked(text, options.check_band, tuple(_float(p, "band") for p in parts))
 
 
 def _exposure(text: str) -> float | str:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,13 +50,13 @@ from terrell.colour.equal_energy import (
     SPECTRUM_NORMALISATION,
     XYZ_E_TO_LINEAR_SRGB,
 )
+from terrell.options import DEFAULT_BAND_NM, check_band
 
 __all__ = [
-    "DEFAULT_BAND_NM",
     "LOCUS_FIRST_NM",
     "LOCUS_LAST_NM",
     "Decomposition",
-    "check_band",
+    "DominantTables",
     "decompose",
     "dominant_wavelength_rgb_exact",
     "kernel_tables",
@@ -69,10 +70,6 @@ __all__ = [
 #: visible, bounds it.
 LOCUS_FIRST_NM = 380
 LOCUS_LAST_NM = 699
-
-#: Default band of the flat part (nm): it covers the visible window [360, 830] nm, seen through any
-#: Doppler factor D from 0.1 to 10 (rest wavelengths [360/D, 830/D]).
-DEFAULT_BAND_NM = (36.0, 8300.0)
 
 #: Bins of the hue lookup of the compiled stage (:func:`kernel_tables`): most bins hold one or two
 #: locus segments, so the walk to a colour's segment is a step or two.
@@ -101,28 +98,11 @@ class Decomposition:
         self.purple = purple
 
 
-def check_band(band_nm: tuple[float, float]) -> tuple[float, float]:
-    """Validate the flat part's band [λ_min, λ_max] (nm): finite, λ_min ≤ 360 nm and λ_max ≥ 830 nm.
-
-    The band must cover the visible window, or the flat part at D = 1 would not be white and the model
-    would not be the identity at rest.
-    """
-    try:
-        low, high = (float(v) for v in band_nm)
-    except (TypeError, ValueError):
-        raise ValueError(f"band_nm must be (min, max) in nm, got {band_nm!r}") from None
-    if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= 360.0 and high >= 830.0):
-        raise ValueError(
-            f"band_nm must be finite with 0 < min ≤ 360 nm and max ≥ 830 nm (it must cover the visible), got {band_nm!r}"
-        )
-    return low, high
-
-
 def decompose(rgb: ArrayLike) -> Decomposition:
     """Split linear sRGB colours (..., 3) into spike(s) and flat part (see the module docstring).
 
     Negative components are clipped to 0 first (no spectrum has negative power). The decomposition
-    does not depend on the band as long as the band covers the visible (:func:`check_band`).
+    does not depend on the band as long as the band covers the visible (:func:`terrell.options.check_band`).
     """
     values = np.clip(np.asarray(rgb, dtype=np.float64), 0.0, None)
     if values.ndim == 0 or values.shape[-1] != 3:
@@ -196,7 +176,7 @@ def dominant_wavelength_rgb_exact(
     doppler_factor : array_like, broadcastable to rgb's leading shape
         D = λ_observed/λ_rest, > 0.
     band_nm : (float, float)
-        The flat part's band [λ_min, λ_max] in nm (:func:`check_band`).
+        The flat part's band [λ_min, λ_max] in nm (:func:`terrell.options.check_band`).
     """
     low, high = check_band(band_nm)
     values = np.asarray(rgb, dtype=np.float64)
@@ -213,11 +193,26 @@ def dominant_wavelength_rgb_exact(
     return (xyz / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
 
-def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> tuple:
+class DominantTables(NamedTuple):
+    """The arrays of the compiled dominant-wavelength stage, by name (:func:`kernel_tables`); the
+    names are the web viewer's too (its server sends them by these names, its shader reads them)."""
+
+    locus_psi: NDArray[np.float64]
+    bin_start: NDArray[np.int64]
+    segment_inverse: NDArray[np.float64]
+    cmf_nodes: NDArray[np.float64]
+    cumulative: NDArray[np.float64]
+    to_xyz: NDArray[np.float64]
+    to_rgb: NDArray[np.float64]
+    purple_inverse: NDArray[np.float64]
+    params: NDArray[np.float64]
+
+
+def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTables:
     """The arrays the compiled loop's dominant-wavelength stage reads (:mod:`terrell.colour.kernels`).
 
-    ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cumulative_nodes, rgb_to_xyz, xyz_to_rgb,
-    purple_inverse, params)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
+    A :class:`DominantTables` ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cumulative,
+    to_xyz, to_rgb, purple_inverse, params)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
     (a monotonic stand-in for the angle that needs one division instead of an arctangent, in [0, 4)),
     increasing from the first locus wavelength; ``bin_start[k]`` is the last locus node whose ψ is at
     most k·ψ_last/K (K bins), where a short walk finds a colour's segment; ``segment_inverse[i]`` is
@@ -245,7 +240,7 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> tuple:
         [white[0], white[1], raw[0], low, high, *t["flat_xyz"], LOCUS_FIRST_NM, LOCUS_LAST_NM, _HUE_BINS / psi[-1]],
         dtype=np.float64,
     )
-    return (
+    return DominantTables(
         psi,
         bin_start,
         segment_inverse,

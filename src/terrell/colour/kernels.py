@@ -5,7 +5,7 @@ Twins of the vectorised numpy models (:mod:`terrell.colour.dominant_wavelength`,
 (the public boundary has done it). Every stage returns the *colour change alone*, D⁴·rgb' (the
 searchlight factor D⁻⁴ is applied by the caller), so that at D = 1 it is the identity.
 
-Stages (``COLOUR_CODES``):
+Stages (:data:`terrell.options.COLOUR_CODES`):
 
 * ``dominant-wavelength``: the closed form, XYZ'·D⁴ = s·cmf(Dλ_d) + s₂·cmf(Dλ₂) + (w/D)·[C(Dλ_max) −
   C(Dλ_min)], with λ_d's 1 nm segment of the locus found from a table over the hue (as a
@@ -29,7 +29,6 @@ from terrell.constants import CMF_RANGE_NM, REC709_LUMA
 from terrell.jit import INLINE
 
 __all__ = [
-    "COLOUR_CODES",
     "cmf_scalar",
     "pseudo_angle_scalar",
     "cumulative_cmf_scalar",
@@ -38,9 +37,6 @@ __all__ = [
     "chroma_table_shift_scalar",
     "gamut_map_scalar",
 ]
-
-#: Integer codes of the colour stages inside the compiled loop (0: no colour change).
-COLOUR_CODES = {"none": 0, "dominant-wavelength": 1, "matrix": 2, "chroma-table": 3}
 
 #: First and last wavelengths of the 1 nm CMF table (nm).
 _FIRST_NM, _LAST_NM = CMF_RANGE_NM

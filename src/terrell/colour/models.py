@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Literal, get_args
-
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -33,6 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour import dominant_wavelength, kernels, linear_models
 from terrell.colour.sigmoid import node_shift_table, sigmoid_blend_rgb_exact
 from terrell.jit import INLINE
+from terrell.options import COLOUR_CODES, DEFAULT_BAND_NM, SPECTRA, Spectrum, check_band
+from terrell.options import spectrum as spectrum_option
 
 __all__ = [
     "MATRIX_LOG_STEP",
@@ -45,9 +45,6 @@ __all__ = [
     "doppler_shift_rgb_fast",
     "gamut_map",
 ]
-
-Spectrum = Literal["dominant-wavelength", "primaries", "gaussian", "fourier", "sigmoid"]
-SPECTRA: tuple[str, ...] = get_args(Spectrum)
 
 #: Doppler factors the tables cover, [1/1024, 1024] (|β| up to 0.999998 along the axis). Beyond it the
 #: visible window samples rest wavelengths below 0.8 nm or above 0.85 mm, where no model built from
@@ -75,8 +72,8 @@ def doppler_shift_rgb(
     rgb: ArrayLike,
     doppler_factor: ArrayLike,
     *,
-    spectrum: Spectrum = "dominant-wavelength",
-    band_nm: tuple[float, float] = dominant_wavelength.DEFAULT_BAND_NM,
+    spectrum: Spectrum = spectrum_option.default,
+    band_nm: tuple[float, float] = DEFAULT_BAND_NM,
     searchlight: bool = True,
 ) -> NDArray[np.float64]:
     """Exact Doppler shift of linear sRGB colours through a spectral model.
@@ -119,8 +116,8 @@ def doppler_shift_rgb_fast(
     rgb: ArrayLike,
     doppler_factor: ArrayLike,
     *,
-    spectrum: Spectrum = "dominant-wavelength",
-    band_nm: tuple[float, float] = dominant_wavelength.DEFAULT_BAND_NM,
+    spectrum: Spectrum = spectrum_option.default,
+    band_nm: tuple[float, float] = DEFAULT_BAND_NM,
     searchlight: bool = True,
     gamut: bool = False,
 ) -> NDArray[np.float64]:
@@ -171,7 +168,7 @@ class ColourShift:
     def __init__(
         self,
         spectrum: str | None,
-        band_nm: tuple[float, float] = dominant_wavelength.DEFAULT_BAND_NM,
+        band_nm: tuple[float, float] = DEFAULT_BAND_NM,
         doppler_min: float = 1.0,
         doppler_max: float = 1.0,
         *,
@@ -183,28 +180,38 @@ class ColourShift:
         self.chroma = _EMPTY_CHROMA
         self.table_params = np.array([0.0, 1.0])
         if matrices is not None:
-            self.code = kernels.COLOUR_CODES["matrix"]
+            self.code = COLOUR_CODES["matrix"]
             self.matrices = np.ascontiguousarray(matrices, dtype=np.float64)
             self.table_params = np.array([log_start, 1.0 / MATRIX_LOG_STEP])
             return
         if spectrum is None:
-            self.code = kernels.COLOUR_CODES["none"]
+            self.code = COLOUR_CODES["none"]
             return
-        _check_spectrum(spectrum)
+        spectrum_option.check(spectrum)
         if spectrum == "dominant-wavelength":
-            self.code = kernels.COLOUR_CODES["dominant-wavelength"]
-            self.dominant = _dominant_tables(dominant_wavelength.check_band(band_nm))
+            self.code = COLOUR_CODES["dominant-wavelength"]
+            self.dominant = _dominant_tables(check_band(band_nm))
             return
         if spectrum == "sigmoid":
             first, last = log_grid(doppler_min, doppler_max, _CHROMA_LOG_STEP)
-            self.code = kernels.COLOUR_CODES["chroma-table"]
+            self.code = COLOUR_CODES["chroma-table"]
             self.chroma = _sigmoid_table(first, last)
             self.table_params = np.array([first * _CHROMA_LOG_STEP, 1.0 / _CHROMA_LOG_STEP])
             return
         first, last = log_grid(doppler_min, doppler_max, MATRIX_LOG_STEP)
-        self.code = kernels.COLOUR_CODES["matrix"]
+        self.code = COLOUR_CODES["matrix"]
         self.matrices = _matrix_table(spectrum, first, last)
         self.table_params = np.array([first * MATRIX_LOG_STEP, 1.0 / MATRIX_LOG_STEP])
+
+    #: Names of the stage's arrays, in the order of :meth:`tables`.
+    TABLE_NAMES: tuple[str, ...] = (*dominant_wavelength.DominantTables._fields, "matrices", "chroma", "table_params")
+
+    def tables(self) -> dict[str, NDArray]:
+        """Every array of the colour stage by name (:attr:`TABLE_NAMES`): the dominant-wavelength
+        tables, the matrix table, the chroma table and the table parameters (``[ln D of the first
+        node, 1/step]``). Unused ones are small placeholders."""
+        arrays = (*self.dominant, self.matrices, self.chroma, self.table_params)
+        return dict(zip(self.TABLE_NAMES, arrays, strict=True))
 
     def arguments(self) -> tuple:
         """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop.
@@ -238,7 +245,7 @@ def _readonly(table: NDArray) -> NDArray:
 
 def _check_colours(spectrum, rgb, doppler_factor) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Validated colours (..., 3), negatives clipped to 0, and Doppler factors broadcast to them."""
-    _check_spectrum(spectrum)
+    spectrum_option.check(spectrum)
     values = np.clip(np.asarray(rgb, dtype=np.float64), 0.0, None)
     if values.ndim == 0 or values.shape[-1] != 3:
         raise ValueError(f"rgb must have shape (..., 3), got shape {values.shape}")
@@ -248,13 +255,8 @@ def _check_colours(spectrum, rgb, doppler_factor) -> tuple[NDArray[np.float64], 
     return values, doppler
 
 
-def _check_spectrum(spectrum) -> None:
-    if spectrum not in SPECTRA:
-        raise ValueError(f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
-
-
 @functools.lru_cache(maxsize=8)
-def _dominant_tables(band: tuple[float, float]) -> tuple:
+def _dominant_tables(band: tuple[float, float]) -> dominant_wavelength.DominantTables:
     return dominant_wavelength.kernel_tables(band)
 
 
@@ -276,7 +278,7 @@ def _sigmoid_table(first: int, last: int) -> NDArray[np.float64]:
     return table
 
 
-_EMPTY_DOMINANT = (
+_EMPTY_DOMINANT = dominant_wavelength.DominantTables(
     np.zeros(2),
     np.zeros(2, dtype=np.int64),
     np.zeros((1, 3, 3)),

@@ -54,6 +54,7 @@ from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_
 __all__ = [
     "TABLE_RESOLUTION",
     "sigmoid_table",
+    "parse_sigmoid_table",
     "sigmoid_coefficients",
     "sigmoid",
     "sigmoid_spectrum",
@@ -110,7 +111,44 @@ def sigmoid_table() -> NDArray[np.float64]:
             f"sigmoid table {_TABLE_FILE} cannot be read ({error}); the installation is broken "
             "(regenerate with tools/fit_sigmoid_table.py)"
         ) from error
-    return _parse_table(text)
+    return parse_sigmoid_table(text)
+
+
+def parse_sigmoid_table(text: str) -> NDArray[np.float64]:
+    """The (3, R, R, 3) coefficient array (R = :data:`TABLE_RESOLUTION`) from the CSV text of a table
+    file as ``tools/fit_sigmoid_table.py`` writes it: checked and read-only.
+
+    Raises
+    ------
+    RuntimeError
+        If the text is not such a table (wrong header, rows out of order or missing, a non-number or
+        a non-finite value): the shipped table is package data, so a bad one is a broken installation.
+    """
+    lines = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
+    if not lines or lines[0] != _HEADER_ROW:
+        got = lines[0] if lines else "nothing"
+        raise RuntimeError(
+            f"sigmoid table {_TABLE_FILE} must start with {_HEADER_ROW!r}, got {got!r}; "
+            "the installation is broken (regenerate with tools/fit_sigmoid_table.py)"
+        )
+    resolution = TABLE_RESOLUTION
+    try:
+        rows = np.array([[float(field) for field in line.split(",")] for line in lines[1:]])
+    except ValueError as error:
+        raise RuntimeError(f"sigmoid table {_TABLE_FILE} holds a non-number: {error}") from error
+    count = 3 * resolution * resolution
+    channel, k, l = np.unravel_index(np.arange(count), (3, resolution, resolution))
+    expected = np.stack([channel, k, l], axis=1).astype(np.float64)
+    if rows.shape != (count, 6) or not np.array_equal(rows[:, :3], expected):
+        raise RuntimeError(
+            f"sigmoid table {_TABLE_FILE} must have {count} rows 'channel,k,l,c0,c1,c2' in order "
+            f"(R = {resolution}), got shape {rows.shape}"
+        )
+    if not np.all(np.isfinite(rows)):
+        raise RuntimeError(f"sigmoid table {_TABLE_FILE} holds a non-finite value")
+    table = np.ascontiguousarray(rows[:, 3:].reshape(3, resolution, resolution, 3))
+    table.flags.writeable = False
+    return table
 
 
 def sigmoid(x: ArrayLike) -> NDArray[np.float64]:
@@ -497,35 +535,6 @@ def _cell(u: NDArray[np.float64], resolution: int) -> tuple[NDArray[np.intp], ND
     position = np.clip(u, 0.0, 1.0) * (resolution - 1)
     index = np.minimum(np.floor(position), resolution - 2).astype(np.intp)
     return index, position - index
-
-
-def _parse_table(text: str) -> NDArray[np.float64]:
-    """The (3, R, R, 3) coefficient array from the CSV text, checked and read-only."""
-    lines = [line for line in text.splitlines() if line.strip() and not line.startswith("#")]
-    if not lines or lines[0] != _HEADER_ROW:
-        got = lines[0] if lines else "nothing"
-        raise RuntimeError(
-            f"sigmoid table {_TABLE_FILE} must start with {_HEADER_ROW!r}, got {got!r}; "
-            "the installation is broken (regenerate with tools/fit_sigmoid_table.py)"
-        )
-    resolution = TABLE_RESOLUTION
-    try:
-        rows = np.array([[float(field) for field in line.split(",")] for line in lines[1:]])
-    except ValueError as error:
-        raise RuntimeError(f"sigmoid table {_TABLE_FILE} holds a non-number: {error}") from error
-    count = 3 * resolution * resolution
-    channel, k, l = np.unravel_index(np.arange(count), (3, resolution, resolution))
-    expected = np.stack([channel, k, l], axis=1).astype(np.float64)
-    if rows.shape != (count, 6) or not np.array_equal(rows[:, :3], expected):
-        raise RuntimeError(
-            f"sigmoid table {_TABLE_FILE} must have {count} rows 'channel,k,l,c0,c1,c2' in order "
-            f"(R = {resolution}), got shape {rows.shape}"
-        )
-    if not np.all(np.isfinite(rows)):
-        raise RuntimeError(f"sigmoid table {_TABLE_FILE} holds a non-finite value")
-    table = np.ascontiguousarray(rows[:, 3:].reshape(3, resolution, resolution, 3))
-    table.flags.writeable = False
-    return table
 
 
 def _as_real(values: ArrayLike, name: str) -> NDArray[np.float64]:

@@ -44,6 +44,7 @@ from typing import TextIO
 
 import numpy as np
 
+from terrell import options
 from terrell.errors import InputError, OutputError
 from terrell.film.recording import Recording
 from terrell.film.scene import Scene
@@ -51,6 +52,7 @@ from terrell.film.scene_file import load_scene
 from terrell.io.atomic import atomic_path
 from terrell.io.images import write_image
 from terrell.io.video import Mp4Writer
+from terrell.options import DEFAULT_FOV_DEG
 from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
 from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
@@ -167,9 +169,9 @@ def render_movie(
     optional = {"fisheye_model": scene.camera.fisheye_model, "band_nm": scene.colour.band_nm}
     scene_view = View(
         projection=scene.camera.projection,
-        fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else 90.0,
+        fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else DEFAULT_FOV_DEG,
         effects=scene.colour.effects,
-        spectrum=scene.colour.spectrum or "dominant-wavelength",
+        spectrum=scene.colour.spectrum or options.spectrum.default,
         sampling=scene.camera.sampling,
         supersample=1 if preview else scene.camera.supersample,
         **{name: value for name, value in optional.items() if value},
@@ -190,7 +192,7 @@ def render_movie(
         if plan.index in done and path.is_file():
             continue
         view = _frame_view(scene_view, plan)
-        tonemap = scene.colour.tonemap or "clip"
+        tonemap = scene.colour.tonemap or options.tonemap.default
         if recording is not None and plan.source[2] > 0.0:
             # Blend of the two recordings around the camera, in linear light, then the exposure
             # and tone map of a single frame.

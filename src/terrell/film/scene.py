@@ -31,7 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from terrell import options
 from terrell.constants import SPEED_OF_LIGHT_M_S
+from terrell.options import DEFAULT_EXPOSURE_EV, DEFAULT_FOV_DEG, DEFAULT_SIZE, DEFAULT_SUPERSAMPLE
 
 __all__ = [
     "SCENE_FORMAT_VERSION",
@@ -165,13 +167,13 @@ class Camera:
     """Projection, horizontal field of view ``fov`` (radians; None for equirect), ``size`` = (w, h),
     ``look`` relative to travel, ``fisheye_model`` (None unless fisheye), sampling, supersample."""
 
-    projection: str = "perspective"
-    fov: float | None = math.radians(90.0)
-    size: tuple[int, int] = (1920, 1080)
+    projection: str = options.projection.default
+    fov: float | None = math.radians(DEFAULT_FOV_DEG)
+    size: tuple[int, int] = DEFAULT_SIZE
     look: Look = Look()
     fisheye_model: str | None = None
-    sampling: str = "anisotropic"
-    supersample: int = 1
+    sampling: str = options.sampling.default
+    supersample: int = DEFAULT_SUPERSAMPLE
 
 
 @dataclass(frozen=True)
@@ -182,13 +184,13 @@ class Colour:
     exponential smoothing of the measured EV, 0 = none; both None for a fixed exposure);
     ``tonemap`` None for EXR output (linear, not tone-mapped)."""
 
-    effects: str = "geometry"
+    effects: str = options.effects.default
     spectrum: str | None = None
     band_nm: tuple[float, float] | None = None
-    exposure_ev: float | str = 0.0
+    exposure_ev: float | str = DEFAULT_EXPOSURE_EV
     auto_exposure: str | None = None
     exposure_smoothing_s: float | None = None
-    tonemap: str | None = "clip"
+    tonemap: str | None = options.tonemap.default
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM
+from terrell import options
 from terrell.constants import CMF_RANGE_NM, SPEED_OF_LIGHT_M_S
 from terrell.errors import InputError
 from terrell.film.scene import (
@@ -40,9 +40,20 @@ from terrell.film.scene import (
     Source,
 )
 from terrell.io.config import MISSING, TableReader, absolute_path, one_line, read_toml, resolve_path, show, unknown_message
-from terrell.projections.camera import FISHEYE_MODELS, PROJECTIONS
-from terrell.render import AUTO_EXPOSURES, EFFECTS, SAMPLINGS, SPECTRA, TONEMAPS
-from terrell.render.renderer import MAX_EXPOSURE_EV, MAX_OUTPUT_SIDE
+from terrell.options import (
+    DEFAULT_BAND_NM,
+    DEFAULT_EXPOSURE_EV,
+    DEFAULT_FOV_DEG,
+    DEFAULT_LOOK_DEG,
+    DEFAULT_SIZE,
+    DEFAULT_SUPERSAMPLE,
+    MAX_EXPOSURE_EV,
+    MAX_FOV_DEG,
+    MAX_OUTPUT_SIDE,
+    SHIFTS_COLOUR,
+    SUPERSAMPLE_RANGE,
+    check_band,
+)
 
 __all__ = ["load_scene", "parse_scene"]
 
@@ -68,6 +79,8 @@ _TABLES: dict[str, tuple[str, ...]] = {
 _REQUIRED_TABLES = ("source", "motion", "film", "output")
 
 _HEADING_KEYFRAME_KEYS = ("tau_s", "yaw_deg", "pitch_deg")
+#: Field of view of a fisheye film without ``fov_deg`` (degrees): the half sphere ahead.
+_FISHEYE_FOV_DEG = 180.0
 # One integer conversion of printf: %d, %4d, %04d (what ffmpeg's image2 pattern accepts).
 
 _PRINTF_INT = re.compile(r"%0?\d*d")
@@ -83,19 +96,20 @@ class _SceneReader(TableReader):
         values = self._list(key, expected, default, 2)
         if values is default and key not in self.mapping:
             values = list(default)
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= MAX_OUTPUT_SIDE or (even and v % 2):
-                self.fail(key, f"expected {expected}, got {show(values)}")
-        return int(values[0]), int(values[1])
+        # TOML integers only (a float 1920.0 is refused), then terrell.options' own check of the range.
+        if any(isinstance(v, bool) or not isinstance(v, int) for v in values) or (even and any(v % 2 for v in values)):
+            self.fail(key, f"expected {expected}, got {show(values)}")
+        return self.checked(key, values, options.check_size, expected)
 
     def band(self, key, *, default) -> tuple[float, float]:
-        expected = "[min, max] in nm with 0 < min ≤ 360 and max ≥ 830 (it must cover the visible)"
+        first, last = CMF_RANGE_NM
+        expected = f"[min, max] in nm with 0 < min ≤ {first:g} and max ≥ {last:g} (it must cover the visible)"
         values = self._list(key, expected, default, 2)
         if values is default and key not in self.mapping:
             return tuple(default)
-        low = self._check_number(key, values[0], 0.0, CMF_RANGE_NM[0], True, False, expected, show(values))
-        high = self._check_number(key, values[1], CMF_RANGE_NM[1], math.inf, False, True, expected, show(values))
-        return low, high
+        if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
+            self.fail(key, f"expected {expected}, got {show(values)}")
+        return self.checked(key, values, check_band, expected)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -280,31 +294,33 @@ def _parse_direction(r: _SceneReader, source: Source) -> Direction:
 
 
 def _parse_camera(r: _SceneReader, output: Output) -> Camera:
-    projection = r.choice("projection", PROJECTIONS, default="perspective")
+    projection = r.option(options.projection)
     fov = fisheye_model = None
     if projection == "equirect":
         r.unused(("fov_deg",), 'is not used with projection = "equirect" (it shows the whole sphere)')
     elif projection == "perspective":
-        fov = math.radians(r.number("fov_deg", 0.0, 180.0, lo_open=True, hi_open=True, unit="°", default=90.0))
+        limit = MAX_FOV_DEG[projection]
+        fov = math.radians(r.number("fov_deg", 0.0, limit, lo_open=True, hi_open=True, unit="°", default=DEFAULT_FOV_DEG))
     else:
-        fov = math.radians(r.number("fov_deg", 0.0, 360.0, lo_open=True, unit="°", default=180.0))
+        limit = MAX_FOV_DEG[projection]
+        fov = math.radians(r.number("fov_deg", 0.0, limit, lo_open=True, unit="°", default=_FISHEYE_FOV_DEG))
     if projection == "fisheye":
-        fisheye_model = r.choice("fisheye_model", FISHEYE_MODELS, default=FISHEYE_MODELS[0])
+        fisheye_model = r.option(options.fisheye_model)
     else:
         r.unused(("fisheye_model",), 'is only for projection = "fisheye"')
-    size = r.size("size", default=(1920, 1080), even=output.format == "mp4")
-    yaw, pitch, roll = r.angles("look_deg", 3, default=(0.0, 0.0, 0.0))
-    sampling = r.choice("sampling", SAMPLINGS, default="anisotropic")
-    supersample = r.integer("supersample", 1, 16, default=1)
+    size = r.size("size", default=DEFAULT_SIZE, even=output.format == "mp4")
+    yaw, pitch, roll = r.angles("look_deg", 3, default=DEFAULT_LOOK_DEG)
+    sampling = r.option(options.sampling)
+    supersample = r.integer("supersample", *SUPERSAMPLE_RANGE, default=DEFAULT_SUPERSAMPLE)
     r.finish()
     return Camera(projection, fov, size, Look(yaw, pitch, roll), fisheye_model, sampling, supersample)
 
 
 def _parse_colour(r: _SceneReader, output: Output) -> Colour:
-    effects = r.choice("effects", EFFECTS, default="geometry")
+    effects = r.option(options.effects)
     spectrum = band = None
-    if effects in ("doppler", "full"):
-        spectrum = r.choice("spectrum", SPECTRA, default="dominant-wavelength")
+    if effects in SHIFTS_COLOUR:
+        spectrum = r.option(options.spectrum)
         if spectrum == "dominant-wavelength":
             band = r.band("band_nm", default=DEFAULT_BAND_NM)
         else:
@@ -315,16 +331,18 @@ def _parse_colour(r: _SceneReader, output: Output) -> Colour:
     auto = smoothing = None
     if r.has("exposure_ev") and isinstance(r.peek("exposure_ev"), str):
         exposure = r.choice("exposure_ev", ("auto",), what='a number of stops or "auto"')
-        auto = r.choice("auto_exposure", AUTO_EXPOSURES, default="log-average")
+        auto = r.option(options.auto_exposure)
         smoothing = r.number("exposure_smoothing_s", 0.0, MAX_DURATION_S, unit=" s", default=1.0)
     else:
-        exposure = r.number("exposure_ev", -MAX_EXPOSURE_EV, MAX_EXPOSURE_EV, what='a number of stops (or "auto")', default=0.0)
+        exposure = r.number(
+            "exposure_ev", -MAX_EXPOSURE_EV, MAX_EXPOSURE_EV, what='a number of stops (or "auto")', default=DEFAULT_EXPOSURE_EV
+        )
         r.unused(("auto_exposure", "exposure_smoothing_s"), 'is only for exposure_ev = "auto"')
     if output.format == "exr":
         r.unused(("tonemap",), "is not used with EXR output (linear, not tone-mapped)")
         tonemap = None
     else:
-        tonemap = r.choice("tonemap", TONEMAPS, default="clip")
+        tonemap = r.option(options.tonemap)
     r.finish()
     return Colour(effects, spectrum, band, exposure, auto, smoothing, tonemap)
 

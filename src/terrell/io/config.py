@@ -169,6 +169,18 @@ class TableReader:
             self.fail(key, f"expected {expected}, got {show(value)}{hint}")
         return value
 
+    def option(self, option, *, default=MISSING) -> str:
+        """The value of a :class:`terrell.options.Choice` (its name is the key; default: its default)."""
+        return self.choice(option.name, option.choices, default=option.default if default is MISSING else default)
+
+    def checked(self, key, value, check, expected):
+        """``check(value)`` (a :mod:`terrell.options` check), its ``ValueError`` reported as this
+        reader's one line: ``expected …, got …``."""
+        try:
+            return check(value)
+        except ValueError:
+            self.fail(key, f"expected {expected}, got {show(value)}")
+
     def _list(self, key, expected, default, count=None, count_why=None, required_why=None) -> list | Any:
         value = self._take(key, expected, default, required_why)
         if value is default and key not in self.mapping:

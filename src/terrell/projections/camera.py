@@ -27,13 +27,15 @@ Output projections, each a map pixel → camera-space ray:
 from __future__ import annotations
 
 import math
-from typing import Literal, get_args
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from terrell.jit import INLINE
+from terrell.options import FISHEYE_MODELS, PROJECTION_CODES, PROJECTIONS, FisheyeModel, Projection, check_fov
+from terrell.options import fisheye_model as fisheye_model_option
+from terrell.options import projection as projection_option
 from terrell.projections.equirect import equirect_to_direction_scalar
 
 __all__ = [
@@ -53,13 +55,10 @@ __all__ = [
     "PERSPECTIVE_CODE",
 ]
 
-Projection = Literal["perspective", "equirect", "fisheye"]
-FisheyeModel = Literal["equidistant", "equisolid"]
-PROJECTIONS: tuple[str, ...] = get_args(Projection)
-FISHEYE_MODELS: tuple[str, ...] = get_args(FisheyeModel)
-
-#: Integer codes of the projections inside compiled loops.
-_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID = 0, 1, 2, 3
+#: Integer codes of the projections inside compiled loops (terrell.options.PROJECTION_CODES).
+_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID = (
+    PROJECTION_CODES[name] for name in ("perspective", "equirect", "fisheye-equidistant", "fisheye-equisolid")
+)
 #: The perspective code, for loops that inline its closed form and call for the others.
 PERSPECTIVE_CODE = _PERSPECTIVE
 
@@ -108,12 +107,10 @@ def forward_vector(yaw: float, pitch: float) -> NDArray[np.float64]:
 def focal_length(projection: Projection, width: int, fov: float, fisheye_model: FisheyeModel = "equidistant") -> float:
     """Focal length in pixels for a horizontal field of view ``fov`` (radians) over ``width`` pixels."""
     if projection == "perspective":
-        if not 0.0 < fov < math.pi:
-            raise ValueError(f"perspective fov must be in (0°, 180°), got {math.degrees(fov):g}°")
+        check_fov(projection, math.degrees(fov))
         return 0.5 * width / math.tan(0.5 * fov)
     if projection == "fisheye":
-        if not 0.0 < fov <= 2.0 * math.pi:
-            raise ValueError(f"fisheye fov must be in (0°, 360°], got {math.degrees(fov):g}°")
+        check_fov(projection, math.degrees(fov))
         if fisheye_model == "equidistant":
             return 0.5 * width / (0.5 * fov)
         return 0.5 * width / (2.0 * math.sin(0.25 * fov))
@@ -122,15 +119,9 @@ def focal_length(projection: Projection, width: int, fov: float, fisheye_model: 
 
 def projection_code(projection: Projection, fisheye_model: FisheyeModel = "equidistant") -> int:
     """Integer code of a projection for the compiled loop; validates the names."""
-    if projection not in PROJECTIONS:
-        raise ValueError(f"projection must be one of {', '.join(PROJECTIONS)}, got {projection!r}")
-    if fisheye_model not in FISHEYE_MODELS:
-        raise ValueError(f"fisheye_model must be one of {', '.join(FISHEYE_MODELS)}, got {fisheye_model!r}")
-    if projection == "perspective":
-        return _PERSPECTIVE
-    if projection == "equirect":
-        return _EQUIRECT
-    return _FISHEYE_EQUIDISTANT if fisheye_model == "equidistant" else _FISHEYE_EQUISOLID
+    projection_option.check(projection)
+    fisheye_model_option.check(fisheye_model)
+    return PROJECTION_CODES[f"fisheye-{fisheye_model}" if projection == "fisheye" else projection]
 
 
 def camera_rays(

@@ -36,10 +36,7 @@ from terrell.projections.camera import (
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
 
-__all__ = ["render_kernel", "render_colour_kernel", "tile_count", "encode_kernel", "gamut_map_kernel", "TONEMAP_CODES"]
-
-#: Integer codes of the tone mappers inside the compiled loop.
-TONEMAP_CODES = {"clip": 0, "reinhard": 1, "aces": 2}
+__all__ = ["render_kernel", "render_colour_kernel", "tile_count", "encode_kernel", "gamut_map_kernel"]
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
 _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA

@@ -24,28 +24,64 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from terrell.colour.dominant_wavelength import DEFAULT_BAND_NM, check_band
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import MATRIX_LOG_STEP, SPECTRA, ColourShift, Spectrum, doppler_range, log_grid
+from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, doppler_range, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
 from terrell.physics.boost import as_velocity
-from terrell.projections.camera import FisheyeModel, Projection, camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
+from terrell.projections.camera import camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
+from terrell import options
+from terrell.options import (
+    AUTO_EXPOSURE_KEY,
+    AUTO_EXPOSURE_PERCENTILE,
+    AUTO_EXPOSURE_PREVIEW,
+    AUTO_EXPOSURES,
+    DEFAULT_BAND_NM,
+    DEFAULT_EXPOSURE_EV,
+    DEFAULT_FOV_DEG,
+    DEFAULT_LOOK_DEG,
+    DEFAULT_MAX_ANISO,
+    DEFAULT_SIZE,
+    DEFAULT_SUPERSAMPLE,
+    EFFECTS,
+    ENCODINGS,
+    LOG_AVERAGE_DELTA,
+    MAX_ANISO_RANGE,
+    RADIANCE_POWER,
+    SAMPLINGS,
+    SHIFTS_COLOUR,
+    SPECTRA,
+    SUPERSAMPLE_RANGE,
+    TONEMAPS,
+    AutoExposure,
+    Effects,
+    Encoding,
+    FisheyeModel,
+    Projection,
+    Sampling,
+    Spectrum,
+    Tonemap,
+    check_angles,
+    check_band,
+    check_choice,
+    check_exposure,
+    check_fov,
+    check_size,
+    check_speed,
+)
 from terrell.render.kernel import (
-    TONEMAP_CODES,
     encode_kernel,
     gamut_map_kernel,
     render_colour_kernel,
     render_kernel,
     tile_count,
 )
-from terrell.sampling.kernels import SAMPLING_CODES
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama
 from terrell.sources import load_panorama
@@ -71,40 +107,11 @@ __all__ = [
     "render_view",
 ]
 
-Effects = Literal["geometry", "searchlight", "doppler", "full"]
-Sampling = Literal["anisotropic", "trilinear", "bilinear"]
-Tonemap = Literal["clip", "reinhard", "aces"]
-Encoding = Literal["srgb", "linear"]
-AutoExposure = Literal["log-average", "percentile"]
-AUTO_EXPOSURES: tuple[str, ...] = get_args(AutoExposure)
-EFFECTS: tuple[str, ...] = get_args(Effects)
-SAMPLINGS: tuple[str, ...] = get_args(Sampling)
-TONEMAPS: tuple[str, ...] = get_args(Tonemap)
-ENCODINGS: tuple[str, ...] = get_args(Encoding)
-
-#: Radiance exponent of each effect: L' = D^power · L (docs/design.md §3, wavelength-integrated).
-_RADIANCE_POWER = {"geometry": 0, "searchlight": -4, "doppler": 0, "full": -4}
-#: Effects that shift colour through a spectral model.
-_SHIFTS_COLOUR = ("doppler", "full")
-
-#: Middle grey that automatic exposure maps the log-average luminance to (Reinhard et al. 2002).
-AUTO_EXPOSURE_KEY = 0.18
-#: Percentile of the luminance that ``auto_exposure="percentile"`` maps to 1 (white): at most 1 % of
-#: the view clips.
-AUTO_EXPOSURE_PERCENTILE = 99.0
-#: Long side, in pixels, of the preview that automatic exposure measures.
-_AUTO_EXPOSURE_PREVIEW = 256
-#: Keeps log(L) finite for black pixels in the log-average (Reinhard et al. 2002, Eq. 1).
-_LOG_AVERAGE_DELTA = 1e-6
-#: Largest exposure in stops either way: 2^±1000 is still a finite float64 (D⁻⁴ at β = 1 − 1e-15 is
-#: only 2^±200), so anything beyond is a typo that would overflow.
-MAX_EXPOSURE_EV = 1000.0
-#: Largest output side accepted (a guard against typos such as 192000x1080).
-MAX_OUTPUT_SIDE = 32768
+#: The codes the compiled loop reads for the tone mappers and the filters.
+_TONEMAP_CODES = options.tonemap.codes or {}
+_SAMPLING_CODES = options.sampling.codes or {}
 #: Linear values at which the 8-bit sRGB code steps (see :func:`~terrell.colour.transfer.srgb8_tables`).
 _SRGB8_TABLES = srgb8_tables()
-#: Default cap on anisotropic taps per lookup (as common GPUs' 16×).
-DEFAULT_MAX_ANISO = 16
 
 
 @dataclass(frozen=True)
@@ -124,27 +131,31 @@ class View:
 
     beta: float | tuple[float, float, float] = 0.0
     heading_deg: tuple[float, float] | None = None
-    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    fov_deg: float = 90.0
-    projection: Projection = "perspective"
-    fisheye_model: FisheyeModel = "equidistant"
-    effects: Effects = "geometry"
-    spectrum: Spectrum = "dominant-wavelength"
+    look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG
+    fov_deg: float = DEFAULT_FOV_DEG
+    projection: Projection = options.projection.default
+    fisheye_model: FisheyeModel = options.fisheye_model.default
+    effects: Effects = options.effects.default
+    spectrum: Spectrum = options.spectrum.default
     band_nm: tuple[float, float] = DEFAULT_BAND_NM
-    sampling: Sampling = "anisotropic"
-    supersample: int = 1
+    sampling: Sampling = options.sampling.default
+    supersample: int = DEFAULT_SUPERSAMPLE
     max_aniso: int = DEFAULT_MAX_ANISO
     velocity: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        # The order of the checks is render()'s: the first bad field is the one reported.
+        # The order of the checks is render()'s parameters': the first bad field is the one reported.
         object.__setattr__(self, "velocity", observer_velocity(self.beta, heading_deg=self.heading_deg, look_deg=self.look_deg))
-        _check_choice("effects", self.effects, EFFECTS)
-        _check_choice("spectrum", self.spectrum, SPECTRA)
-        _check_choice("sampling", self.sampling, SAMPLINGS)
-        object.__setattr__(self, "supersample", _check_int("supersample", self.supersample, 1, 16))
-        object.__setattr__(self, "max_aniso", _check_int("max_aniso", self.max_aniso, 1, 64))
+        object.__setattr__(self, "look_deg", check_angles("look_deg", self.look_deg, 3))
+        options.projection.check(self.projection)
+        options.fisheye_model.check(self.fisheye_model)
+        object.__setattr__(self, "fov_deg", check_fov(self.projection, self.fov_deg))
+        options.effects.check(self.effects)
+        options.spectrum.check(self.spectrum)
         object.__setattr__(self, "band_nm", check_band(self.band_nm))
+        options.sampling.check(self.sampling)
+        object.__setattr__(self, "supersample", options.check_int("supersample", self.supersample, *SUPERSAMPLE_RANGE))
+        object.__setattr__(self, "max_aniso", options.check_int("max_aniso", self.max_aniso, *MAX_ANISO_RANGE))
 
 
 def render(
@@ -152,20 +163,20 @@ def render(
     *,
     beta: float | ArrayLike,
     heading_deg: tuple[float, float] | None = None,
-    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    fov_deg: float = 90.0,
-    size: tuple[int, int] = (1920, 1080),
-    projection: Projection = "perspective",
-    fisheye_model: FisheyeModel = "equidistant",
-    effects: Effects = "geometry",
-    spectrum: Spectrum = "dominant-wavelength",
+    look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG,
+    fov_deg: float = DEFAULT_FOV_DEG,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    projection: Projection = options.projection.default,
+    fisheye_model: FisheyeModel = options.fisheye_model.default,
+    effects: Effects = options.effects.default,
+    spectrum: Spectrum = options.spectrum.default,
     band_nm: tuple[float, float] = DEFAULT_BAND_NM,
-    exposure_ev: float | Literal["auto"] = 0.0,
-    auto_exposure: AutoExposure = "log-average",
-    tonemap: Tonemap = "clip",
-    encoding: Encoding = "srgb",
-    sampling: Sampling = "anisotropic",
-    supersample: int = 1,
+    exposure_ev: float | Literal["auto"] = DEFAULT_EXPOSURE_EV,
+    auto_exposure: AutoExposure = options.auto_exposure.default,
+    tonemap: Tonemap = options.tonemap.default,
+    encoding: Encoding = options.encoding.default,
+    sampling: Sampling = options.sampling.default,
+    supersample: int = DEFAULT_SUPERSAMPLE,
     max_aniso: int = DEFAULT_MAX_ANISO,
 ) -> NDArray:
     """Render the view of a camera moving with velocity ``beta`` through the panorama's world.
@@ -235,32 +246,32 @@ def render_view(
     panorama: Panorama | SpectralPanorama | NDArray | str | os.PathLike[str],
     view: View,
     *,
-    size: tuple[int, int] = (1920, 1080),
-    exposure_ev: float | Literal["auto"] = 0.0,
-    auto_exposure: AutoExposure = "log-average",
-    tonemap: Tonemap = "clip",
-    encoding: Encoding = "srgb",
+    size: tuple[int, int] = DEFAULT_SIZE,
+    exposure_ev: float | Literal["auto"] = DEFAULT_EXPOSURE_EV,
+    auto_exposure: AutoExposure = options.auto_exposure.default,
+    tonemap: Tonemap = options.tonemap.default,
+    encoding: Encoding = options.encoding.default,
 ) -> NDArray:
     """Render a :class:`View` of the panorama: :func:`render` with the view's fields given as one
     value (parameters and result as there)."""
     if not isinstance(view, View):
         raise TypeError(f"view must be a terrell.render.View, got {type(view).__name__}")
     compiled = _Compiled(load_panorama(panorama), view)
-    width, height = _check_size(size)
-    _check_choice("tonemap", tonemap, TONEMAPS)
-    _check_choice("encoding", encoding, ENCODINGS)
-    _check_choice("auto_exposure", auto_exposure, AUTO_EXPOSURES)
+    width, height = check_size(size)
+    options.tonemap.check(tonemap)
+    options.encoding.check(encoding)
+    options.auto_exposure.check(auto_exposure)
     if exposure_ev == "auto":
         exposure = _measure_exposure(compiled, width / height, auto_exposure)
     else:
-        exposure = _check_exposure(exposure_ev)
+        exposure = check_exposure(exposure_ev)
     scale = 2.0**exposure
     if encoding == "linear":
         out = np.empty((height, width, 3), dtype=np.float32)
         compiled.run(out, None, scale, 0)
         return out
     out8 = np.empty((height, width, 3), dtype=np.uint8)
-    compiled.run(None, out8, scale, TONEMAP_CODES[tonemap])
+    compiled.run(None, out8, scale, _TONEMAP_CODES[tonemap])
     return out8
 
 
@@ -269,7 +280,7 @@ def auto_exposure_ev(
     view: View | None = None,
     *,
     aspect: float = 16 / 9,
-    method: AutoExposure = "log-average",
+    method: AutoExposure = options.auto_exposure.default,
     **view_fields,
 ) -> float:
     """Exposure (EV) for a view: its log-average luminance to middle grey 0.18, or its 99th
@@ -282,7 +293,7 @@ def auto_exposure_ev(
     gives EV 0. To keep a film's exposure fixed, call this once (e.g. on its first or brightest
     frame) and pass the result as ``exposure_ev`` to every frame.
     """
-    _check_choice("method", method, AUTO_EXPOSURES)
+    check_choice("method", method, AUTO_EXPOSURES)
     if view is None:
         view = View(**view_fields)
     elif view_fields:
@@ -293,9 +304,9 @@ def auto_exposure_ev(
 def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
     """:func:`auto_exposure_ev` of a view already turned into the loop's arguments."""
     if aspect >= 1.0:
-        w, h = _AUTO_EXPOSURE_PREVIEW, max(1, round(_AUTO_EXPOSURE_PREVIEW / aspect))
+        w, h = AUTO_EXPOSURE_PREVIEW, max(1, round(AUTO_EXPOSURE_PREVIEW / aspect))
     else:
-        w, h = max(1, round(_AUTO_EXPOSURE_PREVIEW * aspect)), _AUTO_EXPOSURE_PREVIEW
+        w, h = max(1, round(AUTO_EXPOSURE_PREVIEW * aspect)), AUTO_EXPOSURE_PREVIEW
     preview = np.empty((h, w, 3), dtype=np.float32)
     view.run(preview, None, 1.0, 0, override_supersample=1)
     luminance = preview.astype(np.float64) @ np.array(REC709_LUMA)
@@ -307,7 +318,7 @@ def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
         high = float(np.percentile(values, AUTO_EXPOSURE_PERCENTILE))
         # A view that is more than 99 % black (stars on black): expose for its brightest pixel.
         return math.log2(1.0 / (high if high > 0.0 else float(values.max())))
-    log_average = math.exp(float(np.mean(np.log(_LOG_AVERAGE_DELTA + values))))
+    log_average = math.exp(float(np.mean(np.log(LOG_AVERAGE_DELTA + values))))
     return math.log2(AUTO_EXPOSURE_KEY / log_average)
 
 
@@ -315,7 +326,7 @@ def observer_velocity(
     beta: float | ArrayLike,
     *,
     heading_deg: tuple[float, float] | None = None,
-    look_deg: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG,
 ) -> NDArray[np.float64]:
     """The observer's velocity 3-vector (units of c) from a speed and a heading, or a given vector.
 
@@ -329,13 +340,11 @@ def observer_velocity(
         if heading_deg is not None:
             raise ValueError("give either beta as a 3-vector or a speed with heading_deg, not both")
         return as_velocity(arr, "beta")
-    speed = float(arr)
-    if not math.isfinite(speed) or abs(speed) >= 1.0:
-        raise ValueError(f"beta must be a speed with |beta| < 1 (units of c), got {speed!r}")
+    speed = check_speed("beta", float(arr))
     if heading_deg is None:
-        yaw_deg, pitch_deg = _check_angles("look_deg", look_deg, 3)[:2]
+        yaw_deg, pitch_deg = check_angles("look_deg", look_deg, 3)[:2]
     else:
-        yaw_deg, pitch_deg = _check_angles("heading_deg", heading_deg, 2)
+        yaw_deg, pitch_deg = check_angles("heading_deg", heading_deg, 2)
     return speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
 
 
@@ -345,7 +354,7 @@ class _Compiled:
     def __init__(self, pano: Panorama | SpectralPanorama, view: View):
         look_deg, fov_deg, projection, fisheye_model = view.look_deg, view.fov_deg, view.projection, view.fisheye_model
         effects, spectrum, band_nm, sampling = view.effects, view.spectrum, view.band_nm, view.sampling
-        yaw, pitch, roll = (math.radians(a) for a in _check_angles("look_deg", look_deg, 3))
+        yaw, pitch, roll = (math.radians(a) for a in look_deg)
         self.pano = pano
         self.beta = np.ascontiguousarray(view.velocity, dtype=np.float64)
         self.gamma = 1.0 / math.sqrt(1.0 - float(self.beta @ self.beta))
@@ -353,15 +362,13 @@ class _Compiled:
         self.projection = projection
         self.fisheye_model = fisheye_model
         self.code = projection_code(projection, fisheye_model)
-        self.fov = math.radians(_check_finite("fov_deg", fov_deg))
-        if projection != "equirect":
-            focal_length(projection, 1, self.fov, fisheye_model)  # validates the fov range
-        self.power = _RADIANCE_POWER[effects]
+        self.fov = math.radians(fov_deg)
+        self.power = RADIANCE_POWER[effects]
         self.keep_luminance = effects == "doppler"
-        self.sampling_code = SAMPLING_CODES[sampling]
+        self.sampling_code = _SAMPLING_CODES[sampling]
         self.supersample = view.supersample
         self.max_aniso = view.max_aniso
-        shifts = effects in _SHIFTS_COLOUR
+        shifts = effects in SHIFTS_COLOUR
         low, high = doppler_range(math.sqrt(float(self.beta @ self.beta))) if shifts else (1.0, 1.0)
         if isinstance(pano, SpectralPanorama):
             # One pass per group of three bands, each with its block of the band → colour matrix.
@@ -442,61 +449,12 @@ def _band_shifts(wavelengths_nm, doppler_min, doppler_max) -> list[ColourShift]:
     return shifts
 
 
-def encode_srgb(linear: NDArray, *, exposure_ev: float = 0.0, tonemap: Tonemap = "clip") -> NDArray[np.uint8]:
+def encode_srgb(linear: NDArray, *, exposure_ev: float = DEFAULT_EXPOSURE_EV, tonemap: Tonemap = options.tonemap.default) -> NDArray[np.uint8]:
     """Exposure, tone map and 8-bit sRGB encoding of a linear (H, W, 3) image."""
-    _check_choice("tonemap", tonemap, TONEMAPS)
+    options.tonemap.check(tonemap)
     arr = np.ascontiguousarray(linear, dtype=np.float32)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ValueError(f"expected a linear (H, W, 3) image, got shape {arr.shape}")
     out = np.empty(arr.shape, dtype=np.uint8)
-    encode_kernel(arr, 2.0 ** _check_exposure(exposure_ev), TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
+    encode_kernel(arr, 2.0 ** check_exposure(exposure_ev), _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
     return out
-
-
-def _check_size(size) -> tuple[int, int]:
-    try:
-        width, height = (int(s) for s in size)
-        exact = all(int(s) == s for s in size)
-    except (TypeError, ValueError):
-        raise ValueError(f"size must be (width, height) in pixels, got {size!r}") from None
-    if not exact or not (1 <= width <= MAX_OUTPUT_SIDE and 1 <= height <= MAX_OUTPUT_SIDE):
-        raise ValueError(f"size must be whole pixels, each side in 1..{MAX_OUTPUT_SIDE}, got {size!r}")
-    return width, height
-
-
-def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
-
-
-def _check_int(name: str, value, low: int, high: int) -> int:
-    if isinstance(value, bool) or int(value) != value or not low <= value <= high:
-        raise ValueError(f"{name} must be an integer in {low}..{high}, got {value!r}")
-    return int(value)
-
-
-def _check_finite(name: str, value) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
-
-
-def _check_exposure(value) -> float:
-    ev = _check_finite("exposure_ev", value)
-    if abs(ev) > MAX_EXPOSURE_EV:
-        raise ValueError(f"exposure_ev must be within ±{MAX_EXPOSURE_EV:g} stops, got {value!r}")
-    return ev
-
-
-def _check_angles(name: str, angles, count: int) -> tuple[float, ...]:
-    try:
-        values = tuple(float(a) for a in angles)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {count} angles in degrees, got {angles!r}") from None
-    if len(values) != count or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{name} must be {count} finite angles in degrees, got {angles!r}")
-    return values

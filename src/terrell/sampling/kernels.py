@@ -41,11 +41,7 @@ __all__ = [
     "sample_image_bilinear",
     "sample_image_trilinear",
     "footprint_length",
-    "SAMPLING_CODES",
 ]
-
-#: Integer codes of the filters inside compiled loops.
-SAMPLING_CODES = {"bilinear": 0, "trilinear": 1, "anisotropic": 2}
 
 #: How many samples ahead along the image row (the order the render loop walks) the anisotropic
 #: filter asks for its texels. The pyramid is far larger than the caches, and every new texel row a

@@ -8,16 +8,22 @@ Pure functions of the data (no HTTP, no caches): :mod:`terrell.viewer.server` se
 * Colour tables (``/api/tables`` and ``.bin``): the CPU renderer's Doppler-stage arrays
   (:meth:`terrell.colour.models.ColourShift.arguments`), little-endian float32 (``bin_start``: int32),
   described by name, dtype, shape, offset and length.
+* Options (``/static/options.js``): :func:`terrell.options.viewer_options` as an ES module, so the
+  page's choices, codes, defaults and constants are terrell's own, not copies.
 """
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from terrell.colour.models import ColourShift
+from terrell.options import viewer_options
 
 __all__ = [
     "TABLE_ARRAY_NAMES",
+    "options_script",
     "UPLOAD_BYTES",
     "pyramid_description",
     "pyramid_bytes",
@@ -27,23 +33,9 @@ __all__ = [
     "upload_format",
 ]
 
-#: Names of the arrays of ``/api/tables``, in order: the 9 dominant-wavelength tables
-#: (:func:`terrell.colour.dominant_wavelength.kernel_tables`), then the matrix table, the chroma table
-#: and the table parameters (:class:`terrell.colour.models.ColourShift`).
-TABLE_ARRAY_NAMES = (
-    "locus_psi",
-    "bin_start",
-    "segment_inverse",
-    "cmf_nodes",
-    "cumulative",
-    "to_xyz",
-    "to_rgb",
-    "purple_inverse",
-    "params",
-    "matrices",
-    "chroma",
-    "table_params",
-)
+#: Names of the arrays of ``/api/tables``, in order: those of the colour stage
+#: (:attr:`terrell.colour.models.ColourShift.TABLE_NAMES`).
+TABLE_ARRAY_NAMES = ColourShift.TABLE_NAMES
 
 #: Largest finite float16: brighter texels (an HDR sun) are clipped to it rather than sent as inf.
 _FLOAT16_MAX = 65504.0
@@ -79,28 +71,32 @@ def pyramid_description(pyramid, name: str, ident: int, max_width: int | None = 
     }
 
 
+def options_script() -> bytes:
+    """``/static/options.js``: ``export const OPTIONS = {…};`` of :func:`terrell.options.viewer_options`."""
+    body = json.dumps(viewer_options(), ensure_ascii=False, allow_nan=False)
+    return f"// terrell.options.viewer_options(), made by the server (terrell.viewer.payloads.options_script).\nexport const OPTIONS = {body};\n".encode()
+
+
 def table_key(spectrum: str, shift: ColourShift) -> tuple:
     """What identifies a :func:`table_payload` (speeds whose tables coincide share one key)."""
-    code, dominant, matrices, chroma, table_params = shift.arguments()
-    arrays = (*dominant, matrices, chroma, table_params)
-    return (spectrum, int(code), tuple(float(v) for v in table_params), tuple(np.shape(a) for a in arrays))
+    tables = shift.tables()
+    shapes = tuple(np.shape(a) for a in tables.values())
+    return (spectrum, int(shift.code), tuple(float(v) for v in tables["table_params"]), shapes)
 
 
 def table_payload(spectrum: str, shift: ColourShift) -> tuple[dict, bytes]:
     """The JSON and bytes of ``/api/tables`` for a spectral model's :class:`ColourShift`."""
-    code, dominant, matrices, chroma, table_params = shift.arguments()
-    arrays = (*dominant, matrices, chroma, table_params)
     described = []
     chunks = []
     offset = 0
-    for name, array in zip(TABLE_ARRAY_NAMES, arrays):
+    for name, array in shift.tables().items():
         dtype = "<i4" if name == "bin_start" else "<f4"
         data = np.ascontiguousarray(array, dtype=dtype).tobytes()
         kind = "i32" if dtype == "<i4" else "f32"
         described.append({"name": name, "dtype": kind, "shape": list(np.shape(array)), "offset": offset, "length": len(data)})
         chunks.append(data)
         offset += len(data)
-    return {"spectrum": spectrum, "code": int(code), "arrays": described}, b"".join(chunks)
+    return {"spectrum": spectrum, "code": int(shift.code), "arrays": described}, b"".join(chunks)
 
 
 def upload_format(pyramid) -> str:

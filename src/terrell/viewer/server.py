@@ -14,6 +14,9 @@ Routes
     ``static/index.html`` (any query string is left to the page).
 ``GET /static/<relpath>``
     A file of the static directory, matched exactly against the manifest (no query string).
+``GET /static/options.js``
+    Made by the server: terrell's options, codes, defaults and constants for the page's JavaScript
+    (:func:`terrell.viewer.payloads.options_script`).
 ``GET /api/panorama?max_width=N[&id=K]``
     JSON describing the mip pyramid (:class:`terrell.sampling.mipmap.MipPyramid`) of the current
     panorama (or panorama ``K``) from the first level at most ``N`` pixels wide down to the 2×1
@@ -24,7 +27,7 @@ Routes
     Those bytes (``application/octet-stream``).
 ``GET /api/tables?spectrum=S&beta=B`` and ``GET /api/tables.bin?spectrum=S&beta=B``
     The colour tables of the CPU renderer's Doppler stage
-    (:meth:`terrell.colour.models.ColourShift.arguments`) as JSON and as little-endian bytes.
+    (:meth:`terrell.colour.models.ColourShift.tables`) as JSON and as little-endian bytes.
 ``POST /api/upload``
     A new panorama: the raw file as the body, its name in ``X-Filename``; answers as
     ``/api/panorama``.
@@ -54,12 +57,13 @@ from typing import Any
 
 import numpy as np
 
-from terrell.colour.models import SPECTRA, ColourShift, doppler_range
+from terrell.colour.models import ColourShift, doppler_range
 from terrell.errors import TerrellError
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
+from terrell.options import spectrum as spectrum_option
 from terrell.sampling.panorama import Panorama
 from terrell.sources import bundled_panorama_path, panorama_from_file
-from terrell.viewer.payloads import pyramid_bytes, pyramid_description, start_level, table_key, table_payload
+from terrell.viewer.payloads import options_script, pyramid_bytes, pyramid_description, start_level, table_key, table_payload
 
 __all__ = ["ViewerServer", "view", "HOST", "MAX_UPLOAD_BYTES", "STATIC_DIR"]
 
@@ -170,6 +174,8 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         self.manifest = _manifest(self.static_dir)
         #: The manifest by URL path (percent-encoded where needed), as ``/static/<relpath>`` must be.
         self.static_files = {urllib.parse.quote(rel): file for rel, file in self.manifest.items()}
+        #: Files the server makes itself, by URL path under ``/static/`` (they take precedence).
+        self.generated = {"options.js": options_script()}
         self._lock = threading.Lock()
         self._build_lock = threading.Lock()
         self._panoramas: collections.OrderedDict[int, tuple[str, Panorama]] = collections.OrderedDict()
@@ -294,12 +300,11 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         """The JSON and bytes of ``/api/tables`` for ``spectrum`` and speed ``beta`` (0 ≤ β < 1).
 
         The arrays are exactly the CPU renderer's, ``ColourShift(spectrum, doppler_min=lo,
-        doppler_max=hi).arguments()`` with ``lo, hi = doppler_range(beta)`` (default band), converted
+        doppler_max=hi).tables()`` with ``lo, hi = doppler_range(beta)`` (default band), converted
         to little-endian float32 (the float64 tables are rounded to float32) except ``bin_start``
         (int32). Cached per spectrum and table range, so speeds whose tables coincide share one entry.
         """
-        if spectrum not in SPECTRA:
-            raise ValueError(f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
+        spectrum_option.check(spectrum)
         if not (math.isfinite(beta) and 0.0 <= beta < 1.0):
             raise ValueError(f"beta must satisfy 0 <= beta < 1, got {beta!r}")
         lo, hi = doppler_range(beta)
@@ -532,6 +537,9 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         if any(part in ("", ".", "..") or part.startswith(".") for part in parts):
             self._not_found()
             return
+        if relpath in self.server.generated:
+            self._send(200, self.server.generated[relpath], CONTENT_TYPES[".js"])
+            return
         file = self.server.static_files.get(relpath)
         body = _read_file(file) if file is not None else None
         if body is None:
@@ -581,8 +589,10 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
     def _tables(self, params: dict[str, str], *, binary: bool) -> None:
         spectrum = params.get("spectrum", "")
-        if spectrum not in SPECTRA:
-            self._text(400, f"spectrum must be one of {', '.join(SPECTRA)}, got {spectrum!r}")
+        try:
+            spectrum_option.check(spectrum)
+        except ValueError as exc:
+            self._text(400, str(exc))
             return
         text = params.get("beta", "")
         try:

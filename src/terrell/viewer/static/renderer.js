@@ -1,19 +1,40 @@
 // WebGL2 renderer: terrell's render loop as one fragment shader (shaders/render.frag.glsl), fed
 // terrell's own mip pyramid (half float) and the CPU renderer's colour tables (float textures).
 
+import { OPTIONS } from "./options.js";
 import {
-  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES,
+  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, shiftsColour,
   orientationMatrix, observerVelocity, gammaOf, focalLength, dopplerRange,
 } from "./state.js";
 
 /** Texels per row of the table textures (the shader's TABLE_WIDTH; WebGL2 guarantees 2048). */
 const TABLE_WIDTH = 2048;
-/** Long side of the preview that automatic exposure measures (render/renderer.py). */
-const AUTO_EXPOSURE_PREVIEW = 256;
-const AUTO_EXPOSURE_KEY = 0.18;
-const LOG_AVERAGE_DELTA = 1e-6;
+/** Automatic exposure by terrell's rule (terrell.options): the log-average luminance of a preview
+ * (long side `preview` px) to the key. */
+const AUTO_EXPOSURE = OPTIONS.auto_exposure;
+/** Rec.709 luminance weights of linear sRGB (terrell.constants.REC709_LUMA). */
+const [LUMA_R, LUMA_G, LUMA_B] = OPTIONS.rec709_luma;
 /** Table textures, in the shader's texture units from 1 on (unit 0: the panorama). */
 const TABLE_TEXTURES = ["locus_psi", "bin_start", "segment_inverse", "cmf_nodes", "cumulative", "matrices", "chroma"];
+
+/** A GLSL float literal (always with a point: 360 → "360.0"). */
+const glslFloat = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
+
+/** The line of the fragment shader that renderer.js replaces with terrell's constants. */
+const CONSTANTS_MARKER = "// TERRELL_CONSTANTS\n";
+
+/** The fragment shader with terrell's constants declared at its marker (the shader reads LUMA and
+ * the CMF range by name; their values are terrell.constants', sent in options.js). */
+function withConstants(source) {
+  if (!source.includes(CONSTANTS_MARKER)) throw new Error("shader: the TERRELL_CONSTANTS line is missing");
+  const [first, last] = OPTIONS.cmf_range_nm;
+  const header = [
+    `const vec3 LUMA = vec3(${OPTIONS.rec709_luma.map(glslFloat).join(", ")});`,
+    `const float FIRST_NM = ${glslFloat(first)};`,
+    `const float LAST_NM = ${glslFloat(last)};`,
+  ].join("\n");
+  return source.replace(CONSTANTS_MARKER, header + "\n");
+}
 
 async function fetchText(url) {
   const r = await fetch(url);
@@ -38,7 +59,8 @@ export class Renderer {
   }
 
   async init(base = "/static/shaders/") {
-    const [vs, fs] = await Promise.all([fetchText(base + "fullscreen.vert.glsl"), fetchText(base + "render.frag.glsl")]);
+    const [vs, fragment] = await Promise.all([fetchText(base + "fullscreen.vert.glsl"), fetchText(base + "render.frag.glsl")]);
+    const fs = withConstants(fragment);
     const gl = this.gl;
     const program = gl.createProgram();
     for (const [type, source] of [[gl.VERTEX_SHADER, vs], [gl.FRAGMENT_SHADER, fs]]) {
@@ -128,19 +150,19 @@ export class Renderer {
 
   /** True if the loaded tables serve `state` (spectrum and the Doppler range of its speed). */
   tablesServe(state) {
-    if (!(state.effects === "doppler" || state.effects === "full")) return true;
+    if (!shiftsColour(state)) return true;
     const t = this.tables;
     if (!t || t.spectrum !== state.spectrum) return false;
-    if (t.code === 1) return true; // dominant wavelength: its tables do not depend on D
+    if (t.code === COLOUR_CODES["dominant-wavelength"]) return true; // its tables do not depend on D
     const [lo, hi] = dopplerRange(state.beta);
     return lo >= t.range[0] && hi <= t.range[1];
   }
 
   /** Fetch the tables of a spectrum for a bucket of speeds that covers β (rapidity rounded up to 1/8). */
   async loadTables(spectrum, beta) {
-    const eta = Math.atanh(Math.min(beta, 0.999999));
-    let bucket = Math.tanh(Math.ceil(eta * 8 - 1e-9) / 8);
-    bucket = Math.min(Math.max(bucket, beta), 0.9999999);
+    const eta = Math.atanh(Math.min(beta, MAX_BETA));
+    // η ≤ atanh(MAX_BETA) ≈ 7.25, so the bucket stays below tanh(7.375) < 1, as the server requires.
+    const bucket = Math.max(Math.tanh(Math.ceil(eta * 8 - 1e-9) / 8), beta);
     const r = await fetch(`/api/tables?spectrum=${encodeURIComponent(spectrum)}&beta=${bucket}`);
     if (!r.ok) throw new Error(`tables: ${r.status} ${(await r.text()).trim()}`);
     const meta = await r.json();
@@ -192,7 +214,7 @@ export class Renderer {
     };
     // The Doppler range the ln D tables cover (the shader clamps beyond it: refetch before that).
     const [start, inv] = t.small.table_params;
-    const nodes = t.code === 3 ? t.counts.chroma_count : t.counts.matrix_count;
+    const nodes = t.code === COLOUR_CODES["chroma-table"] ? t.counts.chroma_count : t.counts.matrix_count;
     t.range = [Math.exp(start), Math.exp(start + (nodes - 1) / inv)];
     return t;
   }
@@ -229,8 +251,8 @@ export class Renderer {
     const u = this.uniforms;
     const rad = Math.PI / 180;
     const p = this.panorama;
-    const t = state.effects === "doppler" || state.effects === "full" ? this.tables : this.emptyTables;
-    const shifts = t.code !== 0 && (state.effects === "doppler" || state.effects === "full");
+    const t = shiftsColour(state) ? this.tables : this.emptyTables;
+    const shifts = t.code !== COLOUR_CODES.none && shiftsColour(state);
     const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
     const beta = observerVelocity(state);
     const speed2 = beta[0] * beta[0] + beta[1] * beta[1] + beta[2] * beta[2];
@@ -242,14 +264,14 @@ export class Renderer {
     gl.uniform3f(u.beta, beta[0], beta[1], beta[2]);
     gl.uniform1f(u.gamma, 1 / Math.sqrt(1 - speed2));
     gl.uniform1f(u.radiance_power, RADIANCE_POWER[state.effects]);
-    gl.uniform1i(u.colour_code, shifts ? t.code : 0);
+    gl.uniform1i(u.colour_code, shifts ? t.code : COLOUR_CODES.none);
     gl.uniform1i(u.keep_luminance, state.effects === "doppler" ? 1 : 0);
     gl.uniform1i(u.gamut, shifts ? 1 : 0);
     gl.uniform1f(u.exposure_scale, target.exposureScale);
     gl.uniform1i(u.tonemap_code, TONEMAP_CODES[state.tonemap]);
     gl.uniform1i(u.encode, target.encode ? 1 : 0);
-    gl.uniform1i(u.sampling_code, SAMPLING_CODES[state.sampling] ?? 2);
-    gl.uniform1i(u.max_aniso, 16);
+    gl.uniform1i(u.sampling_code, SAMPLING_CODES[state.sampling]);
+    gl.uniform1i(u.max_aniso, OPTIONS.defaults.max_aniso);
     gl.uniform2f(u.level0_size, p.width, p.height);
     gl.uniform1f(u.top_level, p.topLevel);
     const m3 = (a) => new Float32Array([a[0], a[3], a[6], a[1], a[4], a[7], a[2], a[5], a[8]]);
@@ -273,12 +295,13 @@ export class Renderer {
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
-  /** Exposure (EV) of a view by terrell's rule: log-average luminance of a 256 px preview → 0.18. */
+  /** Exposure (EV) of a view by terrell's rule: the log-average luminance of a small preview to the key. */
   autoExposureEv(state, aspect) {
     const gl = this.gl;
     let w, h;
-    if (aspect >= 1) { w = AUTO_EXPOSURE_PREVIEW; h = Math.max(1, Math.round(AUTO_EXPOSURE_PREVIEW / aspect)); }
-    else { w = Math.max(1, Math.round(AUTO_EXPOSURE_PREVIEW * aspect)); h = AUTO_EXPOSURE_PREVIEW; }
+    const preview = AUTO_EXPOSURE.preview;
+    if (aspect >= 1) { w = preview; h = Math.max(1, Math.round(preview / aspect)); }
+    else { w = Math.max(1, Math.round(preview * aspect)); h = preview; }
     if (!this.previewTarget || this.previewTarget.width !== w || this.previewTarget.height !== h) {
       if (this.previewTarget) {
         gl.deleteFramebuffer(this.previewTarget.fbo);
@@ -305,13 +328,13 @@ export class Renderer {
     let sum = 0, count = 0, positive = false;
     for (let i = 0; i < px.length; i += 4) {
       if (px[i + 3] === 0) continue; // outside the fisheye circle: sees nothing
-      const y = 0.2126 * px[i] + 0.7152 * px[i + 1] + 0.0722 * px[i + 2];
+      const y = LUMA_R * px[i] + LUMA_G * px[i + 1] + LUMA_B * px[i + 2];
       if (y > 0) positive = true;
-      sum += Math.log(LOG_AVERAGE_DELTA + y);
+      sum += Math.log(AUTO_EXPOSURE.log_average_delta + y);
       count++;
     }
     if (count === 0 || !positive) return 0;
-    return Math.log2(AUTO_EXPOSURE_KEY / Math.exp(sum / count));
+    return Math.log2(AUTO_EXPOSURE.key / Math.exp(sum / count));
   }
 
   /** Render `state` to the canvas (its current drawing-buffer size); returns the exposure used (EV). */

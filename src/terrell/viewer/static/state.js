@@ -2,34 +2,50 @@
 // `terrell render --beta --look --heading --fov --effects --spectrum --exposure --tonemap --projection`).
 // Conventions of docs/design.md §1: y up, z forward (yaw 0), x right (yaw +90°); angles in degrees here.
 
-export const EFFECTS = ["geometry", "searchlight", "doppler", "full"];
-export const SPECTRA = ["dominant-wavelength", "primaries", "gaussian", "fourier", "sigmoid"];
-export const TONEMAPS = ["clip", "reinhard", "aces"];
-export const PROJECTIONS = ["perspective", "equirect", "fisheye"];
-export const SAMPLINGS = ["anisotropic", "trilinear", "bilinear", "gpu"];
+import { OPTIONS } from "./options.js";
 
-/** Radiance exponent of each effect (render/renderer.py _RADIANCE_POWER). */
-export const RADIANCE_POWER = { geometry: 0, searchlight: -4, doppler: 0, full: -4 };
-export const TONEMAP_CODES = { clip: 0, reinhard: 1, aces: 2 };
-export const SAMPLING_CODES = { bilinear: 0, trilinear: 1, anisotropic: 2, gpu: 3 };
-/** Projection codes of projections/camera.py (fisheye = equidistant). */
-export const PROJECTION_CODES = { perspective: 0, equirect: 1, fisheye: 2 };
+// Every choice, code, default and range is terrell's own (terrell.options, served as options.js).
+const MENUS = OPTIONS.menus;
+export const EFFECTS = MENUS.effects.choices;
+export const SPECTRA = MENUS.spectrum.choices;
+export const TONEMAPS = MENUS.tonemap.choices;
+export const PROJECTIONS = MENUS.projection.choices;
+export const SAMPLINGS = MENUS.sampling.choices;
 
-/** Largest speed the controls reach (rapidity atanh(0.999999) ≈ 7.25). */
-export const MAX_BETA = 0.999999;
+/** Radiance exponent of each effect: L' = D^power · L. */
+export const RADIANCE_POWER = OPTIONS.radiance_power;
+/** Effects that shift colour through a spectral model. */
+export const SHIFTS_COLOUR = OPTIONS.shifts_colour;
+export const TONEMAP_CODES = OPTIONS.codes.tonemap;
+export const SAMPLING_CODES = OPTIONS.codes.sampling;
+export const COLOUR_CODES = OPTIONS.codes.colour;
+/** The viewer's projections' codes: its fisheye is the equidistant one. */
+export const PROJECTION_CODES = {
+  perspective: OPTIONS.codes.projection.perspective,
+  equirect: OPTIONS.codes.projection.equirect,
+  fisheye: OPTIONS.codes.projection["fisheye-equidistant"],
+};
+
+/** Largest speed the controls reach. */
+export const MAX_BETA = OPTIONS.max_beta;
+
+/** True if the state's effects shift colour (they need the colour tables). */
+export function shiftsColour(state) {
+  return SHIFTS_COLOUR.includes(state.effects);
+}
 
 export function defaultState() {
   return {
-    beta: 0,
+    beta: OPTIONS.defaults.beta,
     look: [0, 0, 0],
     heading: null, // null: along the view
-    fov: 90,
-    effects: "geometry",
-    spectrum: "dominant-wavelength",
-    exposure: 0, // EV, or "auto"
-    tonemap: "clip",
-    projection: "perspective",
-    sampling: "anisotropic",
+    fov: OPTIONS.defaults.fov_deg,
+    effects: MENUS.effects.default,
+    spectrum: MENUS.spectrum.default,
+    exposure: OPTIONS.defaults.exposure_ev, // EV, or "auto"
+    tonemap: MENUS.tonemap.default,
+    projection: MENUS.projection.default,
+    sampling: MENUS.sampling.default,
   };
 }
 
@@ -81,17 +97,17 @@ export function normaliseState(partial, base = defaultState()) {
     if (p.exposure === "auto") s.exposure = "auto";
     else {
       const e = num(p.exposure);
-      if (Number.isFinite(e) && Math.abs(e) <= 1000) s.exposure = e;
+      if (Number.isFinite(e) && Math.abs(e) <= OPTIONS.max_exposure_ev) s.exposure = e;
     }
   }
   s.fov = clampFov(s.fov, s.projection);
   return s;
 }
 
-/** The fov range of each projection (projections/camera.py focal_length). */
+/** The fov range of each projection's controls, in degrees (terrell.options.MAX_FOV_DEG). */
 export function clampFov(fov, projection) {
-  if (projection === "fisheye") return Math.min(Math.max(fov, 1), 360);
-  return Math.min(Math.max(fov, 1), 179);
+  const [lo, hi] = OPTIONS.fov_range_deg[projection === "fisheye" ? "fisheye" : "perspective"];
+  return Math.min(Math.max(fov, lo), hi);
 }
 
 const round = (x, digits) => Number(x.toFixed(digits)).toString();

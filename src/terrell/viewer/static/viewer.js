@@ -3,8 +3,9 @@
 import {
   defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees,
   gammaOf, apparentFov, orientationMatrix, focalLength, cameraRay, rotate, restDirection,
-  observerVelocity, directionAngles, MAX_BETA,
+  observerVelocity, directionAngles, shiftsColour, MAX_BETA,
 } from "./state.js";
+import { OPTIONS } from "./options.js";
 import { Renderer } from "./renderer.js";
 
 const $ = (id) => document.getElementById(id);
@@ -52,7 +53,7 @@ function syncControls() {
     : "heading: along the view";
   $("effects").value = state.effects;
   $("spectrum").value = state.spectrum;
-  $("spectrum").disabled = !(state.effects === "doppler" || state.effects === "full");
+  $("spectrum").disabled = !shiftsColour(state);
   $("auto-exposure").checked = state.exposure === "auto";
   $("exposure").disabled = state.exposure === "auto";
   if (state.exposure !== "auto" && document.activeElement !== $("exposure")) $("exposure").value = String(state.exposure);
@@ -157,6 +158,25 @@ async function uploadFile(file) {
 }
 
 // --- controls ---------------------------------------------------------------------------------------
+
+/** Fill the menus and the ranges of the controls from terrell's options (options.js). */
+function buildControls() {
+  for (const key of ["effects", "spectrum", "tonemap", "projection"]) {
+    const menu = OPTIONS.menus[key];
+    const select = $(key);
+    select.replaceChildren(...menu.choices.map((choice) => {
+      const option = document.createElement("option");
+      option.value = choice;
+      option.textContent = choice;
+      option.title = menu.descriptions[choice];
+      return option;
+    }));
+  }
+  $("rapidity").max = String(Math.atanh(MAX_BETA));
+  $("beta").max = String(MAX_BETA);
+  $("fov").max = String(OPTIONS.fov_range_deg.fisheye[1]);
+  $("fov").min = String(OPTIONS.fov_range_deg.perspective[0]);
+}
 
 function bindControls() {
   $("panel").addEventListener("submit", (e) => e.preventDefault());
@@ -343,6 +363,7 @@ const hook = {
 window.terrell = hook;
 
 async function main() {
+  buildControls();
   bindControls();
   syncControls();
   updateHud();

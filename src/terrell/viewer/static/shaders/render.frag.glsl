@@ -64,9 +64,9 @@ out vec4 fragColor;
 
 const float PI = 3.141592653589793;
 const int TABLE_WIDTH = 2048;
-const float FIRST_NM = 360.0;
-const float LAST_NM = 830.0;
-const vec3 LUMA = vec3(0.2126, 0.7152, 0.0722);
+// LUMA (the Rec.709 luminance weights) and FIRST_NM, LAST_NM (the CMF table's range) are terrell's
+// constants (terrell.constants, sent in options.js): renderer.js declares them in place of this line:
+// TERRELL_CONSTANTS
 const float MIN_COS_LATITUDE = 1e-9;
 // Fisheye rays are differentiated by a central difference (camera_ray_differential_scalar). The CPU
 // steps 1e-3 px in float64; in float32 that step would be rounded to ~6 % near x = 1000, so the GPU

@@ -1,0 +1,26 @@
+"""Tolerances the tests share, each with its reason (a tolerance written in one test only stays there,
+named where it is used).
+
+Import as ``from tolerances import ROUNDOFF`` (``tests`` is on pytest's ``pythonpath``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: float64 machine epsilon, 2.2e-16: the spacing of doubles just above 1.
+EPS = float(np.finfo(np.float64).eps)
+
+#: Two float64 evaluations of one closed form in different orders, or a value carried through a
+#: handful of operations and back, at unit scale: a few ulps (4.5 at 1.0).
+FEW_ULPS = 1e-15
+
+#: float64 results of different algorithms for one quantity (a closed form against an integral, a
+#: matrix product against its elements, a round trip through trigonometry) at unit scale: a few
+#: thousand ulps, what the cancellation of a dozen operations can cost, and still a million times
+#: below any effect a test looks for.
+ROUNDOFF = 1e-12
+
+#: float32 results (the render loop's output, float32 tables) against float64 references: about 8
+#: ulps of float32 (1.2e-7 each).
+FLOAT32_ROUNDOFF = 1e-6
