@@ -13,6 +13,7 @@ import OpenEXR
 import pytest
 
 from terrell.cli.main import DEMO_BETAS, main
+from tolerances import FLOAT32_ROUNDOFF
 
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
@@ -354,7 +355,7 @@ def test_beta_zero_searchlight_equals_geometry(capsys, panos, tmp_path):
         render_ok(capsys, [*common, "-o", str(geometry)])
         render_ok(capsys, [*common, "--effects", "searchlight", "-o", str(searchlight)])
         if suffix == ".exr":
-            np.testing.assert_allclose(read_exr(searchlight), read_exr(geometry), rtol=1e-6, atol=0)
+            np.testing.assert_allclose(read_exr(searchlight), read_exr(geometry), rtol=FLOAT32_ROUNDOFF, atol=0)
         else:
             np.testing.assert_array_equal(read_8bit(searchlight), read_8bit(geometry))
 
@@ -386,6 +387,6 @@ def test_searchlight_ahead_brighter_than_rest_of_view(capsys, panos, tmp_path):
     out = tmp_path / "searchlight.exr"
     render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", "33x19", "--beta", "0.9", "--effects", "searchlight"])
     lum = read_exr(out)[:, :, 1]
-    assert lum[9, 16] == pytest.approx(lum.max(), rel=1e-6)
+    assert lum[9, 16] == pytest.approx(lum.max(), rel=FLOAT32_ROUNDOFF)
     assert lum[0, 0] < lum[9, 16] and lum[9, 0] < lum[9, 16]
     assert math.isclose(lum[9, 0], lum[9, 32], rel_tol=1e-4)  # left-right symmetric

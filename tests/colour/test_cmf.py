@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from terrell.colour import cmf, cmf_table, cumulative_cmf, spectrum_to_xyz
+from tolerances import ROUNDOFF
 
 with warnings.catch_warnings():
     # colour-science notes at import that Matplotlib is absent; nothing here plots.
@@ -234,8 +235,8 @@ def test_non_uniform_samples_and_batches(reference):
     expected = np.trapezoid(integrand, wavelengths, axis=-2)
     out = spectrum_to_xyz(wavelengths, spectra)
     assert out.shape == (2, 3, 3)
-    np.testing.assert_allclose(out, expected, rtol=1e-12, atol=0)
-    np.testing.assert_allclose(spectrum_to_xyz(wavelengths, spectra[1, 2]), expected[1, 2], rtol=1e-12)
+    np.testing.assert_allclose(out, expected, rtol=ROUNDOFF, atol=0)
+    np.testing.assert_allclose(spectrum_to_xyz(wavelengths, spectra[1, 2]), expected[1, 2], rtol=ROUNDOFF)
 
 
 # --- validation -----------------------------------------------------------------------------------

@@ -29,6 +29,7 @@ from terrell.colour.equal_energy import (
 from terrell.colour.models import SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
 from terrell.colour.spaces import D65_WHITE_XY, LINEAR_SRGB_TO_XYZ
 from terrell.options import DEFAULT_BAND_NM
+from tolerances import FEW_ULPS, ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -83,11 +84,11 @@ def test_flat_spectrum_is_white_and_the_adaptation_matches_colour_science():
         "CIE 1931 2 Degree Standard Observer"
     ].values
     reference = np.trapezoid(cmfs[(_ >= 360) & (_ <= 830)], dx=1.0, axis=0)
-    np.testing.assert_allclose(EQUAL_ENERGY_WHITE_XYZ * SPECTRUM_NORMALISATION, reference, rtol=1e-12)
+    np.testing.assert_allclose(EQUAL_ENERGY_WHITE_XYZ * SPECTRUM_NORMALISATION, reference, rtol=ROUNDOFF)
     adaptation = colour.adaptation.matrix_chromatic_adaptation_VonKries(
         colour.xy_to_XYZ(D65_WHITE_XY), EQUAL_ENERGY_WHITE_XYZ, transform="Bradford"
     )
-    np.testing.assert_allclose(LINEAR_SRGB_TO_XYZ_E, adaptation @ LINEAR_SRGB_TO_XYZ, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(LINEAR_SRGB_TO_XYZ_E, adaptation @ LINEAR_SRGB_TO_XYZ, rtol=1e-9, atol=ROUNDOFF)
     np.testing.assert_allclose(XYZ_E_TO_LINEAR_SRGB @ EQUAL_ENERGY_WHITE_XYZ, [1.0, 1.0, 1.0], rtol=1e-14)
 
 
@@ -183,7 +184,7 @@ def test_decomposition_reproduces_the_colour_with_non_negative_parts():
         + parts.second_weight[:, None] * cmf_cs(parts.second_wavelength_nm)
         + parts.flat[:, None] * flat
     )
-    np.testing.assert_allclose(xyz / SPECTRUM_NORMALISATION, rgb @ LINEAR_SRGB_TO_XYZ_E.T, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(xyz / SPECTRUM_NORMALISATION, rgb @ LINEAR_SRGB_TO_XYZ_E.T, rtol=1e-9, atol=ROUNDOFF)
 
 
 def test_dominant_wavelengths_of_the_primaries_match_colour_science():
@@ -208,7 +209,7 @@ def test_purples_get_two_spikes_at_the_ends_of_the_line_of_purples():
 def test_grey_is_all_flat_part():
     parts = dominant_wavelength.decompose(np.array([[0.5, 0.5, 0.5], [2.0, 2.0, 2.0]]))
     np.testing.assert_array_equal(parts.weight, 0.0)
-    np.testing.assert_allclose(parts.flat, [0.5, 2.0], rtol=1e-12)
+    np.testing.assert_allclose(parts.flat, [0.5, 2.0], rtol=ROUNDOFF)
 
 
 def test_dominant_wavelength_closed_form_equals_brute_force_integration():
@@ -243,7 +244,7 @@ def test_flat_spectrum_keeps_its_shape_and_its_total_power_scales_as_d_to_the_mi
     low, high = DEFAULT_BAND_NM
     for doppler in (0.1, 0.5, 2.0, 10.0):
         out = doppler_shift_rgb(np.array([1.0, 1.0, 1.0]), doppler)
-        np.testing.assert_allclose(out, doppler**-5, rtol=1e-12)
+        np.testing.assert_allclose(out, doppler**-5, rtol=ROUNDOFF)
         power_rest = high - low
         power_seen = doppler**-5 * (doppler * high - doppler * low)
         assert power_seen == pytest.approx(doppler**-4 * power_rest, rel=1e-14)
@@ -308,7 +309,7 @@ def test_band_matrix_of_a_flat_spectrum_is_white_and_matches_brute_force():
     wavelengths = np.array([300.0, 420.5, 500.0, 610.0, 700.0, 900.0])
     # Zero at both ends, so the shifted spectrum is continuous and the fine trapezoid is O(h²).
     values = np.array([0.0, 1.0, 0.5, 0.8, 0.3, 0.0])
-    np.testing.assert_allclose(linear_models.band_matrix_exact(np.array([300.0, 900.0]), 1.0) @ [1.0, 1.0], [1.0, 1.0, 1.0], rtol=1e-12)
+    np.testing.assert_allclose(linear_models.band_matrix_exact(np.array([300.0, 900.0]), 1.0) @ [1.0, 1.0], [1.0, 1.0, 1.0], rtol=ROUNDOFF)
     observer = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     lam, table = observer.wavelengths, observer.values
     grid = np.arange(360.0, 830.0 + 1e-9, 0.005)
@@ -329,14 +330,14 @@ def test_gamut_map_keeps_luminance_and_hue_and_leaves_in_gamut_colours_alone():
     np.testing.assert_array_equal(gamut_map(inside), inside)
     outside = np.array([[-0.2, 0.8, 0.1], [1.2, -0.05, -0.3]])
     mapped = gamut_map(outside)
-    assert np.all(mapped >= 0.0) and np.all(np.min(mapped, axis=1) == pytest.approx(0.0, abs=1e-15))
+    assert np.all(mapped >= 0.0) and np.all(np.min(mapped, axis=1) == pytest.approx(0.0, abs=FEW_ULPS))
     luma = np.array([0.2126, 0.7152, 0.0722])
-    np.testing.assert_allclose(mapped @ luma, outside @ luma, rtol=1e-12)
+    np.testing.assert_allclose(mapped @ luma, outside @ luma, rtol=ROUNDOFF)
     # Same hue: the mapped colour lies on the line from the grey of its luminance to the colour.
     grey = (outside @ luma)[:, None]
     direction_in = (outside - grey) / np.linalg.norm(outside - grey, axis=1, keepdims=True)
     direction_out = (mapped - grey) / np.linalg.norm(mapped - grey, axis=1, keepdims=True)
-    np.testing.assert_allclose(direction_out, direction_in, atol=1e-12)
+    np.testing.assert_allclose(direction_out, direction_in, atol=ROUNDOFF)
     np.testing.assert_array_equal(gamut_map(np.array([[-1.0, -1.0, 0.5]])), 0.0)
 
 

@@ -35,6 +35,7 @@ from terrell.colour.sigmoid import (
     sigmoid_spectrum,
     sigmoid_table,
 )
+from tolerances import FEW_ULPS, ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science's import-time Matplotlib notice
@@ -188,11 +189,11 @@ def test_homogeneous_of_degree_one(doppler):
     rgb = rng.random((50, 3))
     base = sigmoid_rgb_exact(rgb, doppler)
     for k in (1e-3, 2.0, 1e4):
-        np.testing.assert_allclose(sigmoid_rgb_exact(k * rgb, doppler), k * base, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(sigmoid_rgb_exact(k * rgb, doppler), k * base, rtol=ROUNDOFF, atol=0)
     c1, s1 = sigmoid_coefficients(rgb)
     c2, s2 = sigmoid_coefficients(5.0 * rgb)
     np.testing.assert_allclose(c2, c1, rtol=1e-13, atol=0)
-    np.testing.assert_allclose(s2, 5.0 * s1, rtol=1e-15)
+    np.testing.assert_allclose(s2, 5.0 * s1, rtol=FEW_ULPS)
 
 
 # (f) quadrature vs brute force ----------------------------------------------------------------------
@@ -212,7 +213,7 @@ def test_integral_matches_brute_force(doppler):
 def test_flat_white_redshift_scales_as_one_over_d_inside_the_band():
     # grey has S ≡ ½ for every D, so the result is D⁻¹ · white · (the 360–830 nm band is all of it)
     for doppler in (0.5, 2.0):
-        np.testing.assert_allclose(sigmoid_rgb_exact([1.0, 1.0, 1.0], doppler), np.full(3, 1.0 / doppler), rtol=1e-12)
+        np.testing.assert_allclose(sigmoid_rgb_exact([1.0, 1.0, 1.0], doppler), np.full(3, 1.0 / doppler), rtol=ROUNDOFF)
 
 
 # (g) extremes ---------------------------------------------------------------------------------------
@@ -240,8 +241,8 @@ def test_sigmoid_robust():
     s = sigmoid(x)
     assert np.all(np.isfinite(s)) and np.all((s >= 0) & (s <= 1))
     assert s[0] == 0.0 and s[-1] == 1.0 and s[5] == 0.5
-    np.testing.assert_allclose(s[3], 1.0 / (4.0 * 1e16), rtol=1e-12)  # tail keeps relative accuracy
-    np.testing.assert_allclose(sigmoid(-x[4:7]) + sigmoid(x[4:7]), 1.0, rtol=1e-15)
+    np.testing.assert_allclose(s[3], 1.0 / (4.0 * 1e16), rtol=ROUNDOFF)  # tail keeps relative accuracy
+    np.testing.assert_allclose(sigmoid(-x[4:7]) + sigmoid(x[4:7]), 1.0, rtol=FEW_ULPS)
 
 
 # (h) validation -------------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ import pytest
 import terrell
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames
+from tolerances import ROUNDOFF
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.toml"))
 
@@ -50,8 +51,8 @@ def test_summit_flight_reaches_beta_0_99_in_ten_seconds():
     scene = load_scene(next(p for p in EXAMPLES if p.stem == "summit-flight"))
     plans = plan_frames(scene)
     alpha = scene.motion.proper_acceleration_m_s2
-    assert math.tanh(alpha * 10.0 / scene.speed_of_light_m_s) == pytest.approx(0.99, rel=1e-12)
-    assert plans[-1].beta == pytest.approx(math.tanh(alpha * plans[-1].tau_s / scene.speed_of_light_m_s), rel=1e-12)
+    assert math.tanh(alpha * 10.0 / scene.speed_of_light_m_s) == pytest.approx(0.99, rel=ROUNDOFF)
+    assert plans[-1].beta == pytest.approx(math.tanh(alpha * plans[-1].tau_s / scene.speed_of_light_m_s), rel=ROUNDOFF)
 
 
 def test_milky_way_cruise_turns():

@@ -21,6 +21,7 @@ from terrell.film import load_scene
 from terrell.film import movie as movie_module
 from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
 from terrell.projections.camera import orientation_angles, orientation_matrix
+from tolerances import FEW_ULPS, ROUNDOFF
 
 #: Relative accuracy of the closed-form kinematics against the textbook formulas (float64 rounding).
 KINEMATICS_RTOL = 1e-12
@@ -71,7 +72,7 @@ def test_frame_kinematics_follow_hyperbolic_motion(tmp_path):
         assert p.gamma == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
         assert p.t_s == pytest.approx(c / alpha * math.sinh(eta), rel=KINEMATICS_RTOL, abs=1e-300)
         assert p.x_m == pytest.approx(c * c / alpha * (math.cosh(eta) - 1.0), rel=1e-9, abs=1e-300)
-        np.testing.assert_allclose(p.velocity, [0.0, 0.0, p.beta], atol=1e-15)
+        np.testing.assert_allclose(p.velocity, [0.0, 0.0, p.beta], atol=FEW_ULPS)
 
 
 def test_frames_equal_the_single_frame_renderer_and_the_sidecar_is_written(tmp_path, summit):
@@ -207,7 +208,7 @@ def test_automatic_exposure_is_smoothed_in_proper_time(tmp_path, summit):
 def test_camera_angles_round_trip(yaw, pitch, roll):
     rotation = orientation_matrix(math.radians(yaw), math.radians(pitch), math.radians(roll))
     back = orientation_angles(rotation)
-    np.testing.assert_allclose(orientation_matrix(*back), rotation, atol=1e-12)
+    np.testing.assert_allclose(orientation_matrix(*back), rotation, atol=ROUNDOFF)
 
 
 def test_cli_movie_and_its_errors(tmp_path, capsys):

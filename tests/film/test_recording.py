@@ -17,6 +17,7 @@ from terrell.colour.transfer import srgb_decode
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames, render_movie
 from terrell.film.recording import Recording
+from tolerances import FEW_ULPS, ROUNDOFF
 
 #: Distinct sRGB colours of the recorded frames (8-bit codes).
 COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200), (200, 40, 200), (120, 120, 120), (250, 250, 250)]
@@ -70,7 +71,7 @@ def test_constant_speed_recording_positions_and_the_frames_a_film_sees(tmp_path)
     gamma = 1 / math.sqrt(1 - 0.25)
     for plan in plans:
         x = gamma * 0.5 * 2.0 * plan.tau_s  # x = γβcτ with c = 2 m/s
-        assert plan.x_m == pytest.approx(x, rel=1e-12, abs=1e-15)
+        assert plan.x_m == pytest.approx(x, rel=ROUNDOFF, abs=FEW_ULPS)
         expected = min(round(x / 0.1 + 1e-9), len(COLOURS) - 1)  # past the end: the last recording
         assert plan.source[0] == expected
     render_movie(scene, progress=_Sink())
@@ -99,13 +100,13 @@ def test_csv_positions_and_travel_along_the_path(tmp_path):
     (tmp_path / "walk.csv").write_text("\n".join(rows) + "\n")
     scene = load_scene(_scene(tmp_path, 'frames = "rec/f-%02d.png"\npositions_csv = "walk.csv"', direction='[direction]\nalong = "path"'))
     recording = Recording(scene.source)
-    np.testing.assert_allclose(recording.distances_m, np.arange(len(COLOURS)) * 0.1, atol=1e-12)
+    np.testing.assert_allclose(recording.distances_m, np.arange(len(COLOURS)) * 0.1, atol=ROUNDOFF)
     assert recording.tangent(0.15) == pytest.approx((math.pi / 2, 0.0))
     assert recording.tangent(0.45) == pytest.approx((0.0, 0.0))
     for plan in plan_frames(scene, recording):
         yaw, _ = recording.tangent(plan.x_m)
         direction = np.array(plan.velocity) / plan.beta
-        np.testing.assert_allclose(direction, [math.sin(yaw), 0.0, math.cos(yaw)], atol=1e-12)
+        np.testing.assert_allclose(direction, [math.sin(yaw), 0.0, math.cos(yaw)], atol=ROUNDOFF)
         assert plan.look_deg[0] == pytest.approx(math.degrees(yaw))
 
 

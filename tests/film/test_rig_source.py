@@ -24,6 +24,7 @@ from terrell.io.video import Mp4Writer
 from terrell.io.images import read_image, write_image
 from terrell.stitch import load_rig, stitch_equirect
 from terrell.stitch.blend import read_rig_images
+from tolerances import FLOAT32_ROUNDOFF
 
 #: sRGB colours of the recorded instants (8-bit codes).
 COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200), (200, 40, 200)]
@@ -54,7 +55,7 @@ def _solid(colour, size=32):
 def _scene(folder, *, height=16):
     path = folder / "walk.toml"
     path.write_text(
-        f"""
+        """
 [source]
 rig = "rig.toml"
 speed_m_s = 1.0
@@ -148,7 +149,7 @@ def test_stitched_instants_reproduce_the_panorama_they_were_filmed_in(tmp_path):
     assert main(["stitch", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "third.exr"), "--frame", "2", "--no-exposure-compensation"]) == 0
     third = read_image(tmp_path / "third.exr")
     expected, _ = stitch_equirect(load_rig(tmp_path / "rig.toml"), images=read_rig_images(load_rig(tmp_path / "rig.toml"), 2), exposure_compensation=False)
-    np.testing.assert_allclose(third, expected, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(third, expected, rtol=FLOAT32_ROUNDOFF, atol=1e-7)
 
 
 def test_rig_source_errors_are_one_line(tmp_path, capsys):

@@ -14,6 +14,7 @@ import pytest
 from terrell.errors import InputError
 from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.film import Look, load_scene, parse_scene
+from tolerances import FEW_ULPS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "scene-format.md"
 BASE = Path("/scenes")
@@ -84,8 +85,8 @@ def test_example_flight():
     assert not s.source.recorded
     m = s.motion
     assert m.kind == "accelerate" and m.speed_of_light_m_s == SPEED_OF_LIGHT_M_S
-    assert m.proper_acceleration_m_s2 == pytest.approx(SPEED_OF_LIGHT_M_S * math.atanh(0.99) / 10.0, rel=1e-15)
-    assert math.tanh(m.proper_acceleration_m_s2 * 10.0 / m.speed_of_light_m_s) == pytest.approx(0.99, abs=1e-15)
+    assert m.proper_acceleration_m_s2 == pytest.approx(SPEED_OF_LIGHT_M_S * math.atanh(0.99) / 10.0, rel=FEW_ULPS)
+    assert math.tanh(m.proper_acceleration_m_s2 * 10.0 / m.speed_of_light_m_s) == pytest.approx(0.99, abs=FEW_ULPS)
     assert m.cruise_beta == 0.99 and m.beta is None and m.tau_s is None
     assert (s.direction.kind, s.direction.yaw, s.direction.pitch) == ("heading", 0.0, 0.0)
     assert s.camera.projection == "perspective" and s.camera.fov == math.pi / 2 and s.camera.size == (1920, 1080)
@@ -104,8 +105,8 @@ def test_example_milky_way_turns():
     d = s.direction
     assert d.kind == "keyframes" and d.yaw is None
     assert d.tau_s == (0.0, 5.0, 15.0)
-    assert d.yaws == pytest.approx((0.0, 0.0, math.pi / 2), abs=1e-15)
-    assert d.pitches == pytest.approx((0.0, 0.0, math.radians(20)), abs=1e-15)
+    assert d.yaws == pytest.approx((0.0, 0.0, math.pi / 2), abs=FEW_ULPS)
+    assert d.pitches == pytest.approx((0.0, 0.0, math.radians(20)), abs=FEW_ULPS)
     assert s.camera.fov == pytest.approx(math.radians(100))
     assert (s.colour.exposure_ev, s.colour.auto_exposure, s.colour.exposure_smoothing_s) == ("auto", "percentile", 1.0)
     assert s.colour.tonemap == "reinhard"

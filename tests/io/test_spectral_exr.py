@@ -23,6 +23,7 @@ from terrell.io.spectral import (
     spectral_channel_name,
     write_spectral_exr,
 )
+from tolerances import FEW_ULPS
 
 #: c = 299 792 458 m/s: 545 THz is 299792458 / 545e12 m = 550.077904587... nm (worked by hand).
 NM_AT_545_THZ = 299_792_458 / 545e12 * 1e9
@@ -101,7 +102,7 @@ def test_channel_name_formatting(wavelength, name):
     ],
 )
 def test_channel_name_parsing(name, wavelength):
-    assert parse_spectral_channel_name(name) == pytest.approx(wavelength, rel=1e-15, abs=0)
+    assert parse_spectral_channel_name(name) == pytest.approx(wavelength, rel=FEW_ULPS, abs=0)
 
 
 @pytest.mark.parametrize("name", ["R", "G", "B", "A", "Y", "S1.550nm", "S3.550nm", "T.550nm", "S0"])

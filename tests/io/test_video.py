@@ -27,6 +27,7 @@ from terrell.errors import InputError, OutputError
 from terrell.io import video
 from terrell.io.spherical_metadata import inject_spherical_metadata, read_spherical_metadata
 from terrell.io.video import Mp4Writer, read_video_info
+from tolerances import ROUNDOFF
 
 FFMPEG = imageio_ffmpeg.get_ffmpeg_exe()
 WIDTH, HEIGHT = 64, 32
@@ -104,7 +105,7 @@ def test_round_trip_frames_size_rate_and_duration(tmp_path, fps, exact, duration
     assert info["frames"] == N_FRAMES
     assert (info["width"], info["height"]) == (WIDTH, HEIGHT)
     assert info["fps_rational"] == exact
-    assert info["fps"] == pytest.approx(float(exact), rel=1e-12)
+    assert info["fps"] == pytest.approx(float(exact), rel=ROUNDOFF)
     assert info["duration_s"] == pytest.approx(duration, abs=1e-9)
 
     meta, decoded = decode(path)

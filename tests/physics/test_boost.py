@@ -41,8 +41,8 @@ from terrell.physics.boost import (
     rest_direction,
     speed_from_rapidity,
 )
+from tolerances import EPS, ROUNDOFF
 
-EPS = np.finfo(np.float64).eps
 
 #: Rounding budget, in units of γ²ε (see the module docstring for why errors scale with γ²).
 ROUNDING_ULPS = 8.0
@@ -373,22 +373,22 @@ def test_non_collinear_boosts_compose_up_to_wigner_rotation():
         beta1, beta2 = random_velocities(rng, 2, 0.95)
         u = compose_velocities(beta1, beta2)
         m = boost_matrix(beta2) @ boost_matrix(beta1) @ boost_matrix(-u)
-        np.testing.assert_allclose(m[0], [1.0, 0.0, 0.0, 0.0], atol=1e-12)
-        np.testing.assert_allclose(m[:, 0], [1.0, 0.0, 0.0, 0.0], atol=1e-12)
+        np.testing.assert_allclose(m[0], [1.0, 0.0, 0.0, 0.0], atol=ROUNDOFF)
+        np.testing.assert_allclose(m[:, 0], [1.0, 0.0, 0.0, 0.0], atol=ROUNDOFF)
         rot = m[1:, 1:]
-        np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
-        assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=ROUNDOFF)
+        assert np.linalg.det(rot) == pytest.approx(1.0, abs=ROUNDOFF)
 
         d1 = observed_direction(d, beta1)
         d2 = observed_direction(d1, beta2)
         d_direct = observed_direction(d, u)
         # 1e-11: three boosts of speed ≤ 0.95 inside the matrix route (γ² ≤ 10 each, compounded).
         np.testing.assert_allclose(d2, d_direct @ rot.T, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), doppler_factor(d_direct, u), rtol=1e-12)
+        np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), doppler_factor(d_direct, u), rtol=ROUNDOFF)
         # The two-step route also matches the matrix product directly.
         d_mat, dop_mat = photon_through(boost_matrix(beta2) @ boost_matrix(beta1), d)
         np.testing.assert_allclose(d2, d_mat, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), dop_mat, rtol=1e-12)
+        np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), dop_mat, rtol=ROUNDOFF)
 
     # Non-collinear, the naive chain with u is *not* the same without R (the test can tell).
     beta1 = np.array([0.9, 0.0, 0.0])

@@ -23,8 +23,8 @@ import pytest
 
 from terrell.physics.boost import doppler_factor, lorentz_factor, rest_direction
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
+from tolerances import EPS
 
-EPS = np.finfo(np.float64).eps
 
 #: Kernel vs numpy on identical inputs: one rounding of a division vs reciprocal-multiply.
 IDENTICAL_INPUT_ATOL = 2 * EPS

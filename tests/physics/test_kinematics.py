@@ -42,8 +42,8 @@ from terrell.physics.kinematics import (
     frame_times,
     proper_acceleration_for,
 )
+from tolerances import EPS, FEW_ULPS, ROUNDOFF
 
-EPS = np.finfo(np.float64).eps
 ROUNDING = 1e-13
 FD_STEP = 1e-4
 FD_RTOL = 1e-7
@@ -180,7 +180,7 @@ def test_slow_speed_of_light_makes_walking_relativistic():
     tau = 3.0
     fast = HyperbolicMotion(1.0).evaluate(tau)
     slow = HyperbolicMotion(1.0, speed_of_light=SLOW_C).evaluate(tau)
-    assert float(fast.beta) * SPEED_OF_LIGHT_M_S == pytest.approx(3.0, rel=1e-12)  # v = aτ
+    assert float(fast.beta) * SPEED_OF_LIGHT_M_S == pytest.approx(3.0, rel=ROUNDOFF)  # v = aτ
     assert float(slow.beta) == pytest.approx(math.tanh(1.0), rel=ROUNDING)  # η = 1
     assert float(slow.beta) * SLOW_C < 3.0  # never beyond c
 
@@ -201,9 +201,9 @@ def test_huge_rapidity_stays_finite_up_to_float64_overflow():
     c = alpha = 1.0
     s = HyperbolicMotion(alpha, speed_of_light=c).evaluate([700.0, 1000.0])
     # η = 700: γ = cosh 700 ≈ 5e303 is still representable, and so are t and x.
-    assert s.t_s[0] == pytest.approx(math.sinh(700.0), rel=1e-12)
-    assert s.x_m[0] == pytest.approx(math.cosh(700.0) - 1.0, rel=1e-12)
-    assert s.gamma[0] == pytest.approx(math.cosh(700.0), rel=1e-12)
+    assert s.t_s[0] == pytest.approx(math.sinh(700.0), rel=ROUNDOFF)
+    assert s.x_m[0] == pytest.approx(math.cosh(700.0) - 1.0, rel=ROUNDOFF)
+    assert s.gamma[0] == pytest.approx(math.cosh(700.0), rel=ROUNDOFF)
     assert s.beta[0] == 1.0  # tanh rounds to 1
     # η = 1000 overflows float64: inf, without a RuntimeWarning (pytest makes those errors).
     assert s.gamma[1] == np.inf and s.t_s[1] == np.inf and s.x_m[1] == np.inf and s.beta[1] == 1.0
@@ -232,9 +232,9 @@ def test_cruise_starts_when_the_cruise_speed_is_reached():
     gamma_c = 1.0 / math.sqrt(1.0 - beta_c**2)
     np.testing.assert_allclose(s.beta, beta_c, rtol=ROUNDING)
     np.testing.assert_allclose(s.gamma, gamma_c, rtol=ROUNDING)
-    np.testing.assert_allclose(s.t_s - s.t_s[0], gamma_c * (after - tau_c), rtol=ROUNDING, atol=1e-12)
+    np.testing.assert_allclose(s.t_s - s.t_s[0], gamma_c * (after - tau_c), rtol=ROUNDING, atol=ROUNDOFF)
     np.testing.assert_allclose(
-        s.x_m - s.x_m[0], gamma_c * beta_c * SLOW_C * (after - tau_c), rtol=ROUNDING, atol=1e-12
+        s.x_m - s.x_m[0], gamma_c * beta_c * SLOW_C * (after - tau_c), rtol=ROUNDING, atol=ROUNDOFF
     )
 
 
@@ -284,7 +284,7 @@ def test_central_differences_give_gamma_and_gamma_beta_c(motion, knots):
     np.testing.assert_allclose((plus.x_m - minus.x_m) / (2 * h), s.gamma * s.beta * c, rtol=FD_RTOL, atol=1e-9)
     # γ²(1 − β²) = 1; β near 1 carries ~ε, so γ² (1 − β²) carries ~γ²ε.
     assert np.all(np.abs(s.gamma**2 * (1.0 - s.beta) * (1.0 + s.beta) - 1.0) <= 16 * EPS * s.gamma**2)
-    np.testing.assert_allclose(s.rapidity, np.arctanh(s.beta), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(s.rapidity, np.arctanh(s.beta), rtol=ROUNDOFF, atol=FEW_ULPS)
 
 
 @pytest.mark.parametrize(("motion", "knots"), motions_for_derivatives())
@@ -317,7 +317,7 @@ def test_keyframes_match_simpson_quadrature_of_the_interpolated_rapidity():
         )
         assert t_got == pytest.approx(t_ref, rel=SIMPSON_RTOL)
         assert x_got == pytest.approx(x_ref, rel=SIMPSON_RTOL)
-    np.testing.assert_allclose(s.beta, np.tanh(eta(queries)), rtol=ROUNDING, atol=1e-15)
+    np.testing.assert_allclose(s.beta, np.tanh(eta(queries)), rtol=ROUNDING, atol=FEW_ULPS)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -334,7 +334,7 @@ def test_uniform_motion(beta):
     np.testing.assert_allclose(np.diff(s.x_m), gamma * beta * SPEED_OF_LIGHT_M_S * np.diff(tau), rtol=ROUNDING)
     assert np.all(s.beta == beta)
     np.testing.assert_allclose(s.gamma, gamma, rtol=ROUNDING)
-    np.testing.assert_allclose(s.rapidity, 0.5 * math.log1p(2 * beta / (1 - beta)), rtol=1e-12)
+    np.testing.assert_allclose(s.rapidity, 0.5 * math.log1p(2 * beta / (1 - beta)), rtol=ROUNDOFF)
 
 
 def test_walking_speed_with_slow_light():
@@ -368,7 +368,7 @@ def test_single_segment_equals_hyperbolic_motion_with_cruise(c):
 
 def test_segment_with_equal_speeds_is_uniform():
     motion = KeyframedMotion([0.0, 1.0, 3.0, 4.0], [0.0, 0.6, 0.6, 0.2], speed_of_light=SLOW_C)
-    np.testing.assert_allclose(motion.proper_accelerations_m_s2[1], 0.0, atol=1e-15)
+    np.testing.assert_allclose(motion.proper_accelerations_m_s2[1], 0.0, atol=FEW_ULPS)
     tau = np.linspace(1.0, 3.0, 9)
     s = motion.evaluate(tau)
     np.testing.assert_allclose(s.beta, 0.6, rtol=ROUNDING)
@@ -404,11 +404,11 @@ def test_rapidities_add_along_a_straight_line():
     beta12 = collinear_addition(beta1, math.tanh(eta2))
     assert beta12 == pytest.approx(math.tanh(eta1 + eta2), rel=ROUNDING)
     motion = KeyframedMotion([0.0, t1, t1 + t2], [0.0, beta1, beta12], speed_of_light=c)
-    np.testing.assert_allclose(motion.proper_accelerations_m_s2, [alpha1, alpha2], rtol=1e-12)
+    np.testing.assert_allclose(motion.proper_accelerations_m_s2, [alpha1, alpha2], rtol=ROUNDOFF)
     # Inside the second piece, the speed is β₁ composed with the speed gained since τ = t1.
     tau = t1 + np.linspace(0.0, t2, 11)
     gained = np.tanh(alpha2 * (tau - t1) / c)
-    np.testing.assert_allclose(motion.evaluate(tau).beta, collinear_addition(beta1, gained), rtol=1e-12)
+    np.testing.assert_allclose(motion.evaluate(tau).beta, collinear_addition(beta1, gained), rtol=ROUNDOFF)
 
 
 def test_relativistically_composed_keyframes_are_one_hyperbola():
@@ -416,11 +416,11 @@ def test_relativistically_composed_keyframes_are_one_hyperbola():
     c, step = SLOW_C, 2.0
     motion = KeyframedMotion([0.0, step, 2 * step], [0.0, 0.5, collinear_addition(0.5, 0.5)], speed_of_light=c)
     alpha = proper_acceleration_for(0.5, step, speed_of_light=c)
-    np.testing.assert_allclose(motion.proper_accelerations_m_s2, [alpha, alpha], rtol=1e-12)
+    np.testing.assert_allclose(motion.proper_accelerations_m_s2, [alpha, alpha], rtol=ROUNDOFF)
     tau = np.linspace(0.0, 2 * step, 41)
     a, b = motion.evaluate(tau), HyperbolicMotion(alpha, speed_of_light=c).evaluate(tau)
     for name in ("t_s", "x_m", "beta", "gamma"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, err_msg=name)
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=ROUNDOFF, err_msg=name)
 
 
 def test_single_keyframe_is_uniform_motion():

@@ -20,6 +20,7 @@ from terrell.physics.boost import (
     rest_direction,
     speed_from_rapidity,
 )
+from tolerances import FEW_ULPS
 
 GOOD_DIR = [0.0, 0.0, 1.0]
 GOOD_BETA = [0.0, 0.3, 0.4]
@@ -223,4 +224,4 @@ def test_inputs_are_not_modified():
 def test_any_non_zero_direction_length_is_accepted(scale):
     d = np.array([0.6, 0.0, 0.8])
     beta = [0.5, 0.0, 0.0]
-    np.testing.assert_allclose(observed_direction(scale * d, beta), observed_direction(d, beta), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(observed_direction(scale * d, beta), observed_direction(d, beta), rtol=0, atol=FEW_ULPS)

@@ -20,6 +20,7 @@ from terrell.colour.blackbody import planck_radiance, wien_peak_nm
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.render import SPECTRA
 from terrell.sampling.spectral import DEFAULT_BLACKBODY_WAVELENGTHS_NM
+from tolerances import ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -100,7 +101,7 @@ def test_wien_peak_of_the_seen_spectrum_moves_by_d(doppler):
     grid = np.linspace(0.3, 3.0, 400_001) * doppler * wien_peak_nm(temperature)
     seen = doppler**-5 * planck_radiance(grid / doppler, temperature)
     assert grid[np.argmax(seen)] == pytest.approx(doppler * wien_peak_nm(temperature), rel=1e-5)
-    np.testing.assert_allclose(seen, planck_radiance(grid, temperature / doppler), rtol=1e-12)
+    np.testing.assert_allclose(seen, planck_radiance(grid, temperature / doppler), rtol=ROUNDOFF)
 
 
 @pytest.mark.parametrize("spectrum", SPECTRA)

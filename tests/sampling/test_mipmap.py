@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from terrell.sampling.mipmap import MipPyramid
+from tolerances import FEW_ULPS
 
 
 @pytest.mark.parametrize("height", [64, 48, 6, 1])
@@ -17,6 +18,6 @@ def test_scales_map_level_zero_coordinates_to_each_level(height):
     for k in range(pyramid.levels):
         assert pyramid.scales[k] == pyramid.widths[k] / pyramid.widths[0]
         u0 = 0.37 * pyramid.widths[0]
-        assert u0 * pyramid.scales[k] / pyramid.widths[k] == pytest.approx(0.37, rel=1e-15)
+        assert u0 * pyramid.scales[k] / pyramid.widths[k] == pytest.approx(0.37, rel=FEW_ULPS)
     assert pyramid.scales[0] == 1.0
     assert pyramid.scales[-1] == 2.0 / pyramid.widths[0]

@@ -18,6 +18,7 @@ import pytest
 import terrell
 from terrell.colour.models import SPECTRA
 from terrell.sampling.mipmap import TEXEL_FORMATS, MipPyramid, half_scale
+from tolerances import FLOAT32_ROUNDOFF
 
 DATA = Path(__file__).parents[1] / "data"
 
@@ -56,7 +57,7 @@ def test_srgb_codes_decode_exactly_and_mips_average_in_linear_light(bits):
     # Level 0 keeps the codes themselves, and decodes to the IEC 61966-2-1 curve.
     np.testing.assert_array_equal(panorama.pyramid.level(0), codes)
     reference0 = colour.models.eotf_sRGB(codes / top)
-    np.testing.assert_allclose(panorama.pyramid.linear_level(0), reference0, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(panorama.pyramid.linear_level(0), reference0, rtol=FLOAT32_ROUNDOFF, atol=1e-9)
     # The mips: area averages of the *linear* float64 values, held as 16-bit sRGB codes.
     for k, reference in enumerate(_box_mips(reference0)[1:], start=1):
         assert panorama.pyramid.level(k).dtype == np.uint16

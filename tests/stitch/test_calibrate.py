@@ -16,6 +16,7 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.stitch import Rig, load_rig, stitch_equirect
 from terrell.stitch.calibrate import calibrate
+from tolerances import ROUNDOFF
 
 VIEW_W, VIEW_H, FOV = 640, 480, 90.0
 FOCAL = VIEW_W / 2 / math.tan(math.radians(FOV / 2))  # 320 px
@@ -59,7 +60,7 @@ def estimated(views):
 def test_orientations_and_focal_are_recovered(estimated):
     rig = estimated
     assert len(rig.cameras) == len(VIEWS)
-    np.testing.assert_allclose(rig.cameras[0].matrix, np.eye(3), atol=1e-12)  # relative calibration
+    np.testing.assert_allclose(rig.cameras[0].matrix, np.eye(3), atol=ROUNDOFF)  # relative calibration
     errors = _errors_deg(rig)
     # Measured 0, 0.011, 0.035, 0.119, 0.015 degrees (the error grows along the chain of yaws).
     assert max(errors) < 0.2, errors
@@ -70,8 +71,8 @@ def test_orientations_and_focal_are_recovered(estimated):
         assert (cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2)  # terrell's convention: the image centre
         assert (cam.k1, cam.k2, cam.exposure_ev) == (0.0, 0.0, 0.0)
         m = cam.matrix
-        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=1e-12)
-        assert np.linalg.det(m) == pytest.approx(1.0, abs=1e-12)
+        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=ROUNDOFF)
+        assert np.linalg.det(m) == pytest.approx(1.0, abs=ROUNDOFF)
 
 
 def test_known_focal_is_kept(views):

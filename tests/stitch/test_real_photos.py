@@ -28,6 +28,7 @@ from terrell.projections.camera import orientation_matrix
 from terrell.stitch import Rig, stitch_equirect
 from terrell.stitch.blend import camera_gains, read_rig_images
 from terrell.stitch.calibrate import calibrate
+from tolerances import ROUNDOFF
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "stitching"  # the photo sets, with their licence
 
@@ -73,7 +74,7 @@ def test_calibrates_with_the_lens_focal_length(photo_set):
     for cam in rig.cameras:
         assert cam.focal_px == pytest.approx(nominal_px, rel=FOCAL_TOLERANCE), name
         m = cam.matrix
-        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(m.T @ m, np.eye(3), atol=ROUNDOFF)
 
 
 def test_stitches_without_error(photo_set):

@@ -17,6 +17,7 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import equirect_to_direction
 from terrell.stitch import Rig, load_rig, stitch_equirect, write_rig
+from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
 
 VIEW_W, VIEW_H, FOV = 512, 400, 90.0
 YAWS = (0, 60, 120, 180, 240, 300)
@@ -175,13 +176,13 @@ def test_rig_round_trip(rig_dir, tmp_path):
     assert (cam.width, cam.height) == (VIEW_W, VIEW_H)
     assert cam.focal_px == pytest.approx(VIEW_W / 2 / math.tan(math.radians(FOV / 2)))
     assert (cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2)
-    np.testing.assert_allclose(cam.matrix[:, 2], [math.sin(math.radians(60)), 0, math.cos(math.radians(60))], atol=1e-15)
+    np.testing.assert_allclose(cam.matrix[:, 2], [math.sin(math.radians(60)), 0, math.cos(math.radians(60))], atol=FEW_ULPS)
     write_rig(rig, rig_dir / "copy.toml")
     _assert_same_rig(load_rig(rig_dir / "copy.toml"), rig)
     # Written for people: the angles, not the matrix.
     written = tomllib.loads((rig_dir / "copy.toml").read_text())["cameras"][1]
-    assert "rotation" not in written and written["yaw_deg"] == pytest.approx(60.0, abs=1e-12)
-    assert written["pitch_deg"] == pytest.approx(0.0, abs=1e-12) and written["roll_deg"] == pytest.approx(0.0, abs=1e-12)
+    assert "rotation" not in written and written["yaw_deg"] == pytest.approx(60.0, abs=ROUNDOFF)
+    assert written["pitch_deg"] == pytest.approx(0.0, abs=ROUNDOFF) and written["roll_deg"] == pytest.approx(0.0, abs=ROUNDOFF)
     sub = tmp_path / "elsewhere"
     sub.mkdir()
     write_rig(rig, sub / "moved.toml")
@@ -192,7 +193,7 @@ def _assert_same_rig(got: Rig, want: Rig) -> None:
     """Equal rigs, the rotations within float64 rounding (the file holds yaw/pitch/roll in degrees)."""
     assert got.stitch == want.stitch and len(got.cameras) == len(want.cameras)
     for a, b in zip(got.cameras, want.cameras):
-        np.testing.assert_allclose(a.matrix, b.matrix, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(a.matrix, b.matrix, rtol=0, atol=FEW_ULPS)
         assert dataclasses.replace(a, rotation=b.rotation) == b
 
 
@@ -283,7 +284,7 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
 
     out = tmp_path / "view.exr"
     assert main(["render", str(rig_file), "-o", str(out), "--beta", "0.5", "--look=30,0,0", "--size", "64x32"]) == 0
-    np.testing.assert_allclose(read_image(out), expected, rtol=1e-6)
+    np.testing.assert_allclose(read_image(out), expected, rtol=FLOAT32_ROUNDOFF)
 
     with ViewerServer(rig_file) as server:
         _ident, _name, shown = server.panorama()
@@ -305,7 +306,7 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
             pass
 
     render_movie(load_scene(scene), progress=_Sink())
-    np.testing.assert_allclose(read_image(tmp_path / "f-00.exr"), expected, rtol=1e-6)
+    np.testing.assert_allclose(read_image(tmp_path / "f-00.exr"), expected, rtol=FLOAT32_ROUNDOFF)
     capsys.readouterr()
 
 
