@@ -355,12 +355,15 @@ def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
 
 def _parse_stitch(r: TableReader) -> StitchSettings:
     """The optional [stitch] table."""
-    height = r.integer("height", 1, MAX_STITCH_HEIGHT, default=None)
+    # A key left out keeps the settings' own default.
+    defaults = StitchSettings()
     settings = StitchSettings(
-        height=height,
-        exposure_compensation=r.boolean("exposure_compensation", default=True),
-        feather=r.boolean("feather", default=True),
-        background=r.number_list("background", 3, 0.0, math.inf, hi_open=True, what="linear RGB values", default=(0.0, 0.0, 0.0)),
+        height=r.integer("height", 1, MAX_STITCH_HEIGHT, default=defaults.height),
+        exposure_compensation=r.boolean("exposure_compensation", default=defaults.exposure_compensation),
+        feather=r.boolean("feather", default=defaults.feather),
+        background=r.number_list(
+            "background", 3, 0.0, math.inf, hi_open=True, what="linear RGB values", default=defaults.background
+        ),
     )
     r.finish()
     return settings
