@@ -7,6 +7,7 @@ Inputs are tiny panoramas written here (64×32), and renders that get as far as 
 
 from __future__ import annotations
 
+import importlib
 import os
 import resource
 import subprocess
@@ -20,6 +21,7 @@ import OpenEXR
 import pytest
 
 from terrell.cli.main import main
+from terrell.io.images import read_image
 
 SMALL = ["--size", "32x18"]
 
@@ -375,3 +377,52 @@ def test_subprocess_error_has_no_traceback(inputs, out_dir, command, arguments, 
     assert_one_error_line(result.returncode, result.stderr, *names)
     assert result.stdout == ""
     assert_nothing_left(out_dir, before)
+
+
+# --- the last resort: a bug is one line too, its traceback behind --debug ---------------------------
+
+
+def _broken_render(*args, **kwargs):
+    raise ZeroDivisionError("float division by zero")
+
+
+def test_an_unexpected_error_is_one_line_naming_debug(capsys, inputs, out_dir, monkeypatch):
+    # Stands in for a bug deep in the renderer: an exception type no handler expects.
+    monkeypatch.setattr(importlib.import_module("terrell.render.renderer"), "render", _broken_render)
+    before = listing(out_dir)
+    code, out, err = run_main(capsys, ["render", str(inputs.pano), "-o", str(out_dir / "view.png"), *SMALL])
+    line = assert_one_error_line(code, err, "ZeroDivisionError", "float division by zero", "--debug", "bug")
+    assert code == 1 and out == "", line
+    assert_nothing_left(out_dir, before)
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_debug_prints_the_traceback_before_the_line(capsys, inputs, out_dir, monkeypatch, where):
+    monkeypatch.setattr(importlib.import_module("terrell.render.renderer"), "render", _broken_render)
+    render = ["render", str(inputs.pano), "-o", str(out_dir / "view.png"), *SMALL]
+    argv = ["--debug", *render] if where == "before" else [*render, "--debug"]
+    code, _, err = run_main(capsys, argv)
+    assert code == 1
+    assert err.startswith("Traceback (most recent call last):"), err[:200]
+    assert "_broken_render" in err
+    last = err.splitlines()[-1]
+    assert last.startswith("terrell: error: unexpected ZeroDivisionError") and "--debug" not in last
+
+
+def test_an_input_error_with_debug_shows_where_it_came_from(capsys, inputs, out_dir):
+    code, _, err = run_main(capsys, ["--debug", "render", str(inputs.corrupt_jpg), "-o", str(out_dir / "view.png")])
+    assert code == 2
+    assert err.startswith("Traceback") and "InputError" in err
+    assert err.splitlines()[-1].startswith("terrell: error:") and "corrupt.jpg" in err.splitlines()[-1]
+
+
+def test_a_speed_within_an_ulp_of_light_along_any_heading_renders(capsys, inputs, out_dir):
+    # |β| = 1 − 1.1e-16 along (91°, 20°): the heading's unit vector times β has components whose
+    # squares sum to 1 in float64 (γ was 1/0, a ZeroDivisionError traceback); the speed is valid.
+    beta = 1.0 - float(np.finfo(np.float64).eps) / 2
+    assert beta < 1.0
+    out = out_dir / "view.exr"
+    code, _, err = run_main(capsys, ["render", str(inputs.pano), "-o", str(out), "--beta", repr(beta), "--heading", "91,20", "--size", "4x4"])
+    assert code == 0, err
+    image = read_image(out)
+    assert image.shape == (4, 4, 3) and np.all(np.isfinite(image))

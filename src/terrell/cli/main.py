@@ -1,7 +1,7 @@
 """``terrell`` command line: ``render``, ``demo``, ``view``, ``movie``, ``calibrate`` and ``stitch``.
 
 Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
-never a traceback; outputs are written to a temporary name and renamed, so a failed run leaves no
+never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary name and renamed, so a failed run leaves no
 half-written file.
 """
 
@@ -11,6 +11,7 @@ import argparse
 import math
 import re
 import sys
+import traceback
 from pathlib import Path
 from typing import NoReturn, Sequence
 
@@ -46,16 +47,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help(sys.stderr)
         return EXIT_INPUT
+    debug = getattr(args, "debug", False)
     try:
         return args.handler(args)
     except KeyboardInterrupt:
         _error("interrupted")
         return 130
     except (TerrellError, ValueError, TypeError) as exc:
+        _debug_traceback(debug)
         _error(_one_line(exc))
         return EXIT_INPUT
     except (OSError, MemoryError) as exc:
+        _debug_traceback(debug)
         _error(_one_line(exc))
+        return EXIT_FAILURE
+    except Exception as exc:  # the last resort: a bug, still one line (the traceback with --debug)
+        _debug_traceback(debug)
+        hint = "" if debug else "; rerun with --debug for the traceback"
+        _error(f"unexpected {type(exc).__name__}: {_one_line(exc)} (a bug in terrell, please report it{hint})")
         return EXIT_FAILURE
 
 
@@ -63,6 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands ``render``, ``demo``, ``view``, ``movie``, ``calibrate``, ``stitch``)."""
     parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
+    parser.add_argument("--debug", action="store_true", help="on an error, print the traceback as well as the one-line message")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     render = sub.add_parser(
@@ -184,6 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
     for p in (parser, render, demo, view, movie, calib, stitch):
         # Let "-90,0" be a value (a negative angle list), not an unknown option.
         p._negative_number_matcher = _NEGATIVE_NUMBERS
+    for p in (render, demo, view, movie, calib, stitch):
+        # --debug after the command as well; SUPPRESS keeps "terrell --debug render …" from being reset.
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="on an error, print the traceback too")
     return parser
 
 
@@ -345,6 +358,12 @@ class _Parser(argparse.ArgumentParser):
 
 def _error(message: str) -> None:
     print(f"terrell: error: {message}", file=sys.stderr)
+
+
+def _debug_traceback(debug: bool) -> None:
+    """With ``--debug``, the traceback of the exception being handled, before its one line."""
+    if debug:
+        traceback.print_exc(file=sys.stderr)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -107,6 +107,8 @@ __all__ = [
     "render_view",
 ]
 
+#: float64 machine epsilon.
+_EPS = float(np.finfo(np.float64).eps)
 #: The codes the compiled loop reads for the tone mappers and the filters.
 _TONEMAP_CODES = options.tonemap.codes or {}
 _SAMPLING_CODES = options.sampling.codes or {}
@@ -345,7 +347,13 @@ def observer_velocity(
         yaw_deg, pitch_deg = check_angles("look_deg", look_deg, 3)[:2]
     else:
         yaw_deg, pitch_deg = check_angles("heading_deg", heading_deg, 2)
-    return speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
+    velocity = speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
+    # The heading's unit vector is exact only to an ulp, so within an ulp of |β| = 1 the squares of
+    # the components can sum to 1 (no γ). Shorten by ulps until |β| < 1: far less than γ's own
+    # rounding at such a speed, and a few steps at most.
+    while float(velocity @ velocity) >= 1.0:
+        velocity = velocity * (1.0 - _EPS)
+    return velocity
 
 
 class _Compiled:
