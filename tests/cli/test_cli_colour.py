@@ -107,9 +107,11 @@ def assert_one_error_line(code: int, err: str, *names: str) -> None:
 def test_full_effect_writes_png_for_every_spectrum(capsys, pano, tmp_path, spectrum):
     out = render_ok(capsys, [str(pano), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--effects", "full",
                              "--spectrum", spectrum, *SMALL])
-    image = read_png(out)
-    assert image.shape == (H, W, 3)
-    assert image.max() > 0  # not an empty picture
+    # The command line's picture is the library's render of the same view, code for code (the
+    # physics of each model is tested against colour-science in tests/colour and tests/render).
+    expected = terrell.render(pano, beta=0.5, effects="full", spectrum=spectrum, size=(W, H))
+    assert expected.std() > 10.0  # the test panorama has structure, so equality means something
+    np.testing.assert_array_equal(read_png(out), expected)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["view.png"]
 
 
@@ -141,7 +143,6 @@ def test_spectral_exr_renders_with_full_effects(capsys, spectral_exr, blackbody_
     out = render_ok(capsys, [str(spectral_exr), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--effects", "full",
                              "--exposure=-3", *SMALL])
     image = read_png(out)
-    assert image.shape == (H, W, 3) and image.max() > 0
     expected = terrell.render(terrell.SpectralPanorama(*blackbody_bands), beta=0.5, effects="full", exposure_ev=-3.0, size=(W, H))
     np.testing.assert_array_equal(image, expected)
 

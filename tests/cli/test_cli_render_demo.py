@@ -12,8 +12,9 @@ import numpy as np
 import OpenEXR
 import pytest
 
+import terrell
 from terrell.cli.main import DEMO_BETAS, main
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
@@ -232,8 +233,11 @@ def test_cube_face_directory_as_input(capsys, cube_dir, tmp_path):
     out = tmp_path / "cube.png"
     render_ok(capsys, [str(cube_dir), "-o", str(out), "--size", "24x14", "--beta", "0.5"])
     image = read_8bit(out)
-    assert image.shape == (14, 24, 3)
-    assert image.std() > 1.0  # a real picture, not a blank
+    # The folder is read as the cube map it is: the picture is the library's render of the stitched
+    # faces, code for code (the conversion itself is tested against analytic faces in
+    # tests/stitch/test_cube.py).
+    expected = terrell.render(terrell.load_panorama(cube_dir), beta=0.5, size=(24, 14))
+    np.testing.assert_array_equal(image, expected)
 
 
 # --- help --------------------------------------------------------------------------------------------
@@ -382,11 +386,21 @@ def test_searchlight_factor_at_the_centre(capsys, panos, tmp_path, beta, options
     np.testing.assert_allclose(read_exr(geometry), GREY_HELD, rtol=1e-5)
 
 
-def test_searchlight_ahead_brighter_than_rest_of_view(capsys, panos, tmp_path):
-    """Off-axis pixels see a smaller boost than the centre (D grows with the angle to the motion)."""
+def test_searchlight_is_d_to_the_minus_4_at_every_pixel(capsys, panos, tmp_path):
+    """A uniform grey world seen at β = 0.9 with the searchlight: every pixel is the grey times D⁻⁴,
+    D = γ(1 − β cos θ) for the angle θ between the pixel's ray and the motion (docs/design.md §3),
+    so the exponent itself is checked, not just "brighter ahead"."""
+    beta, width, height = 0.9, 33, 19
     out = tmp_path / "searchlight.exr"
-    render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", "33x19", "--beta", "0.9", "--effects", "searchlight"])
-    lum = read_exr(out)[:, :, 1]
-    assert lum[9, 16] == pytest.approx(lum.max(), rel=FLOAT32_ROUNDOFF)
-    assert lum[0, 0] < lum[9, 16] and lum[9, 0] < lum[9, 16]
-    assert math.isclose(lum[9, 0], lum[9, 32], rel_tol=1e-4)  # left-right symmetric
+    render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", f"{width}x{height}", "--beta", str(beta), "--effects", "searchlight"])
+    # Each pixel centre's ray (a 90° pinhole looking along the motion), written out independently.
+    focal = 0.5 * width / math.tan(math.radians(45.0))
+    x, y = np.meshgrid(np.arange(width) + 0.5 - 0.5 * width, 0.5 * height - (np.arange(height) + 0.5))
+    cos_theta = focal / np.sqrt(x * x + y * y + focal * focal)
+    gamma = 1.0 / math.sqrt(1.0 - beta * beta)
+    expected = GREY_HELD * (gamma * (1.0 - beta * cos_theta)) ** -4
+    image = read_exr(out)
+    for channel in range(3):
+        np.testing.assert_allclose(image[:, :, channel], expected, rtol=FLOAT32_ROUNDOFF)
+    # Ahead, D⁻⁴ = ((1 + β)/(1 − β))² = 361: the searchlight's full strength.
+    assert expected.max() == pytest.approx(GREY_HELD * ((1 + beta) / (1 - beta)) ** 2, rel=ROUNDOFF)

@@ -15,7 +15,12 @@ import pytest
 import terrell
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames
+from terrell.constants import REC709_LUMA
+from terrell.options import AUTO_EXPOSURE_KEY, LOG_AVERAGE_DELTA
 from tolerances import ROUNDOFF
+
+#: Stops by which the float32 preview's log-average and a float64 one may differ (1e-6 relative).
+EV_ROUNDOFF = 1e-5
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.toml"))
 
@@ -41,10 +46,16 @@ def test_example_frames_render(path):
     scene = load_scene(path)
     plans = plan_frames(scene)
     panorama = terrell.load_panorama(scene.source.path)
+    # The view at the size automatic exposure measures (long side 256 px), so its rule can be checked
+    # on the very pixels it sees: the exposure maps their log-average luminance to the key 0.18
+    # (Reinhard et al. 2002, Eq. 1).
+    size = (256, 128) if scene.camera.projection == "equirect" else (256, 144)
     for plan in (plans[0], plans[len(plans) // 2], plans[-1]):
-        image = terrell.render(panorama, beta=plan.velocity, look_deg=plan.look_deg, size=(64, 32 if scene.camera.projection == "equirect" else 36),
-                               projection=scene.camera.projection, effects=scene.colour.effects, exposure_ev="auto", tonemap="aces")
-        assert image.dtype == np.uint8 and image.mean() > 5  # not black
+        fields = dict(beta=plan.velocity, look_deg=plan.look_deg, projection=scene.camera.projection, effects=scene.colour.effects)
+        linear = terrell.render(panorama, size=size, encoding="linear", **fields).astype(np.float64)
+        log_average = math.exp(np.mean(np.log(LOG_AVERAGE_DELTA + linear @ np.array(REC709_LUMA))))
+        ev = terrell.auto_exposure_ev(panorama, aspect=size[0] / size[1], **fields)
+        assert ev == pytest.approx(math.log2(AUTO_EXPOSURE_KEY / log_average), abs=EV_ROUNDOFF), plan
 
 
 def test_summit_flight_reaches_beta_0_99_in_ten_seconds():

@@ -20,7 +20,8 @@ from terrell.colour.blackbody import planck_radiance, wien_peak_nm
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.render import SPECTRA
 from terrell.sampling.spectral import DEFAULT_BLACKBODY_WAVELENGTHS_NM
-from tolerances import ROUNDOFF
+from terrell.constants import REC709_LUMA
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -168,12 +169,30 @@ def test_spectral_panorama_at_rest_renders_as_its_rgb():
     np.testing.assert_allclose(ahead, 0.0, atol=1e-9)
 
 
-@pytest.mark.parametrize("effects", ["geometry", "searchlight", "doppler", "full"])
-def test_every_effect_renders_a_spectral_panorama_without_negative_or_nan(effects):
+def test_every_effect_renders_a_spectral_panorama_as_its_definition_says():
+    # Blackbodies from 1000 K to 30000 K across the panorama, seen at β = 0.9 over the whole sphere.
     panorama = terrell.blackbody_panorama(np.linspace(1000.0, 30000.0, 32)[None, :].repeat(16, axis=0), scale=None)
-    image = terrell.render(panorama, beta=0.9, projection="equirect", size=(32, 16), effects=effects, encoding="linear")
-    assert np.all(np.isfinite(image)) and np.all(image >= 0.0)
-    assert image.max() > 0.0
+    beta, width, height = 0.9, 32, 16
+    images = {
+        effects: terrell.render(panorama, beta=beta, projection="equirect", size=(width, height), effects=effects, encoding="linear")
+        for effects in ("geometry", "searchlight", "doppler", "full")
+    }
+    for effects, image in images.items():
+        assert np.all(np.isfinite(image)) and np.all(image >= 0.0), effects
+    geometry = images["geometry"].astype(np.float64)
+    assert geometry.max() > 0.0
+    # searchlight = geometry × D⁻⁴ at each pixel centre, D = γ(1 − β cos θ) for the pixel's view
+    # direction (docs/design.md §1–3), written out here from the equirect pixel mapping.
+    latitude = 0.5 * np.pi - np.pi * (np.arange(height) + 0.5) / height
+    longitude = 2.0 * np.pi * (np.arange(width) + 0.5) / width - np.pi
+    cos_theta = np.cos(latitude)[:, None] * np.cos(longitude)[None, :]
+    doppler = (1.0 - beta * cos_theta) / math.sqrt(1.0 - beta * beta)
+    np.testing.assert_allclose(images["searchlight"], geometry * doppler[..., None] ** -4, rtol=FLOAT32_ROUNDOFF)
+    # doppler shifts colour at the rest luminance: its luminance is geometry's (gamut mapping keeps it).
+    luma = np.array(REC709_LUMA)
+    np.testing.assert_allclose(images["doppler"] @ luma, geometry @ luma, rtol=FLOAT32_ROUNDOFF)
+    # ... while its colours did change (the spectra were shifted).
+    assert np.abs(images["doppler"] - geometry).max() > 0.1 * geometry.max()
 
 
 def test_spectral_panorama_validation():
@@ -199,3 +218,21 @@ def test_band_is_validated_for_every_effect():
     for effects in ("geometry", "full"):
         with pytest.raises(ValueError, match="band_nm"):
             terrell.render(grey, beta=0.5, size=(4, 4), effects=effects, band_nm=(400.0, 800.0))
+
+
+def test_a_spectral_panorama_of_one_band_group_keeps_its_rest_luminance_with_doppler():
+    # Three bands are one group of the compiled loop: its three values are radiances at three
+    # wavelengths, not a colour, so the rest luminance kept by effects="doppler" is the colour's.
+    rng = np.random.default_rng(7)
+    bands = rng.uniform(0.1, 1.0, (8, 16, 3)).astype(np.float32)
+    panorama = terrell.SpectralPanorama(bands, np.array([450.0, 550.0, 650.0]))
+    kwargs = dict(beta=0.6, projection="equirect", size=(16, 8), encoding="linear")
+    geometry = terrell.render(panorama, effects="geometry", **kwargs).astype(np.float64)
+    doppler = terrell.render(panorama, effects="doppler", **kwargs).astype(np.float64)
+    luma = np.array(REC709_LUMA)
+    # Where D moves all three lines out of the visible (behind: D up to 2, 450 nm → 900 nm) the
+    # shifted colour is black and has no luminance to scale, as for RGB panoramas.
+    seen = doppler @ luma > 0.0
+    assert 0.5 < seen.mean() < 1.0
+    np.testing.assert_allclose((doppler @ luma)[seen], (geometry @ luma)[seen], rtol=FLOAT32_ROUNDOFF)
+    assert np.abs(doppler - geometry).max() > 0.05 * geometry.max()  # the colours did shift

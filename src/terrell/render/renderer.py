@@ -378,9 +378,15 @@ class _Compiled:
         self.max_aniso = view.max_aniso
         shifts = effects in SHIFTS_COLOUR
         low, high = doppler_range(math.sqrt(float(self.beta @ self.beta))) if shifts else (1.0, 1.0)
-        if isinstance(pano, SpectralPanorama):
+        self.spectral = isinstance(pano, SpectralPanorama)
+        self.rest_passes = []
+        if self.spectral:
             # One pass per group of three bands, each with its block of the band → colour matrix.
             self.passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))]
+            if self.keep_luminance:
+                # A group's three bands are not a colour: the rest luminance that effects="doppler"
+                # keeps is the summed colour's at D = 1, so it is rendered too and applied per pixel.
+                self.rest_passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, 1.0, 1.0))]
             self.gamut = False  # mapped once the groups are summed
         else:
             shift = ColourShift(spectrum if shifts else None, band_nm, low, high)
@@ -394,12 +400,17 @@ class _Compiled:
         encode = out_srgb is not None
         width = out_srgb.shape[1] if encode else out_linear.shape[1]
         focal = focal_length(self.projection, width, self.fov, self.fisheye_model)
-        if len(self.passes) > 1:
+        if self.spectral:
             # Spectral bands: add every group's linear contribution, gamut-map the sum, then encode.
             linear = out_linear if not encode else np.empty(out_srgb.shape, dtype=np.float32)
             linear[...] = 0.0
             for pano, shift in self.passes:
-                self._call(pano, shift, focal, linear, None, exposure_scale, 0, True, False, override_supersample)
+                self._call(pano, shift, focal, linear, None, exposure_scale, 0, True, False, override_supersample, False)
+            if self.rest_passes:
+                rest = np.zeros_like(linear)
+                for pano, shift in self.rest_passes:
+                    self._call(pano, shift, focal, rest, None, exposure_scale, 0, True, False, override_supersample, False)
+                _keep_luminance(linear, rest)
             gamut_map_kernel(linear)
             if encode:
                 encode_kernel(linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
@@ -407,7 +418,9 @@ class _Compiled:
         pano, shift = self.passes[0]
         self._call(pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, False, self.gamut, override_supersample)
 
-    def _call(self, pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample):
+    def _call(
+        self, pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample, keep_luminance=None
+    ):
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
         run_tiles(
@@ -421,7 +434,7 @@ class _Compiled:
             self.gamma,
             self.power,
             *shift.arguments(),
-            self.keep_luminance,
+            self.keep_luminance if keep_luminance is None else keep_luminance,
             gamut,
             float(exposure_scale),
             self.sampling_code,
@@ -434,6 +447,16 @@ class _Compiled:
             out_linear if out_linear is not None else _EMPTY_LINEAR,
             out_srgb if encode else _EMPTY_SRGB,
         )
+
+
+def _keep_luminance(shifted: NDArray[np.float32], rest: NDArray[np.float32]) -> None:
+    """Scale each pixel of ``shifted`` (in place) to the Rec.709 luminance of ``rest`` (black where the
+    shifted colour has none), as the compiled loop does per sample for RGB panoramas."""
+    # Luminances and their ratio in float64 (a float32 ratio would cost the result a few more ulps).
+    seen = sum(w * shifted[..., c].astype(np.float64) for c, w in enumerate(REC709_LUMA))
+    wanted = sum(w * rest[..., c].astype(np.float64) for c, w in enumerate(REC709_LUMA))
+    ratio = np.divide(wanted, seen, out=np.zeros_like(seen), where=seen > 0.0)
+    shifted *= ratio[..., np.newaxis]
 
 
 _EMPTY_LINEAR = np.empty((0, 0, 3), dtype=np.float32)
