@@ -138,15 +138,25 @@ def test_doppler_effect_changes_colour_and_keeps_the_rest_luminance(summit):
     assert np.mean(np.abs(chromaticity(shifted) - chromaticity(geometry))) > 0.02
 
 
-def test_full_brightness_ahead_and_behind_follows_the_searchlight(summit):
-    # Ahead the view brightens, behind it darkens, by about D⁻⁴ (the dominant-wavelength spectrum's
-    # spikes scale as D⁻⁴, its flat part as D⁻⁵ in the visible).
-    kwargs = dict(beta=0.5, size=(64, 36), fov_deg=30.0, encoding="linear", effects="full")
-    ahead = terrell.render(summit, look_deg=(0.0, 0.0, 0.0), **kwargs).mean()
-    behind = terrell.render(summit, look_deg=(180.0, 0.0, 0.0), heading_deg=(0.0, 0.0), **kwargs).mean()
-    rest_ahead = terrell.render(summit, beta=0.0, size=(64, 36), fov_deg=30.0 * 1.7, encoding="linear").mean()
-    assert ahead > 3.0 * rest_ahead
-    assert behind < rest_ahead / 3.0
+@pytest.mark.parametrize("look_yaw", [0.0, 180.0], ids=["ahead", "behind"])
+def test_full_brightness_of_a_flat_spectrum_is_d_to_the_minus_5_at_every_pixel(look_yaw):
+    # A uniform grey world is all flat part in the dominant-wavelength model: L'_λ = D⁻⁵ L_λ(λ/D) is
+    # flat again, D⁻⁵ as bright, wherever the band still covers the window [360/D, 830/D] nm (D in
+    # [0.1, 10] for the default band). So every pixel is grey with luminance 0.18·D⁻⁵ — the exponent
+    # itself, ahead (brighter) and behind (darker); spikes would scale as D⁻⁴ (docs/design.md §4).
+    grey = terrell.Panorama(np.full((64, 128, 3), 0.18, dtype=np.float32))
+    beta, width, height = 0.5, 33, 19
+    image = terrell.render(grey, beta=beta, heading_deg=(0.0, 0.0), look_deg=(look_yaw, 0.0, 0.0), size=(width, height),
+                           effects="full", encoding="linear").astype(np.float64)  # fmt: skip
+    # Each pixel centre's ray of the 90° pinhole, and its angle to the motion (+z).
+    focal = 0.5 * width / math.tan(math.radians(45.0))
+    x, y = np.meshgrid(np.arange(width) + 0.5 - 0.5 * width, 0.5 * height - (np.arange(height) + 0.5))
+    cos_theta = focal / np.sqrt(x * x + y * y + focal * focal) * (1.0 if look_yaw == 0.0 else -1.0)
+    doppler = (1.0 - beta * cos_theta) / math.sqrt(1.0 - beta * beta)
+    expected = 0.18 * doppler**-5
+    for channel in range(3):
+        np.testing.assert_allclose(image[:, :, channel], expected, rtol=FLOAT32_RTOL)
+    assert (expected.max() > 0.18 * 4) if look_yaw == 0.0 else (expected.max() < 0.18 / 4)
 
 
 def test_spectral_panorama_at_rest_renders_as_its_rgb():
