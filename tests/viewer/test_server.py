@@ -56,6 +56,11 @@ CONTENT_TYPES = {
 }
 
 
+#: How long a test waits for an answer: the colour tables of some spectra take seconds to build (the
+#: sigmoid's, with its compile on a cold cache and two busy cores, more than 10 s).
+ANSWER_TIMEOUT_S = 120
+
+
 # --- helpers -------------------------------------------------------------------------------------
 
 
@@ -83,7 +88,7 @@ def request(server, method: str, target: str, *, host: str | None = "", headers=
         lines.append(f"Content-Length: {len(body)}")
     lines.append("Connection: close")
     data = ("\r\n".join(lines) + "\r\n\r\n").encode("latin-1") + (body if send_body else b"")
-    with socket.create_connection(("127.0.0.1", server.port), timeout=10) as sock:
+    with socket.create_connection(("127.0.0.1", server.port), timeout=ANSWER_TIMEOUT_S) as sock:
         sock.sendall(data)
         response = http.client.HTTPResponse(sock, method=method)
         response.begin()

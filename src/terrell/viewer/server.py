@@ -35,20 +35,50 @@ Routes
 Every response carries ``Cache-Control: no-store``, ``X-Content-Type-Options: nosniff``, a
 same-origin ``Content-Security-Policy`` (nothing loads from elsewhere) and
 ``Cross-Origin-Resource-Policy: same-origin``. Errors are a short ``text/plain`` line.
+
+Limits
+------
+:mod:`http.server` is not hardened (its documentation says so); this one holds under abuse, as
+``tests/viewer/test_server_abuse.py`` shows on loopback:
+
+- One request per connection (HTTP/1.0), each connection answered by a thread of its own, at most
+  :data:`MAX_CONNECTIONS` at once; one more is answered 503 at once by the accepting thread, which
+  never waits on a client.
+- The request line and headers must arrive within :data:`HEADER_TIMEOUT_S` of the connection being
+  accepted (else 408, or a silent close if nothing came) and fit in :data:`MAX_HEAD_BYTES` (else 431):
+  a client sending them a byte at a time holds one thread for at most that long and keeps no one else
+  waiting. Any other read or write may stall :data:`IDLE_TIMEOUT_S` before the connection is dropped.
+- A request line must be ``METHOD SP target SP HTTP/1.x`` (RFC 9112 §3; HTTP/2 and later are 505),
+  a header ``name: value`` with a token for its name and no control characters in its value; anything
+  else is 400, except a head beyond http.server's own limits (64 KiB a line: 414 for the request line,
+  431 for a header; 100 headers: 431). A NUL or other odd byte inside the target is not malformed: the
+  target simply names nothing, 404.
+- An upload needs one ``Content-Length`` of at most :data:`MAX_UPLOAD_BYTES` (411 without, 400 if it is
+  not a decimal number, 413 beyond, all answered before any of the body is read) and no
+  ``Transfer-Encoding``.
+- A refused request's connection is closed after a short linger (:data:`LINGER_S`) that reads and
+  drops what the client still sends, so that it reads the refusal rather than a reset connection.
+- A client that goes away mid-answer costs nothing but its thread's end; no error reaches stderr. An
+  unexpected exception is a 500 line to the client (or one line on stderr), never a traceback.
 """
 
 from __future__ import annotations
 
 import collections
+import email.message
 import errno
 import http.server
+import io
 import json
 import math
 import os
+import re
+import socket
 import socketserver
 import sys
 import tempfile
 import threading
+import time
 import urllib.parse
 import webbrowser
 from http import HTTPStatus
@@ -65,13 +95,49 @@ from terrell.sampling.panorama import Panorama
 from terrell.sources import bundled_panorama_path, panorama_from_file
 from terrell.viewer.payloads import options_script, pyramid_bytes, pyramid_description, start_level, table_key, table_payload
 
-__all__ = ["ViewerServer", "view", "HOST", "MAX_UPLOAD_BYTES", "STATIC_DIR"]
+__all__ = [
+    "ViewerServer",
+    "view",
+    "HOST",
+    "MAX_UPLOAD_BYTES",
+    "MAX_CONNECTIONS",
+    "HEADER_TIMEOUT_S",
+    "MAX_HEAD_BYTES",
+    "IDLE_TIMEOUT_S",
+    "LINGER_S",
+    "STATIC_DIR",
+]
 
 #: The only address the server listens on.
 HOST = "127.0.0.1"
 
 #: The largest upload accepted (bytes); a larger ``Content-Length`` is answered 413 unread.
 MAX_UPLOAD_BYTES = 1 << 30
+
+#: Connections answered at once, each by its own thread; one more is answered 503 at once. A page
+#: opens a dozen at a time, so this is reached only by a flood, and it bounds the threads and the
+#: memory a flood can take (each waiting connection holds at most :data:`MAX_HEAD_BYTES` of head).
+MAX_CONNECTIONS = 256
+
+#: Seconds a connection has, from being accepted, to send its whole request line and headers. A
+#: browser sends them in one packet, so this is generous; it is what stops a client that sends a byte
+#: now and then ("slowloris") from holding its thread for ever, since a per-read timeout restarts
+#: with every byte.
+HEADER_TIMEOUT_S = 10.0
+
+#: Most bytes of request line and headers together (431 beyond). A browser sends under 8 KiB;
+#: http.server alone would take 64 KiB a line and 100 lines (6.5 MB a connection). Twice its 64 KiB
+#: request line, so that a long request line is still answered 414 by http.server itself.
+MAX_HEAD_BYTES = 1 << 17
+
+#: Seconds any other single read or write may wait: an upload that stalls, or a client that stops
+#: reading its answer, is dropped after this long.
+IDLE_TIMEOUT_S = 60.0
+
+#: Seconds spent reading and dropping what a refused client still sends before its connection is
+#: closed (a "lingering close"): closing a socket with unread input resets the connection, and the
+#: reset can overtake the refusal on its way to the client.
+LINGER_S = 1.0
 
 #: The viewer's static files, shipped inside the package.
 STATIC_DIR = Path(__file__).parent / "static"
@@ -114,6 +180,40 @@ _CACHED_TABLES = 8
 #: Bytes read or written per step of an upload or a response.
 _CHUNK = 1 << 20
 
+#: Connections the kernel queues for ``accept`` (socketserver's default is 5): a burst of connects
+#: beyond the queue has its handshakes dropped and retried by the clients a second later.
+_LISTEN_BACKLOG = 128
+
+#: A request line as RFC 9112 §3 has it: a token, one space, a target without whitespace, one space,
+#: ``HTTP/`` and a one-digit major and minor version of at least 1.0 (HTTP/2 and above are left to
+#: http.server, which answers 505). The target's bytes are judged by the router.
+_REQUEST_LINE = re.compile(r"[!#$%&'*+.^_`|~0-9A-Za-z-]+ \S+ HTTP/[1-9]\.[0-9]")
+#: A header name (an RFC 9110 §5.6.2 token).
+_TOKEN = re.compile(r"[!#$%&'*+.^_`|~0-9A-Za-z-]+")
+#: Characters no header value may hold: the controls other than HTAB (RFC 9110 §5.5), including the
+#: CR LF of an obsolete folded line.
+_CONTROL = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")
+#: A Content-Length (RFC 9110 §8.6): decimal digits, ASCII only.
+_DIGITS = re.compile(r"[0-9]+")
+
+
+def _busy_response() -> bytes:
+    """The whole 503 answer of a connection beyond :data:`MAX_CONNECTIONS`, headers and body."""
+    body = b"busy: too many connections at once, try again\n"
+    lines = [
+        "HTTP/1.0 503 Service Unavailable",
+        "Server: terrell",
+        "Content-Type: text/plain; charset=utf-8",
+        f"Content-Length: {len(body)}",
+        *(f"{key}: {value}" for key, value in _SECURITY_HEADERS),
+        "Retry-After: 1",
+    ]
+    return ("\r\n".join(lines) + "\r\n\r\n").encode("latin-1") + body
+
+
+#: What a connection beyond :data:`MAX_CONNECTIONS` is sent, made once.
+_BUSY_RESPONSE = _busy_response()
+
 _MISSING_INDEX = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>terrell viewer</title></head>
 <body><h1>terrell viewer</h1><p>The viewer's assets are missing: no <code>index.html</code> in the
@@ -149,10 +249,14 @@ class ViewerServer(http.server.ThreadingHTTPServer):
     -----
     Use :meth:`serve_forever` (in any thread) and :meth:`shutdown` (from another thread, or after
     ``serve_forever`` returned), or the server as a context manager, which shuts it down on exit.
+    The limits it keeps under abuse are the module's (:data:`MAX_CONNECTIONS`,
+    :data:`HEADER_TIMEOUT_S`, :data:`MAX_HEAD_BYTES`, :data:`IDLE_TIMEOUT_S`, :data:`MAX_UPLOAD_BYTES`),
+    read when each connection arrives.
     """
 
     daemon_threads = True
     block_on_close = False
+    request_queue_size = _LISTEN_BACKLOG
 
     def __init__(
         self,
@@ -184,6 +288,8 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         self._next_id = 1
         self._serving = False
         self._closed = False
+        self._connections = 0
+        self._connections_lock = threading.Lock()
         self.add_panorama(panorama, "panorama" if name is None else name)
         try:
             super().__init__((HOST, port), _Handler)
@@ -230,6 +336,54 @@ class ViewerServer(http.server.ThreadingHTTPServer):
 
     def __exit__(self, *exc_info: Any) -> None:
         self.shutdown()
+
+    # --- connections -------------------------------------------------------------------------------
+
+    @property
+    def connections(self) -> int:
+        """Connections being answered now (each by a thread of its own), at most :data:`MAX_CONNECTIONS`."""
+        with self._connections_lock:
+            return self._connections
+
+    def process_request(self, request: socket.socket, client_address: Any) -> None:
+        """Answer the connection in a new thread, or with 503 here and now if :data:`MAX_CONNECTIONS`
+        are being answered (this runs in the accepting thread, which must never wait on a client)."""
+        with self._connections_lock:
+            accepted = self._connections < MAX_CONNECTIONS
+            if accepted:
+                self._connections += 1
+        if not accepted:
+            try:
+                # A fresh socket's send buffer is empty, so this short answer goes out whole at once.
+                request.setblocking(False)
+                request.send(_BUSY_RESPONSE)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._release_connection()
+            raise
+
+    def process_request_thread(self, request: socket.socket, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._release_connection()
+
+    def _release_connection(self) -> None:
+        with self._connections_lock:
+            self._connections -= 1
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """An exception that escaped a handler (a bug: the handler answers every error it expects), as
+        one line on stderr instead of socketserver's traceback."""
+        error = sys.exc_info()[1]
+        where = f"{client_address[0]}:{client_address[1]}" if isinstance(client_address, tuple) else "a client"
+        reason = " ".join(str(error).split())
+        sys.stderr.write(f"terrell viewer: error answering {where}: {type(error).__name__}: {reason}\n")
 
     # --- panoramas ---------------------------------------------------------------------------------
 
@@ -390,6 +544,62 @@ def _open_browser(url: str) -> None:
         pass
 
 
+class _HeadTimeout(Exception):
+    """The request line and headers did not all arrive within :data:`HEADER_TIMEOUT_S`."""
+
+
+class _HeadTooLarge(Exception):
+    """The request line and headers ran past :data:`MAX_HEAD_BYTES`."""
+
+
+class _SocketReader(io.RawIOBase):
+    """A connection's input for the handler's buffered ``rfile``: while the request head (line and
+    headers) arrives, every read waits at most until the head's deadline and the head may take at
+    most ``head_limit`` bytes; after :meth:`end_head`, reads wait at most ``idle_timeout`` each.
+
+    A deadline for the whole head, not only per read, is what a slow client cannot stretch: it is set
+    once, when the connection is accepted, and every byte that arrives brings it no nearer.
+    """
+
+    def __init__(self, sock: socket.socket, *, idle_timeout: float, head_timeout: float, head_limit: int) -> None:
+        super().__init__()
+        self._sock = sock
+        self._idle_timeout = idle_timeout
+        self._deadline: float | None = time.monotonic() + head_timeout
+        self._head_left = head_limit
+        #: Bytes of the head received so far.
+        self.head_bytes = 0
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer: Any) -> int:
+        if self._deadline is None:
+            return self._sock.recv_into(buffer)
+        if self._head_left <= 0:
+            raise _HeadTooLarge
+        left = self._deadline - time.monotonic()
+        if left <= 0:
+            raise _HeadTimeout
+        self._sock.settimeout(min(self._idle_timeout, left))
+        try:
+            # Never read past the head's allowance (the buffer may read ahead into a body).
+            count = self._sock.recv_into(buffer, min(len(buffer), self._head_left))
+        except TimeoutError:
+            if time.monotonic() >= self._deadline:
+                raise _HeadTimeout from None
+            raise
+        self._head_left -= count
+        self.head_bytes += count
+        return count
+
+    def end_head(self) -> None:
+        """The head is read (or refused): from now on only the idle timeout holds, reads and writes."""
+        if self._deadline is not None:
+            self._deadline = None
+            self._sock.settimeout(self._idle_timeout)
+
+
 class _Handler(http.server.BaseHTTPRequestHandler):
     """Routes requests of a :class:`ViewerServer`; every method goes through :meth:`_dispatch`."""
 
@@ -397,10 +607,81 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     server_version = "terrell"
     sys_version = ""
     protocol_version = "HTTP/1.0"
-    timeout = 60
+    # Errors answered before a request line is understood are answered as HTTP/1.0, with a status line
+    # and headers (http.server's default of HTTP/0.9 sends the bare body).
+    default_request_version = "HTTP/1.0"
 
     def version_string(self) -> str:
         return self.server_version
+
+    # --- the connection ----------------------------------------------------------------------------
+
+    def setup(self) -> None:
+        # The limits are read per connection (socketserver applies ``timeout`` to the socket).
+        self.timeout = IDLE_TIMEOUT_S
+        super().setup()
+        # http.server's buffered socket file gives way to one over a reader that keeps the head's limits.
+        self.rfile.close()
+        self._reader = _SocketReader(
+            self.connection, idle_timeout=self.timeout, head_timeout=HEADER_TIMEOUT_S, head_limit=MAX_HEAD_BYTES
+        )
+        self.rfile = io.BufferedReader(self._reader)
+        self._linger = False
+
+    def handle_one_request(self) -> None:
+        # What the answer of an error before parse_request needs (http.server sets them there).
+        self.requestline, self.request_version, self.command = "", self.default_request_version, ""
+        try:
+            try:
+                super().handle_one_request()
+            except _HeadTimeout:
+                if self._reader.head_bytes:
+                    self._refuse(408, f"request timeout: the request line and headers must arrive within {HEADER_TIMEOUT_S:g} s")
+                else:
+                    # Nothing came (a browser's spare connection, say): close without an answer, which a
+                    # client that then sent a request on it could take for its own.
+                    self.close_connection = True
+            except _HeadTooLarge:
+                self._refuse(431, f"request header fields too large: at most {MAX_HEAD_BYTES} bytes of request line and headers")
+        except OSError:
+            # The client went away (reset, broken pipe) or stalled past the idle timeout, perhaps while
+            # being refused: nobody to answer.
+            self.close_connection = True
+
+    def parse_request(self) -> bool:
+        line = str(self.raw_requestline, "iso-8859-1").rstrip("\r\n")
+        if _REQUEST_LINE.fullmatch(line) is None:
+            # http.server would also take HTTP/0.9's two words (and answer them with a bare body, no
+            # status or headers), any run of whitespace between words, and versions such as HTTP/0.8.
+            self.requestline = line
+            self.send_error(HTTPStatus.BAD_REQUEST)
+            return False
+        if not super().parse_request():
+            return False
+        if not _headers_ok(self.headers):
+            self.send_error(HTTPStatus.BAD_REQUEST)
+            return False
+        self._reader.end_head()
+        return True
+
+    def finish(self) -> None:
+        super().finish()
+        if self._linger:
+            self._drain()
+
+    def _drain(self) -> None:
+        """Lingering close: end our side, then read and drop what the client still sends, until it
+        closes or :data:`LINGER_S` has passed."""
+        end = time.monotonic() + LINGER_S
+        buffer = bytearray(1 << 16)
+        try:
+            self.connection.shutdown(socket.SHUT_WR)
+            while (left := end - time.monotonic()) > 0:
+                self.connection.settimeout(left)
+                if not self.connection.recv_into(buffer):
+                    return
+        except OSError:
+            pass
 
     def do_GET(self) -> None:  # noqa: N802 - http.server's naming
         self._dispatch()
@@ -422,12 +703,18 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     def send_error(self, code: int, message: str | None = None, explain: str | None = None) -> None:
         """The base class's errors (bad request lines, long headers) as one text line: the status's
         phrase only, never an echo of the request."""
-        self.close_connection = True
         try:
             phrase = HTTPStatus(code).phrase.lower()
         except ValueError:
             phrase = "error"
-        self._text(code, phrase)
+        self._refuse(code, phrase)
+
+    def _refuse(self, status: int, message: str, headers: tuple = ()) -> None:
+        """Answer a request refused before it was read whole, and close its connection after a linger."""
+        self.close_connection = True
+        self._linger = True
+        self._reader.end_head()
+        self._text(status, message, headers)
 
     # --- responses ---------------------------------------------------------------------------------
 
@@ -458,15 +745,14 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     def _dispatch(self) -> None:
         try:
             if not self._host_ok():
-                self.close_connection = True
-                self._text(403, "forbidden: the Host header must be the viewer's own address")
+                self._refuse(403, "forbidden: the Host header must be the viewer's own address")
                 return
             if self.command not in ("GET", "HEAD", "POST"):
-                self.close_connection = True
-                self._text(405, "method not allowed", (("Allow", _ALLOWED_METHODS),))
+                self._refuse(405, "method not allowed", (("Allow", _ALLOWED_METHODS),))
                 return
             self._route()
-        except (BrokenPipeError, ConnectionResetError):
+        except (ConnectionError, TimeoutError):
+            # The client went away mid-answer, or stopped reading or sending for IDLE_TIMEOUT_S.
             self.close_connection = True
         except Exception as exc:  # noqa: BLE001 - one line to the client, never a traceback on stderr
             self.close_connection = True
@@ -493,14 +779,14 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             return
         if path.startswith("/static/"):
             if self.command == "POST":
-                self._text(405, "method not allowed", (("Allow", "GET, HEAD"),))
+                self._refuse(405, "method not allowed", (("Allow", "GET, HEAD"),))
             elif has_query:
                 self._not_found()
             else:
                 self._static(path[len("/static/") :])
             return
         if path in _GET_ROUTES and self.command == "POST":
-            self._text(405, "method not allowed", (("Allow", "GET, HEAD"),))
+            self._refuse(405, "method not allowed", (("Allow", "GET, HEAD"),))
             return
         if path in _POST_ROUTES and self.command != "POST":
             self._text(405, "method not allowed", (("Allow", "POST"),))
@@ -612,24 +898,28 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     def _upload(self) -> None:
         origin = self.headers.get_all("Origin") or []
         if origin and (len(origin) != 1 or origin[0].lower() not in self.server.allowed_origins):
-            self.close_connection = True
-            self._text(403, "forbidden: the upload must come from the viewer's own page")
+            self._refuse(403, "forbidden: the upload must come from the viewer's own page")
             return
 
-        length_text = self.headers.get("Content-Length")
-        if length_text is None or "chunked" in self.headers.get("Transfer-Encoding", "").lower():
-            self.close_connection = True
-            self._text(411, "Content-Length required")
+        # Judged from the headers alone, before any of the body is read.
+        lengths = self.headers.get_all("Content-Length") or []
+        if not lengths or self.headers.get_all("Transfer-Encoding"):
+            self._refuse(411, "Content-Length required (and no Transfer-Encoding)")
             return
-        if not length_text.strip().isdigit():
-            self.close_connection = True
-            self._text(400, f"bad Content-Length {length_text!r}")
+        if len(lengths) > 1:
+            self._refuse(400, f"one Content-Length expected, got {len(lengths)}")
             return
-        length = int(length_text)
-        if length > MAX_UPLOAD_BYTES:
-            self.close_connection = True
-            self._text(413, f"upload too large: at most {MAX_UPLOAD_BYTES} bytes")
+        digits = lengths[0].strip()
+        if _DIGITS.fullmatch(digits) is None:
+            self._refuse(400, f"bad Content-Length {lengths[0]!r}: a decimal number of bytes expected")
             return
+        # Only as many digits as the limit has are turned into a number (int() of a 5000-digit string
+        # is refused by Python, and slow before that).
+        significant = digits.lstrip("0")
+        if len(significant) > len(str(MAX_UPLOAD_BYTES)) or int(significant or "0") > MAX_UPLOAD_BYTES:
+            self._refuse(413, f"upload too large: at most {MAX_UPLOAD_BYTES} bytes")
+            return
+        length = int(significant or "0")
         name = _upload_name(self.headers.get("X-Filename", ""))
         extension = Path(name).suffix.lower()
         if extension not in SUPPORTED_INPUT_EXTENSIONS:
@@ -656,6 +946,10 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             except (TerrellError, ValueError, TypeError) as exc:
                 message = " ".join(str(exc).replace(str(file), name).split()) or type(exc).__name__
                 self._text(400, message)
+                return
+            except MemoryError:
+                # A small file can declare a huge image (the decoder allocates what its header says).
+                self._text(413, f"{name!r} is too large to decode in this machine's memory")
                 return
             finally:
                 file.unlink(missing_ok=True)
@@ -701,6 +995,15 @@ def _read_file(file: Path) -> bytes | None:
         return None
 
 
+def _headers_ok(headers: email.message.Message) -> bool:
+    """Whether every header line was ``name: value`` with a token name and no control in the value.
+
+    http.client's parser takes a line without a colon (or a ``From`` line) as the end of the headers
+    and the start of a body, noting a defect; folded lines are joined to the one before.
+    """
+    if headers.defects or headers.get_unixfrom() is not None or headers.get_payload():
+        return False
+    return all(_TOKEN.fullmatch(name) and _CONTROL.search(value) is None for name, value in headers.items())
 
 
 def _parse_query(query: str) -> dict[str, str] | None:
@@ -712,7 +1015,8 @@ def _parse_query(query: str) -> dict[str, str] | None:
 
 def _positive_int(text: str) -> int | None:
     text = text.strip()
-    if not text.isdigit() or len(text) > 12:
+    # ASCII digits only: str.isdigit also takes "²", which int() refuses, and other scripts' digits.
+    if not (text.isascii() and text.isdigit()) or len(text) > 12:
         return None
     value = int(text)
     return value if value > 0 else None
