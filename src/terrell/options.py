@@ -64,6 +64,8 @@ __all__ = [
     "MAX_EXPOSURE_EV",
     "MAX_FOV_DEG",
     "VIEWER_MAX_BETA",
+    "MAX_RAPIDITY",
+    "check_rapidity",
     "AUTO_EXPOSURE_KEY",
     "AUTO_EXPOSURE_PERCENTILE",
     "AUTO_EXPOSURE_PREVIEW",
@@ -235,6 +237,11 @@ MAX_EXPOSURE_EV = 1000.0
 MAX_FOV_DEG = {"perspective": 180.0, "fisheye": 360.0}
 #: Largest speed the viewer's controls reach: rapidity atanh(0.999999) ≈ 7.25.
 VIEWER_MAX_BETA = 0.999999
+#: Largest rapidity η = artanh β a render accepts. Everything stays exact and finite in float64 up to
+#: it: the searchlight's D⁻⁴ = e^{4η} ≤ 5e173 (room to spare for HDR radiance and exposure), γ = cosh η,
+#: and 1 − β = 2/(e^{2η} + 1) ≥ 1e-87 (far above the smallest normal double). Beyond ~19 a float β
+#: rounds to 1, so speeds that fast exist only as rapidities (terrell.physics.boost.Velocity).
+MAX_RAPIDITY = 100.0
 
 #: Middle grey that automatic exposure maps the log-average luminance to (Reinhard et al. 2002).
 AUTO_EXPOSURE_KEY = 0.18
@@ -285,6 +292,14 @@ def check_speed(name: str, value: Any) -> float:
     if abs(beta) >= 1.0:
         raise ValueError(f"{name} must satisfy |{name}| < 1 (a speed in units of c), got {value!r}")
     return beta
+
+
+def check_rapidity(name: str, value: Any) -> float:
+    """A rapidity η (the speed's artanh, ≥ 0) within :data:`MAX_RAPIDITY`."""
+    eta = check_finite(name, value)
+    if not 0.0 <= eta <= MAX_RAPIDITY:
+        raise ValueError(f"{name} must be a rapidity in [0, {MAX_RAPIDITY:g}] (β = tanh η), got {value!r}")
+    return eta
 
 
 def check_angles(name: str, angles: Any, count: int) -> tuple[float, ...]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -82,9 +83,9 @@ def test_frames_equal_the_single_frame_renderer_and_the_sidecar_is_written(tmp_p
     assert [f.name for f in frames] == ["f-000.png", "f-001.png", "f-002.png", "f-003.png"]
     alpha, c = 3.0e8, 299_792_458.0
     for k, frame in enumerate(frames):
-        beta = math.tanh(alpha * (k / 4) / c)
+        eta = alpha * (k / 4) / c
         # Moving along +z, looking back.
-        expected = terrell.render(summit, beta=beta, heading_deg=(0.0, 0.0), look_deg=(180.0, 0.0, 0.0), size=SIZE,
+        expected = terrell.render(summit, rapidity=eta, heading_deg=(0.0, 0.0), look_deg=(180.0, 0.0, 0.0), size=SIZE,
                                   effects="full", exposure_ev=-1.0)
         got = cv2.imread(str(frame), cv2.IMREAD_COLOR)[:, :, ::-1]
         np.testing.assert_array_equal(got, expected)
@@ -92,10 +93,64 @@ def test_frames_equal_the_single_frame_renderer_and_the_sidecar_is_written(tmp_p
         rows = list(csv.reader(handle))
     assert tuple(rows[0]) == SIDECAR_COLUMNS
     assert len(rows) == 5
+    # The sidecar's D range against the rapidity's closed form e^{∓η} (not its own β and γ).
+    eta = alpha * 0.5 / c
     beta, gamma = float(rows[3][4]), float(rows[3][5])
-    assert beta == pytest.approx(math.tanh(alpha * 0.5 / c), rel=KINEMATICS_RTOL)
-    assert float(rows[3][6]) == pytest.approx(gamma * (1 - beta), rel=KINEMATICS_RTOL)
-    assert float(rows[3][7]) == pytest.approx(gamma * (1 + beta), rel=KINEMATICS_RTOL)
+    assert beta == pytest.approx(math.tanh(eta), rel=KINEMATICS_RTOL)
+    assert gamma == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
+    assert float(rows[3][6]) == pytest.approx(math.exp(-eta), rel=KINEMATICS_RTOL, abs=0.0)
+    assert float(rows[3][7]) == pytest.approx(math.exp(eta), rel=KINEMATICS_RTOL, abs=0.0)
+
+
+def _fast_scene(tmp_path, effects: str, exposure: str) -> Path:
+    """Reach β = 0.99 in half a second, then keep accelerating for 8 s (η = 16·atanh(0.99) = 42.4 at
+    the end), as 8 EXR frames of 16×9."""
+    path = tmp_path / "fast.toml"
+    path.write_text(f"""
+[source]
+panorama = "{terrell.bundled_panorama_path()}"
+[motion]
+kind = "accelerate"
+reach_beta = 0.99
+in_proper_time_s = 0.5
+[camera]
+size = [16, 9]
+[colour]
+effects = "{effects}"
+exposure_ev = {exposure}
+[film]
+duration_s = 8.0
+fps = 1
+[output]
+path = "frames/f-%03d.exr"
+""", encoding="utf-8")
+    return path
+
+
+#: Rapidity gained per second of proper time by the fast scene.
+FAST_RATE = math.atanh(0.99) / 0.5
+
+
+@pytest.mark.parametrize("effects, exposure", [("geometry", "0.0"), ("searchlight", '"auto"')])
+def test_a_film_past_the_float_speed_of_light_is_exact_and_complete(tmp_path, summit, effects, exposure):
+    # A float β = tanh η is 1.0 from frame 3 on (η ≥ 19.1); this film used to stop there with "beta
+    # must have magnitude |beta| < 1", after frames whose sidecar said D = 0.
+    render_movie(_fast_scene(tmp_path, effects, exposure), progress=_Sink())
+    frames = sorted((tmp_path / "frames").glob("f-*.exr"))
+    assert len(frames) == 8
+    with open(tmp_path / "frames" / "f.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    for k, (frame, row) in enumerate(zip(frames, rows)):
+        eta = FAST_RATE * k
+        assert float(row["doppler_min"]) == pytest.approx(math.exp(-eta), rel=KINEMATICS_RTOL, abs=0.0)
+        assert float(row["doppler_max"]) == pytest.approx(math.exp(eta), rel=KINEMATICS_RTOL, abs=0.0)
+        assert float(row["gamma"]) == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
+        assert all(math.isfinite(float(v)) for v in row.values())
+        image = read_image(frame)
+        assert np.all(np.isfinite(image))
+        if effects == "geometry":
+            expected = terrell.render(summit, rapidity=eta, heading_deg=(0.0, 0.0), size=(16, 9), encoding="linear")
+            np.testing.assert_array_equal(image, expected)
 
 
 def test_a_killed_run_resumes_to_byte_identical_frames(tmp_path, monkeypatch):

@@ -53,6 +53,7 @@ from terrell.io.atomic import atomic_path
 from terrell.io.images import write_image
 from terrell.io.video import Mp4Writer
 from terrell.options import DEFAULT_FOV_DEG
+from terrell.physics.boost import Velocity
 from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
 from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
@@ -85,11 +86,20 @@ class FramePlan:
     exposure_ev: float | None  # None: measured (automatic exposure), see render_movie
     #: Recorded source: indices of the recorded frames around the camera and the second's weight.
     source: tuple[int, int, float] | None = None
+    #: The rapidity η = artanh β (β and γ are tanh η and cosh η; η stays exact where β rounds to 1).
+    rapidity: float = 0.0
+    #: Unit direction of travel in the object frame.
+    heading: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    @property
+    def motion(self) -> Velocity:
+        """The frame's velocity, exact at any rapidity (what the renderer is given)."""
+        return Velocity(self.heading, self.rapidity)
 
     @property
     def doppler_range(self) -> tuple[float, float]:
-        """Smallest and largest D the camera sees: γ(1 − β) ahead, γ(1 + β) behind."""
-        return self.gamma * (1.0 - self.beta), self.gamma * (1.0 + self.beta)
+        """Smallest and largest D the camera sees: γ(1 − β) = e^{−η} ahead, γ(1 + β) = e^{η} behind."""
+        return self.motion.doppler_range
 
 
 def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FramePlan]:
@@ -117,7 +127,12 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
         # Camera orientation = travel frame ∘ look relative to it.
         rotation = orientation_matrix(yaw, pitch, 0.0) @ orientation_matrix(look.yaw, look.pitch, look.roll)
         beta = float(state.beta[k])
-        velocity = beta * forward_vector(yaw, pitch)
+        heading = forward_vector(yaw, pitch)
+        velocity = beta * heading
+        # A motion backwards along the heading is a motion forwards along its opposite.
+        eta = float(state.rapidity[k])
+        if eta < 0.0:
+            heading, eta = -heading, -eta
         exposure = None if scene.colour.exposure_ev == "auto" else float(scene.colour.exposure_ev)
         plans.append(
             FramePlan(
@@ -131,6 +146,8 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
                 look_deg=_angles_deg(rotation),
                 exposure_ev=exposure,
                 source=source,
+                rapidity=eta,
+                heading=tuple(float(v) for v in heading),
             )
         )
     return plans
@@ -249,8 +266,8 @@ def _angles_deg(rotation: np.ndarray) -> tuple[float, float, float]:
 
 
 def _frame_view(scene_view: View, plan: FramePlan) -> View:
-    """The scene's view with a frame's velocity (a 3-vector) and look."""
-    return dataclasses.replace(scene_view, beta=tuple(plan.velocity), heading_deg=None, look_deg=plan.look_deg)
+    """The scene's view with a frame's velocity (direction and rapidity, exact) and look."""
+    return dataclasses.replace(scene_view, beta=plan.motion, heading_deg=None, look_deg=plan.look_deg)
 
 
 def _exposures(scene, plans, panorama, scene_view, size, auto_exposure_ev, recording=None) -> list[float]:

@@ -21,10 +21,16 @@ Special, General, and Cosmological* (2006) §4.3–4.4 for the velocity-addition
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell.options import check_rapidity
+
 __all__ = [
+    "Velocity",
     "as_velocity",
     "compose_velocities",
     "doppler_factor",
@@ -34,6 +40,71 @@ __all__ = [
     "rest_direction",
     "speed_from_rapidity",
 ]
+
+
+@dataclass(frozen=True)
+class Velocity:
+    """An observer's velocity kept exact at any speed: its unit direction n and its rapidity η ≥ 0.
+
+    A float β rounds to exactly 1 from η ≈ 19 on, and γ = 1/√(1 − β²) and D = γ(1 ∓ β) computed from
+    it lose precision long before (relative error ~ε e^{2η}). From η the quantities a render needs are
+    exact to rounding: β = tanh η, γ = cosh η, 1 − β = 2/(e^{2η} + 1) and the Doppler factors ahead and
+    behind, e^{∓η} (docs/design.md §3). Make one with :meth:`from_rapidity` or :meth:`from_beta`.
+    """
+
+    #: Unit direction of motion in the object frame (any unit vector at rest).
+    direction: tuple[float, float, float]
+    #: Rapidity η = artanh |β|, in [0, terrell.options.MAX_RAPIDITY].
+    rapidity: float
+
+    def __post_init__(self) -> None:
+        n = _as_directions(self.direction, "direction").reshape(-1)
+        if n.shape != (3,):
+            raise ValueError(f"direction must be one 3-vector, got {self.direction!r}")
+        object.__setattr__(self, "direction", tuple(float(c) for c in n))
+        object.__setattr__(self, "rapidity", check_rapidity("rapidity", self.rapidity))
+
+    @classmethod
+    def from_rapidity(cls, rapidity: float, direction: ArrayLike = (0.0, 0.0, 1.0)) -> "Velocity":
+        """Rapidity η ≥ 0 along ``direction`` (normalised here)."""
+        return cls(tuple(np.asarray(direction, dtype=np.float64).reshape(-1)), rapidity)
+
+    @classmethod
+    def from_beta(cls, beta: ArrayLike) -> "Velocity":
+        """A velocity 3-vector β (units of c, |β| < 1): its direction and η = artanh |β|."""
+        vector = as_velocity(beta, "beta").reshape(-1)
+        if vector.shape != (3,):
+            raise ValueError(f"beta must be one velocity 3-vector, got shape {np.shape(beta)}")
+        speed = float(np.sqrt(vector @ vector))
+        if speed == 0.0:
+            return cls((0.0, 0.0, 1.0), 0.0)
+        return cls(tuple(vector / speed), math.atanh(speed))
+
+    @property
+    def speed(self) -> float:
+        """β = tanh η (rounds to 1.0 from η ≈ 19: use the other properties there)."""
+        return math.tanh(self.rapidity)
+
+    @property
+    def one_minus_speed(self) -> float:
+        """1 − β = 2/(e^{2η} + 1) = 2 e^{−2η}/(1 + e^{−2η}), without cancellation."""
+        small = math.exp(-2.0 * self.rapidity)
+        return 2.0 * small / (1.0 + small)
+
+    @property
+    def gamma(self) -> float:
+        """γ = cosh η."""
+        return math.cosh(self.rapidity)
+
+    @property
+    def vector(self) -> NDArray[np.float64]:
+        """β as a 3-vector, tanh η · n (its length may round to 1 at extreme rapidity)."""
+        return self.speed * np.array(self.direction)
+
+    @property
+    def doppler_range(self) -> tuple[float, float]:
+        """The Doppler factors D = γ(1 − β cos θ) ahead and behind: (e^{−η}, e^{η})."""
+        return math.exp(-self.rapidity), math.exp(self.rapidity)
 
 
 def lorentz_factor(speed: ArrayLike) -> NDArray[np.float64]:

@@ -106,7 +106,7 @@ def _render_tiles(
     projection_code,
     focal,
     rot,
-    beta,
+    motion,
     gamma,
     radiance_power,
     colour_code,
@@ -141,7 +141,8 @@ def _render_tiles(
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:
         height, width = out_linear.shape[0], out_linear.shape[1]
-    beta_x, beta_y, beta_z = beta[0], beta[1], beta[2]
+    # The motion as its unit direction n, the speed β and 1 − β (exact; physics/kernels.py).
+    heading_x, heading_y, heading_z, speed, one_minus_speed = motion[0], motion[1], motion[2], motion[3], motion[4]
     # Level 0's size and texels per radian, once per frame rather than per sample.
     width0 = texture[7][0]
     height0 = texture[8][0]
@@ -156,7 +157,7 @@ def _render_tiles(
     for tile in range(first_tile, last_tile):
         _render_tile(
             tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
-            v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
+            v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
             dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
             n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
         )
@@ -165,7 +166,7 @@ def _render_tiles(
 @numba.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _render_tile(
     tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
-    v_per_radian, projection_code, focal, rot, beta_x, beta_y, beta_z, gamma, radiance_power, colour_code,
+    v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
     dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
     n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
 ):
@@ -182,7 +183,7 @@ def _render_tile(
                     sr, sg, sb, doppler, ok = _sample(
                         texture, width0, height0, u_per_radian, v_per_radian,
                         projection_code, i + (sx + 0.5) * spacing, j + (sy + 0.5) * spacing, width, height,
-                        focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+                        focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, spacing, sampling_code, max_aniso,
                     )
                     if not ok:
                         continue
@@ -302,7 +303,7 @@ def _tonemap(r, g, b, tonemap_code):
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
 @numba.njit(**INTERNAL)
 def _sample(
-    texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, beta_x, beta_y, beta_z, gamma, spacing, sampling_code, max_aniso,
+    texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, spacing, sampling_code, max_aniso,
 ):
     """One sample at image point (x, y): its filtered object-frame radiance (r, g, b), its Doppler
     factor D and whether the camera sees anything there."""
@@ -318,8 +319,8 @@ def _sample(
         return 0.0, 0.0, 0.0, 1.0, False
     ox, oy, oz = _rotate(rot, cx, cy, cz)
     # Observer frame → object frame: aberration.
-    dx, dy, dz = rest_direction_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
-    doppler = doppler_factor_scalar(ox, oy, oz, beta_x, beta_y, beta_z, gamma)
+    dx, dy, dz = rest_direction_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+    doppler = doppler_factor_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
     u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
     if sampling_code == 0:
         sr, sg, sb = sample_bilinear(texture, u0, v0)
@@ -328,8 +329,8 @@ def _sample(
     # exact Jacobian of the aberration, then into level-0 texels.
     ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
     bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
-    ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, beta_x, beta_y, beta_z, gamma)
-    bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, beta_x, beta_y, beta_z, gamma)
+    ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+    bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
     # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
     cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
     inv_cos_latitude = 1.0 / cos_latitude

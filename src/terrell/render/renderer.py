@@ -30,10 +30,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, doppler_range, log_grid
+from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
-from terrell.physics.boost import as_velocity
+from terrell.physics.boost import Velocity, as_velocity
 from terrell.projections.camera import camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
 from terrell import options
@@ -70,6 +70,7 @@ from terrell.options import (
     check_angles,
     check_band,
     check_choice,
+    check_rapidity,
     check_exposure,
     check_fov,
     check_size,
@@ -143,11 +144,14 @@ class View:
     sampling: Sampling = options.sampling.default
     supersample: int = DEFAULT_SUPERSAMPLE
     max_aniso: int = DEFAULT_MAX_ANISO
+    rapidity: float | None = None
     velocity: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    motion: Velocity = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # The order of the checks is render()'s parameters': the first bad field is the one reported.
-        object.__setattr__(self, "velocity", observer_velocity(self.beta, heading_deg=self.heading_deg, look_deg=self.look_deg))
+        object.__setattr__(self, "motion", _motion(self.beta, self.rapidity, self.heading_deg, self.look_deg))
+        object.__setattr__(self, "velocity", self.motion.vector)
         object.__setattr__(self, "look_deg", check_angles("look_deg", self.look_deg, 3))
         options.projection.check(self.projection)
         options.fisheye_model.check(self.fisheye_model)
@@ -163,7 +167,7 @@ class View:
 def render(
     panorama: Panorama | SpectralPanorama | NDArray | str | os.PathLike[str],
     *,
-    beta: float | ArrayLike,
+    beta: float | ArrayLike | Velocity = 0.0,
     heading_deg: tuple[float, float] | None = None,
     look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG,
     fov_deg: float = DEFAULT_FOV_DEG,
@@ -180,6 +184,7 @@ def render(
     sampling: Sampling = options.sampling.default,
     supersample: int = DEFAULT_SUPERSAMPLE,
     max_aniso: int = DEFAULT_MAX_ANISO,
+    rapidity: float | None = None,
 ) -> NDArray:
     """Render the view of a camera moving with velocity ``beta`` through the panorama's world.
 
@@ -191,9 +196,10 @@ def render(
         its settings), an (H, 2H, 3) array (float = linear, uint8/uint16 = sRGB), a pair of spectral
         bands (H, 2H, N) and their wavelengths in nm (N,), or an image file / spectral EXR /
         cube-face directory / rig file (``.toml``).
-    beta : float or array_like of shape (3,)
-        Observer velocity in units of c: a speed (|β| < 1) along ``heading_deg``, or a velocity
-        3-vector in the object frame (then ``heading_deg`` must be None).
+    beta : float, array_like of shape (3,) or Velocity
+        Observer velocity in units of c: a speed (|β| < 1) along ``heading_deg``, a velocity
+        3-vector in the object frame, or a :class:`terrell.physics.boost.Velocity` (direction and
+        rapidity, exact at any speed); for the last two ``heading_deg`` must be None. Default: at rest.
     heading_deg : (yaw, pitch) in degrees, optional
         Direction of motion; default: the look direction.
     look_deg : (yaw, pitch, roll) in degrees
@@ -230,6 +236,10 @@ def render(
         Samples per pixel along each axis (1–16); each sample is filtered by its own footprint.
     max_aniso : int
         Most anisotropic taps per lookup (1–64).
+    rapidity : float, optional
+        The speed as its rapidity η = artanh β ≥ 0 (up to :data:`terrell.options.MAX_RAPIDITY`),
+        along ``heading_deg``, instead of ``beta``: exact where a float β would round to 1 (η ≳ 19),
+        and D ahead and behind are e^{∓η} to rounding.
 
     Returns
     -------
@@ -239,8 +249,10 @@ def render(
     """
     pano = load_panorama(panorama)
     view = View(
-        beta, heading_deg, look_deg, fov_deg, projection, fisheye_model, effects, spectrum, band_nm, sampling, supersample, max_aniso
-    )
+        beta=beta, heading_deg=heading_deg, look_deg=look_deg, fov_deg=fov_deg, projection=projection, fisheye_model=fisheye_model,
+        effects=effects, spectrum=spectrum, band_nm=band_nm, sampling=sampling, supersample=supersample, max_aniso=max_aniso,
+        rapidity=rapidity,
+    )  # fmt: skip
     return render_view(pano, view, size=size, exposure_ev=exposure_ev, auto_exposure=auto_exposure, tonemap=tonemap, encoding=encoding)
 
 
@@ -324,6 +336,36 @@ def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
     return math.log2(AUTO_EXPOSURE_KEY / log_average)
 
 
+def _motion(beta, rapidity, heading_deg, look_deg) -> Velocity:
+    """The view's motion as a :class:`Velocity` from ``beta`` (speed, 3-vector or Velocity) or
+    ``rapidity`` along the heading (default: the look direction)."""
+    if rapidity is not None:
+        if not (isinstance(beta, (int, float)) and not isinstance(beta, bool) and beta == 0.0):
+            raise ValueError(f"give either beta or rapidity, not both (got beta={beta!r}, rapidity={rapidity!r})")
+        eta = check_rapidity("rapidity", rapidity)
+        return Velocity.from_rapidity(eta, _heading_vector(heading_deg, look_deg))
+    if isinstance(beta, Velocity):
+        if heading_deg is not None:
+            raise ValueError("give either a Velocity (which has its direction) or heading_deg, not both")
+        return beta
+    arr = np.asarray(beta, dtype=np.float64) if not isinstance(beta, str) else None
+    if arr is not None and arr.ndim == 0:
+        # A speed along the heading: its rapidity straight from β, the direction flipped if β < 0.
+        speed = check_speed("beta", float(arr))
+        direction = _heading_vector(heading_deg, look_deg) * (1.0 if speed >= 0.0 else -1.0)
+        return Velocity.from_rapidity(math.atanh(abs(speed)), direction)
+    return Velocity.from_beta(observer_velocity(beta, heading_deg=heading_deg, look_deg=look_deg))
+
+
+def _heading_vector(heading_deg, look_deg) -> NDArray[np.float64]:
+    """Unit direction of ``heading_deg`` = (yaw, pitch), or of the look direction if it is None."""
+    if heading_deg is None:
+        yaw_deg, pitch_deg = check_angles("look_deg", look_deg, 3)[:2]
+    else:
+        yaw_deg, pitch_deg = check_angles("heading_deg", heading_deg, 2)
+    return forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
+
+
 def observer_velocity(
     beta: float | ArrayLike,
     *,
@@ -364,8 +406,10 @@ class _Compiled:
         effects, spectrum, band_nm, sampling = view.effects, view.spectrum, view.band_nm, view.sampling
         yaw, pitch, roll = (math.radians(a) for a in look_deg)
         self.pano = pano
-        self.beta = np.ascontiguousarray(view.velocity, dtype=np.float64)
-        self.gamma = 1.0 / math.sqrt(1.0 - float(self.beta @ self.beta))
+        # The motion as the loop reads it: unit direction, β and 1 − β, exact from the rapidity.
+        motion = view.motion
+        self.motion = np.array([*motion.direction, motion.speed, motion.one_minus_speed], dtype=np.float64)
+        self.gamma = motion.gamma
         self.rot = orientation_matrix(yaw, pitch, roll)
         self.projection = projection
         self.fisheye_model = fisheye_model
@@ -377,7 +421,7 @@ class _Compiled:
         self.supersample = view.supersample
         self.max_aniso = view.max_aniso
         shifts = effects in SHIFTS_COLOUR
-        low, high = doppler_range(math.sqrt(float(self.beta @ self.beta))) if shifts else (1.0, 1.0)
+        low, high = motion.doppler_range if shifts else (1.0, 1.0)
         self.spectral = isinstance(pano, SpectralPanorama)
         self.rest_passes = []
         if self.spectral:
@@ -430,7 +474,7 @@ class _Compiled:
             self.code,
             focal,
             self.rot,
-            self.beta,
+            self.motion,
             self.gamma,
             self.power,
             *shift.arguments(),

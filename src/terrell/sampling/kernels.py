@@ -266,16 +266,17 @@ def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, ma
         p_max, p_min, axis_u, axis_v = px, py, dudx, dvdx
     else:
         p_max, p_min, axis_u, axis_v = py, px, dudy, dvdy
-    # Taps never need to go round a ring more than once.
+    # Taps never need to go round a ring more than once, nor further than pole to pole: beyond that
+    # (a footprint larger than the sphere, as at extreme rapidity) they would also leave the one
+    # reflection over a pole that the texel addressing makes.
     width0 = texture[7][0]
-    if axis_u > width0:
-        axis_u = width0
-    elif axis_u < -width0:
-        axis_u = -width0
+    height0 = texture[8][0]
+    axis_u = min(max(axis_u, -width0), width0)
+    axis_v = min(max(axis_v, -height0), height0)
     # From this sample to the one _PREFETCH_AHEAD steps further along the row (one step is
-    # (du/dx, dv/dx)), whose texels are prefetched.
-    step_u = _PREFETCH_AHEAD * dudx
-    step_v = _PREFETCH_AHEAD * dvdx
+    # (du/dx, dv/dx)), whose texels are prefetched; bounded the same way.
+    step_u = min(max(_PREFETCH_AHEAD * dudx, -width0), width0)
+    step_v = min(max(_PREFETCH_AHEAD * dvdx, -height0), height0)
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
         # later sample are fetched now too: level 0 is the largest level and the likeliest to miss.
