@@ -202,6 +202,18 @@ def test_the_page_copies_no_option_by_hand():
     assert "// TERRELL_CONSTANTS\n" in texts["render.frag.glsl"]
 
 
+@pytest.mark.parametrize("site", ["cross-site", "same-site"])
+def test_other_sites_pages_cannot_use_the_api(server, site):
+    # Fetch Metadata: another origin's page (even on another localhost port) gets 403 from the API,
+    # before any table is built; the page itself stays reachable by a link from anywhere.
+    for target in ("/api/tables?spectrum=sigmoid&beta=0.9", "/api/panorama?max_width=64"):
+        status, _, body = get(server, target, headers=[("Sec-Fetch-Site", site)])
+        assert status == 403 and b"own page" in body, (target, status, body)
+    assert get(server, "/?beta=0.9", headers=[("Sec-Fetch-Site", site)])[0] == 200
+    for allowed in ("same-origin", "none"):
+        assert get(server, "/api/panorama?max_width=64", headers=[("Sec-Fetch-Site", allowed)])[0] == 200
+
+
 def test_security_headers_on_every_response(server):
     for method, target, host, expected in [
         ("GET", "/", "", 200),

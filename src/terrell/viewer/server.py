@@ -797,6 +797,14 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         if path not in _GET_ROUTES and path not in _POST_ROUTES:
             self._not_found()
             return
+        # The API answers the viewer's own page only. Browsers say where a request comes from
+        # (Fetch Metadata); another site's page could otherwise make the server build colour tables
+        # for seconds at a time without ever reading the answer. The page itself, "/", stays open to
+        # links from anywhere (a teacher's link to a view), and clients that send no such header
+        # (scripts, curl) are not browsers being misused.
+        if (self.headers.get("Sec-Fetch-Site") or "").strip().lower() in _FOREIGN_FETCH_SITES:
+            self._refuse(403, "forbidden: the viewer's API answers its own page only")
+            return
         params = _parse_query(query)
         if params is None:
             self._text(400, "bad query string: each parameter at most once")
@@ -965,6 +973,11 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
 
 # --- helpers ----------------------------------------------------------------------------------------
+
+
+#: ``Sec-Fetch-Site`` values of requests made by another site's page (a different port on localhost is
+#: "same-site" but another origin all the same).
+_FOREIGN_FETCH_SITES = frozenset({"cross-site", "same-site"})
 
 
 def _manifest(static_dir: Path) -> dict[str, Path]:
