@@ -95,6 +95,9 @@ GEOMETRY_CASES = [
     {"beta": 0.5, "effects": "searchlight", "exposure": -2},  # 0.01
     {"beta": 0.9, "effects": "searchlight", "heading": [120, -20], "exposure": -3},  # 0.000
     {"beta": 0.99, "effects": "searchlight", "exposure": "auto"},  # 0.003
+    # The controls' top speed (η = 7.25): 1 − β is sent exactly, not formed in float32 on the GPU.
+    {"beta": 0.999999},
+    {"beta": 0.999999, "effects": "searchlight", "exposure": "auto"},
     {"beta": 0.6, "effects": "searchlight", "exposure": "auto", "tonemap": "reinhard"},  # 0.007
     {"beta": 0.9, "effects": "searchlight", "exposure": -4, "tonemap": "aces", "look": [90, 0, 0], "heading": [0, 0]},
 ]

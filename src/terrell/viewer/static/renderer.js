@@ -4,7 +4,7 @@
 import { OPTIONS } from "./options.js";
 import {
   RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, shiftsColour,
-  orientationMatrix, observerVelocity, gammaOf, focalLength, dopplerRange,
+  orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange,
 } from "./state.js";
 
 /** Texels per row of the table textures (the shader's TABLE_WIDTH; WebGL2 guarantees 2048). */
@@ -254,15 +254,16 @@ export class Renderer {
     const t = shiftsColour(state) ? this.tables : this.emptyTables;
     const shifts = t.code !== COLOUR_CODES.none && shiftsColour(state);
     const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
-    const beta = observerVelocity(state);
-    const speed2 = beta[0] * beta[0] + beta[1] * beta[1] + beta[2] * beta[2];
+    const motion = motionOf(state);
     gl.uniform2f(u.size, target.width, target.height);
     gl.uniform1i(u.projection_code, PROJECTION_CODES[state.projection]);
     gl.uniform1f(u.focal, focalLength(state.projection, target.width, state.fov * rad));
     // GLSL mat3 is column-major: pass the transpose of the row-major matrix's rows.
     gl.uniformMatrix3fv(u.rot, false, new Float32Array([0, 1, 2].flatMap((c) => [rot[0][c], rot[1][c], rot[2][c]])));
-    gl.uniform3f(u.beta, beta[0], beta[1], beta[2]);
-    gl.uniform1f(u.gamma, 1 / Math.sqrt(1 - speed2));
+    gl.uniform3f(u.heading, ...motion.heading);
+    gl.uniform1f(u.speed, motion.speed);
+    gl.uniform1f(u.one_minus_speed, motion.oneMinusSpeed);
+    gl.uniform1f(u.gamma, motion.gamma);
     gl.uniform1f(u.radiance_power, RADIANCE_POWER[state.effects]);
     gl.uniform1i(u.colour_code, shifts ? t.code : COLOUR_CODES.none);
     gl.uniform1i(u.keep_luminance, state.effects === "doppler" ? 1 : 0);

@@ -181,6 +181,19 @@ export function observerVelocity(state) {
   return forwardVector(rad(yaw), rad(pitch)).map((c) => c * state.beta);
 }
 
+/** The motion as the shader reads it (terrell.physics.boost.Velocity): the unit heading, β, 1 − β
+ * from the rapidity (2/(e^{2η} + 1): no cancellation, as float32 1 − β would have) and γ = cosh η. */
+export function motionOf(state) {
+  const [yaw, pitch] = state.heading ? state.heading : state.look;
+  const eta = Math.atanh(state.beta);
+  return {
+    heading: forwardVector(rad(yaw), rad(pitch)),
+    speed: state.beta,
+    oneMinusSpeed: 2 / (Math.exp(2 * eta) + 1),
+    gamma: Math.cosh(eta),
+  };
+}
+
 export function gammaOf(beta) {
   return 1 / Math.sqrt(1 - beta * beta);
 }

@@ -23,8 +23,10 @@ uniform vec2 size;              // output size in pixels (width, height)
 uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 fisheye equisolid
 uniform float focal;            // focal length in pixels (projections/camera.py focal_length)
 uniform mat3 rot;               // camera → world (observer frame), orientation_matrix(yaw, pitch, roll)
-uniform vec3 beta;              // observer velocity in the object frame (units of c)
-uniform float gamma;            // 1/sqrt(1 − β²)
+uniform vec3 heading;           // unit direction of the observer's motion in the object frame
+uniform float speed;            // β = tanh η
+uniform float one_minus_speed;  // 1 − β = 2/(e^{2η} + 1), exact (not 1 − speed in float32)
+uniform float gamma;            // γ = cosh η
 uniform float radiance_power;   // searchlight exponent: 0 (geometry, doppler) or −4 (searchlight, full)
 uniform int colour_code;        // 0 none, 1 dominant wavelength, 2 matrix, 3 chroma table
 uniform bool keep_luminance;    // effects=doppler: the colour change at the rest luminance
@@ -170,25 +172,31 @@ vec3 camera_ray_differential_scalar(int code, float x, float y, float width, flo
 
 // --- physics/kernels.py -----------------------------------------------------------------------
 
-vec3 rest_direction_scalar(vec3 d, vec3 beta_v, float g) {
-    float beta_dot_d = dot(beta_v, d);
-    // (γ−1)/β² = γ²/(γ+1), so β = 0 needs no special case.
-    float k = g * g / (g + 1.0) * beta_dot_d - g;
-    float inv = 1.0 / (g * (1.0 - beta_dot_d));
-    return (d + k * beta_v) * inv;
+// The motion as n, β, 1 − β and γ, written so that nothing cancels (docs/design.md §3): with
+// u = 1 − n·d' = |d' − n|²/2, 1 − β·d' = (1 − β) + βu.
+float one_minus_cos(vec3 d, vec3 n) {
+    vec3 e = d - n;
+    return 0.5 * dot(e, e);
 }
 
-float doppler_factor_scalar(vec3 d, vec3 beta_v, float g) {
-    return g * (1.0 - dot(beta_v, d));
+vec3 rest_direction_scalar(vec3 d, vec3 n, float b, float omb, float g) {
+    float u = one_minus_cos(d, n);
+    float c = 1.0 - u;
+    float q = omb + b * u;
+    return (d - c * n) / (g * q) + ((omb - u) / q) * n;
 }
 
-vec3 rest_direction_differential_scalar(vec3 d, vec3 r, vec3 e, vec3 beta_v, float g) {
-    float beta_dot_d = dot(beta_v, d);
-    float delta = dot(beta_v, e);
-    float inv = 1.0 / (g * (1.0 - beta_dot_d));
-    float k = g * g / (g + 1.0) * delta;
-    float m = g * delta;
-    return (e + k * beta_v + m * r) * inv;
+float doppler_factor_scalar(vec3 d, vec3 n, float b, float omb, float g) {
+    return g * (omb + b * one_minus_cos(d, n));
+}
+
+vec3 rest_direction_differential_scalar(vec3 d, vec3 r, vec3 e, vec3 n, float b, float omb, float g) {
+    float u = one_minus_cos(d, n);
+    float c = 1.0 - u;
+    float q = omb + b * u;
+    float ne = dot(n, e);
+    float inv = 1.0 / (g * q);
+    return (e - ne * n) * inv + (b * ne * inv / q) * (d - c * n) + (ne * inv * inv) * n;
 }
 
 // --- render/kernel.py _texel_derivative, sampling/kernels.py ---------------------------------
@@ -240,15 +248,15 @@ vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok
     if (!ok) return vec3(0.0);
     vec3 o = rot * c;
     // Observer frame → object frame: aberration.
-    vec3 d = rest_direction_scalar(o, beta, gamma);
-    doppler = doppler_factor_scalar(o, beta, gamma);
+    vec3 d = rest_direction_scalar(o, heading, speed, one_minus_speed, gamma);
+    doppler = doppler_factor_scalar(o, heading, speed, one_minus_speed, gamma);
     float width0 = level0_size.x;
     float height0 = level0_size.y;
     vec2 uv0 = direction_to_equirect_scalar(d, width0, height0);
     if (sampling_code == 0) return sample_trilinear(uv0, 0.0);
     // The footprint carried through the orientation and the exact Jacobian of the aberration.
-    a = rest_direction_differential_scalar(o, d, rot * (a * spacing), beta, gamma);
-    b = rest_direction_differential_scalar(o, d, rot * (b * spacing), beta, gamma);
+    a = rest_direction_differential_scalar(o, d, rot * (a * spacing), heading, speed, one_minus_speed, gamma);
+    b = rest_direction_differential_scalar(o, d, rot * (b * spacing), heading, speed, one_minus_speed, gamma);
     float cos_latitude = max(sqrt(d.x * d.x + d.z * d.z), MIN_COS_LATITUDE);
     vec2 dx = texel_derivative(d, a, cos_latitude, width0, height0);
     vec2 dy = texel_derivative(d, b, cos_latitude, width0, height0);
