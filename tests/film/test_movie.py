@@ -20,6 +20,7 @@ from terrell.cli.main import main
 from terrell.io.images import read_image
 from terrell.film import load_scene
 from terrell.film import movie as movie_module
+from terrell.errors import InputError
 from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
 from terrell.projections.camera import orientation_angles, orientation_matrix
 from tolerances import FEW_ULPS, ROUNDOFF
@@ -294,3 +295,22 @@ class _Sink:
 
     def flush(self):
         pass
+
+
+@pytest.mark.parametrize(
+    "effects, exposure, output, duration, expected",
+    [
+        # η = 16·atanh(0.99)·(duration/8): the limits of terrell.options.MAX_RAPIDITY, the colour
+        # tables' D range and float32 EXR.
+        ("geometry", "0.0", "f-%03d.exr", "20.0", r"\[motion\] reaches rapidity η = 1\d\d.* beyond the η = 100"),
+        ("full", '"auto"', "f-%03d.png", "8.0", r'\[colour\] effects = "full" .*η ≤ 6\.931.*η = 37\.05'),
+        ("searchlight", "-1.0", "f-%03d.exr", "8.0", r"\[colour\] exposure_ev = -1: .* use exposure_ev = \"auto\""),
+    ],
+)
+def test_a_film_that_cannot_stay_exact_is_refused_before_any_frame(tmp_path, effects, exposure, output, duration, expected):
+    path = _fast_scene(tmp_path, effects, exposure)
+    path.write_text(path.read_text().replace("f-%03d.exr", output).replace("duration_s = 8.0", f"duration_s = {duration}"))
+    with pytest.raises(InputError, match=expected) as caught:
+        render_movie(path, progress=_Sink())
+    assert "\n" not in str(caught.value)
+    assert not (tmp_path / "frames").exists()

@@ -54,7 +54,6 @@ from terrell.io.images import write_image
 from terrell.io.video import Mp4Writer
 from terrell.options import DEFAULT_FOV_DEG
 from terrell.physics.boost import Velocity
-from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, UniformMotion
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
 from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
 from terrell.sources import load_panorama
@@ -106,9 +105,13 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
     """The kinematics of every frame: proper and coordinate time, distance, β, γ, velocity, the
     camera's absolute orientation (the look relative to the direction of travel) and, for a recorded
     source, the recorded frames at the camera's position."""
+    # A scene read from a file was checked there; one built in code is checked here, before any frame.
+    problem = scene.limit_problem()
+    if problem is not None:
+        raise InputError(problem)
     if scene.source.recorded and recording is None:
         recording = Recording(scene.source)
-    motion = _motion(scene)
+    motion = scene.motion.model()
     count = scene.film.frame_count
     tau = np.arange(count) / scene.film.fps
     state = motion.evaluate(tau)
@@ -239,16 +242,6 @@ def render_movie(
 
 
 # --- private helpers --------------------------------------------------------------------------------
-
-
-def _motion(scene: Scene):
-    m = scene.motion
-    c = m.speed_of_light_m_s
-    if m.kind == "uniform":
-        return UniformMotion(m.beta, speed_of_light=c)
-    if m.kind == "accelerate":
-        return HyperbolicMotion(m.proper_acceleration_m_s2, cruise_beta=m.cruise_beta, speed_of_light=c)
-    return KeyframedMotion(m.tau_s, m.betas, speed_of_light=c)
 
 
 def _heading(scene: Scene, tau: float) -> tuple[float, float]:

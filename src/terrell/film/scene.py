@@ -31,9 +31,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from terrell import options
+from terrell.colour.models import DOPPLER_TABLE_RANGE
 from terrell.constants import SPEED_OF_LIGHT_M_S
-from terrell.options import DEFAULT_EXPOSURE_EV, DEFAULT_FOV_DEG, DEFAULT_SIZE, DEFAULT_SUPERSAMPLE
+from terrell.options import DEFAULT_EXPOSURE_EV, DEFAULT_FOV_DEG, DEFAULT_SIZE, DEFAULT_SUPERSAMPLE, MAX_RAPIDITY, SHIFTS_COLOUR
+from terrell.physics.kinematics import HyperbolicMotion, KeyframedMotion, Motion, UniformMotion
 
 __all__ = [
     "SCENE_FORMAT_VERSION",
@@ -133,6 +137,15 @@ class MotionSettings:
     cruise_beta: float | None = None
     tau_s: tuple[float, ...] | None = None
     betas: tuple[float, ...] | None = None
+
+    def model(self) -> Motion:
+        """The motion itself (:mod:`terrell.physics.kinematics`)."""
+        c = self.speed_of_light_m_s
+        if self.kind == "uniform":
+            return UniformMotion(self.beta, speed_of_light=c)
+        if self.kind == "accelerate":
+            return HyperbolicMotion(self.proper_acceleration_m_s2, cruise_beta=self.cruise_beta, speed_of_light=c)
+        return KeyframedMotion(self.tau_s, self.betas, speed_of_light=c)
 
 
 @dataclass(frozen=True)
@@ -242,6 +255,42 @@ class Scene:
     def speed_of_light_m_s(self) -> float:
         return self.motion.speed_of_light_m_s
 
+    def peak_rapidity(self) -> tuple[float, float]:
+        """The largest rapidity |η| = artanh |β| of any frame, and that frame's proper time (s)."""
+        tau = np.arange(self.film.frame_count) / self.film.fps
+        eta = np.abs(self.motion.model().evaluate(tau).rapidity)
+        k = int(np.argmax(eta))
+        return float(eta[k]), float(tau[k])
+
+    def limit_problem(self) -> str | None:
+        """Why this film cannot be rendered exactly to its end, as one line naming the key and the
+        limit (None if it can): checked when the scene is read, so that no film stops half-way."""
+        eta, tau = self.peak_rapidity()
+        where = f"rapidity η = {eta:.4g} (β = tanh η) at τ = {tau:g} s"
+        if eta > MAX_RAPIDITY:
+            return (
+                f"[motion] reaches {where}, beyond the η = {MAX_RAPIDITY:g} terrell renders exactly: end the film sooner "
+                "([film] duration_s), accelerate less, or set cruise_beta"
+            )
+        table_limit = math.log(DOPPLER_TABLE_RANGE[1])
+        if self.colour.effects in SHIFTS_COLOUR and eta > table_limit:
+            return (
+                f'[colour] effects = "{self.colour.effects}" shifts colour through spectra known for Doppler factors in '
+                f"[1/{DOPPLER_TABLE_RANGE[1]:g}, {DOPPLER_TABLE_RANGE[1]:g}] (η ≤ {table_limit:.4g}), and this film reaches {where}: "
+                'use effects = "geometry" or "searchlight", or end the film sooner'
+            )
+        if self.output.format == "exr" and self.colour.effects in ("searchlight", "full") and self.colour.exposure_ev != "auto":
+            # The searchlight brightens the view ahead by D⁻⁴ = e^{4η}: with the exposure, that must
+            # stay inside float32 with room for HDR radiance (float16's 65504 < 2^16).
+            stops = 4.0 * eta / math.log(2.0)
+            if stops + float(self.colour.exposure_ev) > _EXR_HEADROOM_STOPS:
+                return (
+                    f"[colour] exposure_ev = {float(self.colour.exposure_ev):g}: the searchlight brightens the view ahead "
+                    f"{stops:.4g} stops at {where}, beyond what a float32 EXR holds; use exposure_ev = \"auto\" "
+                    f"or at most {_EXR_HEADROOM_STOPS - stops:.4g}"
+                )
+        return None
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """The canonical mapping of this scene: the file's tables and keys, every applicable key
         spelled out (defaults included), paths absolute, only TOML/JSON types.
@@ -261,6 +310,11 @@ class Scene:
             payload["positions"] = [list(p) for p in self.source.positions]
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+#: Stops above 1 a float32 EXR frame may be brightened: float32 reaches 2^128, and HDR radiance up to
+#: float16's 65504 (< 2^16) must still fit.
+_EXR_HEADROOM_STOPS = 112.0
 
 
 def _to_dict(s: Scene) -> dict[str, dict[str, Any]]:
