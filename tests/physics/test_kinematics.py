@@ -42,6 +42,7 @@ from terrell.physics.kinematics import (
     frame_times,
     proper_acceleration_for,
 )
+from terrell.physics.boost import Velocity
 from tolerances import EPS, FEW_ULPS, ROUNDOFF
 
 ROUNDING = 1e-13
@@ -204,9 +205,15 @@ def test_huge_rapidity_stays_finite_up_to_float64_overflow():
     assert s.t_s[0] == pytest.approx(math.sinh(700.0), rel=ROUNDOFF)
     assert s.x_m[0] == pytest.approx(math.cosh(700.0) - 1.0, rel=ROUNDOFF)
     assert s.gamma[0] == pytest.approx(math.cosh(700.0), rel=ROUNDOFF)
-    assert s.beta[0] == 1.0  # tanh rounds to 1
+    # The rapidity is the exact description of the motion: β = tanh η is a rounded 1.0 here (from
+    # η ≈ 19.1 on), which is why the renderer is handed η (terrell.physics.boost.Velocity), and
+    # why a scene reaching beyond the renderer's limit is refused when it is read.
+    assert s.rapidity[0] == 700.0
+    assert s.beta[0] == math.tanh(700.0)
+    with pytest.raises(ValueError, match="rapidity must be a rapidity in"):
+        Velocity.from_rapidity(float(s.rapidity[0]))
     # η = 1000 overflows float64: inf, without a RuntimeWarning (pytest makes those errors).
-    assert s.gamma[1] == np.inf and s.t_s[1] == np.inf and s.x_m[1] == np.inf and s.beta[1] == 1.0
+    assert s.gamma[1] == np.inf and s.t_s[1] == np.inf and s.x_m[1] == np.inf and s.rapidity[1] == 1000.0
 
 
 # --------------------------------------------------------------------------------------------------
