@@ -15,14 +15,16 @@ import numpy as np
 import pytest
 
 import terrell
+from terrell.constants import REC709_LUMA
+from terrell.options import AUTO_EXPOSURE_KEY, LOG_AVERAGE_DELTA
 from terrell.render import SPECTRA, auto_exposure_ev, encode_srgb
 
 #: The 8-bit result of a float32 pipeline against a float64 formula: a value within rounding of a
 #: code boundary may land on either side, so one code value either way.
 CODE_TOLERANCE = 1
-#: Reinhard et al.'s δ in the log-average, exp(mean ln(δ + L)): for constant L it gives L + δ, so the
-#: EV is off log2(0.18/L) by log2(1 + δ/L) ≤ δ/(L ln 2); the bound below uses L ≥ 0.5.
-LOG_AVERAGE_DELTA = 1e-6
+# Reinhard et al.'s δ in the log-average (terrell.options.LOG_AVERAGE_DELTA), exp(mean ln(δ + L)): for
+# constant L it gives L + δ, so the EV is off log2(0.18/L) by log2(1 + δ/L) ≤ δ/(L ln 2); the bound
+# below uses L ≥ 0.5.
 #: float32 filtering of a constant panorama: the filter weights sum to 1 only to float32 rounding.
 FILTER_RELATIVE = 1e-6
 #: EV tolerance of the log-average on a constant panorama of luminance ≥ 0.5: the δ bias plus filtering.
@@ -299,3 +301,28 @@ def test_encode_and_auto_exposure_reject_unknown_choice():
         auto_exposure_ev(constant_panorama(0.5), beta=0.5, method="median")
     with pytest.raises(ValueError, match="spectrum"):
         auto_exposure_ev(constant_panorama(0.5), beta=0.5, effects="full", spectrum="rainbow")
+
+
+def test_auto_exposure_leaves_out_what_no_camera_covered():
+    # A rig saw only the half of the world around yaw +90°; the rest is the stitcher's black
+    # background. Looking across the edge, the exposure is the covered pixels' log-average → 0.18
+    # (the definition, applied here to the preview and its coverage), not dragged down by the black.
+    height = 64
+    longitude = (np.arange(2 * height) + 0.5) / (2 * height) * 360.0 - 180.0
+    seen = (longitude > 0.0).astype(np.float32)[None, :].repeat(height, axis=0)
+    rng = np.random.default_rng(3)
+    image = (seen[:, :, None] * rng.uniform(0.05, 0.5, (height, 2 * height, 3))).astype(np.float32)
+    plain = terrell.Panorama(image)
+    covered = terrell.Panorama(image).with_coverage(seen)
+    view = terrell.View(beta=0.3, look_deg=(20.0, 0.0, 0.0), fov_deg=100.0)
+    ev = terrell.auto_exposure_ev(covered, view, aspect=16 / 9)
+    # The same preview (256×144) and its coverage through the same view, by hand.
+    preview = terrell.render_view(plain, view, size=(256, 144), encoding="linear").astype(np.float64)
+    coverage = terrell.render_view(terrell.Panorama(np.repeat(seen[:, :, None], 3, axis=2)), view, size=(256, 144),
+                                   encoding="linear")[:, :, 0]  # fmt: skip
+    luminance = (preview @ np.array(REC709_LUMA))[coverage >= 0.5]
+    assert 0.2 < (coverage >= 0.5).mean() < 0.8  # the view does straddle the edge
+    expected = math.log2(AUTO_EXPOSURE_KEY / math.exp(np.mean(np.log(LOG_AVERAGE_DELTA + luminance))))
+    assert ev == pytest.approx(expected, abs=1e-4)
+    # Without the coverage the black half counts, and the view is exposed far brighter.
+    assert terrell.auto_exposure_ev(plain, view, aspect=16 / 9) > ev + 3.0

@@ -21,6 +21,7 @@ Everything per pixel runs in one compiled loop (:mod:`terrell.render.kernel`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -108,6 +109,8 @@ __all__ = [
     "render_view",
 ]
 
+#: Coverage from which a preview pixel counts as seen by the cameras (half its footprint or more).
+_COVERED = 0.5
 #: float64 machine epsilon.
 _EPS = float(np.finfo(np.float64).eps)
 #: The codes the compiled loop reads for the tone mappers and the filters.
@@ -303,7 +306,8 @@ def auto_exposure_ev(
     Measures a small preview (long side 256 px) of the same view, so the cost is independent of
     the output size and the result is deterministic. The view is ``view`` (a :class:`View`) or, if
     that is None, ``View(**view_fields)``: :func:`render`'s view parameters (``beta``,
-    ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects``, ``spectrum`` …). Pixels that see nothing (outside a fisheye circle) are left out. A black view
+    ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects``, ``spectrum`` …). Pixels that see nothing (outside a fisheye circle) and
+    directions no camera covered (a stitched rig's, :meth:`Panorama.with_coverage`) are left out. A black view
     gives EV 0. To keep a film's exposure fixed, call this once (e.g. on its first or brightest
     frame) and pass the result as ``exposure_ev`` to every frame.
     """
@@ -325,6 +329,13 @@ def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
     view.run(preview, None, 1.0, 0, override_supersample=1)
     luminance = preview.astype(np.float64) @ np.array(REC709_LUMA)
     _, valid = view.valid_mask(w, h)
+    coverage = getattr(view.pano, "coverage", None)
+    if coverage is not None:
+        # What no camera saw is black, not dark: only the covered part of the view is measured (its
+        # coverage seen through the same view, aberration included).
+        seen = np.empty((h, w, 3), dtype=np.float32)
+        _Compiled(coverage, dataclasses.replace(view.view, effects="geometry")).run(seen, None, 1.0, 0, override_supersample=1)
+        valid = valid & (seen[:, :, 0] >= _COVERED)
     values = luminance[valid]
     if values.size == 0 or not np.any(values > 0.0):
         return 0.0
@@ -402,6 +413,7 @@ class _Compiled:
     """A view of one panorama, turned into the compiled loop's arguments once."""
 
     def __init__(self, pano: Panorama | SpectralPanorama, view: View):
+        self.view = view
         look_deg, fov_deg, projection, fisheye_model = view.look_deg, view.fov_deg, view.projection, view.fisheye_model
         effects, spectrum, band_nm, sampling = view.effects, view.spectrum, view.band_nm, view.sampling
         yaw, pitch, roll = (math.radians(a) for a in look_deg)

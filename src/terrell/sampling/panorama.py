@@ -26,6 +26,11 @@ Storage = Literal["auto", "half", "float32"]
 STORAGES: tuple[str, ...] = get_args(Storage)
 
 
+#: Most rows of a panorama's coverage (:meth:`Panorama.with_coverage`): the exposure preview is 256
+#: pixels across, so a 512-row map resolves its coverage finer than it looks.
+COVERAGE_HEIGHT = 512
+
+
 class Panorama:
     """An equirectangular panorama in linear light, ready to be sampled.
 
@@ -80,6 +85,7 @@ class Panorama:
             pyramid.level(0)[...] = arr
         pyramid.build()
         self.pyramid = pyramid
+        self.coverage = None
 
     @classmethod
     def from_pyramid(cls, pyramid: MipPyramid) -> "Panorama":
@@ -88,7 +94,28 @@ class Panorama:
             raise ValueError(f"a panorama's pyramid must have 3 channels, got {pyramid.channels}")
         panorama = cls.__new__(cls)
         panorama.pyramid = pyramid
+        panorama.coverage = None
         return panorama
+
+    def with_coverage(self, coverage: NDArray) -> "Panorama":
+        """This panorama, told which directions its cameras saw: ``coverage`` (H', 2H') in [0, 1]
+        (1: seen, 0: no camera, as :func:`terrell.stitch.stitch_equirect` makes it; any 2:1 size).
+
+        Automatic exposure then leaves out what no camera saw (a stitched rig's uncovered background
+        is black, not dark). Held as :attr:`coverage`, a grey :class:`Panorama` of at most
+        :data:`COVERAGE_HEIGHT` rows: exposure measures a small preview, so coarse is enough.
+        """
+        mask = np.asarray(coverage, dtype=np.float32)
+        if mask.ndim != 2 or mask.shape[1] != 2 * mask.shape[0]:
+            raise ValueError(f"coverage must be a 2:1 (H, 2H) array, got shape {mask.shape}")
+        if not np.all(np.isfinite(mask)) or mask.min() < 0.0 or mask.max() > 1.0:
+            raise ValueError("coverage must be finite values in [0, 1]")
+        # Area-average down to the stored height (whole blocks; heights are powers of two or nearly).
+        factor = max(1, mask.shape[0] // COVERAGE_HEIGHT)
+        rows, cols = mask.shape[0] // factor, mask.shape[1] // factor
+        small = mask[: rows * factor, : cols * factor].reshape(rows, factor, cols, factor).mean(axis=(1, 3))
+        self.coverage = Panorama(np.repeat(small[:, :, np.newaxis], 3, axis=2), encoding="linear", storage="float32")
+        return self
 
     @property
     def height(self) -> int:
