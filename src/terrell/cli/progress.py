@@ -66,7 +66,12 @@ def heartbeat() -> Iterator[Heartbeat]:
     def run() -> None:
         wait = FIRST_BEAT_S
         while not done.wait(wait):
-            print(beat.line(), file=sys.stderr, flush=True)
+            try:
+                print(beat.line(), file=sys.stderr, flush=True)
+            except (OSError, ValueError):
+                # stderr swapped or closed under us (a native decoder's output capture ending just
+                # then, terrell.io._native): this beat is lost, the next one goes out.
+                pass
             wait = HEARTBEAT_S
 
     thread = threading.Thread(target=run, name="terrell-heartbeat", daemon=True)

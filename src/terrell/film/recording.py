@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from terrell.errors import InputError
 from terrell.film.scene import Source
+from terrell.io.config import file_problem
 from terrell.io.video import read_video_info, VideoFrameReader
 from terrell.sampling.panorama import Panorama
 from terrell.sources import panorama_from_file
@@ -62,7 +63,7 @@ class Recording:
         if source.positions is not None:
             numbers = np.array([p[0] for p in source.positions], dtype=np.int64)
             points = np.array([p[1:] for p in source.positions], dtype=np.float64)
-            steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+            steps = _segment_lengths(points)
             self.positions_m = points
             self.distances_m = np.concatenate([[0.0], np.cumsum(steps)])
         else:
@@ -73,6 +74,7 @@ class Recording:
         if numbers.size < 1:
             raise InputError(f"'{source.path}': the recording has no frames")
         self.frame_numbers = numbers
+        self._moving: NDArray[np.int64] | None = None
         self._cache: OrderedDict[int, object] = OrderedDict()
         self._video = None
 
@@ -105,8 +107,16 @@ class Recording:
             raise InputError(f"'{self.source.path}': along = \"path\" needs positions_csv (a constant speed gives no direction)")
         i, _, _ = self.locate(x_m)
         i = min(i, len(self.positions_m) - 2)
+        # Where the camera stood still between two recordings (at the path's ends: locate never
+        # stops inside such a segment) the segment has no direction: take the nearest that has one.
+        moving = self._moving_segments()
+        if moving.size == 0:
+            raise InputError(f"'{self.source.path}': along = \"path\" needs a path of positive length, got every position equal")
+        k = int(np.searchsorted(moving, i))
+        around = moving[max(k - 1, 0) : k + 1]
+        i = int(around[np.argmin(np.abs(around - i))])
         step = self.positions_m[i + 1] - self.positions_m[i]
-        x, y, z = step / np.linalg.norm(step)
+        x, y, z = step / _segment_lengths(self.positions_m[i : i + 2])[0]
         return math.atan2(x, z), math.asin(max(-1.0, min(1.0, y)))
 
     def panorama(self, index: int):
@@ -127,6 +137,12 @@ class Recording:
 
     # --- private -------------------------------------------------------------------------------------
 
+    def _moving_segments(self) -> NDArray[np.int64]:
+        """Indices of the path's segments of positive length (computed once)."""
+        if self._moving is None:
+            self._moving = np.flatnonzero(np.diff(self.distances_m) > 0.0)
+        return self._moving
+
     def _extent(self) -> tuple[int, int, float]:
         """First frame number, frame count and recording rate of a constant-speed recording."""
         source = self.source
@@ -136,7 +152,7 @@ class Recording:
                 count = source.last - first + 1
             else:
                 count = 0
-                while source.frame_path(first + count).is_file():
+                while file_problem(source.frame_path(first + count)) is None:
                     count += 1
             if count < 1:
                 raise InputError(f"'{source.frame_path(first)}': the first frame of the recording is missing")
@@ -180,3 +196,21 @@ class Recording:
         if self._video is None:
             self._video = VideoFrameReader(self.source.path)
         return self._video.frame(number)
+
+
+#: Segment lengths (m) numpy's norm computes exactly enough: it squares the coordinates, which
+#: overflow beyond 1e154 and lose digits (to 0 at last) below 1e-154. Outside this range the lengths
+#: are taken from math.dist, which scales first, as the scene reader measures the path; inside it
+#: nothing changes for real footage.
+_NORM_RANGE_M = (1e-150, 1e150)
+
+
+def _segment_lengths(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Lengths of the segments of a polyline, (N, 3) → (N − 1,): numpy's norm, or math.dist where
+    the norm's squares would overflow or underflow (:data:`_NORM_RANGE_M`)."""
+    with np.errstate(over="ignore", under="ignore"):
+        lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    low, high = _NORM_RANGE_M
+    for k in np.flatnonzero(~((lengths >= low) & (lengths <= high))):
+        lengths[k] = math.dist(points[k], points[k + 1])
+    return lengths

@@ -7,11 +7,17 @@ wrong in one line.
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 from terrell.errors import InputError
 
-__all__ = ["as_path", "describe_extension", "check_input_file", "read_bytes", "os_reason"]
+__all__ = ["as_path", "describe_extension", "check_input_file", "file_problem", "read_bytes", "os_reason", "names_text"]
+
+#: At most this many names are listed in a message, each cut to this many characters: a file's
+#: channel list is its writer's to choose, and the message must stay one readable line.
+_MAX_NAMES_SHOWN = 12
+_MAX_NAME_CHARACTERS = 40
 
 
 def as_path(path: object) -> Path:
@@ -33,6 +39,8 @@ def check_input_file(file: Path, extension: str | None, supported: tuple[str, ..
         raise InputError(f"cannot read '{file}': no such file") from None
     except OSError as error:
         raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
+    except ValueError:  # "embedded null byte": no file system takes the name
+        raise InputError(f"cannot read '{file}': not a valid path (it holds a NUL character)") from None
     if file.is_dir():
         raise InputError(f"cannot read '{file}': it is a directory, not an image file")
     if extension is not None and extension not in supported:
@@ -42,6 +50,24 @@ def check_input_file(file: Path, extension: str | None, supported: tuple[str, ..
         )
     if status.st_size == 0:
         raise InputError(f"cannot read '{file}': the file is empty")
+
+def file_problem(file: Path) -> str | None:
+    """None if ``file`` is an existing regular file, else what is wrong in a few words ("no such
+    file", "it is a directory", the OS's reason) — never an exception, where pathlib's ``is_file``
+    raises for a name too long (OSError) or one holding a NUL character (ValueError)."""
+    try:
+        status = file.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        return "no such file"
+    except OSError as error:
+        return os_reason(error)
+    except ValueError:
+        return "not a valid path (it holds a NUL character)"
+    if stat.S_ISDIR(status.st_mode):
+        return "it is a directory"
+    if not stat.S_ISREG(status.st_mode):
+        return "not a regular file"
+    return None
 
 def read_bytes(file: Path) -> bytes:
     """The whole file, or an InputError with the OS's reason."""
@@ -58,3 +84,15 @@ def os_reason(error: OSError) -> str:
         return "it is a directory"
     text = (error.strerror or str(error) or type(error).__name__).splitlines()[0]
     return text[:1].lower() + text[1:]
+
+def names_text(names) -> str:
+    """Names from a file (channel names) for a one-line message: sorted, each as it is if printable and
+    quoted with escapes if not (a name may hold a line break or a terminal escape), long ones and long
+    lists cut short; "none" for no names."""
+    shown = []
+    for name in sorted(names)[:_MAX_NAMES_SHOWN]:
+        text = name if name.isprintable() else repr(name)
+        shown.append(text if len(text) <= _MAX_NAME_CHARACTERS else text[: _MAX_NAME_CHARACTERS - 1] + "…")
+    if len(names) > _MAX_NAMES_SHOWN:
+        shown.append(f"… ({len(names)} in all)")
+    return ", ".join(shown) or "none"

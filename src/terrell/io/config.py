@@ -19,9 +19,11 @@ from pathlib import Path
 from typing import Any
 
 from terrell.errors import InputError
+from terrell.io._files import file_problem
 
 __all__ = [
     "MISSING",
+    "file_problem",
     "TableReader",
     "read_toml",
     "show",
@@ -48,12 +50,18 @@ def read_toml(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
         data = Path(path).read_bytes()
     except OSError as exc:
         raise InputError(f"'{label}': cannot read the {kind} file ({exc.strerror or exc})") from None
+    except ValueError:  # "embedded null byte"
+        raise InputError(f"'{label}': cannot read the {kind} file (its name holds a NUL character)") from None
     try:
         return tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise InputError(f"'{label}': not a TOML file: not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(one_line(f"'{label}': TOML syntax error: {exc}")) from None
+    except RecursionError:
+        # tomllib parses arrays and inline tables recursively: a few hundred nested brackets exhaust
+        # Python's stack (no scene or rig nests deeper than 3).
+        raise InputError(f"'{label}': TOML syntax error: arrays or inline tables nested too deeply") from None
 
 
 #: The default of a required key.
@@ -153,8 +161,16 @@ class TableReader:
             self.fail(key, f"expected {expected}, got {show(value)}")
         return value
 
+    def path_string(self, key, expected, *, default=MISSING) -> str:
+        """A string that names a file (:meth:`string`); it cannot hold a NUL character, which no file
+        system takes (and which makes Python's file functions raise ValueError)."""
+        value = self.string(key, expected, default=default)
+        if isinstance(value, str) and "\0" in value:
+            self.fail(key, f"expected {expected}, got {show(value)} (a path cannot hold a NUL character)")
+        return value
+
     def path(self, key, base: Path, expected) -> Path:
-        return resolve_path(self.string(key, f"{expected} (a path, relative to the {self.kind} file)"), base)
+        return resolve_path(self.path_string(key, f"{expected} (a path, relative to the {self.kind} file)"), base)
 
     def choice(self, key, choices, *, default=MISSING, what=None) -> str:
         expected = what or ("one of " + ", ".join(f'"{c}"' for c in choices))
@@ -218,12 +234,15 @@ class TableReader:
 
 def absolute_path(path: Path) -> Path:
     """``path`` made absolute and normalised (``~`` expanded)."""
-    return Path(os.path.normpath(os.path.abspath(path.expanduser())))
+    return Path(os.path.normpath(os.path.abspath(os.path.expanduser(path))))
 
 
 def resolve_path(text: str, base: Path) -> Path:
-    """A path from a file, relative to ``base`` unless absolute (``~`` expanded), normalised."""
-    p = Path(text).expanduser()
+    """A path from a file, relative to ``base`` unless absolute (``~`` expanded), normalised.
+
+    ``~user`` of a user who does not exist stays as written, as in a shell (``os.path.expanduser``;
+    pathlib's ``expanduser`` raises RuntimeError for it)."""
+    p = Path(os.path.expanduser(text))
     return Path(os.path.normpath(p if p.is_absolute() else base / p))
 
 

@@ -13,7 +13,15 @@ Every image enters terrell as a float32 (H, W, 3) array of *linear* Rec.709/sRGB
   header is parsed here.
 
 Grey images become three equal channels; alpha is dropped. Anything that cannot be read raises
-:class:`terrell.errors.InputError` with one line naming the file; no OpenCV or OpenEXR traceback escapes.
+:class:`terrell.errors.InputError` with one line naming the file; no OpenCV or OpenEXR traceback escapes,
+and neither do the libraries' own messages: OpenCV's log is silenced when this module is imported, and
+what libjpeg, libpng, libtiff and OpenEXR print while decoding is captured (:mod:`terrell.io._native`).
+Some damage the decoders only report there, decoding on regardless: libjpeg greys the rest of a JPEG
+whose data are missing or undecodable, libtiff leaves unwritten the buffer of a TIFF whose strips it
+cannot locate. Such files are refused, as one cut short is; so is a JPEG that OpenCV claims to have
+decoded into the buffer given it without writing a row. Sizes in headers are checked before a buffer
+is allocated for them (a JPEG's frame or a Radiance resolution against what its bytes can code), and
+an image too large for the memory available is an InputError too.
 
 Output: ``.exr`` is float32 linear RGB, unclamped, ZIP-compressed, tagged Rec.709/D65; ``.png`` and
 ``.jpg`` take already-encoded uint8 (uint16 for PNG) as they are, or linear floats, which are clipped to
@@ -30,10 +38,13 @@ References
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
-from collections.abc import Callable
+import re
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -43,7 +54,8 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.spaces import D65_WHITE_XY, REC709_PRIMARIES_XY, rgb_to_linear_srgb_matrix
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError, OutputError
-from terrell.io._files import as_path, check_input_file, describe_extension, os_reason, read_bytes
+from terrell.io._files import as_path, check_input_file, describe_extension, names_text, os_reason, read_bytes
+from terrell.io._native import native_output_captured
 from terrell.io.atomic import atomic_path
 
 __all__ = [
@@ -51,6 +63,7 @@ __all__ = [
     "SUPPORTED_OUTPUT_EXTENSIONS",
     "read_image",
     "read_image_codes",
+    "read_image_size",
     "write_image",
 ]
 
@@ -87,16 +100,17 @@ def read_image(path: str | os.PathLike[str]) -> NDArray[np.float32]:
     file = as_path(path)
     extension = file.suffix.lower()
     check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
-    # Pick the decoder by extension; each returns float32 (H, W, 3) linear RGB.
-    if extension == ".exr":
-        image = _read_exr(file)
-    elif extension == ".hdr":
-        image = _read_radiance(file)
-    else:
-        codes = _read_codes_with_opencv(file, extension)
-        # Integer samples are sRGB-encoded: decode through an exact lookup table (one entry per code).
-        image = codes if codes.dtype == np.float32 else _decode_lut(8 if codes.dtype == np.uint8 else 16)[codes]
-    return np.ascontiguousarray(image, dtype=np.float32)
+    with _memory_reported(file):
+        # Pick the decoder by extension; each returns float32 (H, W, 3) linear RGB.
+        if extension == ".exr":
+            image = _read_exr(file)
+        elif extension == ".hdr":
+            image = _read_radiance(file)
+        else:
+            codes = _read_codes_with_opencv(file, extension)
+            # Integer samples are sRGB-encoded: decode through an exact lookup table (one entry per code).
+            image = codes if codes.dtype == np.float32 else _decode_lut(8 if codes.dtype == np.uint8 else 16)[codes]
+        return np.ascontiguousarray(image, dtype=np.float32)
 
 
 def read_image_codes(path: str | os.PathLike[str]) -> tuple[NDArray, str]:
@@ -123,10 +137,38 @@ def read_image_codes(path: str | os.PathLike[str]) -> tuple[NDArray, str]:
     check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
     if extension in (".exr", ".hdr"):
         return read_image(file), "linear"
-    codes = _read_codes_with_opencv(file, extension)
+    with _memory_reported(file):
+        codes = _read_codes_with_opencv(file, extension)
     if codes.dtype == np.float32:
         return codes, "linear"
     return codes, "srgb"
+
+
+def read_image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
+    """The (width, height) of an image file: from the header of an OpenEXR file (its data window),
+    by decoding it otherwise (OpenCV has no header-only reader, and a reduced decode rounds sizes).
+
+    Raises
+    ------
+    InputError, TypeError
+        As :func:`read_image`.
+    """
+    file = as_path(path)
+    extension = file.suffix.lower()
+    check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
+    if extension != ".exr":
+        image = read_image_codes(file)[0]
+        return int(image.shape[1]), int(image.shape[0])
+    try:
+        with native_output_captured():
+            window = OpenEXR.File(str(file), header_only=True).header()["dataWindow"]
+        (x0, y0), (x1, y1) = (tuple(int(v) for v in corner) for corner in window)
+    except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
+        raise InputError(f"cannot read '{file}': not a valid OpenEXR image") from None
+    width, height = x1 - x0 + 1, y1 - y0 + 1
+    if width <= 0 or height <= 0:
+        raise InputError(f"cannot read '{file}': an empty OpenEXR data window ({width}x{height})")
+    return width, height
 
 
 def write_image(
@@ -199,21 +241,73 @@ _FORMAT_NAMES = {
 #: conversion for such a difference would change colours by < 1e-3 relative anyway.
 _SAME_CHROMATICITY_ATOL = 1e-4
 
+#: Largest |x| or |y| of a chromaticity (EXR ``chromaticities``, Radiance ``PRIMARIES``) converted from:
+#: real ones lie within [-0.1, 1.1] (ACES AP0's blue has y = -0.077); far beyond, the conversion's
+#: matrix loses every digit or overflows.
+_MAX_CHROMATICITY = 10.0
+
 #: At most this many bytes of a Radiance file are searched for the blank line ending its text header
 #: (real headers are a few hundred bytes; this bounds the work on a file that is not Radiance at all).
 _MAX_RADIANCE_HEADER_BYTES = 1 << 16
 
 
+#: OpenCV's log (cv2.utils.logging; None in bindings without it).
+_OPENCV_LOG = getattr(getattr(cv2, "utils", None), "logging", None)
+
+
+def _set_opencv_log_level(level: str) -> None:
+    """Set OpenCV's log level ("SILENT" or "WARNING") for the process."""
+    if _OPENCV_LOG is not None and hasattr(_OPENCV_LOG, "setLogLevel"):
+        _OPENCV_LOG.setLogLevel(getattr(_OPENCV_LOG, f"LOG_LEVEL_{level}"))
+    elif hasattr(cv2, "setLogLevel"):  # older bindings: 0 silent, 3 warnings
+        cv2.setLogLevel(0 if level == "SILENT" else 3)
+
+
+# OpenCV's log is off for the process: it reports every failed decode on stderr ("[ERROR:0@0.2]
+# global loadsave.cpp … RGBE read error") before terrell's own one line. It is turned on only while
+# a TIFF is decoded under native_output_captured, where libtiff's warnings (which OpenCV logs) are
+# read and dropped.
+_set_opencv_log_level("SILENT")
+
+
+@contextlib.contextmanager
+def _opencv_warnings_captured() -> Iterator[list[str]]:
+    """OpenCV's warnings and errors, and what the native decoders print, captured for the block."""
+    with native_output_captured() as messages:
+        _set_opencv_log_level("WARNING")
+        try:
+            yield messages
+        finally:
+            _set_opencv_log_level("SILENT")
+
+
+@contextlib.contextmanager
+def _memory_reported(file: Path) -> Iterator[None]:
+    """A MemoryError while decoding ``file`` as an InputError naming it (the allocation's size, where
+    numpy says it)."""
+    try:
+        yield
+    except MemoryError as error:
+        reason = " ".join(str(error).split()) or "out of memory"
+        raise InputError(f"cannot read '{file}': not enough memory to decode it ({reason})") from None
+
+
 def _decode_with_opencv(file: Path, data: bytes, extension: str) -> NDArray:
     """OpenCV's decoding of ``data`` (BGR order, native depth), or an InputError."""
+    messages: list[str] = []
     try:
         # imdecode from bytes rather than imread: it handles non-ASCII paths everywhere and never
         # confuses "cannot open" with "cannot decode" (the file was read above, with its own errors).
-        decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
+        with _opencv_warnings_captured() as messages:
+            decoded = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error:
         decoded = None
     if decoded is None or decoded.size == 0:
         raise InputError(f"cannot read '{file}': not a valid {_FORMAT_NAMES[extension]} image")
+    if extension in (".jpg", ".jpeg"):
+        _refuse_damaged_jpeg(file, messages)
+    elif extension in (".tif", ".tiff"):
+        _refuse_damaged_tiff(file, messages)
     return decoded
 
 
@@ -221,9 +315,13 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
     """PNG, JPEG or TIFF → RGB (H, W, 3) as stored: uint8/uint16 codes, or float32 (finite) for float
     TIFF. C-contiguous and owning its data (three-channel images are turned round in place)."""
     if extension in (".jpg", ".jpeg"):
-        rgb = _decode_jpeg_in_place(file)
-        if rgb is not None:
-            return rgb
+        frame = _jpeg_frame(file)
+        if frame is not None:
+            _check_jpeg_frame_size(file, frame)
+            if frame.complete:
+                rgb = _decode_jpeg_in_place(file, frame)
+                if rgb is not None:
+                    return rgb
     decoded = _decode_with_opencv(file, read_bytes(file), extension)
     if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
@@ -243,46 +341,89 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
     return rgb
 
 
-def _decode_jpeg_in_place(file: Path) -> NDArray[np.uint8] | None:
-    """A JPEG decoded by OpenCV straight into an RGB buffer allocated here from the size in its header,
-    or None where that cannot be done (the caller then decodes from the file's bytes, with its errors).
+def _decode_jpeg_in_place(file: Path, frame: _JpegFrame) -> NDArray[np.uint8] | None:
+    """A JPEG decoded by OpenCV straight into an RGB buffer allocated here from the size in its frame
+    header, or None where that cannot be done (the caller then decodes from the file's bytes, with its
+    errors).
 
     ``cv2.imdecode`` and a plain ``cv2.imread`` hold a second full-size image while they decode (a
     12000×6000 panorama peaked at 2 × 206 MiB); ``cv2.imread`` into a given array of the right shape
     (OpenCV ≥ 4.11) writes into it and nothing else. The EXIF orientation is ignored, as everywhere in
     terrell: a panorama's pixels are used as stored.
     """
-    size = _jpeg_size(file)
-    if size is None:
-        return None
-    rgb = np.empty((size[0], size[1], 3), dtype=np.uint8)
     try:
-        decoded = cv2.imread(os.fspath(file), rgb, cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION)
+        rgb = np.empty((frame.height, frame.width, 3), dtype=np.uint8)
+    except MemoryError:
+        raise InputError(
+            f"cannot read '{file}': not enough memory for its {frame.width}x{frame.height} pixels"
+        ) from None
+    # OpenCV can report success for a damaged file without having decoded a row, handing back the
+    # buffer as it was (uninitialised memory: different pixels on every read). Rows are written top
+    # to bottom, so a last row that still holds this pattern afterwards was not written — or, once in
+    # a lifetime, is exactly the pattern: either way the file is decoded again the ordinary way,
+    # which reports a failure as one.
+    sentinel = _unwritten_row(frame.width)
+    rgb[-1] = sentinel
+    try:
+        with native_output_captured() as messages:
+            decoded = cv2.imread(os.fspath(file), rgb, cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION)
     except (cv2.error, TypeError, AttributeError):
         return None  # an OpenCV without the overload or the flag, or a path it cannot open
-    if decoded is None or decoded.size == 0:
+    _refuse_damaged_jpeg(file, messages)
+    if decoded is None or decoded.size == 0 or not np.shares_memory(decoded, rgb) or np.array_equal(rgb[-1], sentinel):
+        # Not decoded into the buffer: failed, reallocated (the header misled us) or not written.
         return None
-    # OpenCV reallocates if the header misled us (the result is still right, only not in place).
-    return decoded if decoded.flags.c_contiguous and decoded.flags.owndata else np.ascontiguousarray(decoded)
+    return rgb
+
+
+def _unwritten_row(width: int) -> NDArray[np.uint8]:
+    """A (width, 3) row of codes no decoder writes in practice: a ramp of step 89 modulo 251."""
+    return (np.arange(width * 3, dtype=np.int64) * 89 % 251).astype(np.uint8).reshape(width, 3)
 
 
 #: JPEG start-of-frame markers (SOF0–SOF15 less DHT, JPG and DAC), which carry the image size.
 _JPEG_FRAME_MARKERS = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
 
+#: The frames whose scans are Huffman-coded (baseline, extended, progressive, lossless; the others
+#: are arithmetic-coded).
+_JPEG_HUFFMAN_FRAMES = frozenset({0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7})
 
-def _jpeg_size(file: Path) -> tuple[int, int] | None:
-    """(height, width) from a JPEG's start-of-frame segment, walking the marker segments before it;
-    None for anything unexpected (the full decoder then reports what is wrong).
+#: Most pixels a Huffman-coded JPEG can code per byte of file. Every 8×8 block of every component takes
+#: at least one bit (a Huffman code is 1 to 16 bits long, and each block codes its DC coefficient in
+#: the first scan), and the components' blocks cover at least half the image's area (all of it where
+#: one component has both the largest horizontal and vertical sampling factors): so at most 128 pixels
+#: per bit. Real photographs take 1–3 bits per pixel; a header claiming more is a damaged or hostile
+#: file, refused before its buffer is allocated.
+_JPEG_PIXELS_PER_BYTE = 1024
 
-    The file must also end with the end-of-image marker: decoding into a given array, OpenCV fills
-    the missing part of a truncated file with grey instead of failing, so such files (and those with
-    data appended after the image) go the way that reports them.
+#: libjpeg's warnings that image data are missing or cannot be decoded. libjpeg carries on regardless
+#: and fills the rest of the image with grey, so terrell refuses such a file, as it refuses one cut
+#: short. Its other warnings (extraneous bytes before a marker, a restart marker found late) leave the
+#: image whole and are only kept off the terminal.
+_JPEG_DATA_LOST = ("premature end of", "bad huffman code", "bad arithmetic code")
+
+
+class _JpegFrame(NamedTuple):
+    """What a JPEG's start-of-frame says: its size and coding, and whether the file ends as one must."""
+
+    height: int
+    width: int
+    marker: int
+    complete: bool
+
+
+def _jpeg_frame(file: Path) -> _JpegFrame | None:
+    """The frame header of a JPEG, walking the marker segments before it; None for anything unexpected
+    (the full decoder then reports what is wrong).
+
+    ``complete`` says whether the file ends with the end-of-image marker: decoding into a given array,
+    OpenCV fills the missing part of a truncated file with grey instead of failing, so such files (and
+    those with data appended after the image) go the way that reports them.
     """
     try:
         with open(file, "rb") as stream:
             stream.seek(-2, os.SEEK_END)
-            if stream.read(2) != b"\xff\xd9":
-                return None
+            complete = stream.read(2) == b"\xff\xd9"
             stream.seek(0)
             if stream.read(2) != b"\xff\xd8":
                 return None
@@ -292,6 +433,8 @@ def _jpeg_size(file: Path) -> tuple[int, int] | None:
                     return None
                 while marker[1] == 0xFF:  # fill bytes before a marker
                     marker = marker[1:] + stream.read(1)
+                    if len(marker) != 2:
+                        return None
                 length_bytes = stream.read(2)
                 if len(length_bytes) != 2:
                     return None
@@ -301,12 +444,43 @@ def _jpeg_size(file: Path) -> tuple[int, int] | None:
                     if len(frame) != 5:
                         return None
                     height, width = int.from_bytes(frame[1:3], "big"), int.from_bytes(frame[3:5], "big")
-                    return (height, width) if height > 0 and width > 0 else None
+                    return _JpegFrame(height, width, marker[1], complete) if height > 0 and width > 0 else None
                 if length < 2 or marker[1] == 0xDA:  # a scan before any frame: not a JPEG we know
                     return None
                 stream.seek(length - 2, os.SEEK_CUR)
     except OSError:
         return None
+
+
+def _check_jpeg_frame_size(file: Path, frame: _JpegFrame) -> None:
+    """Refuse a Huffman-coded JPEG whose frame claims more pixels than its bytes can code."""
+    size = file.stat().st_size
+    if frame.marker in _JPEG_HUFFMAN_FRAMES and frame.height * frame.width > _JPEG_PIXELS_PER_BYTE * size:
+        raise InputError(
+            f"cannot read '{file}': not a valid JPEG image (its frame header claims "
+            f"{frame.width}x{frame.height} pixels, more than its {size} bytes can code)"
+        )
+
+
+#: What libtiff (through OpenCV's log) says when it cannot tell where the image data are: a tag that
+#: locates the strips or tiles ignored, or an error while reading. It decodes on, into a buffer it
+#: does not fill: the pixels are whatever memory held (NaN now and then, different on every read).
+_TIFF_DATA_LOST = re.compile(r'TIFF_Error|"(Strip|Tile)(Offsets|ByteCounts)"; tag ignored')
+
+
+def _refuse_damaged_tiff(file: Path, messages: list[str]) -> None:
+    """Raise InputError if libtiff could not locate or read the image data while decoding."""
+    for message in messages:
+        if _TIFF_DATA_LOST.search(message):
+            reason = message.split("TIFF_Warning ", 1)[-1].split("TIFF_Error ", 1)[-1]
+            raise InputError(f"cannot read '{file}': not a valid TIFF image (libtiff: {reason.strip()})")
+
+
+def _refuse_damaged_jpeg(file: Path, messages: list[str]) -> None:
+    """Raise InputError if libjpeg reported missing or undecodable image data while decoding."""
+    for message in messages:
+        if any(sign in message.lower() for sign in _JPEG_DATA_LOST):
+            raise InputError(f"cannot read '{file}': not a valid JPEG image (libjpeg: {message.strip()})")
 
 
 def _opencv_channels_to_rgb(file: Path, decoded: NDArray) -> NDArray:
@@ -347,9 +521,13 @@ def _check_finite(file: Path, image: NDArray[np.floating]) -> None:
 def _read_exr(file: Path) -> NDArray[np.float32]:
     """OpenEXR → linear Rec.709 RGB (R, G, B channels, or Y for grey; chromaticities honoured)."""
     try:
-        exr = OpenEXR.File(str(file), separate_channels=True)
-        header = exr.header()
-        channels = {name: channel.pixels for name, channel in exr.channels().items()}
+        # OpenEXR's core prints its errors on stderr, its binding a warning on stdout: kept off both.
+        with native_output_captured():
+            exr = OpenEXR.File(str(file), separate_channels=True)
+            header = exr.header()
+            channels = {name: channel.pixels for name, channel in exr.channels().items()}
+    except MemoryError:
+        raise
     except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
         raise InputError(f"cannot read '{file}': not a valid OpenEXR image") from None
 
@@ -363,8 +541,7 @@ def _read_exr(file: Path) -> NDArray[np.float32]:
     elif "Y" in names:
         planes = [channels["Y"]]
     else:
-        found = ", ".join(sorted(names)) or "none"
-        raise InputError(f"cannot read '{file}': no R, G, B or Y channels (found: {found})")
+        raise InputError(f"cannot read '{file}': no R, G, B or Y channels (found: {names_text(names)})")
 
     # Subsampled channels (xSampling/ySampling > 1) come back smaller than the image; refuse them
     # rather than guess an upsampling.
@@ -391,12 +568,19 @@ def _to_rec709(
     try:
         values = np.asarray(chromaticities, dtype=np.float64).reshape(4, 2)
     except (TypeError, ValueError):
-        raise InputError(f"cannot read '{file}': malformed {what} {chromaticities!r}") from None
+        raise InputError(f"cannot read '{file}': malformed {what} {_shown(chromaticities)} (expected 8 numbers)") from None
     primaries, white = values[:3], values[3]
     if _is_rec709(primaries, white):
         return image
     try:
-        matrix = rgb_to_linear_srgb_matrix(primaries, white)
+        if not np.all(np.abs(values) <= _MAX_CHROMATICITY):
+            raise ValueError("chromaticities out of range")
+        # A header's numbers can make the matrix overflow or lose every digit (near-collinear
+        # primaries, a white at y ≈ 0): computed quietly, then judged.
+        with np.errstate(all="ignore"):
+            matrix = rgb_to_linear_srgb_matrix(primaries, white)
+        if not np.all(np.isfinite(matrix)):
+            raise ValueError("no finite conversion")
     except ValueError:
         raise InputError(
             f"cannot read '{file}': invalid {what} {tuple(values.ravel().tolist())!r}"
@@ -405,7 +589,25 @@ def _to_rec709(
         # A single Y channel has no primaries to convert; it is luminance in any RGB space.
         return image
     # Matrix product in float32, pixel by pixel (rgb_out = M @ rgb_in), keeping memory at image size.
-    return image @ matrix.T.astype(np.float32)
+    with np.errstate(over="ignore", invalid="ignore"):
+        converted = image @ matrix.T.astype(np.float32)
+    if not np.all(np.isfinite(converted)):
+        raise InputError(f"cannot read '{file}': its values overflow float32 once converted from its {what}")
+    return converted
+
+
+#: Characters of a header value shown in a message.
+_SHOWN_CHARACTERS = 80
+
+
+def _shown(value: object) -> str:
+    """A header attribute's value for a message: its repr, cut short — or its type, where the repr
+    itself fails (OpenEXR's repr of an attribute of unknown type decodes its bytes as UTF-8)."""
+    try:
+        text = repr(value)
+    except Exception:  # noqa: BLE001 - any failure of a binding's repr
+        return f"(a value of type {type(value).__name__})"
+    return text if len(text) <= _SHOWN_CHARACTERS else text[: _SHOWN_CHARACTERS - 1] + "…"
 
 
 def _is_rec709(primaries: NDArray[np.float64], white: NDArray[np.float64]) -> bool:
@@ -420,15 +622,28 @@ def _read_radiance(file: Path) -> NDArray[np.float32]:
     """Radiance RGBE → linear RGB, undoing EXPOSURE/COLORCORR and honouring PRIMARIES."""
     data = read_bytes(file)
     exposure, colour_correction, primaries = _parse_radiance_header(file, data)
+    # Radiance: the stored values are the original ones times all EXPOSURE (and, per channel,
+    # COLORCORR) factors; dividing restores the original radiance. Factors of a hostile header
+    # overflow or underflow (1e-320, 1e300 twice): refused before decoding, not warned about.
+    with np.errstate(over="ignore", divide="ignore"):
+        factors = exposure * colour_correction
+        scale = (1.0 / factors).astype(np.float32)
+    if not (np.all(np.isfinite(scale)) and np.all(scale > 0.0)):
+        shown = ", ".join(f"{float(f):.3g}" for f in factors)
+        raise InputError(
+            f"cannot read '{file}': its EXPOSURE and COLORCORR factors ({shown}) cannot be undone in float32"
+        )
     decoded = _decode_with_opencv(file, data, ".hdr")
     if decoded.ndim != 3 or decoded.shape[2] != 3 or decoded.dtype != np.float32:
         raise InputError(f"cannot read '{file}': not a valid Radiance HDR image")
     rgb = decoded[:, :, ::-1]
-    # Radiance: the stored values are the original ones times all EXPOSURE (and, per channel,
-    # COLORCORR) factors; dividing restores the original radiance.
-    scale = (1.0 / (exposure * colour_correction)).astype(np.float32)
-    image = rgb * scale
-    _check_finite(file, image)
+    with np.errstate(over="ignore"):
+        image = rgb * scale
+    if not np.all(np.isfinite(image)):
+        _check_finite(file, rgb)  # the file's own values first, then what undoing the factors made
+        raise InputError(
+            f"cannot read '{file}': its values overflow float32 once its EXPOSURE and COLORCORR factors are undone"
+        )
     if primaries is not None:
         image = _to_rec709(file, image, primaries, "PRIMARIES")
     return image
@@ -463,12 +678,51 @@ def _parse_radiance_header(
             # EXPOSURE lines are cumulative: each later processing step multiplied the values again.
             exposure *= _positive_numbers(file, key, value, 1)[0]
         elif key == "COLORCORR":
-            colour_correction = colour_correction * _positive_numbers(file, key, value, 3)
+            with np.errstate(over="ignore", under="ignore"):  # judged once the header is read
+                colour_correction = colour_correction * _positive_numbers(file, key, value, 3)
         elif key == "PRIMARIES":
             numbers = _numbers(file, key, value, 8)
             # Writers that know nothing of colour put all zeros here (e.g. Photoshop): no information.
             primaries = None if not np.any(numbers) else numbers
+    _check_radiance_resolution(file, data, end + 2)
     return exposure, colour_correction, primaries
+
+
+#: The resolution line OpenCV's Radiance reader takes: rows top to bottom (-Y), columns left to right
+#: (+X); the other orientations of the format are not read.
+_RADIANCE_RESOLUTION = re.compile(rb"-Y +([0-9]+) +\+X +([0-9]+)[ \t]*")
+
+#: Most pixels OpenCV decodes (its CV_IO_MAX_IMAGE_PIXELS default, 2³⁰): beyond it OpenCV raises, and
+#: leaves behind the temporary copy of the file its Radiance reader decodes from. A header claiming
+#: more is refused here, before OpenCV sees the file.
+_MAX_OPENCV_PIXELS = 1 << 30
+
+#: Most pixels a Radiance file can code per byte, with room to spare: flat pixels take 4 bytes, and a
+#: run-length encoded scanline (the one compression OpenCV's reader decodes) two bytes for each run of
+#: up to 127 values of each of its four components, so at most 16 pixels per byte. The bound is four
+#: times that.
+_RADIANCE_PIXELS_PER_BYTE = 64
+
+
+def _check_radiance_resolution(file: Path, data: bytes, start: int) -> None:
+    """Refuse a resolution line OpenCV does not read, or a size that OpenCV refuses or that the
+    file's bytes cannot code — before a buffer of that size is allocated."""
+    end = data.find(b"\n", start, start + 64)
+    line = data[start:end] if end >= 0 else data[start : start + 64]
+    match = _RADIANCE_RESOLUTION.fullmatch(line)
+    if end < 0 or match is None:
+        shown = line.decode("ascii", errors="replace")
+        raise InputError(
+            f"cannot read '{file}': unsupported Radiance resolution line {shown!r} (expected '-Y <height> +X <width>')"
+        )
+    height, width = int(match.group(1)), int(match.group(2))
+    if height == 0 or width == 0:
+        raise InputError(f"cannot read '{file}': an empty Radiance image ({width}x{height})")
+    if height * width > min(_MAX_OPENCV_PIXELS, _RADIANCE_PIXELS_PER_BYTE * len(data)):
+        raise InputError(
+            f"cannot read '{file}': not a valid Radiance HDR image (its resolution line claims {width}x{height} "
+            f"pixels, more than its {len(data)} bytes can code or OpenCV decodes)"
+        )
 
 
 def _numbers(file: Path, key: str, value: str, count: int) -> NDArray[np.float64]:

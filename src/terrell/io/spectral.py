@@ -66,7 +66,8 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import check_increasing
 from terrell.errors import InputError, OutputError
 from terrell.io.atomic import atomic_path
-from terrell.io._files import as_path, check_input_file, os_reason
+from terrell.io._files import as_path, check_input_file, file_problem, names_text, os_reason
+from terrell.io._native import native_output_captured
 
 __all__ = [
     "EMISSIVE_UNITS",
@@ -190,10 +191,12 @@ def is_spectral_exr(path: str | os.PathLike[str]) -> bool:
         If ``path`` is not a str or path-like object.
     """
     file = as_path(path)
-    if not file.is_file():
+    if file_problem(file) is not None:
         return False
     try:
-        names = _channel_names(OpenEXR.File(str(file), header_only=True))
+        # OpenEXR prints its errors on stderr and stdout: kept off the terminal.
+        with native_output_captured():
+            names = _channel_names(OpenEXR.File(str(file), header_only=True))
     except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
         return False
     return any(name.startswith(_EMISSIVE_PREFIX) for name in names)
@@ -231,8 +234,11 @@ def read_spectral_exr(
     file = as_path(path)
     check_input_file(file, None)
     try:
-        exr = OpenEXR.File(str(file), separate_channels=True)
-        planes = {name: channel.pixels for name, channel in exr.channels().items()}
+        with native_output_captured():
+            exr = OpenEXR.File(str(file), separate_channels=True)
+            planes = {name: channel.pixels for name, channel in exr.channels().items()}
+    except MemoryError:
+        raise InputError(f"cannot read '{file}': not enough memory to decode it") from None
     except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
         raise InputError(f"cannot read '{file}': not a valid OpenEXR image") from None
 
@@ -246,7 +252,10 @@ def read_spectral_exr(
             f"cannot read '{file}': subsampled or non-image spectral channels are not supported"
         )
     height, width = next(iter(shapes))
-    bands = np.empty((height, width, len(names)), dtype=np.float32)
+    try:
+        bands = np.empty((height, width, len(names)), dtype=np.float32)
+    except MemoryError:
+        raise InputError(f"cannot read '{file}': not enough memory for its {width}x{height}x{len(names)} samples") from None
     try:
         # HALF and FLOAT are converted exactly; UINT (unusual for radiance) is taken as a value.
         for index, name in enumerate(names):
@@ -374,10 +383,9 @@ def _spectral_channels(file: Path, planes: dict[str, object]) -> list[tuple[floa
         if wavelength is not None:
             spectral.append((wavelength, name))
     if not spectral:
-        found = ", ".join(sorted(planes)) or "none"
         raise InputError(
             f"cannot read '{file}': no spectral channels named 'S0.<wavelength><unit>' "
-            f"(found: {found})"
+            f"(found: {names_text(planes)})"
         )
     if len(spectral) < 2:
         raise InputError(

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from terrell.errors import InputError, OutputError
+from terrell.io._files import file_problem, os_reason
 from terrell.io.atomic import atomic_path
 
 __all__ = ["inject_spherical_metadata", "read_spherical_metadata", "METADATA_SOURCE", "SPHERICAL_V1_UUID"]
@@ -106,6 +107,12 @@ class _BoxError(ValueError):
     """A malformed box structure (reported as InputError by the public functions)."""
 
 
+def _box_name(box_type: bytes) -> str:
+    """A box type for a message: its printable ASCII as is, other bytes as ``\\xNN`` (a damaged file's
+    "type" can hold line breaks and terminal escapes)."""
+    return "".join(chr(b) if 0x20 <= b < 0x7F else f"\\x{b:02x}" for b in box_type)
+
+
 def _box_header(data: bytes | memoryview, offset: int, end: int) -> tuple[bytes, int, int]:
     """Parse the box header at ``offset``: (type, header length, total size)."""
     if end - offset < 8:
@@ -120,19 +127,27 @@ def _box_header(data: bytes | memoryview, offset: int, end: int) -> tuple[bytes,
     elif size == 0:
         size = end - offset
     if size < header or offset + size > end:
-        raise _BoxError(f"box '{box_type.decode('latin-1')}' at byte {offset} has a bad size {size}")
+        raise _BoxError(f"box '{_box_name(box_type)}' at byte {offset} has a bad size {size}")
     return box_type, header, size
 
 
-def _parse_boxes(data: bytes, start: int, end: int, parent: bytes = b"") -> list[_Box]:
+#: Deepest nesting of boxes followed. A video sample entry's boxes sit 8 deep (moov, trak, mdia, minf,
+#: stbl, stsd, avc1, sv3d); 32 leaves room for any real file and keeps a hostile one (containers nested
+#: thousands deep in a few kB) far from Python's recursion limit.
+_MAX_BOX_DEPTH = 32
+
+
+def _parse_boxes(data: bytes, start: int, end: int, parent: bytes = b"", depth: int = 0) -> list[_Box]:
     """Parse the sequence of boxes in ``data[start:end]``, descending into known containers."""
+    if depth > _MAX_BOX_DEPTH:
+        raise _BoxError(f"boxes nested more than {_MAX_BOX_DEPTH} deep at byte {start}")
     boxes = []
     offset = start
     while offset < end:
         box_type, header, size = _box_header(data, offset, end)
         body_start, body_end = offset + header, offset + size
         if box_type in _CONTAINERS:
-            box = _Box(box_type, children=_parse_boxes(data, body_start, body_end, box_type))
+            box = _Box(box_type, children=_parse_boxes(data, body_start, body_end, box_type, depth + 1))
         elif box_type == b"stsd":
             # FullBox (version, flags) + entry_count, then the sample entries.
             if body_end - body_start < 8:
@@ -140,16 +155,16 @@ def _parse_boxes(data: bytes, start: int, end: int, parent: bytes = b"") -> list
             box = _Box(
                 box_type,
                 prefix=data[body_start : body_start + 8],
-                children=_parse_boxes(data, body_start + 8, body_end, box_type),
+                children=_parse_boxes(data, body_start + 8, body_end, box_type, depth + 1),
             )
         elif parent == b"stsd" and box_type in _VISUAL_SAMPLE_ENTRIES:
             fields_end = body_start + _VISUAL_SAMPLE_ENTRY_FIELDS
             if fields_end > body_end:
-                raise _BoxError(f"truncated '{box_type.decode('latin-1')}' sample entry")
+                raise _BoxError(f"truncated '{_box_name(box_type)}' sample entry")
             box = _Box(
                 box_type,
                 prefix=data[body_start:fields_end],
-                children=_parse_boxes(data, fields_end, body_end, box_type),
+                children=_parse_boxes(data, fields_end, body_end, box_type, depth + 1),
             )
         else:
             box = _Box(box_type, payload=data[body_start:body_end])
@@ -171,6 +186,18 @@ def _top_level_boxes(file) -> list[tuple[bytes, int, int]]:
         boxes.append((box_type, offset, size))
         offset += size
     return boxes
+
+
+def _open_moov(source: Path) -> tuple[_Box, int, int]:
+    """The parsed ``moov`` of an MP4 file (:func:`_read_moov`), or an InputError saying why not."""
+    problem = file_problem(source)
+    if problem is not None:
+        raise InputError(f"cannot read '{source}': {problem}")
+    try:
+        with open(source, "rb") as file:
+            return _read_moov(file, source)
+    except OSError as error:
+        raise InputError(f"cannot read '{source}': {os_reason(error)}") from None
 
 
 def _read_moov(file, source: Path) -> tuple[_Box, int, int]:
@@ -261,11 +288,11 @@ def _chunk_offset_tables(moov: _Box) -> list[tuple[_Box, list[int]]]:
         if box.type not in (b"stco", b"co64"):
             continue
         if len(box.payload) < 8:
-            raise _BoxError(f"truncated '{box.type.decode()}' box")
+            raise _BoxError(f"truncated '{_box_name(box.type)}' box")
         (count,) = struct.unpack_from(">I", box.payload, 4)
         width = 4 if box.type == b"stco" else 8
         if len(box.payload) < 8 + count * width:
-            raise _BoxError(f"truncated '{box.type.decode()}' box")
+            raise _BoxError(f"truncated '{_box_name(box.type)}' box")
         offsets = list(struct.unpack_from(f">{count}{'I' if width == 4 else 'Q'}", box.payload, 8))
         tables.append((box, offsets))
     return tables
@@ -318,10 +345,7 @@ def inject_spherical_metadata(path: str | os.PathLike[str]) -> None:
         If the rewritten file cannot be written.
     """
     source = Path(path)
-    if not source.is_file():
-        raise InputError(f"cannot read '{source}': no such file")
-    with open(source, "rb") as file:
-        moov, moov_offset, moov_size = _read_moov(file, source)
+    moov, moov_offset, moov_size = _open_moov(source)
     trak, entry = _video_track(moov, source)
     assert trak.children is not None and entry.children is not None
     # V1: a uuid box in the trak, before mdia.
@@ -395,10 +419,7 @@ def read_spherical_metadata(path: str | os.PathLike[str]) -> dict[str, Any] | No
         If the file is missing, is not an MP4 file, or has no video track (one-line message).
     """
     source = Path(path)
-    if not source.is_file():
-        raise InputError(f"cannot read '{source}': no such file")
-    with open(source, "rb") as file:
-        moov, _, _ = _read_moov(file, source)
+    moov, _, _ = _open_moov(source)
     trak, entry = _video_track(moov, source)
     try:
         v1 = _parse_v1(trak)
@@ -444,6 +465,8 @@ def _parse_v2(entry: _Box) -> dict[str, Any] | None:
     sv3d_box = entry.find(b"sv3d")
     if st3d is None and sv3d_box is None:
         return None
+    if st3d is not None and len(st3d.payload) < 5:  # FullBox header (4) and stereo_mode (1)
+        raise ValueError(f"truncated 'st3d' box ({len(st3d.payload)} bytes)")
     result: dict[str, Any] = {
         "stereo_mode": st3d.payload[4] if st3d is not None else None,
         "metadata_source": None,

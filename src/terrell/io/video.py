@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from terrell.errors import InputError, OutputError
+from terrell.io._files import file_problem
 from terrell.io.atomic import atomic_path
 from terrell.io.spherical_metadata import inject_spherical_metadata
 
@@ -481,8 +482,9 @@ def read_video_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         If the file does not exist or has no readable video stream (one-line message).
     """
     file = Path(path)
-    if not file.is_file():
-        raise InputError(f"cannot read video '{file}': no such file")
+    problem = file_problem(file)
+    if problem is not None:
+        raise InputError(f"cannot read video '{file}': {problem}")
     command = [
         _ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error",
         "-i", str(file), "-map", "0:v:0", "-c", "copy", "-f", "framecrc", "-",
@@ -495,18 +497,28 @@ def read_video_info(path: str | os.PathLike[str]) -> dict[str, Any]:
     time_base: Fraction | None = None
     width = height = None
     durations: list[int] = []
-    for line in result.stdout.decode("utf-8", "replace").splitlines():
-        if line.startswith("#tb 0:"):
-            time_base = Fraction(line.split(":", 1)[1].strip())
-        elif line.startswith("#dimensions 0:"):
-            width, height = (int(value) for value in line.split(":", 1)[1].strip().split("x"))
-        elif line and not line.startswith("#"):
-            fields = [value.strip() for value in line.split(",")]
-            durations.append(int(fields[3]))
+    try:
+        for line in result.stdout.decode("utf-8", "replace").splitlines():
+            if line.startswith("#tb 0:"):
+                time_base = Fraction(line.split(":", 1)[1].strip())
+            elif line.startswith("#dimensions 0:"):
+                width, height = (int(value) for value in line.split(":", 1)[1].strip().split("x"))
+            elif line and not line.startswith("#"):
+                fields = [value.strip() for value in line.split(",")]
+                durations.append(int(fields[3]))
+    except (ValueError, IndexError, ZeroDivisionError) as error:
+        # framecrc lines of a damaged stream: a time base like 1/0, a missing field.
+        raise InputError(f"cannot read video '{file}': unexpected stream listing from ffmpeg ({error})") from None
     if time_base is None or width is None or height is None or not durations:
         raise InputError(f"cannot read video '{file}': no video frames found")
+    if width <= 0 or height <= 0:
+        raise InputError(f"cannot read video '{file}': the video stream has no picture size ({width}x{height})")
     typical = max(set(durations), key=lambda value: (durations.count(value), value))
-    rate = 1 / (typical * time_base) if typical > 0 else Fraction(0)
+    if typical <= 0 or time_base <= 0:
+        raise InputError(
+            f"cannot read video '{file}': no frame rate (packets last {typical} × {time_base} s)"
+        )
+    rate = 1 / (typical * time_base)
     return {
         "frames": len(durations),
         "fps": float(rate),
@@ -539,8 +551,9 @@ class VideoFrameReader:
             raise ValueError(f"frame number must be an integer >= 0, got {number!r}")
         if self._frames is None or number < self._next:
             self.close()
-            if not self.path.is_file():
-                raise InputError(f"cannot read video '{self.path}': no such file")
+            problem = file_problem(self.path)
+            if problem is not None:
+                raise InputError(f"cannot read video '{self.path}': {problem}")
             try:
                 self._frames = imageio_ffmpeg.read_frames(str(self.path))
                 meta = next(self._frames)

@@ -57,15 +57,13 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
-import OpenEXR
 from numpy.typing import NDArray
 
 from terrell.errors import InputError
 from terrell.io.atomic import atomic_path
-from terrell.io.config import TableReader, one_line, read_toml, show, unknown_message
-from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
+from terrell.io.config import TableReader, file_problem, one_line, read_toml, show, unknown_message
+from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS, read_image_size
 from terrell.io.video import read_video_info
 from terrell.projections.camera import orientation_angles, orientation_matrix
 
@@ -247,29 +245,28 @@ def _toml_string(text: str) -> str:
     return f'"{escaped}"'
 
 
+def _check_exists(file: Path, where: str, expected: str, path: Path, shown: str) -> None:
+    """Refuse, in the rig's one line, a camera file that is not an existing regular file (the OS's
+    reason added where it is not simply missing: a directory, a name too long, no permission)."""
+    problem = file_problem(path)
+    if problem is not None:
+        why = "" if problem == "no such file" else f" ({problem})"
+        raise InputError(f"'{file}': [{where}] expected {expected}, got {show(shown)}{why}")
+
+
 def _image_size(file: Path, where: str, image: Path, shown: str) -> tuple[int, int]:
-    if not image.is_file():
-        raise InputError(f"'{file}': [{where}.image] expected an existing image file, got {show(shown)}")
+    _check_exists(file, f"{where}.image", "an existing image file", image, shown)
     ext = image.suffix.lower()
     if ext not in SUPPORTED_INPUT_EXTENSIONS:
         raise InputError(
             f"'{file}': [{where}.image] expected an image ({', '.join(SUPPORTED_INPUT_EXTENSIONS)}), got {show(shown)}"
         )
     try:
-        if ext == ".exr":
-            window = OpenEXR.File(str(image), header_only=True).header()["dataWindow"]
-            (x0, y0), (x1, y1) = (tuple(int(v) for v in corner) for corner in window)
-            width, height = x1 - x0 + 1, y1 - y0 + 1
-        else:
-            # No header-only reader in OpenCV; the reduced JPEG/PNG decode would round the size.
-            decoded = cv2.imread(str(image), cv2.IMREAD_UNCHANGED)
-            if decoded is None:
-                raise ValueError
-            height, width = decoded.shape[:2]
-    except Exception:
+        # Header only for EXR; the other formats are decoded (with terrell's checks, and the decoders'
+        # messages kept off the terminal).
+        width, height = read_image_size(image)
+    except InputError:
         raise InputError(f"'{file}': [{where}.image] expected a readable image, got {show(shown)}") from None
-    if width <= 0 or height <= 0:
-        raise InputError(f"'{file}': [{where}.image] expected a non-empty image, got {width}x{height} in {show(shown)}")
     return width, height
 
 
@@ -280,7 +277,7 @@ def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
         r.fail("video", "expected either image or video, got both")
     is_video = r.has("video")
     key = "video" if is_video else "image"
-    image_value = r.string(key, "a video file name" if is_video else "an image file name")
+    image_value = r.path_string(key, "a video file name" if is_video else "an image file name")
     image = (base / image_value).expanduser().resolve()
     if is_video:
         width, height = _video_size(file, where, image, image_value)
@@ -331,8 +328,7 @@ def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
 
 
 def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, int]:
-    if not video.is_file():
-        raise InputError(f"'{file}': [{where}.video] expected an existing video file, got {show(shown)}")
+    _check_exists(file, f"{where}.video", "an existing video file", video, shown)
     if video.suffix.lower() not in VIDEO_EXTENSIONS:
         raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {show(shown)}")
 
