@@ -85,9 +85,10 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
     (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
     """
     p = Path(path)
-    if p.suffix.lower() == ".toml" and not p.is_dir():
+    folder = _is_directory(p)
+    if p.suffix.lower() == ".toml" and not folder:
         return panorama_from_rig(p)
-    if p.is_dir():
+    if folder:
         order, faces = _find_cube_faces(p)
         return panorama_from_cube_faces([read_image(f) for f in faces], order=order)
     image, encoding = read_image_codes(p)
@@ -96,17 +97,27 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
     if encoding == "srgb":
         # 8- and 16-bit sRGB codes stay codes: the decoder's own buffer becomes level 0.
         return Panorama.from_pyramid(MipPyramid.adopt(image, "srgb8" if image.dtype == np.uint8 else "srgb16"))
-    # HDR sources (EXR, Radiance, float TIFF) are held as half floats.
-    return Panorama(image, encoding="linear", storage="half")
+    # HDR sources (EXR, Radiance, float TIFF) are held as half floats, times a power-of-two scale. The
+    # scaled half range overflows float32 for values from 2¹²⁶ (8.5e37) on, finite as they are in the
+    # file: numpy's overflow is made an error here and reported as the file's (no warning printed).
+    try:
+        with np.errstate(over="raise"):
+            return Panorama(image, encoding="linear", storage="half")
+    except FloatingPointError:
+        raise InputError(
+            f"'{p}': sample values up to {float(np.max(image)):.3g} are too bright to hold as a panorama "
+            "(half floats with a power-of-two scale reach 8.5e37)"
+        ) from None
 
 
 def panorama_from_rig(rig: Rig | str | os.PathLike[str], *, frame: int = 0) -> Panorama:
     """Stitch a rotation-only camera rig (a :class:`terrell.stitch.Rig` or its TOML file) with its
     ``[stitch]`` settings; ``frame`` picks the instant of a video rig. Uncovered directions hold the
-    rig's background colour."""
+    rig's background colour, and the panorama knows them (:meth:`Panorama.with_coverage`): automatic
+    exposure leaves them out."""
     loaded = rig if isinstance(rig, Rig) else load_rig(rig)
-    panorama, _coverage = stitch_equirect(loaded, images=read_rig_images(loaded, frame))
-    return Panorama(panorama, encoding="linear")
+    panorama, coverage = stitch_equirect(loaded, images=read_rig_images(loaded, frame))
+    return Panorama(panorama, encoding="linear").with_coverage(coverage)
 
 
 def panorama_from_cube_faces(faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None) -> Panorama:
@@ -130,6 +141,15 @@ def spectral_panorama_from_file(path: str | os.PathLike[str]) -> SpectralPanoram
 def bundled_panorama_path() -> Path:
     """Path of the bundled summit panorama (4096×2048 JPEG, CC BY-SA 3.0; see ``data/NOTICE.md``)."""
     return Path(str(files("terrell") / "data" / "summit-4096x2048.jpg"))
+
+
+def _is_directory(path: Path) -> bool:
+    """Whether ``path`` is a directory; False (the readers then say what is wrong) where the OS
+    cannot tell — pathlib's is_dir raises for a name too long or one holding a NUL character."""
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
 
 
 def _find_cube_faces(directory: Path) -> tuple[CubeFaceOrder, list[Path]]:

@@ -257,8 +257,22 @@ class Scene:
 
     def peak_rapidity(self) -> tuple[float, float]:
         """The largest rapidity |η| = artanh |β| of any frame, and that frame's proper time (s)."""
-        tau = np.arange(self.film.frame_count) / self.film.fps
-        eta = np.abs(self.motion.model().evaluate(tau).rapidity)
+        # The rapidity is piecewise linear in τ (constant, or ramps between the keyframes or up to the
+        # cruise), so its largest value is at the film's first or last frame or at a knot between:
+        # a handful of evaluations, however long the film.
+        last = self.film.frame_tau_s(self.film.frame_count - 1)
+        m = self.motion
+        knots = list(m.tau_s or ())
+        if m.kind == "accelerate" and m.cruise_beta is not None:
+            knots.append(m.speed_of_light_m_s * math.atanh(m.cruise_beta) / m.proper_acceleration_m_s2)
+        # Knots fall between frames: the frames on either side of each are the candidates.
+        frames = {0, self.film.frame_count - 1}
+        for t in knots:
+            if 0.0 <= t <= last:
+                k = int(t * self.film.fps)
+                frames.update((k, min(k + 1, self.film.frame_count - 1)))
+        tau = np.array(sorted(frames), dtype=np.float64) / self.film.fps
+        eta = np.abs(m.model().evaluate(tau).rapidity)
         k = int(np.argmax(eta))
         return float(eta[k]), float(tau[k])
 

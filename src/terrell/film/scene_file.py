@@ -79,6 +79,12 @@ _TABLES: dict[str, tuple[str, ...]] = {
 _REQUIRED_TABLES = ("source", "motion", "film", "output")
 
 _HEADING_KEYFRAME_KEYS = ("tau_s", "yaw_deg", "pitch_deg")
+
+#: Largest frame number of a recording (``first``, ``last`` and the positions CSV's frame column): a
+#: billion frames is over a year of 30 fps footage, and the numbers stay within the 64-bit integers
+#: the recording indexes with.
+_MAX_FRAME_NUMBER = 10**9
+
 #: Field of view of a fisheye film without ``fov_deg`` (degrees): the half sphere ahead.
 _FISHEYE_FOV_DEG = 180.0
 # One integer conversion of printf: %d, %4d, %04d (what ffmpeg's image2 pattern accepts).
@@ -157,7 +163,12 @@ def parse_scene(mapping: Mapping[str, Any], base_dir: str | os.PathLike[str], *,
     camera = _parse_camera(reader("camera"), output)
     colour = _parse_colour(reader("colour"), output)
     film = _parse_film(reader("film"))
-    return Scene(source, motion, direction, camera, colour, film, output)
+    scene = Scene(source, motion, direction, camera, colour, film, output)
+    # The whole film must stay exact: refused now, not after frames (terrell.film.scene.Scene.limit_problem).
+    problem = scene.limit_problem()
+    if problem is not None:
+        raise InputError(one_line(f"'{label}': {problem}"))
+    return scene
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -180,7 +191,7 @@ def _parse_source(r: _SceneReader, base: Path) -> Source:
         return Source("panorama", path)
 
     if kind == "frames":
-        pattern = r.string("frames", "a printf pattern of numbered panoramas such as \"walk/frame-%04d.jpg\"")
+        pattern = r.path_string("frames", "a printf pattern of numbered panoramas such as \"walk/frame-%04d.jpg\"")
         _check_pattern(r, "frames", pattern, "a file pattern with one %d (or %04d …) for the frame number")
         path = resolve_path(pattern, base)
     elif kind == "video":
@@ -197,9 +208,9 @@ def _parse_source(r: _SceneReader, base: Path) -> Source:
     if has_speed:
         speed = r.number("speed_m_s", 0.0, math.inf, lo_open=True, unit=" m/s")
         if kind == "frames":
-            first = r.integer("first", 0, 10**9, default=0)
+            first = r.integer("first", 0, _MAX_FRAME_NUMBER, default=0)
             if r.has("last"):
-                last = r.integer("last", first, 10**9)
+                last = r.integer("last", first, _MAX_FRAME_NUMBER)
             recorded_fps = r.number("recorded_fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s", required_why="with speed_m_s and frames")
         else:
             r.unused(("first", "last"), f"is only for a frames source (a {kind}'s frames count from 0)")
@@ -355,7 +366,7 @@ def _parse_film(r: _SceneReader) -> Film:
 
 
 def _parse_output(r: _SceneReader, base: Path) -> Output:
-    text = r.string("path", 'an output: a ".mp4" file, a frame pattern such as "frames/f-%05d.png" or a folder')
+    text = r.path_string("path", 'an output: a ".mp4" file, a frame pattern such as "frames/f-%05d.png" or a folder')
     fmt = r.choice("format", OUTPUT_FORMATS, default=None) if r.has("format") else None
     suffix = Path(text).suffix.lower().lstrip(".")
     is_folder = text.endswith(("/", os.sep)) or not suffix
@@ -441,8 +452,8 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
             frame = int(text)
         except ValueError:
             frame = -1
-        if frame < 0:
-            r.fail(key, f"expected a frame number (an integer ≥ 0) on line {line} of {path.name}, got {show(text)}")
+        if not 0 <= frame <= _MAX_FRAME_NUMBER:
+            r.fail(key, f"expected a frame number (an integer in 0..{_MAX_FRAME_NUMBER}) on line {line} of {path.name}, got {show(text)}")
         if out and frame <= out[-1][0]:
             r.fail(key, f"expected frame numbers strictly increasing, got {frame} after {out[-1][0]} on line {line} of {path.name}")
         xyz = []
@@ -461,6 +472,9 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
     length = sum(math.dist(a[1:], b[1:]) for a, b in zip(out, out[1:]))
     if not length > 0.0:
         r.fail(key, f"expected a path of positive length in {path.name}, got every position equal")
+    if not math.isfinite(length):
+        # Each coordinate is finite, but two can be more than the largest float apart.
+        r.fail(key, f"expected a path of finite length in {path.name}, got positions too far apart to measure (an overflow)")
     return tuple(out)
 
 
