@@ -8,6 +8,9 @@ colours, so the frame a film shows can be read off its pixels.
 from __future__ import annotations
 
 import math
+import os
+import time
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -138,3 +141,58 @@ class _Sink:
 
     def flush(self):
         pass
+
+
+def _ffmpeg_children() -> list[int]:
+    """ffmpeg processes whose parent is this test process, from /proc (zombies too: a child never
+    waited for is a leak as well)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            command = (entry / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == os.getpid() and fields[0] != "X" and (b"ffmpeg" in command or fields[0] == "Z"):
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("ends", ["done", "interrupted"])
+def test_no_ffmpeg_outlives_a_film_from_a_video(tmp_path, monkeypatch, ends):
+    from terrell.film import movie as movie_module
+    from terrell.io.video import Mp4Writer
+
+    # Long enough (400 frames) that the decoder is still running, blocked on its pipe, mid-film.
+    with Mp4Writer(tmp_path / "walk.mp4", fps=10, size=(32, 16), spherical=True) as writer:
+        for k in range(400):
+            writer.write(np.full((16, 32, 3), COLOURS[k % len(COLOURS)], dtype=np.uint8))
+    scene = load_scene(_scene(tmp_path, 'video = "walk.mp4"\nspeed_m_s = 1.0'))
+    assert _ffmpeg_children() == []
+    if ends == "interrupted":
+        real = movie_module.render_view
+        calls = []
+
+        def dying(*args, **kwargs):
+            # Stop mid-film, once the decoder has started (a user's Ctrl-C).
+            calls.append(_ffmpeg_children())
+            if len(calls) == 3:
+                raise KeyboardInterrupt
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(movie_module, "render_view", dying)
+        # The exception is kept, as a caller reporting it would: its traceback holds the film's
+        # frame and so the recording, which garbage collection can then not stop for it.
+        with pytest.raises(KeyboardInterrupt) as caught:
+            render_movie(scene, progress=_Sink())
+        assert any(calls), "the decoder never ran: the test shows nothing"
+        assert caught.traceback
+    else:
+        render_movie(scene, progress=_Sink())
+    # The decoder is stopped with the film: no ffmpeg child left (zombies reaped: ffmpeg waited on).
+    deadline = time.monotonic() + 10
+    while _ffmpeg_children() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _ffmpeg_children() == []

@@ -110,6 +110,7 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
     if problem is not None:
         raise InputError(problem)
     if scene.source.recorded and recording is None:
+        # Its geometry only (no frame is decoded): nothing to close afterwards.
         recording = Recording(scene.source)
     motion = scene.motion.model()
     count = scene.film.frame_count
@@ -181,67 +182,72 @@ def render_movie(
     fmt, target = _output(scene, output, preview)
     width, height = _size(scene, preview)
     recording = Recording(scene.source) if scene.source.recorded else None
-    plans = plan_frames(scene, recording)
-    # The renderer's own loader: a spectral EXR becomes a SpectralPanorama, anything else a Panorama.
-    panorama = None if recording else load_panorama(scene.source.path)
+    try:
+        plans = plan_frames(scene, recording)
+        # The renderer's own loader: a spectral EXR becomes a SpectralPanorama, anything else a Panorama.
+        panorama = None if recording else load_panorama(scene.source.path)
 
-    # The scene's view; each frame replaces the motion and the look (dataclasses.replace).
-    optional = {"fisheye_model": scene.camera.fisheye_model, "band_nm": scene.colour.band_nm}
-    scene_view = View(
-        projection=scene.camera.projection,
-        fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else DEFAULT_FOV_DEG,
-        effects=scene.colour.effects,
-        spectrum=scene.colour.spectrum or options.spectrum.default,
-        sampling=scene.camera.sampling,
-        supersample=1 if preview else scene.camera.supersample,
-        **{name: value for name, value in optional.items() if value},
-    )
-    size = (width, height)
-    exposures = _exposures(scene, plans, panorama, scene_view, size, auto_exposure_ev, recording)
+        # The scene's view; each frame replaces the motion and the look (dataclasses.replace).
+        optional = {"fisheye_model": scene.camera.fisheye_model, "band_nm": scene.colour.band_nm}
+        scene_view = View(
+            projection=scene.camera.projection,
+            fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else DEFAULT_FOV_DEG,
+            effects=scene.colour.effects,
+            spectrum=scene.colour.spectrum or options.spectrum.default,
+            sampling=scene.camera.sampling,
+            supersample=1 if preview else scene.camera.supersample,
+            **{name: value for name, value in optional.items() if value},
+        )
+        size = (width, height)
+        exposures = _exposures(scene, plans, panorama, scene_view, size, auto_exposure_ev, recording)
 
-    # Frames go to their final place (a sequence) or to a lossless cache beside the MP4.
-    frames_dir, pattern = _frame_location(fmt, target)
-    _write_sidecar(_sidecar_path(fmt, target), plans)
-    key = {"scene": scene.scene_hash(), "size": [width, height], "frames": len(plans), "preview": preview, "format": fmt}
-    done = _resume_state(frames_dir, key)
-    encoding = "linear" if fmt == "exr" else "srgb"
-    started = time.perf_counter()
-    rendered = 0
-    for plan in plans:
-        path = Path(str(pattern) % plan.index)
-        if plan.index in done and path.is_file():
-            continue
-        view = _frame_view(scene_view, plan)
-        tonemap = scene.colour.tonemap or options.tonemap.default
-        if recording is not None and plan.source[2] > 0.0:
-            # Blend of the two recordings around the camera, in linear light, then the exposure
-            # and tone map of a single frame.
-            i, j, w = plan.source
-            first = render_view(recording.panorama(i), view, size=size, encoding="linear")
-            second = render_view(recording.panorama(j), view, size=size, encoding="linear")
-            mixed = np.ascontiguousarray((1.0 - w) * first + w * second, dtype=np.float32)
-            if encoding == "linear":
-                image = mixed * np.float32(2.0 ** exposures[plan.index])
+        # Frames go to their final place (a sequence) or to a lossless cache beside the MP4.
+        frames_dir, pattern = _frame_location(fmt, target)
+        _write_sidecar(_sidecar_path(fmt, target), plans)
+        key = {"scene": scene.scene_hash(), "size": [width, height], "frames": len(plans), "preview": preview, "format": fmt}
+        done = _resume_state(frames_dir, key)
+        encoding = "linear" if fmt == "exr" else "srgb"
+        started = time.perf_counter()
+        rendered = 0
+        for plan in plans:
+            path = Path(str(pattern) % plan.index)
+            if plan.index in done and path.is_file():
+                continue
+            view = _frame_view(scene_view, plan)
+            tonemap = scene.colour.tonemap or options.tonemap.default
+            if recording is not None and plan.source[2] > 0.0:
+                # Blend of the two recordings around the camera, in linear light, then the exposure
+                # and tone map of a single frame.
+                i, j, w = plan.source
+                first = render_view(recording.panorama(i), view, size=size, encoding="linear")
+                second = render_view(recording.panorama(j), view, size=size, encoding="linear")
+                mixed = np.ascontiguousarray((1.0 - w) * first + w * second, dtype=np.float32)
+                if encoding == "linear":
+                    image = mixed * np.float32(2.0 ** exposures[plan.index])
+                else:
+                    image = encode_srgb(mixed, exposure_ev=exposures[plan.index], tonemap=tonemap)
             else:
-                image = encode_srgb(mixed, exposure_ev=exposures[plan.index], tonemap=tonemap)
-        else:
-            source = recording.panorama(plan.source[0]) if recording is not None else panorama
-            image = render_view(source, view, size=size, exposure_ev=exposures[plan.index], tonemap=tonemap, encoding=encoding)
-        _write_frame(path, image)
-        done.add(plan.index)
-        _save_state(frames_dir, key, done)
-        rendered += 1
-        _progress(stream, len(done), len(plans), rendered, time.perf_counter() - started)
-    if fmt != "mp4":
+                source = recording.panorama(plan.source[0]) if recording is not None else panorama
+                image = render_view(source, view, size=size, exposure_ev=exposures[plan.index], tonemap=tonemap, encoding=encoding)
+            _write_frame(path, image)
+            done.add(plan.index)
+            _save_state(frames_dir, key, done)
+            rendered += 1
+            _progress(stream, len(done), len(plans), rendered, time.perf_counter() - started)
+        if fmt != "mp4":
+            _finish_progress(stream)
+            return frames_dir
+        _encode(scene, pattern, len(plans), target, width, height)
+        shutil.rmtree(frames_dir, ignore_errors=True)
         _finish_progress(stream)
-        return frames_dir
-    _encode(scene, pattern, len(plans), target, width, height)
-    shutil.rmtree(frames_dir, ignore_errors=True)
-    _finish_progress(stream)
-    return target
+        return target
 
 
-# --- private helpers --------------------------------------------------------------------------------
+    # --- private helpers --------------------------------------------------------------------------------
+    finally:
+        # Every decoder the recording started (ffmpeg processes) stops with the film, done or not.
+        if recording is not None:
+            recording.close()
 
 
 def _heading(scene: Scene, tau: float) -> tuple[float, float]:

@@ -44,7 +44,11 @@ _CACHE = 2
 
 
 class Recording:
-    """The recorded frames of a ``frames`` or ``video`` source and their distances along the path."""
+    """The recorded frames of a ``frames`` or ``video`` source and their distances along the path.
+
+    Video frames are decoded by ffmpeg processes started on demand; :meth:`close` (or the ``with``
+    block) stops them, as :func:`terrell.film.render_movie` does when a film ends.
+    """
 
     def __init__(self, source: Source) -> None:
         if not source.recorded:
@@ -190,6 +194,21 @@ class Recording:
         if not self._rig_readers:
             self._rig_readers = [VideoFrameReader(cam.image_path) for cam in self._rig.cameras]
         return [decode_video_frame(cam, reader.frame(number + cam.frame_offset)) for cam, reader in zip(self._rig.cameras, self._rig_readers)]
+
+    def close(self) -> None:
+        """Stop every video decoder the recording started (a later frame starts them again)."""
+        if self._video is not None:
+            self._video.close()
+            self._video = None
+        for reader in self._rig_readers:
+            reader.close()
+        self._rig_readers = []
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def _video_frame(self, number: int) -> NDArray[np.uint8]:
         """Frame ``number`` of the video (sRGB uint8), decoding forwards (restarting if asked back)."""
