@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import textwrap
@@ -41,5 +42,7 @@ def test_a_thread_printing_during_a_decode_still_reaches_the_terminal(tmp_path):
     )
     result = subprocess.run([sys.executable, "-c", script, str(tmp_path / "half.jpg")], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-2000:]
-    lines = result.stderr.splitlines()
-    assert lines and set(lines) == {"beat"}, sorted(set(lines))[:5]
+    # Only the thread's beats (a beat printed just as a capture starts may lose its line break to
+    # it, so two can share a line), and nothing of libjpeg's.
+    assert result.stderr.count("beat") >= 10, result.stderr[:500]
+    assert re.fullmatch(r"(beat\n?)+", result.stderr), result.stderr[:500]

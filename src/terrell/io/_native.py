@@ -14,7 +14,8 @@ printed during the call escapes later from a buffer (OpenEXR's binding writes th
 buffered when the output is not a terminal). Descriptors belong to the whole process: one lock
 serialises the captures, and Python's ``sys.stderr`` is pointed at the saved descriptor meanwhile,
 so that progress lines of other threads still reach the terminal (``sys.stdout`` stays captured:
-OpenEXR's binding prints its warnings through it).
+OpenEXR's binding prints its warnings through it). A line another thread is half-way through
+printing as a capture starts may lose its end to the capture.
 
 Private to :mod:`terrell.io`.
 """
