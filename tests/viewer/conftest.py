@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import threading
 from pathlib import Path
 
 import cv2
@@ -18,6 +17,7 @@ import numpy as np
 import pytest
 
 import terrell
+from loopback import running
 from terrell.colour.transfer import srgb_decode
 
 CHROMIUM_MESSAGE = "the viewer tests need Chromium: apt-get install chromium (Debian) or set TERRELL_CHROMIUM=/path/to/chrome"
@@ -68,14 +68,8 @@ def running_server(panorama, name: str = "summit-512"):
     """A :class:`ViewerServer` on a free port, serving in a thread while the context lasts."""
     from terrell.viewer.server import ViewerServer
 
-    server = ViewerServer(panorama, port=0, name=name)
-    thread = threading.Thread(target=server.serve_forever, name=f"terrell-viewer-{name}", daemon=True)
-    thread.start()
-    try:
+    with running(ViewerServer(panorama, port=0, name=name)) as server:
         yield server
-    finally:
-        server.shutdown()
-        thread.join(timeout=10)
 
 
 @pytest.fixture(scope="session")

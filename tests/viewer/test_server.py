@@ -8,7 +8,6 @@ Panoramas are tiny (64×32), so the module runs in a few seconds.
 
 from __future__ import annotations
 
-import contextlib
 import http.client
 import json
 import re
@@ -34,6 +33,7 @@ from terrell.colour.models import SPECTRA, ColourShift, doppler_range
 from terrell.viewer import server as server_module
 from terrell.viewer.payloads import TABLE_ARRAY_NAMES
 from terrell.viewer.server import ViewerServer
+from loopback import running
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
 STATIC_FILES = {
@@ -62,18 +62,6 @@ ANSWER_TIMEOUT_S = 120
 
 
 # --- helpers -------------------------------------------------------------------------------------
-
-
-@contextlib.contextmanager
-def running(server: ViewerServer):
-    thread = threading.Thread(target=server.serve_forever, args=(0.02,), daemon=True)
-    thread.start()
-    try:
-        yield server
-    finally:
-        server.shutdown()
-        thread.join(5)
-        assert not thread.is_alive()
 
 
 def request(server, method: str, target: str, *, host: str | None = "", headers=(), body: bytes = b"", send_body=True):

@@ -10,7 +10,6 @@ issue's own: one normal request answered within 1 s while twenty clients dribble
 
 from __future__ import annotations
 
-import contextlib
 import gc
 import http.client
 import json
@@ -33,6 +32,7 @@ from hypothesis import strategies as st
 
 import terrell
 from terrell.viewer import server as server_module
+from loopback import running
 from terrell.viewer.server import MAX_HEAD_BYTES, MAX_UPLOAD_BYTES, ViewerServer
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
@@ -62,18 +62,6 @@ PANORAMA_SIZE = (256, 128)
 
 
 # --- helpers -------------------------------------------------------------------------------------
-
-
-@contextlib.contextmanager
-def running(server: ViewerServer):
-    thread = threading.Thread(target=server.serve_forever, args=(0.02,), daemon=True)
-    thread.start()
-    try:
-        yield server
-    finally:
-        server.shutdown()
-        thread.join(5)
-        assert not thread.is_alive()
 
 
 def head(server, method: str, target: str, headers=(), *, host: str | None = "") -> bytes:

@@ -395,12 +395,7 @@ def observer_velocity(
         if heading_deg is not None:
             raise ValueError("give either beta as a 3-vector or a speed with heading_deg, not both")
         return as_velocity(arr, "beta")
-    speed = check_speed("beta", float(arr))
-    if heading_deg is None:
-        yaw_deg, pitch_deg = check_angles("look_deg", look_deg, 3)[:2]
-    else:
-        yaw_deg, pitch_deg = check_angles("heading_deg", heading_deg, 2)
-    velocity = speed * forward_vector(math.radians(yaw_deg), math.radians(pitch_deg))
+    velocity = check_speed("beta", float(arr)) * _heading_vector(heading_deg, look_deg)
     # The heading's unit vector is exact only to an ulp, so within an ulp of |β| = 1 the squares of
     # the components can sum to 1 (no γ). Shorten by ulps until |β| < 1: far less than γ's own
     # rounding at such a speed, and a few steps at most.
