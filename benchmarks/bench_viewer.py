@@ -5,7 +5,8 @@ panorama (the bundled summit, 4096×2048, or ``--panorama``), canvas ``--size`` 
 β = 0.9 looking along the motion. Each case is rendered ``--repeat`` times with ``terrell.renderNow()``
 (draw + ``gl.finish`` + a one-pixel ``readPixels`` that waits for the frame, timed with ``performance.now`` inside the page) after two warm-up frames (which
 also fetch the colour tables); the table prints medians and the ratio to ``geometry``. The target is
-full ≤ 1.5× geometry.
+full ≤ 1.5× geometry. ``--sky`` adds the sky's cases (the panorama and the CMB into a float target, the
+stars added as point sprites, a last pass to tone-map).
 
 By default Chromium runs WebGL2 in software (SwiftShader through ANGLE), so the numbers are a CPU's;
 ``--gpu`` drops the SwiftShader flags so Chromium uses the machine's GPU if it has one. The renderer
@@ -34,6 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--chromium", default=None, help="Chromium executable (default: TERRELL_CHROMIUM or /usr/bin/chromium)")
     parser.add_argument("--gpu", action="store_true", help="use the machine's GPU instead of SwiftShader")
     parser.add_argument("--sampling", action="store_true", help="also time the other footprint filters")
+    parser.add_argument("--sky", action="store_true", help="also time the sky: every Hipparcos star, the CMB, both")
     parser.add_argument("--first-frame", action="store_true",
                         help="instead: time a fresh page to its first frame, with the panorama uploaded as SRGB8 "
                         "(8-bit sources) and as RGB16F (the same panorama held as float32)")
@@ -65,6 +67,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.sampling:
         cases += [(f"geometry, sampling={s}", {"effects": "geometry", "sampling": s}) for s in ("trilinear", "bilinear", "gpu")]
         cases += [("full, dominant-wavelength, sampling=gpu", {"effects": "full", "exposure": -6, "sampling": "gpu"})]
+    if args.sky:
+        full = {"effects": "full", "exposure": -6}
+        cases += [("full + all 117955 stars", {**full, "stars": "all"}), ("full + CMB", {**full, "cmb": True}),
+                  ("full + stars + CMB", {**full, "stars": "all", "cmb": True}),
+                  ("full + stars, equirect", {**full, "stars": "all", "projection": "equirect"})]
     rows = []
     try:
         with sync_playwright() as playwright:

@@ -407,4 +407,5 @@ def viewer_options() -> dict[str, Any]:
         "auto_exposure": {"key": AUTO_EXPOSURE_KEY, "preview": AUTO_EXPOSURE_PREVIEW, "log_average_delta": LOG_AVERAGE_DELTA},
         "rec709_luma": list(REC709_LUMA),
         "cmf_range_nm": list(CMF_RANGE_NM),
+        "default_panorama_radiance": DEFAULT_PANORAMA_RADIANCE,
     }

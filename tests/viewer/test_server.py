@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import math
 import re
 import signal
 import socket
@@ -29,7 +30,13 @@ import terrell
 import terrell.constants
 import terrell.options
 from terrell.cli.main import main
+from terrell.colour.blackbody import planck_table
 from terrell.colour.models import SPECTRA, ColourShift, doppler_range
+from terrell.render.sky import CMB_TEMPERATURE_K
+from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
+from terrell.sky import StarField
+from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
+import terrell.sky.frames
 from terrell.viewer import server as server_module
 from terrell.viewer.payloads import TABLE_ARRAY_NAMES
 from terrell.viewer.server import ViewerServer
@@ -168,7 +175,14 @@ def test_options_script_is_terrells_options(server):
     match = re.fullmatch(rb"(//[^\n]*\n)export const OPTIONS = (.*);\n", body, flags=re.S)
     assert match, body[:200]
     sent = json.loads(match.group(2))
+    sky = sent.pop("sky")
     assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
+    # The sky's constants: terrell's own frames, splat and photometry.
+    for frame in terrell.options.SKY_FRAMES:
+        np.testing.assert_array_equal(sky["frames"][frame], terrell.sky.frames.sky_to_world(frame))
+    assert (sky["psf_sigma_px"], sky["psf_radius_px"]) == (STAR_PSF_SIGMA_PX, STAR_PSF_RADIUS_PX)
+    assert sky["v_effective_nm"] == V_EFFECTIVE_NM and sky["log_v_zero_point"] == math.log(V_ZERO_POINT_W_M2_NM)
+    assert sky["cmb_temperature_k"] == CMB_TEMPERATURE_K
     assert sent["menus"]["effects"]["choices"] == list(terrell.options.EFFECTS)
     assert sent["codes"]["sampling"] == {"bilinear": 0, "trilinear": 1, "anisotropic": 2, "gpu": 3}
     assert sent["rec709_luma"] == list(terrell.constants.REC709_LUMA)
@@ -582,6 +596,32 @@ def test_verbose_logs_requests(image, static_dir, capfd):
     assert "/static/a.js" in capfd.readouterr().err
 
 
+def test_sky_payload_is_the_catalogue_and_the_planck_table(server):
+    # /api/sky: every Hipparcos 2 star and the Planck table, as float32 of terrell's own arrays.
+    description = get_json(server, "/api/sky")
+    stars = StarField.hipparcos()
+    table = planck_table()
+    assert description["count"] == len(stars) == 117955
+    assert description["planck_grid"] == [table.log_start, 1.0 / table.log_step, table.log_step]
+    np.testing.assert_array_equal(description["planck_to_rgb"], table.rgb_matrix)
+    status, headers, body = get(server, description["url"])
+    assert status == 200 and headers["Content-Type"] == "application/octet-stream"
+    expected = {
+        "direction": stars.directions,
+        "temperature": stars.temperature_k,
+        "log_solid_angle": np.log(stars.solid_angle_sr),
+        "planck": table.kernel_table(),
+    }
+    assert [a["name"] for a in description["arrays"]] == list(expected)
+    for array in description["arrays"]:
+        data = np.frombuffer(body, dtype="<f4", count=array["length"] // 4, offset=array["offset"]).reshape(array["shape"])
+        np.testing.assert_array_equal(data, expected[array["name"]].astype(np.float32))
+    assert sum(a["length"] for a in description["arrays"]) == len(body)
+    # It takes no parameters.
+    status, _, message = get(server, "/api/sky?limit=3")
+    assert status == 400 and b"no parameters" in message
+
+
 @pytest.fixture(scope="module")
 def pano_file(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("view") / "pano.png"
@@ -632,6 +672,20 @@ def test_view_ctrl_c_and_browser(pano_file, capsys, monkeypatch):
     assert out[0].startswith("terrell viewer: http://127.0.0.1:") and out[0].endswith("/?beta=0.9")
     assert out[1:] == ["press Ctrl-C to stop", "stopped"]
     assert opened == [out[0].removeprefix("terrell viewer: ")]
+
+
+def test_cli_view_opens_with_the_sky_it_is_given(pano_file, capsys, monkeypatch):
+    # terrell view --stars MAG --cmb --sky-frame … opens the page with that sky in its URL state.
+    seen = []
+    monkeypatch.setattr(server_module, "view", lambda panorama, **kwargs: seen.append(kwargs) or 0)
+    argv = ["view", str(pano_file), "--no-browser", "--stars", "4.5", "--cmb", "--sky-frame", "galactic",
+            "--sky-rotation", "10,-5,2", "--panorama-radiance", "1e-9"]
+    assert main(argv) == 0
+    assert seen[0]["query"] == "stars=4.5&cmb=1&sky_frame=galactic&sky_rotation=10.0,-5.0,2.0&panorama_radiance=1e-09"
+    assert main(["view", str(pano_file), "--no-browser", "--stars"]) == 0
+    assert seen[1]["query"] == "stars=all"
+    assert main(["view", str(pano_file), "--no-browser"]) == 0
+    assert seen[2]["query"] == ""
 
 
 def test_cli_view_errors(tmp_path, capsys, server):

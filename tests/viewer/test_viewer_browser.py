@@ -180,6 +180,12 @@ def test_url_round_trip(viewer):
         "tonemap": "aces",
         "projection": "fisheye",
         "sampling": "anisotropic",
+        # No sky (tests/viewer/test_viewer_sky.py has its own round trip).
+        "stars": None,
+        "cmb": False,
+        "sky_frame": "icrs",
+        "sky_rotation": None,
+        "panorama_radiance": terrell.options.DEFAULT_PANORAMA_RADIANCE,
     }
     viewer.set_state({"beta": 0.95, "exposure": "auto", "heading": None, "projection": "equirect"})
     params = urllib.parse.parse_qs(urllib.parse.urlparse(viewer.page.url).query)

@@ -122,18 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument(
         "--supersample", type=_supersample, metavar="N", default=options.DEFAULT_SUPERSAMPLE, help="N×N samples per pixel"
     )
-    sky = render.add_argument_group("sky", "stars (Hipparcos 2) and the cosmic microwave background, in absolute units")
-    sky.add_argument(
-        "--stars", type=_magnitude, metavar="MAG", nargs="?", const=math.inf, default=None,
-        help="add the catalogue's stars (brighter than MAG as the moving camera sees them, if given)",
-    )  # fmt: skip
-    sky.add_argument("--cmb", action="store_true", help="add the cosmic microwave background (2.7255 K)")
-    sky.add_argument("--sky-frame", choices=SKY_FRAMES, default="icrs", help="celestial frame laid on the panorama")
-    sky.add_argument("--sky-rotation", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="a further turn of the sky")
-    sky.add_argument(
-        "--panorama-radiance", type=_positive_float, metavar="W", default=DEFAULT_PANORAMA_RADIANCE,
-        help="W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1, with a sky",
-    )  # fmt: skip
+    _sky_arguments(render)
     render.set_defaults(handler=_run_render)
 
     demo = sub.add_parser(
@@ -164,6 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("--port", type=_port, metavar="N", default=0, help="TCP port on 127.0.0.1; 0 = a free one")
     view.add_argument("--no-browser", action="store_true", help="only print the URL (default: open it in the default browser)")
+    _sky_arguments(view, "the page opens with them (its sky controls toggle them)")
     view.set_defaults(handler=_run_view)
 
     movie = sub.add_parser(
@@ -380,10 +370,39 @@ def _run_stitch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sky_arguments(parser: argparse.ArgumentParser, note: str = "in absolute units") -> None:
+    """The sky's options of ``render`` and ``view``."""
+    sky = parser.add_argument_group("sky", f"stars (Hipparcos 2) and the cosmic microwave background, {note}")
+    sky.add_argument(
+        "--stars", type=_magnitude, metavar="MAG", nargs="?", const=math.inf, default=None,
+        help="add the catalogue's stars (brighter than MAG as the moving camera sees them, if given)",
+    )  # fmt: skip
+    sky.add_argument("--cmb", action="store_true", help="add the cosmic microwave background (2.7255 K)")
+    sky.add_argument("--sky-frame", choices=SKY_FRAMES, default="icrs", help="celestial frame laid on the panorama")
+    sky.add_argument("--sky-rotation", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="a further turn of the sky")
+    sky.add_argument(
+        "--panorama-radiance", type=_positive_float, metavar="W", default=DEFAULT_PANORAMA_RADIANCE,
+        help="W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1, with a sky",
+    )  # fmt: skip
+
+
 def _run_view(args: argparse.Namespace) -> int:
     from terrell.viewer.server import view
 
-    return view(args.panorama, port=args.port, open_browser=not args.no_browser)
+    # The sky's options as the page's URL state (the names of its query: viewer/static/state.js).
+    query = {}
+    if args.stars is not None:
+        query["stars"] = "all" if args.stars == math.inf else repr(args.stars)
+    if args.cmb:
+        query["cmb"] = "1"
+    if args.sky_frame != SKY_FRAMES[0]:
+        query["sky_frame"] = args.sky_frame
+    if args.sky_rotation is not None:
+        query["sky_rotation"] = ",".join(repr(float(a)) for a in args.sky_rotation)
+    if args.panorama_radiance != DEFAULT_PANORAMA_RADIANCE:
+        query["panorama_radiance"] = repr(args.panorama_radiance)
+    text = "&".join(f"{key}={value}" for key, value in query.items())
+    return view(args.panorama, port=args.port, open_browser=not args.no_browser, query=text)
 
 
 def _check_output(output: Path) -> None:

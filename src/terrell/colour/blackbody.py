@@ -133,13 +133,19 @@ class PlanckTable(NamedTuple):
         table.flags.writeable = False
         return table
 
+    @property
+    def rgb_matrix(self) -> NDArray[np.float64]:
+        """The 3×3 matrix from the integrals to linear sRGB, where a flat spectrum of 1 is white 1:
+        :data:`~terrell.colour.equal_energy.XYZ_E_TO_LINEAR_SRGB` / the flat spectrum's Y."""
+        return XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
+
     def kernel_params(self, log_scale: float, *, shift: bool = True, keep_luminance: bool = False) -> NDArray[np.float64]:
         """The compiled loop's parameters (:func:`terrell.colour.kernels.planck_shift_scalar`): ln T₀,
         1/step, step, ln of the radiance scale, the 3×3 matrix from the integrals to linear sRGB
         (:data:`~terrell.colour.equal_energy.XYZ_E_TO_LINEAR_SRGB` / the flat spectrum's Y) row by
-        row, then 1 or 0 for ``shift`` (the Doppler shift of the temperature, T/D) and for
+        row (:attr:`rgb_matrix`), then 1 or 0 for ``shift`` (the Doppler shift of the temperature, T/D) and for
         ``keep_luminance`` (the shifted colour at the luminance it has at rest)."""
-        matrix = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
+        matrix = self.rgb_matrix
         head = [self.log_start, 1.0 / self.log_step, self.log_step, float(log_scale)]
         flags = [1.0 if shift else 0.0, 1.0 if keep_luminance else 0.0]
         return np.concatenate([head, matrix.ravel(), flags])

@@ -32,15 +32,15 @@ from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 
-__all__ = ["STAR_PSF_SIGMA_PX", "splat_stars"]
+__all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars"]
 
 #: Standard deviation of the stars' Gaussian point-spread function (pixels): a FWHM of 1.65 px, so a
 #: star covers about two pixels either way, and its weights over the 5×5 pixels around it are
 #: normalised to 1 (the Gaussian's tail beyond 2.5 px is 1e-3 of it).
 STAR_PSF_SIGMA_PX = 0.7
 
-#: Half-width of the splat in pixels (5×5).
-_RADIUS = 2
+#: Half-width of the splat in pixels: 5×5.
+STAR_PSF_RADIUS_PX = 2
 
 _PERSPECTIVE, _EQUIRECT, _EQUIDISTANT, _EQUISOLID = (
     PROJECTION_CODES[name] for name in ("perspective", "equirect", "fisheye-equidistant", "fisheye-equisolid")
@@ -171,7 +171,7 @@ def _pixel(code, cx, cy, cz, width, height, focal):
         else:
             x = 0.5 * width
             y = 0.5 * height
-    inside = -_RADIUS <= x < width + _RADIUS and -_RADIUS <= y < height + _RADIUS
+    inside = -STAR_PSF_RADIUS_PX <= x < width + STAR_PSF_RADIUS_PX and -STAR_PSF_RADIUS_PX <= y < height + STAR_PSF_RADIUS_PX
     return x, y, inside
 
 
@@ -204,14 +204,14 @@ def _deposit(out, code, x, y, r, g, b, width, height, inv_pixel_solid_angle):
     """Spread the flux (r, g, b) over the 5×5 pixels around (x, y) with Gaussian weights normalised
     over the whole 5×5 (so a star at the image's edge loses the share that falls outside it, as a
     bigger image would show); each pixel gets its share as radiance (flux / its solid angle)."""
-    i0 = int(math.floor(x)) - _RADIUS
-    j0 = int(math.floor(y)) - _RADIUS
+    i0 = int(math.floor(x)) - STAR_PSF_RADIUS_PX
+    j0 = int(math.floor(y)) - STAR_PSF_RADIUS_PX
     inv_two_sigma2 = 1.0 / (2.0 * STAR_PSF_SIGMA_PX * STAR_PSF_SIGMA_PX)
     # The Gaussian is separable: five weights a side.
     wx0, wx1, wx2, wx3, wx4 = _weights(x, i0, inv_two_sigma2)
     wy0, wy1, wy2, wy3, wy4 = _weights(y, j0, inv_two_sigma2)
     inv_total = 1.0 / ((wx0 + wx1 + wx2 + wx3 + wx4) * (wy0 + wy1 + wy2 + wy3 + wy4))
-    for dj in range(2 * _RADIUS + 1):
+    for dj in range(2 * STAR_PSF_RADIUS_PX + 1):
         j = j0 + dj
         # Past a pole an equirect goes on over it: the row reflected, half a turn round.
         across_pole = 0
@@ -221,7 +221,7 @@ def _deposit(out, code, x, y, r, g, b, width, height, inv_pixel_solid_angle):
             j = -1 - j if j < 0 else 2 * height - 1 - j
             across_pole = width // 2
         wy = wy0 if dj == 0 else (wy1 if dj == 1 else (wy2 if dj == 2 else (wy3 if dj == 3 else wy4)))
-        for di in range(2 * _RADIUS + 1):
+        for di in range(2 * STAR_PSF_RADIUS_PX + 1):
             i = i0 + di + across_pole
             if code == _EQUIRECT:
                 while i >= width:  # round the seam

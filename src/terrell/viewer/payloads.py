@@ -8,18 +8,30 @@ Pure functions of the data (no HTTP, no caches): :mod:`terrell.viewer.server` se
 * Colour tables (``/api/tables`` and ``.bin``): the CPU renderer's Doppler-stage arrays
   (:meth:`terrell.colour.models.ColourShift.arguments`), little-endian float32 (``bin_start``: int32),
   described by name, dtype, shape, offset and length.
-* Options (``/static/options.js``): :func:`terrell.options.viewer_options` as an ES module, so the
-  page's choices, codes, defaults and constants are terrell's own, not copies.
+* The sky (``/api/sky`` and ``.bin``): the star catalogue (ICRS unit vectors, temperatures and ln Ω,
+  float32) and the Planck table (:func:`terrell.colour.blackbody.planck_table`, float32), for the
+  stars' and the CMB's shaders.
+* Options (``/static/options.js``): :func:`terrell.options.viewer_options` and the sky's constants
+  (:func:`sky_constants`) as an ES module, so the page's choices, codes, defaults and constants are
+  terrell's own, not copies.
 """
 
 from __future__ import annotations
 
 import json
 
+import math
+
 import numpy as np
 
+from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, PlanckTable
 from terrell.colour.models import ColourShift
-from terrell.options import viewer_options
+from terrell.options import SKY_FRAMES, viewer_options
+from terrell.render.sky import CMB_TEMPERATURE_K
+from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
+from terrell.sky.frames import sky_to_world
+from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
+from terrell.sky.stars import StarField
 
 __all__ = [
     "TABLE_ARRAY_NAMES",
@@ -27,6 +39,8 @@ __all__ = [
     "UPLOAD_BYTES",
     "pyramid_description",
     "pyramid_bytes",
+    "sky_constants",
+    "sky_payload",
     "start_level",
     "table_key",
     "table_payload",
@@ -72,9 +86,50 @@ def pyramid_description(pyramid, name: str, ident: int, max_width: int | None = 
 
 
 def options_script() -> bytes:
-    """``/static/options.js``: ``export const OPTIONS = {…};`` of :func:`terrell.options.viewer_options`."""
-    body = json.dumps(viewer_options(), ensure_ascii=False, allow_nan=False)
+    """``/static/options.js``: ``export const OPTIONS = {…};`` of :func:`terrell.options.viewer_options`,
+    with the sky's constants as ``OPTIONS.sky`` (:func:`sky_constants`)."""
+    body = json.dumps({**viewer_options(), "sky": sky_constants()}, ensure_ascii=False, allow_nan=False)
     return f"// terrell.options.viewer_options(), made by the server (terrell.viewer.payloads.options_script).\nexport const OPTIONS = {body};\n".encode()
+
+
+def sky_constants() -> dict:
+    """What the stars' and the CMB's shaders need besides the arrays of :func:`sky_payload`: the frames
+    (ICRS → world of each, :func:`terrell.sky.frames.sky_to_world` without a rotation, row-major), the
+    splat, the photometry and the radiation constants, and the CMB's temperature."""
+    return {
+        "frames": {frame: sky_to_world(frame).tolist() for frame in SKY_FRAMES},
+        "psf_sigma_px": STAR_PSF_SIGMA_PX,
+        "psf_radius_px": STAR_PSF_RADIUS_PX,
+        "v_effective_nm": V_EFFECTIVE_NM,
+        "log_v_zero_point": math.log(V_ZERO_POINT_W_M2_NM),
+        "radiation_c2_nm_k": RADIATION_C2_NM_K,
+        "log_radiation_c1": LOG_RADIATION_C1,
+        "cmb_temperature_k": CMB_TEMPERATURE_K,
+    }
+
+
+def sky_payload(stars: StarField, table: PlanckTable) -> tuple[dict, bytes]:
+    """The JSON and bytes of ``/api/sky``: the stars' ICRS directions (N, 3), temperatures (K) and
+    ln Ω (sr), then the Planck table's values and slopes side by side ((n, 2, 3): ln ∫B cmf dλ and its
+    ln T-derivative), all little-endian float32, with the table's grid (ln T₀, 1/step, step) and its
+    matrix from the integrals to linear sRGB (row-major)."""
+    arrays = {
+        "direction": stars.directions,
+        "temperature": stars.temperature_k,
+        "log_solid_angle": np.log(stars.solid_angle_sr),
+        "planck": table.kernel_table(),
+    }
+    described = []
+    chunks = []
+    offset = 0
+    for name, array in arrays.items():
+        data = np.ascontiguousarray(array, dtype="<f4").tobytes()
+        described.append({"name": name, "dtype": "f32", "shape": list(np.shape(array)), "offset": offset, "length": len(data)})
+        chunks.append(data)
+        offset += len(data)
+    grid = [table.log_start, 1.0 / table.log_step, table.log_step]
+    description = {"count": len(stars), "planck_grid": grid, "planck_to_rgb": table.rgb_matrix.tolist(), "arrays": described}
+    return description, b"".join(chunks)
 
 
 def table_key(spectrum: str, shift: ColourShift) -> tuple:

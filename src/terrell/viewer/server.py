@@ -28,6 +28,10 @@ Routes
 ``GET /api/tables?spectrum=S&beta=B`` and ``GET /api/tables.bin?spectrum=S&beta=B``
     The colour tables of the CPU renderer's Doppler stage
     (:meth:`terrell.colour.models.ColourShift.tables`) as JSON and as little-endian bytes.
+``GET /api/sky`` and ``GET /api/sky.bin``
+    The sky the page can add to the panorama: the Hipparcos 2 stars (ICRS directions, temperatures and
+    ln Ω) and the Planck table, as JSON and as little-endian float32 bytes
+    (:func:`terrell.viewer.payloads.sky_payload`); made at the first request (about a second) and kept.
 ``POST /api/upload``
     A new panorama: the raw file as the body, its name in ``X-Filename``; answers as
     ``/api/panorama``.
@@ -87,13 +91,17 @@ from typing import Any
 
 import numpy as np
 
+from terrell.colour.blackbody import planck_table
 from terrell.colour.models import ColourShift, doppler_range
 from terrell.errors import TerrellError
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
 from terrell.options import spectrum as spectrum_option
 from terrell.sampling.panorama import Panorama
+from terrell.sky.stars import StarField
 from terrell.sources import bundled_panorama_path, panorama_from_file
-from terrell.viewer.payloads import options_script, pyramid_bytes, pyramid_description, start_level, table_key, table_payload
+from terrell.viewer.payloads import (
+    options_script, pyramid_bytes, pyramid_description, sky_payload, start_level, table_key, table_payload,
+)
 
 __all__ = [
     "ViewerServer",
@@ -169,7 +177,7 @@ _SECURITY_HEADERS = (
 )
 
 _ALLOWED_METHODS = "GET, HEAD, POST"
-_GET_ROUTES = ("/", "/api/panorama", "/api/panorama.bin", "/api/tables", "/api/tables.bin")
+_GET_ROUTES = ("/", "/api/panorama", "/api/panorama.bin", "/api/tables", "/api/tables.bin", "/api/sky", "/api/sky.bin")
 _POST_ROUTES = ("/api/upload",)
 
 #: Panoramas held at once (the current one and the one before, so a page that asked for the old one
@@ -285,6 +293,7 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         self._panoramas: collections.OrderedDict[int, tuple[str, Panorama]] = collections.OrderedDict()
         self._pyramid_bytes: dict[tuple[int, int], np.ndarray] = {}
         self._tables: collections.OrderedDict[tuple, tuple[dict, bytes]] = collections.OrderedDict()
+        self._sky: tuple[dict, bytes] | None = None
         self._next_id = 1
         self._serving = False
         self._closed = False
@@ -478,6 +487,16 @@ class ViewerServer(http.server.ThreadingHTTPServer):
             while len(self._tables) > _CACHED_TABLES:
                 self._tables.popitem(last=False)
         return result
+
+    # --- sky ---------------------------------------------------------------------------------------
+
+    def sky(self) -> tuple[dict, bytes]:
+        """The JSON and bytes of ``/api/sky``: every Hipparcos 2 star (:meth:`StarField.hipparcos`) and
+        the Planck table, made once (the page applies the magnitude limit, to the magnitude seen)."""
+        with self._build_lock:
+            if self._sky is None:
+                self._sky = sky_payload(StarField.hipparcos(), planck_table())
+            return self._sky
 
 
 def view(
@@ -814,6 +833,8 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             self._panorama_bin(params)
         elif path in ("/api/tables", "/api/tables.bin"):
             self._tables(params, binary=path.endswith(".bin"))
+        elif path in ("/api/sky", "/api/sky.bin"):
+            self._sky(params, binary=path.endswith(".bin"))
         else:
             self._upload()
 
@@ -902,6 +923,16 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             return
         query = urllib.parse.urlencode({"spectrum": spectrum, "beta": repr(beta)})
         self._json({**description, "url": f"/api/tables.bin?{query}"})
+
+    def _sky(self, params: dict[str, str], *, binary: bool) -> None:
+        if params:
+            self._text(400, f"/api/sky takes no parameters, got {', '.join(sorted(params))}")
+            return
+        description, data = self.server.sky()
+        if binary:
+            self._send(200, data, "application/octet-stream")
+            return
+        self._json({**description, "url": "/api/sky.bin"})
 
     def _upload(self) -> None:
         origin = self.headers.get_all("Origin") or []

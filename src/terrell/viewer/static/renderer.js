@@ -1,10 +1,13 @@
 // WebGL2 renderer: terrell's render loop as one fragment shader (shaders/render.frag.glsl), fed
 // terrell's own mip pyramid (half float) and the CPU renderer's colour tables (float textures).
+// With a sky (stars, the CMB) it composites as render/renderer.py _SkyComposite does, in linear light
+// and absolute units: the panorama and the CMB into a float target, the stars added to it as point
+// sprites (shaders/stars.*.glsl), then the exposure's tone map and encoding in a last pass.
 
 import { OPTIONS } from "./options.js";
 import {
-  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, shiftsColour,
-  orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange,
+  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, SKY, shiftsColour,
+  skyOn, skyToWorld, orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange,
 } from "./state.js";
 
 /** Texels per row of the table textures (the shader's TABLE_WIDTH; WebGL2 guarantees 2048). */
@@ -16,24 +19,46 @@ const AUTO_EXPOSURE = OPTIONS.auto_exposure;
 const [LUMA_R, LUMA_G, LUMA_B] = OPTIONS.rec709_luma;
 /** Table textures, in the shader's texture units from 1 on (unit 0: the panorama). */
 const TABLE_TEXTURES = ["locus_psi", "bin_start", "segment_inverse", "cmf_nodes", "cumulative", "matrices", "chroma"];
+/** Texture units of the Planck table and of the sky's linear composite (read by the last pass). */
+const PLANCK_UNIT = TABLE_TEXTURES.length + 1;
+const ACCUM_UNIT = PLANCK_UNIT + 1;
+/** Pixels of a sky target round the image: a star's splat reaches STAR_PSF_RADIUS_PX past its centre
+ * and its sprite one more, so a star just outside the image still lands its share inside. */
+const SKY_PAD = SKY.psf_radius_px + 1;
+/** The magnitude limit of "all stars". */
+const NO_MAGNITUDE_LIMIT = 1e30;
 
 /** A GLSL float literal (always with a point: 360 → "360.0"). */
 const glslFloat = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
 
-/** The line of the fragment shader that renderer.js replaces with terrell's constants. */
+/** The line of a shader that renderer.js replaces with terrell's constants. */
 const CONSTANTS_MARKER = "// TERRELL_CONSTANTS\n";
+/** A line `// TERRELL_INCLUDE name.glsl` is replaced by that file of the shader folder. */
+const INCLUDE_LINE = /^\/\/ TERRELL_INCLUDE (\S+)$/m;
 
-/** The fragment shader with terrell's constants declared at its marker (the shader reads LUMA and
- * the CMF range by name; their values are terrell.constants', sent in options.js). */
-function withConstants(source) {
+/** A shader with terrell's constants declared at its marker (the shaders read LUMA, the CMF range and
+ * the sky's constants by name; their values are terrell's, sent in options.js) and its includes
+ * pasted in. */
+function withConstants(source, includes) {
   if (!source.includes(CONSTANTS_MARKER)) throw new Error("shader: the TERRELL_CONSTANTS line is missing");
   const [first, last] = OPTIONS.cmf_range_nm;
   const header = [
     `const vec3 LUMA = vec3(${OPTIONS.rec709_luma.map(glslFloat).join(", ")});`,
     `const float FIRST_NM = ${glslFloat(first)};`,
     `const float LAST_NM = ${glslFloat(last)};`,
+    `const float STAR_PSF_SIGMA_PX = ${glslFloat(SKY.psf_sigma_px)};`,
+    `const int STAR_PSF_RADIUS_PX = ${SKY.psf_radius_px};`,
+    `const float V_EFFECTIVE_NM = ${glslFloat(SKY.v_effective_nm)};`,
+    `const float LOG_V_ZERO_POINT = ${glslFloat(SKY.log_v_zero_point)};`,
+    `const float RADIATION_C2_NM_K = ${glslFloat(SKY.radiation_c2_nm_k)};`,
+    `const float LOG_RADIATION_C1 = ${glslFloat(SKY.log_radiation_c1)};`,
   ].join("\n");
-  return source.replace(CONSTANTS_MARKER, header + "\n");
+  let out = source.replace(CONSTANTS_MARKER, header + "\n");
+  for (let match = out.match(INCLUDE_LINE); match; match = out.match(INCLUDE_LINE)) {
+    if (!(match[1] in includes)) throw new Error(`shader: no include ${match[1]}`);
+    out = out.replace(match[0], includes[match[1]]);
+  }
+  return out;
 }
 
 async function fetchText(url) {
@@ -51,6 +76,7 @@ export class Renderer {
     this.maxTextureSize = gl.getParameter(gl.MAX_TEXTURE_SIZE);
     this.aniso = gl.getExtension("EXT_texture_filter_anisotropic");
     this.colorBufferFloat = gl.getExtension("EXT_color_buffer_float");
+    this.floatBlend = gl.getExtension("EXT_float_blend");
     this.timer = gl.getExtension("EXT_disjoint_timer_query_webgl2");
     this.panorama = null; // {meta, texture, width, height, topLevel}
     this.tables = null; // {spectrum, code, range: [Dmin, Dmax] covered (matrix/chroma), ...}
@@ -59,11 +85,39 @@ export class Renderer {
   }
 
   async init(base = "/static/shaders/") {
-    const [vs, fragment] = await Promise.all([fetchText(base + "fullscreen.vert.glsl"), fetchText(base + "render.frag.glsl")]);
-    const fs = withConstants(fragment);
+    const names = ["fullscreen.vert.glsl", "render.frag.glsl", "stars.vert.glsl", "stars.frag.glsl", "common.glsl", "blackbody.glsl"];
+    const texts = Object.fromEntries(await Promise.all(names.map(async (name) => [name, await fetchText(base + name)])));
+    const gl = this.gl;
+    const main = this._program(texts["fullscreen.vert.glsl"], withConstants(texts["render.frag.glsl"], texts));
+    this.program = main.program;
+    this.uniforms = main.uniforms;
+    const stars = this._program(withConstants(texts["stars.vert.glsl"], texts), withConstants(texts["stars.frag.glsl"], texts));
+    this.starProgram = stars.program;
+    this.starUniforms = stars.uniforms;
+    this.vao = gl.createVertexArray();
+    gl.useProgram(this.program);
+    gl.uniform1i(this.uniforms.panorama, 0);
+    TABLE_TEXTURES.forEach((name, k) => this.uniforms[name] && gl.uniform1i(this.uniforms[name], k + 1));
+    gl.uniform1i(this.uniforms.planck, PLANCK_UNIT);
+    gl.uniform1i(this.uniforms.accum, ACCUM_UNIT);
+    gl.useProgram(this.starProgram);
+    gl.uniform1i(this.starUniforms.planck, PLANCK_UNIT);
+    // Placeholder tables so that every sampler is complete before the first fetch.
+    this.emptyTables = this._uploadTables({ code: 0, spectrum: null, arrays: [] }, new ArrayBuffer(0));
+    this.tables = this.emptyTables;
+    gl.activeTexture(gl.TEXTURE0 + PLANCK_UNIT);
+    this.emptyPlanck = this._tableTexture(new Float32Array(6), 3, false);
+    gl.activeTexture(gl.TEXTURE0 + ACCUM_UNIT);
+    this.emptyAccum = this._tableTexture(new Float32Array(3), 3, false);
+    this.sky = null; // {count, vao, planck: texture, grid, toRgb}
+    this.skyTargets = {}; // "display" and "preview": {width, height, texture, fbo, pixels}
+  }
+
+  /** A linked program of two shader sources, and its uniforms' locations by name. */
+  _program(vertexSource, fragmentSource) {
     const gl = this.gl;
     const program = gl.createProgram();
-    for (const [type, source] of [[gl.VERTEX_SHADER, vs], [gl.FRAGMENT_SHADER, fs]]) {
+    for (const [type, source] of [[gl.VERTEX_SHADER, vertexSource], [gl.FRAGMENT_SHADER, fragmentSource]]) {
       const shader = gl.createShader(type);
       gl.shaderSource(shader, source);
       gl.compileShader(shader);
@@ -72,21 +126,147 @@ export class Renderer {
     }
     gl.linkProgram(program);
     if (!gl.getProgramParameter(program, gl.LINK_STATUS)) throw new Error("program: " + gl.getProgramInfoLog(program));
-    this.program = program;
-    this.vao = gl.createVertexArray();
-    this.uniforms = {};
+    const uniforms = {};
     const count = gl.getProgramParameter(program, gl.ACTIVE_UNIFORMS);
     for (let i = 0; i < count; i++) {
       const info = gl.getActiveUniform(program, i);
       const name = info.name.replace(/\[0\]$/, "");
-      this.uniforms[name] = gl.getUniformLocation(program, info.name);
+      uniforms[name] = gl.getUniformLocation(program, info.name);
     }
-    gl.useProgram(program);
-    gl.uniform1i(this.uniforms.panorama, 0);
-    TABLE_TEXTURES.forEach((name, k) => this.uniforms[name] && gl.uniform1i(this.uniforms[name], k + 1));
-    // Placeholder tables so that every sampler is complete before the first fetch.
-    this.emptyTables = this._uploadTables({ code: 0, spectrum: null, arrays: [] }, new ArrayBuffer(0));
-    this.tables = this.emptyTables;
+    return { program, uniforms };
+  }
+
+  // --- sky ---------------------------------------------------------------------------------------
+
+  /** Whether the sky (stars and the Planck table) is loaded; true if the state needs none. */
+  skyServes(state) {
+    return !skyOn(state) || this.sky !== null;
+  }
+
+  /** Fetch and upload the stars (ICRS directions, temperatures, ln Ω) and the Planck table. */
+  async loadSky() {
+    const gl = this.gl;
+    if (!this.colorBufferFloat) throw new Error("the sky needs float render targets (EXT_color_buffer_float), which this browser lacks");
+    const r = await fetch("/api/sky");
+    if (!r.ok) throw new Error(`sky: ${r.status} ${(await r.text()).trim()}`);
+    const meta = await r.json();
+    const b = await fetch(meta.url);
+    if (!b.ok) throw new Error(`sky bytes: ${b.status}`);
+    const buffer = await b.arrayBuffer();
+    const arrays = Object.fromEntries(meta.arrays.map((a) => [a.name, new Float32Array(buffer, a.offset, a.length / 4)]));
+    const vao = gl.createVertexArray();
+    gl.bindVertexArray(vao);
+    for (const [name, size] of [["direction", 3], ["temperature", 1], ["log_solid_angle", 1]]) {
+      const location = gl.getAttribLocation(this.starProgram, name);
+      const vbo = gl.createBuffer();
+      gl.bindBuffer(gl.ARRAY_BUFFER, vbo);
+      gl.bufferData(gl.ARRAY_BUFFER, arrays[name], gl.STATIC_DRAW);
+      gl.enableVertexAttribArray(location);
+      gl.vertexAttribPointer(location, size, gl.FLOAT, false, 0, 0);
+    }
+    gl.bindVertexArray(null);
+    gl.activeTexture(gl.TEXTURE0 + PLANCK_UNIT);
+    const planck = this._tableTexture(arrays.planck, 3, false);
+    const count = meta.arrays.find((a) => a.name === "planck").shape[0];
+    this.sky = { count: meta.count, vao, planck, planckCount: count, grid: meta.planck_grid, toRgb: meta.planck_to_rgb.flat() };
+    return this.sky;
+  }
+
+  /** The float target `key` of w × h image pixels (and SKY_PAD round them), made or resized. */
+  _skyTarget(key, w, h) {
+    const gl = this.gl;
+    let target = this.skyTargets[key];
+    if (target && target.width === w && target.height === h) return target;
+    if (target) {
+      gl.deleteFramebuffer(target.fbo);
+      gl.deleteTexture(target.texture);
+    }
+    // Float32 where it can be blended (EXT_float_blend), else half floats: the exposure is applied
+    // before the sum, so the composite's values are the image's, of order 1.
+    const format = this.floatBlend ? gl.RGBA32F : gl.RGBA16F;
+    const texture = gl.createTexture();
+    gl.activeTexture(gl.TEXTURE0 + ACCUM_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, texture);
+    gl.texStorage2D(gl.TEXTURE_2D, 1, format, w + 2 * SKY_PAD, h + 2 * SKY_PAD);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    const fbo = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+    gl.bindTexture(gl.TEXTURE_2D, this.emptyAccum);
+    target = { width: w, height: h, texture, fbo, pixels: null };
+    this.skyTargets[key] = target;
+    return target;
+  }
+
+  /** The composite of `state` into `target` (linear): the panorama × panorama_radiance and the CMB
+   * (one pass), then the stars added; every radiance in W·m⁻²·sr⁻¹·nm⁻¹ times `scale`. */
+  _composite(state, target, scale) {
+    const gl = this.gl;
+    const w = target.width, h = target.height;
+    gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
+    gl.viewport(0, 0, w + 2 * SKY_PAD, h + 2 * SKY_PAD);
+    gl.clearColor(0, 0, 0, 0);
+    gl.clear(gl.COLOR_BUFFER_BIT);
+    gl.viewport(SKY_PAD, SKY_PAD, w, h);
+    gl.useProgram(this.program);
+    this._setUniforms(state, {
+      width: w, height: h, encode: false, exposureScale: scale * state.panorama_radiance, origin: SKY_PAD,
+      cmbLogScale: state.cmb ? Math.log(scale) : null,
+    });
+    this._draw();
+    if (state.stars !== null) {
+      gl.viewport(0, 0, w + 2 * SKY_PAD, h + 2 * SKY_PAD);
+      gl.useProgram(this.starProgram);
+      this._setStarUniforms(state, w, h, scale);
+      gl.enable(gl.BLEND);
+      gl.blendEquation(gl.FUNC_ADD);
+      gl.blendFunc(gl.ONE, gl.ONE);
+      gl.bindVertexArray(this.sky.vao);
+      // Equirect: each star and its copies over the seam and the poles (stars.vert.glsl).
+      gl.drawArraysInstanced(gl.POINTS, 0, this.sky.count, state.projection === "equirect" ? 4 : 1);
+      gl.disable(gl.BLEND);
+    }
+    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+  }
+
+  _setStarUniforms(state, w, h, scale) {
+    const gl = this.gl;
+    const u = this.starUniforms;
+    const rad = Math.PI / 180;
+    const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
+    const motion = motionOf(state);
+    const columns = (m) => new Float32Array([0, 1, 2].flatMap((c) => [m[0][c], m[1][c], m[2][c]]));
+    const power = RADIANCE_POWER[state.effects];
+    gl.uniformMatrix3fv(u.sky_to_world, false, columns(skyToWorld(state)));
+    gl.uniformMatrix3fv(u.rot, false, columns(rot));
+    gl.uniform3f(u.heading, ...motion.heading);
+    gl.uniform1f(u.speed, motion.speed);
+    gl.uniform1f(u.one_minus_speed, motion.oneMinusSpeed);
+    gl.uniform1f(u.gamma, motion.gamma);
+    gl.uniform1i(u.projection_code, PROJECTION_CODES[state.projection]);
+    gl.uniform2f(u.size, w, h);
+    gl.uniform1f(u.pad, SKY_PAD);
+    gl.uniform1f(u.focal, focalLength(state.projection, w, state.fov * rad));
+    gl.uniform1f(u.log_exposure, Math.log(scale));
+    // A point source's flux goes as D^(power + 2) where a pixel's radiance goes as D^power (dΩ′ = D² dΩ).
+    gl.uniform1f(u.flux_power, power ? power + 2 : 0);
+    gl.uniform1i(u.shift, shiftsColour(state) ? 1 : 0);
+    gl.uniform1i(u.keep_luminance, state.effects === "doppler" ? 1 : 0);
+    gl.uniform1f(u.magnitude_limit, state.stars === "all" ? NO_MAGNITUDE_LIMIT : state.stars);
+    this._setPlanckUniforms(u);
+  }
+
+  _setPlanckUniforms(u) {
+    const gl = this.gl;
+    const sky = this.sky;
+    gl.activeTexture(gl.TEXTURE0 + PLANCK_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, sky ? sky.planck : this.emptyPlanck);
+    gl.uniform1i(u.planck_count, sky ? sky.planckCount : 1);
+    gl.uniform3f(u.planck_grid, ...(sky ? sky.grid : [0, 1, 1]));
+    const m = sky ? sky.toRgb : [0, 0, 0, 0, 0, 0, 0, 0, 0];
+    gl.uniformMatrix3fv(u.planck_to_rgb, false, new Float32Array([m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]));
   }
 
   // --- panorama ----------------------------------------------------------------------------------
@@ -245,7 +425,9 @@ export class Renderer {
 
   // --- drawing -----------------------------------------------------------------------------------
 
-  /** Set every uniform of a view; `target` = {width, height, encode, exposureScale}. */
+  /** Set every uniform of a view; `target` = {width, height, encode, exposureScale} and, for a sky's
+   * passes, origin (its pad), cmbLogScale (ln of the scale of absolute radiance; null: no CMB) and
+   * accum (the composite the last pass reads). */
   _setUniforms(state, target) {
     const gl = this.gl;
     const u = this.uniforms;
@@ -288,6 +470,18 @@ export class Renderer {
       gl.activeTexture(gl.TEXTURE1 + k);
       gl.bindTexture(gl.TEXTURE_2D, t.textures[name]);
     });
+    // The sky's: the CMB (shifted as the effects shift colour) and the last pass's composite.
+    const origin = target.origin || 0;
+    gl.uniform2f(u.origin, origin, origin);
+    const cmb = target.cmbLogScale !== undefined && target.cmbLogScale !== null;
+    gl.uniform1i(u.cmb, cmb ? 1 : 0);
+    gl.uniform1f(u.cmb_temperature, SKY.cmb_temperature_k);
+    gl.uniform1f(u.cmb_log_scale, cmb ? target.cmbLogScale : 0);
+    gl.uniform1i(u.shift, shiftsColour(state) ? 1 : 0);
+    gl.uniform1i(u.present, target.accum ? 1 : 0);
+    this._setPlanckUniforms(u);
+    gl.activeTexture(gl.TEXTURE0 + ACCUM_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, target.accum || this.emptyAccum);
   }
 
   _draw() {
@@ -317,13 +511,24 @@ export class Renderer {
       gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
       this.previewTarget = { width: w, height: h, texture, fbo, pixels: new Float32Array(w * h * 4) };
     }
-    const target = this.previewTarget;
-    gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
-    gl.viewport(0, 0, w, h);
-    gl.useProgram(this.program);
-    this._setUniforms(state, { width: w, height: h, encode: false, exposureScale: 1 });
-    this._draw();
-    gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, target.pixels);
+    let target = this.previewTarget;
+    // With a sky: its composite, measured in units of the panorama's radiance (absolute radiances,
+    // ~1e-8, would be swamped by the log-average's δ), the EV turned back into absolute units after.
+    const sky = skyOn(state);
+    if (sky) {
+      target = this._skyTarget("preview", w, h);
+      this._composite(state, target, 1 / state.panorama_radiance);
+      if (!target.pixels) target.pixels = new Float32Array(w * h * 4);
+      gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
+      gl.readPixels(SKY_PAD, SKY_PAD, w, h, gl.RGBA, gl.FLOAT, target.pixels);
+    } else {
+      gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
+      gl.viewport(0, 0, w, h);
+      gl.useProgram(this.program);
+      this._setUniforms(state, { width: w, height: h, encode: false, exposureScale: 1 });
+      this._draw();
+      gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, target.pixels);
+    }
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     const px = target.pixels;
     let sum = 0, count = 0, positive = false;
@@ -335,7 +540,7 @@ export class Renderer {
       count++;
     }
     if (count === 0 || !positive) return 0;
-    return Math.log2(AUTO_EXPOSURE.key / Math.exp(sum / count));
+    return Math.log2(AUTO_EXPOSURE.key / Math.exp(sum / count)) - (sky ? Math.log2(state.panorama_radiance) : 0);
   }
 
   /** Render `state` to the canvas (its current drawing-buffer size); returns the exposure used (EV). */
@@ -346,10 +551,19 @@ export class Renderer {
     const t0 = performance.now();
     const ev = state.exposure === "auto" ? this.autoExposureEv(state, width / height) : state.exposure;
     const t1 = performance.now();
-    gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-    gl.viewport(0, 0, width, height);
-    gl.useProgram(this.program);
-    this._setUniforms(state, { width, height, encode: true, exposureScale: 2 ** ev });
+    if (skyOn(state)) {
+      // The sky's composite in linear light, then its tone map and encoding.
+      const target = this._skyTarget("display", width, height);
+      this._composite(state, target, 2 ** ev);
+      gl.viewport(0, 0, width, height);
+      gl.useProgram(this.program);
+      this._setUniforms(state, { width, height, encode: true, exposureScale: 1, origin: SKY_PAD, accum: target.texture });
+    } else {
+      gl.bindFramebuffer(gl.FRAMEBUFFER, null);
+      gl.viewport(0, 0, width, height);
+      gl.useProgram(this.program);
+      this._setUniforms(state, { width, height, encode: true, exposureScale: 2 ** ev });
+    }
     this._draw();
     // gl.finish alone may return before the GPU process has drawn (Chromium); reading one pixel back
     // waits for the frame, so lastFrameMs is the real draw time (plus one small round trip).

@@ -29,6 +29,16 @@ export const PROJECTION_CODES = {
 /** Largest speed the controls reach. */
 export const MAX_BETA = OPTIONS.max_beta;
 
+/** The sky: its frames (ICRS → world matrices, terrell.sky.frames) and the default radiance of a
+ * panorama value of 1 (W·m⁻²·sr⁻¹·nm⁻¹, terrell.options.DEFAULT_PANORAMA_RADIANCE). */
+export const SKY = OPTIONS.sky;
+export const SKY_FRAMES = Object.keys(OPTIONS.sky.frames);
+
+/** True if the state adds a sky (stars or the CMB) to the panorama. */
+export function skyOn(state) {
+  return state.stars !== null || state.cmb;
+}
+
 /** True if the state's effects shift colour (they need the colour tables). */
 export function shiftsColour(state) {
   return SHIFTS_COLOUR.includes(state.effects);
@@ -46,6 +56,13 @@ export function defaultState() {
     tonemap: MENUS.tonemap.default,
     projection: MENUS.projection.default,
     sampling: MENUS.sampling.default,
+    // The sky (terrell render --stars [MAG] --cmb --sky-frame --sky-rotation --panorama-radiance):
+    // stars null (none), "all", or the faintest magnitude seen; the CMB on or off.
+    stars: null,
+    cmb: false,
+    sky_frame: SKY_FRAMES[0],
+    sky_rotation: null, // null or [yaw, pitch, roll] in degrees
+    panorama_radiance: OPTIONS.default_panorama_radiance,
   };
 }
 
@@ -69,7 +86,7 @@ export function wrapDegrees(a) {
 
 /** A valid, normalised copy of a (partial) state merged onto `base`. Invalid fields keep `base`'s. */
 export function normaliseState(partial, base = defaultState()) {
-  const s = { ...base, look: [...base.look], heading: base.heading ? [...base.heading] : null };
+  const s = { ...base, look: [...base.look], heading: base.heading ? [...base.heading] : null, sky_rotation: base.sky_rotation ? [...base.sky_rotation] : null };
   const p = partial || {};
   if (p.beta !== undefined) {
     const b = Number(p.beta);
@@ -100,6 +117,30 @@ export function normaliseState(partial, base = defaultState()) {
       if (Number.isFinite(e) && Math.abs(e) <= OPTIONS.max_exposure_ev) s.exposure = e;
     }
   }
+  if (p.stars !== undefined) {
+    if (p.stars === null || p.stars === false || p.stars === "" || p.stars === "off") s.stars = null;
+    else if (p.stars === true || p.stars === "all") s.stars = "all";
+    else {
+      const m = num(p.stars);
+      if (Number.isFinite(m)) s.stars = m;
+    }
+  }
+  if (p.cmb !== undefined) {
+    if ([true, "1", "true", "on"].includes(p.cmb)) s.cmb = true;
+    else if ([false, "0", "false", "off", ""].includes(p.cmb)) s.cmb = false;
+  }
+  if (p.sky_frame !== undefined && SKY_FRAMES.includes(p.sky_frame)) s.sky_frame = p.sky_frame;
+  if (p.sky_rotation !== undefined) {
+    if (p.sky_rotation === null || p.sky_rotation === "") s.sky_rotation = null;
+    else {
+      const r = Array.isArray(p.sky_rotation) ? p.sky_rotation.map(Number) : numbers(p.sky_rotation, 3);
+      if (r && r.length === 3 && r.every(Number.isFinite)) s.sky_rotation = r;
+    }
+  }
+  if (p.panorama_radiance !== undefined) {
+    const r = num(p.panorama_radiance);
+    if (Number.isFinite(r) && r > 0) s.panorama_radiance = r;
+  }
   s.fov = clampFov(s.fov, s.projection);
   return s;
 }
@@ -123,6 +164,11 @@ export function stateToQuery(state) {
   for (const key of ["effects", "spectrum", "exposure", "tonemap", "projection", "sampling"]) {
     if (state[key] !== d[key]) q.set(key, String(state[key]));
   }
+  if (state.stars !== null) q.set("stars", String(state.stars));
+  if (state.cmb) q.set("cmb", "1");
+  if (state.sky_frame !== d.sky_frame) q.set("sky_frame", state.sky_frame);
+  if (state.sky_rotation) q.set("sky_rotation", state.sky_rotation.map((v) => round(v, 4)).join(","));
+  if (state.panorama_radiance !== d.panorama_radiance) q.set("panorama_radiance", String(state.panorama_radiance));
   return q.toString().replaceAll("%2C", ",");
 }
 
@@ -130,7 +176,8 @@ export function stateToQuery(state) {
 export function queryToState(search) {
   const q = new URLSearchParams(search);
   const partial = {};
-  for (const key of ["beta", "look", "heading", "fov", "effects", "spectrum", "exposure", "tonemap", "projection", "sampling"]) {
+  for (const key of ["beta", "look", "heading", "fov", "effects", "spectrum", "exposure", "tonemap", "projection", "sampling",
+    "stars", "cmb", "sky_frame", "sky_rotation", "panorama_radiance"]) {
     if (q.has(key)) partial[key] = q.get(key);
   }
   return normaliseState(partial);
@@ -166,6 +213,13 @@ export function forwardVector(yaw, pitch) {
 export function directionAngles(d) {
   const n = Math.hypot(d[0], d[1], d[2]);
   return [(Math.atan2(d[0], d[2]) * 180) / Math.PI, (Math.asin(Math.min(Math.max(d[1] / n, -1), 1)) * 180) / Math.PI];
+}
+
+/** ICRS → world of a state's sky: its frame's matrix turned by sky_rotation (terrell.sky.frames.sky_to_world). */
+export function skyToWorld(state) {
+  const frame = SKY.frames[state.sky_frame];
+  if (!state.sky_rotation) return frame;
+  return matmul(orientationMatrix(...state.sky_rotation.map(rad)), frame);
 }
 
 /** Focal length in pixels for a horizontal field of view (radians) over `width` pixels. */

@@ -3,7 +3,7 @@
 import {
   defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees,
   gammaOf, apparentFov, orientationMatrix, focalLength, cameraRay, rotate, restDirection,
-  observerVelocity, directionAngles, shiftsColour, MAX_BETA,
+  observerVelocity, directionAngles, shiftsColour, skyOn, MAX_BETA, SKY_FRAMES,
 } from "./state.js";
 import { OPTIONS } from "./options.js";
 import { Renderer } from "./renderer.js";
@@ -16,6 +16,8 @@ let panoramaMeta = null;
 let fixedSize = null; // [w, h] drawing-buffer size set by the test hook; null: follow the window
 let pendingTables = null; // promise of a table fetch in flight
 let tablesError = null;
+let pendingSky = null; // promise of the sky's fetch in flight
+let skyError = null;
 let frameRequested = false;
 
 // --- messages ---------------------------------------------------------------------------------------
@@ -57,6 +59,12 @@ function syncControls() {
   $("auto-exposure").checked = state.exposure === "auto";
   $("exposure").disabled = state.exposure === "auto";
   if (state.exposure !== "auto" && document.activeElement !== $("exposure")) $("exposure").value = String(state.exposure);
+  $("stars").checked = state.stars !== null;
+  $("magnitude").disabled = state.stars === null;
+  if (document.activeElement !== $("magnitude")) $("magnitude").value = typeof state.stars === "number" ? String(state.stars) : "";
+  $("cmb").checked = state.cmb;
+  $("sky-frame").value = state.sky_frame;
+  $("sky-frame").disabled = state.stars === null;
   $("tonemap").value = state.tonemap;
   $("projection").value = state.projection;
   $("fov").disabled = state.projection === "equirect";
@@ -112,12 +120,29 @@ function ensureTables() {
   return pendingTables.then(() => (tablesError || renderer.tablesServe(state) ? undefined : ensureTables()));
 }
 
+/** Make sure the sky (stars, Planck table) is loaded if the state shows one; resolves when it is. */
+function ensureSky() {
+  if (!renderer || renderer.skyServes(state) || skyError) return Promise.resolve();
+  if (!pendingSky) {
+    showMessage("loading the star catalogue…", "info");
+    pendingSky = renderer.loadSky()
+      .then(() => { $("message").hidden = true; })
+      .catch((e) => { skyError = e; showMessage(`sky: ${e.message}`); })
+      .finally(() => { pendingSky = null; });
+  }
+  return pendingSky;
+}
+
 function drawNow() {
   resizeCanvas();
   if (!renderer || !renderer.panorama) return;
   if (!renderer.tablesServe(state)) {
     ensureTables().then(requestFrame);
     return; // keep the last frame until the tables arrive
+  }
+  if (!renderer.skyServes(state)) {
+    if (!skyError) ensureSky().then(requestFrame);
+    return; // keep the last frame until the sky arrives (or, if it cannot, say so)
   }
   renderer.render(state);
   hook.lastFrameMs = renderer.lastFrameMs;
@@ -172,6 +197,12 @@ function buildControls() {
       return option;
     }));
   }
+  $("sky-frame").replaceChildren(...SKY_FRAMES.map((frame) => {
+    const option = document.createElement("option");
+    option.value = frame;
+    option.textContent = frame;
+    return option;
+  }));
   $("rapidity").max = String(Math.atanh(MAX_BETA));
   $("beta").max = String(MAX_BETA);
   $("fov").max = String(OPTIONS.fov_range_deg.fisheye[1]);
@@ -194,6 +225,15 @@ function bindControls() {
     $(key).addEventListener("change", () => setState({ [key]: $(key).value }));
   }
   $("exposure").addEventListener("change", () => setState({ exposure: Number($("exposure").value) }));
+  const starsOf = () => {
+    if (!$("stars").checked) return null;
+    const text = $("magnitude").value.trim();
+    return text === "" || !Number.isFinite(Number(text)) ? "all" : Number(text);
+  };
+  $("stars").addEventListener("change", () => setState({ stars: starsOf() }));
+  $("magnitude").addEventListener("change", () => setState({ stars: starsOf() }));
+  $("cmb").addEventListener("change", () => setState({ cmb: $("cmb").checked }));
+  $("sky-frame").addEventListener("change", () => setState({ sky_frame: $("sky-frame").value }));
   $("auto-exposure").addEventListener("change", () => {
     const ev = renderer ? Number(renderer.lastExposureEv.toFixed(2)) : 0;
     setState({ exposure: $("auto-exposure").checked ? "auto" : ev });
@@ -337,6 +377,8 @@ const hook = {
   renderNow: async () => {
     await hook.ready;
     await ensureTables();
+    await ensureSky();
+    if (skyError) throw skyError;
     resizeCanvas();
     renderer.render(state);
     hook.lastFrameMs = renderer.lastFrameMs;
@@ -353,6 +395,7 @@ const hook = {
     timerQuery: !!renderer.timer,
     panorama: panoramaMeta,
     tables: renderer.tables ? { spectrum: renderer.tables.spectrum, code: renderer.tables.code, range: renderer.tables.range } : null,
+    sky: renderer.sky ? { stars: renderer.sky.count, floatBlend: !!renderer.floatBlend } : null,
     renderer: (() => {
       const gl = renderer.gl;
       const ext = gl.getExtension("WEBGL_debug_renderer_info");
@@ -371,6 +414,7 @@ async function main() {
   await renderer.init();
   await loadPanorama();
   await ensureTables();
+  await ensureSky();
   drawNow();
 }
 

@@ -12,6 +12,10 @@
 //           very tables the CPU renderer reads (exported by the Python server as float textures)
 //         → D^radiance_power → gamut map → exposure → tone map → 8-bit sRGB (IEC 61966-2-1).
 //
+// With a sky (render/renderer.py _SkyComposite) the same shader draws three passes' first and last:
+// the panorama (times its declared radiance) plus the CMB, linear, into a float target; then
+// stars.vert.glsl/stars.frag.glsl add the stars; then `present` tone-maps and encodes the sum.
+//
 // The GPU computes in float32 and samples a half-float copy of terrell's own mip pyramid.
 precision highp float;
 precision highp int;
@@ -36,6 +40,15 @@ uniform int tonemap_code;       // 0 clip, 1 reinhard, 2 aces
 uniform bool encode;            // true: tone map + sRGB 8 bit; false: linear radiance (alpha = seen)
 uniform int sampling_code;      // 0 bilinear, 1 trilinear, 2 anisotropic (terrell's), 3 GPU textureGrad
 uniform int max_aniso;          // most anisotropic taps per lookup
+uniform vec2 origin;            // the image's first pixel in the target (a padded sky target: its pad)
+
+// --- sky (render/sky.py): the CMB, added to the panorama in absolute units, and the last pass -----
+uniform bool cmb;               // add the cosmic microwave background
+uniform float cmb_temperature;  // its rest temperature (K)
+uniform float cmb_log_scale;    // ln of the scale of absolute radiance (2^EV, or 1/panorama_radiance)
+uniform bool shift;             // the effects shift colour (the CMB seen at T/D)
+uniform bool present;           // the last pass: tone map and encode the composite in `accum`
+uniform sampler2D accum;        // the linear composite (panorama, CMB and stars), origin-padded
 
 // --- panorama: terrell's mip pyramid (RGB16F, S repeat, T clamp, trilinear) ---------------------
 uniform sampler2D panorama;
@@ -64,11 +77,11 @@ uniform vec2 table_params;          // [ln D of the first node, 1/step]
 
 out vec4 fragColor;
 
-const float PI = 3.141592653589793;
-const int TABLE_WIDTH = 2048;
 // LUMA (the Rec.709 luminance weights) and FIRST_NM, LAST_NM (the CMF table's range) are terrell's
 // constants (terrell.constants, sent in options.js): renderer.js declares them in place of this line:
 // TERRELL_CONSTANTS
+// TERRELL_INCLUDE common.glsl
+// TERRELL_INCLUDE blackbody.glsl
 const float MIN_COS_LATITUDE = 1e-9;
 // Fisheye rays are differentiated by a central difference (camera_ray_differential_scalar). The CPU
 // steps 1e-3 px in float64; in float32 that step would be rounded to ~6 % near x = 1000, so the GPU
@@ -76,25 +89,6 @@ const float MIN_COS_LATITUDE = 1e-9;
 const float FISHEYE_DIFFERENCE_STEP = 0.0625;
 // Tone mappers saturate long before this; in float32 1e30 would overflow their squares (CPU: 1e30).
 const float TONEMAP_INPUT_LIMIT = 1e18;
-
-ivec2 table_texel(int n) { return ivec2(n % TABLE_WIDTH, n / TABLE_WIDTH); }
-float fetch1(sampler2D s, int n) { return texelFetch(s, table_texel(n), 0).r; }
-vec3 fetch3(sampler2D s, int n) { return texelFetch(s, table_texel(n), 0).rgb; }
-
-// --- projections/equirect.py ------------------------------------------------------------------
-
-vec3 equirect_to_direction_scalar(float x, float y, float width, float height) {
-    float longitude = 2.0 * PI * x / width - PI;
-    float latitude = 0.5 * PI - PI * y / height;
-    float cos_lat = cos(latitude);
-    return vec3(cos_lat * sin(longitude), sin(latitude), cos_lat * cos(longitude));
-}
-
-vec2 direction_to_equirect_scalar(vec3 d, float width, float height) {
-    float longitude = atan(d.x, d.z);
-    float latitude = asin(clamp(d.y, -1.0, 1.0));
-    return vec2((longitude + PI) * (width / (2.0 * PI)), (0.5 * PI - latitude) * (height / PI));
-}
 
 // --- projections/camera.py --------------------------------------------------------------------
 
@@ -171,24 +165,6 @@ vec3 camera_ray_differential_scalar(int code, float x, float y, float width, flo
 }
 
 // --- physics/kernels.py -----------------------------------------------------------------------
-
-// The motion as n, β, 1 − β and γ, written so that nothing cancels (docs/design.md §3): with
-// u = 1 − n·d' = |d' − n|²/2, 1 − β·d' = (1 − β) + βu.
-float one_minus_cos(vec3 d, vec3 n) {
-    vec3 e = d - n;
-    return 0.5 * dot(e, e);
-}
-
-vec3 rest_direction_scalar(vec3 d, vec3 n, float b, float omb, float g) {
-    float u = one_minus_cos(d, n);
-    float c = 1.0 - u;
-    float q = omb + b * u;
-    return (d - c * n) / (g * q) + ((omb - u) / q) * n;
-}
-
-float doppler_factor_scalar(vec3 d, vec3 n, float b, float omb, float g) {
-    return g * (omb + b * one_minus_cos(d, n));
-}
 
 vec3 rest_direction_differential_scalar(vec3 d, vec3 r, vec3 e, vec3 n, float b, float omb, float g) {
     float u = one_minus_cos(d, n);
@@ -415,15 +391,6 @@ vec3 chroma_table_shift_scalar(vec3 rgb, float doppler) {
     return m * sum;
 }
 
-vec3 gamut_map_scalar(vec3 c) {
-    float low = min(c.r, min(c.g, c.b));
-    if (low >= 0.0) return c;
-    float luminance = dot(LUMA, c);
-    if (!(luminance > 0.0)) return vec3(0.0);
-    float t = luminance / (luminance - low);
-    return max(luminance + t * (c - luminance), 0.0);
-}
-
 // --- colour/models.py -------------------------------------------------------------------------
 
 vec3 shift_colour_scalar(vec3 rgb, float doppler, int code) {
@@ -468,9 +435,16 @@ float srgb8_encode(float v) {
 }
 
 void main() {
+    if (present) {
+        // The composite's last pass: exposure is in it already.
+        vec3 c = texelFetch(accum, ivec2(gl_FragCoord.xy + origin), 0).rgb;
+        c = tonemap(c, tonemap_code);
+        fragColor = vec4(srgb8_encode(c.r), srgb8_encode(c.g), srgb8_encode(c.b), 255.0) / 255.0;
+        return;
+    }
     // Image point of this pixel's centre, rows downwards (gl_FragCoord counts rows upwards).
-    float x = gl_FragCoord.x;
-    float y = size.y - gl_FragCoord.y;
+    float x = gl_FragCoord.x - origin.x;
+    float y = size.y - (gl_FragCoord.y - origin.y);
     float doppler;
     bool ok;
     vec3 s = sample_view(x, y, 1.0, doppler, ok);
@@ -493,6 +467,12 @@ void main() {
     }
     if (gamut) s = gamut_map_scalar(s);
     s *= exposure_scale;
+    if (cmb) {
+        // The CMB, an isotropic blackbody: exactly a blackbody at T/D seen (D⁴·rgb(T/D) times the
+        // effects' radiance power), always gamut-mapped (sampling/spectral.py TemperaturePanorama).
+        float log_scale = cmb_log_scale + radiance_power * log(doppler);
+        s += gamut_map_scalar(planck_shift_scalar(cmb_temperature, doppler, shift, keep_luminance, log_scale));
+    }
     if (!encode) {
         fragColor = vec4(s, 1.0);
         return;

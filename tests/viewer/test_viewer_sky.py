@@ -1,0 +1,254 @@
+"""The viewer's sky in a real browser: the Hipparcos stars as point sprites and the CMB, against
+terrell's CPU render of the same state (docs/design.md §4, "Stars"; render/renderer.py _SkyComposite).
+
+Both sides composite the same way: the panorama times its declared radiance plus the CMB, then the
+stars, in linear light and absolute units, then one exposure and tone map. The GPU computes in float32
+(directions, D, the Planck table's Hermite interpolation in logarithms) and samples a half-float copy of
+the panorama; the CPU in float64. Stars are compared where they are: the pixels that the CPU's stars
+change by at least :data:`STAR_PIXEL_CODES` codes.
+"""
+
+from __future__ import annotations
+
+import urllib.parse
+
+import numpy as np
+import pytest
+
+import terrell
+from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
+from terrell.projections.camera import orientation_matrix
+from terrell.render.sky import Sky
+from terrell.sky import StarField
+
+SIZE = (256, 144)
+
+#: A star's pixel: one whose code the CPU's stars change by at least this much (any channel).
+STAR_PIXEL_CODES = 3
+
+#: Pixels of a star may differ by rounding: the splat's weights and D in float32, the Planck table in
+#: float32 logarithms (its values to ~2e-6 at the stars' temperatures), the sum's order. Measured on
+#: SwiftShader: at most 1 code at 99.6 % or more of the star pixels of every case, the rest where a
+#: star lies on a panorama pixel of ill-conditioned colour (the full-colour tests' large differences).
+STAR_PIXEL_TOLERANCE_CODES = 2
+#: Share of star pixels within that tolerance.
+STAR_PIXEL_SHARE = 0.98
+#: Mean absolute difference over the star pixels (codes).
+STAR_PIXEL_MAE = 0.5
+
+BASE_STATE = {
+    "beta": 0.0,
+    "look": [0, 0, 0],
+    "heading": None,
+    "fov": 90,
+    "effects": "full",
+    "spectrum": "dominant-wavelength",
+    "exposure": "auto",
+    "tonemap": "clip",
+    "projection": "perspective",
+    "sampling": "anisotropic",
+    "stars": "all",
+    "cmb": False,
+    "sky_frame": "icrs",
+    "sky_rotation": None,
+    # A dim photograph, so that the stars stand out (the summit is a daylight photo).
+    "panorama_radiance": 1e-10,
+}
+
+
+@pytest.fixture(scope="module")
+def stars() -> StarField:
+    return StarField.hipparcos()
+
+
+def cpu_render(panorama, stars: StarField, state: dict, *, with_stars: bool = True, exposure_ev=None) -> np.ndarray:
+    """terrell.render of the viewer's state with its sky (or without its stars)."""
+    exposure_ev = state["exposure"] if exposure_ev is None else exposure_ev
+    if not with_stars and not state["cmb"]:
+        # No sky at all: the panorama in its own units, so its radiance goes into the exposure.
+        return cpu_render(panorama, stars, {**state, "stars": None, "panorama_radiance": 1.0}, exposure_ev=exposure_ev + np.log2(state["panorama_radiance"]))
+    return terrell.render(
+        panorama,
+        beta=state["beta"],
+        heading_deg=tuple(state["heading"]) if state["heading"] else None,
+        look_deg=tuple(state["look"]),
+        fov_deg=state["fov"],
+        size=SIZE,
+        projection=state["projection"],
+        effects=state["effects"],
+        spectrum=state["spectrum"],
+        exposure_ev=exposure_ev,
+        tonemap=state["tonemap"],
+        stars=stars if with_stars and state["stars"] is not None else None,
+        cmb=state["cmb"],
+        sky_frame=state["sky_frame"],
+        sky_rotation_deg=tuple(state["sky_rotation"]) if state["sky_rotation"] else None,
+        magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None,
+        panorama_radiance=state["panorama_radiance"],
+    )
+
+
+def gpu_render(page, state: dict) -> np.ndarray:
+    page.set_state(state)
+    page.render()
+    return page.pixels()
+
+
+def star_pixels(with_stars: np.ndarray, without: np.ndarray) -> np.ndarray:
+    """The mask of the pixels the stars change by at least STAR_PIXEL_CODES."""
+    return np.abs(with_stars.astype(np.int16) - without.astype(np.int16)).max(axis=-1) >= STAR_PIXEL_CODES
+
+
+STAR_CASES = [
+    {"effects": "geometry", "exposure": 33},
+    {"effects": "geometry", "exposure": 33, "stars": 3.0},  # a few bright stars: the limit at rest
+    {"beta": 0.9, "stars": 2.0, "look": [100, -30, 0]},  # Orion's and Canis Major's brightest, ahead
+    {"beta": 0.9},
+    {"beta": 0.9, "effects": "searchlight", "heading": [40, 10], "look": [-10, 20, 5]},
+    {"beta": 0.99, "effects": "doppler"},
+    {"beta": 0.9, "stars": 4.0},  # the seen-magnitude limit
+    {"beta": 0.5, "projection": "equirect", "sky_frame": "galactic"},  # over the seam and the poles
+    {"beta": 0.5, "projection": "equirect", "look": [0, 0, 0], "sky_rotation": [30, 60, 0], "exposure": 31},
+    {"beta": 0.7, "projection": "fisheye", "fov": 200, "look": [120, 30, 0], "cmb": True},
+    {"beta": 0.999, "look": [180, -20, 0], "tonemap": "reinhard"},  # behind: red and faint
+]
+
+
+@pytest.mark.parametrize("case", STAR_CASES, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()))
+def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, case):
+    state = {**BASE_STATE, **case}
+    gpu = gpu_render(render_page, state)
+    ev = render_page.page.evaluate("terrell.exposureEv()")
+    if state["exposure"] == "auto":
+        # The GPU measures the sky's composite on its own preview as auto_exposure_ev does.
+        sky = Sky(stars=stars, cmb=state["cmb"], frame=state["sky_frame"], panorama_radiance=state["panorama_radiance"],
+                  rotation_deg=state["sky_rotation"], magnitude_limit=state["stars"] if isinstance(state["stars"], float) else None)
+        expected_ev = terrell.auto_exposure_ev(
+            small_panorama, aspect=SIZE[0] / SIZE[1], beta=state["beta"], look_deg=tuple(state["look"]),
+            heading_deg=tuple(state["heading"]) if state["heading"] else None, effects=state["effects"],
+            projection=state["projection"], fov_deg=state["fov"], sky=sky,
+        )
+        assert ev == pytest.approx(expected_ev, abs=0.01)
+    cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
+    mask = star_pixels(cpu, cpu_render(small_panorama, stars, state, with_stars=False, exposure_ev=ev))
+    assert mask.sum() >= 20, f"only {mask.sum()} star pixels"
+    diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)[mask]
+    share = float((diff <= STAR_PIXEL_TOLERANCE_CODES).mean())
+    print(f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}")
+    assert share >= STAR_PIXEL_SHARE, share
+    assert diff.mean() <= STAR_PIXEL_MAE, diff.mean()
+    # Nor does the GPU draw stars the CPU does not (a magnitude limit, a copy over the seam): the whole
+    # image within the same bounds.
+    whole = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)
+    assert (whole <= STAR_PIXEL_TOLERANCE_CODES).mean() >= STAR_PIXEL_SHARE and whole.mean() <= STAR_PIXEL_MAE
+    assert render_page.errors == []
+
+
+def _brightest(stars: StarField, count: int) -> np.ndarray:
+    return np.argsort(stars.magnitude)[:count]
+
+
+def _turn_to_latitude(direction: np.ndarray, latitude_deg: float) -> list[float]:
+    """A sky rotation (yaw 0, pitch, roll) that brings ``direction`` to ``latitude_deg``: the roll
+    puts it in the x = 0 plane (it is applied first), the pitch then turns it up or down."""
+    x, y, _ = direction
+    roll = float(np.degrees(np.arctan2(-x, y)))  # R_z(−roll) takes x to 0
+    rolled = orientation_matrix(0.0, 0.0, np.radians(roll)) @ direction
+    assert abs(rolled[0]) < 1e-12
+    pitch = latitude_deg - float(np.degrees(np.arctan2(rolled[1], rolled[2])))
+    # R_x(−pitch) turns the angle atan2(y, z) of a direction in that plane by pitch.
+    turned = orientation_matrix(0.0, np.radians(pitch), np.radians(roll)) @ direction
+    assert abs(np.degrees(np.arcsin(turned[1])) - latitude_deg) < 1e-6, np.degrees(np.arcsin(turned[1]))
+    return [0.0, pitch, roll]
+
+
+@pytest.mark.parametrize("where", ["seam", "pole"])
+def test_a_star_over_the_seam_or_a_pole_goes_on_across_it(render_page, small_panorama, stars, where):
+    # Sirius turned onto the equirect seam (0.3 px from it), or another bright star turned to within
+    # half a row of the north pole: its splat continues across (the next column round, or the row
+    # reflected half a turn round), on the GPU as on the CPU.
+    world = stars.directions @ terrell.sky.frames.sky_to_world("icrs").T
+    width, height = SIZE
+    if where == "seam":
+        index = int(_brightest(stars, 1)[0])
+        longitude = np.degrees(np.arctan2(world[index, 0], world[index, 2]))
+        rotation = [180.0 - longitude - 0.3 * 360.0 / width, 0.0, 0.0]
+    else:
+        # Sirius rolled onto the x = 0 plane, then pitched up to 0.6 rows below the pole.
+        index = int(_brightest(stars, 1)[0])
+        rotation = _turn_to_latitude(world[index], 90.0 - 0.6 * 180.0 / height)
+    state = {**BASE_STATE, "projection": "equirect", "stars": float(stars.magnitude[index]) + 0.01, "sky_rotation": rotation,
+             "panorama_radiance": 1e-14, "effects": "geometry"}
+    # An exposure that puts the star's brightest pixel at about half of white.
+    linear = terrell.render(None, size=SIZE, projection="equirect", effects="geometry", exposure_ev=0.0, encoding="linear",
+                            stars=stars.brighter_than(state["stars"]), sky_rotation_deg=tuple(rotation))
+    state["exposure"] = float(np.log2(0.5 / linear.max()))
+    gpu = gpu_render(render_page, state)
+    cpu = cpu_render(small_panorama, stars, state)
+    mask = star_pixels(cpu, cpu_render(small_panorama, stars, state, with_stars=False))
+    rows, columns = np.nonzero(mask)
+    if where == "seam":
+        assert columns.min() == 0 and columns.max() == width - 1, "the star should straddle the seam"
+    else:
+        # The top row, and its continuation half a turn round.
+        top = columns[rows == 0]
+        assert top.size and np.ptp(top) > width // 4, "the star should straddle the pole"
+    diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)
+    assert diff[mask].max() <= STAR_PIXEL_TOLERANCE_CODES, diff[mask].max()
+    assert (diff <= STAR_PIXEL_TOLERANCE_CODES).mean() >= STAR_PIXEL_SHARE
+
+
+def test_the_cmb_ahead_at_the_top_speed_matches_cpu(render_page, small_panorama, stars):
+    # At the controls' top speed (γ ≈ 707) the CMB ahead is a ~3900 K blackbody within ~1/γ of the
+    # apex: a 1° view shows its glow, a photo of negligible radiance behind it. The glow spans many
+    # stops, so the test tone-maps by luminance (Reinhard): clipping each channel of the overexposed
+    # centre would magnify float32 rounding (a gamut-mapped green of exactly 0 at the cold edge, where
+    # only the CMFs' red tail sees the spectrum, comes out ~1e-7 of the luminance on the GPU).
+    state = {**BASE_STATE, "beta": VIEWER_MAX_BETA, "fov": 1.0, "stars": None, "cmb": True, "panorama_radiance": 1e-12,
+             "tonemap": "reinhard"}
+    gpu = gpu_render(render_page, state)
+    ev = render_page.page.evaluate("terrell.exposureEv()")
+    expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], beta=VIEWER_MAX_BETA, fov_deg=1.0, effects="full",
+                                           sky=Sky(cmb=True, panorama_radiance=1e-12))
+    assert ev == pytest.approx(expected_ev, abs=0.01)
+    cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
+    assert cpu.mean() > 20  # the glow is there
+    diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16))
+    assert diff.max() <= STAR_PIXEL_TOLERANCE_CODES and diff.mean() <= STAR_PIXEL_MAE, (diff.max(), diff.mean())
+    assert render_page.errors == []
+
+
+def test_sky_url_round_trip_and_controls(viewer):
+    query = "beta=0.9&stars=4.5&cmb=1&sky_frame=galactic&sky_rotation=10,-5,2&panorama_radiance=1e-9"
+    viewer.open(query)
+    state = viewer.state()
+    assert (state["stars"], state["cmb"], state["sky_frame"], state["sky_rotation"], state["panorama_radiance"]) == (
+        4.5, True, "galactic", [10, -5, 2], 1e-9)
+    page = viewer.page
+    assert page.is_checked("#stars") and page.is_checked("#cmb")
+    assert page.input_value("#magnitude") == "4.5" and page.input_value("#sky-frame") == "galactic"
+    viewer.render()
+    assert page.evaluate("terrell.info()")["sky"]["stars"] == 117955
+    # The controls: every star, the CMB off, the ICRS frame; the URL follows.
+    page.fill("#magnitude", "")
+    page.dispatch_event("#magnitude", "change")
+    page.uncheck("#cmb")
+    page.select_option("#sky-frame", "icrs")
+    params = urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query)
+    assert params["stars"] == ["all"] and "cmb" not in params and "sky_frame" not in params
+    assert params["sky_rotation"] == ["10,-5,2"] and params["panorama_radiance"] == ["1e-9"]
+    page.uncheck("#stars")
+    state = viewer.state()
+    assert state["stars"] is None and not state["cmb"]
+    assert "stars" not in urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query)
+    # Nonsense in the URL leaves the defaults.
+    other = type(viewer)(page.context.browser, page.url.split("?")[0])
+    try:
+        other.open("stars=bright&cmb=maybe&sky_frame=ecliptic&sky_rotation=1,2&panorama_radiance=-1")
+        state = other.state()
+        assert (state["stars"], state["cmb"], state["sky_frame"], state["sky_rotation"], state["panorama_radiance"]) == (
+            None, False, "icrs", None, DEFAULT_PANORAMA_RADIANCE)
+        assert other.errors == []
+    finally:
+        other.close()
+    assert viewer.errors == []
