@@ -121,30 +121,25 @@ def atan2_scalar(y, x):
     """
     ay = abs(y)
     ax = abs(x)
-    # Reduce to t = smaller/larger in [0, 1]: the angle to the nearer axis.
-    if ay > ax:
-        num, den, swapped = ax, ay, True
-    else:
-        num, den, swapped = ay, ax, False
-    if den == 0.0:
-        # Both zero: libm's signed-zero rules (±0 towards +0, ±π towards −0), without its call.
-        return math.copysign(math.pi if math.copysign(1.0, x) < 0.0 else 0.0, y)
-    if num > _TAN_PI_8 * den:
-        # One division for both steps: (t − 1)/(t + 1) = (num − den)/(num + den).
-        t = (num - den) / (num + den)
-        base, low = 0.25 * math.pi, _PI_4_LOW
-    else:
-        t = num / den
-        base, low = 0.0, 0.0
+    # Reduce to t = smaller/larger in [0, 1]: the angle to the nearer axis. Written as selects, not
+    # branches, so that loops over rows of directions vectorise (the render loop's row pass).
+    swapped = ay > ax
+    num = min(ax, ay)
+    den = max(ax, ay)
+    # Above tan(π/8), one division for both steps: (t − 1)/(t + 1) = (num − den)/(num + den). Both zero
+    # (den = 0): t = 0/1, and the signs below give libm's ±0 and ±π.
+    big = num > _TAN_PI_8 * den
+    t = (num - den if big else num) / (num + den if big else (den if den > 0.0 else 1.0))
+    base = 0.25 * math.pi if big else 0.0
+    low = _PI_4_LOW if big else 0.0
     z = t * t
     p = (((_ATAN_P[0] * z + _ATAN_P[1]) * z + _ATAN_P[2]) * z + _ATAN_P[3]) * z + _ATAN_P[4]
     q = ((((z + _ATAN_Q[0]) * z + _ATAN_Q[1]) * z + _ATAN_Q[2]) * z + _ATAN_Q[3]) * z + _ATAN_Q[4]
     angle = base + (t * (z * p / q) + t + low)
-    # Undo the reduction: the nearer axis was y's (swapped), then x < 0 mirrors, y's sign last.
-    if swapped:
-        angle = 0.5 * math.pi - angle
-    if x < 0.0:
-        angle = math.pi - angle
+    # Undo the reduction: the nearer axis was y's (swapped), then x's sign mirrors (its sign bit: −0
+    # mirrors too, as libm's atan2(±0, −0) = ±π), y's sign last.
+    angle = 0.5 * math.pi - angle if swapped else angle
+    angle = math.pi - angle if math.copysign(1.0, x) < 0.0 else angle
     return math.copysign(angle, y)
 
 

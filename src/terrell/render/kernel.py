@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 from terrell.colour.kernels import gamut_map_scalar
 from terrell.colour.models import planck_colour, shift_colour_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
@@ -33,8 +34,15 @@ from terrell.projections.camera import (
     camera_ray_scalar,
     perspective_ray_differential_scalar,
 )
-from terrell.projections.equirect import direction_to_equirect_scalar
-from terrell.sampling.kernels import footprint_length, sample_anisotropic, sample_bilinear, sample_trilinear
+from terrell.projections.equirect import atan2_scalar, direction_to_equirect_scalar
+from terrell.sampling.kernels import (
+    anisotropic_footprint,
+    anisotropic_taps,
+    footprint_length,
+    sample_anisotropic,
+    sample_bilinear,
+    sample_trilinear,
+)
 
 __all__ = ["render_kernel", "render_colour_kernel", "render_planck_kernel", "tile_count", "encode_kernel", "gamut_map_kernel"]
 
@@ -47,6 +55,10 @@ _MIN_COS_LATITUDE = 1e-9
 
 #: Side of the square pixel tiles the threads work on.
 _TILE = 16
+
+#: Values the row pass (:func:`_footprint_row`) keeps per sample: u0, v0, P_max, taps, axis_u, axis_v,
+#: step_u, step_v, D; per pixel, the sums r, g, b of its samples; and each sample's image x.
+_ROW_FIELDS = 13
 
 
 def tile_count(width: int, height: int) -> int:
@@ -104,8 +116,9 @@ def render_planck_kernel(first_tile, last_tile, *arguments):
 
 
 # Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
-# two kernels that call it are, with its code inlined.
-@numba.njit(**dict(INTERNAL, cache=False))
+# two kernels that call it are, with its code inlined. Reference-counted (unlike the helpers it calls
+# per sample) for the one scratch row it allocates a call.
+@numba.njit(**dict(INTERNAL, cache=False, _nrt=True))
 def _render_tiles(
     first_tile,
     last_tile,
@@ -162,9 +175,11 @@ def _render_tiles(
     # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
     # lookups stay in cache (the panorama's level 0 is far larger than any cache).
     tiles_x = (width + _TILE - 1) // _TILE
+    # The row pass's values for one tile row of samples, structure of arrays (see _footprint_row).
+    scratch = np.empty((_ROW_FIELDS, _TILE * n))
     for tile in range(first_tile, last_tile):
         _render_tile(
-            tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
+            tile, tiles_x, width, height, colour_stage, scratch, texture, width0, height0, u_per_radian,
             v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
             dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
             n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
@@ -173,7 +188,7 @@ def _render_tiles(
 
 @numba.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _render_tile(
-    tile, tiles_x, width, height, colour_stage, texture, width0, height0, u_per_radian,
+    tile, tiles_x, width, height, colour_stage, scratch, texture, width0, height0, u_per_radian,
     v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
     dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
     n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
@@ -181,8 +196,48 @@ def _render_tile(
     """One square tile of output pixels (everything per sample inlined into it)."""
     tile_j = tile // tiles_x
     tile_i = tile - tile_j * tiles_x
+    i_first = tile_i * _TILE
+    i_last = min(width, (tile_i + 1) * _TILE)
+    if sampling_code == 2 and projection_code == PERSPECTIVE_CODE:
+        # The default view: each row of the tile in two passes (_footprint_row), the first vectorised.
+        count = (i_last - i_first) * n
+        # The samples' x, computed as _sample's callers do (the same values to the last bit).
+        for i in range(i_last - i_first):
+            for sx in range(n):
+                scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
+        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+            for i in range(i_last - i_first):
+                scratch[9, i] = 0.0
+                scratch[10, i] = 0.0
+                scratch[11, i] = 0.0
+            for sy in range(n):
+                _footprint_row(
+                    scratch, count, spacing, j + (sy + 0.5) * spacing, width0, height0,
+                    u_per_radian, v_per_radian, width, height, focal, rot, heading_x, heading_y, heading_z, speed,
+                    one_minus_speed, gamma, max_aniso,
+                )
+                for k in range(count):
+                    sr, sg, sb = anisotropic_taps(
+                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
+                        scratch[6, k], scratch[7, k],
+                    )
+                    sr, sg, sb = _shade(
+                        sr, sg, sb, scratch[8, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                        keep_luminance, radiance_power, gamut,
+                    )
+                    # k // n without a division: the pixels' samples are n consecutive entries.
+                    i = k // n if n > 1 else k
+                    scratch[9, i] += sr
+                    scratch[10, i] += sg
+                    scratch[11, i] += sb
+            for i in range(i_first, i_last):
+                _store(
+                    scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
+                    tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+                )
+        return
     for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
-        for i in range(tile_i * _TILE, min(width, (tile_i + 1) * _TILE)):
+        for i in range(i_first, i_last):
             r = 0.0
             g = 0.0
             b = 0.0
@@ -195,46 +250,120 @@ def _render_tile(
                     )
                     if not ok:
                         continue
-                    if colour_code != 0:
-                        rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
-                        # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-                        sr, sg, sb = colour_stage(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
-                        if keep_luminance:
-                            # Colour alone: the shifted colour at the luminance it had at rest.
-                            seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
-                            k = rest_luminance / seen if seen > 0.0 else 0.0
-                            sr *= k
-                            sg *= k
-                            sb *= k
-                    if radiance_power != 0:
-                        # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
-                        factor = doppler**radiance_power
-                        sr *= factor
-                        sg *= factor
-                        sb *= factor
-                    if gamut:
-                        sr, sg, sb = gamut_map_scalar(sr, sg, sb)
+                    sr, sg, sb = _shade(
+                        sr, sg, sb, doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                        keep_luminance, radiance_power, gamut,
+                    )
                     r += sr
                     g += sg
                     b += sb
-            scale = exposure_scale * inv_samples
-            r *= scale
-            g *= scale
-            b *= scale
-            if accumulate:
-                out_linear[j, i, 0] += r
-                out_linear[j, i, 1] += g
-                out_linear[j, i, 2] += b
-                continue
-            if not encode:
-                out_linear[j, i, 0] = r
-                out_linear[j, i, 1] = g
-                out_linear[j, i, 2] = b
-                continue
-            r, g, b = _tonemap(r, g, b, tonemap_code)
-            out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
-            out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
-            out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
+            _store(
+                r, g, b, j, i, exposure_scale * inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes,
+                out_linear, out_srgb,
+            )
+
+
+@numba.njit(**INTERNAL)
+def _shade(sr, sg, sb, doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance, radiance_power, gamut):
+    """One sample's object-frame radiance as seen: colour shift, searchlight, gamut mapping."""
+    if colour_code != 0:
+        rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
+        # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
+        sr, sg, sb = colour_stage(sr, sg, sb, doppler, colour_code, dominant, matrices, chroma, table_params)
+        if keep_luminance:
+            # Colour alone: the shifted colour at the luminance it had at rest.
+            seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
+            k = rest_luminance / seen if seen > 0.0 else 0.0
+            sr *= k
+            sg *= k
+            sb *= k
+    if radiance_power != 0:
+        # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
+        factor = doppler**radiance_power
+        sr *= factor
+        sg *= factor
+        sb *= factor
+    if gamut:
+        sr, sg, sb = gamut_map_scalar(sr, sg, sb)
+    return sr, sg, sb
+
+
+@numba.njit(**INTERNAL)
+def _store(r, g, b, j, i, scale, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb):
+    """A pixel's sum of samples, times ``scale``, into the output: added, stored linear, or encoded."""
+    r *= scale
+    g *= scale
+    b *= scale
+    if accumulate:
+        out_linear[j, i, 0] += r
+        out_linear[j, i, 1] += g
+        out_linear[j, i, 2] += b
+        return
+    if not encode:
+        out_linear[j, i, 0] = r
+        out_linear[j, i, 1] = g
+        out_linear[j, i, 2] = b
+        return
+    r, g, b = _tonemap(r, g, b, tonemap_code)
+    out_srgb[j, i, 0] = srgb8_encode_scalar(r, thresholds, start_codes)
+    out_srgb[j, i, 1] = srgb8_encode_scalar(g, thresholds, start_codes)
+    out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
+
+
+@numba.njit(**INTERNAL)
+def _footprint_row(
+    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
+    heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+):
+    """Everything :func:`_sample` does before the taps, for ``count`` samples of one row of a perspective
+    view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k]: u0, v0 and the anisotropic footprint
+    (:func:`~terrell.sampling.kernels.anisotropic_footprint`), and D.
+
+    The same arithmetic as :func:`_sample`, but as a loop over samples with no branches (selects) and
+    no calls (the latitude is atan2(y, √(x² + z²)) rather than libm's asin), writing a structure of
+    arrays: LLVM vectorises it (8 samples per AVX-512 instruction), which makes the anisotropic view
+    ~1.8× faster than computing the same values sample by sample between the lookups.
+    """
+    r00, r01, r02 = rot[0, 0], rot[0, 1], rot[0, 2]
+    r10, r11, r12 = rot[1, 0], rot[1, 1], rot[1, 2]
+    r20, r21, r22 = rot[2, 0], rot[2, 1], rot[2, 2]
+    u_scale = width0 / (2.0 * math.pi)
+    v_scale = height0 / math.pi
+    for k in range(count):
+        cx, cy, cz, _, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(scratch[12, k], y, width, height, focal)
+        ox = r00 * cx + r01 * cy + r02 * cz
+        oy = r10 * cx + r11 * cy + r12 * cz
+        oz = r20 * cx + r21 * cy + r22 * cz
+        dx, dy, dz = rest_direction_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        doppler = doppler_factor_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        rho = math.sqrt(dx * dx + dz * dz)
+        u0 = (atan2_scalar(dx, dz) + math.pi) * u_scale
+        v0 = (0.5 * math.pi - atan2_scalar(dy, rho)) * v_scale
+        # The footprint, as in _sample (one sample spacing each way).
+        ax, ay, az = ax * spacing, ay * spacing, az * spacing
+        bx, by, bz = bx * spacing, by * spacing, bz * spacing
+        eax = r00 * ax + r01 * ay + r02 * az
+        eay = r10 * ax + r11 * ay + r12 * az
+        eaz = r20 * ax + r21 * ay + r22 * az
+        ebx = r00 * bx + r01 * by + r02 * bz
+        eby = r10 * bx + r11 * by + r12 * bz
+        ebz = r20 * bx + r21 * by + r22 * bz
+        eax, eay, eaz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, eax, eay, eaz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        ebx, eby, ebz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ebx, eby, ebz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        cos_latitude = max(rho, _MIN_COS_LATITUDE)
+        inv_cos_latitude = 1.0 / cos_latitude
+        dudx, dvdx = _texel_derivative(dx, dy, dz, eax, eay, eaz, inv_cos_latitude, u_per_radian, v_per_radian)
+        dudy, dvdy = _texel_derivative(dx, dy, dz, ebx, eby, ebz, inv_cos_latitude, u_per_radian, v_per_radian)
+        p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+        scratch[0, k] = u0
+        scratch[1, k] = v0
+        scratch[2, k] = p_max
+        scratch[3, k] = taps
+        scratch[4, k] = axis_u
+        scratch[5, k] = axis_v
+        scratch[6, k] = step_u
+        scratch[7, k] = step_v
+        scratch[8, k] = doppler
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")

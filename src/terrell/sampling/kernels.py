@@ -38,6 +38,8 @@ __all__ = [
     "sample_bilinear",
     "sample_trilinear",
     "sample_anisotropic",
+    "anisotropic_footprint",
+    "anisotropic_taps",
     "sample_image_bilinear",
     "sample_image_trilinear",
     "footprint_length",
@@ -258,37 +260,54 @@ def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, ma
     ``N = min(ceil(P_max / P_min), max_aniso)`` trilinear taps spread evenly along the longer axis,
     each at level log2(P_max / N). The axis lengths P are measured on the sphere, in texels of the
     equator (see :func:`footprint_length`), so the rings near the poles, which the equirect map
-    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have.
+    stretches by 1/cos φ, are not blurred by an anisotropy the content does not have. The footprint
+    (:func:`anisotropic_footprint`) and the taps (:func:`anisotropic_taps`) are two steps, so that the
+    render loop can find the footprints of a whole row of samples first, in one vectorised pass.
     """
-    px = footprint_length(dudx, dvdx, cos_latitude)
-    py = footprint_length(dudy, dvdy, cos_latitude)
-    if px >= py:
-        p_max, p_min, axis_u, axis_v = px, py, dudx, dvdx
-    else:
-        p_max, p_min, axis_u, axis_v = py, px, dudy, dvdy
+    p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(
+        dudx, dvdx, dudy, dvdy, cos_latitude, texture[7][0], texture[8][0], max_aniso
+    )
+    return anisotropic_taps(texture, u0, v0, p_max, taps, axis_u, axis_v, step_u, step_v)
+
+
+@numba.njit(**INTERNAL)
+def anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso):
+    """The footprint of :func:`sample_anisotropic`: its longer axis's length P_max on the sphere, the
+    number of taps N (a float), the longer axis (axis_u, axis_v) in level-0 texels and the step to the
+    sample :data:`_PREFETCH_AHEAD` further along the row (both bounded, see below). Selects, no
+    branches: a loop over a row of samples vectorises."""
+    su = dudx * cos_latitude
+    sv = dudy * cos_latitude
+    px = math.sqrt(su * su + dvdx * dvdx)  # footprint_length of each image axis
+    py = math.sqrt(sv * sv + dvdy * dvdy)
+    x_longer = px >= py
+    p_max = px if x_longer else py
+    p_min = py if x_longer else px
+    axis_u = dudx if x_longer else dudy
+    axis_v = dvdx if x_longer else dvdy
     # Taps never need to go round a ring more than once, nor further than pole to pole: beyond that
     # (a footprint larger than the sphere, as at extreme rapidity) they would also leave the one
     # reflection over a pole that the texel addressing makes.
-    width0 = texture[7][0]
-    height0 = texture[8][0]
     axis_u = min(max(axis_u, -width0), width0)
     axis_v = min(max(axis_v, -height0), height0)
     # From this sample to the one _PREFETCH_AHEAD steps further along the row (one step is
     # (du/dx, dv/dx)), whose texels are prefetched; bounded the same way.
     step_u = min(max(_PREFETCH_AHEAD * dudx, -width0), width0)
     step_v = min(max(_PREFETCH_AHEAD * dvdx, -height0), height0)
+    # N = min(ceil(P_max / P_min), max_aniso), at least 1 (meaningless where P_max ≤ 1: one lookup).
+    taps = min(max(math.ceil(p_max / max(p_min, 1e-12)), 1.0), float(max_aniso))
+    return p_max, taps, axis_u, axis_v, step_u, step_v
+
+
+@numba.njit(**INTERNAL)
+def anisotropic_taps(texture, u0, v0, p_max, taps, axis_u, axis_v, step_u, step_v):
+    """The lookups of :func:`sample_anisotropic` for a footprint from :func:`anisotropic_footprint`."""
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
         # later sample are fetched now too: level 0 is the largest level and the likeliest to miss.
         _prefetch_level(texture, 0, u0 + step_u, v0 + step_v)
         return _bilinear_level(texture, 0, u0, v0)
-    if p_min < 1e-12:
-        p_min = 1e-12
-    n = int(math.ceil(p_max / p_min))
-    if n > max_aniso:
-        n = max_aniso
-    if n < 1:
-        n = 1
+    n = int(taps)
     # One reciprocal serves the level, the tap positions and the average (divisions are the slowest
     # arithmetic on the loop's critical path).
     inv_n = 1.0 / n
