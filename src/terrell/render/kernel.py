@@ -198,7 +198,7 @@ def _render_tile(
     tile_i = tile - tile_j * tiles_x
     i_first = tile_i * _TILE
     i_last = min(width, (tile_i + 1) * _TILE)
-    if sampling_code == 2 and projection_code == PERSPECTIVE_CODE:
+    if projection_code == PERSPECTIVE_CODE:
         # The default view: each row of the tile in two passes (_footprint_row), the first vectorised.
         count = (i_last - i_first) * n
         # The samples' x, computed as _sample's callers do (the same values to the last bit).
@@ -217,10 +217,17 @@ def _render_tile(
                     one_minus_speed, gamma, max_aniso,
                 )
                 for k in range(count):
-                    sr, sg, sb = anisotropic_taps(
-                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
-                        scratch[6, k], scratch[7, k],
-                    )
+                    if sampling_code == 2:
+                        sr, sg, sb = anisotropic_taps(
+                            texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
+                            scratch[6, k], scratch[7, k],
+                        )
+                    elif sampling_code == 1:
+                        # Trilinear at the longer axis (P_max is the larger footprint_length).
+                        p = scratch[2, k]
+                        sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
+                    else:
+                        sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
                     sr, sg, sb = _shade(
                         sr, sg, sb, scratch[8, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
                         keep_luminance, radiance_power, gamut,
