@@ -42,7 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "viewer"))
+    tests = Path(__file__).resolve().parents[1] / "tests"
+    sys.path[:0] = [str(tests / "viewer"), str(tests)]  # the viewer tests' conftest and its helpers
     from conftest import CHROMIUM_MESSAGE, find_chromium  # the tests' finder: same rules
     from playwright.sync_api import sync_playwright
 

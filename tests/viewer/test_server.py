@@ -19,6 +19,7 @@ import sys
 import threading
 import time
 import types
+import urllib.parse
 from pathlib import Path
 
 import colour
@@ -208,7 +209,7 @@ def test_the_page_copies_no_option_by_hand():
 def test_other_sites_pages_cannot_use_the_api(server, site):
     # Fetch Metadata: another origin's page (even on another localhost port) gets 403 from the API,
     # before any table is built; the page itself stays reachable by a link from anywhere.
-    for target in ("/api/tables?spectrum=sigmoid&beta=0.9", "/api/panorama?max_width=64"):
+    for target in ("/api/tables?spectrum=sigmoid&beta=0.9", "/api/panorama?max_width=64", "/api/sky", "/api/sky.bin"):
         status, _, body = get(server, target, headers=[("Sec-Fetch-Site", site)])
         assert status == 403 and b"own page" in body, (target, status, body)
     assert get(server, "/?beta=0.9", headers=[("Sec-Fetch-Site", site)])[0] == 200
@@ -235,7 +236,7 @@ def test_security_headers_on_every_response(server):
 
 
 def test_head_is_get_without_body(server):
-    for target in ("/", "/static/shaders/x.glsl", "/api/panorama"):
+    for target in ("/", "/static/shaders/x.glsl", "/api/panorama", "/api/sky"):
         _, get_headers, get_body = get(server, target)
         status, headers, body = request(server, "HEAD", target)
         assert (status, body) == (200, b"")
@@ -349,6 +350,7 @@ def test_other_methods_are_not_allowed(server, method):
 
 def test_method_route_mismatch_is_not_allowed(server):
     assert request(server, "POST", "/api/panorama", body=b"x")[0] == 405
+    assert request(server, "POST", "/api/sky", body=b"x")[0] == 405
     assert request(server, "POST", "/static/a.js", body=b"x")[0] == 405
     assert get(server, "/api/upload")[0] == 405
 
@@ -682,10 +684,13 @@ def test_cli_view_opens_with_the_sky_it_is_given(pano_file, capsys, monkeypatch)
             "--sky-rotation", "10,-5,2", "--panorama-radiance", "1e-9"]
     assert main(argv) == 0
     assert seen[0]["query"] == "stars=4.5&cmb=1&sky_frame=galactic&sky_rotation=10.0,-5.0,2.0&panorama_radiance=1e-09"
+    # Numbers with an exponent's "+" are escaped (a "+" in a query is a space).
+    assert main(["view", str(pano_file), "--no-browser", "--panorama-radiance", "1e20"]) == 0
+    assert urllib.parse.parse_qs(seen[-1]["query"]) == {"panorama_radiance": ["1e+20"]}
     assert main(["view", str(pano_file), "--no-browser", "--stars"]) == 0
-    assert seen[1]["query"] == "stars=all"
+    assert seen[-1]["query"] == "stars=all"
     assert main(["view", str(pano_file), "--no-browser"]) == 0
-    assert seen[2]["query"] == ""
+    assert seen[-1]["query"] == ""
 
 
 def test_cli_view_errors(tmp_path, capsys, server):
@@ -706,6 +711,10 @@ def test_cli_view_errors(tmp_path, capsys, server):
         assert len(lines) == 1 and lines[0].startswith("terrell: error: "), argv
     main(["view", "--port", "70000"])
     assert "port must be an integer in 0..65535" in capsys.readouterr().err
+    # A panorama after --stars (which takes an optional magnitude) is told where it goes.
+    assert main(["view", "--cmb", "--stars", str(bad), "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "a panorama goes before --stars" in err, err
 
 
 def test_cli_view_port_in_use(pano_file, capsys, server):

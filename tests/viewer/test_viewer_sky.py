@@ -28,13 +28,18 @@ STAR_PIXEL_CODES = 3
 
 #: Pixels of a star may differ by rounding: the splat's weights and D in float32, the Planck table in
 #: float32 logarithms (its values to ~2e-6 at the stars' temperatures), the sum's order. Measured on
-#: SwiftShader: at most 1 code at 99.6 % or more of the star pixels of every case, the rest where a
-#: star lies on a panorama pixel of ill-conditioned colour (the full-colour tests' large differences).
+#: SwiftShader: at most 1 code at 99.9 % or more of the star pixels of every case (99.92 % the least),
+#: the rest where a star lies on a panorama pixel of ill-conditioned colour (the full-colour tests'
+#: large differences, up to 114 codes at a handful of pixels).
 STAR_PIXEL_TOLERANCE_CODES = 2
 #: Share of star pixels within that tolerance.
 STAR_PIXEL_SHARE = 0.98
 #: Mean absolute difference over the star pixels (codes).
 STAR_PIXEL_MAE = 0.5
+#: Star pixels on one side only (GPU or CPU): those whose change is at the STAR_PIXEL_CODES threshold on
+#: one side and a code off it on the other. Measured 0–4 per case; a spurious star is ~25 pixels.
+STAR_MASK_MISMATCH = 0.001
+STAR_MASK_MISMATCH_PIXELS = 5
 
 BASE_STATE = {
     "beta": 0.0,
@@ -94,6 +99,14 @@ def gpu_render(page, state: dict) -> np.ndarray:
     return page.pixels()
 
 
+def gpu_without_stars(page, state: dict, ev: float) -> np.ndarray:
+    """The GPU's view of the state without its stars at exposure ``ev`` (no sky at all: the panorama in
+    its own units, its radiance in the exposure, as :func:`cpu_render` does)."""
+    if state["cmb"]:
+        return gpu_render(page, {**state, "stars": None, "exposure": ev})
+    return gpu_render(page, {**state, "stars": None, "panorama_radiance": 1.0, "exposure": ev + float(np.log2(state["panorama_radiance"]))})
+
+
 def star_pixels(with_stars: np.ndarray, without: np.ndarray) -> np.ndarray:
     """The mask of the pixels the stars change by at least STAR_PIXEL_CODES."""
     return np.abs(with_stars.astype(np.int16) - without.astype(np.int16)).max(axis=-1) >= STAR_PIXEL_CODES
@@ -122,7 +135,7 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
     if state["exposure"] == "auto":
         # The GPU measures the sky's composite on its own preview as auto_exposure_ev does.
         sky = Sky(stars=stars, cmb=state["cmb"], frame=state["sky_frame"], panorama_radiance=state["panorama_radiance"],
-                  rotation_deg=state["sky_rotation"], magnitude_limit=state["stars"] if isinstance(state["stars"], float) else None)
+                  rotation_deg=state["sky_rotation"], magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None)
         expected_ev = terrell.auto_exposure_ev(
             small_panorama, aspect=SIZE[0] / SIZE[1], beta=state["beta"], look_deg=tuple(state["look"]),
             heading_deg=tuple(state["heading"]) if state["heading"] else None, effects=state["effects"],
@@ -134,11 +147,14 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
     assert mask.sum() >= 20, f"only {mask.sum()} star pixels"
     diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)[mask]
     share = float((diff <= STAR_PIXEL_TOLERANCE_CODES).mean())
-    print(f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}")
     assert share >= STAR_PIXEL_SHARE, share
     assert diff.mean() <= STAR_PIXEL_MAE, diff.mean()
-    # Nor does the GPU draw stars the CPU does not (a magnitude limit, a copy over the seam): the whole
-    # image within the same bounds.
+    # Nor does the GPU draw stars the CPU does not (a magnitude limit, a copy over the seam): the pixels
+    # its stars change are the CPU's, but for pixels at the threshold (changed by 2 codes on one side,
+    # 3 on the other).
+    gpu_mask = star_pixels(gpu, gpu_without_stars(render_page, state, ev))
+    print(f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}, star pixels on one side only {(gpu_mask ^ mask).sum()}")
+    assert (gpu_mask ^ mask).sum() <= STAR_MASK_MISMATCH * mask.sum() + STAR_MASK_MISMATCH_PIXELS, ((gpu_mask & ~mask).sum(), (mask & ~gpu_mask).sum())
     whole = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)
     assert (whole <= STAR_PIXEL_TOLERANCE_CODES).mean() >= STAR_PIXEL_SHARE and whole.mean() <= STAR_PIXEL_MAE
     assert render_page.errors == []
@@ -176,7 +192,9 @@ def test_a_star_over_the_seam_or_a_pole_goes_on_across_it(render_page, small_pan
     else:
         # Sirius rolled onto the x = 0 plane, then pitched up to 0.6 rows below the pole.
         index = int(_brightest(stars, 1)[0])
+        # (and a third of a pixel off the meridian, off a pixel boundary)
         rotation = _turn_to_latitude(world[index], 90.0 - 0.6 * 180.0 / height)
+        rotation[0] = 0.37 * 360.0 / width
     state = {**BASE_STATE, "projection": "equirect", "stars": float(stars.magnitude[index]) + 0.01, "sky_rotation": rotation,
              "panorama_radiance": 1e-14, "effects": "geometry"}
     # An exposure that puts the star's brightest pixel at about half of white.
@@ -252,3 +270,15 @@ def test_sky_url_round_trip_and_controls(viewer):
     finally:
         other.close()
     assert viewer.errors == []
+
+
+def test_the_sky_leaves_no_state_behind(render_page):
+    # A view without a sky renders the same before and after views with one (the float target, the
+    # last pass's texture unit, the origin and the blending are all put back).
+    plain = {**BASE_STATE, "beta": 0.9, "stars": None, "cmb": False, "exposure": -1, "panorama_radiance": DEFAULT_PANORAMA_RADIANCE}
+    before = gpu_render(render_page, plain)
+    for projection in ("perspective", "equirect"):
+        gpu_render(render_page, {**plain, "stars": "all", "cmb": True, "projection": projection, "exposure": "auto"})
+    after = gpu_render(render_page, plain)
+    np.testing.assert_array_equal(after, before)
+    assert render_page.errors == []

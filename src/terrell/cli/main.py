@@ -387,6 +387,8 @@ def _sky_arguments(parser: argparse.ArgumentParser, note: str = "in absolute uni
 
 
 def _run_view(args: argparse.Namespace) -> int:
+    import urllib.parse
+
     from terrell.viewer.server import view
 
     # The sky's options as the page's URL state (the names of its query: viewer/static/state.js).
@@ -401,7 +403,7 @@ def _run_view(args: argparse.Namespace) -> int:
         query["sky_rotation"] = ",".join(repr(float(a)) for a in args.sky_rotation)
     if args.panorama_radiance != DEFAULT_PANORAMA_RADIANCE:
         query["panorama_radiance"] = repr(args.panorama_radiance)
-    text = "&".join(f"{key}={value}" for key, value in query.items())
+    text = urllib.parse.urlencode(query, safe=",")
     return view(args.panorama, port=args.port, open_browser=not args.no_browser, query=text)
 
 
@@ -518,7 +520,11 @@ def _non_negative_int(text: str) -> int:
 
 
 def _magnitude(text: str) -> float:
-    return _float(text, "magnitude")
+    try:
+        return _float(text, "magnitude")
+    except argparse.ArgumentTypeError:
+        # `--stars` takes an optional magnitude, so a panorama after it is read as one.
+        raise argparse.ArgumentTypeError(f"expected a magnitude, got {text!r} (a panorama goes before --stars, or write --stars=MAG)") from None
 
 
 def _positive_float(text: str) -> float:

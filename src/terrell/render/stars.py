@@ -178,7 +178,9 @@ def _pixel(code, cx, cy, cz, width, height, focal):
 @functools.lru_cache(maxsize=4)
 def _solid_angles(code: int, width: int, height: int, focal: float) -> NDArray[np.float64]:
     """1 / the solid angle (sr) of every pixel (H, W): the radiance of a flux spread over a pixel is
-    flux / its solid angle. From each projection's closed form at the pixel's centre. Read-only, cached."""
+    flux / its solid angle. From each projection's closed form at the pixel's centre; 0 where a fisheye
+    sees nothing (outside its image circle: a star's share there is dropped, as the panorama is black
+    there). Read-only, cached."""
     if code == _EQUIRECT:
         latitude = 0.5 * math.pi - (np.arange(height) + 0.5) * math.pi / height
         rows = (2.0 * math.pi / width) * (math.pi / height) * np.maximum(np.cos(latitude), 1e-12)
@@ -190,11 +192,15 @@ def _solid_angles(code: int, width: int, height: int, focal: float) -> NDArray[n
             solid = focal / (px * px + py * py + focal * focal) ** 1.5
         elif code == _EQUISOLID:
             solid = np.full((height, width), 1.0 / (focal * focal))  # r = 2f sin(α/2): r dr = f² sin α dα
+            unseen = np.hypot(px, py) > 2.0 * focal
         else:
             # Equidistant: r = f α, so dΩ = sin α dα dφ = sin α / (f² α) · r dr dφ.
             alpha = np.maximum(np.hypot(px, py) / focal, 1e-9)
             solid = np.sin(alpha) / (focal * focal * alpha)
+            unseen = alpha > math.pi
     inverse = 1.0 / np.maximum(solid, 1e-300)
+    if code not in (_EQUIRECT, _PERSPECTIVE):
+        inverse[unseen] = 0.0
     inverse.flags.writeable = False
     return inverse
 

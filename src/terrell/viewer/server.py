@@ -493,6 +493,8 @@ class ViewerServer(http.server.ThreadingHTTPServer):
     def sky(self) -> tuple[dict, bytes]:
         """The JSON and bytes of ``/api/sky``: every Hipparcos 2 star (:meth:`StarField.hipparcos`) and
         the Planck table, made once (the page applies the magnitude limit, to the magnitude seen)."""
+        if self._sky is not None:  # made once: no wait behind a table being built
+            return self._sky
         with self._build_lock:
             if self._sky is None:
                 self._sky = sky_payload(StarField.hipparcos(), planck_table())
@@ -926,7 +928,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 
     def _sky(self, params: dict[str, str], *, binary: bool) -> None:
         if params:
-            self._text(400, f"/api/sky takes no parameters, got {', '.join(sorted(params))}")
+            self._text(400, f"/api/sky takes no parameters, got {', '.join(repr(name) for name in sorted(params))}")
             return
         description, data = self.server.sky()
         if binary:

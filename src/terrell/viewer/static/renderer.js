@@ -56,7 +56,7 @@ function withConstants(source, includes) {
   let out = source.replace(CONSTANTS_MARKER, header + "\n");
   for (let match = out.match(INCLUDE_LINE); match; match = out.match(INCLUDE_LINE)) {
     if (!(match[1] in includes)) throw new Error(`shader: no include ${match[1]}`);
-    out = out.replace(match[0], includes[match[1]]);
+    out = out.replace(match[0], () => includes[match[1]]); // a function: no "$" patterns in the text
   }
   return out;
 }
@@ -147,6 +147,8 @@ export class Renderer {
   async loadSky() {
     const gl = this.gl;
     if (!this.colorBufferFloat) throw new Error("the sky needs float render targets (EXT_color_buffer_float), which this browser lacks");
+    const sprite = 2 * SKY.psf_radius_px + 3;
+    if (gl.getParameter(gl.ALIASED_POINT_SIZE_RANGE)[1] < sprite) throw new Error(`the stars need ${sprite}-pixel point sprites, which this browser lacks`);
     const r = await fetch("/api/sky");
     if (!r.ok) throw new Error(`sky: ${r.status} ${(await r.text()).trim()}`);
     const meta = await r.json();
@@ -193,8 +195,10 @@ export class Renderer {
     const fbo = gl.createFramebuffer();
     gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
     gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, texture, 0);
+    const status = gl.checkFramebufferStatus(gl.FRAMEBUFFER);
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
     gl.bindTexture(gl.TEXTURE_2D, this.emptyAccum);
+    if (status !== gl.FRAMEBUFFER_COMPLETE) throw new Error(`the sky's float target is incomplete (0x${status.toString(16)})`);
     target = { width: w, height: h, texture, fbo, pixels: null };
     this.skyTargets[key] = target;
     return target;
@@ -570,6 +574,8 @@ export class Renderer {
     gl.finish();
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, this.onePixel || (this.onePixel = new Uint8Array(4)));
     const t2 = performance.now();
+    // Any WebGL error of the frame (a feedback loop, an incomplete target), for the page to report.
+    this.lastGlError = gl.getError();
     this.lastFrameMs = t2 - t1;
     this.lastAutoExposureMs = t1 - t0;
     this.lastExposureEv = ev;

@@ -230,9 +230,11 @@ function bindControls() {
     const text = $("magnitude").value.trim();
     return text === "" || !Number.isFinite(Number(text)) ? "all" : Number(text);
   };
-  $("stars").addEventListener("change", () => setState({ stars: starsOf() }));
-  $("magnitude").addEventListener("change", () => setState({ stars: starsOf() }));
-  $("cmb").addEventListener("change", () => setState({ cmb: $("cmb").checked }));
+  // Turning the sky on again tries its fetch again if it failed.
+  const sky = (partial) => { skyError = null; setState(partial); };
+  $("stars").addEventListener("change", () => sky({ stars: starsOf() }));
+  $("magnitude").addEventListener("change", () => sky({ stars: starsOf() }));
+  $("cmb").addEventListener("change", () => sky({ cmb: $("cmb").checked }));
   $("sky-frame").addEventListener("change", () => setState({ sky_frame: $("sky-frame").value }));
   $("auto-exposure").addEventListener("change", () => {
     const ev = renderer ? Number(renderer.lastExposureEv.toFixed(2)) : 0;
@@ -381,6 +383,7 @@ const hook = {
     if (skyError) throw skyError;
     resizeCanvas();
     renderer.render(state);
+    if (renderer.lastGlError) throw new Error(`WebGL error 0x${renderer.lastGlError.toString(16)}`);
     hook.lastFrameMs = renderer.lastFrameMs;
     updateHud();
     return renderer.lastFrameMs;

@@ -21,8 +21,8 @@ out vec4 fragColor;
 // TERRELL_CONSTANTS
 // TERRELL_INCLUDE common.glsl
 
-// 1 / the solid angle (sr) of pixel (i, j) from each projection's closed form at its centre
-// (render/stars.py _solid_angles).
+// 1 / the solid angle (sr) of pixel (i, j) from each projection's closed form at its centre, 0
+// where a fisheye sees nothing (render/stars.py _solid_angles).
 float inverse_pixel_solid_angle(int i, int j) {
     if (projection_code == 1) {
         float latitude = 0.5 * PI - (float(j) + 0.5) * PI / size.y;
@@ -35,10 +35,11 @@ float inverse_pixel_solid_angle(int i, int j) {
         float q = sqrt(px * px + py * py + focal * focal);
         return q * q * q / focal;
     }
-    if (projection_code == 3) return focal * focal;  // r = 2f sin(α/2): r dr = f² sin α dα
+    float r = sqrt(px * px + py * py);
+    if (projection_code == 3) return r > 2.0 * focal ? 0.0 : focal * focal;  // r = 2f sin(α/2): r dr = f² sin α dα
     // Equidistant: r = f α, so dΩ = sin α / (f² α) · r dr dφ.
-    float alpha = max(sqrt(px * px + py * py) / focal, 1e-9);
-    return focal * focal * alpha / sin(alpha);
+    float alpha = max(r / focal, 1e-9);
+    return alpha > PI ? 0.0 : focal * focal * alpha / sin(alpha);
 }
 
 void main() {
