@@ -38,8 +38,6 @@ from terrell.projections.equirect import atan2_scalar, direction_to_equirect_sca
 from terrell.sampling.kernels import (
     anisotropic_footprint,
     anisotropic_taps,
-    footprint_length,
-    sample_anisotropic,
     sample_bilinear,
     sample_trilinear,
 )
@@ -198,75 +196,60 @@ def _render_tile(
     tile_i = tile - tile_j * tiles_x
     i_first = tile_i * _TILE
     i_last = min(width, (tile_i + 1) * _TILE)
-    if projection_code == PERSPECTIVE_CODE:
-        # The default view: each row of the tile in two passes (_footprint_row), the first vectorised.
-        count = (i_last - i_first) * n
-        # The samples' x, computed as _sample's callers do (the same values to the last bit).
-        for i in range(i_last - i_first):
-            for sx in range(n):
-                scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
-        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
-            for i in range(i_last - i_first):
-                scratch[9, i] = 0.0
-                scratch[10, i] = 0.0
-                scratch[11, i] = 0.0
-            for sy in range(n):
-                _footprint_row(
-                    scratch, count, spacing, j + (sy + 0.5) * spacing, width0, height0,
-                    u_per_radian, v_per_radian, width, height, focal, rot, heading_x, heading_y, heading_z, speed,
-                    one_minus_speed, gamma, max_aniso,
-                )
-                for k in range(count):
-                    if sampling_code == 2:
-                        sr, sg, sb = anisotropic_taps(
-                            texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
-                            scratch[6, k], scratch[7, k],
-                        )
-                    elif sampling_code == 1:
-                        # Trilinear at the longer axis (P_max is the larger footprint_length).
-                        p = scratch[2, k]
-                        sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
-                    else:
-                        sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
-                    sr, sg, sb = _shade(
-                        sr, sg, sb, scratch[8, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
-                        keep_luminance, radiance_power, gamut,
-                    )
-                    # k // n without a division: the pixels' samples are n consecutive entries.
-                    i = k // n if n > 1 else k
-                    scratch[9, i] += sr
-                    scratch[10, i] += sg
-                    scratch[11, i] += sb
-            for i in range(i_first, i_last):
-                _store(
-                    scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
-                    tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
-                )
-        return
+    # Each row of the tile in two passes: first the geometry of all its samples (the ray, the
+    # aberration, D, the equirect coordinates and the footprint) into the scratch row, vectorised for
+    # perspective views (_footprint_row), sample by sample for the others (_geometry_row); then the
+    # lookups, the colour stage and the sums, sample by sample. One copy of the second pass serves
+    # every projection, so the loop compiles it once.
+    count = (i_last - i_first) * n
+    # The samples' x, in the order the pixels' samples are summed (sy, then sx).
+    for i in range(i_last - i_first):
+        for sx in range(n):
+            scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
     for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+        for i in range(i_last - i_first):
+            scratch[9, i] = 0.0
+            scratch[10, i] = 0.0
+            scratch[11, i] = 0.0
+        for sy in range(n):
+            y = j + (sy + 0.5) * spacing
+            if projection_code == PERSPECTIVE_CODE:
+                _footprint_row(
+                    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
+                    heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                )
+            else:
+                _geometry_row(
+                    scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
+                    width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                )
+            for k in range(count):
+                if scratch[3, k] == 0.0:
+                    continue  # no taps: the camera sees nothing there (outside a fisheye circle)
+                if sampling_code == 2:
+                    sr, sg, sb = anisotropic_taps(
+                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
+                        scratch[6, k], scratch[7, k],
+                    )
+                elif sampling_code == 1:
+                    # Trilinear at the longer axis (P_max is the larger footprint_length).
+                    p = scratch[2, k]
+                    sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
+                else:
+                    sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
+                sr, sg, sb = _shade(
+                    sr, sg, sb, scratch[8, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                    keep_luminance, radiance_power, gamut,
+                )
+                # k // n without a division: the pixels' samples are n consecutive entries.
+                i = k // n if n > 1 else k
+                scratch[9, i] += sr
+                scratch[10, i] += sg
+                scratch[11, i] += sb
         for i in range(i_first, i_last):
-            r = 0.0
-            g = 0.0
-            b = 0.0
-            for sy in range(n):
-                for sx in range(n):
-                    sr, sg, sb, doppler, ok = _sample(
-                        texture, width0, height0, u_per_radian, v_per_radian,
-                        projection_code, i + (sx + 0.5) * spacing, j + (sy + 0.5) * spacing, width, height,
-                        focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, spacing, sampling_code, max_aniso,
-                    )
-                    if not ok:
-                        continue
-                    sr, sg, sb = _shade(
-                        sr, sg, sb, doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params,
-                        keep_luminance, radiance_power, gamut,
-                    )
-                    r += sr
-                    g += sg
-                    b += sb
             _store(
-                r, g, b, j, i, exposure_scale * inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes,
-                out_linear, out_srgb,
+                scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
+                tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
             )
 
 
@@ -322,11 +305,11 @@ def _footprint_row(
     scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
     heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
-    """Everything :func:`_sample` does before the taps, for ``count`` samples of one row of a perspective
+    """What :func:`_geometry_row` does, for ``count`` samples of one row of a perspective
     view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k]: u0, v0 and the anisotropic footprint
     (:func:`~terrell.sampling.kernels.anisotropic_footprint`), and D.
 
-    The same arithmetic as :func:`_sample`, but as a loop over samples with no branches (selects) and
+    The same arithmetic as :func:`_geometry_row`, but with no branches (selects) and
     no calls (the latitude is atan2(y, √(x² + z²)) rather than libm's asin), writing a structure of
     arrays: LLVM vectorises it (8 samples per AVX-512 instruction), which makes the anisotropic view
     ~1.8× faster than computing the same values sample by sample between the lookups.
@@ -346,7 +329,7 @@ def _footprint_row(
         rho = math.sqrt(dx * dx + dz * dz)
         u0 = (atan2_scalar(dx, dz) + math.pi) * u_scale
         v0 = (0.5 * math.pi - atan2_scalar(dy, rho)) * v_scale
-        # The footprint, as in _sample (one sample spacing each way).
+        # The footprint, as in _geometry_row (one sample spacing each way).
         ax, ay, az = ax * spacing, ay * spacing, az * spacing
         bx, by, bz = bx * spacing, by * spacing, bz * spacing
         eax = r00 * ax + r01 * ay + r02 * az
@@ -446,46 +429,46 @@ def _tonemap(r, g, b, tonemap_code):
 #: Inlined (like the samplers it calls) so the arrays it is handed are not reference-counted once per
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
 @numba.njit(**INTERNAL)
-def _sample(
-    texture, width0, height0, u_per_radian, v_per_radian, projection_code, x, y, width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, spacing, sampling_code, max_aniso,
+def _geometry_row(
+    scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height,
+    focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
-    """One sample at image point (x, y): its filtered object-frame radiance (r, g, b), its Doppler
-    factor D and whether the camera sees anything there."""
-    if sampling_code == 0:
-        cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
-        ax = ay = az = bx = by = bz = 0.0
-    elif projection_code == PERSPECTIVE_CODE:
-        # The common case inline (see perspective_ray_differential_scalar), the others called.
-        cx, cy, cz, ok, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(x, y, width, height, focal)
-    else:
-        cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
-    if not ok:
-        return 0.0, 0.0, 0.0, 1.0, False
-    ox, oy, oz = _rotate(rot, cx, cy, cz)
-    # Observer frame → object frame: aberration.
-    dx, dy, dz = rest_direction_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-    doppler = doppler_factor_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-    u0, v0 = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
-    if sampling_code == 0:
-        sr, sg, sb = sample_bilinear(texture, u0, v0)
-        return sr, sg, sb, doppler, True
-    # The sample's footprint (one sample spacing each way) carried through the orientation and the
-    # exact Jacobian of the aberration, then into level-0 texels.
-    ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
-    bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
-    ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-    bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-    # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
-    cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
-    inv_cos_latitude = 1.0 / cos_latitude
-    dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, inv_cos_latitude, u_per_radian, v_per_radian)
-    dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, inv_cos_latitude, u_per_radian, v_per_radian)
-    if sampling_code == 1:
-        p = max(footprint_length(dudx, dvdx, cos_latitude), footprint_length(dudy, dvdy, cos_latitude))
-        lod = math.log2(p) if p > 1.0 else 0.0
-        sr, sg, sb = sample_trilinear(texture, u0, v0, lod)
-    else:
-        sr, sg, sb = sample_anisotropic(
-            texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso
-        )
-    return sr, sg, sb, doppler, True
+    """:func:`_footprint_row` for any projection, sample by sample: for the samples at image points
+    (scratch[12, k], y), u0, v0, the footprint and D into scratch[:9, k]; no taps (scratch[3, k] = 0)
+    where the camera sees nothing, and one (the bilinear filter's) without a footprint."""
+    for k in range(count):
+        x = scratch[12, k]
+        if sampling_code == 0:
+            cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
+            ax = ay = az = bx = by = bz = 0.0
+        else:
+            cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
+        if not ok:
+            scratch[3, k] = 0.0
+            continue
+        ox, oy, oz = _rotate(rot, cx, cy, cz)
+        # Observer frame → object frame: aberration.
+        dx, dy, dz = rest_direction_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        scratch[8, k] = doppler_factor_scalar(ox, oy, oz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        scratch[0, k], scratch[1, k] = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
+        if sampling_code == 0:
+            scratch[3, k] = 1.0
+            continue
+        # The sample's footprint (one sample spacing each way) carried through the orientation and the
+        # exact Jacobian of the aberration, then into level-0 texels.
+        ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
+        bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
+        ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
+        cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
+        inv_cos_latitude = 1.0 / cos_latitude
+        dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, inv_cos_latitude, u_per_radian, v_per_radian)
+        dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, inv_cos_latitude, u_per_radian, v_per_radian)
+        p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+        scratch[2, k] = p_max
+        scratch[3, k] = taps
+        scratch[4, k] = axis_u
+        scratch[5, k] = axis_v
+        scratch[6, k] = step_u
+        scratch[7, k] = step_v
