@@ -11,12 +11,11 @@ W_k/W_0 and H_k/H_0, and trilinear blends the two levels around the level of det
 from __future__ import annotations
 
 import cv2
-import numba
 import numpy as np
 import pytest
 
-from terrell.sampling.kernels import sample_bilinear, sample_image_bilinear, sample_image_trilinear, sample_trilinear
 from terrell.sampling.mipmap import MipPyramid
+from sampler_reference import bilinear_reference as _bilinear_reference, lookups, run_samplers as _run, wrapped_texel as _wrapped
 
 #: Compiled (float64 weights on float32 texels) against numpy (float64 throughout): float32 texels are
 #: read exactly, so only the float64 rounding of a four-term sum differs.
@@ -24,50 +23,6 @@ SAMPLE_TOLERANCE = 1e-12
 #: Mips made by the pyramid (OpenCV in float32, level by level) against OpenCV in float32 here: the same
 #: operations, so equal up to how the buffer was filled.
 MIP_TOLERANCE = 1e-6
-
-
-@numba.njit(cache=True)
-def _lookups(texture, image, mode, points, out):
-    """Run one sampler at every (u, v, lod) row of ``points``: mode 0 panorama bilinear, 1 panorama
-    trilinear, 2 image bilinear, 3 image trilinear."""
-    for n in range(points.shape[0]):
-        u, v, lod = points[n, 0], points[n, 1], points[n, 2]
-        if mode == 0:
-            r, g, b = sample_bilinear(texture, u, v)
-        elif mode == 1:
-            r, g, b = sample_trilinear(texture, u, v, lod)
-        elif mode == 2:
-            r, g, b = sample_image_bilinear(texture, image, u, v)
-        else:
-            r, g, b = sample_image_trilinear(texture, image, u, v, lod)
-        out[n, 0] = r
-        out[n, 1] = g
-        out[n, 2] = b
-
-
-def _run(pyramid: MipPyramid, mode: int, points: np.ndarray, image: int = 0) -> np.ndarray:
-    out = np.empty((len(points), 3))
-    _lookups(pyramid.texture, image, mode, np.ascontiguousarray(points, dtype=np.float64), out)
-    return out
-
-
-def _bilinear_reference(level: np.ndarray, u: float, v: float, texel) -> np.ndarray:
-    """Bilinear at (u, v) (centres at +0.5), each texel fetched by ``texel(level, i, j)``."""
-    x, y = u - 0.5, v - 0.5
-    i, j = int(np.floor(x)), int(np.floor(y))
-    fx, fy = x - i, y - j
-    top = (1 - fx) * texel(level, i, j) + fx * texel(level, i + 1, j)
-    bottom = (1 - fx) * texel(level, i, j + 1) + fx * texel(level, i + 1, j + 1)
-    return (1 - fy) * top + fy * bottom
-
-
-def _wrapped(level: np.ndarray, i: int, j: int) -> np.ndarray:
-    height, width = level.shape[:2]
-    if j < 0:  # over the north pole: half a turn round
-        j, i = -1 - j, i + width // 2
-    elif j >= height:
-        j, i = 2 * height - 1 - j, i + width // 2
-    return level[j, i % width].astype(np.float64)
 
 
 def _clamped(level: np.ndarray, i: int, j: int) -> np.ndarray:
@@ -205,4 +160,4 @@ def test_a_panorama_and_an_image_stack_share_one_argument_signature():
     for pyramid in pyramids:
         _run(pyramid, 0 if pyramid.addressing == "wrap" else 2, np.array([[1.0, 1.0, 0.0]]))
     # Every lookup of this module, whatever it sampled, went through one specialization.
-    assert len(_lookups.signatures) == 1
+    assert len(lookups.signatures) == 1

@@ -32,7 +32,7 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from terrell.jit import INTERNAL
-from terrell.sampling.mipmap import ADDRESSING
+from terrell.sampling.mipmap import ADDRESSING, VIRTUAL_READ_CODE
 
 __all__ = [
     "sample_bilinear",
@@ -86,6 +86,13 @@ def _texel_index(offset, width, height, channels, i, j, addressing):
         i = min(max(i, 0), width - 1)
         j = min(max(j, 0), height - 1)
         return offset + (j * width + i) * channels
+    i, j = _wrap_texel(width, height, i, j)
+    return offset + (j * width + i) * channels
+
+
+@numba.njit(**INTERNAL)
+def _wrap_texel(width, height, i, j):
+    """Texel (i, j) of a panorama level, addressed as ``wrap``: over the poles and round the seam."""
     # Over the pole: mirror the row and turn half a revolution in longitude.
     if j < 0:
         j = -1 - j
@@ -102,21 +109,17 @@ def _texel_index(offset, width, height, channels, i, j, addressing):
         i -= width
         if i >= width:
             i = i % width
-    return offset + (j * width + i) * channels
+    return i, j
 
 
 @numba.njit(**INTERNAL)
 def _bilinear_level(texture, level, u, v):
     """Bilinear RGB lookup in one level at that level's continuous texel coordinates (u, v)."""
+    read = texture[0][level]
+    if read == VIRTUAL_READ_CODE:
+        return _bilinear_virtual(texture, level, u, v)
     offset, width, height = texture[6][level], texture[7][level], texture[8][level]
-    x = u - 0.5
-    y = v - 0.5
-    fx0 = math.floor(x)
-    fy0 = math.floor(y)
-    fx = x - fx0
-    fy = y - fy0
-    i0 = int(fx0)
-    j0 = int(fy0)
+    i0, j0, fx, fy = _cell(u, v)
     if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
         # Inside: the four texels are two neighbours in two neighbouring rows.
         a = offset + (j0 * width + i0) * 3
@@ -136,12 +139,61 @@ def _bilinear_level(texture, level, u, v):
     w_d = fx * fy
     # One branch per lookup on the level's storage (the same for every lookup of a level, so the CPU
     # predicts it); codes are decoded to linear before they are blended, as sRGB textures are.
-    read = texture[0][level]
     if read == 0:
         return _blend_codes(texture[1], texture[4], a, b, c, d, w_a, w_b, w_c, w_d)
     if read == 1:
         return _blend_codes(texture[2], texture[5], a, b, c, d, w_a, w_b, w_c, w_d)
     return _blend_linear(texture[3], a, b, c, d, w_a, w_b, w_c, w_d)
+
+
+@numba.njit(**INTERNAL)
+def _cell(u, v):
+    """The texel whose centre is up and left of (u, v) (centres at +0.5) and the offsets from it."""
+    x = u - 0.5
+    y = v - 0.5
+    fx0 = math.floor(x)
+    fy0 = math.floor(y)
+    return int(fx0), int(fy0), x - fx0, y - fy0
+
+
+@numba.njit(**INTERNAL)
+def _bilinear_virtual(texture, level, u, v):
+    """:func:`_bilinear_level` in a level that is not stored (:data:`~terrell.sampling.mipmap.VIRTUAL_LEVEL_BYTES`):
+    each of its four texels the mean of its 2×2 texels of the 8-bit level before it, decoded first."""
+    width, height = texture[7][level], texture[8][level]
+    offset, above = texture[6][level - 1], texture[7][level - 1]
+    i0, j0, fx, fy = _cell(u, v)
+    # The four texels, addressed in this level (a panorama's: wrap), each from its 2×2 above.
+    ia, ja = _wrap_texel(width, height, i0, j0)
+    ib, jb = _wrap_texel(width, height, i0 + 1, j0)
+    ic, jc = _wrap_texel(width, height, i0, j0 + 1)
+    id_, jd = _wrap_texel(width, height, i0 + 1, j0 + 1)
+    codes, decode = texture[1], texture[4]
+    ra, ga, ba = _box(codes, decode, offset + (2 * ja * above + 2 * ia) * 3, above)
+    rb, gb, bb = _box(codes, decode, offset + (2 * jb * above + 2 * ib) * 3, above)
+    rc, gc, bc = _box(codes, decode, offset + (2 * jc * above + 2 * ic) * 3, above)
+    rd, gd, bd = _box(codes, decode, offset + (2 * jd * above + 2 * id_) * 3, above)
+    w_a = (1.0 - fx) * (1.0 - fy)
+    w_b = fx * (1.0 - fy)
+    w_c = (1.0 - fx) * fy
+    w_d = fx * fy
+    return (
+        w_a * ra + w_b * rb + w_c * rc + w_d * rd,
+        w_a * ga + w_b * gb + w_c * gc + w_d * gd,
+        w_a * ba + w_b * bb + w_c * bc + w_d * bd,
+    )
+
+
+@numba.njit(**INTERNAL)
+def _box(codes, decode, a, width):
+    """The mean of the 2×2 RGB texels from index ``a`` (rows ``width`` texels apart), decoded."""
+    b = a + 3
+    c = a + width * 3
+    d = c + 3
+    r = 0.25 * (decode[codes[a]] + decode[codes[b]] + decode[codes[c]] + decode[codes[d]])
+    g = 0.25 * (decode[codes[a + 1]] + decode[codes[b + 1]] + decode[codes[c + 1]] + decode[codes[d + 1]])
+    bl = 0.25 * (decode[codes[a + 2]] + decode[codes[b + 2]] + decode[codes[c + 2]] + decode[codes[d + 2]])
+    return r, g, bl
 
 
 @numba.njit(**INTERNAL)
@@ -175,13 +227,15 @@ def _prefetch_level(texture, level, u, v):
     """Prefetch the texels a bilinear lookup at (u, v) of one level will read: both ends of the texel
     pair in each of its two rows (inside the level only: the rare lookups at the seam or a pole are
     left to the cache)."""
+    read = texture[0][level]
+    if read == VIRTUAL_READ_CODE:
+        return  # its texels are in the level before it, read four times as many: left to the cache
     offset, width, height = texture[6][level], texture[7][level], texture[8][level]
     i0 = int(math.floor(u - 0.5))
     j0 = int(math.floor(v - 0.5))
     if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
         a = offset + (j0 * width + i0) * 3
         c = a + width * 3
-        read = texture[0][level]
         if read == 0:
             _prefetch_pairs(texture[1], a, c)
         elif read == 1:

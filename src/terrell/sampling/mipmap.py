@@ -19,7 +19,11 @@ Texels keep the precision of their source, as GPUs' texture formats do (:data:`T
   256-entry table before filtering, like an ``SRGB8`` texture. The mips are averaged in linear light
   and encoded again as 16-bit sRGB codes (a third more texels at 2 bytes a channel: 8-bit mips would
   add up to half a code of rounding at every level, which the Doppler shift and the searchlight's D⁻⁴
-  amplify in dark texels).
+  amplify in dark texels). For panoramas larger than 8192×4096 level 1 is not stored
+  (:data:`VIRTUAL_LEVEL_BYTES`): each of its texels is the mean of its 2×2 level-0 texels, decoded and
+  averaged when a lookup reads it (the value a stored level would hold, without the 16-bit
+  rounding). It would be the largest mip by far, two thirds of all the mips' bytes (103 MiB of a
+  12000×6000 panorama's 137), for lookups that read four times the texels.
 * ``srgb16``: 16-bit sRGB codes (16-bit PNG/TIFF), mips likewise, through a 65536-entry table.
 * ``half``: IEEE half floats (HDR and EXR sources), times one power-of-two scale per pyramid chosen so
   that the brightest texel sits in [2¹⁴, 2¹⁵) (:func:`half_scale`): a sun of 10⁹ is as exact as a sky
@@ -48,7 +52,7 @@ from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 
-__all__ = ["MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "half_scale"]
+__all__ = ["MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "VIRTUAL_LEVEL_BYTES", "VIRTUAL_READ_CODE", "half_scale"]
 
 #: Storage formats: the dtype of level 0 and of the mips.
 TEXEL_FORMATS: dict[str, tuple[type, type]] = {
@@ -62,8 +66,14 @@ TEXEL_FORMATS: dict[str, tuple[type, type]] = {
 ADDRESSING: dict[str, int] = {"wrap": 0, "clamp": 1}
 
 #: How the compiled samplers read a level, by its buffer's dtype: 0 = 8-bit codes through the 256-entry
-#: table, 1 = 16-bit codes through the 65536-entry table, 2 = float32 as they are.
+#: table, 1 = 16-bit codes through the 65536-entry table, 2 = float32 as they are; and
+#: :data:`VIRTUAL_READ_CODE` for a level that is not stored (the 2×2 means of the level before it, 8-bit).
 _READ_CODES = {np.dtype(np.uint8): 0, np.dtype(np.uint16): 1, np.dtype(np.float32): 2}
+VIRTUAL_READ_CODE = 3
+
+#: An ``srgb8`` panorama's level 1 is not stored when its 16-bit codes would take more than this many
+#: bytes (64 MiB: panoramas larger than 8192×4096, whose level 1 takes 48 MiB); see the module docstring.
+VIRTUAL_LEVEL_BYTES = 64 << 20
 
 #: Source rows decoded, averaged and encoded at a time while the mips are built: bounds the float32
 #: temporaries to a few MiB however large the panorama (even, so 2×2 boxes never straddle two bands).
@@ -98,6 +108,9 @@ class MipPyramid:
         One of :data:`ADDRESSING`; ``wrap`` pyramids hold one 2:1 image.
     first_levels, level_counts : ndarray, int64, shape (images,)
         The entry of each image's level 0 and its number of levels (default: one image, every entry).
+    virtual_levels : tuple of int
+        Level entries that are not stored (``()`` or ``(1,)``: an ``srgb8`` panorama's level 1, see the
+        module docstring); :meth:`level` has no view of them, :meth:`linear_level` computes them.
     scales, scales_v : ndarray, float64, shape (levels,)
         Each level's width and height relative to its image's level 0 (W_k / W_0, H_k / H_0): level-0
         texel coordinates times them are level-k coordinates (the full extents map onto each other,
@@ -116,6 +129,7 @@ class MipPyramid:
     addressing: str = "wrap"
     first_levels: NDArray[np.int64] | None = None
     level_counts: NDArray[np.int64] | None = None
+    virtual_levels: tuple[int, ...] = ()
     scales: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     scales_v: NDArray[np.float64] = field(init=False, repr=False, compare=False)
 
@@ -132,17 +146,26 @@ class MipPyramid:
             object.__setattr__(self, "level_counts", np.array([len(self.offsets)], dtype=np.int64))
         if self.addressing == "wrap" and len(self.first_levels) != 1:
             raise ValueError(f"a wrap-addressed pyramid holds one panorama, got {len(self.first_levels)} images")
+        if self.virtual_levels not in ((), (1,)) or (
+            self.virtual_levels and not (self.texel_format == "srgb8" and self.addressing == "wrap" and len(self.offsets) > 2
+                                         and self.heights[0] == 2 * self.heights[1])
+        ):  # fmt: skip
+            raise ValueError(f"only an srgb8 panorama of even height can leave its level 1 unstored, got {self.virtual_levels!r}")
         # Each entry's image level 0, for the scales.
         base = np.repeat(self.first_levels, self.level_counts)
         object.__setattr__(self, "scales", self.widths / self.widths[base].astype(np.float64))
         object.__setattr__(self, "scales_v", self.heights / self.heights[base].astype(np.float64))
 
     @classmethod
-    def allocate(cls, height: int, width: int, channels: int, texel_format: str = "float32", *, half_scale: float = 1.0) -> "MipPyramid":
+    def allocate(
+        cls, height: int, width: int, channels: int, texel_format: str = "float32", *, half_scale: float = 1.0,
+        virtual_level: bool | None = None,
+    ) -> "MipPyramid":
         """An empty pyramid of one equirect panorama whose level 0 (see :meth:`level`) the caller
         fills, then :meth:`build`. For ``half``, level 0 holds the half floats of the values divided by
-        ``half_scale`` (see :func:`half_scale`)."""
-        return cls._allocate([(height, width)], channels, texel_format, "wrap", half_scale)
+        ``half_scale`` (see :func:`half_scale`). ``virtual_level``: leave an ``srgb8`` panorama's level 1
+        unstored (default: when it would take more than :data:`VIRTUAL_LEVEL_BYTES`)."""
+        return cls._allocate([(height, width)], channels, texel_format, "wrap", half_scale, virtual_level)
 
     @classmethod
     def allocate_images(
@@ -153,25 +176,27 @@ class MipPyramid:
         return cls._allocate(list(shapes), channels, texel_format, "clamp", half_scale)
 
     @classmethod
-    def adopt(cls, image: NDArray, texel_format: str) -> "MipPyramid":
+    def adopt(cls, image: NDArray, texel_format: str, *, virtual_level: bool | None = None) -> "MipPyramid":
         """A built pyramid of one equirect panorama whose level 0 *is* ``image``'s memory (8- or 16-bit
         sRGB codes): no copy of the texels. ``image`` (H, 2H, C) must own its C-contiguous data and
         nothing else may refer to it (a 16-bit one is grown in place by ``realloc`` to hold the mips
-        too, and is unusable afterwards). The loader uses this to decode straight into level 0."""
+        too, and is unusable afterwards). The loader uses this to decode straight into level 0.
+        ``virtual_level`` as for :meth:`allocate`."""
         level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
         if image.ndim != 3 or not image.flags.c_contiguous or not image.flags.owndata:
             raise ValueError("adopt needs a C-contiguous (H, W, C) array that owns its data")
         if image.dtype != level_type or texel_format == "half":
             raise TypeError(f"adopt takes {texel_format} codes as {np.dtype(level_type)}, got {image.dtype}")
         channels = image.shape[2]
-        layout = _layout([image.shape[:2]], channels, "wrap", level_type is mip_type)
+        virtual = _virtual_levels(image.shape[0], channels, texel_format, virtual_level)
+        layout = _layout([image.shape[:2]], channels, "wrap", level_type is mip_type, virtual)
         if level_type is mip_type:
             image.resize(layout.base_size, refcheck=False)
             level_data = mip_data = image
         else:
             level_data = image.reshape(-1)
             mip_data = np.empty(layout.mip_size, dtype=mip_type)
-        pyramid = cls._from_layout(layout, level_data, mip_data, channels, texel_format, "wrap", 1.0)
+        pyramid = cls._from_layout(layout, level_data, mip_data, channels, texel_format, "wrap", 1.0, virtual)
         pyramid.build()
         return pyramid
 
@@ -216,13 +241,15 @@ class MipPyramid:
         """The compiled samplers' view of the pyramid (:mod:`terrell.sampling.kernels`):
         ``(read codes per level, uint8 texels, uint16 texels, float32 texels, 8-bit table, 16-bit
         table, offsets, widths, heights, scales, first_levels, level_counts, scales_v, addressing
-        code)``. Each level's read code (0: 8-bit codes, 1: 16-bit codes, 2: float32) says which buffer
-        holds it; the buffers of dtypes the pyramid does not use are one-element stand-ins, so every
+        code)``. Each level's read code (0: 8-bit codes, 1: 16-bit codes, 2: float32, 3: not stored, the
+        2×2 means of the 8-bit level before it) says which buffer holds it; the buffers of dtypes the pyramid does not use are one-element stand-ins, so every
         format and addressing mode shares one argument signature."""
         buffers = {np.dtype(t): _EMPTY[np.dtype(t)] for t in (np.uint8, np.uint16, np.float32)}
         buffers[self.mip_data.dtype] = self.mip_data
         buffers[self.level_data.dtype] = self.level_data
-        reads = np.array([_READ_CODES[self._buffer(k).dtype] for k in range(self.levels)], dtype=np.int64)
+        reads = np.array(
+            [VIRTUAL_READ_CODE if k in self.virtual_levels else _READ_CODES[self._buffer(k).dtype] for k in range(self.levels)], dtype=np.int64
+        )
         arrays = (
             reads,
             buffers[np.dtype(np.uint8)],
@@ -243,7 +270,10 @@ class MipPyramid:
 
     def level(self, k: int) -> NDArray:
         """View (H_k, W_k, C) of level entry ``k``'s stored texels (writable; shares memory with the
-        buffer). For a panorama, entry k is level k."""
+        buffer). For a panorama, entry k is level k. A level that is not stored
+        (:attr:`virtual_levels`) has none: read it with :meth:`linear_level`."""
+        if k in self.virtual_levels:
+            raise ValueError(f"level {k} is not stored (its texels are the 2×2 means of level {k - 1}); use linear_level")
         h, w = int(self.heights[k]), int(self.widths[k])
         start = int(self.offsets[k])
         return self._buffer(k)[start : start + h * w * self.channels].reshape(h, w, self.channels)
@@ -256,7 +286,14 @@ class MipPyramid:
 
     def linear_level(self, k: int, rows: slice = slice(None)) -> NDArray[np.float32]:
         """Rows of level entry ``k`` as linear float32 (n, W_k, C): a view of float32 texels, a decoded
-        copy of codes."""
+        copy of codes; for a level that is not stored, the 2×2 means of the level before it."""
+        if k in self.virtual_levels:
+            # Rows [start, stop) are the means of rows [2 start, 2 stop) before (each level halves).
+            start, stop, _ = rows.indices(int(self.heights[k]))
+            above = self.linear_level(k - 1, slice(2 * start, 2 * max(start, stop)))
+            width = int(self.widths[k])
+            averaged = cv2.resize(above, (width, above.shape[0] // 2), interpolation=cv2.INTER_AREA) if above.shape[0] else above[:0, :width]
+            return averaged.reshape(-1, width, self.channels)
         stored = self.level(k)[rows]
         if stored.dtype == np.float32:
             return stored
@@ -269,23 +306,25 @@ class MipPyramid:
         """Fill every image's levels 1… from its level 0 by successive area averaging in linear light."""
         for first, count in zip(self.first_levels.tolist(), self.level_counts.tolist()):
             for k in range(first + 1, first + count):
-                self._build_level(k)
+                if k not in self.virtual_levels:
+                    self._build_level(k)
 
     # --- private ------------------------------------------------------------------------------------
 
     @classmethod
-    def _allocate(cls, shapes, channels, texel_format, addressing, half_scale) -> "MipPyramid":
+    def _allocate(cls, shapes, channels, texel_format, addressing, half_scale, virtual_level=None) -> "MipPyramid":
         level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
-        layout = _layout(shapes, channels, _check_addressing(addressing), level_type is mip_type)
+        virtual = _virtual_levels(shapes[0][0], channels, texel_format, virtual_level) if addressing == "wrap" else ()
+        layout = _layout(shapes, channels, _check_addressing(addressing), level_type is mip_type, virtual)
         level_data = np.empty(layout.base_size, dtype=level_type)
         mip_data = level_data if level_type is mip_type else np.empty(layout.mip_size, dtype=mip_type)
-        return cls._from_layout(layout, level_data, mip_data, channels, texel_format, addressing, half_scale)
+        return cls._from_layout(layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual)
 
     @classmethod
-    def _from_layout(cls, layout, level_data, mip_data, channels, texel_format, addressing, half_scale) -> "MipPyramid":
+    def _from_layout(cls, layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual=()) -> "MipPyramid":
         return cls(
             level_data, mip_data, layout.offsets, layout.widths, layout.heights, channels, texel_format,
-            *_decode_tables(texel_format, half_scale), addressing, layout.first_levels, layout.level_counts,
+            *_decode_tables(texel_format, half_scale), addressing, layout.first_levels, layout.level_counts, virtual,
         )  # fmt: skip
 
     @classmethod
@@ -311,14 +350,15 @@ class MipPyramid:
 
     def _build_level(self, k: int) -> None:
         """Level entry ``k`` from entry k − 1 (the next larger level of the same image)."""
-        source = self.level(k - 1)
         target = self.level(k)
+        source_shape = (int(self.heights[k - 1]), int(self.widths[k - 1]))
         if self.texel_format == "float32":
+            source = self.level(k - 1)
             # Straight into the level's slot of the buffer (no full-size temporary).
             resized = cv2.resize(source, (target.shape[1], target.shape[0]), dst=target, interpolation=cv2.INTER_AREA)
             if resized is not target and not np.shares_memory(resized, target):
                 target[...] = resized.reshape(target.shape)  # OpenCV drops the channel axis of 1-wide results
-        elif source.shape[0] == 2 * target.shape[0] and source.shape[1] == 2 * target.shape[1]:
+        elif source_shape[0] == 2 * target.shape[0] and source_shape[1] == 2 * target.shape[1]:
             # Even: 2×2 boxes, so a band of rows at a time is exact (and bounds the temporaries).
             for row in range(0, target.shape[0], _MIP_ROWS // 2):
                 band = self.linear_level(k - 1, slice(2 * row, 2 * row + _MIP_ROWS))
@@ -376,9 +416,21 @@ class _Layout(NamedTuple):
     mip_size: int  # values in the mip buffer of two-buffer formats (at least 1)
 
 
-def _layout(shapes, channels: int, addressing: str, one_buffer: bool) -> _Layout:
+def _virtual_levels(height: int, channels: int, texel_format: str, virtual_level: bool | None) -> tuple[int, ...]:
+    """``(1,)`` if a panorama of ``height`` rows leaves its level 1 unstored (``virtual_level``, or by
+    default when its 16-bit codes would take more than :data:`VIRTUAL_LEVEL_BYTES`), else ``()``."""
+    possible = texel_format == "srgb8" and height >= 2 and height % 2 == 0
+    if virtual_level is None:
+        virtual_level = possible and (height // 2) * height * channels * 2 > VIRTUAL_LEVEL_BYTES
+    if virtual_level and not possible:
+        raise ValueError(f"only an srgb8 panorama of even height can leave its level 1 unstored, got {texel_format} of height {height}")
+    return (1,) if virtual_level and possible else ()
+
+
+def _layout(shapes, channels: int, addressing: str, one_buffer: bool, virtual: tuple[int, ...] = ()) -> _Layout:
     """The level tables of images of (height, width) ``shapes``: each image's levels in order, every
-    level 0 in the first buffer and the mips in the second (or all in one)."""
+    level 0 in the first buffer and the mips in the second (or all in one); the ``virtual`` entries
+    take no space (offset −1)."""
     sizes: list[tuple[int, int]] = []
     firsts, counts = [], []
     for height, width in shapes:
@@ -400,6 +452,9 @@ def _layout(shapes, channels: int, addressing: str, one_buffer: bool) -> _Layout
     offsets = np.zeros(len(sizes), dtype=np.int64)
     filled = [0, 0]  # values placed so far in the level-0 buffer and the mip buffer
     for k, (height, width) in enumerate(sizes):
+        if k in virtual:
+            offsets[k] = -1
+            continue
         buffer = 0 if one_buffer or k in bases else 1
         offsets[k] = filled[buffer]
         filled[buffer] += height * width * channels

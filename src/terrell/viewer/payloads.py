@@ -26,6 +26,7 @@ import numpy as np
 
 from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, PlanckTable
 from terrell.colour.models import ColourShift
+from terrell.colour.transfer import srgb_encode
 from terrell.options import SKY_FRAMES, viewer_options
 from terrell.render.sky import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
@@ -162,7 +163,8 @@ def upload_format(pyramid) -> str:
 
 def pyramid_bytes(pyramid, start: int) -> np.ndarray:
     """Levels ``start…`` in the upload format, one array. ``srgb8``: level 0's own codes, and the
-    16-bit sRGB mips rounded to 8 bits (a WebGL texture has one format for all its levels).
+    16-bit sRGB mips rounded to 8 bits (a WebGL texture has one format for all its levels; a level
+    the pyramid does not store, from its linear 2×2 means).
     ``rgb16f-le``: linear values as float16, decoded a band of rows at a time, clipped to 65504."""
     texel_format = upload_format(pyramid)
     total = sum(int(pyramid.widths[k] * pyramid.heights[k]) * 3 for k in range(start, pyramid.levels))
@@ -172,7 +174,12 @@ def pyramid_bytes(pyramid, start: int) -> np.ndarray:
         width, height = int(pyramid.widths[k]), int(pyramid.heights[k])
         rows = max(1, _CHUNK // (3 * width))
         for row in range(0, height, rows):
-            if texel_format == "srgb8":
+            if texel_format == "srgb8" and k in pyramid.virtual_levels:
+                # A level the pyramid does not store: its linear 2×2 means, encoded to 8 bits.
+                linear = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
+                part = np.rint(srgb_encode(np.clip(linear, 0.0, 1.0)) * 255.0).astype(np.uint8)
+                out[at : at + part.size] = part
+            elif texel_format == "srgb8":
                 codes = pyramid.level(k)[row : row + rows].reshape(-1)
                 part = codes if codes.dtype == np.uint8 else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
                 out[at : at + part.size] = part
