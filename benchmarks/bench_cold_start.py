@@ -88,7 +88,7 @@ def main() -> None:
         print(f"  terrell demo: {demo_s:.1f} s, longest silence {demo_silence:.1f} s", file=sys.stderr, flush=True)
     total = sum(cold for _, cold, _, _ in rows)
     if args.markdown:
-        print(f"| mode (in this order, one cache) | first run (s) | warm run (s) | compile (s) | longest silence (s) |")
+        print("| mode (in this order, one cache) | first run (s) | warm run (s) | compile (s) | longest silence (s) |")
         print("| --- | ---: | ---: | ---: | ---: |")
         for name, cold, warm, silence in rows:
             print(f"| {name} | {cold:.1f} | {warm:.1f} | {cold - warm:.1f} | {silence:.1f} |")
