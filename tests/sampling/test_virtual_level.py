@@ -15,7 +15,7 @@ from terrell.viewer.payloads import pyramid_bytes, pyramid_description
 from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
 from tolerances import FLOAT32_ROUNDOFF
 
-#: A lookup of the unstored level (float32 decoded texels, their means and weights in float64) against
+#: A lookup of the unstored level (float32 decoded texels; their means and weights in float64) against
 #: the float64 reference of the same codes: the decode table's float32 rounding.
 LOOKUP_TOLERANCE = 1e-6
 #: 8-bit output against float32 storage (the issue's bound, as for stored levels).
@@ -39,6 +39,8 @@ def test_large_8bit_panoramas_leave_level_one_unstored():
     assert big.virtual_levels == (1,) and big.offsets[1] == -1
     assert big.mip_data.size == 3 * sum(int(h * w) for h, w in zip(big.heights[2:], big.widths[2:]))
     # 12000×6000 and 16384×8192 JPEGs do; 16-bit, half and float32 storage never do.
+    assert MipPyramid.allocate(6000, 12000, 3, "srgb8").virtual_levels == (1,)
+    assert MipPyramid.allocate(8192, 16384, 3, "srgb8").virtual_levels == (1,)
     for fmt in ("srgb16", "half", "float32"):
         assert MipPyramid.allocate(6000, 12000, 3, fmt).virtual_levels == ()
     with pytest.raises(ValueError, match="even height"):
@@ -47,25 +49,33 @@ def test_large_8bit_panoramas_leave_level_one_unstored():
         MipPyramid.allocate(32, 64, 3, "float32", virtual_level=True)
 
 
-def test_the_unstored_level_is_the_2x2_means_of_level_zero(codes):
+@pytest.mark.parametrize("height", [32, 30])  # level 1 of even and of odd height (level 2 by area weights)
+def test_the_unstored_level_is_the_2x2_means_of_level_zero(height):
+    codes = np.random.default_rng(height).integers(0, 256, size=(height, 2 * height, 3)).astype(np.uint8)
     virtual = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=True)
     stored = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=False)
-    assert virtual.nbytes == stored.nbytes - 16 * 32 * 3 * 2
+    assert virtual.nbytes == stored.nbytes - (height // 2) * height * 3 * 2
     with pytest.raises(ValueError, match="not stored"):
         virtual.level(1)
     linear0 = colour.models.eotf_sRGB(codes / 255.0)
     means = 0.25 * (linear0[0::2, 0::2] + linear0[1::2, 0::2] + linear0[0::2, 1::2] + linear0[1::2, 1::2])
     np.testing.assert_allclose(virtual.linear_level(1), means, rtol=FLOAT32_ROUNDOFF, atol=1e-9)
     np.testing.assert_allclose(virtual.linear_level(1, slice(5, 9)), means[5:9], rtol=FLOAT32_ROUNDOFF, atol=1e-9)
+    assert virtual.linear_level(1, slice(20, 30)).shape == (0, height, 3)
+    with pytest.raises(ValueError, match="contiguous"):
+        virtual.linear_level(1, slice(None, None, 2))
     # The levels below are built from the exact means (a stored level 1 is rounded to 16 bits first):
-    # each rounds once to the nearest 16-bit code, against float64 box means of the means.
+    # within a code of the stored pyramid's, and (even sizes: 2×2 boxes all the way) each rounded once
+    # to the nearest 16-bit code against float64 box means of the means.
     reference = means
     for k in range(2, virtual.levels):
+        assert np.max(np.abs(virtual.level(k).astype(int) - stored.level(k).astype(int))) <= 1
+        if reference is None or reference.shape[0] % 2:
+            reference = None
+            continue
         reference = 0.25 * (reference[0::2, 0::2] + reference[1::2, 0::2] + reference[0::2, 1::2] + reference[1::2, 1::2])
         encoded = colour.models.eotf_inverse_sRGB(virtual.linear_level(k).astype(np.float64))
         assert np.max(np.abs(encoded - colour.models.eotf_inverse_sRGB(reference))) <= (k - 1) * 0.5 * CODE16 + 1e-6
-        # and a code of the stored pyramid's own rounding from its levels
-        assert np.max(np.abs(virtual.level(k).astype(int) - stored.level(k).astype(int))) <= 1
 
 
 def test_lookups_in_the_unstored_level_across_the_seam_and_over_the_poles(codes):
@@ -124,6 +134,9 @@ def test_the_viewer_gets_the_unstored_level_as_8bit_codes(codes):
     assert a.shape == b.shape and a.dtype == np.uint8
     level1 = description["levels"][1]
     part = slice(level1["offset"], level1["offset"] + level1["length"])
-    # Encoded from the exact means, against the stored 16-bit codes rounded to 8: at most one code.
+    # Encoded from the exact means, against the stored 16-bit codes rounded to 8: at most one code;
+    # level 0 the same codes; the levels below within a code (built from the means or the codes).
     assert np.max(np.abs(a[part].astype(int) - b[part].astype(int))) <= 1
     np.testing.assert_array_equal(a[: level1["offset"]], b[: level1["offset"]])
+    below = slice(level1["offset"] + level1["length"], None)
+    assert np.max(np.abs(a[below].astype(int) - b[below].astype(int))) <= 1

@@ -190,9 +190,10 @@ def _box(codes, decode, a, width):
     b = a + 3
     c = a + width * 3
     d = c + 3
-    r = 0.25 * (decode[codes[a]] + decode[codes[b]] + decode[codes[c]] + decode[codes[d]])
-    g = 0.25 * (decode[codes[a + 1]] + decode[codes[b + 1]] + decode[codes[c + 1]] + decode[codes[d + 1]])
-    bl = 0.25 * (decode[codes[a + 2]] + decode[codes[b + 2]] + decode[codes[c + 2]] + decode[codes[d + 2]])
+    # In float64 (each term 0.25 times its float32 value), as the blends weight their terms.
+    r = 0.25 * decode[codes[a]] + 0.25 * decode[codes[b]] + 0.25 * decode[codes[c]] + 0.25 * decode[codes[d]]
+    g = 0.25 * decode[codes[a + 1]] + 0.25 * decode[codes[b + 1]] + 0.25 * decode[codes[c + 1]] + 0.25 * decode[codes[d + 1]]
+    bl = 0.25 * decode[codes[a + 2]] + 0.25 * decode[codes[b + 2]] + 0.25 * decode[codes[c + 2]] + 0.25 * decode[codes[d + 2]]
     return r, g, bl
 
 

@@ -19,7 +19,8 @@ Texels keep the precision of their source, as GPUs' texture formats do (:data:`T
   256-entry table before filtering, like an ``SRGB8`` texture. The mips are averaged in linear light
   and encoded again as 16-bit sRGB codes (a third more texels at 2 bytes a channel: 8-bit mips would
   add up to half a code of rounding at every level, which the Doppler shift and the searchlight's D⁻⁴
-  amplify in dark texels). For panoramas larger than 8192×4096 level 1 is not stored
+  amplify in dark texels). For panoramas taller than 4728 rows (12000×6000, 16384×8192; not 8192×4096)
+  level 1 is not stored
   (:data:`VIRTUAL_LEVEL_BYTES`): each of its texels is the mean of its 2×2 level-0 texels, decoded and
   averaged when a lookup reads it (the value a stored level would hold, without the 16-bit
   rounding). It would be the largest mip by far, two thirds of all the mips' bytes (103 MiB of a
@@ -72,7 +73,7 @@ _READ_CODES = {np.dtype(np.uint8): 0, np.dtype(np.uint16): 1, np.dtype(np.float3
 VIRTUAL_READ_CODE = 3
 
 #: An ``srgb8`` panorama's level 1 is not stored when its 16-bit codes would take more than this many
-#: bytes (64 MiB: panoramas larger than 8192×4096, whose level 1 takes 48 MiB); see the module docstring.
+#: bytes (64 MiB: panoramas taller than 4728 rows; 8192×4096's level 1 takes 48 MiB); see the module docstring.
 VIRTUAL_LEVEL_BYTES = 64 << 20
 
 #: Source rows decoded, averaged and encoded at a time while the mips are built: bounds the float32
@@ -288,12 +289,20 @@ class MipPyramid:
         """Rows of level entry ``k`` as linear float32 (n, W_k, C): a view of float32 texels, a decoded
         copy of codes; for a level that is not stored, the 2×2 means of the level before it."""
         if k in self.virtual_levels:
-            # Rows [start, stop) are the means of rows [2 start, 2 stop) before (each level halves).
-            start, stop, _ = rows.indices(int(self.heights[k]))
-            above = self.linear_level(k - 1, slice(2 * start, 2 * max(start, stop)))
+            start, stop, step = rows.indices(int(self.heights[k]))
+            if step != 1:
+                raise ValueError(f"level {k} is not stored: linear_level takes a contiguous range of its rows, got step {step}")
+            stop = max(start, stop)
             width = int(self.widths[k])
-            averaged = cv2.resize(above, (width, above.shape[0] // 2), interpolation=cv2.INTER_AREA) if above.shape[0] else above[:0, :width]
-            return averaged.reshape(-1, width, self.channels)
+            out = np.empty((stop - start, width, self.channels), dtype=np.float32)
+            # Rows [r, e) are the means of rows [2r, 2e) before (each level halves), a band at a time
+            # so that the level before is never decoded whole.
+            for row in range(start, stop, _MIP_ROWS // 2):
+                end = min(row + _MIP_ROWS // 2, stop)
+                above = self.linear_level(k - 1, slice(2 * row, 2 * end))
+                averaged = cv2.resize(above, (width, end - row), interpolation=cv2.INTER_AREA)
+                out[row - start : end - start] = averaged.reshape(end - row, width, self.channels)
+            return out
         stored = self.level(k)[rows]
         if stored.dtype == np.float32:
             return stored
@@ -419,11 +428,11 @@ class _Layout(NamedTuple):
 def _virtual_levels(height: int, channels: int, texel_format: str, virtual_level: bool | None) -> tuple[int, ...]:
     """``(1,)`` if a panorama of ``height`` rows leaves its level 1 unstored (``virtual_level``, or by
     default when its 16-bit codes would take more than :data:`VIRTUAL_LEVEL_BYTES`), else ``()``."""
-    possible = texel_format == "srgb8" and height >= 2 and height % 2 == 0
+    possible = texel_format == "srgb8" and height >= 4 and height % 2 == 0
     if virtual_level is None:
         virtual_level = possible and (height // 2) * height * channels * 2 > VIRTUAL_LEVEL_BYTES
     if virtual_level and not possible:
-        raise ValueError(f"only an srgb8 panorama of even height can leave its level 1 unstored, got {texel_format} of height {height}")
+        raise ValueError(f"only an srgb8 panorama of even height ≥ 4 can leave its level 1 unstored, got {texel_format} of height {height}")
     return (1,) if virtual_level and possible else ()
 
 
