@@ -3,7 +3,7 @@
 import {
   defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees,
   gammaOf, apparentFov, orientationMatrix, focalLength, cameraRay, rotate, restDirection,
-  observerVelocity, directionAngles, shiftsColour, skyOn, MAX_BETA, SKY_FRAMES,
+  observerVelocity, directionAngles, shiftsColour, MAX_BETA, SKY_FRAMES,
 } from "./state.js";
 import { OPTIONS } from "./options.js";
 import { Renderer } from "./renderer.js";
