@@ -160,6 +160,14 @@ def summit_pair(summit_srgb8):
     return terrell.Panorama(small), terrell.Panorama(small, storage="float32")
 
 
+@pytest.fixture(scope="module")
+def summit_unstored_level(summit_srgb8):
+    """The same 8-bit codes with level 1 not stored (as a panorama taller than 4728 rows keeps it)."""
+    small = np.ascontiguousarray(summit_srgb8[::4, ::4])
+    return terrell.Panorama.from_pyramid(MipPyramid.adopt(small.copy(), "srgb8", virtual_level=True))
+
+
+@pytest.mark.parametrize("level_one", ["stored", "unstored"])
 @pytest.mark.parametrize(
     "view",
     [
@@ -170,10 +178,14 @@ def summit_pair(summit_srgb8):
         dict(effects="full", exposure_ev=-3.0),
         dict(effects="full", spectrum="primaries", exposure_ev=-3.0),
         dict(effects="doppler"),
+        dict(beta=0.0, look_deg=(180.0, 89.0, 0.0)),
     ],
 )
-def test_8bit_storage_renders_within_one_code_of_float32_storage(summit_pair, view):
+def test_8bit_storage_renders_within_one_code_of_float32_storage(summit_pair, summit_unstored_level, view, level_one):
     compact, exact = summit_pair
+    if level_one == "unstored":
+        compact = summit_unstored_level
+        assert compact.pyramid.virtual_levels == (1,)
     kwargs = dict(beta=0.9, size=(192, 108)) | view
     a = terrell.render(compact, **kwargs).astype(int)
     b = terrell.render(exact, **kwargs).astype(int)

@@ -1,7 +1,7 @@
 """An 8-bit panorama's unstored level 1 (terrell.sampling.mipmap VIRTUAL_LEVEL_BYTES): it is chosen by
 size, reads as the 2×2 means of level 0 (against float64 references, across the seam and the poles),
-builds the levels below it as a stored level 1 would, renders within one 8-bit code of float32 storage,
-and goes to the viewer as the same 8-bit codes."""
+builds the levels below it as a stored level 1 would, and goes to the viewer as the same 8-bit codes.
+Its renders against float32 storage: tests/sampling/test_texel_formats.py."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import colour
 import numpy as np
 import pytest
 
-import terrell
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
 from terrell.viewer.payloads import pyramid_bytes, pyramid_description
 from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
@@ -18,8 +17,6 @@ from tolerances import FLOAT32_ROUNDOFF
 #: A lookup of the unstored level (float32 decoded texels; their means and weights in float64) against
 #: the float64 reference of the same codes: the decode table's float32 rounding.
 LOOKUP_TOLERANCE = 1e-6
-#: 8-bit output against float32 storage (the issue's bound, as for stored levels).
-OUTPUT_CODES = 1
 #: One 16-bit sRGB code in encoded units (the stored levels' rounding).
 CODE16 = 1.0 / 65535.0
 
@@ -94,35 +91,6 @@ def test_lookups_in_the_unstored_level_across_the_seam_and_over_the_poles(codes)
     stored = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=False)
     blended = np.array([(u, v, lod) for u, v, _ in points for lod in (0.5, 1.5)])
     np.testing.assert_allclose(run_samplers(virtual, 1, blended), run_samplers(stored, 1, blended), atol=1e-4, rtol=0)
-
-
-@pytest.fixture(scope="module")
-def summit_pair(summit_srgb8):
-    """The summit at 1024×512 as 8-bit codes with level 1 unstored, and the same codes as float32."""
-    small = np.ascontiguousarray(summit_srgb8[::4, ::4])
-    virtual = terrell.Panorama.from_pyramid(MipPyramid.adopt(small.copy(), "srgb8", virtual_level=True))
-    return virtual, terrell.Panorama(small, storage="float32")
-
-
-@pytest.mark.parametrize(
-    "view",
-    [
-        dict(),
-        dict(sampling="trilinear"),
-        dict(projection="equirect", size=(256, 128)),
-        dict(projection="fisheye", fov_deg=200.0, size=(160, 160), look_deg=(30.0, 80.0, 0.0)),
-        dict(effects="full", exposure_ev=-3.0),
-        dict(effects="full", spectrum="primaries", exposure_ev=-3.0),
-        dict(beta=0.0, look_deg=(180.0, 89.0, 0.0)),
-    ],
-)
-def test_renders_within_one_code_of_float32_storage(summit_pair, view):
-    compact, exact = summit_pair
-    assert compact.pyramid.virtual_levels == (1,)
-    kwargs = dict(beta=0.9, size=(192, 108)) | view
-    a = terrell.render(compact, **kwargs).astype(int)
-    b = terrell.render(exact, **kwargs).astype(int)
-    assert np.max(np.abs(a - b)) <= OUTPUT_CODES
 
 
 def test_the_viewer_gets_the_unstored_level_as_8bit_codes(codes):

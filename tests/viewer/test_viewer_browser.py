@@ -21,6 +21,7 @@ import pytest
 
 import terrell
 from terrell.colour.models import doppler_range
+from viewer_states import gpu_render, view_fields
 
 SIZE = (256, 144)
 
@@ -40,25 +41,7 @@ DEFAULT_STATE = {
 
 def cpu_render(panorama, state: dict) -> np.ndarray:
     """terrell.render of the viewer's state (the CLI's names and units)."""
-    return terrell.render(
-        panorama,
-        beta=state["beta"],
-        heading_deg=tuple(state["heading"]) if state["heading"] else None,
-        look_deg=tuple(state["look"]),
-        fov_deg=state["fov"],
-        size=SIZE,
-        projection=state["projection"],
-        effects=state["effects"],
-        spectrum=state["spectrum"],
-        exposure_ev=state["exposure"],
-        tonemap=state["tonemap"],
-    )
-
-
-def gpu_render(page, state: dict) -> np.ndarray:
-    page.set_state(state)
-    page.render()
-    return page.pixels()
+    return terrell.render(panorama, size=SIZE, exposure_ev=state["exposure"], tonemap=state["tonemap"], **view_fields(state))
 
 
 def mae(a: np.ndarray, b: np.ndarray) -> float:

@@ -20,6 +20,7 @@ from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
 from terrell.projections.camera import orientation_matrix
 from terrell.render.sky import Sky
 from terrell.sky import StarField
+from viewer_states import gpu_render, view_fields
 
 SIZE = (256, 144)
 
@@ -74,16 +75,10 @@ def cpu_render(panorama, stars: StarField, state: dict, *, with_stars: bool = Tr
         return cpu_render(panorama, stars, {**state, "stars": None, "panorama_radiance": 1.0}, exposure_ev=exposure_ev + np.log2(state["panorama_radiance"]))
     return terrell.render(
         panorama,
-        beta=state["beta"],
-        heading_deg=tuple(state["heading"]) if state["heading"] else None,
-        look_deg=tuple(state["look"]),
-        fov_deg=state["fov"],
         size=SIZE,
-        projection=state["projection"],
-        effects=state["effects"],
-        spectrum=state["spectrum"],
         exposure_ev=exposure_ev,
         tonemap=state["tonemap"],
+        **view_fields(state),
         stars=stars if with_stars and state["stars"] is not None else None,
         cmb=state["cmb"],
         sky_frame=state["sky_frame"],
@@ -91,12 +86,6 @@ def cpu_render(panorama, stars: StarField, state: dict, *, with_stars: bool = Tr
         magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None,
         panorama_radiance=state["panorama_radiance"],
     )
-
-
-def gpu_render(page, state: dict) -> np.ndarray:
-    page.set_state(state)
-    page.render()
-    return page.pixels()
 
 
 def gpu_without_stars(page, state: dict, ev: float) -> np.ndarray:
@@ -136,11 +125,7 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
         # The GPU measures the sky's composite on its own preview as auto_exposure_ev does.
         sky = Sky(stars=stars, cmb=state["cmb"], frame=state["sky_frame"], panorama_radiance=state["panorama_radiance"],
                   rotation_deg=state["sky_rotation"], magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None)
-        expected_ev = terrell.auto_exposure_ev(
-            small_panorama, aspect=SIZE[0] / SIZE[1], beta=state["beta"], look_deg=tuple(state["look"]),
-            heading_deg=tuple(state["heading"]) if state["heading"] else None, effects=state["effects"],
-            projection=state["projection"], fov_deg=state["fov"], sky=sky,
-        )
+        expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], sky=sky, **view_fields(state))
         assert ev == pytest.approx(expected_ev, abs=0.01)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     mask = star_pixels(cpu, cpu_render(small_panorama, stars, state, with_stars=False, exposure_ev=ev))

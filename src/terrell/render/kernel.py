@@ -344,16 +344,10 @@ def _footprint_row(
         inv_cos_latitude = 1.0 / cos_latitude
         dudx, dvdx = _texel_derivative(dx, dy, dz, eax, eay, eaz, inv_cos_latitude, u_per_radian, v_per_radian)
         dudy, dvdy = _texel_derivative(dx, dy, dz, ebx, eby, ebz, inv_cos_latitude, u_per_radian, v_per_radian)
-        p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
         scratch[0, k] = u0
         scratch[1, k] = v0
-        scratch[2, k] = p_max
-        scratch[3, k] = taps
-        scratch[4, k] = axis_u
-        scratch[5, k] = axis_v
-        scratch[6, k] = step_u
-        scratch[7, k] = step_v
         scratch[8, k] = doppler
+        _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
@@ -465,10 +459,17 @@ def _geometry_row(
         inv_cos_latitude = 1.0 / cos_latitude
         dudx, dvdx = _texel_derivative(dx, dy, dz, ax, ay, az, inv_cos_latitude, u_per_radian, v_per_radian)
         dudy, dvdy = _texel_derivative(dx, dy, dz, bx, by, bz, inv_cos_latitude, u_per_radian, v_per_radian)
-        p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
-        scratch[2, k] = p_max
-        scratch[3, k] = taps
-        scratch[4, k] = axis_u
-        scratch[5, k] = axis_v
-        scratch[6, k] = step_u
-        scratch[7, k] = step_v
+        _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+
+
+@numba.njit(**INTERNAL)
+def _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso):
+    """Sample k's anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`) into
+    scratch[2:8, k]: P_max, the taps, the longer axis and the prefetch step."""
+    p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+    scratch[2, k] = p_max
+    scratch[3, k] = taps
+    scratch[4, k] = axis_u
+    scratch[5, k] = axis_v
+    scratch[6, k] = step_u
+    scratch[7, k] = step_v

@@ -331,10 +331,8 @@ def anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0,
     number of taps N (a float), the longer axis (axis_u, axis_v) in level-0 texels and the step to the
     sample :data:`_PREFETCH_AHEAD` further along the row (both bounded, see below). Selects, no
     branches: a loop over a row of samples vectorises."""
-    su = dudx * cos_latitude
-    sv = dudy * cos_latitude
-    px = math.sqrt(su * su + dvdx * dvdx)  # footprint_length of each image axis
-    py = math.sqrt(sv * sv + dvdy * dvdy)
+    px = footprint_length(dudx, dvdx, cos_latitude)
+    py = footprint_length(dudy, dvdy, cos_latitude)
     x_longer = px >= py
     p_max = px if x_longer else py
     p_min = py if x_longer else px
