@@ -201,6 +201,7 @@ class DominantTables(NamedTuple):
     bin_start: NDArray[np.int64]
     segment_inverse: NDArray[np.float64]
     cmf_nodes: NDArray[np.float64]
+    cmf_rgb: NDArray[np.float64]
     cumulative: NDArray[np.float64]
     to_xyz: NDArray[np.float64]
     to_rgb: NDArray[np.float64]
@@ -211,13 +212,17 @@ class DominantTables(NamedTuple):
 def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTables:
     """The arrays the compiled loop's dominant-wavelength stage reads (:mod:`terrell.colour.kernels`).
 
-    A :class:`DominantTables` ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cumulative,
+    A :class:`DominantTables` ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cmf_rgb, cumulative,
     to_xyz, to_rgb, purple_inverse, params)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
     (a monotonic stand-in for the angle that needs one division instead of an arctangent, in [0, 4)),
     increasing from the first locus wavelength; ``bin_start[k]`` is the last locus node whose ψ is at
     most k·ψ_last/K (K bins), where a short walk finds a colour's segment; ``segment_inverse[i]`` is
     the inverse of the matrix with columns cmf(λ_i), cmf(λ_i + 1 nm) and Φ, which splits a colour in
-    that segment's cone into the two CMF nodes and the flat part; ``params = [white_x,
+    that segment's cone into the two CMF nodes and the flat part; ``cmf_nodes`` are the CMFs at the
+    1 nm nodes 360…830, ``cmf_rgb`` the same as linear sRGB (a spike's colour with no XYZ → RGB step
+    after it), ``cumulative`` their integrals from 360 nm in XYZ (the flat part is a difference of
+    two, which in XYZ cancels exactly where the exact path's does); ``to_xyz`` and ``to_rgb`` turn
+    linear sRGB into XYZ in spectral units and back; ``params = [white_x,
     white_y, psi_first, lambda_min, lambda_max, Φx, Φy, Φz, first locus wavelength, last locus
     wavelength, K/ψ_last]``.
     """
@@ -240,14 +245,16 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTab
         [white[0], white[1], raw[0], low, high, *t["flat_xyz"], LOCUS_FIRST_NM, LOCUS_LAST_NM, _HUE_BINS / psi[-1]],
         dtype=np.float64,
     )
+    to_rgb = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
     return DominantTables(
         psi,
         bin_start,
         segment_inverse,
         np.ascontiguousarray(table),
+        np.ascontiguousarray(table @ to_rgb.T),
         np.ascontiguousarray(cumulative),
         np.ascontiguousarray(LINEAR_SRGB_TO_XYZ_E * SPECTRUM_NORMALISATION),
-        np.ascontiguousarray(XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION),
+        np.ascontiguousarray(to_rgb),
         t["purple_inverse"],
         params,
     )

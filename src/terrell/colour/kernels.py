@@ -12,7 +12,8 @@ Stages (:data:`terrell.options.COLOUR_CODES`):
   pseudo-angle: no arctangent) and λ_d solved exactly within it (the same decomposition as the
   numpy path, so only rounding differs);
 * ``matrix``: models linear in their input (primaries, Gaussians, Fourier basis, spectral bands):
-  rgb' = M(D)·v with M tabulated over ln D and interpolated linearly;
+  rgb' = M(D)·v with M tabulated over ln D and interpolated linearly (the stages over ln D take ln D,
+  which the render loop computes for a whole row at once with :func:`log_scalar`);
 * ``matrix-cubic``: spectral bands: the same with M interpolated by cubics over ln D (steep spectra);
 * ``chroma-table``: models that are not linear (sigmoid): a table over (max channel, the other two
   channels' ratios to it, ln D), interpolated trilinearly, times the max channel.
@@ -29,6 +30,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 
 from terrell.constants import CMF_RANGE_NM, REC709_LUMA
 from terrell.jit import INLINE
@@ -42,9 +44,15 @@ __all__ = [
     "matrix_cubic_shift_scalar",
     "chroma_table_shift_scalar",
     "gamut_map_scalar",
+    "log_scalar",
     "planck_rgb_scalar",
     "planck_shift_scalar",
 ]
+
+#: The stages' compile options: :data:`~terrell.jit.INLINE`, with a·b + c contracted into fused
+#: multiply-adds (one rounding instead of two, and a shorter chain of dependent steps; no other
+#: fast-math liberty).
+_STAGE = dict(INLINE, fastmath={"contract"})
 
 #: First and last wavelengths of the 1 nm CMF table (nm).
 _FIRST_NM, _LAST_NM = CMF_RANGE_NM
@@ -52,42 +60,73 @@ _FIRST_NM, _LAST_NM = CMF_RANGE_NM
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
 _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 
+#: ln 2 split in two (fdlibm's e_log.c): k·ln2_hi is exact for every exponent k of a double.
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+#: fdlibm's minimax coefficients of (ln(1 + f) − 2s)/s with s = f/(2 + f), in powers of s²
+#: (|error| < 2⁻⁵⁸·⁴⁵ on the reduced range).
+_LOG_COEFFICIENTS = (
+    6.666666666666735130e-01,
+    3.999999999940941908e-01,
+    2.857142874366239149e-01,
+    2.222219843214978396e-01,
+    1.818357216161805012e-01,
+    1.531383769920937332e-01,
+    1.479819860511658591e-01,
+)
+#: The smallest positive normal double: smaller inputs (and 0) are read as it.
+_SMALLEST_NORMAL = 2.2250738585072014e-308
+_MANTISSA_MASK = np.int64(0x000FFFFFFFFFFFFF)
+#: Added to the mantissa bits, carries into bit 52 exactly when the mantissa is ≥ √2 (fdlibm's 0x95f64).
+_SQRT2_CARRY = np.int64(0x00095F6400000000)
+_BIT_52 = np.int64(0x0010000000000000)
+_EXPONENT_ONE = np.int64(0x3FF0000000000000)
+
+#: Table indices are held unsigned: numba then skips the wrap-around of negative indices (a compare
+#: and a select per dimension and read). Sums stay unsigned, as uint64 + int64 would be a float.
+_ONE = np.uint64(1)
+_CHANNELS = (np.uint64(0), np.uint64(1), np.uint64(2))
 
 
-@numba.njit(**INLINE)
+
+@numba.njit(**_STAGE)
 def cmf_scalar(wavelength, nodes):
-    """x̄, ȳ, z̄ at ``wavelength`` (nm): linear between the 1 nm nodes (471, 3), zero outside."""
+    """The CMFs at ``wavelength`` (nm) in the three columns of ``nodes`` (x̄, ȳ, z̄, or their linear
+    sRGB): linear between the 1 nm nodes (471, 3), zero outside."""
     if not (wavelength >= _FIRST_NM and wavelength <= _LAST_NM):
         return 0.0, 0.0, 0.0
     offset = wavelength - _FIRST_NM
-    i = min(int(offset), 469)
+    i = np.uint64(min(int(offset), 469))
     t = offset - i
+    j = i + _ONE
     return (
-        nodes[i, 0] + t * (nodes[i + 1, 0] - nodes[i, 0]),
-        nodes[i, 1] + t * (nodes[i + 1, 1] - nodes[i, 1]),
-        nodes[i, 2] + t * (nodes[i + 1, 2] - nodes[i, 2]),
+        nodes[i, 0] + t * (nodes[j, 0] - nodes[i, 0]),
+        nodes[i, 1] + t * (nodes[j, 1] - nodes[i, 1]),
+        nodes[i, 2] + t * (nodes[j, 2] - nodes[i, 2]),
     )
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def cumulative_cmf_scalar(wavelength, nodes, cumulative):
-    """C(λ) = ∫ from 360 nm to λ of cmf, exactly for the linear interpolant (``cumulative`` at the nodes)."""
+    """C(λ) = ∫ from 360 nm to λ of cmf, exactly for the linear interpolant (``cumulative`` at the
+    nodes; both in the same three columns as ``nodes``)."""
     if not (wavelength > _FIRST_NM):
         return 0.0, 0.0, 0.0
     if wavelength >= _LAST_NM:
         return cumulative[470, 0], cumulative[470, 1], cumulative[470, 2]
     offset = wavelength - _FIRST_NM
-    i = min(int(offset), 469)
+    i = np.uint64(min(int(offset), 469))
     t = offset - i
     h = 0.5 * t * t
+    j = i + _ONE
     return (
-        cumulative[i, 0] + t * nodes[i, 0] + h * (nodes[i + 1, 0] - nodes[i, 0]),
-        cumulative[i, 1] + t * nodes[i, 1] + h * (nodes[i + 1, 1] - nodes[i, 1]),
-        cumulative[i, 2] + t * nodes[i, 2] + h * (nodes[i + 1, 2] - nodes[i, 2]),
+        cumulative[i, 0] + t * nodes[i, 0] + h * (nodes[j, 0] - nodes[i, 0]),
+        cumulative[i, 1] + t * nodes[i, 1] + h * (nodes[j, 1] - nodes[i, 1]),
+        cumulative[i, 2] + t * nodes[i, 2] + h * (nodes[j, 2] - nodes[i, 2]),
     )
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def pseudo_angle_scalar(dx, dy):
     """A monotonic stand-in for atan2(dy, dx) mod 2π, in [0, 4): one division, no arctangent."""
     if dy >= 0.0:
@@ -99,11 +138,12 @@ def pseudo_angle_scalar(dx, dy):
     return 3.0 + dx / (dx - dy)
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def dominant_wavelength_shift_scalar(
-    r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cumulative, to_xyz, to_rgb, purple_inverse, params
+    r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params
 ):
-    """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D."""
+    """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D
+    (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`)."""
     # rgb → XYZ against the flat spectrum's white, in spectral units (the flat spectrum 1 is Φ).
     x = to_xyz[0, 0] * r + to_xyz[0, 1] * g + to_xyz[0, 2] * b
     y = to_xyz[1, 0] * r + to_xyz[1, 1] * g + to_xyz[1, 2] * b
@@ -140,9 +180,9 @@ def dominant_wavelength_shift_scalar(
             lam2 = params[9]
         else:
             bins = bin_start.shape[0]
-            lo = bin_start[min(int(psi * params[10]), bins - 1)]
-            while lo < last - 1 and locus_psi[lo + 1] <= psi:
-                lo += 1
+            lo = np.uint64(bin_start[np.uint64(min(int(psi * params[10]), bins - 1))])
+            while lo < last - 1 and locus_psi[lo + _ONE] <= psi:
+                lo += _ONE
             # Within the segment: X = α·c_lo + β·c_hi + w·Φ with the segment's precomputed inverse
             # (no division but one): the spike is s = α + β at λ = λ_lo + β/(α + β).
             m = segment_inverse[lo]
@@ -156,34 +196,63 @@ def dominant_wavelength_shift_scalar(
                 weight = 0.0
                 t = 0.0
             lam = params[8] + lo + t
-    # The shift: spikes move to Dλ, the flat band to [Dλ_min, Dλ_max] at height w/D.
-    sx, sy, sz = cmf_scalar(doppler * lam, nodes)
-    ox = weight * sx
-    oy = weight * sy
-    oz = weight * sz
+    # The shift: spikes move to Dλ (their colour straight from the CMFs' sRGB: no XYZ → RGB step at
+    # the end of the chain), the flat band to [Dλ_min, Dλ_max] at height w/D.
+    out_r, out_g, out_b = cmf_scalar(doppler * lam, cmf_rgb)
+    out_r *= weight
+    out_g *= weight
+    out_b *= weight
     if weight2 > 0.0:
-        sx, sy, sz = cmf_scalar(doppler * lam2, nodes)
-        ox += weight2 * sx
-        oy += weight2 * sy
-        oz += weight2 * sz
+        sr, sg, sb = cmf_scalar(doppler * lam2, cmf_rgb)
+        out_r += weight2 * sr
+        out_g += weight2 * sg
+        out_b += weight2 * sb
     if flat > 0.0:
+        # The band's integral as a difference in XYZ, then to sRGB: where the band ends near an end of
+        # the CMFs the two integrals all but cancel, and in XYZ they cancel as the exact path's do.
         hx, hy, hz = cumulative_cmf_scalar(doppler * params[4], nodes, cumulative)
         lx, ly, lz = cumulative_cmf_scalar(doppler * params[3], nodes, cumulative)
         k = flat / doppler
-        ox += k * (hx - lx)
-        oy += k * (hy - ly)
-        oz += k * (hz - lz)
-    return (
-        to_rgb[0, 0] * ox + to_rgb[0, 1] * oy + to_rgb[0, 2] * oz,
-        to_rgb[1, 0] * ox + to_rgb[1, 1] * oy + to_rgb[1, 2] * oz,
-        to_rgb[2, 0] * ox + to_rgb[2, 1] * oy + to_rgb[2, 2] * oz,
-    )
+        ox = k * (hx - lx)
+        oy = k * (hy - ly)
+        oz = k * (hz - lz)
+        out_r += to_rgb[0, 0] * ox + to_rgb[0, 1] * oy + to_rgb[0, 2] * oz
+        out_g += to_rgb[1, 0] * ox + to_rgb[1, 1] * oy + to_rgb[1, 2] * oz
+        out_b += to_rgb[2, 0] * ox + to_rgb[2, 1] * oy + to_rgb[2, 2] * oz
+    return out_r, out_g, out_b
 
 
-@numba.njit(**INLINE)
-def _log_index(doppler, table_params, count):
+@numba.njit(**_STAGE)
+def log_scalar(x):
+    """ln x for x > 0, to within 1 ulp of the correctly rounded value (fdlibm's ``__ieee754_log``),
+    with no branches and no call: a loop over many x (the render loop's row of ln D) vectorises,
+    which libm's ``log`` does not. Inputs below the smallest normal double (and 0) give its ln,
+    −708.4; inf and NaN are not handled (D is finite and positive).
+    """
+    x = max(x, _SMALLEST_NORMAL)
+    # x = 2^k·m with m in [√2/2, √2): the exponent and mantissa bits, with m halved (k one more)
+    # when the mantissa is ≥ √2, so that f = m − 1 is small either side of 0.
+    bits = np.float64(x).view(np.int64)
+    mantissa = bits & _MANTISSA_MASK
+    carry = (mantissa + _SQRT2_CARRY) & _BIT_52
+    m = np.int64(mantissa | (carry ^ _EXPONENT_ONE)).view(np.float64)
+    k = float((bits >> 52) - 1023 + (carry >> 52))
+    # ln(1 + f) = f − f²/2 + s·(f²/2 + R(s²)), s = f/(2 + f), R the minimax polynomial.
+    f = m - 1.0
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    c = _LOG_COEFFICIENTS
+    even = w * (c[1] + w * (c[3] + w * c[5]))
+    odd = z * (c[0] + w * (c[2] + w * (c[4] + w * c[6])))
+    half_square = 0.5 * f * f
+    return k * _LN2_HI - ((half_square - (s * (half_square + odd + even) + k * _LN2_LO)) - f)
+
+
+@numba.njit(**_STAGE)
+def _log_index(log_doppler, table_params, count):
     # Position on the uniform ln D grid, clamped to the table (colour beyond its ends is frozen).
-    position = (math.log(doppler) - table_params[0]) * table_params[1]
+    position = (log_doppler - table_params[0]) * table_params[1]
     if not (position > 0.0):
         return 0, 0.0
     if position >= count - 1:
@@ -192,10 +261,11 @@ def _log_index(doppler, table_params, count):
     return k, position - k
 
 
-@numba.njit(**INLINE)
-def matrix_shift_scalar(r, g, b, doppler, matrices, table_params):
-    """D⁴·rgb' = M(ln D)·(r, g, b), M interpolated linearly between the table's ln D nodes."""
-    k, t = _log_index(doppler, table_params, matrices.shape[0])
+@numba.njit(**_STAGE)
+def matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params):
+    """D⁴·rgb' = M(ln D)·(r, g, b), M interpolated linearly between the table's ln D nodes
+    (``log_doppler`` = ln D)."""
+    k, t = _log_index(log_doppler, table_params, matrices.shape[0])
     s = 1.0 - t
     out_r = 0.0
     out_g = 0.0
@@ -211,13 +281,13 @@ def matrix_shift_scalar(r, g, b, doppler, matrices, table_params):
     return out_r, out_g, out_b
 
 
-@numba.njit(**INLINE)
-def matrix_cubic_shift_scalar(r, g, b, doppler, matrices, table_params):
+@numba.njit(**_STAGE)
+def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
     """:func:`matrix_shift_scalar` with M interpolated by the cubic through the four nearest ln D
     nodes (clamped at the table's ends): for spectral bands, whose colour can change with D as steeply
     as e^{−x ln D} (Wien's tail, x = hc/λkT up to ~90), where the linear interpolation's error
     h²x²/8 reaches 1e-3 and the cubic's 0.023·(hx)⁴ stays near 1e-5."""
-    k, t = _log_index(doppler, table_params, matrices.shape[0])
+    k, t = _log_index(log_doppler, table_params, matrices.shape[0])
     last = matrices.shape[0] - 1
     # Lagrange weights of the nodes k − 1 … k + 2 at k + t.
     w0 = -t * (t - 1.0) * (t - 2.0) / 6.0
@@ -240,46 +310,47 @@ def matrix_cubic_shift_scalar(r, g, b, doppler, matrices, table_params):
     return out_r, out_g, out_b
 
 
-@numba.njit(**INLINE)
-def chroma_table_shift_scalar(r, g, b, doppler, table, table_params):
-    """D⁴·rgb' from a table (3, R, R, N_D, 3) over (max channel, ratios a and b to it, ln D) × max."""
+@numba.njit(**_STAGE)
+def chroma_table_shift_scalar(r, g, b, log_doppler, table, table_params):
+    """D⁴·rgb' from a table (3, R, R, N_D, 3) over (max channel, ratios a and b to it, ln D) × max
+    (``log_doppler`` = ln D)."""
     r = max(r, 0.0)
     g = max(g, 0.0)
     b = max(b, 0.0)
     # The max channel i and the next two (cyclically) as ratios to it: the table's chromaticity axes.
-    if r >= g and r >= b:
-        i, m, p, q = 0, r, g, b
-    elif g >= b:
-        i, m, p, q = 1, g, b, r
-    else:
-        i, m, p, q = 2, b, r, g
+    # Chosen by selects, not branches: near grey the largest channel changes from sample to sample.
+    r_max = r >= g and r >= b
+    g_max = not r_max and g >= b
+    i = np.uint64(0 if r_max else (1 if g_max else 2))
+    m = r if r_max else (g if g_max else b)
+    p = g if r_max else (b if g_max else r)
+    q = b if r_max else (r if g_max else g)
     if not (m > 0.0):
         return 0.0, 0.0, 0.0
     res = table.shape[1]
-    pa = p / m * (res - 1)
-    pb = q / m * (res - 1)
-    ia = min(int(pa), res - 2)
-    ib = min(int(pb), res - 2)
+    scale = (res - 1) / m
+    pa = p * scale
+    pb = q * scale
+    ia = np.uint64(min(int(pa), res - 2))
+    ib = np.uint64(min(int(pb), res - 2))
     ta = pa - ia
     tb = pb - ib
-    k, td = _log_index(doppler, table_params, table.shape[3])
-    out0 = 0.0
-    out1 = 0.0
-    out2 = 0.0
-    # Trilinear: eight corners, weights product of the three 1-D ones.
-    for da in range(2):
-        wa = ta if da == 1 else 1.0 - ta
-        for db in range(2):
-            wab = wa * (tb if db == 1 else 1.0 - tb)
-            for dd in range(2):
-                w = wab * (td if dd == 1 else 1.0 - td)
-                out0 += w * table[i, ia + da, ib + db, k + dd, 0]
-                out1 += w * table[i, ia + da, ib + db, k + dd, 1]
-                out2 += w * table[i, ia + da, ib + db, k + dd, 2]
-    return m * out0, m * out1, m * out2
+    k, td = _log_index(log_doppler, table_params, table.shape[3])
+    k0 = np.uint64(k)
+    # Trilinear: eight corners, weights the products of the three 1-D ones.
+    ua, ub, ud = 1.0 - ta, 1.0 - tb, 1.0 - td
+    w000, w001, w010, w011 = ua * ub * ud, ua * ub * td, ua * tb * ud, ua * tb * td
+    w100, w101, w110, w111 = ta * ub * ud, ta * ub * td, ta * tb * ud, ta * tb * td
+    ia1, ib1, k1 = ia + _ONE, ib + _ONE, k0 + _ONE
+    weights = (w000, w001, w010, w011, w100, w101, w110, w111)
+    return (
+        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[0], weights),
+        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[1], weights),
+        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[2], weights),
+    )
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def gamut_map_scalar(r, g, b):
     """Bring a linear colour into the sRGB gamut (no negative component) at constant luminance.
 
@@ -301,7 +372,7 @@ def gamut_map_scalar(r, g, b):
     )
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def planck_rgb_scalar(temperature, table, params):
     """Linear sRGB of e^log_scale × B_λ(·, T) (:func:`terrell.colour.blackbody.blackbody_rgb`), from the
     Planck table ``table`` (n, 2, 3): ln ∫B cmf dλ (``[:, 0]``) by cubic Hermite interpolation over
@@ -341,7 +412,7 @@ def planck_rgb_scalar(temperature, table, params):
     )
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def planck_shift_scalar(temperature, doppler, table, params):
     """The colour stage of temperature panoramas: D⁴·rgb of the blackbody at T seen with Doppler
     factor D, the colour change alone as every stage returns it (docs/design.md §4).
@@ -369,7 +440,19 @@ def planck_shift_scalar(temperature, doppler, table, params):
     return r, g, b
 
 
-@numba.njit(**INLINE)
+@numba.njit(**_STAGE)
 def _hermite(table, k, c, h00, h10, h01, h11):
     """Channel c of the Planck table between nodes k and k + 1 with the Hermite weights given."""
     return h00 * table[k, 0, c] + h10 * table[k, 1, c] + h01 * table[k + 1, 0, c] + h11 * table[k + 1, 1, c]
+
+
+@numba.njit(**_STAGE)
+def _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, channel, weights):
+    """One channel of the chroma table's eight corners around (ia, ib, k0), weighted."""
+    w000, w001, w010, w011, w100, w101, w110, w111 = weights
+    return (
+        w000 * table[i, ia, ib, k0, channel] + w001 * table[i, ia, ib, k1, channel]
+        + w010 * table[i, ia, ib1, k0, channel] + w011 * table[i, ia, ib1, k1, channel]
+        + w100 * table[i, ia1, ib, k0, channel] + w101 * table[i, ia1, ib, k1, channel]
+        + w110 * table[i, ia1, ib1, k0, channel] + w111 * table[i, ia1, ib1, k1, channel]
+    )

@@ -301,6 +301,7 @@ _EMPTY_DOMINANT = dominant_wavelength.DominantTables(
     np.zeros((1, 3, 3)),
     np.zeros((471, 3)),
     np.zeros((471, 3)),
+    np.zeros((471, 3)),
     np.zeros((3, 3)),
     np.zeros((3, 3)),
     np.zeros((3, 3)),
@@ -311,24 +312,25 @@ _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
 
 
 @numba.njit(**INLINE)
-def shift_colour_scalar(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
-    """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged)."""
+def shift_colour_scalar(r, g, b, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
+    """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged); ``log_doppler``
+    is ln D (:func:`~terrell.colour.kernels.log_scalar`), which the stages over ln D read."""
     if code == 1:
         return kernels.dominant_wavelength_shift_scalar(
-            r, g, b, doppler, dominant[0], dominant[1], dominant[2], dominant[3], dominant[4], dominant[5], dominant[6],
-            dominant[7], dominant[8],
+            r, g, b, doppler, dominant[0], dominant[1], dominant[2], dominant[3], dominant[4], dominant[5], dominant[6], dominant[7],
+            dominant[8], dominant[9],
         )
     if code == 2:
-        return kernels.matrix_shift_scalar(r, g, b, doppler, matrices, table_params)
+        return kernels.matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     if code == 3:
-        return kernels.chroma_table_shift_scalar(r, g, b, doppler, chroma, table_params)
+        return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, chroma, table_params)
     if code == 5:
-        return kernels.matrix_cubic_shift_scalar(r, g, b, doppler, matrices, table_params)
+        return kernels.matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     return r, g, b
 
 
 @numba.njit(**INLINE)
-def planck_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
+def planck_colour(r, g, b, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage of temperature panoramas (:meth:`ColourShift.planck`): every channel of the
     sample holds its temperature T (K); D⁴·rgb of the blackbody at T/D
     (:func:`~terrell.colour.kernels.planck_shift_scalar`)."""
@@ -336,7 +338,7 @@ def planck_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_para
 
 
 @numba.njit(**INLINE)
-def unchanged_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_params):
+def unchanged_colour(r, g, b, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage of views without a colour shift: rgb as it is (the same arguments as
     :func:`shift_colour_scalar`, whose place it takes in a render loop compiled without the models)."""
     return r, g, b
@@ -345,7 +347,9 @@ def unchanged_colour(r, g, b, doppler, code, dominant, matrices, chroma, table_p
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def _shift_many(rgb, doppler, power, gamut, code, dominant, matrices, chroma, table_params, out):
     for n in numba.prange(rgb.shape[0]):
-        r, g, b = shift_colour_scalar(rgb[n, 0], rgb[n, 1], rgb[n, 2], doppler[n], code, dominant, matrices, chroma, table_params)
+        r, g, b = shift_colour_scalar(
+            rgb[n, 0], rgb[n, 1], rgb[n, 2], doppler[n], kernels.log_scalar(doppler[n]), code, dominant, matrices, chroma, table_params
+        )
         factor = doppler[n] ** power
         r *= factor
         g *= factor

@@ -18,7 +18,7 @@ const AUTO_EXPOSURE = OPTIONS.auto_exposure;
 /** Rec.709 luminance weights of linear sRGB (terrell.constants.REC709_LUMA). */
 const [LUMA_R, LUMA_G, LUMA_B] = OPTIONS.rec709_luma;
 /** Table textures, in the shader's texture units from 1 on (unit 0: the panorama). */
-const TABLE_TEXTURES = ["locus_psi", "bin_start", "segment_inverse", "cmf_nodes", "cumulative", "matrices", "chroma"];
+const TABLE_TEXTURES = ["locus_psi", "bin_start", "segment_inverse", "cmf_nodes", "cmf_rgb", "cumulative", "matrices", "chroma"];
 /** Texture units of the Planck table and of the sky's linear composite (read by the last pass). */
 const PLANCK_UNIT = TABLE_TEXTURES.length + 1;
 const ACCUM_UNIT = PLANCK_UNIT + 1;
@@ -373,6 +373,7 @@ export class Renderer {
       bin_start: [arrays.bin_start || { shape: [2], data: new Int32Array(2) }, 1],
       segment_inverse: [get("segment_inverse", [1, 3, 3]), 3],
       cmf_nodes: [get("cmf_nodes", [471, 3]), 3],
+      cmf_rgb: [get("cmf_rgb", [471, 3]), 3],
       cumulative: [get("cumulative", [471, 3]), 3],
       matrices: [get("matrices", [2, 3, 3]), 3],
       chroma: [get("chroma", [3, 2, 2, 2, 3]), 3],

@@ -60,8 +60,9 @@ uniform float top_level;        // index of the last uploaded level
 uniform sampler2D locus_psi;        // R32F (N,)
 uniform isampler2D bin_start;       // R32I (K,)
 uniform sampler2D segment_inverse;  // RGB32F (N−1, 3, 3): texel 3·i + row
-uniform sampler2D cmf_nodes;        // RGB32F (471, 3)
-uniform sampler2D cumulative;       // RGB32F (471, 3)
+uniform sampler2D cmf_nodes;        // RGB32F (471, 3): the CMFs at the 1 nm nodes
+uniform sampler2D cmf_rgb;          // RGB32F (471, 3): the same as linear sRGB
+uniform sampler2D cumulative;       // RGB32F (471, 3): their integrals from 360 nm
 uniform mat3 to_xyz;                // (GLSL matrices are column-major: to_xyz[c][r] = array[r, c])
 uniform mat3 to_rgb;
 uniform mat3 purple_inverse;
@@ -249,13 +250,14 @@ vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok
 
 // --- colour/kernels.py ------------------------------------------------------------------------
 
+// The spike's colour: the CMFs' sRGB at the wavelength.
 vec3 cmf_scalar(float wavelength) {
     if (!(wavelength >= FIRST_NM && wavelength <= LAST_NM)) return vec3(0.0);
     float offset = wavelength - FIRST_NM;
     int i = min(int(offset), 469);
     float t = offset - float(i);
-    vec3 n0 = fetch3(cmf_nodes, i);
-    vec3 n1 = fetch3(cmf_nodes, i + 1);
+    vec3 n0 = fetch3(cmf_rgb, i);
+    vec3 n1 = fetch3(cmf_rgb, i + 1);
     return n0 + t * (n1 - n0);
 }
 
@@ -335,9 +337,9 @@ vec3 dominant_wavelength_shift_scalar(vec3 rgb, float doppler) {
     if (flat_part > 0.0) {
         vec3 hi = cumulative_cmf_scalar(doppler * params[4]);
         vec3 lo3 = cumulative_cmf_scalar(doppler * params[3]);
-        o += flat_part / doppler * (hi - lo3);
+        o += to_rgb * (flat_part / doppler * (hi - lo3));
     }
-    return to_rgb * o;
+    return o;
 }
 
 // Position on the uniform ln D grid, clamped to the table: (k, t).
