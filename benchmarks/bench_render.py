@@ -11,7 +11,7 @@ times, as medians of ``--repeat`` runs after one warm-up:
 * terrell ``geometry`` and ``searchlight`` at β = 0.9, with footprint (anisotropic mip) filtering,
   and ``geometry`` with plain bilinear sampling;
 * terrell ``full`` (Doppler colour shift and searchlight) at β = 0.9 for every spectral model, whose
-  target is ≤ 1.3× ``geometry``; the colour tables are made in the warm-up call (once per view
+  target is ≤ 1.2× ``geometry``; the colour tables are made in the warm-up call (once per view
   speed and model), and their one-off cost is timed as cases of its own;
 * terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
 

@@ -40,9 +40,16 @@ __all__ = [
     "pseudo_angle_scalar",
     "cumulative_cmf_scalar",
     "dominant_wavelength_shift_scalar",
+    "hue_constants",
+    "dominant_wavelength_hue_scalar",
+    "dominant_wavelength_hue_row",
+    "dominant_wavelength_from_hue_scalar",
     "matrix_shift_scalar",
     "matrix_cubic_shift_scalar",
     "chroma_table_shift_scalar",
+    "chroma_coordinates_scalar",
+    "chroma_coordinates_row",
+    "chroma_table_from_coordinates_scalar",
     "gamut_map_scalar",
     "log_scalar",
     "planck_rgb_scalar",
@@ -128,14 +135,15 @@ def cumulative_cmf_scalar(wavelength, nodes, cumulative):
 
 @numba.njit(**_STAGE)
 def pseudo_angle_scalar(dx, dy):
-    """A monotonic stand-in for atan2(dy, dx) mod 2π, in [0, 4): one division, no arctangent."""
-    if dy >= 0.0:
-        if dx >= 0.0:
-            return dy / (dx + dy) if dx + dy > 0.0 else 0.0
-        return 1.0 - dx / (dy - dx)
-    if dx < 0.0:
-        return 2.0 - dy / (-dx - dy)
-    return 3.0 + dx / (dx - dy)
+    """A monotonic stand-in for atan2(dy, dx) mod 2π, in [0, 4): one division, no arctangent, and
+    no branches (the quadrant's offset and ratio by selects, so a loop of it vectorises)."""
+    upper = dy >= 0.0
+    right = dx >= 0.0
+    # Quadrants 0 … 3 counter-clockwise from +x: the offset, then the ratio that rises from 0 to 1.
+    base = (0.0 if right else 1.0) if upper else (3.0 if right else 2.0)
+    numerator = (dy if right else -dx) if upper else (dx if right else -dy)
+    denominator = (dx + dy if right else dy - dx) if upper else (dx - dy if right else -dx - dy)
+    return base + (numerator / denominator if denominator > 0.0 else 0.0)
 
 
 @numba.njit(**_STAGE)
@@ -143,33 +151,79 @@ def dominant_wavelength_shift_scalar(
     r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params
 ):
     """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D
-    (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`)."""
+    (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`): its two halves,
+    :func:`dominant_wavelength_hue_scalar` and :func:`dominant_wavelength_from_hue_scalar`."""
+    x, y, z, psi = dominant_wavelength_hue_scalar(r, g, b, *hue_constants(to_xyz, params))
+    return dominant_wavelength_from_hue_scalar(
+        x, y, z, psi, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_rgb, purple_inverse, params
+    )
+
+
+@numba.njit(**_STAGE)
+def hue_constants(to_xyz, params):
+    """The numbers :func:`dominant_wavelength_hue_scalar` reads, as two tuples: ``to_xyz`` row by
+    row, and (white x, white y, ψ of the first locus wavelength, Φx, Φy, Φz)."""
+    return (
+        (to_xyz[0, 0], to_xyz[0, 1], to_xyz[0, 2], to_xyz[1, 0], to_xyz[1, 1], to_xyz[1, 2], to_xyz[2, 0], to_xyz[2, 1], to_xyz[2, 2]),
+        (params[0], params[1], params[2], params[5], params[6], params[7]),
+    )
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_hue_scalar(r, g, b, to_xyz, constants):
+    """The first half of the dominant-wavelength stage, arithmetic alone (no branches, no table
+    reads: a loop of it over a row vectorises): the colour's XYZ and its hue ψ in [0, 4), the
+    pseudo-angle round the white from the locus's first wavelength; ψ = −1 for a grey colour (its
+    hue is rounding noise: all flat part) and −2 for black. ``to_xyz`` and ``constants`` as
+    :func:`hue_constants` gives them."""
     # rgb → XYZ against the flat spectrum's white, in spectral units (the flat spectrum 1 is Φ).
-    x = to_xyz[0, 0] * r + to_xyz[0, 1] * g + to_xyz[0, 2] * b
-    y = to_xyz[1, 0] * r + to_xyz[1, 1] * g + to_xyz[1, 2] * b
-    z = to_xyz[2, 0] * r + to_xyz[2, 1] * g + to_xyz[2, 2] * b
+    x = to_xyz[0] * r + to_xyz[1] * g + to_xyz[2] * b
+    y = to_xyz[3] * r + to_xyz[4] * g + to_xyz[5] * b
+    z = to_xyz[6] * r + to_xyz[7] * g + to_xyz[8] * b
     total = x + y + z
-    if not (total > 0.0):
-        return 0.0, 0.0, 0.0
-    fx, fy, fz = params[5], params[6], params[7]
+    white_x, white_y, psi_first, fx, fy, fz = constants
     # n = XYZ × Φ: the plane through the colour and the white; its size says how far from grey.
     nx = y * fz - z * fy
     ny = z * fx - x * fz
     nz = x * fy - y * fx
     norm2 = nx * nx + ny * ny + nz * nz
     ff = fx * fx + fy * fy + fz * fz
+    grey = norm2 <= 1e-24 * (x * x + y * y + z * z) * ff
+    # Hue as a pseudo-angle from the locus's first wavelength (it depends on direction only, so the
+    # chromaticity's division by X+Y+Z is skipped).
+    psi = psi_first - pseudo_angle_scalar(x - white_x * total, y - white_y * total)
+    psi = psi + 4.0 if psi < 0.0 else psi
+    psi = -1.0 if grey else psi
+    psi = psi if total > 0.0 else -2.0
+    return x, y, z, psi
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, out_z, out_psi):
+    """:func:`dominant_wavelength_hue_scalar` of the first ``count`` colours of the rows r, g, b into
+    the rows out_x … out_psi."""
+    xyz, constants = hue_constants(to_xyz, params)
+    for k in range(count):
+        out_x[k], out_y[k], out_z[k], out_psi[k] = dominant_wavelength_hue_scalar(r[k], g[k], b[k], xyz, constants)
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_from_hue_scalar(
+    x, y, z, psi, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_rgb, purple_inverse, params
+):
+    """The second half of the dominant-wavelength stage: from the colour's XYZ and hue ψ
+    (:func:`dominant_wavelength_hue_scalar`), its spike(s) and flat part, seen with Doppler factor D."""
+    if psi == -2.0:
+        return 0.0, 0.0, 0.0  # black
     weight = 0.0
     lam = 0.0
     weight2 = 0.0
     lam2 = 0.0
-    if norm2 <= 1e-24 * (x * x + y * y + z * z) * ff:
-        flat = (x * fx + y * fy + z * fz) / ff  # grey: all flat part
+    if psi < 0.0:
+        fx, fy, fz = params[5], params[6], params[7]
+        flat = (x * fx + y * fy + z * fz) / (fx * fx + fy * fy + fz * fz)  # grey: all flat part
     else:
-        # Hue as a pseudo-angle from the locus's first wavelength; its segment from the bin table.
-        # (The pseudo-angle depends on direction only, so the chromaticity's division by X+Y+Z is skipped.)
-        psi = params[2] - pseudo_angle_scalar(x - params[0] * total, y - params[1] * total)
-        if psi < 0.0:
-            psi += 4.0
+        # The hue's segment of the locus from the bin table.
         last = locus_psi.shape[0] - 1
         if psi > locus_psi[last]:
             # Purple: two spikes at the ends of the line of purples, plus the flat part.
@@ -313,24 +367,46 @@ def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
 @numba.njit(**_STAGE)
 def chroma_table_shift_scalar(r, g, b, log_doppler, table, table_params):
     """D⁴·rgb' from a table (3, R, R, N_D, 3) over (max channel, ratios a and b to it, ln D) × max
-    (``log_doppler`` = ln D)."""
+    (``log_doppler`` = ln D): :func:`chroma_coordinates_scalar`, then
+    :func:`chroma_table_from_coordinates_scalar`."""
+    channel, m, pa, pb = chroma_coordinates_scalar(r, g, b, table.shape[1])
+    return chroma_table_from_coordinates_scalar(channel, m, pa, pb, log_doppler, table, table_params)
+
+
+@numba.njit(**_STAGE)
+def chroma_coordinates_scalar(r, g, b, resolution):
+    """The first half of the chroma-table stage, arithmetic alone (a loop of it vectorises): the
+    colour's largest channel i (0, 1 or 2, as a float), its value m and the next two channels
+    (cyclically) as ratios to it, in table cells (0 … ``resolution`` − 1)."""
     r = max(r, 0.0)
     g = max(g, 0.0)
     b = max(b, 0.0)
-    # The max channel i and the next two (cyclically) as ratios to it: the table's chromaticity axes.
-    # Chosen by selects, not branches: near grey the largest channel changes from sample to sample.
-    r_max = r >= g and r >= b
-    g_max = not r_max and g >= b
-    i = np.uint64(0 if r_max else (1 if g_max else 2))
+    r_max = (r >= g) & (r >= b)
+    g_max = ~r_max & (g >= b)
+    channel = 0.0 if r_max else (1.0 if g_max else 2.0)
     m = r if r_max else (g if g_max else b)
     p = g if r_max else (b if g_max else r)
     q = b if r_max else (r if g_max else g)
+    scale = (resolution - 1) / m if m > 0.0 else 0.0
+    return channel, m, p * scale, q * scale
+
+
+@numba.njit(**_STAGE)
+def chroma_coordinates_row(count, r, g, b, resolution, out_channel, out_m, out_a, out_b):
+    """:func:`chroma_coordinates_scalar` of the first ``count`` colours of the rows r, g, b into the
+    rows out_channel … out_b."""
+    for k in range(count):
+        out_channel[k], out_m[k], out_a[k], out_b[k] = chroma_coordinates_scalar(r[k], g[k], b[k], resolution)
+
+
+@numba.njit(**_STAGE)
+def chroma_table_from_coordinates_scalar(channel, m, pa, pb, log_doppler, table, table_params):
+    """The second half of the chroma-table stage: the table's trilinear value at the coordinates of
+    :func:`chroma_coordinates_scalar` and ln D, times m."""
     if not (m > 0.0):
         return 0.0, 0.0, 0.0
     res = table.shape[1]
-    scale = (res - 1) / m
-    pa = p * scale
-    pb = q * scale
+    i = np.uint64(channel)
     ia = np.uint64(min(int(pa), res - 2))
     ib = np.uint64(min(int(pb), res - 2))
     ta = pa - ia
@@ -339,10 +415,8 @@ def chroma_table_shift_scalar(r, g, b, log_doppler, table, table_params):
     k0 = np.uint64(k)
     # Trilinear: eight corners, weights the products of the three 1-D ones.
     ua, ub, ud = 1.0 - ta, 1.0 - tb, 1.0 - td
-    w000, w001, w010, w011 = ua * ub * ud, ua * ub * td, ua * tb * ud, ua * tb * td
-    w100, w101, w110, w111 = ta * ub * ud, ta * ub * td, ta * tb * ud, ta * tb * td
+    weights = (ua * ub * ud, ua * ub * td, ua * tb * ud, ua * tb * td, ta * ub * ud, ta * ub * td, ta * tb * ud, ta * tb * td)
     ia1, ib1, k1 = ia + _ONE, ib + _ONE, k0 + _ONE
-    weights = (w000, w001, w010, w011, w100, w101, w110, w111)
     return (
         m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[0], weights),
         m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[1], weights),

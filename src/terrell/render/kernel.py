@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 from terrell.colour.kernels import gamut_map_scalar, log_scalar
-from terrell.colour.models import planck_colour, shift_colour_scalar, unchanged_colour
+from terrell.colour.models import no_preparation, planck_colour, prepare_colour_row, shift_prepared_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
 from terrell.jit import INTERNAL
@@ -56,8 +56,9 @@ _TILE = 16
 
 #: Values the row pass (:func:`_footprint_row`) keeps per sample: u0, v0, P_max, taps, axis_u, axis_v,
 #: step_u, step_v, D (fields 0–8); per pixel, the sums r, g, b of its samples (9–11); each sample's
-#: image x (12), ln D (13) and filtered colour r, g, b (14–16).
-_ROW_FIELDS = 17
+#: image x (12), ln D (13), filtered colour r, g, b (14–16) and the colour stage's first half
+#: (17–20, :func:`~terrell.colour.models.prepare_colour_row`).
+_ROW_FIELDS = 21
 
 
 def tile_count(width: int, height: int) -> int:
@@ -96,14 +97,14 @@ def render_kernel(first_tile, last_tile, *arguments):
     for the spectral models to compile, and the first colour view compiles only them and its own loop
     (the samplers and the physics are compiled once and shared).
     """
-    _render_tiles(first_tile, last_tile, unchanged_colour, *arguments)
+    _render_tiles(first_tile, last_tile, unchanged_colour, no_preparation, *arguments)
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
 def render_colour_kernel(first_tile, last_tile, *arguments):
     """:func:`render_kernel` with the Doppler colour shift of the spectral model ``colour_code``
-    (:func:`~terrell.colour.models.shift_colour_scalar`)."""
-    _render_tiles(first_tile, last_tile, shift_colour_scalar, *arguments)
+    (:func:`~terrell.colour.models.shift_colour_scalar`, in its two halves)."""
+    _render_tiles(first_tile, last_tile, shift_prepared_scalar, prepare_colour_row, *arguments)
 
 
 @numba.njit(nogil=True, cache=True, error_model="numpy")
@@ -111,7 +112,7 @@ def render_planck_kernel(first_tile, last_tile, *arguments):
     """:func:`render_kernel` of a temperature panorama: each sample's temperature becomes the colour
     of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`). Compiled
     on the first temperature view only."""
-    _render_tiles(first_tile, last_tile, planck_colour, *arguments)
+    _render_tiles(first_tile, last_tile, planck_colour, no_preparation, *arguments)
 
 
 # Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
@@ -122,6 +123,7 @@ def _render_tiles(
     first_tile,
     last_tile,
     colour_stage,
+    colour_prepare,
     texture,
     projection_code,
     focal,
@@ -151,9 +153,11 @@ def _render_tiles(
     """The loop of both kernels: the view of the panorama ``texture``
     (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear`` (float32, linear, exposure
     applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb`` (uint8 sRGB after tone
-    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_stage`` shifts each sample's
-    colour (:func:`~terrell.colour.models.shift_colour_scalar` or
-    :func:`~terrell.colour.models.unchanged_colour`); ``colour_code`` … ``table_params`` are a
+    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_prepare`` does the first,
+    arithmetic half of the colour stage for a row of samples and ``colour_stage`` the rest per sample
+    (:func:`~terrell.colour.models.prepare_colour_row` and
+    :func:`~terrell.colour.models.shift_prepared_scalar`, or a stand-in of each that changes nothing,
+    :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`); ``colour_code`` … ``table_params`` are a
     :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the sRGB
     gamut. Pixels that see nothing (outside a fisheye circle) are black."""
@@ -178,7 +182,7 @@ def _render_tiles(
     scratch = np.empty((_ROW_FIELDS, _TILE * n))
     for tile in range(first_tile, last_tile):
         _render_tile(
-            tile, tiles_x, width, height, colour_stage, scratch, texture, width0, height0, u_per_radian,
+            tile, tiles_x, width, height, colour_stage, colour_prepare, scratch, texture, width0, height0, u_per_radian,
             v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
             dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
             n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
@@ -187,7 +191,7 @@ def _render_tiles(
 
 @numba.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _render_tile(
-    tile, tiles_x, width, height, colour_stage, scratch, texture, width0, height0, u_per_radian,
+    tile, tiles_x, width, height, colour_stage, colour_prepare, scratch, texture, width0, height0, u_per_radian,
     v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
     dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
     n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
@@ -204,7 +208,8 @@ def _render_tile(
     # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
     # its own because its work per sample is a long chain of dependent steps (a table index, its
     # reads, the next index): in a short loop body the processor overlaps several samples' chains,
-    # which it cannot do behind the lookups (measured: full colour 10–25 % faster).
+    # which it cannot do behind the lookups (measured: full colour 10–25 % faster); the stage's
+    # first half, arithmetic alone, runs before it over the whole row, vectorised.
     count = (i_last - i_first) * n
     # The samples' x, in the order the pixels' samples are summed (sy, then sx).
     for i in range(i_last - i_first):
@@ -245,10 +250,15 @@ def _render_tile(
                 scratch[14, k] = sr
                 scratch[15, k] = sg
                 scratch[16, k] = sb
+            colour_prepare(
+                count, scratch[14], scratch[15], scratch[16], colour_code, dominant, chroma, scratch[17], scratch[18], scratch[19],
+                scratch[20],
+            )
             for k in range(count):
                 sr, sg, sb = _shade(
-                    scratch[14, k], scratch[15, k], scratch[16, k], scratch[8, k], scratch[13, k], colour_stage, colour_code,
-                    dominant, matrices, chroma, table_params, keep_luminance, radiance_power, gamut,
+                    scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
+                    scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
+                    radiance_power, gamut,
                 )
                 # k // n without a division: the pixels' samples are n consecutive entries.
                 i = k // n if n > 1 else k
@@ -264,13 +274,15 @@ def _render_tile(
 
 @numba.njit(**INTERNAL)
 def _shade(
-    sr, sg, sb, doppler, log_doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance, radiance_power, gamut
+    sr, sg, sb, p0, p1, p2, p3, doppler, log_doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
+    radiance_power, gamut,
 ):
-    """One sample's object-frame radiance as seen (D and ln D given): colour shift, searchlight, gamut mapping."""
+    """One sample's object-frame radiance as seen (the colour stage's first half, D and ln D given):
+    colour shift, searchlight, gamut mapping."""
     if colour_code != 0:
         rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
         # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-        sr, sg, sb = colour_stage(sr, sg, sb, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params)
+        sr, sg, sb = colour_stage(sr, sg, sb, p0, p1, p2, p3, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params)
         if keep_luminance:
             # Colour alone: the shifted colour at the luminance it had at rest.
             seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
