@@ -223,6 +223,22 @@ def test_fisheye_outside_the_circle_is_ignored():
     assert image[0, 0].max() == 0.0  # the corners really are black
 
 
+@pytest.mark.parametrize(
+    ("effects", "spectrum"),
+    [("searchlight", "primaries"), ("full", "dominant-wavelength"), ("full", "primaries"), ("full", "sigmoid"), ("doppler", "gaussian")],
+)
+def test_fisheye_outside_the_circle_is_black_in_every_colour_stage(effects, spectrum):
+    # Samples outside the circle have no taps; the colour pass still shades them (at D = 1), so a D
+    # left over from another row must never reach the searchlight's power or a table index.
+    pano = constant_panorama(0.5)
+    image = terrell.render(
+        pano, beta=0.9, projection="fisheye", fov_deg=360.0, size=(32, 32), effects=effects, spectrum=spectrum, encoding="linear"
+    )
+    assert np.isfinite(image).all()
+    assert image[0, 0].max() == 0.0 and image[-1, -1].max() == 0.0
+    assert image.max() > 0.0  # (ahead, the primaries' lines have left the visible: black there)
+
+
 @pytest.mark.parametrize("method", ["log-average", "percentile"])
 @pytest.mark.parametrize("encoding", ["srgb", "linear"])
 def test_auto_equals_the_measured_ev_passed_explicitly(colourful, method, encoding):

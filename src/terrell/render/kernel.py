@@ -157,8 +157,8 @@ def _render_tiles(
     arithmetic half of the colour stage for a row of samples and ``colour_stage`` the rest per sample
     (:func:`~terrell.colour.models.prepare_colour_row` and
     :func:`~terrell.colour.models.shift_prepared_scalar`, or a stand-in of each that changes nothing,
-    :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`); ``colour_code`` … ``table_params`` are a
-    :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
+    :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`);
+    ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the sRGB
     gamut. Pixels that see nothing (outside a fisheye circle) are black."""
     if encode:
@@ -465,7 +465,11 @@ def _geometry_row(
         else:
             cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
         if not ok:
+            # No taps, and D = 1: the colour pass then shades black at rest (no stale D to raise to
+            # the searchlight's power).
             scratch[3, k] = 0.0
+            scratch[8, k] = 1.0
+            scratch[13, k] = 0.0
             continue
         ox, oy, oz = _rotate(rot, cx, cy, cz)
         # Observer frame → object frame: aberration.
