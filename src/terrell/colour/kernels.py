@@ -95,7 +95,6 @@ _ONE = np.uint64(1)
 _CHANNELS = (np.uint64(0), np.uint64(1), np.uint64(2))
 
 
-
 @numba.njit(**_STAGE)
 def cmf_scalar(wavelength, nodes):
     """The CMFs at ``wavelength`` (nm) in the three columns of ``nodes`` (x̄, ȳ, z̄, or their linear
