@@ -16,7 +16,9 @@ times, as medians of ``--repeat`` runs after one warm-up:
 * terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
 
 ``--baseline OTHER/src`` also times another checkout's terrell cases, each right after the same case
-here, for before/after ratios in one run. Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
+here, for before/after ratios in one run. ``--interleaved`` instead times geometry and every model's
+``full`` view in one process, one call of each in turn per round (so a busy machine slows them alike),
+and prints each one's ratio to geometry (median and fastest of the rounds). Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
 (untimed) call minus the resident set just before it (the input panorama already loaded). Ratios are to
 ``e2p`` (new view) and, for the ``full`` cases, to terrell ``geometry``. Prints a Markdown table.
 """
@@ -66,7 +68,13 @@ def main() -> int:
         help="another checkout's src folder (e.g. a worktree of an older commit): its terrell cases run too, "
         "each right after the same case of this one, and the table gains a column of ratios to it",
     )
+    parser.add_argument(
+        "--interleaved", action="store_true",
+        help="only the full-colour ratios to geometry, every case in one process, in turn round by round",
+    )
     args = parser.parse_args()
+    if args.interleaved:
+        return _interleaved(args.repeat)
     if args.case is not None:
         print(json.dumps(_run_case(args.case, args.repeat)))
         return 0
@@ -91,6 +99,38 @@ def main() -> int:
             old = baseline.get(case)
             row += f" {old['median_s'] * 1e3:.0f} | {r['median_s'] / old['median_s']:.2f}× |" if old else " | |"
         print(row)
+    return 0
+
+
+def _interleaved(repeat: int) -> int:
+    """Geometry and the full-colour views in one process, one call of each per round: their ratios to
+    geometry, with no process-to-process drift in them."""
+    import cv2
+    import numpy as np
+
+    import terrell
+
+    panorama = _panorama_8k()
+    cases = ["terrell geometry β=0.9"] + [f"terrell full β=0.9, {spectrum}" for spectrum in SPECTRA]
+    calls = {case: _make_calls(case, panorama, np, cv2, terrell)[0] for case in cases}
+    for case, call in calls.items():
+        print(f"warming up {case} …", file=sys.stderr, flush=True)
+        call()
+    times = {case: [] for case in cases}
+    for _ in range(repeat):
+        for case, call in calls.items():
+            t0 = time.perf_counter()
+            call()
+            times[case].append(time.perf_counter() - t0)
+    median_geometry = statistics.median(times[cases[0]])
+    fastest_geometry = min(times[cases[0]])
+    print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, {repeat} rounds in one process")
+    print()
+    print("| case | median (ms) | ratio to geometry | fastest (ms) | ratio to geometry |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for case in cases:
+        median, fastest = statistics.median(times[case]), min(times[case])
+        print(f"| {case} | {median * 1e3:.0f} | {median / median_geometry:.2f}× | {fastest * 1e3:.0f} | {fastest / fastest_geometry:.2f}× |")
     return 0
 
 
