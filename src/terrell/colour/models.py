@@ -314,29 +314,23 @@ _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
 @numba.njit(**INLINE)
 def shift_colour_scalar(r, g, b, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged); ``log_doppler``
-    is ln D (:func:`~terrell.colour.kernels.log_scalar`), which the stages over ln D read. The same
-    as :func:`prepare_colour_scalar`, then :func:`shift_prepared_scalar`."""
-    p0, p1, p2, p3 = prepare_colour_scalar(r, g, b, code, dominant, chroma)
-    return shift_prepared_scalar(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
-
-
-@numba.njit(**INLINE)
-def prepare_colour_scalar(r, g, b, code, dominant, chroma):
-    """The first half of the colour stage of the model ``code``, which needs the colour alone and
-    only arithmetic (no branches, no table reads): four numbers for :func:`shift_prepared_scalar`
-    (the dominant-wavelength's XYZ and hue, the chroma table's coordinates; zeros for the others)."""
+    is ln D (:func:`~terrell.colour.kernels.log_scalar`), which the stages over ln D read. The render
+    loop runs the same stage in two halves (:func:`prepare_colour_row`, :func:`shift_prepared_scalar`)."""
     if code == 1:
-        return kernels.dominant_wavelength_hue_scalar(r, g, b, *kernels.hue_constants(dominant[6], dominant[9]))
+        return kernels.dominant_wavelength_shift_scalar(r, g, b, doppler, *dominant)
     if code == 3:
-        return kernels.chroma_coordinates_scalar(r, g, b, chroma.shape[1])
-    return 0.0, 0.0, 0.0, 0.0
+        return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, chroma, table_params)
+    return shift_prepared_scalar(r, g, b, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
 
 
 @numba.njit(**INLINE)
 def prepare_colour_row(count, r, g, b, code, dominant, chroma, out0, out1, out2, out3):
-    """:func:`prepare_colour_scalar` of the first ``count`` colours of the rows r, g, b into the rows
-    out0 … out3, a loop per model that vectorises (the render loop's colour pass then starts from
-    them: a shorter chain of steps per sample)."""
+    """The first, arithmetic half of the colour stage of the model ``code`` (no branches, no table
+    reads) for the first ``count`` colours of the rows r, g, b, into the rows out0 … out3: the
+    dominant-wavelength's XYZ and hue (:func:`~terrell.colour.kernels.dominant_wavelength_hue_row`),
+    the chroma table's coordinates (:func:`~terrell.colour.kernels.chroma_coordinates_row`); nothing
+    for the others. A loop per model that vectorises: the render loop's colour pass then starts from
+    them, a shorter chain of steps per sample."""
     if code == 1:
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
     elif code == 3:
@@ -346,7 +340,7 @@ def prepare_colour_row(count, r, g, b, code, dominant, chroma, out0, out1, out2,
 @numba.njit(**INLINE)
 def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The second half of :func:`shift_colour_scalar`: D⁴·rgb' from the colour, the four numbers of
-    :func:`prepare_colour_scalar`, D and ln D."""
+    :func:`prepare_colour_row` (unused by the matrix models), D and ln D."""
     if code == 1:
         return kernels.dominant_wavelength_from_hue_scalar(
             p0, p1, p2, p3, doppler, dominant[0], dominant[1], dominant[2], dominant[3], dominant[4], dominant[5], dominant[7],

@@ -158,9 +158,9 @@ def _render_tiles(
     (:func:`~terrell.colour.models.prepare_colour_row` and
     :func:`~terrell.colour.models.shift_prepared_scalar`, or a stand-in of each that changes nothing,
     :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`);
-    ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
-    sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the sRGB
-    gamut. Pixels that see nothing (outside a fisheye circle) are black."""
+    ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s arguments;
+    ``keep_luminance`` rescales each shifted sample to its luminance at rest (the colour change
+    alone); ``gamut`` maps each sample into the sRGB gamut. Pixels that see nothing (outside a fisheye circle) are black."""
     if encode:
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:
@@ -455,8 +455,8 @@ def _geometry_row(
 ):
     """:func:`_footprint_row` for any projection, sample by sample: for the samples at image points
     (scratch[12, k], y), u0, v0, the footprint, D and ln D into scratch[:9, k] and scratch[13, k]; no
-    taps (scratch[3, k] = 0)
-    where the camera sees nothing, and one (the bilinear filter's) without a footprint."""
+    taps (scratch[3, k] = 0) where the camera sees nothing, and one (the bilinear filter's) without a
+    footprint."""
     for k in range(count):
         x = scratch[12, k]
         if sampling_code == 0:
