@@ -440,8 +440,11 @@ def test_tables_are_the_cpu_renderers(server, spectrum):
     beta = 0.3
     description = get_json(server, f"/api/tables?spectrum={spectrum}&beta={beta}")
     lo, hi = doppler_range(beta)
-    code, dominant, matrices, chroma, table_params = ColourShift(spectrum, doppler_min=lo, doppler_max=hi).arguments()
-    expected = (*dominant, matrices, chroma, table_params)
+    shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
+    code = shift.code
+    expected = tuple(shift.tables().values())
+    # The compiled loop reads the same arrays (the chroma table flat).
+    np.testing.assert_array_equal(shift.arguments()[3], shift.tables()["chroma"].reshape(-1))
     assert description["spectrum"] == spectrum and description["code"] == code
     assert [a["name"] for a in description["arrays"]] == list(TABLE_ARRAY_NAMES)
     status, headers, data = get(server, description["url"])

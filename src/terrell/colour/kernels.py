@@ -18,6 +18,13 @@ Stages (:data:`terrell.options.COLOUR_CODES`):
 * ``chroma-table``: models that are not linear (sigmoid): a table over (max channel, the other two
   channels' ratios to it, ln D), interpolated trilinearly, times the max channel.
 
+The nonlinear stages come in steps (the dominant wavelength's hue, spikes and spectrum; the chroma
+table's coordinates, cell and lookup), each a function of its own and of a row: the render loop runs
+each step over a row of samples before the next (the first, arithmetic alone, vectorised), so that
+each loop is a short chain of dependent operations that the processor overlaps across samples
+(a whole stage per sample is a chain too long for that: measured, the row steps make the
+dominant-wavelength stage ~15 % faster).
+
 * ``planck``: temperature panoramas (:class:`terrell.TemperaturePanorama`) need no spectral model:
   :func:`planck_shift_scalar` gives the colour of the blackbody at T/D exactly, by
   :func:`planck_rgb_scalar` from :func:`terrell.colour.blackbody.planck_table`.
@@ -43,13 +50,17 @@ __all__ = [
     "hue_constants",
     "dominant_wavelength_hue_scalar",
     "dominant_wavelength_hue_row",
-    "dominant_wavelength_from_hue_scalar",
+    "dominant_wavelength_spikes_scalar",
+    "dominant_wavelength_spikes_row",
+    "dominant_wavelength_spectrum_scalar",
     "matrix_shift_scalar",
     "matrix_cubic_shift_scalar",
     "chroma_table_shift_scalar",
     "chroma_coordinates_scalar",
     "chroma_coordinates_row",
-    "chroma_table_from_coordinates_scalar",
+    "chroma_cell_scalar",
+    "chroma_cell_row",
+    "chroma_table_from_cell_scalar",
     "gamut_map_scalar",
     "log_scalar",
     "planck_rgb_scalar",
@@ -102,8 +113,9 @@ def cmf_scalar(wavelength, nodes):
     if not (wavelength >= _FIRST_NM and wavelength <= _LAST_NM):
         return 0.0, 0.0, 0.0
     offset = wavelength - _FIRST_NM
-    i = np.uint64(min(int(offset), 469))
-    t = offset - i
+    node = min(int(offset), 469)
+    t = offset - node
+    i = np.uint64(node)
     j = i + _ONE
     return (
         nodes[i, 0] + t * (nodes[j, 0] - nodes[i, 0]),
@@ -121,8 +133,9 @@ def cumulative_cmf_scalar(wavelength, nodes, cumulative):
     if wavelength >= _LAST_NM:
         return cumulative[470, 0], cumulative[470, 1], cumulative[470, 2]
     offset = wavelength - _FIRST_NM
-    i = np.uint64(min(int(offset), 469))
-    t = offset - i
+    node = min(int(offset), 469)
+    t = offset - node
+    i = np.uint64(node)
     h = 0.5 * t * t
     j = i + _ONE
     return (
@@ -150,12 +163,14 @@ def dominant_wavelength_shift_scalar(
     r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params
 ):
     """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D
-    (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`): its two halves,
-    :func:`dominant_wavelength_hue_scalar` and :func:`dominant_wavelength_from_hue_scalar`."""
+    (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`): its three steps,
+    :func:`dominant_wavelength_hue_scalar`, :func:`dominant_wavelength_spikes_scalar` and
+    :func:`dominant_wavelength_spectrum_scalar`."""
     x, y, z, psi = dominant_wavelength_hue_scalar(r, g, b, *hue_constants(to_xyz, params))
-    return dominant_wavelength_from_hue_scalar(
-        x, y, z, psi, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_rgb, purple_inverse, params
+    weight, wavelength, weight2, flat = dominant_wavelength_spikes_scalar(
+        x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params
     )
+    return dominant_wavelength_spectrum_scalar(weight, wavelength, weight2, flat, doppler, nodes, cmf_rgb, cumulative, to_rgb, params)
 
 
 @numba.njit(**_STAGE)
@@ -170,7 +185,7 @@ def hue_constants(to_xyz, params):
 
 @numba.njit(**_STAGE)
 def dominant_wavelength_hue_scalar(r, g, b, to_xyz, constants):
-    """The first half of the dominant-wavelength stage, arithmetic alone (no branches, no table
+    """The first step of the dominant-wavelength stage, arithmetic alone (no branches, no table
     reads: a loop of it over a row vectorises): the colour's XYZ and its hue ψ in [0, 4), the
     pseudo-angle round the white from the locus's first wavelength; ψ = −1 for a grey colour (its
     hue is rounding noise: all flat part) and −2 for black. ``to_xyz`` and ``constants`` as
@@ -207,56 +222,66 @@ def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, ou
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_from_hue_scalar(
-    x, y, z, psi, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_rgb, purple_inverse, params
-):
-    """The second half of the dominant-wavelength stage: from the colour's XYZ and hue ψ
-    (:func:`dominant_wavelength_hue_scalar`), its spike(s) and flat part, seen with Doppler factor D."""
+def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params):
+    """The second step of the dominant-wavelength stage: from the colour's XYZ and hue ψ
+    (:func:`dominant_wavelength_hue_scalar`), the spectrum at rest as (s, λ, s₂, w): a spike of
+    weight s at λ (nm), a second of weight s₂ at the last locus wavelength (purples only), and the
+    flat part's height w. Nothing here depends on D."""
     if psi == -2.0:
-        return 0.0, 0.0, 0.0  # black
-    weight = 0.0
-    lam = 0.0
-    weight2 = 0.0
-    lam2 = 0.0
+        return 0.0, 0.0, 0.0, 0.0  # black
     if psi < 0.0:
         fx, fy, fz = params[5], params[6], params[7]
-        flat = (x * fx + y * fy + z * fz) / (fx * fx + fy * fy + fz * fz)  # grey: all flat part
+        return 0.0, 0.0, 0.0, (x * fx + y * fy + z * fz) / (fx * fx + fy * fy + fz * fz)  # grey: all flat part
+    # The hue's segment of the locus from the bin table.
+    last = locus_psi.shape[0] - 1
+    if psi > locus_psi[last]:
+        # Purple: two spikes at the ends of the line of purples, plus the flat part.
+        weight = max(purple_inverse[0, 0] * x + purple_inverse[0, 1] * y + purple_inverse[0, 2] * z, 0.0)
+        weight2 = max(purple_inverse[1, 0] * x + purple_inverse[1, 1] * y + purple_inverse[1, 2] * z, 0.0)
+        flat = max(purple_inverse[2, 0] * x + purple_inverse[2, 1] * y + purple_inverse[2, 2] * z, 0.0)
+        return weight, params[8], weight2, flat
+    bins = bin_start.shape[0]
+    lo = np.uint64(bin_start[np.uint64(min(int(psi * params[10]), bins - 1))])
+    while lo < last - 1 and locus_psi[lo + _ONE] <= psi:
+        lo += _ONE
+    # Within the segment: X = α·c_lo + β·c_hi + w·Φ with the segment's precomputed inverse
+    # (no division but one): the spike is s = α + β at λ = λ_lo + β/(α + β).
+    m = segment_inverse[lo]
+    alpha = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
+    beta = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
+    flat = max(m[2, 0] * x + m[2, 1] * y + m[2, 2] * z, 0.0)
+    weight = alpha + beta
+    if weight > 0.0:
+        t = min(max(beta / weight, 0.0), 1.0)
     else:
-        # The hue's segment of the locus from the bin table.
-        last = locus_psi.shape[0] - 1
-        if psi > locus_psi[last]:
-            # Purple: two spikes at the ends of the line of purples, plus the flat part.
-            weight = max(purple_inverse[0, 0] * x + purple_inverse[0, 1] * y + purple_inverse[0, 2] * z, 0.0)
-            weight2 = max(purple_inverse[1, 0] * x + purple_inverse[1, 1] * y + purple_inverse[1, 2] * z, 0.0)
-            flat = max(purple_inverse[2, 0] * x + purple_inverse[2, 1] * y + purple_inverse[2, 2] * z, 0.0)
-            lam = params[8]
-            lam2 = params[9]
-        else:
-            bins = bin_start.shape[0]
-            lo = np.uint64(bin_start[np.uint64(min(int(psi * params[10]), bins - 1))])
-            while lo < last - 1 and locus_psi[lo + _ONE] <= psi:
-                lo += _ONE
-            # Within the segment: X = α·c_lo + β·c_hi + w·Φ with the segment's precomputed inverse
-            # (no division but one): the spike is s = α + β at λ = λ_lo + β/(α + β).
-            m = segment_inverse[lo]
-            alpha = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
-            beta = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
-            flat = max(m[2, 0] * x + m[2, 1] * y + m[2, 2] * z, 0.0)
-            weight = alpha + beta
-            if weight > 0.0:
-                t = min(max(beta / weight, 0.0), 1.0)
-            else:
-                weight = 0.0
-                t = 0.0
-            lam = params[8] + lo + t
-    # The shift: spikes move to Dλ (their colour straight from the CMFs' sRGB: no XYZ → RGB step at
-    # the end of the chain), the flat band to [Dλ_min, Dλ_max] at height w/D.
-    out_r, out_g, out_b = cmf_scalar(doppler * lam, cmf_rgb)
+        weight = 0.0
+        t = 0.0
+    # The segment as a signed integer: int → float is one instruction, uint64 → float five.
+    return weight, params[8] + np.int64(lo) + t, 0.0, flat
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_spikes_row(count, locus_psi, bin_start, segment_inverse, purple_inverse, params, x, y, z, psi):
+    """:func:`dominant_wavelength_spikes_scalar` of the first ``count`` entries of the rows x, y, z, ψ,
+    in place: they become s, λ, s₂ and w."""
+    for k in range(count):
+        x[k], y[k], z[k], psi[k] = dominant_wavelength_spikes_scalar(
+            x[k], y[k], z[k], psi[k], locus_psi, bin_start, segment_inverse, purple_inverse, params
+        )
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_spectrum_scalar(weight, wavelength, weight2, flat, doppler, nodes, cmf_rgb, cumulative, to_rgb, params):
+    """The last step of the dominant-wavelength stage: D⁴·rgb' of the spikes and flat part of
+    :func:`dominant_wavelength_spikes_scalar` seen with Doppler factor D. The spikes move to Dλ (their
+    colour straight from the CMFs' sRGB: no XYZ → RGB step at the end of the chain), the flat band to
+    [Dλ_min, Dλ_max] at height w/D."""
+    out_r, out_g, out_b = cmf_scalar(doppler * wavelength, cmf_rgb)
     out_r *= weight
     out_g *= weight
     out_b *= weight
     if weight2 > 0.0:
-        sr, sg, sb = cmf_scalar(doppler * lam2, cmf_rgb)
+        sr, sg, sb = cmf_scalar(doppler * params[9], cmf_rgb)
         out_r += weight2 * sr
         out_g += weight2 * sg
         out_b += weight2 * sb
@@ -365,16 +390,18 @@ def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
 
 @numba.njit(**_STAGE)
 def chroma_table_shift_scalar(r, g, b, log_doppler, table, table_params):
-    """D⁴·rgb' from a table (3, R, R, N_D, 3) over (max channel, ratios a and b to it, ln D) × max
-    (``log_doppler`` = ln D): :func:`chroma_coordinates_scalar`, then
-    :func:`chroma_table_from_coordinates_scalar`."""
-    channel, m, pa, pb = chroma_coordinates_scalar(r, g, b, table.shape[1])
-    return chroma_table_from_coordinates_scalar(channel, m, pa, pb, log_doppler, table, table_params)
+    """D⁴·rgb' from the chroma table over (max channel, ratios a and b to it, ln D) × max
+    (``log_doppler`` = ln D): :func:`chroma_coordinates_scalar`, :func:`chroma_cell_scalar`, then
+    :func:`chroma_table_from_cell_scalar`. ``table`` is the (3, R, R, N_D, 3) table read flat, and
+    ``table_params`` = [ln D of its first node, 1/step, R, N_D]."""
+    channel, m, pa, pb = chroma_coordinates_scalar(r, g, b, int(table_params[2]))
+    m, offset, ta, tb, td = chroma_cell_scalar(channel, m, pa, pb, log_doppler, table_params)
+    return chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, table_params)
 
 
 @numba.njit(**_STAGE)
 def chroma_coordinates_scalar(r, g, b, resolution):
-    """The first half of the chroma-table stage, arithmetic alone (a loop of it vectorises): the
+    """The first step of the chroma-table stage, arithmetic alone (a loop of it vectorises): the
     colour's largest channel i (0, 1 or 2, as a float), its value m and the next two channels
     (cyclically) as ratios to it, in table cells (0 … ``resolution`` − 1)."""
     r = max(r, 0.0)
@@ -399,27 +426,47 @@ def chroma_coordinates_row(count, r, g, b, resolution, out_channel, out_m, out_a
 
 
 @numba.njit(**_STAGE)
-def chroma_table_from_coordinates_scalar(channel, m, pa, pb, log_doppler, table, table_params):
-    """The second half of the chroma-table stage: the table's trilinear value at the coordinates of
-    :func:`chroma_coordinates_scalar` and ln D, times m."""
+def chroma_cell_scalar(channel, m, pa, pb, log_doppler, table_params):
+    """The second step of the chroma-table stage: from the coordinates of
+    :func:`chroma_coordinates_scalar` and ln D, the table cell and the place in it, as (m, offset,
+    t_a, t_b, t_D): the flat offset of the cell's first corner (a whole number, exact in a double)
+    and the three fractions."""
+    resolution = int(table_params[2])
+    count = int(table_params[3])
+    # Signed cells for the fractions (int → float is one instruction, uint64 → float five).
+    cell_a = min(int(pa), resolution - 2)
+    cell_b = min(int(pb), resolution - 2)
+    k, td = _log_index(log_doppler, table_params, count)
+    offset = (((int(channel) * resolution + cell_a) * resolution + cell_b) * count + k) * 3
+    return m, float(offset), pa - cell_a, pb - cell_b, td
+
+
+@numba.njit(**_STAGE)
+def chroma_cell_row(count, log_doppler, table_params, channel, m, pa, pb, out_td):
+    """:func:`chroma_cell_scalar` of the first ``count`` entries of the rows, in place: channel, m,
+    pa, pb become m, offset, t_a, t_b, and t_D goes to ``out_td``."""
+    for k in range(count):
+        channel[k], m[k], pa[k], pb[k], out_td[k] = chroma_cell_scalar(channel[k], m[k], pa[k], pb[k], log_doppler[k], table_params)
+
+
+@numba.njit(**_STAGE)
+def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, table_params):
+    """The last step of the chroma-table stage: the table's trilinear value in the cell of
+    :func:`chroma_cell_scalar`, times m."""
     if not (m > 0.0):
         return 0.0, 0.0, 0.0
-    res = table.shape[1]
-    i = np.uint64(channel)
-    ia = np.uint64(min(int(pa), res - 2))
-    ib = np.uint64(min(int(pb), res - 2))
-    ta = pa - ia
-    tb = pb - ib
-    k, td = _log_index(log_doppler, table_params, table.shape[3])
-    k0 = np.uint64(k)
+    # Strides of the flat table: the next D node, the next b cell, the next a cell.
+    step_d = np.uint64(3)
+    step_b = np.uint64(3 * int(table_params[3]))
+    step_a = step_b * np.uint64(int(table_params[2]))
+    first = np.uint64(int(offset))
     # Trilinear: eight corners, weights the products of the three 1-D ones.
     ua, ub, ud = 1.0 - ta, 1.0 - tb, 1.0 - td
     weights = (ua * ub * ud, ua * ub * td, ua * tb * ud, ua * tb * td, ta * ub * ud, ta * ub * td, ta * tb * ud, ta * tb * td)
-    ia1, ib1, k1 = ia + _ONE, ib + _ONE, k0 + _ONE
     return (
-        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[0], weights),
-        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[1], weights),
-        m * _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, _CHANNELS[2], weights),
+        m * _trilinear(table, first, step_a, step_b, step_d, weights),
+        m * _trilinear(table, first + _ONE, step_a, step_b, step_d, weights),
+        m * _trilinear(table, first + _ONE + _ONE, step_a, step_b, step_d, weights),
     )
 
 
@@ -520,12 +567,13 @@ def _hermite(table, k, c, h00, h10, h01, h11):
 
 
 @numba.njit(**_STAGE)
-def _trilinear(table, i, ia, ia1, ib, ib1, k0, k1, channel, weights):
-    """One channel of the chroma table's eight corners around (ia, ib, k0), weighted."""
+def _trilinear(table, first, step_a, step_b, step_d, weights):
+    """One channel of the flat chroma table's eight corners from ``first`` (its offset at the cell's
+    first corner), weighted."""
     w000, w001, w010, w011, w100, w101, w110, w111 = weights
     return (
-        w000 * table[i, ia, ib, k0, channel] + w001 * table[i, ia, ib, k1, channel]
-        + w010 * table[i, ia, ib1, k0, channel] + w011 * table[i, ia, ib1, k1, channel]
-        + w100 * table[i, ia1, ib, k0, channel] + w101 * table[i, ia1, ib, k1, channel]
-        + w110 * table[i, ia1, ib1, k0, channel] + w111 * table[i, ia1, ib1, k1, channel]
+        w000 * table[first] + w001 * table[first + step_d]
+        + w010 * table[first + step_b] + w011 * table[first + step_b + step_d]
+        + w100 * table[first + step_a] + w101 * table[first + step_a + step_d]
+        + w110 * table[first + step_a + step_b] + w111 * table[first + step_a + step_b + step_d]
     )

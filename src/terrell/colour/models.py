@@ -231,14 +231,21 @@ class ColourShift:
         return dict(zip(self.TABLE_NAMES, arrays, strict=True))
 
     def arguments(self) -> tuple:
-        """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop.
+        """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop:
+        the arrays of :meth:`tables`, but the chroma table flat and, for it, the table params
+        ``[ln D of the first node, 1/step, R, N_D]``.
 
         Every table is handed over read-only, whether or not it is cached: numba types a read-only
         array apart from a writable one, and one argument signature lets one compiled loop serve every
         model (a second signature would compile the whole loop again).
         """
         dominant = tuple(_readonly(table) for table in self.dominant)
-        return self.code, dominant, _readonly(self.matrices), _readonly(self.chroma), _readonly(self.table_params)
+        # The chroma table goes flat (the loop computes its corners' offsets itself, from strides that
+        # stay in registers), its sizes R and N_D after the table params.
+        params = self.table_params
+        if self.code == COLOUR_CODES["chroma-table"]:
+            params = np.append(params, (self.chroma.shape[1], self.chroma.shape[3]))
+        return self.code, dominant, _readonly(self.matrices), _readonly(self.chroma.reshape(-1)), _readonly(params)
 
 
 def log_grid(doppler_min: float, doppler_max: float, step: float = MATRIX_LOG_STEP) -> tuple[int, int]:
@@ -314,54 +321,56 @@ _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
 @numba.njit(**INLINE)
 def shift_colour_scalar(r, g, b, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage for one sample: D⁴·rgb' by the model ``code`` (0: unchanged); ``log_doppler``
-    is ln D (:func:`~terrell.colour.kernels.log_scalar`), which the stages over ln D read. The render
-    loop runs the same stage in two halves (:func:`prepare_colour_row`, :func:`shift_prepared_scalar`)."""
+    is ln D (:func:`~terrell.colour.kernels.log_scalar`), which the stages over ln D read; the
+    arguments after it are :meth:`ColourShift.arguments`. The render loop runs the same stage in two
+    parts (:func:`prepare_colour_row`, :func:`shift_prepared_scalar`)."""
     if code == 1:
         return kernels.dominant_wavelength_shift_scalar(r, g, b, doppler, *dominant)
     if code == 3:
         return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, chroma, table_params)
-    return shift_prepared_scalar(r, g, b, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
+    return shift_prepared_scalar(r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
 
 
 @numba.njit(**INLINE)
-def prepare_colour_row(count, r, g, b, code, dominant, chroma, out0, out1, out2, out3):
-    """The first, arithmetic half of the colour stage of the model ``code`` (no branches, no table
-    reads) for the first ``count`` colours of the rows r, g, b, into the rows out0 … out3: the
-    dominant-wavelength's XYZ and hue (:func:`~terrell.colour.kernels.dominant_wavelength_hue_row`),
-    the chroma table's coordinates (:func:`~terrell.colour.kernels.chroma_coordinates_row`); nothing
-    for the others. A loop per model that vectorises: the render loop's colour pass then starts from
-    them, a shorter chain of steps per sample."""
+def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, table_params, out0, out1, out2, out3, out4):
+    """The first steps of the colour stage of the model ``code``, each over the first ``count``
+    samples of the rows (colours r, g, b and ``log_doppler``, ln D) before the next, into the rows
+    out0 … out4: for dominant-wavelength the hue (vectorised,
+    :func:`~terrell.colour.kernels.dominant_wavelength_hue_row`), then the spikes
+    (:func:`~terrell.colour.kernels.dominant_wavelength_spikes_row`); for the chroma table the
+    coordinates (vectorised, :func:`~terrell.colour.kernels.chroma_coordinates_row`), then the cell
+    (:func:`~terrell.colour.kernels.chroma_cell_row`); nothing for the matrix models. The render
+    loop's colour pass then starts from them, a shorter chain of steps per sample."""
     if code == 1:
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
+        kernels.dominant_wavelength_spikes_row(count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], out0, out1, out2, out3)
     elif code == 3:
-        kernels.chroma_coordinates_row(count, r, g, b, chroma.shape[1], out0, out1, out2, out3)
+        kernels.chroma_coordinates_row(count, r, g, b, int(table_params[2]), out0, out1, out2, out3)
+        kernels.chroma_cell_row(count, log_doppler, table_params, out0, out1, out2, out3, out4)
 
 
 @numba.njit(**INLINE)
-def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
-    """The second half of :func:`shift_colour_scalar`: D⁴·rgb' from the colour, the four numbers of
+def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
+    """The rest of :func:`shift_colour_scalar`: D⁴·rgb' from the colour, the five numbers of
     :func:`prepare_colour_row` (unused by the matrix models), D and ln D."""
     if code == 1:
-        return kernels.dominant_wavelength_from_hue_scalar(
-            p0, p1, p2, p3, doppler, dominant[0], dominant[1], dominant[2], dominant[3], dominant[4], dominant[5], dominant[7],
-            dominant[8], dominant[9],
-        )
+        return kernels.dominant_wavelength_spectrum_scalar(p0, p1, p2, p3, doppler, dominant[3], dominant[4], dominant[5], dominant[7], dominant[9])
     if code == 2:
         return kernels.matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     if code == 3:
-        return kernels.chroma_table_from_coordinates_scalar(p0, p1, p2, p3, log_doppler, chroma, table_params)
+        return kernels.chroma_table_from_cell_scalar(p0, p1, p2, p3, p4, chroma, table_params)
     if code == 5:
         return kernels.matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     return r, g, b
 
 
 @numba.njit(**INLINE)
-def no_preparation(count, r, g, b, code, dominant, chroma, out0, out1, out2, out3):
+def no_preparation(count, r, g, b, log_doppler, code, dominant, chroma, table_params, out0, out1, out2, out3, out4):
     """The :func:`prepare_colour_row` of render loops compiled without the models: nothing to do."""
 
 
 @numba.njit(**INLINE)
-def planck_colour(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
+def planck_colour(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage of temperature panoramas (:meth:`ColourShift.planck`; the arguments of
     :func:`shift_prepared_scalar`): every channel of the sample holds its temperature T (K); D⁴·rgb of
     the blackbody at T/D (:func:`~terrell.colour.kernels.planck_shift_scalar`)."""
@@ -369,7 +378,7 @@ def planck_colour(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant,
 
 
 @numba.njit(**INLINE)
-def unchanged_colour(r, g, b, p0, p1, p2, p3, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
+def unchanged_colour(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
     """The colour stage of views without a colour shift: rgb as it is (the arguments of
     :func:`shift_prepared_scalar`, whose place it takes in a render loop compiled without the models)."""
     return r, g, b

@@ -27,6 +27,7 @@ from terrell.colour.models import no_preparation, planck_colour, prepare_colour_
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
 from terrell.jit import INTERNAL
+from terrell.options import RADIANCE_POWER
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
     PERSPECTIVE_CODE,
@@ -47,6 +48,9 @@ __all__ = ["render_kernel", "render_colour_kernel", "render_planck_kernel", "til
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
 _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 
+#: The searchlight's power of D on wavelength-integrated radiance (L' = D⁻⁴ L).
+_SEARCHLIGHT_POWER = RADIANCE_POWER["searchlight"]
+
 #: Lower bound of cos(latitude) in the equirect Jacobian: keeps the longitude derivative finite at
 #: the exact pole, where the footprint covers whole rows anyway.
 _MIN_COS_LATITUDE = 1e-9
@@ -56,9 +60,9 @@ _TILE = 16
 
 #: Values the row pass (:func:`_footprint_row`) keeps per sample: u0, v0, P_max, taps, axis_u, axis_v,
 #: step_u, step_v, D (fields 0–8); per pixel, the sums r, g, b of its samples (9–11); each sample's
-#: image x (12), ln D (13), filtered colour r, g, b (14–16) and the colour stage's first half
-#: (17–20, :func:`~terrell.colour.models.prepare_colour_row`).
-_ROW_FIELDS = 21
+#: image x (12), ln D (13), filtered colour r, g, b (14–16) and the colour stage's first steps
+#: (17–21, :func:`~terrell.colour.models.prepare_colour_row`).
+_ROW_FIELDS = 22
 
 
 def tile_count(width: int, height: int) -> int:
@@ -103,7 +107,7 @@ def render_kernel(first_tile, last_tile, *arguments):
 @numba.njit(nogil=True, cache=True, error_model="numpy")
 def render_colour_kernel(first_tile, last_tile, *arguments):
     """:func:`render_kernel` with the Doppler colour shift of the spectral model ``colour_code``
-    (:func:`~terrell.colour.models.shift_colour_scalar`, in its two halves)."""
+    (:func:`~terrell.colour.models.shift_colour_scalar`, in two parts)."""
     _render_tiles(first_tile, last_tile, shift_prepared_scalar, prepare_colour_row, *arguments)
 
 
@@ -153,8 +157,8 @@ def _render_tiles(
     """The loop of both kernels: the view of the panorama ``texture``
     (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear`` (float32, linear, exposure
     applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb`` (uint8 sRGB after tone
-    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_prepare`` does the first,
-    arithmetic half of the colour stage for a row of samples and ``colour_stage`` the rest per sample
+    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_prepare`` does the first
+    steps of the colour stage for a row of samples and ``colour_stage`` the rest per sample
     (:func:`~terrell.colour.models.prepare_colour_row` and
     :func:`~terrell.colour.models.shift_prepared_scalar`, or a stand-in of each that changes nothing,
     :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`);
@@ -208,8 +212,9 @@ def _render_tile(
     # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
     # its own because its work per sample is a long chain of dependent steps (a table index, its
     # reads, the next index): in a short loop body the processor overlaps several samples' chains,
-    # which it cannot do behind the lookups (measured: full colour 10–25 % faster); the stage's
-    # first half, arithmetic alone, runs before it over the whole row, vectorised.
+    # which it cannot do behind the lookups (measured: full colour 10–25 % faster); for the same
+    # reason the nonlinear stages' first steps run before it, each over the whole row (the first,
+    # arithmetic alone, vectorised).
     count = (i_last - i_first) * n
     # The samples' x, in the order the pixels' samples are summed (sy, then sx).
     for i in range(i_last - i_first):
@@ -251,13 +256,13 @@ def _render_tile(
                 scratch[15, k] = sg
                 scratch[16, k] = sb
             colour_prepare(
-                count, scratch[14], scratch[15], scratch[16], colour_code, dominant, chroma, scratch[17], scratch[18], scratch[19],
-                scratch[20],
+                count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
+                scratch[18], scratch[19], scratch[20], scratch[21],
             )
             for k in range(count):
                 sr, sg, sb = _shade(
                     scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
-                    scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
+                    scratch[21, k], scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
                     radiance_power, gamut,
                 )
                 # k // n without a division: the pixels' samples are n consecutive entries.
@@ -274,15 +279,15 @@ def _render_tile(
 
 @numba.njit(**INTERNAL)
 def _shade(
-    sr, sg, sb, p0, p1, p2, p3, doppler, log_doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
-    radiance_power, gamut,
+    sr, sg, sb, p0, p1, p2, p3, p4, doppler, log_doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params,
+    keep_luminance, radiance_power, gamut,
 ):
-    """One sample's object-frame radiance as seen (the colour stage's first half, D and ln D given):
+    """One sample's object-frame radiance as seen (the colour stage's first steps, D and ln D given):
     colour shift, searchlight, gamut mapping."""
     if colour_code != 0:
         rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
         # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-        sr, sg, sb = colour_stage(sr, sg, sb, p0, p1, p2, p3, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params)
+        sr, sg, sb = colour_stage(sr, sg, sb, p0, p1, p2, p3, p4, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params)
         if keep_luminance:
             # Colour alone: the shifted colour at the luminance it had at rest.
             seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
@@ -292,13 +297,33 @@ def _shade(
             sb *= k
     if radiance_power != 0:
         # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
-        factor = doppler**radiance_power
+        if radiance_power == _SEARCHLIGHT_POWER:
+            # The power every searchlight view uses, unrolled: the loop's branches cost ~3 % of a view.
+            square = doppler * doppler
+            factor = 1.0 / (square * square)
+        else:
+            factor = _integer_power(doppler, radiance_power)
         sr *= factor
         sg *= factor
         sb *= factor
     if gamut:
         sr, sg, sb = gamut_map_scalar(sr, sg, sb)
     return sr, sg, sb
+
+
+@numba.njit(**INTERNAL)
+def _integer_power(x, n):
+    """x**n for an integer n of either sign, by squaring: the same products as numba's ``**``, without
+    its test of the reciprocal for a zero base (a branch and an exception path per sample; x = D > 0)."""
+    result = 1.0
+    square = x
+    m = -n if n < 0 else n
+    while m != 0:
+        if m & 1:
+            result *= square
+        m >>= 1
+        square *= square
+    return 1.0 / result if n < 0 else result
 
 
 @numba.njit(**INTERNAL)
