@@ -444,7 +444,7 @@ def test_tables_are_the_cpu_renderers(server, spectrum):
     code = shift.code
     expected = tuple(shift.tables().values())
     # The compiled loop reads the same arrays (the chroma table flat).
-    np.testing.assert_array_equal(shift.arguments()[3], shift.tables()["chroma"].reshape(-1))
+    np.testing.assert_array_equal(shift.arguments()[3][0], shift.tables()["chroma"].reshape(-1))
     assert description["spectrum"] == spectrum and description["code"] == code
     assert [a["name"] for a in description["arrays"]] == list(TABLE_ARRAY_NAMES)
     status, headers, data = get(server, description["url"])

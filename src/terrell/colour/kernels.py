@@ -389,14 +389,14 @@ def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
 
 
 @numba.njit(**_STAGE)
-def chroma_table_shift_scalar(r, g, b, log_doppler, table, table_params):
+def chroma_table_shift_scalar(r, g, b, log_doppler, table, resolution, count, table_params):
     """D⁴·rgb' from the chroma table over (max channel, ratios a and b to it, ln D) × max
     (``log_doppler`` = ln D): :func:`chroma_coordinates_scalar`, :func:`chroma_cell_scalar`, then
-    :func:`chroma_table_from_cell_scalar`. ``table`` is the (3, R, R, N_D, 3) table read flat, and
-    ``table_params`` = [ln D of its first node, 1/step, R, N_D]."""
-    channel, m, pa, pb = chroma_coordinates_scalar(r, g, b, int(table_params[2]))
-    m, offset, ta, tb, td = chroma_cell_scalar(channel, m, pa, pb, log_doppler, table_params)
-    return chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, table_params)
+    :func:`chroma_table_from_cell_scalar`. ``table`` is the (3, R, R, N_D, 3) table read flat, with
+    R = ``resolution`` and N_D = ``count``; ``table_params`` = [ln D of its first node, 1/step]."""
+    channel, m, pa, pb = chroma_coordinates_scalar(r, g, b, resolution)
+    m, offset, ta, tb, td = chroma_cell_scalar(channel, m, pa, pb, log_doppler, resolution, count, table_params)
+    return chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, count)
 
 
 @numba.njit(**_STAGE)
@@ -426,13 +426,11 @@ def chroma_coordinates_row(count, r, g, b, resolution, out_channel, out_m, out_a
 
 
 @numba.njit(**_STAGE)
-def chroma_cell_scalar(channel, m, pa, pb, log_doppler, table_params):
+def chroma_cell_scalar(channel, m, pa, pb, log_doppler, resolution, count, table_params):
     """The second step of the chroma-table stage: from the coordinates of
     :func:`chroma_coordinates_scalar` and ln D, the table cell and the place in it, as (m, offset,
     t_a, t_b, t_D): the flat offset of the cell's first corner (a whole number, exact in a double)
     and the three fractions."""
-    resolution = int(table_params[2])
-    count = int(table_params[3])
     # Signed cells for the fractions (int → float is one instruction, uint64 → float five).
     cell_a = min(int(pa), resolution - 2)
     cell_b = min(int(pb), resolution - 2)
@@ -442,23 +440,25 @@ def chroma_cell_scalar(channel, m, pa, pb, log_doppler, table_params):
 
 
 @numba.njit(**_STAGE)
-def chroma_cell_row(count, log_doppler, table_params, channel, m, pa, pb, out_td):
-    """:func:`chroma_cell_scalar` of the first ``count`` entries of the rows, in place: channel, m,
+def chroma_cell_row(samples, log_doppler, resolution, count, table_params, channel, m, pa, pb, out_td):
+    """:func:`chroma_cell_scalar` of the first ``samples`` entries of the rows, in place: channel, m,
     pa, pb become m, offset, t_a, t_b, and t_D goes to ``out_td``."""
-    for k in range(count):
-        channel[k], m[k], pa[k], pb[k], out_td[k] = chroma_cell_scalar(channel[k], m[k], pa[k], pb[k], log_doppler[k], table_params)
+    for k in range(samples):
+        channel[k], m[k], pa[k], pb[k], out_td[k] = chroma_cell_scalar(
+            channel[k], m[k], pa[k], pb[k], log_doppler[k], resolution, count, table_params
+        )
 
 
 @numba.njit(**_STAGE)
-def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, table_params):
+def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, count):
     """The last step of the chroma-table stage: the table's trilinear value in the cell of
     :func:`chroma_cell_scalar`, times m."""
     if not (m > 0.0):
         return 0.0, 0.0, 0.0
     # Strides of the flat table: the next D node, the next b cell, the next a cell.
     step_d = np.uint64(3)
-    step_b = np.uint64(3 * int(table_params[3]))
-    step_a = step_b * np.uint64(int(table_params[2]))
+    step_b = np.uint64(3 * count)
+    step_a = step_b * np.uint64(resolution)
     first = np.uint64(int(offset))
     # Trilinear: eight corners, weights the products of the three 1-D ones.
     ua, ub, ud = 1.0 - ta, 1.0 - tb, 1.0 - td

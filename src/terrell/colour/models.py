@@ -231,21 +231,19 @@ class ColourShift:
         return dict(zip(self.TABLE_NAMES, arrays, strict=True))
 
     def arguments(self) -> tuple:
-        """``(code, dominant tables, matrices, chroma table, table params)`` for the compiled loop:
-        the arrays of :meth:`tables`, but the chroma table flat and, for it, the table params
-        ``[ln D of the first node, 1/step, R, N_D]``.
+        """``(code, dominant tables, matrices, chroma, table params)`` for the compiled loop: the
+        arrays of :meth:`tables`, but ``chroma`` = (the chroma table flat, its resolution R, its
+        number of D nodes N_D).
 
         Every table is handed over read-only, whether or not it is cached: numba types a read-only
         array apart from a writable one, and one argument signature lets one compiled loop serve every
         model (a second signature would compile the whole loop again).
         """
         dominant = tuple(_readonly(table) for table in self.dominant)
-        # The chroma table goes flat (the loop computes its corners' offsets itself, from strides that
-        # stay in registers), its sizes R and N_D after the table params.
-        params = self.table_params
-        if self.code == COLOUR_CODES["chroma-table"]:
-            params = np.append(params, (self.chroma.shape[1], self.chroma.shape[3]))
-        return self.code, dominant, _readonly(self.matrices), _readonly(self.chroma.reshape(-1)), _readonly(params)
+        # The chroma table goes flat, with its sizes R and N_D: the loop computes its corners' offsets
+        # itself, from strides that stay in registers.
+        chroma = (_readonly(self.chroma.reshape(-1)), self.chroma.shape[1], self.chroma.shape[3])
+        return self.code, dominant, _readonly(self.matrices), chroma, _readonly(self.table_params)
 
 
 def log_grid(doppler_min: float, doppler_max: float, step: float = MATRIX_LOG_STEP) -> tuple[int, int]:
@@ -327,7 +325,7 @@ def shift_colour_scalar(r, g, b, doppler, log_doppler, code, dominant, matrices,
     if code == 1:
         return kernels.dominant_wavelength_shift_scalar(r, g, b, doppler, *dominant)
     if code == 3:
-        return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, chroma, table_params)
+        return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, *chroma, table_params)
     return shift_prepared_scalar(r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
 
 
@@ -345,8 +343,8 @@ def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, tabl
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
         kernels.dominant_wavelength_spikes_row(count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], out0, out1, out2, out3)
     elif code == 3:
-        kernels.chroma_coordinates_row(count, r, g, b, int(table_params[2]), out0, out1, out2, out3)
-        kernels.chroma_cell_row(count, log_doppler, table_params, out0, out1, out2, out3, out4)
+        kernels.chroma_coordinates_row(count, r, g, b, chroma[1], out0, out1, out2, out3)
+        kernels.chroma_cell_row(count, log_doppler, chroma[1], chroma[2], table_params, out0, out1, out2, out3, out4)
 
 
 @numba.njit(**INLINE)
@@ -358,7 +356,7 @@ def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, cod
     if code == 2:
         return kernels.matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     if code == 3:
-        return kernels.chroma_table_from_cell_scalar(p0, p1, p2, p3, p4, chroma, table_params)
+        return kernels.chroma_table_from_cell_scalar(p0, p1, p2, p3, p4, *chroma)
     if code == 5:
         return kernels.matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     return r, g, b
