@@ -293,9 +293,11 @@ def _matrix_table(model: str, first: int, last: int) -> NDArray[np.float64]:
 @functools.lru_cache(maxsize=8)
 def _sigmoid_table(first: int, last: int) -> NDArray[np.float64]:
     """(3, R, R, n_D, 3): D⁴·rgb' of the sigmoid node spectra (largest component 1) on the ln D grid."""
-    # float32 halves the memory the loop's scattered lookups touch; its 6e-8 relative rounding is far
-    # below the ln D interpolation error.
-    table = np.ascontiguousarray(node_shift_table(np.exp(np.arange(first, last + 1) * _CHROMA_LOG_STEP)), dtype=np.float32)
+    # float64, though float32's 6e-8 relative rounding would be far below the ln D interpolation
+    # error: the loop then reads its 24 corner values a sample with no conversion (measured: the
+    # sigmoid colour pass ~15 % faster, for 16 MB rather than 8 at β = 0.9; its reads are not what
+    # limits it, they stay in cache).
+    table = np.ascontiguousarray(node_shift_table(np.exp(np.arange(first, last + 1) * _CHROMA_LOG_STEP)), dtype=np.float64)
     table.flags.writeable = False
     return table
 
@@ -313,7 +315,7 @@ _EMPTY_DOMINANT = dominant_wavelength.DominantTables(
     np.zeros(11),
 )
 _EMPTY_MATRICES = np.zeros((2, 3, 3))
-_EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3), dtype=np.float32)
+_EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3))
 
 
 @numba.njit(**INLINE)
