@@ -60,9 +60,9 @@ _TILE = 16
 
 #: Values the row pass (:func:`_footprint_row`) keeps per sample: u0, v0, P_max, taps, axis_u, axis_v,
 #: step_u, step_v, D (fields 0–8); per pixel, the sums r, g, b of its samples (9–11); each sample's
-#: image x (12), ln D (13), filtered colour r, g, b (14–16) and the colour stage's first steps
-#: (17–21, :func:`~terrell.colour.models.prepare_colour_row`).
-_ROW_FIELDS = 22
+#: image x (12), ln D (13), filtered colour r, g, b (14–16), the colour stage's first steps
+#: (17–21, :func:`~terrell.colour.models.prepare_colour_row`) and the taps' mip level (22).
+_ROW_FIELDS = 23
 
 
 def tile_count(width: int, height: int) -> int:
@@ -243,8 +243,8 @@ def _render_tile(
                     sr = sg = sb = 0.0
                 elif sampling_code == 2:
                     sr, sg, sb = anisotropic_taps(
-                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[4, k], scratch[5, k],
-                        scratch[6, k], scratch[7, k],
+                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
+                        scratch[5, k], scratch[6, k], scratch[7, k],
                     )
                 elif sampling_code == 1:
                     # Trilinear at the longer axis (P_max is the larger footprint_length).
@@ -354,8 +354,8 @@ def _footprint_row(
     heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
     """What :func:`_geometry_row` does, for ``count`` samples of one row of a perspective
-    view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k] and
-    scratch[13, k]: u0, v0, the anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`),
+    view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k],
+    scratch[13, k] and scratch[22, k]: u0, v0, the anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`),
     D and ln D.
 
     The same arithmetic as :func:`_geometry_row`, but with no branches (selects) and
@@ -479,7 +479,7 @@ def _geometry_row(
     focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
     """:func:`_footprint_row` for any projection, sample by sample: for the samples at image points
-    (scratch[12, k], y), u0, v0, the footprint, D and ln D into scratch[:9, k] and scratch[13, k]; no
+    (scratch[12, k], y), u0, v0, the footprint, D and ln D into scratch[:9, k], scratch[13, k] and scratch[22, k]; no
     taps (scratch[3, k] = 0) where the camera sees nothing, and one (the bilinear filter's) without a
     footprint."""
     for k in range(count):
@@ -523,10 +523,12 @@ def _geometry_row(
 @numba.njit(**INTERNAL)
 def _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso):
     """Sample k's anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`) into
-    scratch[2:8, k]: P_max, the taps, the longer axis and the prefetch step."""
-    p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+    scratch[2:8, k] and scratch[22, k]: P_max, the taps, the longer axis, the prefetch step and the
+    taps' mip level."""
+    p_max, taps, lod, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
     scratch[2, k] = p_max
     scratch[3, k] = taps
+    scratch[22, k] = lod
     scratch[4, k] = axis_u
     scratch[5, k] = axis_v
     scratch[6, k] = step_u

@@ -31,6 +31,7 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from terrell.colour.kernels import log_scalar
 from terrell.jit import INTERNAL
 from terrell.sampling.mipmap import ADDRESSING, VIRTUAL_READ_CODE
 
@@ -51,6 +52,9 @@ __all__ = [
 #: about as long as a miss takes, so two samples ahead is early enough and still close to where the
 #: footprint will really be (profiled at β = 0.9 on 8192×4096: ~8 % fewer cycles; 1–4 ahead all help).
 _PREFETCH_AHEAD = 2.0
+
+#: 1/ln 2: log2 x = ln x / ln 2.
+_INV_LN2 = 1.0 / math.log(2.0)
 
 #: The prefetch intrinsic's mangled name: LLVM 15 and later have opaque pointers (``p0``); the LLVM 14
 #: of older llvmlite releases (numba 0.59–0.60) mangles the i8* argument type (``p0i8``).
@@ -319,18 +323,18 @@ def sample_anisotropic(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, ma
     (:func:`anisotropic_footprint`) and the taps (:func:`anisotropic_taps`) are two steps, so that the
     render loop can find the footprints of a whole row of samples first, in one vectorised pass.
     """
-    p_max, taps, axis_u, axis_v, step_u, step_v = anisotropic_footprint(
+    p_max, taps, lod, axis_u, axis_v, step_u, step_v = anisotropic_footprint(
         dudx, dvdx, dudy, dvdy, cos_latitude, texture[7][0], texture[8][0], max_aniso
     )
-    return anisotropic_taps(texture, u0, v0, p_max, taps, axis_u, axis_v, step_u, step_v)
+    return anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v)
 
 
 @numba.njit(**INTERNAL)
 def anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso):
     """The footprint of :func:`sample_anisotropic`: its longer axis's length P_max on the sphere, the
-    number of taps N (a float), the longer axis (axis_u, axis_v) in level-0 texels and the step to the
-    sample :data:`_PREFETCH_AHEAD` further along the row (both bounded, see below). Selects, no
-    branches: a loop over a row of samples vectorises."""
+    number of taps N (a float), their mip level log2(P_max / N), the longer axis (axis_u, axis_v) in
+    level-0 texels and the step to the sample :data:`_PREFETCH_AHEAD` further along the row (both
+    bounded, see below). Selects, no branches, no calls: a loop over a row of samples vectorises."""
     px = footprint_length(dudx, dvdx, cos_latitude)
     py = footprint_length(dudy, dvdy, cos_latitude)
     x_longer = px >= py
@@ -349,11 +353,14 @@ def anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0,
     step_v = min(max(_PREFETCH_AHEAD * dvdx, -height0), height0)
     # N = min(ceil(P_max / P_min), max_aniso), at least 1 (meaningless where P_max ≤ 1: one lookup).
     taps = min(max(math.ceil(p_max / max(p_min, 1e-12)), 1.0), float(max_aniso))
-    return p_max, taps, axis_u, axis_v, step_u, step_v
+    # The taps' level, by fdlibm's log on the float's bits rather than libm's log2 (a call per
+    # sample, ~6 % of a view, where the row pass vectorises this): within ~2 ulp of log2.
+    lod = log_scalar(p_max / taps) * _INV_LN2
+    return p_max, taps, lod, axis_u, axis_v, step_u, step_v
 
 
 @numba.njit(**INTERNAL)
-def anisotropic_taps(texture, u0, v0, p_max, taps, axis_u, axis_v, step_u, step_v):
+def anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v):
     """The lookups of :func:`sample_anisotropic` for a footprint from :func:`anisotropic_footprint`."""
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
@@ -365,7 +372,7 @@ def anisotropic_taps(texture, u0, v0, p_max, taps, axis_u, axis_v, step_u, step_
     # arithmetic on the loop's critical path).
     inv_n = 1.0 / n
     # All taps share one level pair: find it once.
-    level, blend, s0, s1 = _levels(texture[9], math.log2(p_max * inv_n))
+    level, blend, s0, s1 = _levels(texture[9], lod)
     r = 0.0
     g = 0.0
     b = 0.0
