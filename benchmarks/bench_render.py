@@ -16,16 +16,19 @@ times, as medians of ``--repeat`` runs after one warm-up:
 * terrell's one-off preparation of a panorama (sRGB decode and mip pyramid).
 
 ``--baseline OTHER/src`` also times another checkout's terrell cases, each right after the same case
-here, for before/after ratios in one run. ``--interleaved`` instead times geometry and every model's
-``full`` view in one process, one call of each in turn per round (so a busy machine slows them alike),
-and prints each one's ratio to geometry (median and fastest of the rounds). Each case runs in a fresh subprocess; peak memory is the largest resident set seen during one more
-(untimed) call minus the resident set just before it (the input panorama already loaded). Ratios are to
-``e2p`` (new view) and, for the ``full`` cases, to terrell ``geometry``. Prints a Markdown table.
+here, for before/after ratios in one run. ``--interleaved`` instead times ``e2p`` (new view),
+geometry and every model's ``full`` view in one process, one call of each in turn per round (so a busy
+machine slows them alike), and prints each one's ratio to ``e2p`` and to geometry (median and fastest
+of the rounds). Otherwise each case runs in a fresh subprocess; peak memory is the largest resident
+set seen during one more (untimed) call minus the resident set just before it (the input panorama
+already loaded). Ratios are to ``e2p`` (new view) and, for the ``full`` cases, to terrell
+``geometry``. Prints a Markdown table.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -103,34 +106,39 @@ def main() -> int:
 
 
 def _interleaved(repeat: int) -> int:
-    """Geometry and the full-colour views in one process, one call of each per round: their ratios to
-    geometry, with no process-to-process drift in them."""
+    """``e2p`` (a new view each call), geometry and the full-colour views in one process, one call of
+    each per round: their ratios to ``e2p`` and to geometry, with no process-to-process drift in them."""
     import cv2
     import numpy as np
 
     import terrell
 
     panorama = _panorama_8k()
-    cases = ["terrell geometry β=0.9"] + [f"terrell full β=0.9, {spectrum}" for spectrum in SPECTRA]
-    calls = {case: _make_calls(case, panorama, np, cv2, terrell)[0] for case in cases}
+    peer = "e2p (new view each call)"
+    cases = [peer, "terrell geometry β=0.9"] + [f"terrell full β=0.9, {spectrum}" for spectrum in SPECTRA]
+    # e2p's calls cycle through its views (a new one each round); terrell's views are all new anyway.
+    calls = {case: itertools.cycle(_make_calls(case, panorama, np, cv2, terrell)) for case in cases}
     for case, call in calls.items():
         print(f"warming up {case} …", file=sys.stderr, flush=True)
-        call()
+        next(call)()
     times = {case: [] for case in cases}
     for _ in range(repeat):
         for case, call in calls.items():
+            function = next(call)
             t0 = time.perf_counter()
-            call()
+            function()
             times[case].append(time.perf_counter() - t0)
-    median_geometry = statistics.median(times[cases[0]])
-    fastest_geometry = min(times[cases[0]])
+    median_peer, fastest_peer = statistics.median(times[peer]), min(times[peer])
+    median_geometry, fastest_geometry = statistics.median(times[cases[1]]), min(times[cases[1]])
     print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, {repeat} rounds in one process")
     print()
-    print("| case | median (ms) | ratio to geometry | fastest (ms) | ratio to geometry |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print("| case | median (ms) | ratio to e2p | ratio to geometry | fastest (ms) | ratio to e2p | ratio to geometry |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
     for case in cases:
         median, fastest = statistics.median(times[case]), min(times[case])
-        print(f"| {case} | {median * 1e3:.0f} | {median / median_geometry:.2f}× | {fastest * 1e3:.0f} | {fastest / fastest_geometry:.2f}× |")
+        to_geometry = (f"{median / median_geometry:.2f}×", f"{fastest / fastest_geometry:.2f}×") if case != peer else ("", "")
+        print(f"| {case} | {median * 1e3:.0f} | {median / median_peer:.2f}× | {to_geometry[0]} | {fastest * 1e3:.0f} | "
+              f"{fastest / fastest_peer:.2f}× | {to_geometry[1]} |")
     return 0
 
 
