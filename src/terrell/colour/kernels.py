@@ -18,16 +18,16 @@ Stages (:data:`terrell.options.COLOUR_CODES`):
 * ``chroma-table``: models that are not linear (sigmoid): a table over (max channel, the other two
   channels' ratios to it, ln D), interpolated trilinearly, times the max channel.
 
-The nonlinear stages come in steps (the dominant wavelength's hue, spikes and spectrum; the chroma
-table's coordinates, cell and lookup), each a function of its own and of a row: the render loop runs
-each step over a row of samples before the next (the first, arithmetic alone, vectorised), so that
-each loop is a short chain of dependent operations that the processor overlaps across samples
-(a whole stage per sample is a chain too long for that: measured, the row steps make the
-dominant-wavelength stage ~15 % faster).
-
 * ``planck``: temperature panoramas (:class:`terrell.TemperaturePanorama`) need no spectral model:
   :func:`planck_shift_scalar` gives the colour of the blackbody at T/D exactly, by
   :func:`planck_rgb_scalar` from :func:`terrell.colour.blackbody.planck_table`.
+
+The nonlinear stages come in steps (the dominant wavelength's hue, spikes and spectrum; the chroma
+table's coordinates, cell and lookup), each a function of its own, the first two also over a row:
+the render loop runs each of those over a row of samples before the next (the first, arithmetic
+alone, vectorised) and the last sample by sample, so that each loop is a short chain of dependent
+operations that the processor overlaps across samples (a whole stage per sample is a chain too long
+for that: measured, the row steps make the dominant-wavelength stage ~15 % faster).
 
 References: docs/design.md §4 (fast path: homogeneous of degree 1, tabulate over chromaticity and log D).
 """

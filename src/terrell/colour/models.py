@@ -343,7 +343,9 @@ def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, tabl
     loop's colour pass then starts from them, a shorter chain of steps per sample."""
     if code == 1:
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
-        kernels.dominant_wavelength_spikes_row(count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], out0, out1, out2, out3)
+        kernels.dominant_wavelength_spikes_row(
+            count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], out0, out1, out2, out3
+        )
     elif code == 3:
         kernels.chroma_coordinates_row(count, r, g, b, chroma[1], out0, out1, out2, out3)
         kernels.chroma_cell_row(count, log_doppler, chroma[1], chroma[2], table_params, out0, out1, out2, out3, out4)
@@ -354,7 +356,9 @@ def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, cod
     """The rest of :func:`shift_colour_scalar`: D⁴·rgb' from the colour, the five numbers of
     :func:`prepare_colour_row` (unused by the matrix models), D and ln D."""
     if code == 1:
-        return kernels.dominant_wavelength_spectrum_scalar(p0, p1, p2, p3, doppler, dominant[3], dominant[4], dominant[5], dominant[7], dominant[9])
+        return kernels.dominant_wavelength_spectrum_scalar(
+            p0, p1, p2, p3, doppler, dominant[3], dominant[4], dominant[5], dominant[7], dominant[9]
+        )
     if code == 2:
         return kernels.matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params)
     if code == 3:

@@ -262,8 +262,8 @@ def _render_tile(
             for k in range(count):
                 sr, sg, sb = _shade(
                     scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
-                    scratch[21, k], scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params, keep_luminance,
-                    radiance_power, gamut,
+                    scratch[21, k], scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                    keep_luminance, radiance_power, gamut,
                 )
                 # k // n without a division: the pixels' samples are n consecutive entries.
                 i = k // n if n > 1 else k
@@ -525,7 +525,9 @@ def _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, h
     """Sample k's anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`) into
     scratch[2:8, k] and scratch[22, k]: P_max, the taps, the longer axis, the prefetch step and the
     taps' mip level."""
-    p_max, taps, lod, axis_u, axis_v, step_u, step_v = anisotropic_footprint(dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
+    p_max, taps, lod, axis_u, axis_v, step_u, step_v = anisotropic_footprint(
+        dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso
+    )
     scratch[2, k] = p_max
     scratch[3, k] = taps
     scratch[22, k] = lod
