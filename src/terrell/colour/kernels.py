@@ -103,7 +103,6 @@ _EXPONENT_ONE = np.int64(0x3FF0000000000000)
 #: Table indices are held unsigned: numba then skips the wrap-around of negative indices (a compare
 #: and a select per dimension and read). Sums stay unsigned, as uint64 + int64 would be a float.
 _ONE = np.uint64(1)
-_CHANNELS = (np.uint64(0), np.uint64(1), np.uint64(2))
 
 
 @numba.njit(**_STAGE)

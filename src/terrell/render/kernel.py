@@ -298,32 +298,19 @@ def _shade(
     if radiance_power != 0:
         # Searchlight: L' = D^power L (power −4 for wavelength-integrated radiance).
         if radiance_power == _SEARCHLIGHT_POWER:
-            # The power every searchlight view uses, unrolled: the loop's branches cost ~3 % of a view.
+            # The power every searchlight view uses, unrolled (the same products as numba's ** makes):
+            # ** loops over the exponent's bits and tests the reciprocal for a zero base, ~1 ns a
+            # sample (~5 % of a colour pass).
             square = doppler * doppler
             factor = 1.0 / (square * square)
         else:
-            factor = _integer_power(doppler, radiance_power)
+            factor = doppler**radiance_power
         sr *= factor
         sg *= factor
         sb *= factor
     if gamut:
         sr, sg, sb = gamut_map_scalar(sr, sg, sb)
     return sr, sg, sb
-
-
-@numba.njit(**INTERNAL)
-def _integer_power(x, n):
-    """x**n for an integer n of either sign, by squaring: the same products as numba's ``**``, without
-    its test of the reciprocal for a zero base (a branch and an exception path per sample; x = D > 0)."""
-    result = 1.0
-    square = x
-    m = -n if n < 0 else n
-    while m != 0:
-        if m & 1:
-            result *= square
-        m >>= 1
-        square *= square
-    return 1.0 / result if n < 0 else result
 
 
 @numba.njit(**INTERNAL)
