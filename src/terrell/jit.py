@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
+import math
 
 import numba
+import numpy as np
 
 __all__ = ["INLINE", "INTERNAL", "run_tiles"]
 
@@ -36,19 +38,38 @@ INTERNAL: dict = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 #: range into one fixed part per thread).
 _RANGES_PER_THREAD = 8
 
+#: Bytes a scratch array's start is aligned to (:func:`run_tiles`).
+_ALIGNMENT = 64
 
-def run_tiles(kernel, tiles: int, *arguments) -> None:
+
+def run_tiles(kernel, tiles: int, *arguments, scratch: tuple[int, ...] | None = None) -> None:
     """Run ``kernel(first, last, *arguments)`` over work items 0 … ``tiles − 1`` on numba's thread
     count (``NUMBA_NUM_THREADS``), a range at a time. The kernels release the GIL (``nogil=True``), so
-    the threads run at once."""
+    the threads run at once. With a ``scratch`` shape, every call gets a float64 array of its own of
+    that shape after ``last``, 64-byte aligned (kernels compiled without reference counting cannot
+    allocate one)."""
     threads = max(1, min(numba.config.NUMBA_NUM_THREADS, tiles))
+
+    def own() -> tuple:
+        return () if scratch is None else (_aligned_empty(scratch),)
+
     if threads == 1:
-        kernel(0, tiles, *arguments)
+        kernel(0, tiles, *own(), *arguments)
         return
     step = max(1, -(-tiles // (threads * _RANGES_PER_THREAD)))
     ranges = [(first, min(tiles, first + step)) for first in range(0, tiles, step)]
-    for future in [_pool(threads).submit(kernel, first, last, *arguments) for first, last in ranges]:
+    for future in [_pool(threads).submit(kernel, first, last, *own(), *arguments) for first, last in ranges]:
         future.result()
+
+
+def _aligned_empty(shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialised float64 array of ``shape`` that starts on a 64-byte boundary (a cache line,
+    and one AVX-512 vector: a vectorised loop over its rows splits no vector across two lines;
+    numpy's own start is 16-byte aligned)."""
+    size = math.prod(shape)
+    buffer = np.empty(size + _ALIGNMENT // 8)
+    offset = (-buffer.ctypes.data % _ALIGNMENT) // 8
+    return buffer[offset : offset + size].reshape(shape)
 
 
 @functools.lru_cache(maxsize=1)

@@ -19,9 +19,9 @@ aberration, then turned into level-0 texel derivatives with the Jacobian of the 
 from __future__ import annotations
 
 import math
+import types
 
 import numba
-import numpy as np
 from terrell.colour.kernels import gamut_map_scalar, log_scalar
 from terrell.colour.models import no_preparation, planck_colour, prepare_colour_row, shift_prepared_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
@@ -43,7 +43,7 @@ from terrell.sampling.kernels import (
     sample_trilinear,
 )
 
-__all__ = ["render_kernel", "render_colour_kernel", "render_planck_kernel", "tile_count", "encode_kernel", "gamut_map_kernel"]
+__all__ = ["render_kernel", "render_colour_kernel", "render_planck_kernel", "scratch_shape", "tile_count", "encode_kernel", "gamut_map_kernel"]
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
 _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
@@ -90,44 +90,18 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
     return du, dv
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
-def render_kernel(first_tile, last_tile, *arguments):
-    """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row) of a view
-    with no colour shift; ``arguments`` are :func:`_render_tiles`' after its colour stage. The GIL is
-    released: threads render disjoint tile ranges of one image at once (:func:`terrell.jit.run_tiles`).
-
-    Views that shift colour run :func:`render_colour_kernel` instead. The two are one loop
-    (:func:`_render_tiles`) compiled with two colour stages, so the first image (geometry) does not wait
-    for the spectral models to compile, and the first colour view compiles only them and its own loop
-    (the samplers and the physics are compiled once and shared).
-    """
-    _render_tiles(first_tile, last_tile, unchanged_colour, no_preparation, *arguments)
+# The colour stage the loop below calls, as two globals (here: no colour shift). Each kernel at the end
+# of the module is the same code compiled with a pair of its own (_compiled_loop): one body, and each
+# kernel a single compiled function with everything per sample inlined into it by LLVM, no level in
+# between whose module LLVM would optimise and emit once more (~2 s of every first compile a level).
+_colour_stage = unchanged_colour
+_colour_prepare = no_preparation
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
-def render_colour_kernel(first_tile, last_tile, *arguments):
-    """:func:`render_kernel` with the Doppler colour shift of the spectral model ``colour_code``
-    (:func:`~terrell.colour.models.shift_colour_scalar`, in two parts)."""
-    _render_tiles(first_tile, last_tile, shift_prepared_scalar, prepare_colour_row, *arguments)
-
-
-@numba.njit(nogil=True, cache=True, error_model="numpy")
-def render_planck_kernel(first_tile, last_tile, *arguments):
-    """:func:`render_kernel` of a temperature panorama: each sample's temperature becomes the colour
-    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`). Compiled
-    on the first temperature view only."""
-    _render_tiles(first_tile, last_tile, planck_colour, no_preparation, *arguments)
-
-
-# Not cached itself (its colour-stage argument is a function, which numba's cache cannot key on): the
-# two kernels that call it are, with its code inlined. Reference-counted (unlike the helpers it calls
-# per sample) for the one scratch row it allocates a call.
-@numba.njit(**dict(INTERNAL, cache=False, _nrt=True))
 def _render_tiles(
     first_tile,
     last_tile,
-    colour_stage,
-    colour_prepare,
+    scratch,
     texture,
     projection_code,
     focal,
@@ -154,17 +128,19 @@ def _render_tiles(
     out_linear,
     out_srgb,
 ):
-    """The loop of both kernels: the view of the panorama ``texture``
-    (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear`` (float32, linear, exposure
-    applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb`` (uint8 sRGB after tone
-    mapping). Both are (H, W, 3); the unused one may be empty. ``colour_prepare`` does the first
-    steps of the colour stage for a row of samples and ``colour_stage`` the rest per sample
-    (:func:`~terrell.colour.models.prepare_colour_row` and
-    :func:`~terrell.colour.models.shift_prepared_scalar`, or a stand-in of each that changes nothing,
-    :func:`~terrell.colour.models.no_preparation` and :func:`~terrell.colour.models.unchanged_colour`);
-    ``colour_code`` … ``table_params`` are a :class:`~terrell.colour.models.ColourShift`'s arguments;
-    ``keep_luminance`` rescales each shifted sample to its luminance at rest (the colour change
-    alone); ``gamut`` maps each sample into the sRGB gamut. Pixels that see nothing (outside a fisheye circle) are black."""
+    """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row): the view of
+    the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
+    (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
+    (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. ``scratch`` is
+    the call's own (:func:`scratch_shape`). ``colour_code`` … ``table_params`` are a
+    :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
+    sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the
+    sRGB gamut. Pixels that see nothing (outside a fisheye circle) are black.
+
+    The GIL is released: threads render disjoint tile ranges of one image at once
+    (:func:`terrell.jit.run_tiles`). No reference counts (the arrays are the caller's, the scratch
+    row too), so none are taken per sample or per tile.
+    """
     if encode:
         height, width = out_srgb.shape[0], out_srgb.shape[1]
     else:
@@ -182,99 +158,81 @@ def _render_tiles(
     # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
     # lookups stay in cache (the panorama's level 0 is far larger than any cache).
     tiles_x = (width + _TILE - 1) // _TILE
-    # The row pass's values for one tile row of samples, structure of arrays (see _footprint_row).
-    scratch = np.empty((_ROW_FIELDS, _TILE * n))
     for tile in range(first_tile, last_tile):
-        _render_tile(
-            tile, tiles_x, width, height, colour_stage, colour_prepare, scratch, texture, width0, height0, u_per_radian,
-            v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
-            dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
-            n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
-        )
-
-
-@numba.njit(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def _render_tile(
-    tile, tiles_x, width, height, colour_stage, colour_prepare, scratch, texture, width0, height0, u_per_radian,
-    v_per_radian, projection_code, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, radiance_power, colour_code,
-    dominant, matrices, chroma, table_params, keep_luminance, gamut, exposure_scale, sampling_code, max_aniso,
-    n, spacing, inv_samples, tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
-):
-    """One square tile of output pixels (everything per sample inlined into it)."""
-    tile_j = tile // tiles_x
-    tile_i = tile - tile_j * tiles_x
-    i_first = tile_i * _TILE
-    i_last = min(width, (tile_i + 1) * _TILE)
-    # Each row of the tile in three passes: first the geometry of all its samples (the ray, the
-    # aberration, D and ln D, the equirect coordinates and the footprint) into the scratch row,
-    # vectorised for perspective views (_footprint_row), sample by sample for the others
-    # (_geometry_row); then the lookups; then the colour stage and the sums. One copy of the last two
-    # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
-    # its own because its work per sample is a long chain of dependent steps (a table index, its
-    # reads, the next index): in a short loop body the processor overlaps several samples' chains,
-    # which it cannot do behind the lookups (measured: full colour 10–25 % faster); for the same
-    # reason the nonlinear stages' first steps run before it, each over the whole row (the first,
-    # arithmetic alone, vectorised).
-    count = (i_last - i_first) * n
-    # The samples' x, in the order the pixels' samples are summed (sy, then sx).
-    for i in range(i_last - i_first):
-        for sx in range(n):
-            scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
-    for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+        tile_j = tile // tiles_x
+        tile_i = tile - tile_j * tiles_x
+        i_first = tile_i * _TILE
+        i_last = min(width, (tile_i + 1) * _TILE)
+        # Each row of the tile in three passes: first the geometry of all its samples (the ray, the
+        # aberration, D and ln D, the equirect coordinates and the footprint) into the scratch row,
+        # vectorised for perspective views (_footprint_row), sample by sample for the others
+        # (_geometry_row); then the lookups; then the colour stage and the sums. One copy of the last two
+        # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
+        # its own because its work per sample is a long chain of dependent steps (a table index, its
+        # reads, the next index): in a short loop body the processor overlaps several samples' chains,
+        # which it cannot do behind the lookups (measured: full colour 10–25 % faster); for the same
+        # reason the nonlinear stages' first steps run before it, each over the whole row (the first,
+        # arithmetic alone, vectorised).
+        count = (i_last - i_first) * n
+        # The samples' x, in the order the pixels' samples are summed (sy, then sx).
         for i in range(i_last - i_first):
-            scratch[9, i] = 0.0
-            scratch[10, i] = 0.0
-            scratch[11, i] = 0.0
-        for sy in range(n):
-            y = j + (sy + 0.5) * spacing
-            if projection_code == PERSPECTIVE_CODE:
-                _footprint_row(
-                    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
-                    heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
-                )
-            else:
-                _geometry_row(
-                    scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
-                    width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
-                )
-            for k in range(count):
-                if scratch[3, k] == 0.0:
-                    # No taps: the camera sees nothing there (outside a fisheye circle).
-                    sr = sg = sb = 0.0
-                elif sampling_code == 2:
-                    sr, sg, sb = anisotropic_taps(
-                        texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
-                        scratch[5, k], scratch[6, k], scratch[7, k],
+            for sx in range(n):
+                scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
+        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+            for i in range(i_last - i_first):
+                scratch[9, i] = 0.0
+                scratch[10, i] = 0.0
+                scratch[11, i] = 0.0
+            for sy in range(n):
+                y = j + (sy + 0.5) * spacing
+                if projection_code == PERSPECTIVE_CODE:
+                    _footprint_row(
+                        scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
+                        heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
                     )
-                elif sampling_code == 1:
-                    # Trilinear at the longer axis (P_max is the larger footprint_length).
-                    p = scratch[2, k]
-                    sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
                 else:
-                    sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
-                scratch[14, k] = sr
-                scratch[15, k] = sg
-                scratch[16, k] = sb
-            colour_prepare(
-                count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
-                scratch[18], scratch[19], scratch[20], scratch[21],
-            )
-            for k in range(count):
-                sr, sg, sb = _shade(
-                    scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
-                    scratch[21, k], scratch[8, k], scratch[13, k], colour_stage, colour_code, dominant, matrices, chroma, table_params,
-                    keep_luminance, radiance_power, gamut,
+                    _geometry_row(
+                        scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
+                        width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                    )
+                for k in range(count):
+                    if scratch[3, k] == 0.0:
+                        # No taps: the camera sees nothing there (outside a fisheye circle).
+                        sr = sg = sb = 0.0
+                    elif sampling_code == 2:
+                        sr, sg, sb = anisotropic_taps(
+                            texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
+                            scratch[5, k], scratch[6, k], scratch[7, k],
+                        )
+                    elif sampling_code == 1:
+                        # Trilinear at the longer axis (P_max is the larger footprint_length).
+                        p = scratch[2, k]
+                        sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
+                    else:
+                        sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
+                    scratch[14, k] = sr
+                    scratch[15, k] = sg
+                    scratch[16, k] = sb
+                _colour_prepare(
+                    count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
+                    scratch[18], scratch[19], scratch[20], scratch[21],
                 )
-                # k // n without a division: the pixels' samples are n consecutive entries.
-                i = k // n if n > 1 else k
-                scratch[9, i] += sr
-                scratch[10, i] += sg
-                scratch[11, i] += sb
-        for i in range(i_first, i_last):
-            _store(
-                scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
-                tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
-            )
+                for k in range(count):
+                    sr, sg, sb = _shade(
+                        scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
+                        scratch[21, k], scratch[8, k], scratch[13, k], _colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                        keep_luminance, radiance_power, gamut,
+                    )
+                    # k // n without a division: the pixels' samples are n consecutive entries.
+                    i = k // n if n > 1 else k
+                    scratch[9, i] += sr
+                    scratch[10, i] += sg
+                    scratch[11, i] += sb
+            for i in range(i_first, i_last):
+                _store(
+                    scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
+                    tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+                )
 
 
 @numba.njit(**INTERNAL)
@@ -522,3 +480,52 @@ def _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, h
     scratch[5, k] = axis_v
     scratch[6, k] = step_u
     scratch[7, k] = step_v
+
+
+def scratch_shape(supersample: int) -> tuple[int, int]:
+    """Shape of the scratch row a call of a render kernel needs (float64), at ``supersample``² samples
+    a pixel: every call running at once has its own (:func:`terrell.jit.run_tiles`)."""
+    return _ROW_FIELDS, _TILE * supersample
+
+
+def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str):
+    """:func:`_render_tiles` compiled with the colour stage ``colour_stage`` and its row steps
+    ``colour_prepare`` (the loop's globals ``_colour_stage`` and ``_colour_prepare``), as the cached
+    kernel ``name``.
+
+    The same code object under another name and with its own copy of the module's globals: numba
+    caches a function by its qualified name and code, so each kernel has a cache entry of its own; a
+    function handed to the loop as an argument instead would key the cache on a dispatcher, which
+    numba cannot cache, and a second compiled level would cost LLVM its whole body again.
+    """
+    code = _render_tiles.__code__.replace(co_name=name, co_qualname=name)
+    namespace = dict(globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare)
+    loop = types.FunctionType(code, namespace, name)
+    loop.__doc__ = doc
+    return numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)(loop)
+
+
+render_kernel = _compiled_loop(
+    "render_kernel",
+    unchanged_colour,
+    no_preparation,
+    """:func:`_render_tiles` with no colour shift: the first image (geometry) does not wait for the
+    spectral models to compile.""",
+)
+render_colour_kernel = _compiled_loop(
+    "render_colour_kernel",
+    shift_prepared_scalar,
+    prepare_colour_row,
+    """:func:`_render_tiles` with the Doppler colour shift of the spectral model ``colour_code``
+    (:func:`~terrell.colour.models.shift_colour_scalar`, in two parts): compiled at the first colour
+    view, with the samplers and the physics the first image compiled (their own functions are cached
+    and shared).""",
+)
+render_planck_kernel = _compiled_loop(
+    "render_planck_kernel",
+    planck_colour,
+    no_preparation,
+    """:func:`_render_tiles` of a temperature panorama: each sample's temperature becomes the colour
+    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`). Compiled
+    on the first temperature view only.""",
+)

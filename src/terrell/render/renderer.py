@@ -85,6 +85,7 @@ from terrell.render.kernel import (
     render_colour_kernel,
     render_kernel,
     render_planck_kernel,
+    scratch_shape,
     tile_count,
 )
 from terrell.render.sky import Sky, cmb_panorama
@@ -591,6 +592,7 @@ class _Compiled:
     ):
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
+        supersample = override_supersample or self.supersample
         run_tiles(
             _KERNELS.get(shift.code, render_colour_kernel),
             tile_count(target.shape[1], target.shape[0]),
@@ -607,13 +609,14 @@ class _Compiled:
             float(exposure_scale),
             self.sampling_code,
             self.max_aniso,
-            override_supersample or self.supersample,
+            supersample,
             tonemap_code,
             encode,
             accumulate,
             *_SRGB8_TABLES,
             out_linear if out_linear is not None else _EMPTY_LINEAR,
             out_srgb if encode else _EMPTY_SRGB,
+            scratch=scratch_shape(supersample),
         )
 
 
