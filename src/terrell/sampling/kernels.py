@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 
 import numba
+import numpy as np
 from llvmlite import binding as _llvm
 from llvmlite import ir
 from numba.core import cgutils, types
@@ -257,13 +258,18 @@ def _prefetch_pairs(data, a, c):
     _prefetch(data, c + _PAIR_LAST)
 
 
+#: Level 0 as an int64, not a literal: numba compiles a function once more for a literal argument, so a
+#: literal 0 here would compile a second copy of each level reader (~1 s of the first image's compile).
+_LEVEL_0 = np.int64(0)
+
+
 # The public samplers are inlined into the render loop by LLVM and keep no reference counts
 # (terrell.jit.INTERNAL).
 @numba.njit(**INTERNAL)
 def sample_bilinear(texture, u0, v0):
     """Bilinear lookup in level 0 at level-0 texel coordinates (u0, v0). ``texture`` is a
     :attr:`~terrell.sampling.mipmap.MipPyramid.texture`."""
-    return _bilinear_level(texture, 0, u0, v0)
+    return _bilinear_level(texture, _LEVEL_0, u0, v0)
 
 
 @numba.njit(**INTERNAL)
@@ -365,8 +371,8 @@ def anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, 
     if p_max <= 1.0:
         # Magnified or 1:1: one bilinear lookup is exact enough and cheapest. Its texels for the
         # later sample are fetched now too: level 0 is the largest level and the likeliest to miss.
-        _prefetch_level(texture, 0, u0 + step_u, v0 + step_v)
-        return _bilinear_level(texture, 0, u0, v0)
+        _prefetch_level(texture, _LEVEL_0, u0 + step_u, v0 + step_v)
+        return _bilinear_level(texture, _LEVEL_0, u0, v0)
     n = int(taps)
     # One reciprocal serves the level, the tap positions and the average (divisions are the slowest
     # arithmetic on the loop's critical path).
