@@ -18,7 +18,7 @@ import warnings
 import numpy as np
 import pytest
 
-from terrell.colour import dominant_wavelength, linear_models
+from terrell.colour import dominant_wavelength, linear_models, models
 from terrell.colour.cmf import cmf_table
 from terrell.colour.equal_energy import (
     EQUAL_ENERGY_WHITE_XYZ,
@@ -27,6 +27,7 @@ from terrell.colour.equal_energy import (
     XYZ_E_TO_LINEAR_SRGB,
 )
 from terrell.colour.models import SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
+from terrell.colour.sigmoid import node_shift_table
 from terrell.colour.spaces import D65_WHITE_XY, LINEAR_SRGB_TO_XYZ
 from terrell.options import DEFAULT_BAND_NM
 from tolerances import FEW_ULPS, ROUNDOFF
@@ -149,6 +150,27 @@ def test_sigmoid_fast_path_matches_exact_path_within_delta_e_one():
     colours = np.stack(np.meshgrid(levels, levels, levels, indexing="ij"), axis=-1).reshape(-1, 3)[1:]
     worst, where = _worst_table_error("sigmoid", colours, DOPPLER_GRID[::2])
     assert worst <= TABLE_DELTA_E_AIM, f"sigmoid: worst ΔE2000 {worst:.3g} at rgb, D = {where}"
+
+
+def test_sigmoid_tables_integrate_each_node_of_the_grid_once(monkeypatch):
+    # Two views whose D ranges overlap (two frames of an accelerating film): the second integrates
+    # only the nodes the first did not need, and is the same table as one made from scratch.
+    integrated = []
+
+    def counting(doppler_factors):
+        integrated.append(np.asarray(doppler_factors).copy())
+        return node_shift_table(doppler_factors)
+
+    monkeypatch.setattr(models, "node_shift_table", counting)
+    monkeypatch.setattr(models, "_SIGMOID_COLUMNS", {})
+    models._sigmoid_table.cache_clear()
+    step = models._CHROMA_LOG_STEP
+    models._sigmoid_table(-30, 10)
+    second = models._sigmoid_table(-20, 25)
+    models._sigmoid_table.cache_clear()
+    np.testing.assert_array_equal(integrated[1], np.exp(np.arange(11, 26) * step))
+    np.testing.assert_array_equal(second, node_shift_table(np.exp(np.arange(-20, 26) * step)))
+    assert not second.flags.writeable
 
 
 def test_dominant_wavelength_fast_path_is_the_closed_form_to_rounding():

@@ -27,6 +27,8 @@ from terrell.colour.equal_energy import (
 )
 from terrell.colour.sigmoid import (
     TABLE_RESOLUTION,
+    node_colours,
+    node_shift_table,
     parse_sigmoid_table,
     shift_coefficients,
     sigmoid,
@@ -70,6 +72,11 @@ INTEGRAL_RTOL = 1e-6
 #: S(λ/D; c) vs S(λ; shifted c): the same polynomial rounded in two orders (x up to ~1e6 here,
 #: S' ≤ ½, so differences of a few ulp of x relative to 1 + |x|).
 SHIFT_ATOL = 1e-12
+#: The render loop's node table against the exact path where its builder takes a whole interval of a
+#: steep sigmoid as exactly 0 or 1 (beyond |x| = 3e4: off by 1/(4x²) < 3e-10 of the sigmoid's range,
+#: sigmoid.py's _CONSTANT_SIGMOID_X), relative to the largest |component|. Elsewhere it is the same
+#: rule summed in another order (ROUNDOFF).
+CONSTANT_SIGMOID_RTOL = 3e-10
 
 WHITE_XY = EQUAL_ENERGY_WHITE_XYZ[:2] / EQUAL_ENERGY_WHITE_XYZ.sum()
 
@@ -214,6 +221,18 @@ def test_flat_white_redshift_scales_as_one_over_d_inside_the_band():
     # grey has S ≡ ½ for every D, so the result is D⁻¹ · white · (the 360–830 nm band is all of it)
     for doppler in (0.5, 2.0):
         np.testing.assert_allclose(sigmoid_rgb_exact([1.0, 1.0, 1.0], doppler), np.full(3, 1.0 / doppler), rtol=ROUNDOFF)
+
+
+@pytest.mark.parametrize("doppler", [1e-3, 0.01, 0.25, 1.0, 4.0, 100.0, 1e3])
+def test_node_shift_table_is_the_exact_integral(doppler):
+    # The table the render loop reads (compiled: whole 1 nm intervals in a vectorised loop where the
+    # spectrum is smooth, 2^j parts where it is steep, at small D) against the exact path on the node
+    # colours themselves (a ninth of them: the steep cases are slow in numpy).
+    nodes = node_colours(TABLE_RESOLUTION)[:, ::3, ::3]
+    table = node_shift_table([doppler])[:, ::3, ::3, 0, :]
+    exact = sigmoid_rgb_exact(nodes, doppler)
+    error = float(np.abs(table - exact).max() / np.abs(exact).max())
+    assert error <= (CONSTANT_SIGMOID_RTOL if doppler < 0.05 else ROUNDOFF)
 
 
 # (g) extremes ---------------------------------------------------------------------------------------

@@ -57,7 +57,7 @@ DOPPLER_TABLE_RANGE = (1.0 / 1024.0, 1024.0)
 MATRIX_LOG_STEP = math.log(1024.0) / 4096
 #: ln D step of the sigmoid's (chromaticity, ln D) table (a 8 nm shift at 600 nm): its spectra are
 #: smooth; twice this step gave ΔE2000 up to 0.8 against the exact path, this one 0.23 (measured), and
-#: the table of a β = 0.9 view is 3·32·32·222 colours (15 MiB, built in ~2 s on 2 cores).
+#: the table of a β = 0.9 view is 3·32·32·222 colours (15 MiB, built in ~0.9 s on 2 cores).
 _CHROMA_LOG_STEP = math.log(1024.0) / 512
 _LOG_LIMIT = math.log(DOPPLER_TABLE_RANGE[1])
 
@@ -290,14 +290,26 @@ def _matrix_table(model: str, first: int, last: int) -> NDArray[np.float64]:
     return table
 
 
-@functools.lru_cache(maxsize=8)
+#: The sigmoid table's columns (3, R, R, 3), one per node of the global ln D grid, each computed once:
+#: views of one speed share all of theirs, and the frames of a film whose speed changes most of theirs.
+#: At most the grid's 1025 nodes (75 MiB); a β = 0.9 view needs 222.
+_SIGMOID_COLUMNS: dict[int, NDArray[np.float64]] = {}
+
+
+@functools.lru_cache(maxsize=2)
 def _sigmoid_table(first: int, last: int) -> NDArray[np.float64]:
     """(3, R, R, n_D, 3): D⁴·rgb' of the sigmoid node spectra (largest component 1) on the ln D grid."""
+    # Only the nodes no earlier view needed are integrated (each node's column depends on its D alone).
+    missing = [k for k in range(first, last + 1) if k not in _SIGMOID_COLUMNS]
+    if missing:
+        computed = node_shift_table(np.exp(np.array(missing, dtype=np.float64) * _CHROMA_LOG_STEP))
+        for column, k in enumerate(missing):
+            _SIGMOID_COLUMNS[k] = np.ascontiguousarray(computed[:, :, :, column, :])
     # float64, though float32's 6e-8 relative rounding would be far below the ln D interpolation
     # error: the loop then reads its 24 corner values a sample with no conversion (measured: the
     # sigmoid colour pass ~15 % faster, for 16 MB rather than 8 at β = 0.9; its reads are not what
     # limits it, they stay in cache).
-    table = np.ascontiguousarray(node_shift_table(np.exp(np.arange(first, last + 1) * _CHROMA_LOG_STEP)), dtype=np.float64)
+    table = np.stack([_SIGMOID_COLUMNS[k] for k in range(first, last + 1)], axis=3)
     table.flags.writeable = False
     return table
 

@@ -50,6 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import cmf, cmf_table
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
+from terrell.jit import INTERNAL
 
 __all__ = [
     "TABLE_RESOLUTION",
@@ -374,8 +375,9 @@ def node_shift_table(doppler_factors: ArrayLike) -> NDArray[np.float64]:
     table = sigmoid_table()
     _, cmfs = cmf_table()
     out = np.empty(table.shape[:3] + (d.size, 3))
+    points, kernel = _rule(1)
     _node_shift_table(table.reshape(-1, 3), d, np.ascontiguousarray(cmfs), _GAUSS_NODES, _GAUSS_WEIGHTS,
-                      _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, out.reshape(-1, d.size, 3))
+                      _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, points, np.ascontiguousarray(kernel.T), out.reshape(-1, d.size, 3))
     # Integral → linear sRGB; the node colours have scale 2m = 2.
     return (2.0 / d[:, np.newaxis] * out / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
@@ -418,8 +420,11 @@ def sigmoid_blend_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArra
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def _node_shift_table(coefficients, doppler, cmfs, gauss_nodes, gauss_weights, steepness_per_step, max_subdivision, out):
-    """out[n, k] = ∫ S(λ'; shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm (the rule of :func:`_integrate`)."""
+def _node_shift_table(
+    coefficients, doppler, cmfs, gauss_nodes, gauss_weights, steepness_per_step, max_subdivision, points, kernel, out
+):
+    """out[n, k] = ∫ S(λ'; shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm (the rule of :func:`_integrate`);
+    ``points`` and ``kernel`` (3, P) are :func:`_rule`'s for whole 1 nm intervals."""
     count = coefficients.shape[0] * doppler.size
     for job in numba.prange(count):
         n = job // doppler.size
@@ -435,47 +440,72 @@ def _node_shift_table(coefficients, doppler, cmfs, gauss_nodes, gauss_weights, s
         parts = 1
         while parts < wanted:
             parts *= 2
+        if parts == 1:
+            # Smooth enough for whole 1 nm intervals (every node of a β = 0.9 view's table): the
+            # rule's points and kernel, in a loop that vectorises.
+            out[n, k, 0], out[n, k, 1], out[n, k, 2] = _integrate_whole_intervals(c0, c1, c2, points, kernel)
+            continue
         sx = 0.0
         sy = 0.0
         sz = 0.0
         h = 1.0 / parts
         vertex = -c1 / (2.0 * c0) if c0 != 0.0 else -1.0
         for i in range(cmfs.shape[0] - 1):
-            if parts > 1:
-                # Far from x's roots a steep sigmoid is 0 or 1 to 1/(4x²): the interval's integral is
-                # then that constant times the linear CMF's (exact), with no subdivision.
-                a = 360.0 + i
-                xa = (c0 * a + c1) * a + c2
-                xb = (c0 * (a + 1.0) + c1) * (a + 1.0) + c2
-                smallest = min(abs(xa), abs(xb))
-                if xa * xb <= 0.0:
-                    smallest = 0.0
-                elif a < vertex < a + 1.0:
-                    xv = (c0 * vertex + c1) * vertex + c2
-                    smallest = 0.0 if xv * xa <= 0.0 else min(smallest, abs(xv))
-                if smallest > _CONSTANT_SIGMOID_X:
-                    level = 1.0 if xa > 0.0 else 0.0
-                    sx += level * 0.5 * (cmfs[i, 0] + cmfs[i + 1, 0])
-                    sy += level * 0.5 * (cmfs[i, 1] + cmfs[i + 1, 1])
-                    sz += level * 0.5 * (cmfs[i, 2] + cmfs[i + 1, 2])
-                    continue
+            # Steep (parts > 1): far from x's roots the sigmoid is 0 or 1 to 1/(4x²), and the interval's
+            # integral is then that constant times the linear CMF's (exact), with no subdivision.
+            a = 360.0 + i
+            xa = (c0 * a + c1) * a + c2
+            xb = (c0 * (a + 1.0) + c1) * (a + 1.0) + c2
+            smallest = min(abs(xa), abs(xb))
+            if xa * xb <= 0.0:
+                smallest = 0.0
+            elif a < vertex < a + 1.0:
+                xv = (c0 * vertex + c1) * vertex + c2
+                smallest = 0.0 if xv * xa <= 0.0 else min(smallest, abs(xv))
+            if smallest > _CONSTANT_SIGMOID_X:
+                level = 1.0 if xa > 0.0 else 0.0
+                sx += level * 0.5 * (cmfs[i, 0] + cmfs[i + 1, 0])
+                sy += level * 0.5 * (cmfs[i, 1] + cmfs[i + 1, 1])
+                sz += level * 0.5 * (cmfs[i, 2] + cmfs[i + 1, 2])
+                continue
             for p in range(parts):
                 for q in range(3):
                     t = (p + 0.5 * (1.0 + gauss_nodes[q])) * h
                     lam = 360.0 + i + t
                     x = (c0 * lam + c1) * lam + c2
-                    root = math.sqrt(1.0 + x * x) if abs(x) < 1e150 else abs(x)
-                    if x >= 0.0:
-                        value = 0.5 + 0.5 * x / root
-                    else:
-                        value = 0.5 / root / (root - x)
-                    w = 0.5 * h * gauss_weights[q] * value
+                    w = 0.5 * h * gauss_weights[q] * _sigmoid_scalar(x)
                     sx += w * (cmfs[i, 0] + t * (cmfs[i + 1, 0] - cmfs[i, 0]))
                     sy += w * (cmfs[i, 1] + t * (cmfs[i + 1, 1] - cmfs[i, 1]))
                     sz += w * (cmfs[i, 2] + t * (cmfs[i + 1, 2] - cmfs[i, 2]))
         out[n, k, 0] = sx
         out[n, k, 1] = sy
         out[n, k, 2] = sz
+
+
+@numba.njit(fastmath={"reassoc", "contract"}, **INTERNAL)
+def _integrate_whole_intervals(c0, c1, c2, points, kernel):
+    """Σ_p S(x(λ_p)) kernel[:, p]: the rule of :func:`_rule` (1) for the coefficients (c0, c1, c2),
+    with no branches (selects) and sums in any order, so that LLVM vectorises it."""
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    for p in range(points.size):
+        lam = points[p]
+        value = _sigmoid_scalar((c0 * lam + c1) * lam + c2)
+        sx += value * kernel[0, p]
+        sy += value * kernel[1, p]
+        sz += value * kernel[2, p]
+    return sx, sy, sz
+
+
+@numba.njit(**INTERNAL)
+def _sigmoid_scalar(x):
+    """S(x) of one x for the compiled table builder, with no branches (a select) and one division."""
+    # S = (r + x)/(2r) with r = √(1 + x²); for x < 0 the same value as 1/(2r(r − x)), with no
+    # cancellation (r² − x² = 1). Beyond |x| = 1e150, r is |x| (x² would overflow).
+    r = math.sqrt(1.0 + x * x) if abs(x) < 1e150 else abs(x)
+    a = r + abs(x)
+    return 0.5 * a / r if x >= 0.0 else 0.5 / (r * a)
 
 
 def _sigmoid(x: NDArray[np.float64]) -> NDArray[np.float64]:
