@@ -132,13 +132,19 @@ def _interleaved(repeat: int) -> int:
     median_geometry, fastest_geometry = statistics.median(times[cases[1]]), min(times[cases[1]])
     print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, {repeat} rounds in one process")
     print()
-    print("| case | median (ms) | ratio to e2p | ratio to geometry | fastest (ms) | ratio to e2p | ratio to geometry |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| case | median (ms) | ratio to e2p | ratio to geometry | fastest (ms) | ratio to e2p | ratio to geometry "
+          "| per round: ratio to e2p | ratio to geometry |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for case in cases:
         median, fastest = statistics.median(times[case]), min(times[case])
         to_geometry = (f"{median / median_geometry:.2f}×", f"{fastest / fastest_geometry:.2f}×") if case != peer else ("", "")
+        # The median over rounds of each round's own ratio: the calls of one round run within a second
+        # of each other, so a machine whose speed drifts over minutes moves both sides of it alike.
+        per_round_peer = statistics.median(t / p for t, p in zip(times[case], times[peer]))
+        per_round_geometry = statistics.median(t / g for t, g in zip(times[case], times[cases[1]])) if case != peer else None
         print(f"| {case} | {median * 1e3:.0f} | {median / median_peer:.2f}× | {to_geometry[0]} | {fastest * 1e3:.0f} | "
-              f"{fastest / fastest_peer:.2f}× | {to_geometry[1]} |")
+              f"{fastest / fastest_peer:.2f}× | {to_geometry[1]} | {per_round_peer:.2f}× | "
+              f"{'' if per_round_geometry is None else f'{per_round_geometry:.2f}×'} |")
     return 0
 
 
