@@ -20,8 +20,9 @@ from collections.abc import Iterator
 
 __all__ = ["HEARTBEAT_S", "FIRST_BEAT_S", "COMPILE_ESTIMATE", "Heartbeat", "heartbeat"]
 
-#: Longest silence allowed on the terminal, in seconds.
-HEARTBEAT_S = 2.0
+#: Seconds between two lines while a step runs: a quarter under the 2 s of silence allowed, for the
+#: beat's own delays (its thread waits for the interpreter, which numba's compiler holds in steps).
+HEARTBEAT_S = 1.5
 
 #: When the first line comes, in seconds after the command's code starts: Python's start and terrell's
 #: imports (numba, OpenCV) take about another second before that.
@@ -29,7 +30,7 @@ FIRST_BEAT_S = 0.75
 
 #: What the first run after installing costs, for the messages (measured on 2 cores: see the README's
 #: cold-start table).
-COMPILE_ESTIMATE = "the first run after installing compiles the render loop: about 20 s, and 12 s more for colour"
+COMPILE_ESTIMATE = "the first run after installing compiles the render loop: about 15 s, and 9 s more for colour"
 
 
 class Heartbeat:
