@@ -46,3 +46,24 @@ def test_a_thread_printing_during_a_decode_still_reaches_the_terminal(tmp_path):
     # it, so two can share a line), and nothing of libjpeg's.
     assert result.stderr.count("beat") >= 10, result.stderr[:500]
     assert re.fullmatch(r"(beat\n?)+", result.stderr), result.stderr[:500]
+
+
+def test_a_stream_taken_during_a_capture_writes_on_to_the_terminal_after_it():
+    # A thread that took sys.stderr while a capture ran (the heartbeat, between a line and its end)
+    # may write through it once the capture is over: the line must reach the terminal, not fail on a
+    # closed stream nor vanish into a closed descriptor.
+    script = textwrap.dedent(
+        """
+        import os, sys
+        from terrell.io._native import native_output_captured
+        with native_output_captured() as lines:
+            held = sys.stderr
+            os.write(2, b"native\\n")
+        print("after", file=held, flush=True)
+        print("captured:", lines, flush=True)
+        """
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stderr == "after\n"
+    assert result.stdout == "captured: ['native']\n"

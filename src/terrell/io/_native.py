@@ -15,7 +15,9 @@ buffered when the output is not a terminal). Descriptors belong to the whole pro
 serialises the captures, and Python's ``sys.stderr`` is pointed at the saved descriptor meanwhile,
 so that progress lines of other threads still reach the terminal (``sys.stdout`` stays captured:
 OpenEXR's binding prints its warnings through it). A line another thread is half-way through
-printing as a capture starts may lose its end to the capture.
+printing as a capture starts may lose its end to the capture. As it ends, the descriptors are put
+back before ``sys.stderr`` is, and a thread still holding the capture's stand-in writes on through it
+to the restored stream: no line is lost there, and none is split between the capture and the terminal.
 
 Private to :mod:`terrell.io`.
 """
@@ -68,15 +70,48 @@ def _flush_python_streams() -> None:
 
 
 def _stream_on(fd: int, like):
-    """A text stream writing to descriptor ``fd`` (not closing it), with ``like``'s encoding; ``like``
-    itself if it has no descriptor (a test's capture object: not affected by the redirection)."""
+    """A stand-in for ``like`` writing to descriptor ``fd`` (not closing it), with ``like``'s encoding
+    (a :class:`_Relay`); ``like`` itself if it has no descriptor (a test's capture object: not affected
+    by the redirection)."""
     try:
         like.fileno()
     except (AttributeError, OSError, ValueError):
         return like
     encoding = getattr(like, "encoding", None) or "utf-8"
     errors = getattr(like, "errors", None) or "backslashreplace"
-    return open(fd, "w", encoding=encoding, errors=errors, closefd=False, buffering=1)
+    return _Relay(open(fd, "w", encoding=encoding, errors=errors, closefd=False, buffering=1), like)
+
+
+class _Relay:
+    """``sys.stderr`` during a capture: writes go to the terminal's saved descriptor until
+    :meth:`release`, then to the restored stream. A thread that took ``sys.stderr`` during the capture
+    may still be printing after it (``print`` writes a line and its end in two calls): its writes must
+    neither fail on a closed stream nor land on a descriptor about to be closed."""
+
+    def __init__(self, stream, restored) -> None:
+        self._lock = threading.Lock()
+        self._stream = stream
+        self._target = stream
+        self._restored = restored
+
+    def write(self, text: str) -> int:
+        with self._lock:
+            return self._target.write(text)
+
+    def flush(self) -> None:
+        with self._lock:
+            self._target.flush()
+
+    def release(self) -> None:
+        """Send later writes to the restored stream and close the stream on the saved descriptor
+        (which the caller closes afterwards)."""
+        with self._lock:
+            self._target = self._restored
+            self._stream.close()
+
+    def __getattr__(self, name: str):
+        # Everything else (encoding, isatty, fileno, …) as the current target has it.
+        return getattr(self._target, name)
 
 
 @contextlib.contextmanager
@@ -120,12 +155,14 @@ def native_output_captured() -> Iterator[list[str]]:
         finally:
             _flush_c_streams()
             _flush_python_streams()
+            # The descriptors first: from here on the process's stderr is the terminal again, so a
+            # write through either the stand-in or the restored stream reaches it.
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
             sys.stdout, sys.stderr = streams
             for stand_in, stream in zip(stand_ins, streams):
                 if stand_in is not stream:
-                    stand_in.close()  # its descriptor is the saved one, closed below
-            os.dup2(saved[0], 1)
-            os.dup2(saved[1], 2)
+                    stand_in.release()  # its descriptor is the saved one, closed below
             os.close(saved[0])
             os.close(saved[1])
             with capture:
