@@ -88,9 +88,12 @@ def _check_colour(image, reference, rtol, *, some_in_gamut=True):
 def test_a_temperature_panorama_is_seen_as_a_blackbody_at_t_over_d_ahead_and_behind(beta):
     # Oracle 5, exact: D⁻⁵ B(λ′/D, T) = B(λ′, T/D) at every pixel of the whole sphere (D from
     # 0.23 to 4.4 at β = 0.9, 0.088 to 14 at β = 0.99), in absolute units.
+    # Pixels small against the angle over which D changes (at 64×32 and β = 0.99 the loop would take
+    # 3² samples a pixel near the apex for the pixel's mean, terrell.render.apex): each pixel is then
+    # its centre's colour.
     panorama = terrell.TemperaturePanorama(6500.0, height=8)
-    image = _render(panorama, beta)
-    _, doppler = _equirect_view(64, 32, beta)
+    image = _render(panorama, beta, size=(256, 128))
+    _, doppler = _equirect_view(256, 128, beta)
     assert doppler.min() < 1.0 / 4.0 and doppler.max() > 4.0
     _check_colour(image, _reference_rgb(6500.0 / doppler, panorama.log_scale), TEMPERATURE_PATH_RTOL)
 
@@ -102,7 +105,9 @@ def test_a_temperature_map_is_aberrated_and_shifted_texel_by_texel():
     beta, height = 0.9, 64
     rows = 2000.0 + 300.0 * np.arange(height)
     panorama = terrell.TemperaturePanorama(np.repeat(rows[:, None], 2 * height, axis=1), scale=1.0)
-    direction, doppler = _equirect_view(64, 32, beta)
+    # Pixels small against the angle over which D changes, as above (at 64×32 the searchlight's D⁻⁴
+    # would take 2² samples a pixel near the apex).
+    direction, doppler = _equirect_view(256, 128, beta)
     gamma = 1.0 / math.sqrt(1.0 - beta * beta)
     rest = direction.copy()
     rest[..., 2] += (gamma - 1.0) * direction[..., 2] - gamma * beta
@@ -112,7 +117,7 @@ def test_a_temperature_map_is_aberrated_and_shifted_texel_by_texel():
     # Pixels whose lookup falls between the first and last row centres (not clamped at a pole).
     inner = (v > 0.5 + 1e-6) & (v < height - 0.5 - 1e-6)
     assert inner.mean() > 0.9
-    images = {effects: _render(panorama, beta, effects) for effects in ("geometry", "searchlight", "doppler", "full")}
+    images = {effects: _render(panorama, beta, effects, size=(256, 128)) for effects in ("geometry", "searchlight", "doppler", "full")}
     full = _reference_rgb(temperature / doppler)
     _check_colour(images["full"][inner], full[inner], TEMPERATURE_PATH_RTOL)
     # geometry: the colour at rest of the temperature seen there; searchlight: that × D⁻⁴.

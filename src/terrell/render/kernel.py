@@ -36,6 +36,7 @@ from terrell.projections.camera import (
     perspective_ray_differential_scalar,
 )
 from terrell.projections.equirect import atan2_scalar, direction_to_equirect_scalar
+from terrell.render.apex import MAX_APEX_SUPERSAMPLE, SAMPLES_PER_SCALE
 from terrell.sampling.kernels import (
     anisotropic_footprint,
     anisotropic_taps,
@@ -96,6 +97,9 @@ def _texel_derivative(dx, dy, dz, ex, ey, ez, inv_cos_latitude, u_per_radian, v_
 # between whose module LLVM would optimise and emit once more (~2 s of every first compile a level).
 _colour_stage = unchanged_colour
 _colour_prepare = no_preparation
+# Whether the loop samples the tiles near the apex more finely (terrell.render.apex): only the
+# temperature kernel does (the others' branch is compiled away, and their compile stays as it was).
+_refines_apex = False
 
 
 def _render_tiles(
@@ -120,6 +124,8 @@ def _render_tiles(
     sampling_code,
     max_aniso,
     supersample,
+    apex_scale,
+    apex_reach,
     tonemap_code,
     encode,
     accumulate,
@@ -135,7 +141,10 @@ def _render_tiles(
     the call's own (:func:`scratch_shape`). ``colour_code`` … ``table_params`` are a
     :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the
-    sRGB gamut. Pixels that see nothing (outside a fisheye circle) are black.
+    sRGB gamut. In the temperature kernel, tiles that may look within ``apex_reach`` (radians) of the
+    direction of motion are sampled finely enough for a radiance that changes over the angle
+    ``apex_scale`` there (:mod:`terrell.render.apex`; an ``apex_scale`` of 0 refines none). Pixels that see nothing (outside
+    a fisheye circle) are black.
 
     The GIL is released: threads render disjoint tile ranges of one image at once
     (:func:`terrell.jit.run_tiles`). No reference counts (the arrays are the caller's, the scratch
@@ -152,9 +161,6 @@ def _render_tiles(
     height0 = texture[8][0]
     u_per_radian = width0 / (2.0 * math.pi)
     v_per_radian = height0 / math.pi
-    n = supersample
-    spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
-    inv_samples = 1.0 / (n * n)
     # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
     # lookups stay in cache (the panorama's level 0 is far larger than any cache).
     tiles_x = (width + _TILE - 1) // _TILE
@@ -163,76 +169,139 @@ def _render_tiles(
         tile_i = tile - tile_j * tiles_x
         i_first = tile_i * _TILE
         i_last = min(width, (tile_i + 1) * _TILE)
-        # Each row of the tile in three passes: first the geometry of all its samples (the ray, the
-        # aberration, D and ln D, the equirect coordinates and the footprint) into the scratch row,
-        # vectorised for perspective views (_footprint_row), sample by sample for the others
-        # (_geometry_row); then the lookups; then the colour stage and the sums. One copy of the last two
-        # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
-        # its own because its work per sample is a long chain of dependent steps (a table index, its
-        # reads, the next index): in a short loop body the processor overlaps several samples' chains,
-        # which it cannot do behind the lookups (measured: full colour 10–25 % faster); for the same
-        # reason the nonlinear stages' first steps run before it, each over the whole row (the first,
-        # arithmetic alone, vectorised).
-        count = (i_last - i_first) * n
-        # The samples' x, in the order the pixels' samples are summed (sy, then sx).
-        for i in range(i_last - i_first):
-            for sx in range(n):
-                scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
-        for j in range(tile_j * _TILE, min(height, (tile_j + 1) * _TILE)):
+        j_first = tile_j * _TILE
+        j_last = min(height, (tile_j + 1) * _TILE)
+        tile_i_first, tile_i_last, tile_j_first = i_first, i_last, j_first
+        # A tile near the apex at high rapidity, where D changes within a pixel, is rendered a pixel at
+        # a time, each with enough samples for its mean (terrell.render.apex); any other in one block.
+        blocks = 1
+        if _refines_apex and apex_scale > 0.0:
+            if _apex_samples(
+                projection_code, i_first, i_last, j_first, j_last, width, height, focal, rot, heading_x, heading_y, heading_z,
+                apex_scale, apex_reach, supersample,
+            ) > supersample:
+                blocks = (i_last - i_first) * (j_last - j_first)
+        for block in range(blocks):
+            n = supersample
+            if blocks > 1:
+                i_first = tile_i_first + block % (tile_i_last - tile_i_first)
+                j_first = tile_j_first + block // (tile_i_last - tile_i_first)
+                i_last = i_first + 1
+                j_last = j_first + 1
+                n = _apex_samples(
+                    projection_code, i_first, i_last, j_first, j_last, width, height, focal, rot, heading_x, heading_y,
+                    heading_z, apex_scale, apex_reach, supersample,
+                )
+            spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
+            inv_samples = 1.0 / (n * n)
+            # Each row of the tile in three passes: first the geometry of all its samples (the ray, the
+            # aberration, D and ln D, the equirect coordinates and the footprint) into the scratch row,
+            # vectorised for perspective views (_footprint_row), sample by sample for the others
+            # (_geometry_row); then the lookups; then the colour stage and the sums. One copy of the last two
+            # passes serves every projection, so the loop compiles them once. The colour stage is a loop of
+            # its own because its work per sample is a long chain of dependent steps (a table index, its
+            # reads, the next index): in a short loop body the processor overlaps several samples' chains,
+            # which it cannot do behind the lookups (measured: full colour 10–25 % faster); for the same
+            # reason the nonlinear stages' first steps run before it, each over the whole row (the first,
+            # arithmetic alone, vectorised).
+            count = (i_last - i_first) * n
+            # The samples' x, in the order the pixels' samples are summed (sy, then sx).
             for i in range(i_last - i_first):
-                scratch[9, i] = 0.0
-                scratch[10, i] = 0.0
-                scratch[11, i] = 0.0
-            for sy in range(n):
-                y = j + (sy + 0.5) * spacing
-                if projection_code == PERSPECTIVE_CODE:
-                    _footprint_row(
-                        scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
-                        heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
-                    )
-                else:
-                    _geometry_row(
-                        scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
-                        width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
-                    )
-                for k in range(count):
-                    if scratch[3, k] == 0.0:
-                        # No taps: the camera sees nothing there (outside a fisheye circle).
-                        sr = sg = sb = 0.0
-                    elif sampling_code == 2:
-                        sr, sg, sb = anisotropic_taps(
-                            texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
-                            scratch[5, k], scratch[6, k], scratch[7, k],
+                for sx in range(n):
+                    scratch[12, i * n + sx] = i_first + i + (sx + 0.5) * spacing
+            for j in range(j_first, j_last):
+                for i in range(i_last - i_first):
+                    scratch[9, i] = 0.0
+                    scratch[10, i] = 0.0
+                    scratch[11, i] = 0.0
+                for sy in range(n):
+                    y = j + (sy + 0.5) * spacing
+                    if projection_code == PERSPECTIVE_CODE:
+                        _footprint_row(
+                            scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
+                            heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
                         )
-                    elif sampling_code == 1:
-                        # Trilinear at the longer axis (P_max is the larger footprint_length).
-                        p = scratch[2, k]
-                        sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
                     else:
-                        sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
-                    scratch[14, k] = sr
-                    scratch[15, k] = sg
-                    scratch[16, k] = sb
-                _colour_prepare(
-                    count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
-                    scratch[18], scratch[19], scratch[20], scratch[21],
-                )
-                for k in range(count):
-                    sr, sg, sb = _shade(
-                        scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
-                        scratch[21, k], scratch[8, k], scratch[13, k], _colour_stage, colour_code, dominant, matrices, chroma, table_params,
-                        keep_luminance, radiance_power, gamut,
+                        _geometry_row(
+                            scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
+                            width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                        )
+                    for k in range(count):
+                        if scratch[3, k] == 0.0:
+                            # No taps: the camera sees nothing there (outside a fisheye circle).
+                            sr = sg = sb = 0.0
+                        elif sampling_code == 2:
+                            sr, sg, sb = anisotropic_taps(
+                                texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
+                                scratch[5, k], scratch[6, k], scratch[7, k],
+                            )
+                        elif sampling_code == 1:
+                            # Trilinear at the longer axis (P_max is the larger footprint_length).
+                            p = scratch[2, k]
+                            sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
+                        else:
+                            sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
+                        scratch[14, k] = sr
+                        scratch[15, k] = sg
+                        scratch[16, k] = sb
+                    _colour_prepare(
+                        count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
+                        scratch[18], scratch[19], scratch[20], scratch[21],
                     )
-                    # k // n without a division: the pixels' samples are n consecutive entries.
-                    i = k // n if n > 1 else k
-                    scratch[9, i] += sr
-                    scratch[10, i] += sg
-                    scratch[11, i] += sb
-            for i in range(i_first, i_last):
-                _store(
-                    scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
-                    tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
-                )
+                    for k in range(count):
+                        sr, sg, sb = _shade(
+                            scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
+                            scratch[21, k], scratch[8, k], scratch[13, k], _colour_stage, colour_code, dominant, matrices, chroma, table_params,
+                            keep_luminance, radiance_power, gamut,
+                        )
+                        # k // n without a division: the pixels' samples are n consecutive entries.
+                        i = k // n if n > 1 else k
+                        scratch[9, i] += sr
+                        scratch[10, i] += sg
+                        scratch[11, i] += sb
+                for i in range(i_first, i_last):
+                    _store(
+                        scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
+                        tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+                    )
+
+
+@numba.njit(**INTERNAL)
+def _apex_samples(projection_code, x0, x1, y0, y1, width, height, focal, rot, nx, ny, nz, scale, reach, supersample):
+    """Samples per pixel side for the image rectangle [x0, x1] × [y0, y1] (:mod:`terrell.render.apex`):
+    ``supersample`` unless it may see within the angle ``reach`` of the world direction n (its centre's
+    angle to n, less its angular radius about its centre, its widest corner, is within ``reach``);
+    then enough for samples ``scale`` / SAMPLES_PER_SCALE apart (its pixels' angle taken as its
+    diagonal's share), at most MAX_APEX_SUPERSAMPLE. A rectangle with no valid centre (outside a
+    fisheye circle) is measured from its first valid corner; one that sees nothing is not refined."""
+    ax, ay, az, seen = camera_ray_scalar(projection_code, 0.5 * (x0 + x1), 0.5 * (y0 + y1), width, height, focal)
+    spread = 0.0
+    for corner in range(4):
+        bx, by, bz, ok = camera_ray_scalar(
+            projection_code, x0 if corner % 2 == 0 else x1, y0 if corner < 2 else y1, width, height, focal
+        )
+        if not ok:
+            continue
+        if not seen:
+            ax, ay, az, seen = bx, by, bz, True
+        spread = max(spread, _angle(ax, ay, az, bx, by, bz))
+    if not seen:
+        return supersample
+    wx, wy, wz = _rotate(rot, ax, ay, az)
+    if _angle(wx, wy, wz, nx, ny, nz) - spread > reach:
+        return supersample
+    pixel_angle = 2.0 * spread / math.sqrt((x1 - x0) ** 2 + (y1 - y0) ** 2)
+    needed = math.ceil(SAMPLES_PER_SCALE * pixel_angle / scale)
+    return max(supersample, min(MAX_APEX_SUPERSAMPLE, needed))
+
+
+@numba.njit(**INTERNAL)
+def _angle(ax, ay, az, bx, by, bz):
+    """The angle between unit vectors a and b, radians, accurate at any size (atan2 of |a × b| and a·b)."""
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
 @numba.njit(**INTERNAL)
@@ -482,16 +551,17 @@ def _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, h
     scratch[7, k] = step_v
 
 
-def scratch_shape(supersample: int) -> tuple[int, int]:
+def scratch_shape(supersample: int, refines_apex: bool = False) -> tuple[int, int]:
     """Shape of the scratch row a call of a render kernel needs (float64), at ``supersample``² samples
-    a pixel: every call running at once has its own (:func:`terrell.jit.run_tiles`)."""
-    return _ROW_FIELDS, _TILE * supersample
+    a pixel, or up to MAX_APEX_SUPERSAMPLE² near the apex if ``refines_apex``: every call running at
+    once has its own (:func:`terrell.jit.run_tiles`)."""
+    return _ROW_FIELDS, _TILE * (max(supersample, MAX_APEX_SUPERSAMPLE) if refines_apex else supersample)
 
 
-def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str):
+def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_apex: bool = False):
     """:func:`_render_tiles` compiled with the colour stage ``colour_stage`` and its row steps
-    ``colour_prepare`` (the loop's globals ``_colour_stage`` and ``_colour_prepare``), as the cached
-    kernel ``name``.
+    ``colour_prepare`` (the loop's globals ``_colour_stage`` and ``_colour_prepare``), sampling near the
+    apex more finely if ``refines_apex`` (``_refines_apex``), as the cached kernel ``name``.
 
     The same code object under another name and with its own copy of the module's globals: numba
     caches a function by its qualified name and code, so each kernel has a cache entry of its own; a
@@ -499,7 +569,7 @@ def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str):
     numba cannot cache, and a second compiled level would cost LLVM its whole body again.
     """
     code = _render_tiles.__code__.replace(co_name=name, co_qualname=name)
-    namespace = dict(globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare)
+    namespace = dict(globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare, _refines_apex=refines_apex)
     loop = types.FunctionType(code, namespace, name)
     loop.__doc__ = doc
     return numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)(loop)
@@ -526,6 +596,8 @@ render_planck_kernel = _compiled_loop(
     planck_colour,
     no_preparation,
     """:func:`_render_tiles` of a temperature panorama: each sample's temperature becomes the colour
-    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`). Compiled
-    on the first temperature view only.""",
+    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`), with the
+    tiles near the apex sampled finely enough for their pixels' mean (:mod:`terrell.render.apex`).
+    Compiled on the first temperature view only.""",
+    refines_apex=True,
 )

@@ -79,6 +79,7 @@ from terrell.options import (
     check_size,
     check_speed,
 )
+from terrell.render.apex import apex_sampling
 from terrell.render.kernel import (
     encode_kernel,
     gamut_map_kernel,
@@ -542,6 +543,7 @@ class _Compiled:
         low, high = motion.doppler_range if shifts else (1.0, 1.0)
         self.spectral = isinstance(pano, SpectralPanorama)
         self.rest_passes = []
+        self.apex = (0.0, 0.0)  # no refinement near the apex (terrell.render.apex)
         if isinstance(pano, TemperaturePanorama):
             # Blackbodies: the colour of T/D from the Planck table, at any D (no range to cover). Every
             # sample's colour is computed, so it is gamut-mapped, and the stage keeps the rest
@@ -549,6 +551,9 @@ class _Compiled:
             self.passes = [(pano.panorama, ColourShift.planck(pano.log_scale, shift=shifts, keep_luminance=self.keep_luminance))]
             self.keep_luminance = False
             self.gamut = True
+            # Exact at any D, so at high rapidity its light gathers around the apex into a spot smaller
+            # than a pixel: the tiles there are sampled finely enough for their pixels' mean.
+            self.apex = apex_sampling(pano.temperature_range_k[1], motion.rapidity, self.power, shifts)
         elif self.spectral:
             # One pass per group of three bands, each with its block of the band → colour matrix.
             self.passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))]
@@ -610,13 +615,14 @@ class _Compiled:
             self.sampling_code,
             self.max_aniso,
             supersample,
+            *self.apex,
             tonemap_code,
             encode,
             accumulate,
             *_SRGB8_TABLES,
             out_linear if out_linear is not None else _EMPTY_LINEAR,
             out_srgb if encode else _EMPTY_SRGB,
-            scratch=scratch_shape(supersample),
+            scratch=scratch_shape(supersample, refines_apex=self.apex[0] > 0.0),
         )
 
 

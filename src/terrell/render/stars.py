@@ -26,13 +26,13 @@ from numpy.typing import NDArray
 
 from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, planck_table
 from terrell.colour.kernels import gamut_map_scalar, planck_shift_scalar
-from terrell.jit import INTERNAL
+from terrell.jit import INLINE, INTERNAL
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
 from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 
-__all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars"]
+__all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars", "log_planck_scalar"]
 
 #: Standard deviation of the stars' Gaussian point-spread function (pixels): a FWHM of 1.65 px, so a
 #: star covers about two pixels either way, and its weights over the 5×5 pixels around it are
@@ -117,9 +117,9 @@ def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, ga
         # D⁴·B(λ, T/D) when it shifts and keeps no luminance, B(λ, T) otherwise).
         if magnitude_limit < math.inf:
             if params[13] != 0.0 and params[14] == 0.0:
-                log_flux = log_scale + 4.0 * log_doppler + _log_planck(V_EFFECTIVE_NM, temperature[s] / doppler)
+                log_flux = log_scale + 4.0 * log_doppler + log_planck_scalar(V_EFFECTIVE_NM, temperature[s] / doppler)
             else:
-                log_flux = log_scale + _log_planck(V_EFFECTIVE_NM, temperature[s])
+                log_flux = log_scale + log_planck_scalar(V_EFFECTIVE_NM, temperature[s])
             if -2.5 * (log_flux - math.log(V_ZERO_POINT_W_M2_NM)) / math.log(10.0) > magnitude_limit:
                 continue
         # World → camera (the orientation's transpose), then the projection's inverse.
@@ -141,9 +141,9 @@ def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, ga
     return drawn
 
 
-@numba.njit(**INTERNAL)
-def _log_planck(wavelength_nm, temperature_k):
-    """ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) without overflow: ln(2hc²/λ⁵) − ln(eˣ − 1), x = hc/λkT."""
+@numba.njit(**INLINE)
+def log_planck_scalar(wavelength_nm, temperature_k):
+    """ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) without overflow at any temperature > 0: ln(2hc²/λ⁵) − ln(eˣ − 1), x = hc/λkT."""
     x = RADIATION_C2_NM_K / (wavelength_nm * temperature_k)
     # ln(eˣ − 1) = x + ln(1 − e⁻ˣ), exact for large x; log(expm1(x)) for small.
     log_em1 = x + math.log(-math.expm1(-x)) if x > 1.0 else math.log(math.expm1(x))
