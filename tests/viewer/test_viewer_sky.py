@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import terrell
+from terrell.constants import REC709_LUMA
 from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
 from terrell.projections.camera import orientation_matrix
 from terrell.render.sky import Sky
@@ -216,6 +217,30 @@ def test_the_cmb_ahead_at_the_top_speed_matches_cpu(render_page, small_panorama,
     assert ev == pytest.approx(expected_ev, abs=0.01)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     assert cpu.mean() > 20  # the glow is there
+    diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16))
+    assert diff.max() <= STAR_PIXEL_TOLERANCE_CODES and diff.mean() <= STAR_PIXEL_MAE, (diff.max(), diff.mean())
+    assert render_page.errors == []
+
+
+def test_the_cmb_spot_smaller_than_a_pixel_matches_cpu(render_page, small_panorama, stars):
+    # A 90° view at the top speed: the CMB's ~3900 K spot (~1/γ across) is a tenth of a pixel, so
+    # both sides take the mean of many samples over the pixels about the apex (render/apex.py; the
+    # shader per pixel, the CPU per 16-pixel tile) rather than the one at each pixel's centre, which
+    # at this size falls outside the spot: the glow is there, and the same on both.
+    state = {**BASE_STATE, "beta": VIEWER_MAX_BETA, "fov": 90.0, "stars": None, "cmb": True, "panorama_radiance": 1e-12}
+    gpu_render(render_page, state)
+    ev = render_page.page.evaluate("terrell.exposureEv()")
+    expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], beta=VIEWER_MAX_BETA, fov_deg=90.0, effects="full",
+                                           sky=Sky(cmb=True, panorama_radiance=1e-12))
+    assert ev == pytest.approx(expected_ev, abs=0.01)  # the previews are refined alike
+    # Compared at an exposure that puts the spot's pixels at about half scale: the automatic one
+    # (+57 EV, for a frame dark but for four pixels) is past the shader's tone-map input limit.
+    linear = terrell.render(small_panorama, size=SIZE, encoding="linear", **view_fields(state), cmb=True, panorama_radiance=1e-12)
+    centre = (slice(SIZE[1] // 2 - 2, SIZE[1] // 2 + 2), slice(SIZE[0] // 2 - 2, SIZE[0] // 2 + 2))
+    fixed = {**state, "exposure": float(np.log2(0.5 / (linear[centre] @ np.array(REC709_LUMA)).max())), "tonemap": "clip"}
+    gpu = gpu_render(render_page, fixed)
+    cpu = cpu_render(small_panorama, stars, fixed)
+    assert cpu[centre].max() > 100  # the glow is there
     diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16))
     assert diff.max() <= STAR_PIXEL_TOLERANCE_CODES and diff.mean() <= STAR_PIXEL_MAE, (diff.max(), diff.mean())
     assert render_page.errors == []

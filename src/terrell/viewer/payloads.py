@@ -28,6 +28,7 @@ from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, Planck
 from terrell.colour.models import ColourShift
 from terrell.colour.transfer import srgb_encode
 from terrell.options import SKY_FRAMES, viewer_options
+from terrell.render.apex import APEX_REACH, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
 from terrell.render.sky import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky.frames import sky_to_world
@@ -96,7 +97,8 @@ def options_script() -> bytes:
 def sky_constants() -> dict:
     """What the stars' and the CMB's shaders need besides the arrays of :func:`sky_payload`: the frames
     (ICRS → world of each, :func:`terrell.sky.frames.sky_to_world` without a rotation, row-major), the
-    splat, the photometry and the radiation constants, and the CMB's temperature."""
+    splat, the photometry and the radiation constants, the CMB's temperature, and how finely the CMB is
+    sampled near the apex."""
     return {
         "frames": {frame: sky_to_world(frame).tolist() for frame in SKY_FRAMES},
         "psf_sigma_px": STAR_PSF_SIGMA_PX,
@@ -106,6 +108,13 @@ def sky_constants() -> dict:
         "radiation_c2_nm_k": RADIATION_C2_NM_K,
         "log_radiation_c1": LOG_RADIATION_C1,
         "cmb_temperature_k": CMB_TEMPERATURE_K,
+        # How finely the CMB is sampled near the apex at high rapidity (terrell.render.apex).
+        "apex": {
+            "samples_per_scale": SAMPLES_PER_SCALE,
+            "reach": APEX_REACH,
+            "reference_nm": REFERENCE_WAVELENGTH_NM,
+            "max_supersample": MAX_APEX_SUPERSAMPLE,
+        },
     }
 
 

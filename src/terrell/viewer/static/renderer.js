@@ -7,7 +7,7 @@
 import { OPTIONS } from "./options.js";
 import {
   RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, SKY, shiftsColour,
-  skyOn, skyToWorld, orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange,
+  skyOn, skyToWorld, orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange, apexSampling,
 } from "./state.js";
 
 /** Texels per row of the table textures (the shader's TABLE_WIDTH; WebGL2 guarantees 2048). */
@@ -52,6 +52,8 @@ function withConstants(source, includes) {
     `const float LOG_V_ZERO_POINT = ${glslFloat(SKY.log_v_zero_point)};`,
     `const float RADIATION_C2_NM_K = ${glslFloat(SKY.radiation_c2_nm_k)};`,
     `const float LOG_RADIATION_C1 = ${glslFloat(SKY.log_radiation_c1)};`,
+    `const float APEX_SAMPLES_PER_SCALE = ${glslFloat(SKY.apex.samples_per_scale)};`,
+    `const int MAX_APEX_SUPERSAMPLE = ${SKY.apex.max_supersample};`,
   ].join("\n");
   let out = source.replace(CONSTANTS_MARKER, header + "\n");
   for (let match = out.match(INCLUDE_LINE); match; match = out.match(INCLUDE_LINE)) {
@@ -482,6 +484,9 @@ export class Renderer {
     gl.uniform1i(u.cmb, cmb ? 1 : 0);
     gl.uniform1f(u.cmb_temperature, SKY.cmb_temperature_k);
     gl.uniform1f(u.cmb_log_scale, cmb ? target.cmbLogScale : 0);
+    const [apexScale, apexReach] = cmb ? apexSampling(state) : [0, 0];
+    gl.uniform1f(u.cmb_apex_scale, apexScale);
+    gl.uniform1f(u.cmb_apex_reach, apexReach);
     gl.uniform1i(u.shift, shiftsColour(state) ? 1 : 0);
     gl.uniform1i(u.present, target.accum ? 1 : 0);
     this._setPlanckUniforms(u);

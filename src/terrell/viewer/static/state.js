@@ -248,6 +248,45 @@ export function motionOf(state) {
   };
 }
 
+/** The CMB's radiance about the apex, [θ_e, θ_R] in radians: the angle over which it falls by e and
+ * the angle at which it falls to SKY.apex.reach of its peak; [0, 0] where nothing changes with D
+ * (render/apex.py apex_sampling, for the CMB's temperature). */
+export function apexSampling(state) {
+  const power = RADIANCE_POWER[state.effects];
+  const shifts = shiftsColour(state);
+  const eta = Math.atanh(state.beta);
+  if (!(eta > 0) || !(shifts || power !== 0)) return [0, 0];
+  // D = γ(1 − β) + γβ(1 − cos θ), both terms exact from η.
+  const small = Math.exp(-2 * eta);
+  const oneMinusBeta = (2 * small) / (1 + small);
+  const gamma = Math.cosh(eta), beta = Math.tanh(eta);
+  const logRadiance = (theta) => {
+    const logDoppler = Math.log(gamma * (oneMinusBeta + beta * 2 * Math.sin(0.5 * theta) ** 2));
+    return shifts ? logPlanck(SKY.apex.reference_nm, SKY.cmb_temperature_k * Math.exp(-logDoppler)) : power * logDoppler;
+  };
+  const peak = logRadiance(0);
+  return [fallsTo(logRadiance, peak - 1), fallsTo(logRadiance, peak + Math.log(SKY.apex.reach))];
+}
+
+/** The angle in [0, π] at which the decreasing `logRadiance` reaches `level` (π if it never does). */
+function fallsTo(logRadiance, level) {
+  if (logRadiance(Math.PI) >= level) return Math.PI;
+  let low = 0, high = Math.PI;
+  for (let k = 0; k < 60; k++) {
+    const middle = 0.5 * (low + high);
+    if (logRadiance(middle) > level) low = middle;
+    else high = middle;
+  }
+  return high;
+}
+
+/** ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) with no overflow (render/stars.py log_planck_scalar). */
+function logPlanck(wavelengthNm, temperatureK) {
+  const x = SKY.radiation_c2_nm_k / (wavelengthNm * temperatureK);
+  const logEm1 = x > 1 ? x + Math.log(-Math.expm1(-x)) : Math.log(Math.expm1(x));
+  return SKY.log_radiation_c1 - 5 * Math.log(wavelengthNm) - logEm1;
+}
+
 export function gammaOf(beta) {
   return 1 / Math.sqrt(1 - beta * beta);
 }

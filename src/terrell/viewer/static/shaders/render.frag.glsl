@@ -46,6 +46,8 @@ uniform vec2 origin;            // the image's first pixel in the target (a padd
 uniform bool cmb;               // add the cosmic microwave background
 uniform float cmb_temperature;  // its rest temperature (K)
 uniform float cmb_log_scale;    // ln of the scale of absolute radiance (2^EV, or 1/panorama_radiance)
+uniform float cmb_apex_scale;   // θ_e of the CMB's radiance about the apex, radians (render/apex.py; 0: none)
+uniform float cmb_apex_reach;   // θ_R: pixels farther from the apex take one sample
 uniform bool shift;             // the effects shift colour (the CMB seen at T/D)
 uniform bool present;           // the last pass: tone map and encode the composite in `accum`
 uniform sampler2D accum;        // the linear composite (panorama, CMB and stars), origin-padded
@@ -436,6 +438,52 @@ float srgb8_encode(float v) {
     return floor(255.0 * e + 0.5);
 }
 
+// The CMB through the image point with Doppler factor D: an isotropic blackbody, so exactly a
+// blackbody at T/D (D⁴·rgb(T/D) times the effects' radiance power), always gamut-mapped
+// (sampling/spectral.py TemperaturePanorama).
+vec3 cmb_radiance(float doppler) {
+    float log_scale = cmb_log_scale + radiance_power * log(doppler);
+    return gamut_map_scalar(planck_shift_scalar(cmb_temperature, doppler, shift, keep_luminance, log_scale));
+}
+
+// The angle between unit vectors, accurate at any size (render/kernel.py _angle).
+float angle_between(vec3 a, vec3 b) {
+    return atan(length(cross(a, b)), dot(a, b));
+}
+
+// The CMB over the pixel centred on (x, y), whose centre sees D = `doppler`: that one sample, or, where
+// the pixel may see within cmb_apex_reach of the apex, the mean of samples spaced cmb_apex_scale /
+// APEX_SAMPLES_PER_SCALE apart, at most MAX_APEX_SUPERSAMPLE a side (render/apex.py; the CPU counts a
+// whole 16-pixel tile's samples the same way, render/kernel.py _apex_samples): at high rapidity the
+// CMB's light gathers into a spot smaller than a pixel there.
+vec3 cmb_pixel(float x, float y, float doppler) {
+    vec3 centre = cmb_radiance(doppler);
+    if (cmb_apex_scale <= 0.0) return centre;
+    vec4 c = camera_ray_scalar(projection_code, x, y, size.x, size.y, focal);
+    // The pixel's angular radius about its centre: its widest corner.
+    float spread = 0.0;
+    for (int k = 0; k < 4; k++) {
+        vec4 r = camera_ray_scalar(projection_code, x + (k % 2 == 0 ? -0.5 : 0.5), y + (k < 2 ? -0.5 : 0.5), size.x, size.y, focal);
+        if (r.w != 0.0) spread = max(spread, angle_between(c.xyz, r.xyz));
+    }
+    if (angle_between(rot * c.xyz, heading) - spread > cmb_apex_reach) return centre;
+    // The pixel's angle: its diagonal's share of twice its radius.
+    float needed = ceil(APEX_SAMPLES_PER_SCALE * sqrt(2.0) * spread / cmb_apex_scale);
+    int n = int(clamp(needed, 1.0, float(MAX_APEX_SUPERSAMPLE)));
+    if (n == 1) return centre;
+    vec3 sum = vec3(0.0);
+    float step = 1.0 / float(n);
+    for (int j = 0; j < n; j++) {
+        for (int i = 0; i < n; i++) {
+            vec4 r = camera_ray_scalar(projection_code, x - 0.5 + (float(i) + 0.5) * step, y - 0.5 + (float(j) + 0.5) * step,
+                                       size.x, size.y, focal);
+            if (r.w == 0.0) continue;
+            sum += cmb_radiance(doppler_factor_scalar(rot * r.xyz, heading, speed, one_minus_speed, gamma));
+        }
+    }
+    return sum * (step * step);
+}
+
 void main() {
     if (present) {
         // The composite's last pass: exposure is in it already.
@@ -469,12 +517,7 @@ void main() {
     }
     if (gamut) s = gamut_map_scalar(s);
     s *= exposure_scale;
-    if (cmb) {
-        // The CMB, an isotropic blackbody: exactly a blackbody at T/D seen (D⁴·rgb(T/D) times the
-        // effects' radiance power), always gamut-mapped (sampling/spectral.py TemperaturePanorama).
-        float log_scale = cmb_log_scale + radiance_power * log(doppler);
-        s += gamut_map_scalar(planck_shift_scalar(cmb_temperature, doppler, shift, keep_luminance, log_scale));
-    }
+    if (cmb) s += cmb_pixel(x, y, doppler);
     if (!encode) {
         fragColor = vec4(s, 1.0);
         return;
