@@ -3,12 +3,14 @@
 Run by hand (``python benchmarks/bench_stars.py``), not in the tests. Times, as medians of 7 calls after
 a warm-up (compilation), the star loop alone (:func:`terrell.render.stars.splat_stars`: aberration,
 Doppler factor, the Planck colour at T/D, the projection's inverse and the 5×5 splat of every star) in
-each projection at β = 0 and β = 0.9, and a whole ``terrell.render`` of the stars on black. The issue's
+each projection at β = 0 and β = 0.9, a whole ``terrell.render`` of the stars on black, and of the CMB
+at γ = 1008 with and without its apex sampled finely (:mod:`terrell.render.apex`). The issue's
 target: ≤ 50 ms on 2 cores for all stars at 1080p. Prints a Markdown table.
 """
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import statistics
@@ -57,6 +59,21 @@ def main() -> None:
     rows.append(("terrell.render(None, stars=…), perspective, β = 0.9, full",
                  _median_ms(lambda: terrell.render(None, stars=stars, beta=0.9, effects="full", size=(WIDTH, HEIGHT), exposure_ev=20.0)),
                  None))  # fmt: skip
+    # The CMB alone at γ = 1008, 1280×720, 100° (the sky film's last frame): its spot at the apex is a
+    # third of a pixel, and the loop takes each pixel's mean there (terrell.render.apex); the same
+    # view with that refinement off, one sample a pixel, for its cost.
+    cmb_view = dict(rapidity=math.acosh(1008.0), size=(1280, 720), fov_deg=100.0, effects="full", exposure_ev="auto",
+                    auto_exposure="percentile")  # fmt: skip
+    rows.append(("terrell.render(None, cmb=True), 1280×720, γ = 1008, full, auto exposure",
+                 _median_ms(lambda: terrell.render(None, cmb=True, **cmb_view)), None))  # fmt: skip
+    renderer = importlib.import_module("terrell.render.renderer")
+    refined = renderer.apex_sampling
+    renderer.apex_sampling = lambda *arguments: (0.0, 0.0)
+    try:
+        rows.append(("the same, one sample a pixel at the apex (its refinement off)",
+                     _median_ms(lambda: terrell.render(None, cmb=True, **cmb_view)), None))  # fmt: skip
+    finally:
+        renderer.apex_sampling = refined
     print(f"{len(stars)} stars → {WIDTH}×{HEIGHT}, {os.cpu_count()} cores, medians of {REPEAT}\n")
     print("| case | time (ms) | stars drawn |")
     print("| --- | ---: | ---: |")
