@@ -2,14 +2,15 @@
 
 A pixel's value is the mean radiance over the pixel. The loop evaluates the Doppler factor D at each
 sample's centre; that is exact enough while D hardly changes within a pixel, but at high rapidity the
-light of a blackbody sky gathers into a spot ~1/γ across around the apex (docs/design.md §4,
-"Blackbodies"): the cosmic microwave background at γ = 1000 is ~5450 K within a twentieth of a degree
+light of a blackbody sky gathers into a spot ~1/γ across around the apex (docs/design.md §4, "A pixel
+is the mean over the pixel"): the cosmic microwave background at γ = 1000 is ~5450 K within a twentieth of a degree
 of the direction of motion, smaller than a pixel of most views. One sample a pixel then sees that spot
 only as hot as the nearest pixel centre does (at 1280×720 and 100°, ~2000 K and a 160th of the pixel's
-mean radiance) or not at all. So the tiles of the image that look within the spot's reach are sampled
-more finely, enough for the pixel's mean (:func:`apex_sampling` gives the scales, the loop counts a
-tile's samples from its pixels' angle: terrell.render.kernel); the rest of the image keeps the view's
-own supersampling.
+mean radiance) or not at all. So the pixels that may look within the spot's reach are sampled more
+finely, enough for each pixel's mean: :func:`apex_sampling` gives the scales, and the loop
+(terrell.render.kernel) renders a 16-pixel tile within reach a pixel at a time, counting each pixel's
+samples from its angle (the viewer's shader does the same per pixel); the rest of the image keeps the
+view's own supersampling.
 
 The spot's size comes from the radiance seen along the angle θ from the apex,
 
@@ -17,10 +18,10 @@ The spot's size comes from the radiance seen along the angle θ from the apex,
 
 with D(θ) = γ(1 − β cos θ) (docs/design.md §3) and T the panorama's hottest temperature:
 
-- its scale θ_e, where f has fallen by e: the samples are spaced by at most :data:`SAMPLES_PER_SCALE`
-  to it (the pixel's mean is then within ~4e-3 of the spot's peak, under one 8-bit code: measured
-  against 16× finer sampling from T = 290 K to 12 000 K at the apex);
-- its reach θ_R, where f has fallen to :data:`APEX_REACH` of its peak: tiles wholly farther from the
+- its scale θ_e, where f has fallen by e: the samples are at most θ_e / :data:`SAMPLES_PER_SCALE`
+  apart (the pixel's mean is then within ~4e-3 of the spot's peak, under one 8-bit code: measured
+  against 16× finer sampling from T = 290 K to 12 000 K at the apex, and tests/render/test_apex.py);
+- its reach θ_R, where f has fallen to :data:`APEX_REACH` of its peak: pixels wholly farther from the
   apex keep the view's sampling (what they miss is below a 10⁴th of the peak).
 
 λ_ref is the red end of the visible (:data:`REFERENCE_WAVELENGTH_NM`), where a cold blackbody's
