@@ -20,6 +20,7 @@ from planck_reference import reference_xyz
 import terrell
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import REC709_LUMA
+from terrell.physics.boost import Velocity
 from terrell.projections.camera import focal_length, forward_vector
 from terrell.projections.equirect import equirect_to_direction
 from terrell.render.apex import APEX_REACH, apex_sampling
@@ -136,17 +137,17 @@ def test_the_apex_scales_are_the_wien_tails_closed_form():
     def angle(fall: float) -> float:
         return math.acos(1.0 - fall / (x * beta * (1.0 + beta) * gamma**2))
 
-    scale, reach = apex_sampling(CMB_TEMPERATURE_K, eta, -4, True)
+    scale, reach = apex_sampling(CMB_TEMPERATURE_K, Velocity.from_rapidity(eta), -4, True)
     assert scale == pytest.approx(angle(1.0), rel=1e-6)
     assert reach == pytest.approx(angle(math.log(1.0 / APEX_REACH)), rel=1e-6)
     # The searchlight alone (no colour shift): f = D⁻⁴, so D/D_apex = e^{1/4} and APEX_REACH^{−1/4}.
-    scale, reach = apex_sampling(CMB_TEMPERATURE_K, eta, -4, False)
+    scale, reach = apex_sampling(CMB_TEMPERATURE_K, Velocity.from_rapidity(eta), -4, False)
     assert scale == pytest.approx(math.acos(1.0 - (math.exp(0.25) - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9)
     assert reach == pytest.approx(math.acos(1.0 - (APEX_REACH**-0.25 - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9)
 
 
 def test_nothing_is_refined_where_nothing_depends_on_d():
     # At rest, for geometry (neither colour nor radiance changes with D), and for a black panorama.
-    assert apex_sampling(5000.0, 0.0, -4, True) == (0.0, 0.0)
-    assert apex_sampling(5000.0, 3.0, 0, False) == (0.0, 0.0)
-    assert apex_sampling(0.0, 3.0, -4, True) == (0.0, 0.0)
+    assert apex_sampling(5000.0, Velocity.from_rapidity(0.0), -4, True) == (0.0, 0.0)
+    assert apex_sampling(5000.0, Velocity.from_rapidity(3.0), 0, False) == (0.0, 0.0)
+    assert apex_sampling(0.0, Velocity.from_rapidity(3.0), -4, True) == (0.0, 0.0)

@@ -34,9 +34,18 @@ from __future__ import annotations
 
 import math
 
+from terrell.physics.boost import Velocity
+from terrell.physics.kernels import doppler_factor_scalar
 from terrell.render.stars import log_planck_scalar
 
-__all__ = ["APEX_REACH", "MAX_APEX_SUPERSAMPLE", "REFERENCE_WAVELENGTH_NM", "SAMPLES_PER_SCALE", "apex_sampling"]
+__all__ = [
+    "APEX_REACH",
+    "BISECTION_STEPS",
+    "MAX_APEX_SUPERSAMPLE",
+    "REFERENCE_WAVELENGTH_NM",
+    "SAMPLES_PER_SCALE",
+    "apex_sampling",
+]
 
 #: Samples per θ_e (the angle over which the apex's radiance falls by e), at least.
 SAMPLES_PER_SCALE = 4.0
@@ -52,18 +61,18 @@ REFERENCE_WAVELENGTH_NM = 700.0
 MAX_APEX_SUPERSAMPLE = 64
 
 #: Bisection steps for θ_e and θ_R (halving [0, π] 60 times: far below a sample's spacing).
-_BISECTION_STEPS = 60
+BISECTION_STEPS = 60
 
 
-def apex_sampling(hottest_k: float, rapidity: float, radiance_power: float, shifts_colour: bool) -> tuple[float, float]:
+def apex_sampling(hottest_k: float, motion: Velocity, radiance_power: float, shifts_colour: bool) -> tuple[float, float]:
     """The scale θ_e and the reach θ_R (radians) of the radiance around the apex (see the module).
 
     Parameters
     ----------
     hottest_k : float
         The panorama's hottest temperature at rest, K (≥ 0).
-    rapidity : float
-        η ≥ 0 of the motion.
+    motion : Velocity
+        The observer's motion (its rapidity and the exact 1 − β).
     radiance_power : float
         The effects' power of D on radiance (:data:`terrell.options.RADIANCE_POWER`).
     shifts_colour : bool
@@ -75,15 +84,13 @@ def apex_sampling(hottest_k: float, rapidity: float, radiance_power: float, shif
         (θ_e, θ_R); (0.0, 0.0) where nothing changes with D (at rest, a black panorama, or effects
         that neither shift colour nor scale radiance).
     """
-    if rapidity <= 0.0 or hottest_k <= 0.0 or not (shifts_colour or radiance_power != 0.0):
+    if motion.rapidity <= 0.0 or hottest_k <= 0.0 or not (shifts_colour or radiance_power != 0.0):
         return 0.0, 0.0
-    # D = γ(1 − β) + γβ(1 − cos θ), both terms exact from η.
-    small = math.exp(-2.0 * rapidity)
-    one_minus_beta = 2.0 * small / (1.0 + small)
-    gamma, beta = math.cosh(rapidity), math.tanh(rapidity)
+    beta, one_minus_beta, gamma = motion.speed, motion.one_minus_speed, motion.gamma
 
     def log_radiance(theta: float) -> float:
-        log_doppler = math.log(gamma * (one_minus_beta + beta * 2.0 * math.sin(0.5 * theta) ** 2))
+        # D of the direction θ from the apex, by the loop's own formula (exact near the apex).
+        log_doppler = math.log(doppler_factor_scalar(math.sin(theta), 0.0, math.cos(theta), 0.0, 0.0, 1.0, beta, one_minus_beta, gamma))
         if shifts_colour:
             return float(log_planck_scalar(REFERENCE_WAVELENGTH_NM, hottest_k * math.exp(-log_doppler)))
         return radiance_power * log_doppler
@@ -97,7 +104,7 @@ def _falls_to(log_radiance, level: float) -> float:
     if log_radiance(math.pi) >= level:
         return math.pi
     low, high = 0.0, math.pi
-    for _ in range(_BISECTION_STEPS):
+    for _ in range(BISECTION_STEPS):
         middle = 0.5 * (low + high)
         if log_radiance(middle) > level:
             low = middle

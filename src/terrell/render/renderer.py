@@ -553,7 +553,7 @@ class _Compiled:
             self.gamut = True
             # Exact at any D, so at high rapidity its light gathers around the apex into a spot smaller
             # than a pixel: the tiles there are sampled finely enough for their pixels' mean.
-            self.apex = apex_sampling(pano.temperature_range_k[1], motion.rapidity, self.power, shifts)
+            self.apex = apex_sampling(pano.temperature_range_k[1], motion, self.power, shifts)
         elif self.spectral:
             # One pass per group of three bands, each with its block of the band → colour matrix.
             self.passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))]

@@ -28,7 +28,7 @@ from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, Planck
 from terrell.colour.models import ColourShift
 from terrell.colour.transfer import srgb_encode
 from terrell.options import SKY_FRAMES, viewer_options
-from terrell.render.apex import APEX_REACH, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
+from terrell.render.apex import APEX_REACH, BISECTION_STEPS, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
 from terrell.render.sky import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky.frames import sky_to_world
@@ -114,6 +114,7 @@ def sky_constants() -> dict:
             "reach": APEX_REACH,
             "reference_nm": REFERENCE_WAVELENGTH_NM,
             "max_supersample": MAX_APEX_SUPERSAMPLE,
+            "bisection_steps": BISECTION_STEPS,
         },
     }
 

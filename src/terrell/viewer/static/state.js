@@ -254,14 +254,11 @@ export function motionOf(state) {
 export function apexSampling(state) {
   const power = RADIANCE_POWER[state.effects];
   const shifts = shiftsColour(state);
-  const eta = Math.atanh(state.beta);
-  if (!(eta > 0) || !(shifts || power !== 0)) return [0, 0];
-  // D = γ(1 − β) + γβ(1 − cos θ), both terms exact from η.
-  const small = Math.exp(-2 * eta);
-  const oneMinusBeta = (2 * small) / (1 + small);
-  const gamma = Math.cosh(eta), beta = Math.tanh(eta);
+  if (!(state.beta > 0) || !(shifts || power !== 0)) return [0, 0];
+  // D = γ(1 − β) + γβ(1 − cos θ), with the motion's exact 1 − β.
+  const { speed, oneMinusSpeed, gamma } = motionOf(state);
   const logRadiance = (theta) => {
-    const logDoppler = Math.log(gamma * (oneMinusBeta + beta * 2 * Math.sin(0.5 * theta) ** 2));
+    const logDoppler = Math.log(gamma * (oneMinusSpeed + speed * 2 * Math.sin(0.5 * theta) ** 2));
     return shifts ? logPlanck(SKY.apex.reference_nm, SKY.cmb_temperature_k * Math.exp(-logDoppler)) : power * logDoppler;
   };
   const peak = logRadiance(0);
@@ -272,7 +269,7 @@ export function apexSampling(state) {
 function fallsTo(logRadiance, level) {
   if (logRadiance(Math.PI) >= level) return Math.PI;
   let low = 0, high = Math.PI;
-  for (let k = 0; k < 60; k++) {
+  for (let k = 0; k < SKY.apex.bisection_steps; k++) {
     const middle = 0.5 * (low + high);
     if (logRadiance(middle) > level) low = middle;
     else high = middle;
