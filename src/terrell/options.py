@@ -66,6 +66,7 @@ __all__ = [
     "MAX_OUTPUT_SIDE",
     "MAX_EXPOSURE_EV",
     "MAX_FOV_DEG",
+    "MAX_FRUSTUM_ANGLE_DEG",
     "VIEWER_MAX_BETA",
     "MAX_RAPIDITY",
     "check_rapidity",
@@ -82,6 +83,7 @@ __all__ = [
     "check_exposure",
     "check_band",
     "check_fov",
+    "check_frustum",
     "viewer_options",
 ]
 
@@ -245,6 +247,9 @@ MAX_EXPOSURE_EV = 1000.0
 #: Widest field of view of each projection (degrees): a perspective camera's must stay below 180°
 #: (tan(fov/2) is infinite there), a fisheye's may reach 360° (the whole sphere).
 MAX_FOV_DEG = {"perspective": 180.0, "fisheye": 360.0}
+#: Bound of each angle of a perspective frustum (degrees), open: an edge at ±90° would lie on the image
+#: plane's horizon (its tangent is infinite), as a perspective fov of 180° would.
+MAX_FRUSTUM_ANGLE_DEG = 90.0
 #: Largest speed the viewer's controls reach: rapidity atanh(0.999999) ≈ 7.25.
 VIEWER_MAX_BETA = 0.999999
 #: Largest rapidity η = artanh β a render accepts. Everything stays exact and finite in float64 up to
@@ -376,6 +381,36 @@ def check_fov(projection_name: str, fov_deg: float) -> float:
     if not 0.0 < fov <= limit:
         raise ValueError(f"{projection_name} fov must be in (0°, {limit:g}°], got {fov:g}°")
     return fov
+
+
+def check_frustum(projection_name: str, frustum_deg: Any) -> tuple[float, float, float, float] | None:
+    """An off-axis perspective frustum (left, right, up, down) in degrees, as OpenXR's ``XrFovf``
+    (angleLeft, angleRight, angleUp, angleDown): the angles of the image's edges from the camera's
+    forward axis, positive to the right and up (left and down are usually negative), each in
+    (−:data:`MAX_FRUSTUM_ANGLE_DEG`, :data:`MAX_FRUSTUM_ANGLE_DEG`), with left < right and down < up.
+    None (no frustum: the view's ``fov_deg``) passes; a frustum is for ``projection="perspective"`` only."""
+    if frustum_deg is None:
+        return None
+    if projection_name != "perspective":
+        raise ValueError(f"frustum_deg is for projection='perspective' only, got projection={projection_name!r}")
+    try:
+        if isinstance(frustum_deg, (str, bytes)):
+            raise TypeError
+        values = tuple(float(a) for a in frustum_deg)
+    except (TypeError, ValueError):
+        raise ValueError(f"frustum_deg must be 4 angles (left, right, up, down) in degrees, got {frustum_deg!r}") from None
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"frustum_deg must be 4 finite angles (left, right, up, down) in degrees, got {frustum_deg!r}")
+    limit = MAX_FRUSTUM_ANGLE_DEG
+    for name, value in zip(("left", "right", "up", "down"), values):
+        if not -limit < value < limit:
+            raise ValueError(f"frustum_deg {name} must be in (-{limit:g}°, {limit:g}°), got {value:g}°")
+    left, right, up, down = values
+    if not left < right:
+        raise ValueError(f"frustum_deg must have left < right, got left {left:g}° and right {right:g}°")
+    if not down < up:
+        raise ValueError(f"frustum_deg must have down < up, got up {up:g}° and down {down:g}°")
+    return left, right, up, down
 
 
 # --- the viewer's copy --------------------------------------------------------------------------

@@ -105,12 +105,12 @@ RAY_DERIVATIVE_ATOL = {"perspective": 1e-9, "equirect": 1e-9, "fisheye": 1e-6}
 @pytest.mark.parametrize("projection", ["perspective", "equirect", "fisheye"])
 def test_camera_ray_derivatives_match_numerical_derivatives(projection):
     """The footprint that drives the mip filter starts from ∂r/∂x and ∂r/∂y of the camera ray."""
-    from terrell.projections.camera import camera_ray_differential_scalar, focal_length, projection_code
+    from terrell.projections.camera import camera_intrinsics, camera_ray_differential_scalar, projection_code
 
     width, height = 64, 48 if projection != "equirect" else 32
     fov = math.radians(100.0 if projection == "perspective" else 200.0)
     code = projection_code(projection)
-    f = focal_length(projection, width, fov)
+    f = camera_intrinsics(projection, width, height, fov)
     rng = np.random.default_rng(5)
     h = RAY_DIFFERENCE_STEP
     for x, y in rng.uniform([2, 2], [width - 2, height - 2], size=(50, 2)):

@@ -15,13 +15,26 @@ the image turns anticlockwise. This is the one place that defines it; ``tests/pr
 
 Output projections, each a map pixel → camera-space ray:
 
-* ``perspective``: pinhole, horizontal field of view ``fov``, square pixels, principal point at the
-  image centre; focal length f = (W/2) / tan(fov/2) in pixels.
+* ``perspective``: a pinhole. Its intrinsics (:func:`camera_intrinsics`) are the focal lengths
+  f_x, f_y and the principal point (p_x, p_y), in pixels; the image point (x, y) is the ray
+  q = (x − p_x, (p_y − y)·f_x/f_y, f_x), normalised (the pinhole model of Hartley & Zisserman,
+  *Multiple View Geometry*, 2nd ed., §6.1, with image rows downwards and z forward). The ordinary view
+  has a horizontal field of view ``fov``, square pixels and the principal point at the image centre:
+  f_x = f_y = (W/2) / tan(fov/2), p = (W/2, H/2). An off-axis frustum (OpenXR's ``XrFovf``: the
+  angles l, r, u, d of the left, right, top and bottom edges from the forward axis) spans the image
+  with the tangent-plane edges tan l … tan r and tan u … tan d: f_x = W/(tan r − tan l),
+  f_y = H/(tan u − tan d), p_x = −f_x tan l, p_y = f_y tan u, so that q ∝ (tan l + (x/W)(tan r − tan l),
+  tan u − (y/H)(tan u − tan d), 1) (docs/design.md §2); its pixels need not be square.
 * ``equirect``: the full sphere (docs/design.md §2 mapping), rotated by the camera orientation; ``fov`` is
   ignored.
 * ``fisheye``: ``equidistant`` r = f·α (default) or ``equisolid`` r = 2f·sin(α/2), with α the angle
   from the forward axis and f chosen so that the horizontal field of view ``fov`` spans the width
-  (fov up to 360°); pixels whose α would exceed 180° see nothing (background).
+  (fov up to 360°); pixels whose α would exceed 180° see nothing (background). Its pixels are square
+  and its centre is the principal point of :func:`camera_intrinsics` (f_x = f_y = f).
+
+The compiled functions take the intrinsics as one tuple ``camera`` = (f_x, f_y, p_x, p_y) (equirect
+ignores it). For the ordinary view every floating-point operation is the one of the symmetric form
+(x − W/2, H/2 − y, f): f_x/f_y is exactly 1, p exactly (W/2, H/2).
 """
 
 from __future__ import annotations
@@ -33,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrell.jit import INLINE
-from terrell.options import FISHEYE_MODELS, PROJECTION_CODES, PROJECTIONS, FisheyeModel, Projection, check_fov
+from terrell.options import FISHEYE_MODELS, PROJECTION_CODES, PROJECTIONS, FisheyeModel, Projection, check_fov, check_frustum
 from terrell.options import fisheye_model as fisheye_model_option
 from terrell.options import projection as projection_option
 from terrell.projections.equirect import equirect_to_direction_scalar
@@ -43,6 +56,8 @@ __all__ = [
     "PROJECTIONS",
     "FisheyeModel",
     "Projection",
+    "Intrinsics",
+    "camera_intrinsics",
     "camera_rays",
     "focal_length",
     "forward_vector",
@@ -61,6 +76,10 @@ _PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID = (
 )
 #: The perspective code, for loops that inline its closed form and call for the others.
 PERSPECTIVE_CODE = _PERSPECTIVE
+
+#: A camera's intrinsics (f_x, f_y, p_x, p_y) in pixels: the focal lengths along the image's x and y
+#: and the principal point, from the image's top-left corner (:func:`camera_intrinsics`).
+Intrinsics = tuple[float, float, float, float]
 
 
 def orientation_matrix(yaw: float, pitch: float, roll: float = 0.0) -> NDArray[np.float64]:
@@ -117,6 +136,46 @@ def focal_length(projection: Projection, width: int, fov: float, fisheye_model: 
     return 1.0  # equirect: unused
 
 
+def camera_intrinsics(
+    projection: Projection,
+    width: int,
+    height: int,
+    fov: float,
+    fisheye_model: FisheyeModel = "equidistant",
+    frustum: tuple[float, float, float, float] | None = None,
+) -> Intrinsics:
+    """The output camera's intrinsics (f_x, f_y, p_x, p_y) in pixels, as the compiled loops read them.
+
+    Parameters
+    ----------
+    projection, fisheye_model
+        The projection (:data:`PROJECTIONS`) and the fisheye's lens model.
+    width, height : int
+        The image's size in pixels.
+    fov : float
+        Horizontal field of view, radians (:func:`focal_length`); not used with a frustum or for equirect.
+    frustum : (left, right, up, down), optional
+        An off-axis perspective frustum, radians (:func:`terrell.options.check_frustum`, which takes
+        them in degrees): the angles of the image's edges from the forward axis.
+
+    Returns
+    -------
+    (f_x, f_y, p_x, p_y)
+        Without a frustum: (f, f, W/2, H/2) with f = :func:`focal_length` (equirect: f = 1, unused).
+        With one: f_x = W/(tan r − tan l), f_y = H/(tan u − tan d), p_x = −f_x tan l, p_y = f_y tan u.
+    """
+    if frustum is not None:
+        check_frustum(projection, tuple(math.degrees(a) for a in frustum))
+        tan_left, tan_right, tan_up, tan_down = (math.tan(a) for a in frustum)
+        # The tangent plane z = 1 from tan l to tan r over the width, tan u down to tan d over the height.
+        focal_x = width / (tan_right - tan_left)
+        focal_y = height / (tan_up - tan_down)
+        return focal_x, focal_y, -focal_x * tan_left, focal_y * tan_up
+    focal = float(focal_length(projection, width, fov, fisheye_model))
+    # The centre as the symmetric form computes it (0.5·W, 0.5·H): the same doubles, the same rays.
+    return focal, focal, 0.5 * width, 0.5 * height
+
+
 def projection_code(projection: Projection, fisheye_model: FisheyeModel = "equidistant") -> int:
     """Integer code of a projection for the compiled loop; validates the names."""
     projection_option.check(projection)
@@ -130,10 +189,12 @@ def camera_rays(
     height: int,
     fov: float,
     fisheye_model: FisheyeModel = "equidistant",
+    frustum: tuple[float, float, float, float] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Camera-space unit rays of every pixel centre, and which pixels see anything.
 
-    A reference implementation in numpy (the renderer evaluates the same map per pixel, compiled).
+    The map the renderer evaluates per pixel, compiled, over the whole image (``fov`` and ``frustum``,
+    radians, as for :func:`camera_intrinsics`).
 
     Returns
     -------
@@ -141,24 +202,30 @@ def camera_rays(
     valid : ndarray of bool, shape (height, width)
     """
     code = projection_code(projection, fisheye_model)
-    f = focal_length(projection, width, fov, fisheye_model)
+    camera = camera_intrinsics(projection, width, height, fov, fisheye_model, frustum)
     rays = np.empty((height, width, 3))
     valid = np.empty((height, width), dtype=bool)
-    _camera_rays_loop(code, width, height, f, rays, valid)
+    _camera_rays_loop(code, width, height, camera, rays, valid)
     return rays, valid
 
 
 @numba.njit(cache=True, error_model="numpy")
-def camera_ray_scalar(code, x, y, width, height, focal):
-    """Camera-space unit ray through image point (x, y); returns (rx, ry, rz, valid)."""
+def camera_ray_scalar(code, x, y, width, height, camera):
+    """Camera-space unit ray through image point (x, y) of a ``width`` × ``height`` image with the
+    intrinsics ``camera`` = (f_x, f_y, p_x, p_y) (:func:`camera_intrinsics`); returns (rx, ry, rz, valid)."""
     if code == _EQUIRECT:
         rx, ry, rz = equirect_to_direction_scalar(x, y, width, height)
         return rx, ry, rz, True
-    cx = x - 0.5 * width
-    cy = 0.5 * height - y  # image rows run downwards
+    focal, focal_y, centre_x, centre_y = camera
+    # From the principal point; image rows run downwards.
+    cx = x - centre_x
+    cy = centre_y - y
     if code == _PERSPECTIVE:
+        # q = (cx, cy·f_x/f_y, f_x): the tangent-plane point (cx/f_x, cy/f_y) times f_x.
+        cy *= focal / focal_y
         inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
         return cx * inv, cy * inv, focal * inv, True
+    # The fisheyes: square pixels (f_x = f_y = f), the radius from the centre.
     r = math.sqrt(cx * cx + cy * cy)
     if code == _FISHEYE_EQUIDISTANT:
         alpha = r / focal
@@ -181,33 +248,38 @@ _FISHEYE_DIFFERENCE_STEP = 1e-3
 
 
 @numba.njit(**INLINE)
-def perspective_ray_differential_scalar(x, y, width, height, focal):
-    """:func:`camera_ray_differential_scalar` of the perspective projection, for inlining.
+def perspective_ray_differential_scalar(x, y, focal_x, y_scale, centre_x, centre_y):
+    """:func:`camera_ray_differential_scalar` of the perspective projection, for inlining: the camera
+    (f_x, f_y, p_x, p_y) given as f_x, ``y_scale`` = f_x/f_y (1 for square pixels), p_x and p_y, so
+    that a loop divides once per image rather than once per sample.
 
     The render loop inlines this closed form and calls the general function for the others: a call
     returns its ten values through memory and makes the compiler save the loop's live registers,
     while inlining every projection would make the loop body too large to keep in registers.
     """
-    cx = x - 0.5 * width
-    cy = 0.5 * height - y
-    inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal * focal)
-    rx, ry, rz = cx * inv, cy * inv, focal * inv
-    # r = q/|q| with q = (cx, cy, f): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −1, 0).
+    cx = x - centre_x
+    cy = (centre_y - y) * y_scale
+    inv = 1.0 / math.sqrt(cx * cx + cy * cy + focal_x * focal_x)
+    rx, ry, rz = cx * inv, cy * inv, focal_x * inv
+    # r = q/|q| with q = (cx, cy, f_x): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0) and
+    # ∂q/∂y = (0, −f_x/f_y, 0) (a row down is f_x/f_y of a column across, in q).
+    inv_y = y_scale * inv
     return (rx, ry, rz, True,
             (1.0 - rx * rx) * inv, -ry * rx * inv, -rz * rx * inv,
-            rx * ry * inv, (ry * ry - 1.0) * inv, rz * ry * inv)
+            rx * ry * inv_y, (ry * ry - 1.0) * inv_y, rz * ry * inv_y)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def camera_ray_differential_scalar(code, x, y, width, height, focal):
+def camera_ray_differential_scalar(code, x, y, width, height, camera):
     """Camera-space unit ray through (x, y) and its derivatives along the image axes, per pixel.
 
     Returns ``(rx, ry, rz, valid, ax, ay, az, bx, by, bz)`` with a = ∂r/∂x and b = ∂r/∂y (x right,
     y down, in pixels): the renderer's pixel footprint before the orientation and the aberration.
-    Closed forms for perspective and equirect; a central difference for the fisheyes.
+    ``camera`` = (f_x, f_y, p_x, p_y) as for :func:`camera_ray_scalar`. Closed forms for perspective
+    and equirect; a central difference for the fisheyes.
     """
     if code == _PERSPECTIVE:
-        return perspective_ray_differential_scalar(x, y, width, height, focal)
+        return perspective_ray_differential_scalar(x, y, camera[0], camera[0] / camera[1], camera[2], camera[3])
     if code == _EQUIRECT:
         longitude = 2.0 * math.pi * x / width - math.pi
         latitude = 0.5 * math.pi - math.pi * y / height
@@ -219,18 +291,18 @@ def camera_ray_differential_scalar(code, x, y, width, height, focal):
         return (cos_lat * sin_lon, sin_lat, cos_lat * cos_lon, True,
                 s_lon * cos_lat * cos_lon, 0.0, -s_lon * cos_lat * sin_lon,
                 -s_lat * sin_lat * sin_lon, s_lat * cos_lat, -s_lat * sin_lat * cos_lon)
-    rx, ry, rz, ok = camera_ray_scalar(code, x, y, width, height, focal)
+    rx, ry, rz, ok = camera_ray_scalar(code, x, y, width, height, camera)
     h = _FISHEYE_DIFFERENCE_STEP
-    ax, ay, az = _one_axis_difference(code, x, y, width, height, focal, h, 0.0, rx, ry, rz)
-    bx, by, bz = _one_axis_difference(code, x, y, width, height, focal, 0.0, h, rx, ry, rz)
+    ax, ay, az = _one_axis_difference(code, x, y, width, height, camera, h, 0.0, rx, ry, rz)
+    bx, by, bz = _one_axis_difference(code, x, y, width, height, camera, 0.0, h, rx, ry, rz)
     return rx, ry, rz, ok, ax, ay, az, bx, by, bz
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _camera_rays_loop(code, width, height, focal, rays, valid):
+def _camera_rays_loop(code, width, height, camera, rays, valid):
     for j in range(height):
         for i in range(width):
-            rx, ry, rz, ok = camera_ray_scalar(code, i + 0.5, j + 0.5, width, height, focal)
+            rx, ry, rz, ok = camera_ray_scalar(code, i + 0.5, j + 0.5, width, height, camera)
             rays[j, i, 0] = rx
             rays[j, i, 1] = ry
             rays[j, i, 2] = rz
@@ -238,10 +310,10 @@ def _camera_rays_loop(code, width, height, focal, rays, valid):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _one_axis_difference(code, x, y, width, height, focal, hx, hy, rx, ry, rz):
+def _one_axis_difference(code, x, y, width, height, camera, hx, hy, rx, ry, rz):
     # Central difference; one-sided where a neighbour falls outside the image circle.
-    fx, fy, fz, f_ok = camera_ray_scalar(code, x + hx, y + hy, width, height, focal)
-    gx, gy, gz, g_ok = camera_ray_scalar(code, x - hx, y - hy, width, height, focal)
+    fx, fy, fz, f_ok = camera_ray_scalar(code, x + hx, y + hy, width, height, camera)
+    gx, gy, gz, g_ok = camera_ray_scalar(code, x - hx, y - hy, width, height, camera)
     span = 2.0 * (hx + hy)
     if not f_ok:
         fx, fy, fz = rx, ry, rz

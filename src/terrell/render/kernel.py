@@ -108,7 +108,7 @@ def _render_tiles(
     scratch,
     texture,
     projection_code,
-    focal,
+    camera,
     rot,
     motion,
     gamma,
@@ -137,7 +137,9 @@ def _render_tiles(
     """Render tiles ``first_tile`` … ``last_tile − 1`` (of :func:`tile_count`, row by row): the view of
     the panorama ``texture`` (:attr:`~terrell.sampling.mipmap.MipPyramid.texture`) into ``out_linear``
     (float32, linear, exposure applied; added to it if ``accumulate``) or, if ``encode``, ``out_srgb``
-    (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. ``scratch`` is
+    (uint8 sRGB after tone mapping). Both are (H, W, 3); the unused one may be empty. ``camera`` is the
+    projection's intrinsics (f_x, f_y, p_x, p_y) in pixels (:func:`~terrell.projections.camera.camera_intrinsics`;
+    equirect ignores them). ``scratch`` is
     the call's own (:func:`scratch_shape`). ``colour_code`` … ``table_params`` are a
     :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the
@@ -161,6 +163,9 @@ def _render_tiles(
     height0 = texture[8][0]
     u_per_radian = width0 / (2.0 * math.pi)
     v_per_radian = height0 / math.pi
+    # The perspective row pass's camera: f_x, the pixels' aspect f_x/f_y (1 for square pixels, where the
+    # rays are exactly the symmetric form's) and the principal point, divided once per frame.
+    focal_x, y_scale, centre_x, centre_y = camera[0], camera[0] / camera[1], camera[2], camera[3]
     # Square tiles rather than whole rows: neighbouring pixels read neighbouring texels, so a tile's
     # lookups stay in cache (the panorama's level 0 is far larger than any cache).
     tiles_x = (width + _TILE - 1) // _TILE
@@ -177,7 +182,7 @@ def _render_tiles(
         blocks = 1
         if _refines_apex and apex_scale > 0.0:
             if _apex_samples(
-                projection_code, i_first, i_last, j_first, j_last, width, height, focal, rot, heading_x, heading_y, heading_z,
+                projection_code, i_first, i_last, j_first, j_last, width, height, camera, rot, heading_x, heading_y, heading_z,
                 apex_scale, apex_reach, supersample,
             ) > supersample:
                 blocks = (i_last - i_first) * (j_last - j_first)
@@ -189,7 +194,7 @@ def _render_tiles(
                 i_last = i_first + 1
                 j_last = j_first + 1
                 n = _apex_samples(
-                    projection_code, i_first, i_last, j_first, j_last, width, height, focal, rot, heading_x, heading_y,
+                    projection_code, i_first, i_last, j_first, j_last, width, height, camera, rot, heading_x, heading_y,
                     heading_z, apex_scale, apex_reach, supersample,
                 )
             spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
@@ -218,13 +223,13 @@ def _render_tiles(
                     y = j + (sy + 0.5) * spacing
                     if projection_code == PERSPECTIVE_CODE:
                         _footprint_row(
-                            scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
-                            heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                            scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, focal_x, y_scale, centre_x,
+                            centre_y, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
                         )
                     else:
                         _geometry_row(
                             scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
-                            width, height, focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                            width, height, camera, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
                         )
                     for k in range(count):
                         if scratch[3, k] == 0.0:
@@ -267,18 +272,19 @@ def _render_tiles(
 
 
 @numba.njit(**INTERNAL)
-def _apex_samples(projection_code, x0, x1, y0, y1, width, height, focal, rot, nx, ny, nz, scale, reach, supersample):
+def _apex_samples(projection_code, x0, x1, y0, y1, width, height, camera, rot, nx, ny, nz, scale, reach, supersample):
     """Samples per pixel side for the image rectangle [x0, x1] × [y0, y1] (:mod:`terrell.render.apex`):
     ``supersample`` unless it may see within the angle ``reach`` of the world direction n (its centre's
     angle to n, less its angular radius about its centre, its widest corner, is within ``reach``);
     then enough for samples ``scale`` / SAMPLES_PER_SCALE apart (its pixels' angle taken as its
     diagonal's share), at most MAX_APEX_SUPERSAMPLE. A rectangle with no valid centre (outside a
-    fisheye circle) is measured from its first valid corner; one that sees nothing is not refined."""
-    ax, ay, az, seen = camera_ray_scalar(projection_code, 0.5 * (x0 + x1), 0.5 * (y0 + y1), width, height, focal)
+    fisheye circle) is measured from its first valid corner; one that sees nothing is not refined. The
+    rays are the camera's own (``camera`` = (f_x, f_y, p_x, p_y), any frustum), so the angles are too."""
+    ax, ay, az, seen = camera_ray_scalar(projection_code, 0.5 * (x0 + x1), 0.5 * (y0 + y1), width, height, camera)
     spread = 0.0
     for corner in range(4):
         bx, by, bz, ok = camera_ray_scalar(
-            projection_code, x0 if corner % 2 == 0 else x1, y0 if corner < 2 else y1, width, height, focal
+            projection_code, x0 if corner % 2 == 0 else x1, y0 if corner < 2 else y1, width, height, camera
         )
         if not ok:
             continue
@@ -364,13 +370,14 @@ def _store(r, g, b, j, i, scale, tonemap_code, encode, accumulate, thresholds, s
 
 @numba.njit(**INTERNAL)
 def _footprint_row(
-    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height, focal, rot,
+    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, focal_x, y_scale, centre_x, centre_y, rot,
     heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
     """What :func:`_geometry_row` does, for ``count`` samples of one row of a perspective
     view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k],
     scratch[13, k] and scratch[22, k]: u0, v0, the anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`),
-    D and ln D.
+    D and ln D. The camera is f_x, ``y_scale`` = f_x/f_y and the principal point (centre_x, centre_y)
+    (:func:`~terrell.projections.camera.perspective_ray_differential_scalar`).
 
     The same arithmetic as :func:`_geometry_row`, but with no branches (selects) and
     no calls (the latitude is atan2(y, √(x² + z²)) rather than libm's asin, ln D is
@@ -384,7 +391,7 @@ def _footprint_row(
     u_scale = width0 / (2.0 * math.pi)
     v_scale = height0 / math.pi
     for k in range(count):
-        cx, cy, cz, _, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(scratch[12, k], y, width, height, focal)
+        cx, cy, cz, _, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(scratch[12, k], y, focal_x, y_scale, centre_x, centre_y)
         ox = r00 * cx + r01 * cy + r02 * cz
         oy = r10 * cx + r11 * cy + r12 * cz
         oz = r20 * cx + r21 * cy + r22 * cz
@@ -490,7 +497,7 @@ def _tonemap(r, g, b, tonemap_code):
 @numba.njit(**INTERNAL)
 def _geometry_row(
     scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height,
-    focal, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+    camera, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
 ):
     """:func:`_footprint_row` for any projection, sample by sample: for the samples at image points
     (scratch[12, k], y), u0, v0, the footprint, D and ln D into scratch[:9, k], scratch[13, k] and scratch[22, k]; no
@@ -499,10 +506,10 @@ def _geometry_row(
     for k in range(count):
         x = scratch[12, k]
         if sampling_code == 0:
-            cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, focal)
+            cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, camera)
             ax = ay = az = bx = by = bz = 0.0
         else:
-            cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, focal)
+            cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, camera)
         if not ok:
             # No taps, and D = 1: the colour pass then shades black at rest (no stale D to raise to
             # the searchlight's power).

@@ -36,7 +36,7 @@ from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
 from terrell.physics.boost import Velocity, as_velocity
-from terrell.projections.camera import camera_rays, focal_length, forward_vector, orientation_matrix, projection_code
+from terrell.projections.camera import Intrinsics, camera_intrinsics, camera_rays, forward_vector, orientation_matrix, projection_code
 from terrell.jit import run_tiles
 from terrell import options
 from terrell.options import (
@@ -75,7 +75,9 @@ from terrell.options import (
     check_choice,
     check_rapidity,
     check_exposure,
+    check_finite,
     check_fov,
+    check_frustum,
     check_size,
     check_speed,
 )
@@ -157,6 +159,7 @@ class View:
     supersample: int = DEFAULT_SUPERSAMPLE
     max_aniso: int = DEFAULT_MAX_ANISO
     rapidity: float | None = None
+    frustum_deg: tuple[float, float, float, float] | None = None
     velocity: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     motion: Velocity = field(init=False, repr=False, compare=False)
 
@@ -167,7 +170,11 @@ class View:
         object.__setattr__(self, "look_deg", check_angles("look_deg", self.look_deg, 3))
         options.projection.check(self.projection)
         options.fisheye_model.check(self.fisheye_model)
-        object.__setattr__(self, "fov_deg", check_fov(self.projection, self.fov_deg))
+        # With a frustum the fov is not used (any finite value, as for equirect); the frustum is
+        # checked after it, in the order of render()'s parameters.
+        fov_deg = check_fov(self.projection, self.fov_deg) if self.frustum_deg is None else check_finite("fov_deg", self.fov_deg)
+        object.__setattr__(self, "fov_deg", fov_deg)
+        object.__setattr__(self, "frustum_deg", check_frustum(self.projection, self.frustum_deg))
         options.effects.check(self.effects)
         options.spectrum.check(self.spectrum)
         object.__setattr__(self, "band_nm", check_band(self.band_nm))
@@ -183,6 +190,7 @@ def render(
     heading_deg: tuple[float, float] | None = None,
     look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG,
     fov_deg: float = DEFAULT_FOV_DEG,
+    frustum_deg: tuple[float, float, float, float] | None = None,
     size: tuple[int, int] = DEFAULT_SIZE,
     projection: Projection = options.projection.default,
     fisheye_model: FisheyeModel = options.fisheye_model.default,
@@ -224,7 +232,14 @@ def render(
         Camera orientation (docs/design.md §1; roll sign in :mod:`terrell.projections.camera`).
     fov_deg : float
         Horizontal field of view in degrees: (0, 180) for perspective, (0, 360] for fisheye;
-        ignored for equirect.
+        ignored for equirect and with ``frustum_deg``.
+    frustum_deg : (left, right, up, down) in degrees, optional
+        An off-axis perspective frustum, as OpenXR's ``XrFovf`` (angleLeft, angleRight, angleUp,
+        angleDown; left and down usually negative): the angles of the image's left, right, top and
+        bottom edges from the camera's forward axis, positive to the right and up, each in (−90°, 90°)
+        with left < right and down < up. The image point (x, y) of a W × H output sees the ray
+        (tan l + (x/W)(tan r − tan l), tan u − (y/H)(tan u − tan d), 1) (docs/design.md §2); pixels
+        need not be square. Only with ``projection="perspective"``; then ``fov_deg`` is not used.
     size : (width, height)
         Output size in pixels.
     projection : {"perspective", "equirect", "fisheye"}
@@ -285,7 +300,7 @@ def render(
     view = View(
         beta=beta, heading_deg=heading_deg, look_deg=look_deg, fov_deg=fov_deg, projection=projection, fisheye_model=fisheye_model,
         effects=effects, spectrum=spectrum, band_nm=band_nm, sampling=sampling, supersample=supersample, max_aniso=max_aniso,
-        rapidity=rapidity,
+        rapidity=rapidity, frustum_deg=frustum_deg,
     )  # fmt: skip
     return render_view(
         pano, view, size=size, exposure_ev=exposure_ev, auto_exposure=auto_exposure, tonemap=tonemap, encoding=encoding,
@@ -345,10 +360,12 @@ def auto_exposure_ev(
     Measures a small preview (long side 256 px) of the same view, so the cost is independent of
     the output size and the result is deterministic. The view is ``view`` (a :class:`View`) or, if
     that is None, ``View(**view_fields)``: :func:`render`'s view parameters (``beta``,
-    ``heading_deg``, ``look_deg``, ``fov_deg``, ``projection``, ``effects``, ``spectrum`` …). Pixels that see nothing (outside a fisheye circle) and
-    directions no camera covered (a stitched rig's, :meth:`Panorama.with_coverage`) are left out. A black view
-    gives EV 0. To keep a film's exposure fixed, call this once (e.g. on its first or brightest
-    frame) and pass the result as ``exposure_ev`` to every frame.
+    ``heading_deg``, ``look_deg``, ``fov_deg``, ``frustum_deg``, ``projection``, ``effects``, ``spectrum`` …);
+    the preview has the view's own field of view (a frustum's four angles, whatever the shape of its
+    pixels). Pixels that see nothing (outside a fisheye circle) and directions no camera covered (a
+    stitched rig's, :meth:`Panorama.with_coverage`) are left out. A black view gives EV 0. To keep a
+    film's exposure fixed, call this once (e.g. on its first or brightest frame) and pass the result
+    as ``exposure_ev`` to every frame.
     """
     check_choice("method", method, AUTO_EXPOSURES)
     if view is None:
@@ -429,7 +446,7 @@ class _SkyComposite:
         self.gamma = motion.gamma
         self.rotation = orientation_matrix(*(math.radians(a) for a in view.look_deg))
         self.code = projection_code(view.projection, view.fisheye_model)
-        self.fov = math.radians(view.fov_deg)
+        self.camera = _CameraOf(view)
         self.limit = math.inf if sky.magnitude_limit is None else float(sky.magnitude_limit)
 
     def render(self, width: int, height: int, scale: float, supersample: int | None) -> NDArray[np.float32]:
@@ -440,11 +457,9 @@ class _SkyComposite:
             compiled.run(layer, None, scale * radiance, 0, override_supersample=supersample)
             out += layer
         if self.directions is not None:
-            view = self.view
-            focal = focal_length(view.projection, width, self.fov, view.fisheye_model)
             stars = self.sky.stars
             splat_stars(self.directions, stars.temperature_k, stars.solid_angle_sr, self.limit, self.motion, self.gamma,
-                        self.rotation, self.code, focal, scale, out, view.effects)  # fmt: skip
+                        self.rotation, self.code, self.camera.intrinsics(width, height), scale, out, self.view.effects)  # fmt: skip
         return out
 
     def exposure(self, aspect: float, method: str) -> float:
@@ -454,8 +469,7 @@ class _SkyComposite:
         w, h = _preview_size(aspect)
         reference = self.sky.panorama_radiance
         luminance = self.render(w, h, 1.0 / reference, 1).astype(np.float64) @ np.array(REC709_LUMA)
-        view = self.view
-        _, valid = camera_rays(view.projection, w, h, self.fov if view.projection != "equirect" else 1.0, view.fisheye_model)
+        _, valid = self.camera.rays(w, h)
         return _exposure_of(luminance[valid], method) - math.log2(reference)
 
 
@@ -516,12 +530,30 @@ def observer_velocity(
     return velocity
 
 
+class _CameraOf:
+    """A view's projection in radians (its fov or frustum), whose intrinsics depend on the output size."""
+
+    def __init__(self, view: View) -> None:
+        self.projection, self.fisheye_model = view.projection, view.fisheye_model
+        # Equirect ignores the fov (any finite value is accepted for it); 1 rad keeps focal_length quiet.
+        self.fov = math.radians(view.fov_deg) if view.projection != "equirect" else 1.0
+        self.frustum = None if view.frustum_deg is None else tuple(math.radians(a) for a in view.frustum_deg)
+
+    def intrinsics(self, width: int, height: int) -> Intrinsics:
+        """(f_x, f_y, p_x, p_y) of a ``width`` × ``height`` output (terrell.projections.camera)."""
+        return camera_intrinsics(self.projection, width, height, self.fov, self.fisheye_model, self.frustum)
+
+    def rays(self, width: int, height: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """:func:`~terrell.projections.camera.camera_rays` of a ``width`` × ``height`` output."""
+        return camera_rays(self.projection, width, height, self.fov, self.fisheye_model, self.frustum)
+
+
 class _Compiled:
     """A view of one panorama, turned into the compiled loop's arguments once."""
 
     def __init__(self, pano: Panorama | SpectralPanorama | TemperaturePanorama, view: View):
         self.view = view
-        look_deg, fov_deg, projection, fisheye_model = view.look_deg, view.fov_deg, view.projection, view.fisheye_model
+        look_deg, projection, fisheye_model = view.look_deg, view.projection, view.fisheye_model
         effects, spectrum, band_nm, sampling = view.effects, view.spectrum, view.band_nm, view.sampling
         yaw, pitch, roll = (math.radians(a) for a in look_deg)
         self.pano = pano
@@ -533,7 +565,7 @@ class _Compiled:
         self.projection = projection
         self.fisheye_model = fisheye_model
         self.code = projection_code(projection, fisheye_model)
-        self.fov = math.radians(fov_deg)
+        self.camera = _CameraOf(view)
         self.power = RADIANCE_POWER[effects]
         self.keep_luminance = effects == "doppler"
         self.sampling_code = _SAMPLING_CODES[sampling]
@@ -568,32 +600,33 @@ class _Compiled:
             self.gamut = shifts
 
     def valid_mask(self, width, height):
-        return camera_rays(self.projection, width, height, self.fov if self.projection != "equirect" else 1.0, self.fisheye_model)
+        return self.camera.rays(width, height)
 
     def run(self, out_linear, out_srgb, exposure_scale, tonemap_code, override_supersample=None):
         encode = out_srgb is not None
-        width = out_srgb.shape[1] if encode else out_linear.shape[1]
-        focal = focal_length(self.projection, width, self.fov, self.fisheye_model)
+        height, width = (out_srgb if encode else out_linear).shape[:2]
+        # The loop's camera: (f_x, f_y, p_x, p_y) for this output size.
+        camera = self.camera.intrinsics(width, height)
         if self.spectral:
             # Spectral bands: add every group's linear contribution, gamut-map the sum, then encode.
             linear = out_linear if not encode else np.empty(out_srgb.shape, dtype=np.float32)
             linear[...] = 0.0
             for pano, shift in self.passes:
-                self._call(pano, shift, focal, linear, None, exposure_scale, 0, True, False, override_supersample, False)
+                self._call(pano, shift, camera, linear, None, exposure_scale, 0, True, False, override_supersample, False)
             if self.rest_passes:
                 rest = np.zeros_like(linear)
                 for pano, shift in self.rest_passes:
-                    self._call(pano, shift, focal, rest, None, exposure_scale, 0, True, False, override_supersample, False)
+                    self._call(pano, shift, camera, rest, None, exposure_scale, 0, True, False, override_supersample, False)
                 _keep_luminance(linear, rest)
             gamut_map_kernel(linear)
             if encode:
                 encode_kernel(linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
             return
         pano, shift = self.passes[0]
-        self._call(pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, False, self.gamut, override_supersample)
+        self._call(pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, False, self.gamut, override_supersample)
 
     def _call(
-        self, pano, shift, focal, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample, keep_luminance=None
+        self, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample, keep_luminance=None
     ):
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
@@ -603,7 +636,7 @@ class _Compiled:
             tile_count(target.shape[1], target.shape[0]),
             pano.pyramid.texture,
             self.code,
-            focal,
+            camera,
             self.rot,
             self.motion,
             self.gamma,

@@ -6,7 +6,7 @@ loop finds where the moving camera sees it and how:
     d → observer-frame direction d′ (the inverse aberration: the map of §3 with β → −β)
       → D = γ(1 − β·d′)  → seen spectral flux F′_λ(λ) = D⁻³ F_λ(λ/D) = D²·Ω·B_λ(λ, T/D)
       → colour: the Planck table at T/D (no integration per star), × D²Ω
-      → pixel: the projection's own inverse (perspective, equirect, fisheye)
+      → pixel: the projection's own inverse (perspective with its intrinsics, any frustum; equirect; fisheye)
       → a small Gaussian point-spread function, normalised over its 5×5 pixels, each pixel's
         share divided by that pixel's solid angle (flux → radiance): the star's flux is conserved
         exactly wherever it falls, so it neither aliases nor twinkles as the view moves.
@@ -55,7 +55,7 @@ def splat_stars(
     gamma: float,
     rotation: NDArray[np.float64],
     projection_code: int,
-    focal: float,
+    camera: float | tuple[float, float, float, float],
     exposure_scale: float,
     out: NDArray[np.float32],
     effects: str = "full",
@@ -66,6 +66,9 @@ def splat_stars(
 
     ``directions`` are object-frame (world) unit vectors (N, 3); ``motion`` is the loop's
     (unit heading, β, 1 − β) and ``gamma`` γ; ``rotation`` the camera orientation (camera → world);
+    ``camera`` the projection's intrinsics (f_x, f_y, p_x, p_y) in pixels
+    (:func:`~terrell.projections.camera.camera_intrinsics`), or its focal length alone for square
+    pixels about the image's centre (f, f, W/2, H/2);
     ``magnitude_limit`` the faintest seen V magnitude drawn (``inf``: all). ``effects`` as for the
     panorama, through the same colour stage (:func:`~terrell.colour.kernels.planck_shift_scalar`)
     and its radiance power less the D² of the solid angle: ``full`` is the physics above; ``geometry``
@@ -78,6 +81,10 @@ def splat_stars(
     radiance_power = RADIANCE_POWER[effects]
     flux_power = radiance_power + 2 if radiance_power else 0
     params = table.kernel_params(0.0, shift=effects in SHIFTS_COLOUR, keep_luminance=effects == "doppler")
+    height, width = out.shape[0], out.shape[1]
+    if np.ndim(camera) == 0:
+        camera = (float(camera), float(camera), 0.5 * width, 0.5 * height)
+    camera = tuple(float(c) for c in camera)
     return int(
         _splat(
             np.ascontiguousarray(directions, dtype=np.float64),
@@ -88,19 +95,19 @@ def splat_stars(
             float(gamma),
             np.ascontiguousarray(rotation, dtype=np.float64),
             int(projection_code),
-            float(focal),
+            camera,
             float(exposure_scale),
             table.kernel_table(),
             params,
             out,
             float(flux_power),
-            _solid_angles(int(projection_code), out.shape[1], out.shape[0], float(focal)),
+            _solid_angles(int(projection_code), width, height, camera),
         )
     )
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, gamma, rot, code, focal, exposure_scale, table, params, out,
+def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, gamma, rot, code, camera, exposure_scale, table, params, out,
            flux_power, inv_pixel_solid_angle):
     height, width = out.shape[0], out.shape[1]
     nx, ny, nz, beta, one_minus_beta = motion[0], motion[1], motion[2], motion[3], motion[4]
@@ -126,7 +133,7 @@ def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, ga
         cx = rot[0, 0] * ox + rot[1, 0] * oy + rot[2, 0] * oz
         cy = rot[0, 1] * ox + rot[1, 1] * oy + rot[2, 1] * oz
         cz = rot[0, 2] * ox + rot[1, 2] * oy + rot[2, 2] * oz
-        x, y, ok = _pixel(code, cx, cy, cz, width, height, focal)
+        x, y, ok = _pixel(code, cx, cy, cz, width, height, camera)
         if not ok:
             continue
         # The colour stage of temperature panoramas, then (hot and cold blackbodies lie outside the
@@ -151,45 +158,53 @@ def log_planck_scalar(wavelength_nm, temperature_k):
 
 
 @numba.njit(**INTERNAL)
-def _pixel(code, cx, cy, cz, width, height, focal):
-    """Image point (x, y) of a camera-space unit direction, and whether the camera sees it there."""
+def _pixel(code, cx, cy, cz, width, height, camera):
+    """Image point (x, y) of a camera-space unit direction, and whether the camera sees it there;
+    ``camera`` = (f_x, f_y, p_x, p_y) (the fisheyes': f_x = f_y)."""
     if code == _EQUIRECT:
         x, y = direction_to_equirect_scalar(cx, cy, cz, width, height)
         return x, y, True
+    focal, focal_y, centre_x, centre_y = camera
     if code == _PERSPECTIVE:
         if cz <= 0.0:
             return 0.0, 0.0, False
-        x = 0.5 * width + focal * cx / cz
-        y = 0.5 * height - focal * cy / cz
+        # The pinhole's inverse: the tangent-plane point (cx/cz, cy/cz) times each axis's focal length.
+        x = centre_x + focal * cx / cz
+        y = centre_y - focal_y * cy / cz
     else:
         rho = math.sqrt(cx * cx + cy * cy)
         alpha = math.atan2(rho, cz)
         radius = focal * alpha if code == _EQUIDISTANT else 2.0 * focal * math.sin(0.5 * alpha)
         if rho > 0.0:
-            x = 0.5 * width + radius * cx / rho
-            y = 0.5 * height - radius * cy / rho
+            x = centre_x + radius * cx / rho
+            y = centre_y - radius * cy / rho
         else:
-            x = 0.5 * width
-            y = 0.5 * height
+            x = centre_x
+            y = centre_y
     inside = -STAR_PSF_RADIUS_PX <= x < width + STAR_PSF_RADIUS_PX and -STAR_PSF_RADIUS_PX <= y < height + STAR_PSF_RADIUS_PX
     return x, y, inside
 
 
 @functools.lru_cache(maxsize=4)
-def _solid_angles(code: int, width: int, height: int, focal: float) -> NDArray[np.float64]:
+def _solid_angles(code: int, width: int, height: int, camera: tuple[float, float, float, float]) -> NDArray[np.float64]:
     """1 / the solid angle (sr) of every pixel (H, W): the radiance of a flux spread over a pixel is
-    flux / its solid angle. From each projection's closed form at the pixel's centre; 0 where a fisheye
-    sees nothing (outside its image circle: a star's share there is dropped, as the panorama is black
-    there). Read-only, cached."""
+    flux / its solid angle. From each projection's closed form at the pixel's centre (``camera`` =
+    (f_x, f_y, p_x, p_y)); 0 where a fisheye sees nothing (outside its image circle: a star's share
+    there is dropped, as the panorama is black there). Read-only, cached."""
+    focal, focal_y, centre_x, centre_y = camera
     if code == _EQUIRECT:
         latitude = 0.5 * math.pi - (np.arange(height) + 0.5) * math.pi / height
         rows = (2.0 * math.pi / width) * (math.pi / height) * np.maximum(np.cos(latitude), 1e-12)
         solid = np.repeat(rows[:, np.newaxis], width, axis=1)
     else:
-        px, py = np.meshgrid(np.arange(width) + 0.5 - 0.5 * width, 0.5 * height - (np.arange(height) + 0.5))
+        px, py = np.meshgrid(np.arange(width) + 0.5 - centre_x, centre_y - (np.arange(height) + 0.5))
         if code == _PERSPECTIVE:
-            # dΩ = f dx dy / |q|³ with q = (x, y, f).
-            solid = focal / (px * px + py * py + focal * focal) ** 1.5
+            # A pixel of the pinhole is dx/f_x by dy/f_y of the tangent plane at (X, Y), which subtends
+            # dΩ = dX dY / (1 + X² + Y²)^(3/2). With q = (cx, cy·f_x/f_y, f_x) = f_x (X, Y, 1) that is
+            # (f_x²/f_y) / |q|³ per pixel: f/|q|³ for square pixels (f_x/f_y exactly 1 there).
+            y_scale = focal / focal_y
+            py = py * y_scale
+            solid = (focal * y_scale) / (px * px + py * py + focal * focal) ** 1.5
         elif code == _EQUISOLID:
             solid = np.full((height, width), 1.0 / (focal * focal))  # r = 2f sin(α/2): r dr = f² sin α dα
             unseen = np.hypot(px, py) > 2.0 * focal
