@@ -1,4 +1,6 @@
-"""Benchmark: the web viewer's frame time, geometry against full colour (each spectral model).
+"""Benchmark: the web viewer's frame time, geometry against full colour (each spectral model); with
+``--vr``, a headset's frame beside the desktop's; with ``--first-frame``, a fresh page of the static site
+against the server-backed viewer; with ``--site``, what an exported site weighs.
 
 Run by hand (``python benchmarks/bench_viewer.py``), not in the tests. One Chromium, one page, one
 panorama (the bundled summit, 4096×2048, or ``--panorama``), canvas ``--size`` (default 1920×1080),
@@ -11,6 +13,18 @@ stars added as point sprites, a last pass to tone-map).
 By default Chromium runs WebGL2 in software (SwiftShader through ANGLE), so the numbers are a CPU's;
 ``--gpu`` drops the SwiftShader flags so Chromium uses the machine's GPU if it has one. The renderer
 string printed with the table says which ran.
+
+``--vr``: the same page with an emulated Meta Quest 3 (IWER, vendored for the tests) in a window of
+``--size``, both eyes side by side (each (W/2)×H: the desktop canvas's pixels in all), in an
+immersive-vr session entered through the page's button; each XR frame waits for the GPU
+(``terrell.xr.setMeasure``), and the table gives the median render time of ``--repeat`` × 10 frames
+per case beside the desktop's ``renderNow`` at W×H, and the frames' interval.
+
+``--first-frame``: seconds from a fresh page (its own browser context: nothing cached) to its first
+drawn frame, alternating between the exported static site of the panorama on a plain static host and
+``terrell view``'s server of the same file, with the page's own timings of its steps.
+
+``--site``: export the panorama into a temporary folder and print its weight by part.
 """
 
 from __future__ import annotations
@@ -37,8 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sampling", action="store_true", help="also time the other footprint filters")
     parser.add_argument("--sky", action="store_true", help="also time the sky: every Hipparcos star, the CMB, both")
     parser.add_argument("--first-frame", action="store_true",
-                        help="instead: time a fresh page to its first frame, with the panorama uploaded as SRGB8 "
-                        "(8-bit sources) and as RGB16F (the same panorama held as float32)")
+                        help="instead: time a fresh page to its first frame, the static site against the server")
+    parser.add_argument("--vr", action="store_true", help="instead: a headset's frame time beside the desktop's")
+    parser.add_argument("--site", action="store_true", help="instead: export the panorama and print what the site weighs")
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
 
@@ -54,11 +69,15 @@ def main(argv: list[str] | None = None) -> int:
     if chromium is None:
         print(CHROMIUM_MESSAGE, file=sys.stderr)
         return 1
-    source = args.panorama or terrell.bundled_panorama_path()
+    source = Path(args.panorama or terrell.bundled_panorama_path())
+    if args.site:
+        return _site(source)
     panorama = terrell.load_panorama(source)
     flags = COMMON_ARGS + ([] if args.gpu else SWIFTSHADER_ARGS)
     if args.first_frame:
-        return _first_frame(panorama, chromium, flags, args.repeat, sync_playwright, ViewerServer, terrell)
+        return _first_frame(source, chromium, flags, args.repeat, sync_playwright, ViewerServer)
+    if args.vr:
+        return _vr(source, chromium, flags, args, width, height, sync_playwright, ViewerServer)
     server = ViewerServer(panorama, port=0, name=Path(source).name)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
     thread.start()
@@ -107,43 +126,119 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _first_frame(panorama, chromium, flags, repeat, sync_playwright, ViewerServer, terrell) -> int:
-    """Seconds from a fresh page (its own browser context: no cached bytes) to its first drawn frame,
-    for the panorama's own upload format and for RGB16F, in alternation; prints a Markdown table."""
+def _site(source: Path) -> int:
+    """Export ``source`` into a temporary folder and print its weight by part (terrell export's table)."""
+    import tempfile
+
+    from terrell.cli.export import size_table
+    from terrell.sources import panorama_from_file
+    from terrell.viewer.site import Site, export_site
+
+    with tempfile.TemporaryDirectory() as folder:
+        site = Site(panorama_from_file(source), name=source.name, source=source, encoding="shuffle-gzip")
+        sizes = export_site(site, Path(folder) / "site")
+    print(f"terrell export of {source.name}: the site's weight by part\n")
+    for line in size_table(sizes, source):
+        print(line)
+    return 0
+
+
+def _first_frame(source: Path, chromium, flags, repeat, sync_playwright, ViewerServer) -> int:
+    """Seconds from a fresh page (its own browser context: no cached bytes) to its first drawn frame:
+    the static site of ``source`` on a plain static host, and ``terrell view``'s server of it, in
+    alternation; prints a Markdown table with the page's own timings of its steps."""
+    import tempfile
     import time
 
-    cases = [(panorama.texel_format, panorama), ("float32", terrell.Panorama(panorama.image, storage="float32"))]
-    servers = []
-    for _, held in cases:
-        server = ViewerServer(held, port=0, name="bench")
-        threading.Thread(target=server.serve_forever, daemon=True).start()
-        servers.append(server)
-    times = {name: [] for name, _ in cases}
-    sizes = {}
+    from loopback import hosting
+    from terrell.sources import panorama_from_file
+    from terrell.viewer.site import Site, export_site
+
+    folder = Path(tempfile.mkdtemp())
+    print("exporting the static site…", file=sys.stderr)
+    export_site(Site(panorama_from_file(source), name=source.name, source=source, encoding="shuffle-gzip"), folder / "site")
+    server = ViewerServer(source, port=0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    cases = {"static site (python's http.server)": None, "terrell view (server)": server.url}
+    times = {name: [] for name in cases}
+    steps = {name: [] for name in cases}
     try:
-        with sync_playwright() as playwright:
+        with hosting(folder) as host, sync_playwright() as playwright:
+            cases["static site (python's http.server)"] = host.url + "site/"
             browser = playwright.chromium.launch(executable_path=chromium, args=flags)
             for _ in range(repeat):
-                for (name, _), server in zip(cases, servers):
+                for name, url in cases.items():
                     context = browser.new_context(viewport={"width": 640, "height": 360})
                     page = context.new_page()
                     start = time.perf_counter()
-                    page.goto(server.url)
+                    page.goto(url)
                     page.evaluate("window.terrell.ready")
-                    page.evaluate("terrell.renderNow()")
                     times[name].append(time.perf_counter() - start)
-                    sizes[name] = (page.evaluate("terrell.info()")["panorama"], server.pyramid_bytes(server.current_id).nbytes)
+                    steps[name].append(page.evaluate("terrell.timings"))
                     context.close()
             browser.close()
     finally:
-        for server in servers:
-            server.shutdown()
-    print(f"terrell viewer, fresh page to its first frame (640×360), median of {repeat}\n")
-    print("| panorama held as | upload format | upload (MB) | first frame (s) |")
-    print("|---|---|---:|---:|")
-    for name, _ in cases:
-        upload = "SRGB8" if name == "srgb8" else "RGB16F"
-        print(f"| {name} | {upload} | {sizes[name][1] / 1e6:.1f} | {statistics.median(times[name]):.2f} |")
+        server.shutdown()
+    print(f"terrell viewer, fresh page to its first frame (640×360, {source.name}), median of {repeat}\n")
+    print("| page | first frame (s) | shaders (s) | panorama (s) | tables (s) |")
+    print("|---|---:|---:|---:|---:|")
+    for name in cases:
+        step = {key: statistics.median(t[key] for t in steps[name]) / 1000 for key in ("shaders", "panorama", "tables")}
+        print(f"| {name} | {statistics.median(times[name]):.2f} | {step['shaders']:.2f} | {step['panorama']:.2f} | {step['tables']:.2f} |")
+    ratio = statistics.median(times["static site (python's http.server)"]) / statistics.median(times["terrell view (server)"])
+    print(f"\nstatic / server: {ratio:.2f}")
+    return 0
+
+
+def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, ViewerServer) -> int:
+    """The headset's frame (both eyes, each (W/2)×H) beside the desktop's (W×H), per case."""
+    tests = Path(__file__).resolve().parents[1] / "tests" / "viewer"
+    iwer = tests / "vendor" / "iwer" / "iwer.min.js"
+    install = "window.xrDevice = new IWER.XRDevice(IWER.metaQuest3); xrDevice.installRuntime({forceInstall: true}); xrDevice.stereoEnabled = true;"
+    server = ViewerServer(source, port=0)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    cases = [("geometry", {"effects": "geometry"}), ("full, dominant-wavelength", {"effects": "full", "exposure": -6}),
+             ("full, sigmoid", {"effects": "full", "spectrum": "sigmoid", "exposure": -6}),
+             ("full + stars + CMB", {"effects": "full", "exposure": -6, "stars": "all", "cmb": True})]  # fmt: skip
+    rows = []
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=chromium, args=flags)
+            context = browser.new_context(viewport={"width": width, "height": height}, device_scale_factor=1)
+            context.add_init_script(path=str(iwer))
+            context.add_init_script(script=install)
+            page = context.new_page()
+            page.goto(server.url)
+            page.evaluate("window.terrell.ready")
+            renderer = page.evaluate("terrell.info().renderer")
+            for name, partial in cases:
+                state = {"beta": args.beta, "look": [0, 0, 0], "heading": None, "fov": 90, "exposure": 0, "spectrum": "dominant-wavelength",
+                         "tonemap": "clip", "projection": "perspective", "sampling": "anisotropic", "stars": None, "cmb": False, **partial}
+                page.evaluate("s => terrell.setState(s)", state)
+                page.evaluate(f"terrell.setCanvasSize({width}, {height})")
+                desktop = page.evaluate(
+                    """async (n) => { const t = []; await terrell.renderNow(); await terrell.renderNow();
+                       for (let i = 0; i < n; i++) t.push(await terrell.renderNow()); return t; }""", args.repeat)
+                page.evaluate("terrell.setCanvasSize(0, 0)")
+                page.click("#vr")
+                page.wait_for_function("() => terrell.xr.active()")
+                page.evaluate("terrell.xr.setMeasure(true)")
+                frames = 10 * args.repeat
+                page.wait_for_function(f"() => terrell.xr.frames().length >= {frames + 5}", timeout=600_000)
+                measured = page.evaluate("terrell.xr.frames()")[5:]
+                page.evaluate("terrell.xr.exit()")
+                page.wait_for_function("() => !terrell.xr.active()")
+                rows.append((name, statistics.median(desktop), statistics.median(m[1] for m in measured),
+                             statistics.median(m[0] for m in measured)))
+            browser.close()
+    finally:
+        server.shutdown()
+    print(f"terrell viewer: a headset's frame (IWER's Quest 3, two eyes of {width // 2}×{height}) beside the desktop's "
+          f"({width}×{height}), β = {args.beta}; renderer: {renderer}\n")
+    print("| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) |")
+    print("|---|---:|---:|---:|---:|")
+    for name, desktop, vr, interval in rows:
+        print(f"| {name} | {desktop:.1f} | {vr:.1f} | {vr / desktop:.2f} | {interval:.1f} |")
     return 0
 
 

@@ -165,18 +165,18 @@ def _stitch(tmp: Path) -> dict[str, str]:
 
 
 def _viewer(summit: str) -> dict[str, str]:
-    from terrell.viewer.server import ViewerServer
+    """The viewer's site for the summit as its levels (the page's own decode of a JPEG is the file itself,
+    hashed above): its description and every data file, the colour tables of every model included."""
+    from terrell.sources import panorama_from_file
+    from terrell.viewer.site import SITE_JSON, Site
 
-    out = {}
-    with ViewerServer(summit) as server:
-        ident = server.current_id
-        for max_width in (None, 1024):
-            description = server.pyramid_description(ident, max_width)
-            out[f"viewer pyramid {max_width}"] = _digest(json.dumps(description, sort_keys=True), server.pyramid_bytes(ident, max_width))
-        for spectrum in ("dominant-wavelength", "primaries", "gaussian", "fourier", "sigmoid"):
-            description, data = server.tables(spectrum, 0.6)
-            out[f"viewer tables {spectrum}"] = _digest(json.dumps(description, sort_keys=True), data)
-    return out
+    site = Site(panorama_from_file(summit), name="summit")
+    out = {"viewer site.json": _digest(site.data_file(SITE_JSON))}
+    for path in site.data_paths():
+        group = path.rsplit("/", 1)[0] if "/tables/" in path and path.count("/") > 2 else path
+        out.setdefault(f"viewer {group}", [])
+        out[f"viewer {group}"].append(site.data_file(path))
+    return {key: (value if isinstance(value, str) else _digest(*value)) for key, value in out.items()}
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
-from terrell.viewer.payloads import pyramid_bytes, pyramid_description
+from terrell.viewer.payloads import pyramid_level_bytes, upload_format
 from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
 from tolerances import FLOAT32_ROUNDOFF
 
@@ -96,15 +96,13 @@ def test_lookups_in_the_unstored_level_across_the_seam_and_over_the_poles(codes)
 def test_the_viewer_gets_the_unstored_level_as_8bit_codes(codes):
     virtual = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=True)
     stored = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=False)
-    description = pyramid_description(virtual, "p", 1)
-    assert description["format"] == "srgb8"
-    a, b = pyramid_bytes(virtual, 0), pyramid_bytes(stored, 0)
-    assert a.shape == b.shape and a.dtype == np.uint8
-    level1 = description["levels"][1]
-    part = slice(level1["offset"], level1["offset"] + level1["length"])
+    assert upload_format(virtual) == "srgb8"
+    a = [pyramid_level_bytes(virtual, k) for k in range(virtual.levels)]
+    b = [pyramid_level_bytes(stored, k) for k in range(stored.levels)]
+    assert [x.shape for x in a] == [y.shape for y in b] and all(x.dtype == np.uint8 for x in a)
     # Encoded from the exact means, against the stored 16-bit codes rounded to 8: at most one code;
     # level 0 the same codes; the levels below within a code (built from the means or the codes).
-    assert np.max(np.abs(a[part].astype(int) - b[part].astype(int))) <= 1
-    np.testing.assert_array_equal(a[: level1["offset"]], b[: level1["offset"]])
-    below = slice(level1["offset"] + level1["length"], None)
-    assert np.max(np.abs(a[below].astype(int) - b[below].astype(int))) <= 1
+    np.testing.assert_array_equal(a[0], b[0])
+    assert np.max(np.abs(a[1].astype(int) - b[1].astype(int))) <= 1
+    for x, y in zip(a[2:], b[2:]):
+        assert np.max(np.abs(x.astype(int) - y.astype(int))) <= 1

@@ -287,8 +287,7 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
     np.testing.assert_allclose(read_image(out), expected, rtol=FLOAT32_ROUNDOFF)
 
     with ViewerServer(rig_file) as server:
-        _ident, _name, shown = server.panorama()
-        np.testing.assert_array_equal(shown.image, stitched)
+        np.testing.assert_array_equal(server.panorama.image, stitched)
 
     scene = tmp_path / "film.toml"
     scene.write_text(

@@ -7,7 +7,6 @@ WebGL2 runs in software (SwiftShader through ANGLE), so no GPU is needed.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 from pathlib import Path
@@ -17,8 +16,9 @@ import numpy as np
 import pytest
 
 import terrell
-from loopback import running
-from terrell.colour.transfer import srgb_decode
+from loopback import hosting
+from viewer_actions import SITE_FOLDER, ViewerPage, running_server
+from terrell.colour.transfer import srgb_decode, srgb_encode
 
 CHROMIUM_MESSAGE = "the viewer tests need Chromium: apt-get install chromium (Debian) or set TERRELL_CHROMIUM=/path/to/chrome"
 
@@ -63,13 +63,37 @@ def small_panorama() -> terrell.Panorama:
     return terrell.Panorama(np.ascontiguousarray(small, dtype=np.float32))
 
 
-@contextlib.contextmanager
-def running_server(panorama, name: str = "summit-512"):
-    """A :class:`ViewerServer` on a free port, serving in a thread while the context lasts."""
-    from terrell.viewer.server import ViewerServer
+@pytest.fixture(scope="session")
+def small_jpeg(tmp_path_factory, small_panorama) -> Path:
+    """The small summit as an 8-bit JPEG (quality 95): what a static site gives the browser to decode."""
+    linear = small_panorama.pyramid.level(0)
+    codes = np.rint(srgb_encode(linear) * 255.0).astype(np.uint8)
+    path = tmp_path_factory.mktemp("jpeg") / "summit-512.jpg"
+    assert cv2.imwrite(str(path), codes[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    return path
 
-    with running(ViewerServer(panorama, port=0, name=name)) as server:
-        yield server
+
+@pytest.fixture(scope="session")
+def static_site(tmp_path_factory, small_jpeg) -> Path:
+    """The small JPEG exported as ``terrell export`` writes a site (compressed files), in SITE_FOLDER
+    of a host root; the site's folder is returned."""
+    from terrell.viewer.site import Site, export_site
+
+    root = tmp_path_factory.mktemp("host")
+    folder = root / SITE_FOLDER
+    folder.parent.mkdir(parents=True)
+    site = Site(terrell.load_panorama(small_jpeg), name=small_jpeg.name, source=small_jpeg, encoding="shuffle-gzip")
+    export_site(site, folder)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def static_host(static_site):
+    """A plain static file host (the standard library's) of the static site's root; ``.site_url`` is
+    the site's page."""
+    with hosting(static_site.parents[len(Path(SITE_FOLDER).parts) - 1]) as host:
+        host.site_url = host.url + SITE_FOLDER + "/"
+        yield host
 
 
 @pytest.fixture(scope="session")
@@ -94,46 +118,6 @@ def browser(chromium_path):
         browser = playwright.chromium.launch(executable_path=chromium_path, args=CHROMIUM_ARGS)
         yield browser
         browser.close()
-
-
-class ViewerPage:
-    """A page of the viewer with its console errors and page errors collected."""
-
-    def __init__(self, browser, url: str, viewport=(800, 600)) -> None:
-        self.page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
-        self.errors: list[str] = []
-        self.page.on("console", lambda m: self.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
-        self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
-        self.base = url
-
-    def open(self, query: str = "") -> "ViewerPage":
-        self.page.goto(self.base + (f"?{query}" if query else ""))
-        self.page.evaluate("window.terrell.ready")
-        return self
-
-    def state(self) -> dict:
-        return self.page.evaluate("terrell.state()")
-
-    def set_state(self, partial: dict) -> None:
-        self.page.evaluate("s => terrell.setState(s)", partial)
-
-    def render(self) -> float:
-        return self.page.evaluate("terrell.renderNow()")
-
-    def pixels(self) -> np.ndarray:
-        """The canvas as (H, W, 3) uint8, top row first (``terrell.readPixels``)."""
-        encoded = self.page.evaluate(
-            """() => { const p = terrell.readPixels(); let s = "";
-                for (let i = 0; i < p.data.length; i += 8192) s += String.fromCharCode.apply(null, p.data.subarray(i, i + 8192));
-                return [p.width, p.height, btoa(s)]; }"""
-        )
-        import base64
-
-        width, height, data = encoded
-        return np.frombuffer(base64.b64decode(data), dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
-
-    def close(self) -> None:
-        self.page.close()
 
 
 @pytest.fixture

@@ -33,15 +33,18 @@ import terrell.options
 from terrell.cli.main import main
 from terrell.colour.blackbody import planck_table
 from terrell.colour.models import SPECTRA, ColourShift, doppler_range
+from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.render.sky import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 import terrell.sky.frames
 from terrell.viewer import server as server_module
-from terrell.viewer.payloads import TABLE_ARRAY_NAMES
+from terrell.viewer.payloads import SITE_FORMAT
 from terrell.viewer.server import ViewerServer
+from terrell.viewer.site import STATIC_DIR
 from loopback import running
+from site_files import assembled_log_table, decoded_file
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
 STATIC_FILES = {
@@ -64,8 +67,8 @@ CONTENT_TYPES = {
 }
 
 
-#: How long a test waits for an answer: the colour tables of some spectra take seconds to build (the
-#: sigmoid's, with its compile on a cold cache and two busy cores, more than 10 s).
+#: How long a test waits for an answer: a colour table file takes a fraction of a second to make, but
+#: the sigmoid's first, with its compile on a cold cache and two busy cores, more than 10 s.
 ANSWER_TIMEOUT_S = 120
 
 
@@ -177,6 +180,9 @@ def test_options_script_is_terrells_options(server):
     assert match, body[:200]
     sent = json.loads(match.group(2))
     sky = sent.pop("sky")
+    # How the page builds mips as terrell does, and the site format it reads.
+    assert sent.pop("mips") == {"virtual_level_bytes": VIRTUAL_LEVEL_BYTES}
+    assert sent.pop("site_format") == SITE_FORMAT
     assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
     # The sky's constants: terrell's own frames, splat and photometry.
     for frame in terrell.options.SKY_FRAMES:
@@ -193,7 +199,7 @@ def test_options_script_is_terrells_options(server):
 def test_the_page_copies_no_option_by_hand():
     # The viewer's own files (not the test folder above) hold no list, code or constant that
     # terrell.options or terrell.constants define: they read them from options.js.
-    texts = {f.name: f.read_text(encoding="utf-8") for f in server_module.STATIC_DIR.rglob("*") if f.is_file()}
+    texts = {f.name: f.read_text(encoding="utf-8") for f in STATIC_DIR.rglob("*") if f.is_file()}
     assert {"state.js", "renderer.js", "viewer.js", "index.html", "render.frag.glsl"} <= set(texts)
     copied = [repr(f"{w}") for w in terrell.constants.REC709_LUMA]
     copied += [repr(terrell.options.AUTO_EXPOSURE_KEY), repr(terrell.options.VIEWER_MAX_BETA), "<option"]
@@ -207,23 +213,24 @@ def test_the_page_copies_no_option_by_hand():
 
 @pytest.mark.parametrize("site", ["cross-site", "same-site"])
 def test_other_sites_pages_cannot_use_the_api(server, site):
-    # Fetch Metadata: another origin's page (even on another localhost port) gets 403 from the API,
-    # before any table is built; the page itself stays reachable by a link from anywhere.
-    for target in ("/api/tables?spectrum=sigmoid&beta=0.9", "/api/panorama?max_width=64", "/api/sky", "/api/sky.bin"):
-        status, _, body = get(server, target, headers=[("Sec-Fetch-Site", site)])
+    # Fetch Metadata: another origin's page (even on another localhost port) gets 403 from the data
+    # files and the upload, before any table is made; the page itself stays reachable by a link.
+    for method, target in [("GET", "/data/tables/sigmoid/16.bin"), ("GET", "/data/site.json"), ("GET", "/data/sky.bin"), ("POST", "/api/upload")]:
+        status, _, body = request(server, method, target, headers=[("Sec-Fetch-Site", site)])
         assert status == 403 and b"own page" in body, (target, status, body)
     assert get(server, "/?beta=0.9", headers=[("Sec-Fetch-Site", site)])[0] == 200
     for allowed in ("same-origin", "none"):
-        assert get(server, "/api/panorama?max_width=64", headers=[("Sec-Fetch-Site", allowed)])[0] == 200
+        assert get(server, "/data/site.json", headers=[("Sec-Fetch-Site", allowed)])[0] == 200
 
 
 def test_security_headers_on_every_response(server):
     for method, target, host, expected in [
         ("GET", "/", "", 200),
         ("GET", "/static/a.js", "", 200),
-        ("GET", "/api/panorama", "", 200),
+        ("GET", "/data/site.json", "", 200),
+        ("GET", "/data/panorama/level-0.bin", "", 200),
         ("GET", "/nothing", "", 404),
-        ("GET", "/api/tables?spectrum=bogus&beta=0.3", "", 400),
+        ("GET", "/data/tables/bogus.bin", "", 404),
         ("GET", "/", "evil.com", 403),
         ("PUT", "/", "", 405),
     ]:
@@ -236,7 +243,7 @@ def test_security_headers_on_every_response(server):
 
 
 def test_head_is_get_without_body(server):
-    for target in ("/", "/static/shaders/x.glsl", "/api/panorama", "/api/sky"):
+    for target in ("/", "/static/shaders/x.glsl", "/data/site.json", "/data/tables/primaries/8.bin"):
         _, get_headers, get_body = get(server, target)
         status, headers, body = request(server, "HEAD", target)
         assert (status, body) == (200, b"")
@@ -250,12 +257,12 @@ def test_missing_static_dir_serves_a_placeholder(tmp_path, image):
         assert status == 200 and headers["Content-Type"] == "text/html; charset=utf-8"
         assert b"assets are missing" in body
         assert get(s, "/static/a.js")[0] == 404
-        assert get(s, "/api/panorama")[0] == 200
+        assert get(s, "/data/site.json")[0] == 200
 
 
 def test_quiet_by_default(server, capfd):
     capfd.readouterr()
-    for target in ("/", "/nothing", "/api/panorama"):
+    for target in ("/", "/nothing", "/data/site.json"):
         get(server, target)
     get(server, "/", host="evil.com")
     assert capfd.readouterr().err == ""
@@ -274,7 +281,7 @@ def test_wrong_host_is_forbidden(server, host):
         host = " "  # an empty Host header
     elif host is not None:
         host = host.format(port=server.port)
-    for method, target in [("GET", "/"), ("GET", "/static/a.js"), ("GET", "/api/panorama"), ("POST", "/api/upload"), ("PUT", "/")]:
+    for method, target in [("GET", "/"), ("GET", "/static/a.js"), ("GET", "/data/site.json"), ("POST", "/api/upload"), ("PUT", "/")]:
         status, headers, body = request(server, method, target, host=host)
         assert status == 403, (host, method, target)
         assert headers["Content-Type"] == "text/plain; charset=utf-8"
@@ -325,9 +332,20 @@ def test_duplicate_host_header_is_forbidden(server):
         "/index.html",
         "/server.py",
         "/api/",
-        "/api/panorama/",
-        "/api/panorama.bin/../panorama",
-        "/api%2fpanorama",
+        "/api/upload/",
+        "/api%2fupload",
+        "/data/",
+        "/data",
+        "/data/site.json/",
+        "/data/site.json?x=1",
+        "/data/../static/a.js",
+        "/data/panorama/level-99.bin",
+        "/data/panorama/../site.json",
+        "/data/tables/bogus.bin",
+        "/data/tables/sigmoid/999.bin",
+        "/data/uploads/1/level-0.bin",
+        "/data/.site.json",
+        "/data/panorama.jpg",
         "http://127.0.0.1/static/a.js",
         "*",
         "/favicon.ico",
@@ -349,8 +367,9 @@ def test_other_methods_are_not_allowed(server, method):
 
 
 def test_method_route_mismatch_is_not_allowed(server):
-    assert request(server, "POST", "/api/panorama", body=b"x")[0] == 405
-    assert request(server, "POST", "/api/sky", body=b"x")[0] == 405
+    assert request(server, "POST", "/data/site.json", body=b"x")[0] == 405
+    assert request(server, "POST", "/data/sky.bin", body=b"x")[0] == 405
+    assert request(server, "POST", "/", body=b"x")[0] == 405
     assert request(server, "POST", "/static/a.js", body=b"x")[0] == 405
     assert get(server, "/api/upload")[0] == 405
 
@@ -365,71 +384,73 @@ def test_malformed_request_is_a_one_line_error(server):
         assert response.read() == b"bad request\n"
 
 
-# --- the panorama --------------------------------------------------------------------------------
+# --- the site's data files ------------------------------------------------------------------------
 
 
 #: Float rounding on top of half an 8-bit code when the mips are compared in encoded terms.
 SRGB8_SLACK = 1e-6
 
 
-def _decode_levels(description: dict, data: bytes) -> list[np.ndarray]:
-    """Linear float32 levels of a payload: float16 as they are, 8-bit sRGB through colour-science's
-    IEC 61966-2-1 curve (an independent decoder)."""
-    assert sum(level["length"] for level in description["levels"]) == len(data)
+def site_json(server) -> dict:
+    return get_json(server, "/data/site.json")
+
+
+def data(server, url: str) -> bytes:
+    status, headers, body = get(server, "/" + url)
+    assert status == 200, (url, body)
+    assert headers["Content-Type"] == "application/octet-stream"
+    return body
+
+
+def _decode_levels(server, entry: dict) -> list[np.ndarray]:
+    """Linear float32 levels of a panorama entry: float16 as they are, 8-bit sRGB through
+    colour-science's IEC 61966-2-1 curve (an independent decoder)."""
     out = []
-    for level in description["levels"]:
+    for level in entry["levels"]:
+        body = decoded_file(data(server, level["url"]), level)
+        assert len(body) == level["length"]
         shape = (level["height"], level["width"], 3)
-        if description["format"] == "srgb8":
-            codes = np.frombuffer(data, dtype=np.uint8, count=level["length"], offset=level["offset"])
-            out.append(colour.models.eotf_sRGB(codes.reshape(shape) / 255.0).astype(np.float32))
+        if level["format"] == "srgb8":
+            codes = np.frombuffer(body, dtype=np.uint8).reshape(shape)
+            out.append(colour.models.eotf_sRGB(codes / 255.0).astype(np.float32))
         else:
-            chunk = np.frombuffer(data, dtype="<f2", count=level["length"] // 2, offset=level["offset"])
-            out.append(chunk.reshape(shape).astype(np.float32))
+            out.append(np.frombuffer(body, dtype="<f2").reshape(shape).astype(np.float32))
     return out
 
 
-def test_panorama_pyramid_round_trips_in_float16(server):
-    pyramid = server.panorama()[2].pyramid
-    for max_width, first in [(None, 0), (64, 0), (63, 1), (20, 2), (16, 2), (2, 5), (1, 5), (10**9, 0)]:
-        target = "/api/panorama" + ("" if max_width is None else f"?max_width={max_width}")
-        description = get_json(server, target)
-        assert description["name"] == "test pano"
-        assert description["format"] == "rgb16f-le"
-        assert (description["width"], description["height"]) == (int(pyramid.widths[first]), int(pyramid.heights[first]))
-        assert [(lv["width"], lv["height"]) for lv in description["levels"]] == [
-            (int(pyramid.widths[k]), int(pyramid.heights[k])) for k in range(first, pyramid.levels)
-        ]
-        assert description["levels"][-1]["height"] == 1
-        assert description["url"] == f"/api/panorama.bin?id={description['id']}&max_width={description['width']}"
-        status, headers, data = get(server, description["url"])
-        assert status == 200 and headers["Content-Type"] == "application/octet-stream"
-        for k, level in zip(range(first, pyramid.levels), _decode_levels(description, data)):
-            expected = np.minimum(pyramid.linear_level(k), 65504.0)
-            np.testing.assert_allclose(level, expected, rtol=1e-3, atol=0)
+def test_site_description(server):
+    description = site_json(server)
+    assert description["format"] == SITE_FORMAT
+    assert description["upload"] == "api/upload" and description["defaults"] == {}
+    assert set(description["tables"]) == set(SPECTRA)
+    assert description["sky"] == {"description": "data/sky.json", "file": {"url": "data/sky.bin", "encoding": "raw", "element_bytes": 4}}
+
+
+def test_panorama_levels_round_trip_in_float16(server):
+    # A float panorama goes to the page as its levels, a file each, linear float16 (clipped to 65504).
+    entry = site_json(server)["panorama"]
+    pyramid = server.panorama.pyramid
+    assert (entry["name"], entry["width"], entry["height"]) == ("test pano", 64, 32)
+    assert [(lv["width"], lv["height"], lv["format"]) for lv in entry["levels"]] == [
+        (int(pyramid.widths[k]), int(pyramid.heights[k]), "rgb16f-le") for k in range(pyramid.levels)
+    ]
+    assert [lv["url"] for lv in entry["levels"]] == [f"data/panorama/level-{k}.bin" for k in range(pyramid.levels)]
+    for k, level in enumerate(_decode_levels(server, entry)):
+        expected = np.minimum(pyramid.linear_level(k), 65504.0)
+        np.testing.assert_allclose(level, expected, rtol=1e-3, atol=0)
         assert np.isfinite(level).all()
 
 
-def test_panorama_bytes_are_made_once_per_start_level(server):
-    ident = server.current_id
-    assert server.pyramid_bytes(ident, 20) is server.pyramid_bytes(ident, 16)
-    assert server.pyramid_bytes(ident, 20) is not server.pyramid_bytes(ident, 64)
-
-
-@pytest.mark.parametrize(
-    "target, status",
-    [
-        ("/api/panorama.bin?id=999&max_width=64", 404),
-        ("/api/panorama.bin?id=abc", 404),
-        ("/api/panorama.bin", 404),
-        ("/api/panorama?id=999", 404),
-        ("/api/panorama?max_width=0", 400),
-        ("/api/panorama?max_width=-3", 400),
-        ("/api/panorama?max_width=big", 400),
-        ("/api/panorama?max_width=4&max_width=8", 400),
-    ],
-)
-def test_panorama_bad_queries(server, target, status):
-    assert get(server, target)[0] == status
+def test_a_jpeg_goes_to_the_page_as_it_is(tmp_path):
+    # An 8-bit JPEG or PNG is the user's own file, byte for byte: the browser decodes it.
+    path = tmp_path / "small.jpg"
+    assert cv2.imwrite(str(path), np.random.default_rng(2).integers(0, 256, (16, 32, 3), dtype=np.uint8))
+    with running(ViewerServer(path, static_dir=STATIC_DIR)) as s:
+        entry = site_json(s)["panorama"]
+        assert entry["name"] == "small.jpg" and "levels" not in entry
+        assert entry["image"] == {"url": "data/panorama.jpg", "encoding": "raw", "element_bytes": 1, "length": path.stat().st_size}
+        status, headers, body = get(s, "/data/panorama.jpg")
+        assert (status, headers["Content-Type"], body) == (200, "image/jpeg", path.read_bytes())
 
 
 # --- colour tables -------------------------------------------------------------------------------
@@ -437,88 +458,75 @@ def test_panorama_bad_queries(server, target, status):
 
 @pytest.mark.parametrize("spectrum", SPECTRA)
 def test_tables_are_the_cpu_renderers(server, spectrum):
-    beta = 0.3
-    description = get_json(server, f"/api/tables?spectrum={spectrum}&beta={beta}")
-    lo, hi = doppler_range(beta)
-    shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
-    code = shift.code
-    expected = tuple(shift.tables().values())
-    # The compiled loop reads the same arrays (the chroma table flat).
-    np.testing.assert_array_equal(shift.arguments()[3][0], shift.tables()["chroma"].reshape(-1))
-    assert description["spectrum"] == spectrum and description["code"] == code
-    assert [a["name"] for a in description["arrays"]] == list(TABLE_ARRAY_NAMES)
-    status, headers, data = get(server, description["url"])
-    assert status == 200 and headers["Content-Type"] == "application/octet-stream"
-    end = 0
-    for entry, array in zip(description["arrays"], expected):
-        assert entry["offset"] == end and entry["offset"] % 4 == 0
-        end += entry["length"]
-        dtype = "<i4" if entry["name"] == "bin_start" else "<f4"
-        assert entry["dtype"] == ("i32" if dtype == "<i4" else "f32")
-        assert entry["shape"] == list(np.shape(array))
-        got = np.frombuffer(data, dtype=dtype, count=entry["length"] // 4, offset=entry["offset"]).reshape(entry["shape"])
-        np.testing.assert_array_equal(got, np.asarray(array).astype(dtype), err_msg=entry["name"])
-    assert end == len(data)
+    # Whatever speed a page shows, the nodes it puts together from the site's files are the very
+    # nodes of the CPU renderer's table for that speed (as float32).
+    model = site_json(server)["tables"][spectrum]
+    for beta in (0.0, 0.3, 0.97):
+        lo, hi = doppler_range(beta)
+        shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
+        assert model["code"] == shift.code
+        tables = shift.tables()
+        if model["arrays"]:
+            body = decoded_file(data(server, model["file"]["url"]), model["file"])
+            end = 0
+            for entry in model["arrays"]:
+                assert entry["offset"] == end
+                end += entry["length"]
+                dtype = "<i4" if entry["dtype"] == "i32" else "<f4"
+                got = np.frombuffer(body, dtype=dtype, count=entry["length"] // 4, offset=entry["offset"]).reshape(entry["shape"])
+                np.testing.assert_array_equal(got, np.asarray(tables[entry["name"]]).astype(dtype), err_msg=entry["name"])
+            assert end == len(body)
+        if model["log_table"] is None:
+            assert spectrum == "dominant-wavelength"
+            continue
+        name = model["log_table"]["name"]
+        table, first = assembled_log_table(lambda url: data(server, url), model, lo, hi)
+        np.testing.assert_array_equal(table, tables[name].astype(np.float32), err_msg=f"{spectrum} at β = {beta}")
+        # The same first node, so the page's table_params are the CPU's.
+        assert first * model["log_table"]["step"] == pytest.approx(tables["table_params"][0], abs=1e-12)
+        assert 1.0 / model["log_table"]["step"] == pytest.approx(tables["table_params"][1], rel=1e-15)
 
 
-def test_tables_method_validates(server):
-    with pytest.raises(ValueError, match="spectrum"):
-        server.tables("bogus", 0.3)
-    with pytest.raises(ValueError, match="beta"):
-        server.tables("primaries", 1.0)
-
-
-def test_tables_are_shared_by_speeds_with_the_same_range(server):
-    a = server.tables("dominant-wavelength", 0.1)
-    assert server.tables("dominant-wavelength", 0.8) is a
-    assert server.tables("primaries", 0.3) is not server.tables("primaries", 0.31)
-    assert server.tables("primaries", 0.3) is server.tables("primaries", 0.3)
-
-
-@pytest.mark.parametrize(
-    "query",
-    ["spectrum=bogus&beta=0.3", "beta=0.3", "spectrum=primaries", "spectrum=primaries&beta=1", "spectrum=primaries&beta=-0.1",
-     "spectrum=primaries&beta=nan", "spectrum=primaries&beta=inf", "spectrum=primaries&beta=fast"],
-)
-def test_tables_bad_queries(server, query):
-    for route in ("/api/tables", "/api/tables.bin"):
-        status, headers, body = get(server, f"{route}?{query}")
-        assert status == 400, query
-        assert headers["Content-Type"] == "text/plain; charset=utf-8" and body.count(b"\n") == 1
+def test_table_files_cover_the_whole_slider(server):
+    # Every node of the global ln D grid, once, in order: the slider's top speed (D up to 1414) is
+    # clamped to the tables' 1024, as the CPU clamps it.
+    for spectrum, model in site_json(server)["tables"].items():
+        table = model["log_table"]
+        if table is None:
+            continue
+        covered = [chunk["first"] + k for chunk in table["chunks"] for k in range(chunk["count"])]
+        assert covered == list(range(table["first"], table["last"] + 1)), spectrum
+        assert math.exp(table["last"] * table["step"]) == pytest.approx(1024.0)
+        assert math.exp(table["first"] * table["step"]) == pytest.approx(1 / 1024.0)
 
 
 # --- upload --------------------------------------------------------------------------------------
 
 
-def test_upload_replaces_the_panorama(upload_server, tmp_path):
+def test_upload_adds_a_panorama(upload_server, tmp_path):
     s = upload_server
-    before = get_json(s, "/api/panorama")
-    srgb = np.random.default_rng(3).integers(0, 256, (8, 16, 3), dtype=np.uint8)
-    body = png_bytes(srgb)
+    srgb = (np.random.default_rng(3).integers(0, 256, (8, 16, 3), dtype=np.uint16) * 257).astype(np.uint16)
+    path = tmp_path / "deep.png"
+    assert cv2.imwrite(str(path), srgb[:, :, ::-1])
+    body = path.read_bytes()
     origin = f"http://localhost:{s.port}"
     status, headers, reply = request(s, "POST", "/api/upload", headers=[("X-Filename", "my%20photo.png"), ("Origin", origin)], body=body)
     assert status == 200, reply
-    description = json.loads(reply)
-    assert description["id"] != before["id"] and description["name"] == "my photo.png"
-    assert (description["width"], description["height"]) == (16, 8)
-    assert get_json(s, "/api/panorama") == description
-    # The decoded file, exactly as terrell reads it from disk.
-    path = tmp_path / "same.png"
-    path.write_bytes(body)
+    entry = json.loads(reply)
+    assert entry["name"] == "my photo.png" and (entry["width"], entry["height"]) == (16, 8)
+    assert [lv["url"] for lv in entry["levels"]][:2] == ["data/uploads/1/level-0.bin", "data/uploads/1/level-1.bin"]
+    # The decoded file, exactly as terrell reads it from disk: a 16-bit PNG goes up in half floats.
     reference = terrell.load_panorama(path).pyramid
-    data = get(s, description["url"])[2]
-    # An 8-bit PNG goes up as an SRGB8 texture: level 0 is the file's codes themselves, and each mip
-    # is the 16-bit sRGB mip rounded to the nearest 8-bit code (half a code in encoded terms).
-    assert description["format"] == "srgb8" and len(data) == sum(lv["length"] for lv in description["levels"])
-    np.testing.assert_array_equal(np.frombuffer(data, np.uint8, count=srgb.size).reshape(srgb.shape), srgb)
-    for k, level in enumerate(_decode_levels(description, data)):
-        encoded = colour.models.eotf_inverse_sRGB(level.astype(np.float64))
-        expected = colour.models.eotf_inverse_sRGB(reference.linear_level(k).astype(np.float64))
-        assert np.max(np.abs(encoded - expected)) <= 0.5 / 255 + SRGB8_SLACK
-    # The panorama before is still there (a page may have asked for it just before).
-    assert get(s, before["url"])[0] == 200
-    # No Origin (not a browser) is fine too.
-    assert request(s, "POST", "/api/upload", headers=[("X-Filename", "b.png")], body=body)[0] == 200
+    for k, level in enumerate(_decode_levels(s, entry)):
+        np.testing.assert_allclose(level, reference.linear_level(k), rtol=1e-3, atol=1e-7)
+    # The site's own panorama is still there, and the two uploads before the latest are kept.
+    assert get(s, "/data/panorama/level-0.bin")[0] == 200
+    urls = [entry["levels"][0]["url"]]
+    for name in ("b.png", "c.png"):
+        status, _, reply = request(s, "POST", "/api/upload", headers=[("X-Filename", name)], body=body)  # no Origin: not a browser
+        assert status == 200
+        urls.append(json.loads(reply)["levels"][0]["url"])
+    assert [get(s, "/" + url)[0] for url in urls] == [404, 200, 200]
 
 
 @pytest.mark.parametrize(
@@ -536,7 +544,7 @@ def test_upload_of_a_bad_file_is_400(upload_server, filename, body, words):
     status, _, reply = request(upload_server, "POST", "/api/upload", headers=headers, body=body)
     assert status == 400
     assert reply.count(b"\n") == 1 and words in reply and b"terrell-upload" not in reply
-    assert get_json(upload_server, "/api/panorama")["width"] == 64
+    assert not [p for p in upload_server.site.data_paths() if p.startswith("data/uploads/")]
 
 
 def test_upload_rules(upload_server):
@@ -562,7 +570,7 @@ def test_upload_rules(upload_server):
         response = http.client.HTTPResponse(sock)
         response.begin()
         assert response.status == 400
-    assert get_json(s, "/api/panorama")["width"] == 64
+    assert not [p for p in s.site.data_paths() if p.startswith("data/uploads/")]
 
 
 def test_oversize_upload_is_413_unread(upload_server):
@@ -601,16 +609,16 @@ def test_verbose_logs_requests(image, static_dir, capfd):
     assert "/static/a.js" in capfd.readouterr().err
 
 
-def test_sky_payload_is_the_catalogue_and_the_planck_table(server):
-    # /api/sky: every Hipparcos 2 star and the Planck table, as float32 of terrell's own arrays.
-    description = get_json(server, "/api/sky")
+def test_sky_files_are_the_catalogue_and_the_planck_table(server):
+    # data/sky.json and data/sky.bin: every Hipparcos 2 star and the Planck table, as float32 of
+    # terrell's own arrays.
+    description = get_json(server, "/data/sky.json")
     stars = StarField.hipparcos()
     table = planck_table()
     assert description["count"] == len(stars) == 117955
     assert description["planck_grid"] == [table.log_start, 1.0 / table.log_step, table.log_step]
     np.testing.assert_array_equal(description["planck_to_rgb"], table.rgb_matrix)
-    status, headers, body = get(server, description["url"])
-    assert status == 200 and headers["Content-Type"] == "application/octet-stream"
+    body = data(server, "data/sky.bin")
     expected = {
         "direction": stars.directions,
         "temperature": stars.temperature_k,
@@ -619,12 +627,9 @@ def test_sky_payload_is_the_catalogue_and_the_planck_table(server):
     }
     assert [a["name"] for a in description["arrays"]] == list(expected)
     for array in description["arrays"]:
-        data = np.frombuffer(body, dtype="<f4", count=array["length"] // 4, offset=array["offset"]).reshape(array["shape"])
-        np.testing.assert_array_equal(data, expected[array["name"]].astype(np.float32))
+        values = np.frombuffer(body, dtype="<f4", count=array["length"] // 4, offset=array["offset"]).reshape(array["shape"])
+        np.testing.assert_array_equal(values, expected[array["name"]].astype(np.float32))
     assert sum(a["length"] for a in description["arrays"]) == len(body)
-    # It takes no parameters.
-    status, _, message = get(server, "/api/sky?limit=3")
-    assert status == 400 and b"no parameters" in message
 
 
 @pytest.fixture(scope="module")
@@ -645,7 +650,7 @@ def test_cli_view_serves_until_ctrl_c(pano_file):
         assert match, first
         assert process.stdout.readline().strip() == "press Ctrl-C to stop"
         served = types.SimpleNamespace(port=int(match.group(1)))
-        assert get_json(served, "/api/panorama")["name"] == "pano.png"
+        assert get_json(served, "/data/site.json")["panorama"]["name"] == "pano.png"
         assert get(served, "/")[0] == 200
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=30)
@@ -672,28 +677,34 @@ def test_view_ctrl_c_and_browser(pano_file, capsys, monkeypatch):
 
     monkeypatch.setattr(server_module.webbrowser, "open", fake_open)
     monkeypatch.setattr(ViewerServer, "serve_forever", interrupted)
-    assert server_module.view(pano_file, query="beta=0.9") == 0
+    assert server_module.view(pano_file, defaults={"beta": "0.9"}) == 0
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("terrell viewer: http://127.0.0.1:") and out[0].endswith("/?beta=0.9")
+    assert re.fullmatch(r"terrell viewer: http://127\.0\.0\.1:\d+/", out[0]), out[0]
     assert out[1:] == ["press Ctrl-C to stop", "stopped"]
     assert opened == [out[0].removeprefix("terrell viewer: ")]
 
 
-def test_cli_view_opens_with_the_sky_it_is_given(pano_file, capsys, monkeypatch):
-    # terrell view --stars MAG --cmb --sky-frame … opens the page with that sky in its URL state.
+def test_cli_view_opens_with_the_view_and_sky_it_is_given(pano_file, capsys, monkeypatch):
+    # terrell view --beta … --stars MAG --cmb --sky-frame … opens the page in that state: the site's
+    # defaults, in the names and forms of the page's URL query.
     seen = []
     monkeypatch.setattr(server_module, "view", lambda panorama, **kwargs: seen.append(kwargs) or 0)
     argv = ["view", str(pano_file), "--no-browser", "--stars", "4.5", "--cmb", "--sky-frame", "galactic",
             "--sky-rotation", "10,-5,2", "--panorama-radiance", "1e-9"]
     assert main(argv) == 0
-    assert seen[0]["query"] == "stars=4.5&cmb=1&sky_frame=galactic&sky_rotation=10.0,-5.0,2.0&panorama_radiance=1e-09"
-    # Numbers with an exponent's "+" are escaped (a "+" in a query is a space).
-    assert main(["view", str(pano_file), "--no-browser", "--panorama-radiance", "1e20"]) == 0
-    assert urllib.parse.parse_qs(seen[-1]["query"]) == {"panorama_radiance": ["1e+20"]}
+    assert seen[0]["defaults"] == {"stars": "4.5", "cmb": "1", "sky_frame": "galactic", "sky_rotation": "10.0,-5.0,2.0", "panorama_radiance": "1e-09"}
+    argv = ["view", "--no-browser", "--beta", "0.99", "--look=-30,5,0", "--heading", "10,0", "--fov", "70", "--effects", "full",
+            "--spectrum", "sigmoid", "--tonemap", "aces", "--projection", "fisheye", "--exposure", "auto"]
+    assert main(argv) == 0
+    assert seen[-1]["defaults"] == {"beta": "0.99", "look": "-30.0,5.0,0.0", "heading": "10.0,0.0", "fov": "70.0", "effects": "full",
+                                    "spectrum": "sigmoid", "tonemap": "aces", "projection": "fisheye", "exposure": "auto"}
     assert main(["view", str(pano_file), "--no-browser", "--stars"]) == 0
-    assert seen[-1]["query"] == "stars=all"
+    assert seen[-1]["defaults"] == {"stars": "all"}
     assert main(["view", str(pano_file), "--no-browser"]) == 0
-    assert seen[-1]["query"] == ""
+    assert seen[-1]["defaults"] == {}
+    # The viewer's speeds stop at its slider's top.
+    assert main(["view", "--no-browser", "--beta", "0.9999999"]) == 2
+    assert "0.999999" in capsys.readouterr().err
 
 
 def test_cli_view_errors(tmp_path, capsys, server):

@@ -168,9 +168,9 @@ def server(static_dir, panorama):
 
 @pytest.fixture(scope="module")
 def big_server(static_dir):
-    """A server of a 2048×1024 float panorama: panorama.bin is 16.8 MB, four times the largest
+    """A server of a 2560×1280 float panorama: its level 0 is 19.7 MB, more than four times the largest
     loopback send buffer (tcp_wmem's 4 MiB), so a download cut short fails in the server's writes."""
-    image = np.random.default_rng(5).uniform(0.0, 2.0, (1024, 2048, 3)).astype(np.float32)
+    image = np.random.default_rng(5).uniform(0.0, 2.0, (1280, 2560, 3)).astype(np.float32)
     with running(ViewerServer(terrell.Panorama(image), static_dir=static_dir)) as s:
         yield s
 
@@ -192,25 +192,20 @@ MIN_ANSWERS_PER_CLIENT = 5
 
 
 def load_targets(server) -> list[str]:
-    description = json.loads(get(server, "/api/panorama?max_width=128")[2])
-    tables = json.loads(get(server, "/api/tables?spectrum=primaries&beta=0.5")[2])
-    dominant = json.loads(get(server, "/api/tables?spectrum=dominant-wavelength&beta=0.9")[2])
     return [
         "/",
         "/?beta=0.9&effects=full",
         "/static/a.js",
         "/static/shaders/x.glsl",
         "/static/options.js",
-        "/api/panorama",
-        "/api/panorama?max_width=128",
-        f"/api/panorama.bin?id={description['id']}",  # level 0: 262 KB
-        description["url"],
-        "/api/tables?spectrum=primaries&beta=0.5",
-        tables["url"],
-        dominant["url"],
+        "/data/site.json",
+        "/data/panorama/level-0.bin",  # 197 KB
+        "/data/panorama/level-1.bin",
+        "/data/tables/primaries/8.bin",
+        "/data/tables/dominant-wavelength.bin",
         "/nothing",  # 404
-        "/api/panorama?max_width=0",  # 400
-        "/api/tables?spectrum=bogus&beta=0.5",  # 400
+        "/data/site.json?x=1",  # 404
+        "/api/upload",  # 405: a GET
     ]
 
 
@@ -218,7 +213,7 @@ def test_64_concurrent_clients_get_every_answer_right(server, capfd):
     targets = load_targets(server)
     # The answers one client alone gets, which every client must get under load too.
     expected = {target: answer(server, target) for target in targets}
-    assert sorted({status for status, _, _ in expected.values()}) == [200, 400, 404]
+    assert sorted({status for status, _, _ in expected.values()}) == [200, 404, 405]
     capfd.readouterr()
 
     barrier = threading.Barrier(LOAD_CLIENTS + 1)
@@ -307,12 +302,12 @@ def test_slow_clients_do_not_delay_a_normal_request(server, capfd):
 
     thread = threading.Thread(target=dribble, daemon=True)
     thread.start()
-    expected = answer(server, "/api/panorama")
+    expected = answer(server, "/data/site.json")
     try:
         assert wait_until(lambda: server.connections >= SLOW_CLIENTS)
         for _ in range(5):
             start = time.monotonic()
-            got = answer(server, "/api/panorama")
+            got = answer(server, "/data/site.json")
             elapsed = time.monotonic() - start
             assert got == expected
             assert elapsed < SLOWLORIS_BOUND_S, elapsed
@@ -363,9 +358,8 @@ def test_a_head_sent_a_byte_at_a_time_is_cut_off_at_its_deadline(server, monkeyp
 
 def test_a_client_leaving_mid_download_does_no_harm(big_server, capfd):
     s = big_server
-    ident = s.current_id
-    target = f"/api/panorama.bin?id={ident}"
-    expected = s.pyramid_bytes(ident).tobytes()
+    target = "/data/panorama/level-0.bin"
+    expected = s.site.data_file(target[1:])
     assert len(expected) > 3 * 4194304  # Linux's largest send buffer by default (tcp_wmem)
     data = head(s, "GET", target)
     for how in ("close after 64 KiB", "reset after 64 KiB", "close before reading") * 3:
@@ -403,7 +397,7 @@ def test_a_client_that_stops_reading_is_dropped_after_the_idle_timeout(big_serve
     try:
         sock.connect(("127.0.0.1", s.port))
         start = time.monotonic()
-        sock.sendall(head(s, "GET", f"/api/panorama.bin?id={s.current_id}"))
+        sock.sendall(head(s, "GET", "/data/panorama/level-0.bin"))
         # We read nothing and keep the connection open: the server's writes stall, then give up.
         assert wait_until(lambda: s.connections == 1)
         assert wait_until(lambda: s.connections == 0, SHORT_IDLE_TIMEOUT_S + DEADLINE_SLACK_S)
@@ -433,7 +427,7 @@ def test_an_oversize_upload_is_refused_before_its_body_is_read(upload_server, ca
         assert body == f"upload too large: at most {MAX_UPLOAD_BYTES} bytes\n".encode()
         assert sock.recv(1) == b""  # the server has closed its side
     assert elapsed < DEADLINE_SLACK_S
-    assert json.loads(get(s, "/api/panorama")[2])["id"] == 1  # nothing was added
+    assert not [p for p in s.site.data_paths() if p.startswith("data/uploads/")]  # nothing was added
     assert capfd.readouterr().err == ""
 
 
@@ -551,10 +545,10 @@ def test_memory_stays_bounded_over_1000_requests(upload_server, capfd):
         lambda: get(s, "/"),
         lambda: get(s, "/static/a.js"),
         lambda: get(s, "/static/options.js"),
-        lambda: get(s, "/api/panorama"),
-        lambda: get(s, f"/api/panorama.bin?id={s.current_id}"),
-        lambda: get(s, "/api/tables?spectrum=primaries&beta=0.5"),
-        lambda: get(s, "/api/tables.bin?spectrum=primaries&beta=0.5"),
+        lambda: get(s, "/data/site.json"),
+        lambda: get(s, "/data/panorama/level-0.bin"),
+        lambda: get(s, "/data/tables/primaries/8.bin"),
+        lambda: get(s, "/data/tables/dominant-wavelength.bin"),
         lambda: get(s, "/nothing"),
         lambda: get(s, "/", host="evil.com"),
         lambda: exchange(s, malformed),
@@ -580,8 +574,9 @@ def test_memory_stays_bounded_over_1000_requests(upload_server, capfd):
     growth = rss_bytes() - before
     assert growth < MEMORY_GROWTH_BOUND, f"{growth / 2**20:.1f} MiB"
     assert wait_until(lambda: threading.active_count() <= threads)  # no thread left behind
-    # Only the current panorama and the one before are held, however many were sent.
-    assert s.current_id > MEMORY_REQUESTS // len(kinds) and len(s._panoramas) == 2
+    # Only the last two uploads are held, however many were sent.
+    assert s._next_id > MEMORY_REQUESTS // len(kinds) and len(s._uploads) == 2
+    assert len([p for p in s.site.data_paths() if p.startswith("data/uploads/")]) == 2 * 5  # two panoramas of 32×16: 5 levels each
     assert capfd.readouterr().err == ""
 
 
@@ -591,87 +586,47 @@ def test_memory_stays_bounded_over_1000_requests(upload_server, capfd):
 #: database), a bounded count, and a deadline per case far beyond the milliseconds a case takes.
 FUZZ = dict(derandomize=True, database=None, deadline=timedelta(seconds=5), suppress_health_check=[HealthCheck.too_slow])
 
-#: Spectra whose tables take milliseconds whatever the speed; the others take seconds to tens of
-#: seconds per speed range (the sigmoid model 5–35 s), so the fuzzer gives them only a speed whose
-#: tables the test builds first.
-CHEAP_SPECTRA = ("primaries", "dominant-wavelength")
-COSTLY_SPECTRA = ("gaussian", "fourier")
-PREBUILT_BETAS = ("0.3", "0.30", ".3", "3e-1", "0.300")
-
 any_text = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=24)
-#: Values that have tripped number parsers: signs, exponents, underscores, other scripts' digits
-#: ("²" is a digit to str.isdigit and not to int, "١" is one to both), spaces, very long digit runs.
-EDGE_NUMBERS = ("", "0", "-0", "1", "+1", " 5", "5 ", "0.999999", "1e308", "1e-400", "nan", "inf", "-inf", "0x10", "1_0", "²", "١", "0" * 30 + "1", "9" * 5000)
-numbers = st.one_of(
-    st.sampled_from(EDGE_NUMBERS),
-    st.integers(-(10**15), 10**15).map(str),
-    st.floats(allow_nan=True, allow_infinity=True).map(repr),
-    any_text,
+#: Real names of the module server's files, which the fuzzer bends: other cases, percent-escapes of
+#: plain letters, dots, slashes, NULs, suffixes and queries.
+REAL_TARGETS = (
+    "/data/site.json", "/data/panorama/level-0.bin", "/data/panorama/level-7.bin", "/data/tables/primaries/8.bin",
+    "/data/tables/sigmoid/0.bin", "/data/tables/dominant-wavelength.bin", "/data/sky.json", "/static/a.js", "/static/options.js",
 )
-spectra = st.sampled_from(CHEAP_SPECTRA) | st.sampled_from(["", "bogus", "Primaries", "primaries ", "sigmoid\x00"]) | any_text
-other_keys = st.sampled_from(["", "x", "max_width[]", "ID", "%00"]) | any_text
-panorama_query = st.fixed_dictionaries({}, optional={"max_width": numbers, "id": numbers, "x": any_text})
-tables_query = st.one_of(
-    st.fixed_dictionaries({}, optional={"spectrum": spectra, "beta": numbers, "x": any_text}),
-    st.fixed_dictionaries({"spectrum": st.sampled_from(COSTLY_SPECTRA), "beta": st.sampled_from(PREBUILT_BETAS)}),
-)
-# Repeated and unknown keys.
-repeated_query = st.lists(st.tuples(st.sampled_from(["max_width", "id", "spectrum", "beta"]) | other_keys, numbers), max_size=4)
-# Raw text, percent-encoded only where the request line needs it ("%", "&", "=", "+", ";" kept as
-# they are, so that stray or broken escapes reach the server).
-raw_query = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=80).map(
-    lambda text: urllib.parse.quote(text, safe="%&=+;/?:@!$'()*,")
-)
-routes = st.sampled_from(["/api/panorama", "/api/panorama.bin", "/api/tables", "/api/tables.bin"])
-#: (route, query): mostly the route's own parameters, else anything.
-route_queries = routes.flatmap(
-    lambda route: st.tuples(
-        st.just(route),
-        st.one_of(
-            (panorama_query if "panorama" in route else tables_query).map(urllib.parse.urlencode),
-            repeated_query.map(urllib.parse.urlencode),
-            raw_query,
-        ),
-    )
+bends = st.sampled_from([
+    lambda t: t, lambda t: t.upper(), lambda t: t.replace("a", "%61", 1), lambda t: t.replace("/", "//", 1),
+    lambda t: t.replace("/data/", "/data/./"), lambda t: t.replace("/data/", "/data/x/../"), lambda t: t + "/",
+    lambda t: t + "%00", lambda t: t.replace(".", "%2e"), lambda t: t[:-1], lambda t: t.replace("/", "%2f", 2),
+])  # fmt: skip
+targets = st.one_of(
+    st.tuples(st.sampled_from(REAL_TARGETS), bends).map(lambda tb: tb[1](tb[0])),
+    st.tuples(st.sampled_from(REAL_TARGETS), any_text).map(lambda ta: ta[0] + "?" + urllib.parse.quote(ta[1], safe="%&=+;/?:@!$'()*,")),
+    st.tuples(st.sampled_from(["/data/", "/data/tables/", "/data/uploads/", "/static/"]), any_text).map(
+        lambda pa: pa[0] + urllib.parse.quote(pa[1], safe="%/.")
+    ),
 )
 
 
-def check_answer(status: int, headers, body: bytes, route: str) -> None:
-    """A proper answer: 200 with the route's kind of body, or a one-line 4xx."""
-    if status == 200:
-        if route.endswith(".bin"):
-            assert headers["Content-Type"] == "application/octet-stream" and len(body) > 0
-        else:
-            assert headers["Content-Type"] == "application/json; charset=utf-8"
-            assert json.loads(body)["url"].startswith(route + ".bin?")
-    else:
-        assert 400 <= status < 500, (status, body)
-        assert_one_line_error(status, headers, body, status)
-
-
-def test_fuzzed_query_strings_get_proper_answers(server, capfd):
-    for spectrum in COSTLY_SPECTRA:  # the only speed the fuzzer gives these (a second each to build)
-        assert get(server, f"/api/tables?spectrum={spectrum}&beta=0.3")[0] == 200
+def test_fuzzed_targets_get_proper_answers(server, capfd):
+    # A target is a file's exact name, answered with its very bytes, or it is nothing: 404, one line.
+    exact = {target: get(server, target)[2] for target in REAL_TARGETS}
     seen: dict[int, int] = {}
 
-    @settings(max_examples=120, **FUZZ)
-    @given(case=route_queries)
-    # Edge cases of the number parsing (the first two were answered 500 before: int("²") fails).
-    @example(case=("/api/panorama", "max_width=%C2%B2"))
-    @example(case=("/api/panorama.bin", "id=%C2%B2&max_width=4"))
-    @example(case=("/api/panorama", "max_width=%D9%A1"))
-    @example(case=("/api/tables", "spectrum=primaries&beta=%C2%B2"))
-    @example(case=("/api/panorama", "max_width=" + "9" * 5000))
-    @example(case=("/api/tables.bin", "%&&=%zz%"))
-    def check(case: tuple[str, str]) -> None:
-        route, query = case
-        status, headers, body = get(server, f"{route}?{query}")
-        check_answer(status, headers, body, route)
+    @settings(max_examples=150, **FUZZ)
+    @given(target=targets)
+    @example(target="/data/tables/primaries/8.bin?")
+    @example(target="/data/%2e%2e/static/a.js")
+    def check(target: str) -> None:
+        status, headers, body = get(server, target)
+        if status == 200:
+            assert target in exact and body == exact[target], target
+        else:
+            assert status == 404, (target, status, body)
+            assert_one_line_error(status, headers, body, status)
         seen[status] = seen.get(status, 0) + 1
 
     check()
-    # The fuzzer reached both the answers and the refusals, of each kind the routes give.
-    assert {200, 400, 404} <= set(seen), seen
+    assert {200, 404} <= set(seen), seen
     assert get(server, "/static/a.js")[2] == STATIC_FILES["a.js"]
     assert server.connections == 0 or wait_until(lambda: server.connections == 0)
     assert capfd.readouterr().err == ""
@@ -731,7 +686,7 @@ def test_fuzzed_uploads_get_proper_answers_and_write_only_a_temp_dir(
         if status == 200:
             description = json.loads(reply)
             assert description["width"] == 2 * description["height"]
-            assert get(s, description["url"])[0] == 200
+            assert get(s, "/" + description["levels"][0]["url"])[0] == 200
         else:
             assert 400 <= status < 500, (status, reply)
             assert_one_line_error(status, response_headers, reply, status)

@@ -21,32 +21,7 @@ import pytest
 
 import terrell
 from terrell.colour.models import doppler_range
-from viewer_states import gpu_render, view_fields
-
-SIZE = (256, 144)
-
-DEFAULT_STATE = {
-    "beta": 0,
-    "look": [0, 0, 0],
-    "heading": None,
-    "fov": 90,
-    "effects": "geometry",
-    "spectrum": "dominant-wavelength",
-    "exposure": 0,
-    "tonemap": "clip",
-    "projection": "perspective",
-    "sampling": "anisotropic",
-}
-
-
-def cpu_render(panorama, state: dict) -> np.ndarray:
-    """terrell.render of the viewer's state (the CLI's names and units)."""
-    return terrell.render(panorama, size=SIZE, exposure_ev=state["exposure"], tonemap=state["tonemap"], **view_fields(state))
-
-
-def mae(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
-
+from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 # --- loading ------------------------------------------------------------------------------------------
 
@@ -55,8 +30,10 @@ def test_page_loads_without_errors(viewer):
     viewer.open()
     info = viewer.page.evaluate("terrell.info()")
     assert info["panorama"]["width"] == 512 and info["panorama"]["format"] == "rgb16f-le"
-    # Asked for at most the GPU's texture limit.
-    assert f"max_width={info['panorama']['width']}" in info["panorama"]["url"]
+    # A float panorama comes as its levels, one file each; the page read from level 0 on.
+    levels = info["site"]["panorama"]["levels"]
+    assert [level["width"] for level in levels] == [512 >> k for k in range(len(levels))] and levels[0]["url"] == "data/panorama/level-0.bin"
+    assert info["site"]["upload"] == "api/upload"
     viewer.render()
     assert viewer.page.evaluate("Number.isFinite(terrell.lastFrameMs)")
     hud = viewer.page.inner_text("#hud")
@@ -101,10 +78,6 @@ def test_geometry_and_searchlight_match_cpu(render_page, small_panorama, case):
         )
         assert render_page.page.evaluate("terrell.exposureEv()") == pytest.approx(ev, abs=0.01)
 
-
-#: Bound on full-colour MAE (×255): the largest measured is 0.12 (sigmoid, β = 0.9); 0.5 leaves room for
-#: other GPUs' filtering (8-bit bilinear weights on most hardware) — still far below one code.
-FULL_MAE_BOUND = 0.5
 
 FULL_CASES = [
     {"beta": 0.0},  # 0.007

@@ -2,38 +2,24 @@
 opening a panorama by drag-and-drop and by the open… button (and the error of a bad file), the keys,
 pinch zoom, fullscreen and shift-click to set the heading.
 
-The tests that upload a panorama use a server of their own (one for the module), so that they do not
-change the current panorama of the session's shared ``viewer_server`` under the other modules' tests.
+The tests that open a panorama use a server of their own (one for the module): the page decodes a JPEG
+or PNG itself, and sends any other file to the server, which decodes it.
 """
 
 from __future__ import annotations
 
-import base64
-import json
 import re
 import urllib.parse
-import urllib.request
 
+import colour
 import cv2
 import numpy as np
 import pytest
 
+from viewer_actions import drop_file, poll, solid_png
+
 
 # --- helpers ----------------------------------------------------------------------------------------------
-
-
-def poll(page, expression: str, predicate, timeout_ms: int = 10_000):
-    """Evaluate ``expression`` until ``predicate(value)``; the value (asserts on timeout).
-
-    (Polled from Python: the page's CSP forbids the eval that ``wait_for_function`` needs.)
-    """
-    value = None
-    for _ in range(max(1, timeout_ms // 50)):
-        value = page.evaluate(expression)
-        if predicate(value):
-            return value
-        page.wait_for_timeout(50)
-    raise AssertionError(f"timed out waiting on {expression!r}: last value {value!r}")
 
 
 def open_small(viewer, query: str = ""):
@@ -46,43 +32,6 @@ def open_small(viewer, query: str = ""):
 
 def query_params(page) -> dict[str, list[str]]:
     return urllib.parse.parse_qs(urllib.parse.urlparse(page.url).query)
-
-
-def server_panorama(server) -> dict:
-    """``GET /api/panorama`` of ``server`` (its current panorama)."""
-    with urllib.request.urlopen(server.url + "api/panorama", timeout=10) as response:
-        return json.loads(response.read())
-
-
-def solid_png(rgb: tuple[int, int, int], size=(64, 32)) -> bytes:
-    """A PNG of one sRGB colour, ``size`` = (width, height)."""
-    image = np.empty((size[1], size[0], 3), dtype=np.uint8)
-    image[:] = rgb[::-1]  # BGR
-    ok, data = cv2.imencode(".png", image)
-    assert ok
-    return data.tobytes()
-
-
-def drop_file(page, data: bytes, name: str, mime: str = "image/png") -> None:
-    """Drag a file made in the page from ``data`` onto the canvas: dragenter, dragover, drop."""
-    page.evaluate(
-        """([b64, name, mime]) => {
-            const bytes = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
-            const transfer = new DataTransfer();
-            transfer.items.add(new File([bytes], name, { type: mime }));
-            const canvas = document.getElementById("view");
-            const fire = (type) => canvas.dispatchEvent(new DragEvent(type, { dataTransfer: transfer, bubbles: true, cancelable: true }));
-            window.__dragenter = fire("dragenter");
-            window.__overlay = !document.getElementById("drop").hidden;
-            window.__dragover = fire("dragover");
-            window.__drop = fire("drop");
-        }""",
-        [base64.b64encode(data).decode("ascii"), name, mime],
-    )
-    # The page handled (preventDefault: the browser does not navigate to the file) all three, and
-    # showed its drop overlay while dragging, hidden again after the drop.
-    assert page.evaluate("[__dragenter, __overlay, __dragover, __drop]") == [False, True, False, False]
-    assert page.is_hidden("#drop")
 
 
 @pytest.fixture
@@ -140,13 +89,12 @@ def assert_solid(pixels: np.ndarray, rgb) -> None:
 def test_drop_a_local_panorama(upload_viewer, upload_server):
     viewer = upload_viewer.open()
     page = viewer.page
-    before = server_panorama(upload_server)
+    requests = []
+    page.on("request", lambda r: requests.append(r.url))
     drop_file(page, solid_png(COLOUR), "orange.png")
     poll(page, "terrell.info().panorama.name", lambda name: name == "orange.png")
-    # The server's current panorama is the dropped one, at its size.
-    after = server_panorama(upload_server)
-    assert (after["name"], after["width"], after["height"]) == ("orange.png", 64, 32)
-    assert after["id"] != before["id"]
+    # The browser decoded it itself: nothing went to the server.
+    assert not [url for url in requests if "upload" in url]
     assert page.evaluate("[terrell.info().panorama.width, terrell.info().panorama.height]") == [64, 32]
     assert "orange.png (64×32)" in page.inner_text("#hud-name")
     assert "opened orange.png" in page.inner_text("#message")
@@ -158,41 +106,57 @@ def test_drop_a_local_panorama(upload_viewer, upload_server):
     with page.expect_download() as info:
         page.click("#screenshot")
     assert info.value.suggested_filename == "orange-beta0.png"
-    # A new page opens the server's current panorama: the dropped one.
+    # A new page opens the site's own panorama: a dropped file is the page's alone.
     other = type(viewer)(page.context.browser, upload_server.url).open()
     try:
-        assert other.page.evaluate("terrell.info().panorama.name") == "orange.png"
+        assert other.page.evaluate("terrell.info().panorama.name") == "summit-512"
     finally:
         other.close()
     assert viewer.errors == []
 
 
-def test_dropping_a_bad_file_shows_an_error_and_keeps_the_panorama(upload_viewer, upload_server):
+def test_drop_an_hdr_panorama_goes_to_the_server(upload_viewer, tmp_path):
+    # A Radiance file the browser cannot decode: terrell view's server decodes it, as terrell reads it.
+    viewer = upload_viewer.open()
+    page = viewer.page
+    path = tmp_path / "glow.hdr"
+    assert cv2.imwrite(str(path), np.full((16, 32, 3), (0.25, 0.5, 2.0), dtype=np.float32))
+    drop_file(page, path.read_bytes(), "glow.hdr", mime="application/octet-stream")
+    poll(page, "terrell.info().panorama.name", lambda name: name == "glow.hdr")
+    assert page.evaluate("terrell.info().panorama.format") == "rgb16f-le"
+    page.evaluate("terrell.setCanvasSize(32, 18)")
+    viewer.render()
+    # Linear (0.5, 0.5, 0.25) × 2^0 through the clip tone map: sRGB codes 255, 255, 188 (the file's BGR).
+    expected = np.rint(255 * colour.models.eotf_inverse_sRGB(np.minimum([2.0, 0.5, 0.25], 1.0))).astype(int)
+    assert_solid(viewer.pixels(), tuple(expected))
+    assert viewer.errors == []
+
+
+def test_dropping_a_bad_file_shows_an_error_and_keeps_the_panorama(upload_viewer):
     viewer = upload_viewer.open()
     page = viewer.page
     page.evaluate("terrell.setCanvasSize(96, 54)")
     viewer.render()
     image_before = viewer.pixels()
     name_before = page.evaluate("terrell.info().panorama.name")
-    server_before = server_panorama(upload_server)
     garbage = np.random.default_rng(7).integers(0, 256, 4096, dtype=np.uint8).tobytes()
-    drop_file(page, garbage, "x.png")
-    # The page reports the error in its message box (class "error"), naming the file.
-    poll(page, "document.getElementById('message').className", lambda kind: kind == "error")
-    assert page.is_visible("#message")
-    message = page.inner_text("#message")
-    assert message.startswith("cannot open x.png:"), message
-    assert len(message) > len("cannot open x.png: ")  # with the server's reason
-    # The old panorama stays, on the page and on the server.
-    assert page.evaluate("terrell.info().panorama.name") == name_before
-    assert server_panorama(upload_server) == server_before
-    viewer.render()
-    assert np.array_equal(viewer.pixels(), image_before)
-    # (The console reports the failed request, HTTP 400; nothing else went wrong.)
+    for name in ("x.png", "x.exr"):  # the browser's decoder, then the server's
+        drop_file(page, garbage, name)
+        # The page reports the error in its message box (class "error"), naming the file.
+        poll(page, "document.getElementById('message').className", lambda kind: kind == "error")
+        message = poll(page, "document.getElementById('message').textContent", lambda text: text.startswith(f"cannot open {name}:"))
+        assert page.is_visible("#message")
+        assert len(message) > len(f"cannot open {name}: ")  # with the decoder's reason
+        page.evaluate("document.getElementById('message').className = ''")
+        # The old panorama stays.
+        assert page.evaluate("terrell.info().panorama.name") == name_before
+        viewer.render()
+        assert np.array_equal(viewer.pixels(), image_before)
+    # (The console reports the failed upload, HTTP 400; nothing else went wrong.)
     assert network_errors_only(viewer.errors) == []
 
 
-def test_open_button_opens_a_file_chooser(upload_viewer, upload_server, tmp_path):
+def test_open_button_opens_a_file_chooser(upload_viewer, tmp_path):
     viewer = upload_viewer.open()
     page = viewer.page
     path = tmp_path / "teal.png"
@@ -204,8 +168,7 @@ def test_open_button_opens_a_file_chooser(upload_viewer, upload_server, tmp_path
     assert chooser.element.evaluate("el => el.id") == "file"
     chooser.set_files(str(path))
     poll(page, "terrell.info().panorama.name", lambda name: name == "teal.png")
-    panorama = server_panorama(upload_server)
-    assert (panorama["name"], panorama["width"], panorama["height"]) == ("teal.png", 128, 64)
+    assert page.evaluate("[terrell.info().panorama.width, terrell.info().panorama.height]") == [128, 64]
     page.evaluate("terrell.setCanvasSize(96, 54)")
     viewer.render()
     assert_solid(viewer.pixels(), (30, 160, 150))

@@ -1,4 +1,4 @@
-"""``terrell`` command line: ``render``, ``demo``, ``view``, ``movie``, ``calibrate`` and ``stitch``.
+"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``calibrate`` and ``stitch``.
 
 Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
 never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary name and renamed, so a failed run leaves no
@@ -81,7 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``movie``, ``calibrate``, ``stitch``)."""
+    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``calibrate``, ``stitch``)."""
     parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
     parser.add_argument("--debug", action="store_true", help="on an error, print the traceback as well as the one-line message")
@@ -153,8 +153,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     view.add_argument("--port", type=_port, metavar="N", default=0, help="TCP port on 127.0.0.1; 0 = a free one")
     view.add_argument("--no-browser", action="store_true", help="only print the URL (default: open it in the default browser)")
-    _sky_arguments(view, "the page opens with them (its sky controls toggle them)")
+    _page_arguments(view)
     view.set_defaults(handler=_run_view)
+
+    export = sub.add_parser(
+        "export",
+        help="write the viewer and a panorama as a static site (any web host, a USB stick)",
+        description="Write a self-contained folder: the viewer's page, the panorama, the colour tables of every "
+        "spectral model and the sky. Any static file host serves it (GitHub Pages, S3, python -m http.server); "
+        "it loads nothing from anywhere else. The view options set the page's initial state (a URL's query overrides them).",
+        formatter_class=_DefaultsFormatter,
+    )
+    export.add_argument(
+        "panorama", metavar="PANORAMA", nargs="?", default=None,
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces or a camera rig file (.toml) "
+        "(default: the bundled summit panorama)",
+    )  # fmt: skip
+    export.add_argument("-o", "--output", metavar="DIR", required=True, help="the folder to write (new, empty, or a site written before)")
+    _page_arguments(export)
+    export.set_defaults(handler=_run_export)
 
     movie = sub.add_parser(
         "movie",
@@ -386,13 +403,39 @@ def _sky_arguments(parser: argparse.ArgumentParser, note: str = "in absolute uni
     )  # fmt: skip
 
 
-def _run_view(args: argparse.Namespace) -> int:
-    import urllib.parse
+def _page_arguments(parser: argparse.ArgumentParser) -> None:
+    """The page's initial state, for ``view`` and ``export``: the view's options (the page's defaults
+    where not given) and the sky's."""
+    page = parser.add_argument_group("initial view", "where the page starts (its controls change all of it; a URL's query overrides it)")
+    page.add_argument("--beta", type=_viewer_speed, default=None, help=f"speed in units of c, 0 <= beta <= {options.VIEWER_MAX_BETA:g}")
+    page.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
+    page.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="camera orientation")
+    page.add_argument("--fov", type=_positive_float, metavar="DEG", default=None, help="horizontal field of view (perspective, fisheye)")
+    for option in (options.effects, options.spectrum, options.tonemap, options.projection):
+        flag = "--" + option.name.replace("_", "-")
+        page.add_argument(flag, dest=option.name, choices=option.choices, default=None, help=f"{option.describe()} (default: {option.default})")
+    page.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=None, help="exposure in stops, or auto")
+    _sky_arguments(parser, "the page opens with them (its sky controls toggle them)")
 
-    from terrell.viewer.server import view
 
-    # The sky's options as the page's URL state (the names of its query: viewer/static/state.js).
-    query = {}
+def _page_defaults(args: argparse.Namespace) -> dict[str, str]:
+    """The page's initial state from ``view``'s or ``export``'s options, in the names and forms of its
+    URL query (viewer/static/state.js): only what was given."""
+    angles = lambda values: ",".join(repr(float(a)) for a in values)  # noqa: E731 - a one-line formatter
+    query: dict[str, str] = {}
+    if args.beta is not None:
+        query["beta"] = repr(args.beta)
+    if args.look is not None:
+        query["look"] = angles(args.look)
+    if args.heading is not None:
+        query["heading"] = angles(args.heading)
+    if args.fov is not None:
+        query["fov"] = repr(args.fov)
+    for name in ("effects", "spectrum", "tonemap", "projection"):
+        if getattr(args, name) is not None:
+            query[name] = getattr(args, name)
+    if args.exposure is not None:
+        query["exposure"] = args.exposure if args.exposure == "auto" else repr(args.exposure)
     if args.stars is not None:
         query["stars"] = "all" if args.stars == math.inf else repr(args.stars)
     if args.cmb:
@@ -400,11 +443,22 @@ def _run_view(args: argparse.Namespace) -> int:
     if args.sky_frame != SKY_FRAMES[0]:
         query["sky_frame"] = args.sky_frame
     if args.sky_rotation is not None:
-        query["sky_rotation"] = ",".join(repr(float(a)) for a in args.sky_rotation)
+        query["sky_rotation"] = angles(args.sky_rotation)
     if args.panorama_radiance != DEFAULT_PANORAMA_RADIANCE:
         query["panorama_radiance"] = repr(args.panorama_radiance)
-    text = urllib.parse.urlencode(query, safe=",")
-    return view(args.panorama, port=args.port, open_browser=not args.no_browser, query=text)
+    return query
+
+
+def _run_view(args: argparse.Namespace) -> int:
+    from terrell.viewer.server import view
+
+    return view(args.panorama, port=args.port, open_browser=not args.no_browser, defaults=_page_defaults(args))
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from terrell.cli.export import run_export
+
+    return run_export(args.panorama, Path(args.output), defaults=_page_defaults(args))
 
 
 def _check_output(output: Path) -> None:
@@ -493,6 +547,13 @@ def _checked(text: str, check, *args):
 
 def _speed(text: str) -> float:
     return _checked(text, options.check_speed, "beta", _float(text, "beta"))
+
+
+def _viewer_speed(text: str) -> float:
+    value = _float(text, "beta")
+    if not 0.0 <= value <= options.VIEWER_MAX_BETA:
+        raise argparse.ArgumentTypeError(f"beta must be in [0, {options.VIEWER_MAX_BETA:g}] (the viewer's speeds), got {text!r}")
+    return value
 
 
 def _supersample(text: str) -> int:

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
+
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,6 +43,9 @@ __all__ = [
     "SPECTRA",
     "DOPPLER_TABLE_RANGE",
     "ColourShift",
+    "LogTable",
+    "log_table",
+    "log_table_layout",
     "doppler_range",
     "doppler_shift_rgb",
     "doppler_shift_rgb_fast",
@@ -246,6 +251,42 @@ class ColourShift:
         return self.code, dominant, _readonly(self.matrices), chroma, _readonly(self.table_params)
 
 
+class LogTable(NamedTuple):
+    """Where a model's table over ln D lives (:func:`log_table_layout`): the name of the array in
+    :meth:`ColourShift.tables`, the grid's step in ln D, and ``limit``: the global grid's nodes are
+    k·step for |k| ≤ limit (:data:`DOPPLER_TABLE_RANGE`)."""
+
+    name: str
+    step: float
+    limit: int
+
+
+def log_table_layout(spectrum: str) -> LogTable | None:
+    """The ln D table of the model ``spectrum`` (one of :data:`SPECTRA`), or None for a model whose
+    tables do not depend on D (dominant-wavelength)."""
+    spectrum_option.check(spectrum)
+    if spectrum == "dominant-wavelength":
+        return None
+    if spectrum == "sigmoid":
+        return LogTable("chroma", _CHROMA_LOG_STEP, round(_LOG_LIMIT / _CHROMA_LOG_STEP))
+    return LogTable("matrices", MATRIX_LOG_STEP, round(_LOG_LIMIT / MATRIX_LOG_STEP))
+
+
+def log_table(spectrum: str, first: int, last: int) -> NDArray[np.float64]:
+    """The model's table over the nodes ``first … last`` of its global ln D grid
+    (:func:`log_table_layout`): the matrices (n, 3, 3) of a linear model or the chroma table
+    (3, R, R, n, 3) of the sigmoid, the very values a :class:`ColourShift` whose range needs those
+    nodes holds (read-only, cached). The web viewer's site is made of such tables, a few nodes a file."""
+    layout = log_table_layout(spectrum)
+    if layout is None:
+        raise ValueError(f"the {spectrum} model has no table over ln D")
+    if not (isinstance(first, int) and isinstance(last, int) and -layout.limit <= first < last <= layout.limit):
+        raise ValueError(f"nodes must satisfy {-layout.limit} <= first < last <= {layout.limit}, got {first!r}, {last!r}")
+    if spectrum == "sigmoid":
+        return _sigmoid_table(first, last)
+    return _matrix_table(spectrum, first, last)
+
+
 def log_grid(doppler_min: float, doppler_max: float, step: float = MATRIX_LOG_STEP) -> tuple[int, int]:
     """Indices (first, last) of the global ln D grid (nodes k·step) that cover [doppler_min, doppler_max],
     clipped to :data:`DOPPLER_TABLE_RANGE`, with at least two nodes."""
@@ -282,7 +323,9 @@ def _dominant_tables(band: tuple[float, float]) -> dominant_wavelength.DominantT
     return dominant_wavelength.kernel_tables(band)
 
 
-@functools.lru_cache(maxsize=16)
+#: Matrix tables kept: a view's, and the 17 files of each linear model's whole grid a viewer's site is
+#: made of (37 KB each), so that a second export builds none again.
+@functools.lru_cache(maxsize=64)
 def _matrix_table(model: str, first: int, last: int) -> NDArray[np.float64]:
     doppler = np.exp(np.arange(first, last + 1) * MATRIX_LOG_STEP)
     table = np.ascontiguousarray(linear_models.shift_matrix_exact(model, doppler))

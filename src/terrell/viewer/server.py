@@ -13,28 +13,16 @@ Routes
 ``GET /``
     ``static/index.html`` (any query string is left to the page).
 ``GET /static/<relpath>``
-    A file of the static directory, matched exactly against the manifest (no query string).
-``GET /static/options.js``
-    Made by the server: terrell's options, codes, defaults and constants for the page's JavaScript
-    (:func:`terrell.viewer.payloads.options_script`).
-``GET /api/panorama?max_width=N[&id=K]``
-    JSON describing the mip pyramid (:class:`terrell.sampling.mipmap.MipPyramid`) of the current
-    panorama (or panorama ``K``) from the first level at most ``N`` pixels wide down to the 2×1
-    level: ``{"name", "id", "width", "height", "format", "levels": [{"width", "height", "offset",
-    "length"}, ...], "url"}``. ``format`` is ``"srgb8"`` (8-bit sRGB codes, for an SRGB8 texture) for
-    8-bit sources and ``"rgb16f-le"`` (float16 little-endian linear RGB) for every other.
-``GET /api/panorama.bin?id=K&max_width=N``
-    Those bytes (``application/octet-stream``).
-``GET /api/tables?spectrum=S&beta=B`` and ``GET /api/tables.bin?spectrum=S&beta=B``
-    The colour tables of the CPU renderer's Doppler stage
-    (:meth:`terrell.colour.models.ColourShift.tables`) as JSON and as little-endian bytes.
-``GET /api/sky`` and ``GET /api/sky.bin``
-    The sky the page can add to the panorama: the Hipparcos 2 stars (ICRS directions, temperatures and
-    ln Ω) and the Planck table, as JSON and as little-endian float32 bytes
-    (:func:`terrell.viewer.payloads.sky_payload`); made at the first request (about a second) and kept.
+    A file of the static directory, matched exactly against the manifest (no query string), and
+    ``static/options.js``, made by the server (:func:`terrell.viewer.payloads.options_script`).
+``GET /data/<relpath>``
+    The site's data files (:class:`terrell.viewer.site.Site`): ``data/site.json``, the panorama, the
+    colour tables and the sky, each made when first asked for and kept. They are the very files
+    ``terrell export`` writes (stored ``raw`` rather than compressed): the page is the same page.
 ``POST /api/upload``
-    A new panorama: the raw file as the body, its name in ``X-Filename``; answers as
-    ``/api/panorama``.
+    A panorama the browser cannot decode itself (EXR, Radiance, TIFF, 16-bit PNG): the raw file as the
+    body, its name in ``X-Filename``; answers with its description as ``site.json`` gives the
+    panorama's (its levels under ``data/uploads/<id>/``).
 
 Every response carries ``Cache-Control: no-store``, ``X-Content-Type-Options: nosniff``, a
 same-origin ``Content-Security-Policy`` (nothing loads from elsewhere) and
@@ -74,7 +62,6 @@ import errno
 import http.server
 import io
 import json
-import math
 import os
 import re
 import socket
@@ -87,21 +74,17 @@ import urllib.parse
 import webbrowser
 from http import HTTPStatus
 from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from terrell.colour.blackbody import planck_table
-from terrell.colour.models import ColourShift, doppler_range
 from terrell.errors import TerrellError
 from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS
-from terrell.options import spectrum as spectrum_option
 from terrell.sampling.panorama import Panorama
-from terrell.sky.stars import StarField
 from terrell.sources import bundled_panorama_path, panorama_from_file
-from terrell.viewer.payloads import (
-    options_script, pyramid_bytes, pyramid_description, sky_payload, start_level, table_key, table_payload,
-)
+from terrell.viewer.payloads import options_script
+from terrell.viewer.site import CONTENT_SECURITY_POLICY, CONTENT_TYPES, STATIC_DIR, Site, static_manifest
 
 __all__ = [
     "ViewerServer",
@@ -147,44 +130,22 @@ IDLE_TIMEOUT_S = 60.0
 #: reset can overtake the refusal on its way to the client.
 LINGER_S = 1.0
 
-#: The viewer's static files, shipped inside the package.
-STATIC_DIR = Path(__file__).parent / "static"
-
-#: Content types of the static files, by extension; files of other types are not served.
-CONTENT_TYPES = {
-    ".html": "text/html; charset=utf-8",
-    ".js": "text/javascript; charset=utf-8",
-    ".mjs": "text/javascript; charset=utf-8",
-    ".glsl": "text/plain; charset=utf-8",
-    ".txt": "text/plain; charset=utf-8",
-    ".md": "text/plain; charset=utf-8",
-    ".css": "text/css; charset=utf-8",
-    ".json": "application/json; charset=utf-8",
-    ".svg": "image/svg+xml; charset=utf-8",
-    ".png": "image/png",
-    ".jpg": "image/jpeg",
-    ".jpeg": "image/jpeg",
-    ".webp": "image/webp",
-    ".ico": "image/x-icon",
-}
-
 _SECURITY_HEADERS = (
     ("Cache-Control", "no-store"),
     ("X-Content-Type-Options", "nosniff"),
-    ("Content-Security-Policy", "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"),
+    ("Content-Security-Policy", CONTENT_SECURITY_POLICY),
     ("Cross-Origin-Resource-Policy", "same-origin"),
     ("Referrer-Policy", "no-referrer"),
 )
 
 _ALLOWED_METHODS = "GET, HEAD, POST"
-_GET_ROUTES = ("/", "/api/panorama", "/api/panorama.bin", "/api/tables", "/api/tables.bin", "/api/sky", "/api/sky.bin")
 _POST_ROUTES = ("/api/upload",)
+#: The upload route as the page reads it from ``site.json`` (relative to the page).
+UPLOAD_URL = _POST_ROUTES[0].lstrip("/")
 
-#: Panoramas held at once (the current one and the one before, so a page that asked for the old one
-#: just before an upload still gets its bytes); older ones are dropped with their cached bytes.
-_HELD_PANORAMAS = 2
-#: Colour tables kept (the sigmoid model's is ~8 MiB at β = 0.9).
-_CACHED_TABLES = 8
+#: Uploaded panoramas held at once (the current one and the one before, so a page that asked for the
+#: old one just before an upload still gets its bytes); older ones are dropped with their files.
+_HELD_UPLOADS = 2
 #: Bytes read or written per step of an upload or a response.
 _CHUNK = 1 << 20
 
@@ -235,14 +196,18 @@ class ViewerServer(http.server.ThreadingHTTPServer):
     Parameters
     ----------
     panorama : Panorama or path-like
-        The panorama to show, or a file (anything :func:`terrell.sources.panorama_from_file` reads).
+        The panorama to show, or a file (anything :func:`terrell.sources.panorama_from_file` reads; an
+        8-bit JPEG or PNG is handed to the page as it is, which decodes it).
     port : int
         TCP port, 0..65535; 0 picks a free one (see :attr:`url`).
     static_dir : path-like, optional
-        The page's files (default :data:`STATIC_DIR`). Its regular files of known types are listed
-        once, here; a missing directory or ``index.html`` gives a page saying the assets are missing.
+        The page's files (default :data:`~terrell.viewer.site.STATIC_DIR`). Its regular files of known
+        types are listed once, here; a missing directory or ``index.html`` gives a page saying the
+        assets are missing.
     name : str, optional
         The panorama's name on the page (default: the file name, or ``"panorama"``).
+    defaults : mapping of str to str, optional
+        The page's initial state, as its URL's query names it (:class:`~terrell.viewer.site.Site`).
     verbose : bool
         Log each request on stderr (default: quiet).
 
@@ -273,33 +238,36 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         port: int = 0,
         static_dir: str | os.PathLike[str] | None = None,
         name: str | None = None,
+        defaults: Mapping[str, str] | None = None,
         verbose: bool = False,
     ) -> None:
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
             raise ValueError(f"port must be an integer in 0..65535, got {port!r}")
+        source = None
         if not isinstance(panorama, Panorama):
-            path = Path(panorama)
-            panorama = panorama_from_file(path)
-            name = path.name if name is None else name
+            source = Path(panorama)
+            panorama = panorama_from_file(source)
+            name = source.name if name is None else name
         self.verbose = bool(verbose)
         self.static_dir = Path(STATIC_DIR if static_dir is None else static_dir)
-        self.manifest = _manifest(self.static_dir)
+        self.manifest = static_manifest(self.static_dir)
         #: The manifest by URL path (percent-encoded where needed), as ``/static/<relpath>`` must be.
         self.static_files = {urllib.parse.quote(rel): file for rel, file in self.manifest.items()}
         #: Files the server makes itself, by URL path under ``/static/`` (they take precedence).
         self.generated = {"options.js": options_script()}
+        #: The panorama the site shows (uploads are the page's own, :meth:`add_panorama`).
+        self.panorama = panorama
+        #: The site's data files: the very files ``terrell export`` writes, made when asked for.
+        self.site = Site(
+            panorama, name="panorama" if name is None else name, source=source, defaults=defaults, upload=UPLOAD_URL
+        )
         self._lock = threading.Lock()
-        self._build_lock = threading.Lock()
-        self._panoramas: collections.OrderedDict[int, tuple[str, Panorama]] = collections.OrderedDict()
-        self._pyramid_bytes: dict[tuple[int, int], np.ndarray] = {}
-        self._tables: collections.OrderedDict[tuple, tuple[dict, bytes]] = collections.OrderedDict()
-        self._sky: tuple[dict, bytes] | None = None
+        self._uploads: collections.deque[str] = collections.deque()
         self._next_id = 1
         self._serving = False
         self._closed = False
         self._connections = 0
         self._connections_lock = threading.Lock()
-        self.add_panorama(panorama, "panorama" if name is None else name)
         try:
             super().__init__((HOST, port), _Handler)
         except OSError as exc:
@@ -394,111 +362,19 @@ class ViewerServer(http.server.ThreadingHTTPServer):
         reason = " ".join(str(error).split())
         sys.stderr.write(f"terrell viewer: error answering {where}: {type(error).__name__}: {reason}\n")
 
-    # --- panoramas ---------------------------------------------------------------------------------
+    # --- uploads ---------------------------------------------------------------------------------
 
-    def add_panorama(self, panorama: Panorama, name: str) -> int:
-        """Hold ``panorama`` as the current one under a new id (returned); drops the oldest beyond two."""
+    def add_panorama(self, panorama: Panorama, name: str) -> dict:
+        """Add an uploaded ``panorama`` to the site under a new id and return its description (as
+        ``site.json`` describes the site's panorama); the oldest upload beyond two is dropped."""
         with self._lock:
-            ident = self._next_id
+            prefix = f"data/uploads/{self._next_id}"
             self._next_id += 1
-            self._panoramas[ident] = (str(name), panorama)
-            while len(self._panoramas) > _HELD_PANORAMAS:
-                old, _ = self._panoramas.popitem(last=False)
-                for key in [k for k in self._pyramid_bytes if k[0] == old]:
-                    del self._pyramid_bytes[key]
-            return ident
-
-    @property
-    def current_id(self) -> int:
-        """Id of the current (most recently added) panorama."""
-        with self._lock:
-            return next(reversed(self._panoramas))
-
-    def panorama(self, ident: int | None = None) -> tuple[int, str, Panorama] | None:
-        """``(id, name, panorama)`` of panorama ``ident`` (default: the current one), or None if unknown."""
-        with self._lock:
-            if ident is None:
-                ident = next(reversed(self._panoramas))
-            entry = self._panoramas.get(ident)
-        return None if entry is None else (ident, entry[0], entry[1])
-
-    def pyramid_description(self, ident: int, max_width: int | None = None) -> dict | None:
-        """The JSON of ``/api/panorama`` for panorama ``ident`` (None if unknown).
-
-        The levels start at the first one at most ``max_width`` pixels wide (the 2×1 level if none
-        is; default: level 0) and run down to the 2×1 level.
-        """
-        found = self.panorama(ident)
-        if found is None:
-            return None
-        ident, name, panorama = found
-        return pyramid_description(panorama.pyramid, name, ident, max_width)
-
-    def pyramid_bytes(self, ident: int, max_width: int | None = None) -> np.ndarray | None:
-        """The bytes of ``/api/panorama.bin``: levels ``start…`` in the description's format, one array.
-
-        Float16 values above 65504 (the largest float16) are clipped to it. Made once per (id, start level)
-        and kept while the panorama is held. None if ``ident`` is unknown.
-        """
-        found = self.panorama(ident)
-        if found is None:
-            return None
-        _, _, panorama = found
-        pyramid = panorama.pyramid
-        start = start_level(pyramid, max_width)
-        key = (ident, start)
-        with self._lock:
-            cached = self._pyramid_bytes.get(key)
-            if cached is not None:
-                return cached
-            out = pyramid_bytes(pyramid, start)
-            out.flags.writeable = False
-            if ident in self._panoramas:
-                self._pyramid_bytes[key] = out
-            return out
-
-    # --- colour tables -----------------------------------------------------------------------------
-
-    def tables(self, spectrum: str, beta: float) -> tuple[dict, bytes]:
-        """The JSON and bytes of ``/api/tables`` for ``spectrum`` and speed ``beta`` (0 ≤ β < 1).
-
-        The arrays are exactly the CPU renderer's, ``ColourShift(spectrum, doppler_min=lo,
-        doppler_max=hi).tables()`` with ``lo, hi = doppler_range(beta)`` (default band), converted
-        to little-endian float32 (the float64 tables are rounded to float32) except ``bin_start``
-        (int32). Cached per spectrum and table range, so speeds whose tables coincide share one entry.
-        """
-        spectrum_option.check(spectrum)
-        if not (math.isfinite(beta) and 0.0 <= beta < 1.0):
-            raise ValueError(f"beta must satisfy 0 <= beta < 1, got {beta!r}")
-        lo, hi = doppler_range(beta)
-        # One build at a time: a second request for the same tables waits and finds them in
-        # ColourShift's own caches (the sigmoid table of a β = 0.9 view takes seconds).
-        with self._build_lock:
-            shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
-        key = table_key(spectrum, shift)
-        with self._lock:
-            cached = self._tables.get(key)
-            if cached is not None:
-                self._tables.move_to_end(key)
-                return cached
-        result = table_payload(spectrum, shift)
-        with self._lock:
-            self._tables[key] = result
-            while len(self._tables) > _CACHED_TABLES:
-                self._tables.popitem(last=False)
-        return result
-
-    # --- sky ---------------------------------------------------------------------------------------
-
-    def sky(self) -> tuple[dict, bytes]:
-        """The JSON and bytes of ``/api/sky``: every Hipparcos 2 star (:meth:`StarField.hipparcos`) and
-        the Planck table, made once (the page applies the magnitude limit, to the magnitude seen)."""
-        if self._sky is not None:  # made once: no wait behind a table being built
-            return self._sky
-        with self._build_lock:
-            if self._sky is None:
-                self._sky = sky_payload(StarField.hipparcos(), planck_table())
-            return self._sky
+            self._uploads.append(prefix)
+            dropped = self._uploads.popleft() if len(self._uploads) > _HELD_UPLOADS else None
+        if dropped is not None:
+            self.site.forget(dropped + "/")
+        return self.site.panorama_entry(panorama, name, prefix)
 
 
 def view(
@@ -506,7 +382,7 @@ def view(
     *,
     port: int = 0,
     open_browser: bool = True,
-    query: str = "",
+    defaults: Mapping[str, str] | None = None,
 ) -> int:
     """Serve the viewer until Ctrl-C: what ``terrell view`` runs.
 
@@ -518,8 +394,8 @@ def view(
         TCP port on 127.0.0.1; 0 picks a free one.
     open_browser : bool
         Open the page in the default browser (:func:`webbrowser.open`, in the background).
-    query : str
-        A query string for the page's address (without ``?``), e.g. ``"beta=0.9"``.
+    defaults : mapping of str to str, optional
+        The page's initial state, as its URL's query names it (e.g. ``{"beta": "0.9", "cmb": "1"}``).
 
     Returns
     -------
@@ -540,9 +416,9 @@ def view(
     """
     if panorama is None:
         panorama = bundled_panorama_path()
-    server = ViewerServer(panorama, port=port)
+    server = ViewerServer(panorama, port=port, defaults=defaults)
     try:
-        url = server.url + (f"?{query.lstrip('?')}" if query else "")
+        url = server.url
         print(f"terrell viewer: {url}", flush=True)
         print("press Ctrl-C to stop", flush=True)
         if open_browser:
@@ -798,47 +674,43 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         if not path.startswith("/") or "//" in path or any(c in target for c in "\\\0#"):
             self._not_found()
             return
-        if path.startswith("/static/"):
+        if path == "/":
             if self.command == "POST":
                 self._refuse(405, "method not allowed", (("Allow", "GET, HEAD"),))
-            elif has_query:
-                self._not_found()
             else:
-                self._static(path[len("/static/") :])
+                self._index()
             return
-        if path in _GET_ROUTES and self.command == "POST":
-            self._refuse(405, "method not allowed", (("Allow", "GET, HEAD"),))
+        if path.startswith("/static/"):
+            self._get_only(has_query, self._static, path[len("/static/") :])
             return
-        if path in _POST_ROUTES and self.command != "POST":
-            self._text(405, "method not allowed", (("Allow", "POST"),))
+        if path.startswith("/data/") or path in _POST_ROUTES:
+            # The data files and the upload answer the viewer's own page only. Browsers say where a
+            # request comes from (Fetch Metadata); another site's page could otherwise make the server
+            # make every colour table, or decode files, for seconds at a time. The page itself, "/",
+            # stays open to links from anywhere (a teacher's link to a view), and clients that send no
+            # such header (scripts, curl) are not browsers being misused.
+            if (self.headers.get("Sec-Fetch-Site") or "").strip().lower() in _FOREIGN_FETCH_SITES:
+                self._refuse(403, "forbidden: the viewer's data and API answer its own page only")
+                return
+        if path.startswith("/data/"):
+            self._get_only(has_query, self._data, path[len("/data/") :])
             return
-        if path == "/":
-            self._index()
-            return
-        if path not in _GET_ROUTES and path not in _POST_ROUTES:
+        if path not in _POST_ROUTES:
             self._not_found()
             return
-        # The API answers the viewer's own page only. Browsers say where a request comes from
-        # (Fetch Metadata); another site's page could otherwise make the server build colour tables
-        # for seconds at a time without ever reading the answer. The page itself, "/", stays open to
-        # links from anywhere (a teacher's link to a view), and clients that send no such header
-        # (scripts, curl) are not browsers being misused.
-        if (self.headers.get("Sec-Fetch-Site") or "").strip().lower() in _FOREIGN_FETCH_SITES:
-            self._refuse(403, "forbidden: the viewer's API answers its own page only")
+        if self.command != "POST":
+            self._text(405, "method not allowed", (("Allow", "POST"),))
             return
-        params = _parse_query(query)
-        if params is None:
-            self._text(400, "bad query string: each parameter at most once")
-        elif path == "/api/panorama":
-            self._panorama_json(params)
-        elif path == "/api/panorama.bin":
-            self._panorama_bin(params)
-        elif path in ("/api/tables", "/api/tables.bin"):
-            self._tables(params, binary=path.endswith(".bin"))
-        elif path in ("/api/sky", "/api/sky.bin"):
-            self._sky(params, binary=path.endswith(".bin"))
+        self._upload()
+
+    def _get_only(self, has_query: bool, serve, relpath: str) -> None:
+        """A file route: GET or HEAD of a path with no query string."""
+        if self.command == "POST":
+            self._refuse(405, "method not allowed", (("Allow", "GET, HEAD"),))
+        elif has_query:
+            self._not_found()
         else:
-            self._upload()
+            serve(relpath)
 
     def _index(self) -> None:
         file = self.server.manifest.get("index.html")
@@ -850,8 +722,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     def _static(self, relpath: str) -> None:
         # Exact match of the path as sent against the manifest's names in canonical URL form
         # (urllib.parse.quote): no decoding, so no encoded dots, slashes or NULs can mean anything.
-        parts = relpath.split("/")
-        if any(part in ("", ".", "..") or part.startswith(".") for part in parts):
+        if not _plain_path(relpath):
             self._not_found()
             return
         if relpath in self.server.generated:
@@ -864,77 +735,19 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             return
         self._send(200, body, CONTENT_TYPES[file.suffix.lower()])
 
+    def _data(self, relpath: str) -> None:
+        # The site's data files by their exact names (terrell.viewer.site.Site.data_paths).
+        if not _plain_path(relpath):
+            self._not_found()
+            return
+        path = "data/" + relpath
+        body = self.server.site.data_file(path)
+        if body is None:
+            self._not_found()
+            return
+        self._send(200, body, CONTENT_TYPES.get(Path(path).suffix.lower(), "application/octet-stream"))
+
     # --- API ---------------------------------------------------------------------------------------
-
-    def _panorama_args(self, params: dict[str, str], *, id_required: bool) -> tuple[int | None, int | None] | None:
-        """(id, max_width) from the query, or None after answering 400/404."""
-        max_width = None
-        if "max_width" in params:
-            max_width = _positive_int(params["max_width"])
-            if max_width is None:
-                self._text(400, f"max_width must be a positive integer, got {params['max_width']!r}")
-                return None
-        ident = None
-        if "id" in params or id_required:
-            ident = _positive_int(params.get("id", ""))
-            if ident is None or self.server.panorama(ident) is None:
-                self._text(404, "no such panorama")
-                return None
-        return ident, max_width
-
-    def _panorama_json(self, params: dict[str, str]) -> None:
-        args = self._panorama_args(params, id_required=False)
-        if args is None:
-            return
-        ident, max_width = args
-        description = self.server.pyramid_description(self.server.current_id if ident is None else ident, max_width)
-        if description is None:
-            self._text(404, "no such panorama")
-            return
-        self._json(description)
-
-    def _panorama_bin(self, params: dict[str, str]) -> None:
-        args = self._panorama_args(params, id_required=True)
-        if args is None:
-            return
-        ident, max_width = args
-        data = self.server.pyramid_bytes(ident, max_width)
-        if data is None:
-            self._text(404, "no such panorama")
-            return
-        self._send(200, data, "application/octet-stream")
-
-    def _tables(self, params: dict[str, str], *, binary: bool) -> None:
-        spectrum = params.get("spectrum", "")
-        try:
-            spectrum_option.check(spectrum)
-        except ValueError as exc:
-            self._text(400, str(exc))
-            return
-        text = params.get("beta", "")
-        try:
-            beta = float(text)
-        except ValueError:
-            beta = math.nan
-        if not (math.isfinite(beta) and 0.0 <= beta < 1.0):
-            self._text(400, f"beta must be a number with 0 <= beta < 1, got {text!r}")
-            return
-        description, data = self.server.tables(spectrum, beta)
-        if binary:
-            self._send(200, data, "application/octet-stream")
-            return
-        query = urllib.parse.urlencode({"spectrum": spectrum, "beta": repr(beta)})
-        self._json({**description, "url": f"/api/tables.bin?{query}"})
-
-    def _sky(self, params: dict[str, str], *, binary: bool) -> None:
-        if params:
-            self._text(400, f"/api/sky takes no parameters, got {', '.join(repr(name) for name in sorted(params))}")
-            return
-        description, data = self.server.sky()
-        if binary:
-            self._send(200, data, "application/octet-stream")
-            return
-        self._json({**description, "url": "/api/sky.bin"})
 
     def _upload(self) -> None:
         origin = self.headers.get_all("Origin") or []
@@ -994,8 +807,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
                 return
             finally:
                 file.unlink(missing_ok=True)
-        ident = self.server.add_panorama(panorama, name)
-        self._json(self.server.pyramid_description(ident))
+        self._json(self.server.add_panorama(panorama, name))
 
     def _discard(self, length: int) -> None:
         while length > 0:
@@ -1013,24 +825,9 @@ class _Handler(http.server.BaseHTTPRequestHandler):
 _FOREIGN_FETCH_SITES = frozenset({"cross-site", "same-site"})
 
 
-def _manifest(static_dir: Path) -> dict[str, Path]:
-    """Posix relative path → file, for the regular files of known type under ``static_dir``.
-
-    Symbolic links, hidden files and hidden directories are left out; a missing directory gives {}.
-    """
-    manifest: dict[str, Path] = {}
-    if not static_dir.is_dir():
-        return manifest
-    for root, dirs, files in os.walk(static_dir, followlinks=False):
-        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and not os.path.islink(os.path.join(root, d)))
-        for name in sorted(files):
-            file = Path(root) / name
-            if name.startswith(".") or file.is_symlink() or not file.is_file():
-                continue
-            if file.suffix.lower() not in CONTENT_TYPES:
-                continue
-            manifest[file.relative_to(static_dir).as_posix()] = file
-    return manifest
+def _plain_path(relpath: str) -> bool:
+    """Whether a path below a route names a file plainly: no empty, dot or hidden parts."""
+    return not any(part in ("", ".", "..") or part.startswith(".") for part in relpath.split("/"))
 
 
 def _read_file(file: Path) -> bytes | None:
@@ -1050,22 +847,6 @@ def _headers_ok(headers: email.message.Message) -> bool:
     if headers.defects or headers.get_unixfrom() is not None or headers.get_payload():
         return False
     return all(_TOKEN.fullmatch(name) and _CONTROL.search(value) is None for name, value in headers.items())
-
-
-def _parse_query(query: str) -> dict[str, str] | None:
-    """The query's parameters, or None if one appears twice."""
-    pairs = urllib.parse.parse_qsl(query, keep_blank_values=True)
-    params = dict(pairs)
-    return params if len(params) == len(pairs) else None
-
-
-def _positive_int(text: str) -> int | None:
-    text = text.strip()
-    # ASCII digits only: str.isdigit also takes "²", which int() refuses, and other scripts' digits.
-    if not (text.isascii() and text.isdigit()) or len(text) > 12:
-        return None
-    value = int(text)
-    return value if value > 0 else None
 
 
 def _upload_name(header: str) -> str:

@@ -6,10 +6,13 @@
 
 import { OPTIONS } from "./options.js";
 import {
-  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, PROJECTION_CODES, COLOUR_CODES, MAX_BETA, SKY, shiftsColour,
-  skyOn, skyToWorld, orientationMatrix, motionOf, gammaOf, focalLength, dopplerRange, apexSampling,
+  RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, COLOUR_CODES, SKY, shiftsColour,
+  skyOn, skyToWorld, motionOf, gammaOf, dopplerRange, apexSampling, viewOf, scaledView,
 } from "./state.js";
 
+/** Relative rounding of a table's Doppler range, known through its float32 parameters (ln D of the
+ * first node and 1/step: about 1e-7 each, times ln D up to 7). */
+const TABLE_RANGE_SLACK = 1e-5;
 /** Texels per row of the table textures (the shader's TABLE_WIDTH; WebGL2 guarantees 2048). */
 const TABLE_WIDTH = 2048;
 /** Automatic exposure by terrell's rule (terrell.options): the log-average luminance of a preview
@@ -86,9 +89,14 @@ export class Renderer {
     this.lastExposureEv = 0;
   }
 
-  async init(base = "/static/shaders/") {
-    const names = ["fullscreen.vert.glsl", "render.frag.glsl", "stars.vert.glsl", "stars.frag.glsl", "common.glsl", "blackbody.glsl"];
-    const texts = Object.fromEntries(await Promise.all(names.map(async (name) => [name, await fetchText(base + name)])));
+  async init(base = new URL("shaders/", import.meta.url).href) {
+    const names = [
+      "fullscreen.vert.glsl", "render.frag.glsl", "stars.vert.glsl", "stars.frag.glsl", "common.glsl", "blackbody.glsl",
+      "hud.vert.glsl", "hud.frag.glsl",
+    ];
+    const texts = Object.fromEntries(await Promise.all(names.map(async (name) => [name, await fetchText(new URL(name, base).href)])));
+    /** The shaders' sources, for the programs made later (the VR HUD's, xr.js). */
+    this.shaderTexts = texts;
     const gl = this.gl;
     const main = this._program(texts["fullscreen.vert.glsl"], withConstants(texts["render.frag.glsl"], texts));
     this.program = main.program;
@@ -105,7 +113,7 @@ export class Renderer {
     gl.useProgram(this.starProgram);
     gl.uniform1i(this.starUniforms.planck, PLANCK_UNIT);
     // Placeholder tables so that every sampler is complete before the first fetch.
-    this.emptyTables = this._uploadTables({ code: 0, spectrum: null, arrays: [] }, new ArrayBuffer(0));
+    this.emptyTables = this._uploadTables({ code: 0, spectrum: null, arrays: {} });
     this.tables = this.emptyTables;
     gl.activeTexture(gl.TEXTURE0 + PLANCK_UNIT);
     this.emptyPlanck = this._tableTexture(new Float32Array(6), 3, false);
@@ -145,19 +153,18 @@ export class Renderer {
     return !skyOn(state) || this.sky !== null;
   }
 
-  /** Fetch and upload the stars (ICRS directions, temperatures, ln Ω) and the Planck table. */
-  async loadSky() {
+  /** Whether this browser can draw the sky (float targets, big enough point sprites); throws why not. */
+  checkSky() {
     const gl = this.gl;
     if (!this.colorBufferFloat) throw new Error("the sky needs float render targets (EXT_color_buffer_float), which this browser lacks");
     const sprite = 2 * SKY.psf_radius_px + 3;
     if (gl.getParameter(gl.ALIASED_POINT_SIZE_RANGE)[1] < sprite) throw new Error(`the stars need ${sprite}-pixel point sprites, which this browser lacks`);
-    const r = await fetch("/api/sky");
-    if (!r.ok) throw new Error(`sky: ${r.status} ${(await r.text()).trim()}`);
-    const meta = await r.json();
-    const b = await fetch(meta.url);
-    if (!b.ok) throw new Error(`sky bytes: ${b.status}`);
-    const buffer = await b.arrayBuffer();
-    const arrays = Object.fromEntries(meta.arrays.map((a) => [a.name, new Float32Array(buffer, a.offset, a.length / 4)]));
+  }
+
+  /** Upload the stars (ICRS directions, temperatures, ln Ω) and the Planck table (site.js skyData). */
+  setSky({ meta, arrays }) {
+    const gl = this.gl;
+    this.checkSky();
     const vao = gl.createVertexArray();
     gl.bindVertexArray(vao);
     for (const [name, size] of [["direction", 3], ["temperature", 1], ["log_solid_angle", 1]]) {
@@ -206,9 +213,10 @@ export class Renderer {
     return target;
   }
 
-  /** The composite of `state` into `target` (linear): the panorama × panorama_radiance and the CMB
-   * (one pass), then the stars added; every radiance in W·m⁻²·sr⁻¹·nm⁻¹ times `scale`. */
-  _composite(state, target, scale) {
+  /** The composite of `state` seen through `view` (state.js viewOf) into `target` (linear): the
+   * panorama × panorama_radiance and the CMB (one pass), then the stars added; every radiance in
+   * W·m⁻²·sr⁻¹·nm⁻¹ times `scale`. */
+  _composite(state, target, scale, view) {
     const gl = this.gl;
     const w = target.width, h = target.height;
     gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
@@ -218,14 +226,14 @@ export class Renderer {
     gl.viewport(SKY_PAD, SKY_PAD, w, h);
     gl.useProgram(this.program);
     this._setUniforms(state, {
-      width: w, height: h, encode: false, exposureScale: scale * state.panorama_radiance, origin: SKY_PAD,
+      width: w, height: h, encode: false, exposureScale: scale * state.panorama_radiance, origin: [SKY_PAD, SKY_PAD],
       cmbLogScale: state.cmb ? Math.log(scale) : null,
-    });
+    }, view);
     this._draw();
     if (state.stars !== null) {
       gl.viewport(0, 0, w + 2 * SKY_PAD, h + 2 * SKY_PAD);
       gl.useProgram(this.starProgram);
-      this._setStarUniforms(state, w, h, scale);
+      this._setStarUniforms(state, w, h, scale, view);
       gl.enable(gl.BLEND);
       gl.blendEquation(gl.FUNC_ADD);
       gl.blendFunc(gl.ONE, gl.ONE);
@@ -237,11 +245,10 @@ export class Renderer {
     gl.bindFramebuffer(gl.FRAMEBUFFER, null);
   }
 
-  _setStarUniforms(state, w, h, scale) {
+  _setStarUniforms(state, w, h, scale, view) {
     const gl = this.gl;
     const u = this.starUniforms;
-    const rad = Math.PI / 180;
-    const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
+    const rot = view.rotation;
     const motion = motionOf(state);
     const columns = (m) => new Float32Array([0, 1, 2].flatMap((c) => [m[0][c], m[1][c], m[2][c]]));
     const power = RADIANCE_POWER[state.effects];
@@ -251,10 +258,10 @@ export class Renderer {
     gl.uniform1f(u.speed, motion.speed);
     gl.uniform1f(u.one_minus_speed, motion.oneMinusSpeed);
     gl.uniform1f(u.gamma, motion.gamma);
-    gl.uniform1i(u.projection_code, PROJECTION_CODES[state.projection]);
+    gl.uniform1i(u.projection_code, view.projectionCode);
     gl.uniform2f(u.size, w, h);
     gl.uniform1f(u.pad, SKY_PAD);
-    gl.uniform1f(u.focal, focalLength(state.projection, w, state.fov * rad));
+    gl.uniform4f(u.camera, ...view.camera);
     gl.uniform1f(u.log_exposure, Math.log(scale));
     // A point source's flux goes as D^(power + 2) where a pixel's radiance goes as D^power (dΩ′ = D² dΩ).
     gl.uniform1f(u.flux_power, power ? power + 2 : 0);
@@ -277,22 +284,8 @@ export class Renderer {
 
   // --- panorama ----------------------------------------------------------------------------------
 
-  /** Fetch and upload the current panorama (or the one `meta` describes), downscaled to the GPU's limit. */
-  async loadPanorama(meta = null) {
-    if (!meta || meta.width > this.maxTextureSize) {
-      const query = `max_width=${this.maxTextureSize}` + (meta ? `&id=${meta.id}` : "");
-      const r = await fetch(`/api/panorama?${query}`);
-      if (!r.ok) throw new Error(`panorama: ${r.status} ${(await r.text()).trim()}`);
-      meta = await r.json();
-    }
-    const r = await fetch(meta.url);
-    if (!r.ok) throw new Error(`panorama bytes: ${r.status}`);
-    const buffer = await r.arrayBuffer();
-    this.setPanorama(meta, buffer);
-    return meta;
-  }
-
-  setPanorama(meta, buffer) {
+  /** Upload a panorama's levels (site.js panorama: `meta` and `levels`, each {width, height, format, data}). */
+  setPanorama({ meta, levels }) {
     const gl = this.gl;
     const texture = gl.createTexture();
     gl.activeTexture(gl.TEXTURE0);
@@ -301,20 +294,18 @@ export class Renderer {
     // GL mip levels must halve (floor) each step; terrell's halve the height and keep W = 2H, which
     // agrees for every level of a power-of-two height. Upload the levels that agree.
     let uploaded = 0;
-    let w = meta.levels[0].width, h = meta.levels[0].height;
-    for (const [k, level] of meta.levels.entries()) {
+    let w = levels[0].width, h = levels[0].height;
+    for (const [k, level] of levels.entries()) {
       if (k > 0) {
         w = Math.max(1, w >> 1);
         h = Math.max(1, h >> 1);
         if (level.width !== w || level.height !== h) break;
       }
-      if (meta.format === "srgb8") {
+      if (level.format === "srgb8") {
         // 8-bit sRGB codes: the GPU decodes them to linear before filtering, as terrell's samplers do.
-        const data = new Uint8Array(buffer, level.offset, level.length);
-        gl.texImage2D(gl.TEXTURE_2D, k, gl.SRGB8, level.width, level.height, 0, gl.RGB, gl.UNSIGNED_BYTE, data);
+        gl.texImage2D(gl.TEXTURE_2D, k, gl.SRGB8, level.width, level.height, 0, gl.RGB, gl.UNSIGNED_BYTE, level.data);
       } else {
-        const data = new Uint16Array(buffer.slice(level.offset, level.offset + level.length));
-        gl.texImage2D(gl.TEXTURE_2D, k, gl.RGB16F, level.width, level.height, 0, gl.RGB, gl.HALF_FLOAT, data);
+        gl.texImage2D(gl.TEXTURE_2D, k, gl.RGB16F, level.width, level.height, 0, gl.RGB, gl.HALF_FLOAT, level.data);
       }
       uploaded = k + 1;
     }
@@ -329,7 +320,7 @@ export class Renderer {
       gl.texParameterf(gl.TEXTURE_2D, this.aniso.TEXTURE_MAX_ANISOTROPY_EXT, Math.min(16, max));
     }
     if (this.panorama) gl.deleteTexture(this.panorama.texture);
-    this.panorama = { meta, texture, width: meta.levels[0].width, height: meta.levels[0].height, topLevel: uploaded - 1 };
+    this.panorama = { meta, texture, width: levels[0].width, height: levels[0].height, topLevel: uploaded - 1 };
   }
 
   // --- colour tables -----------------------------------------------------------------------------
@@ -340,34 +331,26 @@ export class Renderer {
     const t = this.tables;
     if (!t || t.spectrum !== state.spectrum) return false;
     if (t.code === COLOUR_CODES["dominant-wavelength"]) return true; // its tables do not depend on D
-    const [lo, hi] = dopplerRange(state.beta);
-    return lo >= t.range[0] && hi <= t.range[1];
+    // Beyond the tables' whole extent (D past 1024: the slider's top speeds) the CPU freezes the
+    // colour at the end value too, so only the part of the range within the extent must be covered.
+    let [lo, hi] = dopplerRange(state.beta);
+    lo = Math.max(lo, t.extent[0]);
+    hi = Math.min(hi, t.extent[1]);
+    // The range is known through float32 table parameters: a relative slack of their rounding.
+    return lo >= t.range[0] * (1 - TABLE_RANGE_SLACK) && hi <= t.range[1] * (1 + TABLE_RANGE_SLACK);
   }
 
-  /** Fetch the tables of a spectrum for a bucket of speeds that covers β (rapidity rounded up to 1/8). */
-  async loadTables(spectrum, beta) {
-    const eta = Math.atanh(Math.min(beta, MAX_BETA));
-    // η ≤ atanh(MAX_BETA) ≈ 7.25, so the bucket stays below tanh(7.375) < 1, as the server requires.
-    const bucket = Math.max(Math.tanh(Math.ceil(eta * 8 - 1e-9) / 8), beta);
-    const r = await fetch(`/api/tables?spectrum=${encodeURIComponent(spectrum)}&beta=${bucket}`);
-    if (!r.ok) throw new Error(`tables: ${r.status} ${(await r.text()).trim()}`);
-    const meta = await r.json();
-    const b = await fetch(meta.url);
-    if (!b.ok) throw new Error(`table bytes: ${b.status}`);
-    const buffer = await b.arrayBuffer();
-    const tables = this._uploadTables(meta, buffer);
+  /** Upload the colour tables of a spectrum (site.js tables) in place of the current ones. */
+  setTables(tables) {
+    const uploaded = this._uploadTables(tables);
     if (this.tables && this.tables !== this.emptyTables) this._deleteTables(this.tables);
-    this.tables = tables;
-    return tables;
+    this.tables = uploaded;
+    return uploaded;
   }
 
-  _uploadTables(meta, buffer) {
+  _uploadTables(meta) {
     const gl = this.gl;
-    const arrays = {};
-    for (const a of meta.arrays) {
-      const bytes = buffer.slice(a.offset, a.offset + a.length);
-      arrays[a.name] = { shape: a.shape, data: a.dtype === "i32" ? new Int32Array(bytes) : new Float32Array(bytes) };
-    }
+    const arrays = meta.arrays;
     const get = (name, shape, fill = 0) => arrays[name] || { shape, data: new Float32Array(shape.reduce((x, y) => x * y, 1)).fill(fill) };
     const t = { spectrum: meta.spectrum, code: meta.code, arrays, textures: {} };
     const layout = {
@@ -378,7 +361,7 @@ export class Renderer {
       cmf_rgb: [get("cmf_rgb", [471, 3]), 3],
       cumulative: [get("cumulative", [471, 3]), 3],
       matrices: [get("matrices", [2, 3, 3]), 3],
-      chroma: [get("chroma", [3, 2, 2, 2, 3]), 3],
+      chroma: [get("chroma", [2, 3, 2, 2, 3]), 3],
     };
     TABLE_TEXTURES.forEach((name, k) => {
       const [array, channels] = layout[name];
@@ -396,10 +379,13 @@ export class Renderer {
       locus_count: layout.locus_psi[0].shape[0],
       bin_count: layout.bin_start[0].shape[0],
       matrix_count: layout.matrices[0].shape[0],
-      chroma_res: layout.chroma[0].shape[1],
-      chroma_count: layout.chroma[0].shape[3],
+      // The chroma table is node-major, (n_D, 3, R, R, 3): the site's files hold a few ln D nodes each.
+      chroma_res: layout.chroma[0].shape[2],
+      chroma_count: layout.chroma[0].shape[0],
     };
-    // The Doppler range the ln D tables cover (the shader clamps beyond it: refetch before that).
+    // The Doppler range the ln D tables cover (the shader clamps beyond it: refetch before that), and
+    // the extent of the model's whole grid.
+    t.extent = meta.extent || [0, Infinity];
     const [start, inv] = t.small.table_params;
     const nodes = t.code === COLOUR_CODES["chroma-table"] ? t.counts.chroma_count : t.counts.matrix_count;
     t.range = [Math.exp(start), Math.exp(start + (nodes - 1) / inv)];
@@ -432,21 +418,22 @@ export class Renderer {
 
   // --- drawing -----------------------------------------------------------------------------------
 
-  /** Set every uniform of a view; `target` = {width, height, encode, exposureScale} and, for a sky's
-   * passes, origin (its pad), cmbLogScale (ln of the scale of absolute radiance; null: no CMB) and
-   * accum (the composite the last pass reads). */
-  _setUniforms(state, target) {
+  /** Set every uniform of `state` seen through `view` (state.js viewOf: its camera-to-world rotation,
+   * intrinsics and projection); `target` = {width, height, encode, exposureScale, origin (the image's
+   * first pixel in the render target; in the last pass of a sky, the offset from the target's pixels
+   * to the composite's)} and, for a sky's passes, cmbLogScale (ln of the scale of absolute radiance;
+   * null: no CMB) and accum (the composite the last pass reads). */
+  _setUniforms(state, target, view) {
     const gl = this.gl;
     const u = this.uniforms;
-    const rad = Math.PI / 180;
     const p = this.panorama;
     const t = shiftsColour(state) ? this.tables : this.emptyTables;
     const shifts = t.code !== COLOUR_CODES.none && shiftsColour(state);
-    const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
+    const rot = view.rotation;
     const motion = motionOf(state);
     gl.uniform2f(u.size, target.width, target.height);
-    gl.uniform1i(u.projection_code, PROJECTION_CODES[state.projection]);
-    gl.uniform1f(u.focal, focalLength(state.projection, target.width, state.fov * rad));
+    gl.uniform1i(u.projection_code, view.projectionCode);
+    gl.uniform4f(u.camera, ...view.camera);
     // GLSL mat3 is column-major: pass the transpose of the row-major matrix's rows.
     gl.uniformMatrix3fv(u.rot, false, new Float32Array([0, 1, 2].flatMap((c) => [rot[0][c], rot[1][c], rot[2][c]])));
     gl.uniform3f(u.heading, ...motion.heading);
@@ -478,8 +465,8 @@ export class Renderer {
       gl.bindTexture(gl.TEXTURE_2D, t.textures[name]);
     });
     // The sky's: the CMB (shifted as the effects shift colour) and the last pass's composite.
-    const origin = target.origin || 0;
-    gl.uniform2f(u.origin, origin, origin);
+    const origin = target.origin || [0, 0];
+    gl.uniform2f(u.origin, origin[0], origin[1]);
     const cmb = target.cmbLogScale !== undefined && target.cmbLogScale !== null;
     gl.uniform1i(u.cmb, cmb ? 1 : 0);
     gl.uniform1f(u.cmb_temperature, SKY.cmb_temperature_k);
@@ -500,13 +487,15 @@ export class Renderer {
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
-  /** Exposure (EV) of a view by terrell's rule: the log-average luminance of a small preview to the key. */
-  autoExposureEv(state, aspect) {
+  /** Exposure (EV) of a view by terrell's rule: the log-average luminance of a small preview to the
+   * key. `view` (state.js viewOf) is the view's at its own size, scaled here to the preview's. */
+  autoExposureEv(state, aspect, view = null) {
     const gl = this.gl;
     let w, h;
     const preview = AUTO_EXPOSURE.preview;
     if (aspect >= 1) { w = preview; h = Math.max(1, Math.round(preview / aspect)); }
     else { w = Math.max(1, Math.round(preview * aspect)); h = preview; }
+    const seen = view ? scaledView(view, w, h) : viewOf(state, w, h);
     if (!this.previewTarget || this.previewTarget.width !== w || this.previewTarget.height !== h) {
       if (this.previewTarget) {
         gl.deleteFramebuffer(this.previewTarget.fbo);
@@ -527,7 +516,7 @@ export class Renderer {
     const sky = skyOn(state);
     if (sky) {
       target = this._skyTarget("preview", w, h);
-      this._composite(state, target, 1 / state.panorama_radiance);
+      this._composite(state, target, 1 / state.panorama_radiance, seen);
       if (!target.pixels) target.pixels = new Float32Array(w * h * 4);
       gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
       gl.readPixels(SKY_PAD, SKY_PAD, w, h, gl.RGBA, gl.FLOAT, target.pixels);
@@ -535,7 +524,7 @@ export class Renderer {
       gl.bindFramebuffer(gl.FRAMEBUFFER, target.fbo);
       gl.viewport(0, 0, w, h);
       gl.useProgram(this.program);
-      this._setUniforms(state, { width: w, height: h, encode: false, exposureScale: 1 });
+      this._setUniforms(state, { width: w, height: h, encode: false, exposureScale: 1 }, seen);
       this._draw();
       gl.readPixels(0, 0, w, h, gl.RGBA, gl.FLOAT, target.pixels);
     }
@@ -553,32 +542,49 @@ export class Renderer {
     return Math.log2(AUTO_EXPOSURE.key / Math.exp(sum / count)) - (sky ? Math.log2(state.panorama_radiance) : 0);
   }
 
-  /** Render `state` to the canvas (its current drawing-buffer size); returns the exposure used (EV). */
-  render(state) {
+  /**
+   * Render `state` into `framebuffer` (null: the canvas) through each of `views` (state.js viewOf,
+   * each with its `viewport` [x, y, width, height] in the framebuffer and, with a sky, a `key` naming
+   * its float target); by default one view of the whole canvas. `exposureEv` overrides the state's
+   * exposure (a headset measures "auto" a few times a second, not every frame). With `sync`, waits
+   * for the GPU so that lastFrameMs is the frame's real time. Returns the exposure used (EV).
+   */
+  render(state, { views = null, framebuffer = null, exposureEv = null, sync = true } = {}) {
     const gl = this.gl;
     if (!this.panorama) return 0;
     const width = this.canvas.width, height = this.canvas.height;
+    views = views || [{ ...viewOf(state, width, height), viewport: [0, 0, width, height], key: "display" }];
     const t0 = performance.now();
-    const ev = state.exposure === "auto" ? this.autoExposureEv(state, width / height) : state.exposure;
-    const t1 = performance.now();
-    if (skyOn(state)) {
-      // The sky's composite in linear light, then its tone map and encoding.
-      const target = this._skyTarget("display", width, height);
-      this._composite(state, target, 2 ** ev);
-      gl.viewport(0, 0, width, height);
-      gl.useProgram(this.program);
-      this._setUniforms(state, { width, height, encode: true, exposureScale: 1, origin: SKY_PAD, accum: target.texture });
-    } else {
-      gl.bindFramebuffer(gl.FRAMEBUFFER, null);
-      gl.viewport(0, 0, width, height);
-      gl.useProgram(this.program);
-      this._setUniforms(state, { width, height, encode: true, exposureScale: 2 ** ev });
+    let ev = exposureEv;
+    if (ev === null) {
+      const [, , w, h] = views[0].viewport;
+      ev = state.exposure === "auto" ? this.autoExposureEv(state, w / h, views[0]) : state.exposure;
     }
-    this._draw();
-    // gl.finish alone may return before the GPU process has drawn (Chromium); reading one pixel back
-    // waits for the frame, so lastFrameMs is the real draw time (plus one small round trip).
-    gl.finish();
-    gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, this.onePixel || (this.onePixel = new Uint8Array(4)));
+    const t1 = performance.now();
+    for (const view of views) {
+      const [x, y, w, h] = view.viewport;
+      if (skyOn(state)) {
+        // The sky's composite in linear light, then its tone map and encoding.
+        const target = this._skyTarget(view.key, w, h);
+        this._composite(state, target, 2 ** ev, view);
+        gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
+        gl.viewport(x, y, w, h);
+        gl.useProgram(this.program);
+        this._setUniforms(state, { width: w, height: h, encode: true, exposureScale: 1, origin: [SKY_PAD - x, SKY_PAD - y], accum: target.texture }, view);
+      } else {
+        gl.bindFramebuffer(gl.FRAMEBUFFER, framebuffer);
+        gl.viewport(x, y, w, h);
+        gl.useProgram(this.program);
+        this._setUniforms(state, { width: w, height: h, encode: true, exposureScale: 2 ** ev, origin: [x, y] }, view);
+      }
+      this._draw();
+    }
+    if (sync) {
+      // gl.finish alone may return before the GPU process has drawn (Chromium); reading one pixel
+      // back waits for the frame, so lastFrameMs is the real draw time (plus one small round trip).
+      gl.finish();
+      gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, this.onePixel || (this.onePixel = new Uint8Array(4)));
+    }
     const t2 = performance.now();
     // Any WebGL error of the frame (a feedback loop, an incomplete target), for the page to report.
     this.lastGlError = gl.getError();

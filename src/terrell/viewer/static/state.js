@@ -44,7 +44,8 @@ export function shiftsColour(state) {
   return SHIFTS_COLOUR.includes(state.effects);
 }
 
-export function defaultState() {
+/** terrell's own defaults (terrell.options, options.js). */
+function terrellDefaults() {
   return {
     beta: OPTIONS.defaults.beta,
     look: [0, 0, 0],
@@ -64,6 +65,21 @@ export function defaultState() {
     sky_rotation: null, // null or [yaw, pitch, roll] in degrees
     panorama_radiance: OPTIONS.default_panorama_radiance,
   };
+}
+
+/** The site's initial state (site.json "defaults", over terrell's), or null before the site is read. */
+let siteDefaults = null;
+
+/** Take the site's initial state: a partial state as a URL's query gives it (`terrell export --beta 0.9`). */
+export function setDefaults(partial) {
+  siteDefaults = normaliseState(partial, terrellDefaults());
+}
+
+/** The state a page starts in, and goes back to on "reset": the site's defaults, else terrell's. */
+export function defaultState() {
+  if (!siteDefaults) return terrellDefaults();
+  const d = siteDefaults;
+  return { ...d, look: [...d.look], heading: d.heading ? [...d.heading] : null, sky_rotation: d.sky_rotation ? [...d.sky_rotation] : null };
 }
 
 const num = (s) => {
@@ -153,21 +169,24 @@ export function clampFov(fov, projection) {
 
 const round = (x, digits) => Number(x.toFixed(digits)).toString();
 
-/** The URL query of a state (only what differs from the defaults, plus beta). */
+/** The URL query of a state: beta, and what differs from the page's defaults (the site's), with
+ * "off", "0", "view" or "" for a sky, heading or rotation the defaults have and the state has not. */
 export function stateToQuery(state) {
   const d = defaultState();
   const q = new URLSearchParams();
+  const angles = (a) => a.map((v) => round(v, 4)).join(",");
+  const same = (a, b) => (a === null || b === null ? a === b : a.every((v, i) => v === b[i]));
   q.set("beta", String(state.beta));
-  if (state.look.some((v, i) => v !== d.look[i])) q.set("look", state.look.map((v) => round(v, 4)).join(","));
-  if (state.heading) q.set("heading", state.heading.map((v) => round(v, 4)).join(","));
+  if (!same(state.look, d.look)) q.set("look", angles(state.look));
+  if (!same(state.heading, d.heading)) q.set("heading", state.heading ? angles(state.heading) : "view");
   if (state.fov !== d.fov) q.set("fov", round(state.fov, 4));
   for (const key of ["effects", "spectrum", "exposure", "tonemap", "projection", "sampling"]) {
     if (state[key] !== d[key]) q.set(key, String(state[key]));
   }
-  if (state.stars !== null) q.set("stars", String(state.stars));
-  if (state.cmb) q.set("cmb", "1");
+  if (state.stars !== d.stars) q.set("stars", state.stars === null ? "off" : String(state.stars));
+  if (state.cmb !== d.cmb) q.set("cmb", state.cmb ? "1" : "0");
   if (state.sky_frame !== d.sky_frame) q.set("sky_frame", state.sky_frame);
-  if (state.sky_rotation) q.set("sky_rotation", state.sky_rotation.map((v) => round(v, 4)).join(","));
+  if (!same(state.sky_rotation, d.sky_rotation)) q.set("sky_rotation", state.sky_rotation ? angles(state.sky_rotation) : "");
   if (state.panorama_radiance !== d.panorama_radiance) q.set("panorama_radiance", String(state.panorama_radiance));
   return q.toString().replaceAll("%2C", ",");
 }
@@ -180,7 +199,7 @@ export function queryToState(search) {
     "stars", "cmb", "sky_frame", "sky_rotation", "panorama_radiance"]) {
     if (q.has(key)) partial[key] = q.get(key);
   }
-  return normaliseState(partial);
+  return normaliseState(partial, defaultState());
 }
 
 // --- view geometry: projections/camera.py, render/renderer.py -----------------------------------
@@ -198,7 +217,20 @@ export function orientationMatrix(yaw, pitch, roll = 0) {
   return matmul(matmul(ry, rx), rz);
 }
 
-function matmul(a, b) {
+/** (yaw, pitch, roll) in degrees of a row-major camera → world rotation: the inverse of
+ * orientationMatrix (projections/camera.py orientation_angles; straight up or down, yaw 0). */
+export function orientationAngles(m) {
+  const forward = [m[0][2], m[1][2], m[2][2]];
+  const yaw = Math.hypot(forward[0], forward[2]) > 1e-15 ? Math.atan2(forward[0], forward[2]) : 0;
+  const pitch = Math.asin(Math.max(-1, Math.min(1, forward[1])));
+  const base = orientationMatrix(yaw, pitch, 0);
+  // baseᵀ·m: what is left is the roll about the forward axis.
+  const rest00 = base[0][0] * m[0][0] + base[1][0] * m[1][0] + base[2][0] * m[2][0];
+  const rest01 = base[0][0] * m[0][1] + base[1][0] * m[1][1] + base[2][0] * m[2][1];
+  return [(yaw * 180) / Math.PI, (pitch * 180) / Math.PI, (Math.atan2(rest01, rest00) * 180) / Math.PI];
+}
+
+export function matmul(a, b) {
   const out = [[0, 0, 0], [0, 0, 0], [0, 0, 0]];
   for (let i = 0; i < 3; i++) for (let j = 0; j < 3; j++) for (let k = 0; k < 3; k++) out[i][j] += a[i][k] * b[k][j];
   return out;
@@ -220,6 +252,38 @@ export function skyToWorld(state) {
   const frame = SKY.frames[state.sky_frame];
   if (!state.sky_rotation) return frame;
   return matmul(orientationMatrix(...state.sky_rotation.map(rad)), frame);
+}
+
+/**
+ * How the shaders see a state: its camera → world rotation (row-major), its intrinsics
+ * [f_x, f_y, p_x, p_y] in pixels for a `width` × `height` image (projections/camera.py
+ * camera_intrinsics: square pixels, the principal point at the centre) and its projection's code.
+ */
+export function viewOf(state, width, height) {
+  const f = focalLength(state.projection, width, rad(state.fov));
+  return {
+    rotation: orientationMatrix(rad(state.look[0]), rad(state.look[1]), rad(state.look[2])),
+    camera: [f, f, 0.5 * width, 0.5 * height],
+    projectionCode: PROJECTION_CODES[state.projection],
+  };
+}
+
+/** A view (with its `viewport`) for an image of another size, the same angles: an exposure preview's. */
+export function scaledView(view, width, height) {
+  const [, , w, h] = view.viewport;
+  const [fx, fy, px, py] = view.camera;
+  const sx = width / w, sy = height / h;
+  return { ...view, camera: [fx * sx, fy * sy, px * sx, py * sy] };
+}
+
+/**
+ * The intrinsics of an off-axis frustum over a `width` × `height` image (projections/camera.py
+ * camera_intrinsics): the tangents of its left, right, up and down edges (left and down negative).
+ */
+export function frustumCamera([tanLeft, tanRight, tanUp, tanDown], width, height) {
+  const fx = width / (tanRight - tanLeft);
+  const fy = height / (tanUp - tanDown);
+  return [fx, fy, -fx * tanLeft, fy * tanUp];
 }
 
 /** Focal length in pixels for a horizontal field of view (radians) over `width` pixels. */
@@ -288,10 +352,11 @@ export function gammaOf(beta) {
   return 1 / Math.sqrt(1 - beta * beta);
 }
 
-/** The Doppler factors a camera with speed β sees: [γ(1 − β), γ(1 + β)] (colour/models.py doppler_range). */
+/** The Doppler factors a camera with speed β sees: [e^{−η}, e^{η}] = [γ(1 − β), γ(1 + β)], from the
+ * rapidity η = artanh β, so nothing cancels (terrell.physics.boost.Velocity.doppler_range). */
 export function dopplerRange(beta) {
-  const g = gammaOf(beta);
-  return [g * (1 - beta), g * (1 + beta)];
+  const eta = Math.atanh(beta);
+  return [Math.exp(-eta), Math.exp(eta)];
 }
 
 /** Object-frame view direction of an observer-frame one (physics/kernels.py rest_direction_scalar). */

@@ -1,16 +1,21 @@
 // terrell viewer: state ↔ URL, controls, HUD, file open/drop, and the test hook `window.terrell`.
+// Everything it shows comes from its site (site.js): a static folder, or `terrell view`'s server.
 
 import {
-  defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees,
+  defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees, setDefaults,
   gammaOf, apparentFov, orientationMatrix, focalLength, cameraRay, rotate, restDirection,
   observerVelocity, directionAngles, shiftsColour, MAX_BETA, SKY_FRAMES,
 } from "./state.js";
 import { OPTIONS } from "./options.js";
 import { Renderer } from "./renderer.js";
+import { Site, decodedPanorama } from "./site.js";
+import { Flight } from "./xr.js";
+import { MagicWindow } from "./motion.js";
 
 const $ = (id) => document.getElementById(id);
 const canvas = $("view");
 let renderer = null;
+let site = null;
 let state = queryToState(location.search);
 let panoramaMeta = null;
 let fixedSize = null; // [w, h] drawing-buffer size set by the test hook; null: follow the window
@@ -19,6 +24,7 @@ let tablesError = null;
 let pendingSky = null; // promise of the sky's fetch in flight
 let skyError = null;
 let frameRequested = false;
+let flight = null; // the headset's session (xr.js), when one is running
 
 // --- messages ---------------------------------------------------------------------------------------
 
@@ -34,14 +40,29 @@ function showMessage(text, kind = "error") {
 
 // --- state ------------------------------------------------------------------------------------------
 
-function setState(partial, { fromControls = false } = {}) {
+/** Fastest the URL follows a continuous change (a drag, a pinch, the phone's motion, the slider):
+ * browsers refuse more than about a hundred history updates in ten seconds. */
+const LIVE_URL_MS = 150;
+let urlTimer = 0;
+let urlWritten = 0;
+
+/** Merge `partial` into the state, then the controls, the HUD, the frame and the URL follow; a `live`
+ * change (one of a stream) writes the URL at most every LIVE_URL_MS, the last one always. */
+function setState(partial, { fromControls = false, live = false } = {}) {
   state = normaliseState(partial, state);
-  const query = stateToQuery(state);
-  const url = `${location.pathname}?${query}${location.hash}`;
-  if (url !== location.pathname + location.search + location.hash) history.replaceState(null, "", url);
+  clearTimeout(urlTimer);
+  const wait = live ? urlWritten + LIVE_URL_MS - performance.now() : 0;
+  if (wait > 0) urlTimer = setTimeout(writeUrl, wait);
+  else writeUrl();
   if (!fromControls) syncControls();
   updateHud();
   requestFrame();
+}
+
+function writeUrl() {
+  const url = `${location.pathname}?${stateToQuery(state)}${location.hash}`;
+  if (url !== location.pathname + location.search + location.hash) history.replaceState(null, "", url);
+  urlWritten = performance.now();
 }
 
 function syncControls() {
@@ -106,27 +127,34 @@ function resizeCanvas() {
   }
 }
 
-/** Make sure the colour tables serve the state; resolves when they do. */
-function ensureTables() {
-  if (!renderer || renderer.tablesServe(state)) return Promise.resolve();
+/** Rapidities of a table fetch are rounded up to 1/TABLE_BUCKETS, so that a slider's small moves share one. */
+const TABLE_BUCKETS = 8;
+
+/** Make sure the colour tables serve `wanted` (the page's state, or the headset's); resolves when they do. */
+function ensureTables(wanted = state) {
+  if (!renderer || !site || renderer.tablesServe(wanted)) return Promise.resolve();
   if (!pendingTables) {
-    const spectrum = state.spectrum, beta = state.beta;
-    pendingTables = renderer.loadTables(spectrum, beta)
-      .then(() => { tablesError = null; })
+    // The Doppler range of a bucket of speeds that covers β: D in [e^{−η_b}, e^{η_b}], η_b ≥ η.
+    const eta = Math.atanh(Math.min(wanted.beta, MAX_BETA));
+    const bucket = Math.ceil(eta * TABLE_BUCKETS - 1e-9) / TABLE_BUCKETS;
+    pendingTables = site.tables(wanted.spectrum, Math.exp(-bucket), Math.exp(bucket))
+      .then((tables) => { renderer.setTables(tables); tablesError = null; })
       .catch((e) => { tablesError = e; showMessage(`colour tables: ${e.message}`); })
       .finally(() => { pendingTables = null; });
   }
   // Another fetch may be needed if the state moved on while this one ran.
-  return pendingTables.then(() => (tablesError || renderer.tablesServe(state) ? undefined : ensureTables()));
+  return pendingTables.then(() => (tablesError || renderer.tablesServe(wanted) ? undefined : ensureTables(flight && flight.session ? flight.state : state)));
 }
 
 /** Make sure the sky (stars, Planck table) is loaded if the state shows one; resolves when it is. */
 function ensureSky() {
-  if (!renderer || renderer.skyServes(state) || skyError) return Promise.resolve();
+  if (!renderer || !site || renderer.skyServes(state) || skyError) return Promise.resolve();
   if (!pendingSky) {
     showMessage("loading the star catalogue…", "info");
-    pendingSky = renderer.loadSky()
-      .then(() => { $("message").hidden = true; })
+    pendingSky = Promise.resolve()
+      .then(() => renderer.checkSky())
+      .then(() => site.skyData())
+      .then((data) => { renderer.setSky(data); $("message").hidden = true; })
       .catch((e) => { skyError = e; showMessage(`sky: ${e.message}`); })
       .finally(() => { pendingSky = null; });
   }
@@ -134,6 +162,7 @@ function ensureSky() {
 }
 
 function drawNow() {
+  if (flight && flight.session) return; // the headset draws its own frames
   resizeCanvas();
   if (!renderer || !renderer.panorama) return;
   if (!renderer.tablesServe(state)) {
@@ -160,26 +189,47 @@ function requestFrame() {
 
 // --- panorama loading -------------------------------------------------------------------------------
 
-async function loadPanorama(meta = null) {
-  panoramaMeta = await renderer.loadPanorama(meta);
+/** Show a panorama: site.js's levels of it. */
+function showPanorama(panorama) {
+  renderer.setPanorama(panorama);
+  panoramaMeta = panorama.meta;
   updateHud();
   requestFrame();
 }
 
-async function uploadFile(file) {
+/** Extensions the page decodes itself; other files go to terrell view's server, where there is one. */
+const BROWSER_DECODES = [".jpg", ".jpeg", ".png"];
+
+async function openFile(file) {
+  const extension = (file.name.match(/\.[^.]*$/) || [""])[0].toLowerCase();
   showMessage(`decoding ${file.name}…`, "info");
   try {
-    const r = await fetch("/api/upload", {
-      method: "POST",
-      headers: { "X-Filename": encodeURIComponent(file.name), "Content-Type": "application/octet-stream" },
-      body: file,
-    });
-    if (!r.ok) throw new Error((await r.text()).trim() || `HTTP ${r.status}`);
-    await loadPanorama(await r.json());
+    // A 16-bit PNG keeps its 16 bits only through terrell's decoder; without a server, 8 bits.
+    const deep = extension === ".png" && (await pngBitDepth(file)) === 16;
+    if (BROWSER_DECODES.includes(extension) && !(deep && site.description.upload)) {
+      showPanorama(await decodedPanorama(file, file.name, renderer.maxTextureSize));
+    } else if (site.description.upload) {
+      const r = await fetch(site.url(site.description.upload), {
+        method: "POST",
+        headers: { "X-Filename": encodeURIComponent(file.name), "Content-Type": "application/octet-stream" },
+        body: file,
+      });
+      if (!r.ok) throw new Error((await r.text()).trim() || `HTTP ${r.status}`);
+      showPanorama(await site.panorama(await r.json(), renderer.maxTextureSize));
+    } else {
+      throw new Error(`this browser decodes JPEG and PNG panoramas; ${extension || "this"} files need terrell view (pip install terrell)`);
+    }
     showMessage(`opened ${file.name}`, "info");
   } catch (e) {
     showMessage(`cannot open ${file.name}: ${e.message}`);
   }
+}
+
+/** The bit depth of a PNG file (its IHDR's byte 24), or 0 if it is no PNG. */
+async function pngBitDepth(file) {
+  const head = new Uint8Array(await file.slice(0, 25).arrayBuffer());
+  const signature = [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a];
+  return head.length === 25 && signature.every((b, i) => head[i] === b) ? head[24] : 0;
 }
 
 // --- controls ---------------------------------------------------------------------------------------
@@ -214,7 +264,7 @@ function bindControls() {
   $("panel-toggle").addEventListener("click", () => $("panel").classList.toggle("collapsed"));
   $("rapidity").addEventListener("input", () => {
     const beta = Math.tanh(Number($("rapidity").value));
-    setState({ beta: Number(beta.toPrecision(9)) }, { fromControls: true });
+    setState({ beta: Number(beta.toPrecision(9)) }, { fromControls: true, live: true });
     $("beta").value = String(state.beta);
   });
   $("beta").addEventListener("change", () => setState({ beta: Number($("beta").value) }));
@@ -247,10 +297,12 @@ function bindControls() {
     else document.documentElement.requestFullscreen().catch((e) => showMessage(`fullscreen: ${e.message}`));
   });
   $("screenshot").addEventListener("click", screenshot);
+  $("vr").addEventListener("click", () => (flight.session ? flight.exit() : enterVr()));
+  $("motion").addEventListener("click", toggleMotion);
   $("open").addEventListener("click", () => $("file").click());
   $("file").addEventListener("change", () => {
     const f = $("file").files[0];
-    if (f) uploadFile(f);
+    if (f) openFile(f);
     $("file").value = "";
   });
 
@@ -280,18 +332,25 @@ function bindControls() {
     if (pinch && pointers.size >= 2) {
       const [a, b] = [...pointers.values()];
       const d = Math.hypot(a[0] - b[0], a[1] - b[1]);
-      if (d > 0) setState({ fov: pinch.fov * (pinch.distance / d) });
+      if (d > 0) setState({ fov: pinch.fov * (pinch.distance / d) }, { live: true });
       return;
     }
     if (!drag) return;
     // Degrees per CSS pixel: the horizontal field of view across the canvas (360° for equirect).
     const span = state.projection === "equirect" ? 360 : state.fov;
     const k = span / Math.max(1, canvas.clientWidth);
+    if (magic.active) {
+      // The device holds the look; a sideways drag turns it about the vertical.
+      magic.nudge(-(e.clientX - drag.x) * k);
+      drag.x = e.clientX;
+      return;
+    }
     const look = [wrapDegrees(drag.look[0] - (e.clientX - drag.x) * k), Math.min(90, Math.max(-90, drag.look[1] + (e.clientY - drag.y) * k)), drag.look[2]];
-    setState({ look });
+    setState({ look }, { live: true });
   });
   const release = (e) => {
     pointers.delete(e.pointerId);
+    if (pointers.size === 0) setState({}); // the URL at once, where the drag or pinch ended
     if (pointers.size < 2) pinch = null;
     if (pointers.size === 0) { drag = null; canvas.classList.remove("dragging"); }
     else if (pointers.size === 1) {
@@ -336,9 +395,11 @@ function bindControls() {
     dragDepth = 0;
     $("drop").hidden = true;
     const f = e.dataTransfer && e.dataTransfer.files[0];
-    if (f) uploadFile(f);
+    if (f) openFile(f);
   });
   window.addEventListener("resize", requestFrame);
+  // The view's own size changes too when the controls' sheet opens or closes under it.
+  new ResizeObserver(requestFrame).observe(canvas);
 }
 
 /** Shift-click: move towards what is seen at canvas point (x, y) in CSS pixels (its object-frame direction). */
@@ -368,10 +429,58 @@ function screenshot() {
   }, "image/png");
 }
 
+// --- phones and tablets -----------------------------------------------------------------------------------
+
+/** The magic window: the device's orientation sets the look (motion.js). */
+const magic = new MagicWindow((look) => setState({ look }, { live: true }));
+
+async function toggleMotion() {
+  if (magic.active) {
+    magic.stop();
+  } else {
+    try {
+      await magic.start(state.look[0]);
+    } catch (e) {
+      showMessage(`motion: ${e.message}`);
+    }
+  }
+  $("motion").classList.toggle("on", magic.active);
+  $("motion").textContent = magic.active ? "stop motion" : "look by moving";
+}
+
+/** Narrow screens: the controls are a sheet under the view, closed at first (style.css). */
+const NARROW = window.matchMedia("(max-width: 640px)");
+
+// --- the headset -----------------------------------------------------------------------------------------
+
+/** Enter the headset's flight (xr.js) where the desktop view is. */
+async function enterVr() {
+  try {
+    await flight.enter();
+    $("vr").textContent = "Exit VR";
+  } catch (e) {
+    showMessage(`VR: ${e.message}`);
+  }
+}
+
+/** The headset's session ended: the desktop view as it was, at the speed and heading flown. */
+function leftVr(flown) {
+  $("vr").textContent = "Enter VR";
+  // A runtime may have moved the canvas while it presented (IWER appends it again at the end): put
+  // it back first, under the controls.
+  if (document.body.firstElementChild !== canvas) document.body.prepend(canvas);
+  setState({ beta: flown.beta, heading: flown.heading });
+  resizeCanvas();
+  requestFrame();
+}
+
 // --- test hook --------------------------------------------------------------------------------------
 
 const hook = {
   ready: null,
+  /** Milliseconds from the start of the page's script to each step of its start (site, shaders,
+   * panorama, tables, first_frame): what benchmarks/bench_viewer.py reports. */
+  timings: {},
   lastFrameMs: NaN,
   state: () => JSON.parse(JSON.stringify(state)),
   setState: (partial) => setState(partial),
@@ -398,6 +507,7 @@ const hook = {
     timerQuery: !!renderer.timer,
     panorama: panoramaMeta,
     tables: renderer.tables ? { spectrum: renderer.tables.spectrum, code: renderer.tables.code, range: renderer.tables.range } : null,
+    site: site ? { panorama: site.description.panorama, upload: site.description.upload, defaults: site.description.defaults } : null,
     sky: renderer.sky ? { stars: renderer.sky.count, floatBlend: !!renderer.floatBlend } : null,
     renderer: (() => {
       const gl = renderer.gl;
@@ -406,19 +516,51 @@ const hook = {
     })(),
   }),
 };
+/** The headset's flight, for the tests and benchmarks (xr.js Flight). */
+hook.xr = {
+  supported: () => Flight.supported(),
+  enter: () => enterVr(),
+  exit: () => flight.exit(),
+  active: () => Boolean(flight && flight.session),
+  state: () => (flight ? flight.currentState() : null),
+  /** Each eye's pixels (base64 RGBA, rows bottom-up) and view at the next frame. */
+  capture: async () => {
+    const shot = await flight.capture();
+    if (!shot) return null;
+    const b64 = (bytes) => { let s = ""; for (let i = 0; i < bytes.length; i += 8192) s += String.fromCharCode.apply(null, bytes.subarray(i, i + 8192)); return btoa(s); };
+    return { ...shot, views: shot.views.map((v) => ({ ...v, pixels: b64(v.pixels) })) };
+  },
+  frames: () => (flight ? flight.frames.slice() : []),
+  setHud: (on) => { flight.showHud = on; },
+  setMeasure: (on) => { flight.measure = on; },
+  hudText: () => (flight ? flight.hudText : ""),
+};
 window.terrell = hook;
 
 async function main() {
+  const started = performance.now();
+  const mark = (name) => { hook.timings[name] = performance.now() - started; };
   buildControls();
   bindControls();
   syncControls();
   updateHud();
+  $("motion").hidden = !MagicWindow.available();
+  if (NARROW.matches) $("panel").classList.add("collapsed");
   renderer = new Renderer(canvas);
-  await renderer.init();
-  await loadPanorama();
+  flight = new Flight(renderer, { state: () => state, ensureTables: (wanted) => ensureTables(wanted), ensureSky: () => ensureSky(), onEnd: leftVr });
+  Flight.supported().then((offered) => { $("vr").hidden = !offered; });
+  [site] = await Promise.all([Site.load().then((s) => { mark("site"); return s; }), renderer.init().then(() => mark("shaders"))]);
+  // The site's initial state, which the URL's own query overrides.
+  setDefaults(site.description.defaults);
+  state = queryToState(location.search);
+  setState({});
+  showPanorama(await site.panorama(site.description.panorama, renderer.maxTextureSize));
+  mark("panorama");
   await ensureTables();
   await ensureSky();
+  mark("tables");
   drawNow();
+  mark("first_frame");
 }
 
 hook.ready = main().catch((e) => {

@@ -25,7 +25,8 @@ precision highp isampler2D;
 // --- view -------------------------------------------------------------------------------------
 uniform vec2 size;              // output size in pixels (width, height)
 uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 fisheye equisolid
-uniform float focal;            // focal length in pixels (projections/camera.py focal_length)
+uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y) in pixels (projections/camera.py camera_intrinsics):
+                                // a perspective view's focal lengths and principal point; a fisheye's f and centre
 uniform mat3 rot;               // camera → world (observer frame), orientation_matrix(yaw, pitch, roll)
 uniform vec3 heading;           // unit direction of the observer's motion in the object frame
 uniform float speed;            // β = tanh η
@@ -73,7 +74,7 @@ uniform int locus_count;            // locus_psi.shape[0]
 uniform int bin_count;              // bin_start.shape[0]
 uniform sampler2D matrices;         // RGB32F (n_D, 3, 3): texel 3·k + row
 uniform int matrix_count;           // n_D
-uniform sampler2D chroma;           // RGB32F (3, R, R, n_D, 3): texel ((i·R + a)·R + b)·n_D + k
+uniform sampler2D chroma;           // RGB32F (n_D, 3, R, R, 3), node-major: texel ((k·3 + i)·R + a)·R + b
 uniform int chroma_res;             // R
 uniform int chroma_count;           // n_D
 uniform vec2 table_params;          // [ln D of the first node, 1/step]
@@ -95,14 +96,19 @@ const float TONEMAP_INPUT_LIMIT = 1e18;
 
 // --- projections/camera.py --------------------------------------------------------------------
 
-// Camera-space unit ray through image point (x, y) (y down); .w = 1 if the camera sees anything.
-vec4 camera_ray_scalar(int code, float x, float y, float width, float height, float f) {
+// Camera-space unit ray through image point (x, y) (y down) of a camera with intrinsics
+// k = (f_x, f_y, p_x, p_y); .w = 1 if the camera sees anything.
+vec4 camera_ray_scalar(int code, float x, float y, float width, float height, vec4 k) {
     if (code == 1) {
         return vec4(equirect_to_direction_scalar(x, y, width, height), 1.0);
     }
-    float cx = x - 0.5 * width;
-    float cy = 0.5 * height - y;  // image rows run downwards
+    float f = k.x;
+    // From the principal point; image rows run downwards.
+    float cx = x - k.z;
+    float cy = k.w - y;
     if (code == 0) {
+        // q = (cx, cy·f_x/f_y, f_x): an off-axis frustum's pixels need not be square.
+        cy *= f / k.y;
         float inv = 1.0 / sqrt(cx * cx + cy * cy + f * f);
         return vec4(cx * inv, cy * inv, f * inv, 1.0);
     }
@@ -121,10 +127,10 @@ vec4 camera_ray_scalar(int code, float x, float y, float width, float height, fl
     return vec4(cx * s_alpha, cy * s_alpha, cos(alpha), 1.0);
 }
 
-vec3 one_axis_difference(int code, float x, float y, float width, float height, float f, float hx, float hy, vec3 r) {
+vec3 one_axis_difference(int code, float x, float y, float width, float height, vec4 k, float hx, float hy, vec3 r) {
     // Central difference; one-sided where a neighbour falls outside the image circle.
-    vec4 fp = camera_ray_scalar(code, x + hx, y + hy, width, height, f);
-    vec4 gp = camera_ray_scalar(code, x - hx, y - hy, width, height, f);
+    vec4 fp = camera_ray_scalar(code, x + hx, y + hy, width, height, k);
+    vec4 gp = camera_ray_scalar(code, x - hx, y - hy, width, height, k);
     float span = 2.0 * (hx + hy);
     vec3 a = fp.xyz;
     vec3 b = gp.xyz;
@@ -135,17 +141,19 @@ vec3 one_axis_difference(int code, float x, float y, float width, float height, 
 }
 
 // The ray (returned), whether it sees anything (ok), and its derivatives a = ∂r/∂x, b = ∂r/∂y.
-vec3 camera_ray_differential_scalar(int code, float x, float y, float width, float height, float f,
+vec3 camera_ray_differential_scalar(int code, float x, float y, float width, float height, vec4 k,
                                     out bool ok, out vec3 a, out vec3 b) {
     ok = true;
     if (code == 0) {
-        float cx = x - 0.5 * width;
-        float cy = 0.5 * height - y;
+        float f = k.x;
+        float y_scale = f / k.y;
+        float cx = x - k.z;
+        float cy = (k.w - y) * y_scale;
         float inv = 1.0 / sqrt(cx * cx + cy * cy + f * f);
         vec3 r = vec3(cx, cy, f) * inv;
-        // r = q/|q|, q = (cx, cy, f): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −1, 0).
+        // r = q/|q|, q = (cx, cy, f_x): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0), ∂q/∂y = (0, −f_x/f_y, 0).
         a = vec3(1.0 - r.x * r.x, -r.y * r.x, -r.z * r.x) * inv;
-        b = vec3(r.x * r.y, r.y * r.y - 1.0, r.z * r.y) * inv;
+        b = vec3(r.x * r.y, r.y * r.y - 1.0, r.z * r.y) * (y_scale * inv);
         return r;
     }
     if (code == 1) {
@@ -159,11 +167,11 @@ vec3 camera_ray_differential_scalar(int code, float x, float y, float width, flo
         b = vec3(-s_lat * sin_lat * sin_lon, s_lat * cos_lat, -s_lat * sin_lat * cos_lon);
         return vec3(cos_lat * sin_lon, sin_lat, cos_lat * cos_lon);
     }
-    vec4 r = camera_ray_scalar(code, x, y, width, height, f);
+    vec4 r = camera_ray_scalar(code, x, y, width, height, k);
     ok = r.w != 0.0;
     float h = FISHEYE_DIFFERENCE_STEP;
-    a = one_axis_difference(code, x, y, width, height, f, h, 0.0, r.xyz);
-    b = one_axis_difference(code, x, y, width, height, f, 0.0, h, r.xyz);
+    a = one_axis_difference(code, x, y, width, height, k, h, 0.0, r.xyz);
+    b = one_axis_difference(code, x, y, width, height, k, 0.0, h, r.xyz);
     return r.xyz;
 }
 
@@ -222,7 +230,7 @@ vec3 sample_anisotropic(vec2 uv0, vec2 dx, vec2 dy, float cos_latitude) {
 // One sample at image point (x, y): filtered object-frame radiance, its Doppler factor, whether seen.
 vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok) {
     vec3 a, b;
-    vec3 c = camera_ray_differential_scalar(projection_code, x, y, size.x, size.y, focal, ok, a, b);
+    vec3 c = camera_ray_differential_scalar(projection_code, x, y, size.x, size.y, camera, ok, a, b);
     doppler = 1.0;
     if (!ok) return vec3(0.0);
     vec3 o = rot * c;
@@ -383,13 +391,16 @@ vec3 chroma_table_shift_scalar(vec3 rgb, float doppler) {
     vec2 kt = log_index(doppler, chroma_count);
     int k = int(kt.x);
     float td = kt.y;
+    // The site's chroma table is node-major (its files hold a few ln D nodes each), so node k + 1 of
+    // a corner is one node's texels, 3·R·R, further on (the CPU's is (3, R, R, n_D, 3)).
+    int node = 3 * res * res;
     vec3 sum = vec3(0.0);
     for (int da = 0; da < 2; ++da) {
         float wa = da == 1 ? ta : 1.0 - ta;
         for (int db = 0; db < 2; ++db) {
             float wab = wa * (db == 1 ? tb : 1.0 - tb);
-            int base = ((i * res + ia + da) * res + ib + db) * chroma_count + k;
-            sum += wab * ((1.0 - td) * fetch3(chroma, base) + td * fetch3(chroma, base + 1));
+            int base = ((k * 3 + i) * res + ia + da) * res + ib + db;
+            sum += wab * ((1.0 - td) * fetch3(chroma, base) + td * fetch3(chroma, base + node));
         }
     }
     return m * sum;
@@ -459,11 +470,11 @@ float angle_between(vec3 a, vec3 b) {
 vec3 cmb_pixel(float x, float y, float doppler) {
     vec3 centre = cmb_radiance(doppler);
     if (cmb_apex_scale <= 0.0) return centre;
-    vec4 c = camera_ray_scalar(projection_code, x, y, size.x, size.y, focal);
+    vec4 c = camera_ray_scalar(projection_code, x, y, size.x, size.y, camera);
     // The pixel's angular radius about its centre: its widest corner.
     float spread = 0.0;
     for (int k = 0; k < 4; k++) {
-        vec4 r = camera_ray_scalar(projection_code, x + (k % 2 == 0 ? -0.5 : 0.5), y + (k < 2 ? -0.5 : 0.5), size.x, size.y, focal);
+        vec4 r = camera_ray_scalar(projection_code, x + (k % 2 == 0 ? -0.5 : 0.5), y + (k < 2 ? -0.5 : 0.5), size.x, size.y, camera);
         if (r.w != 0.0) spread = max(spread, angle_between(c.xyz, r.xyz));
     }
     if (angle_between(rot * c.xyz, heading) - spread > cmb_apex_reach) return centre;
@@ -476,7 +487,7 @@ vec3 cmb_pixel(float x, float y, float doppler) {
     for (int j = 0; j < n; j++) {
         for (int i = 0; i < n; i++) {
             vec4 r = camera_ray_scalar(projection_code, x - 0.5 + (float(i) + 0.5) * step, y - 0.5 + (float(j) + 0.5) * step,
-                                       size.x, size.y, focal);
+                                       size.x, size.y, camera);
             if (r.w == 0.0) continue;
             sum += cmb_radiance(doppler_factor_scalar(rot * r.xyz, heading, speed, one_minus_speed, gamma));
         }

@@ -9,7 +9,7 @@ precision highp sampler2D;
 uniform vec2 size;              // the image (pixels)
 uniform float pad;              // pixels of the target round the image
 uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 equisolid
-uniform float focal;            // pixels
+uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y), pixels
 
 flat in vec3 flux;
 flat in vec2 centre;
@@ -28,12 +28,15 @@ float inverse_pixel_solid_angle(int i, int j) {
         float latitude = 0.5 * PI - (float(j) + 0.5) * PI / size.y;
         return 1.0 / ((2.0 * PI / size.x) * (PI / size.y) * max(cos(latitude), 1e-12));
     }
-    float px = float(i) + 0.5 - 0.5 * size.x;
-    float py = 0.5 * size.y - (float(j) + 0.5);
+    float focal = camera.x;
+    float px = float(i) + 0.5 - camera.z;
+    float py = camera.w - (float(j) + 0.5);
     if (projection_code == 0) {
-        // dΩ = f dx dy / |q|³ with q = (x, y, f).
+        // dΩ = (f_x²/f_y) dx dy / |q|³ with q = (x, y·f_x/f_y, f_x): f/|q|³ for square pixels.
+        float y_scale = focal / camera.y;
+        py *= y_scale;
         float q = sqrt(px * px + py * py + focal * focal);
-        return q * q * q / focal;
+        return q * q * q / (focal * y_scale);
     }
     float r = sqrt(px * px + py * py);
     if (projection_code == 3) return r > 2.0 * focal ? 0.0 : focal * focal;  // r = 2f sin(α/2): r dr = f² sin α dα

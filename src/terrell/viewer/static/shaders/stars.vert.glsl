@@ -29,7 +29,7 @@ uniform float gamma;            // γ
 uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 equisolid
 uniform vec2 size;              // the image (pixels)
 uniform float pad;              // pixels of the target round the image (the splat's reach)
-uniform float focal;            // pixels
+uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y), pixels (render.frag.glsl's)
 uniform float log_exposure;     // ln of the scale of absolute radiance (2^EV, or 1/panorama_radiance)
 uniform float flux_power;       // Ω·D^flux_power on the stage: the radiance power + 2, or 0
 uniform bool shift;             // the effects shift colour (T/D)
@@ -93,12 +93,13 @@ void main() {
         p = direction_to_equirect_scalar(c, size.x, size.y);
     } else if (projection_code == 0) {
         if (c.z <= 0.0) { cull(); return; }
-        p = vec2(0.5 * size.x + focal * c.x / c.z, 0.5 * size.y - focal * c.y / c.z);
+        // The pinhole's inverse: the tangent-plane point times each axis's focal length.
+        p = vec2(camera.z + camera.x * c.x / c.z, camera.w - camera.y * c.y / c.z);
     } else {
         float rho = length(c.xy);
         float alpha = atan(rho, c.z);
-        float radius = projection_code == 2 ? focal * alpha : 2.0 * focal * sin(0.5 * alpha);
-        p = rho > 0.0 ? 0.5 * size + radius * vec2(c.x, -c.y) / rho : 0.5 * size;
+        float radius = projection_code == 2 ? camera.x * alpha : 2.0 * camera.x * sin(0.5 * alpha);
+        p = rho > 0.0 ? camera.zw + radius * vec2(c.x, -c.y) / rho : camera.zw;
     }
     float r = float(STAR_PSF_RADIUS_PX);
     if (projection_code != 1 && !(p.x >= -r && p.x < size.x + r && p.y >= -r && p.y < size.y + r)) { cull(); return; }
