@@ -1,5 +1,6 @@
 # terrell — set-up and entry points. `make demo` and `make test` work on a fresh clone with only
 # Python ≥ 3.11, make and git: they create .venv, install the package from the package index and run.
+# `make demo` renders the demo's views and writes the bundled panorama's viewer as a static site.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -20,6 +21,7 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/terrell demo
+	$(BIN)/terrell export -o terrell-demo/site --beta 0.9 --effects full --exposure auto
 
 test: $(STAMP)
 	@command -v chromium >/dev/null 2>&1 || test -n "$$TERRELL_CHROMIUM" || \

@@ -223,9 +223,11 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
                 page.click("#vr")
                 page.wait_for_function("() => terrell.xr.active()")
                 page.evaluate("terrell.xr.setMeasure(true)")
+                # From two frames after the measuring began (the first frames do not wait for the GPU).
+                first = page.evaluate("terrell.xr.frames().length") + 2
                 frames = 10 * args.repeat
-                page.wait_for_function(f"() => terrell.xr.frames().length >= {frames + 5}", timeout=600_000)
-                measured = page.evaluate("terrell.xr.frames()")[5:]
+                page.wait_for_function(f"() => terrell.xr.frames().length >= {first + frames}", timeout=600_000)
+                measured = page.evaluate("terrell.xr.frames()")[first:]
                 page.evaluate("terrell.xr.exit()")
                 page.wait_for_function("() => !terrell.xr.active()")
                 rows.append((name, statistics.median(desktop), statistics.median(m[1] for m in measured),

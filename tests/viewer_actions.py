@@ -30,8 +30,10 @@ def running_server(panorama, name: str = "summit-512"):
 class ViewerPage:
     """A page of the viewer with its console errors and page errors collected."""
 
-    def __init__(self, browser, url: str, viewport=(800, 600)) -> None:
-        self.page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+    def __init__(self, browser, url: str, viewport=(800, 600), *, page=None) -> None:
+        """A new page of ``browser`` (``viewport`` in CSS pixels), or the given Playwright ``page``
+        (one of a context of its own: an emulated headset or phone)."""
+        self.page = page or browser.new_page(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
         self.errors: list[str] = []
         self.page.on("console", lambda m: self.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
         self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))

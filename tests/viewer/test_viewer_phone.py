@@ -38,12 +38,7 @@ SIZE = (128, 160)
 @pytest.fixture
 def phone(browser, viewer_server):
     context = browser.new_context(**PHONE)
-    page = ViewerPage.__new__(ViewerPage)
-    page.page = context.new_page()
-    page.errors = []
-    page.page.on("console", lambda m: page.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
-    page.page.on("pageerror", lambda e: page.errors.append(f"pageerror: {e}"))
-    page.base = viewer_server.url
+    page = ViewerPage(browser, viewer_server.url, page=context.new_page())
     page.touch = context.new_cdp_session(page.page)
     yield page
     context.close()

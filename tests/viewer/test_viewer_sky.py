@@ -21,21 +21,11 @@ from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
 from terrell.projections.camera import orientation_matrix
 from terrell.render.sky import Sky
 from terrell.sky import StarField
+from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
 from viewer_states import gpu_render, view_fields
 
 SIZE = (256, 144)
 
-#: A star's pixel: one whose code the CPU's stars change by at least this much (any channel).
-STAR_PIXEL_CODES = 3
-
-#: Pixels of a star may differ by rounding: the splat's weights and D in float32, the Planck table in
-#: float32 logarithms (its values to ~2e-6 at the stars' temperatures), the sum's order. Measured on
-#: SwiftShader: at most 1 code at 99.9 % or more of the star pixels of every case (99.92 % the least),
-#: the rest where a star lies on a panorama pixel of ill-conditioned colour (the full-colour tests'
-#: large differences, up to 114 codes at a handful of pixels).
-STAR_PIXEL_TOLERANCE_CODES = 2
-#: Share of star pixels within that tolerance.
-STAR_PIXEL_SHARE = 0.98
 #: Mean absolute difference over the star pixels (codes).
 STAR_PIXEL_MAE = 0.5
 #: Star pixels on one side only (GPU or CPU): those whose change is at the STAR_PIXEL_CODES threshold on

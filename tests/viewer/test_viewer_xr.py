@@ -21,7 +21,8 @@ import pytest
 
 import terrell
 from viewer_actions import ViewerPage, poll
-from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, mae
+from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
+from viewer_states import FULL_MAE_BOUND, mae
 
 #: The vendored runtime (tests/viewer/vendor/iwer/NOTICE.md).
 IWER = Path(__file__).parent / "vendor" / "iwer" / "iwer.min.js"
@@ -71,12 +72,7 @@ def headset(browser, viewer_server):
     context = browser.new_context(viewport={"width": WINDOW[0], "height": WINDOW[1]}, device_scale_factor=1)
     context.add_init_script(path=str(IWER))
     context.add_init_script(script=INSTALL)
-    page = ViewerPage.__new__(ViewerPage)
-    page.page = context.new_page()
-    page.errors = []
-    page.page.on("console", lambda m: page.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
-    page.page.on("pageerror", lambda e: page.errors.append(f"pageerror: {e}"))
-    page.base = viewer_server.url
+    page = ViewerPage(browser, viewer_server.url, page=context.new_page())
     yield page
     context.close()
 
@@ -161,15 +157,20 @@ def test_geometry_and_the_sky_in_the_headset(headset, small_panorama):
     for view in shot["views"]:
         state = shot["state"]
         _, _, w, h = view["viewport"]
-        cpu = terrell.render(
-            small_panorama, size=(w, h), beta=state["beta"], look_deg=tuple(view["look_deg"]), heading_deg=(state["look"][0], state["look"][1]),
+        seen = dict(
+            size=(w, h), beta=state["beta"], look_deg=tuple(view["look_deg"]), heading_deg=(state["look"][0], state["look"][1]),
             frustum_deg=tuple(math.degrees(math.atan(t)) for t in view["tangents"]), effects="full", exposure_ev=shot["exposure"],
-            stars=stars, cmb=True, panorama_radiance=1e-10,
+            cmb=True, panorama_radiance=1e-10,
         )  # fmt: skip
-        assert view["image"].std() > 1
-        # The sky's pixels as the desktop's sky tests bound them (test_viewer_sky.py): a star may
-        # differ by a few codes where it falls across pixel edges; the mean stays within a code.
-        assert mae(view["image"], cpu) <= 1.0, (view["eye"], mae(view["image"], cpu))
+        cpu = terrell.render(small_panorama, stars=stars, **seen)
+        starless = terrell.render(small_panorama, **seen)
+        # The star pixels (those the CPU's stars change), as the desktop's sky tests bound them
+        # (test_viewer_sky.py): nearly all within 2 codes; and the rest of the view within a code.
+        lit = np.abs(cpu.astype(int) - starless.astype(int)).max(axis=2) >= STAR_PIXEL_CODES
+        assert lit.sum() > 100, lit.sum()
+        close = np.abs(view["image"].astype(int) - cpu.astype(int)).max(axis=2) <= STAR_PIXEL_TOLERANCE_CODES
+        assert close[lit].mean() >= STAR_PIXEL_SHARE, (view["eye"], close[lit].mean())
+        assert mae(view["image"][~lit], cpu[~lit]) <= 1.0
     assert headset.errors == []
 
 

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour import dominant_wavelength, kernels, linear_models
 from terrell.colour.blackbody import planck_table
-from terrell.colour.sigmoid import node_shift_table, sigmoid_blend_rgb_exact
+from terrell.colour.sigmoid import TABLE_RESOLUTION, node_shift_table, sigmoid_blend_rgb_exact
 from terrell.jit import INLINE
 from terrell.options import COLOUR_CODES, DEFAULT_BAND_NM, SPECTRA, Spectrum, check_band
 from terrell.options import spectrum as spectrum_option
@@ -46,6 +46,7 @@ __all__ = [
     "LogTable",
     "log_table",
     "log_table_layout",
+    "model_code",
     "doppler_range",
     "doppler_shift_rgb",
     "doppler_shift_rgb_fast",
@@ -197,18 +198,16 @@ class ColourShift:
             self.code = COLOUR_CODES["none"]
             return
         spectrum_option.check(spectrum)
+        self.code = model_code(spectrum)
         if spectrum == "dominant-wavelength":
-            self.code = COLOUR_CODES["dominant-wavelength"]
             self.dominant = _dominant_tables(check_band(band_nm))
             return
         if spectrum == "sigmoid":
             first, last = log_grid(doppler_min, doppler_max, _CHROMA_LOG_STEP)
-            self.code = COLOUR_CODES["chroma-table"]
             self.chroma = _sigmoid_table(first, last)
             self.table_params = np.array([first * _CHROMA_LOG_STEP, 1.0 / _CHROMA_LOG_STEP])
             return
         first, last = log_grid(doppler_min, doppler_max, MATRIX_LOG_STEP)
-        self.code = COLOUR_CODES["matrix"]
         self.matrices = _matrix_table(spectrum, first, last)
         self.table_params = np.array([first * MATRIX_LOG_STEP, 1.0 / MATRIX_LOG_STEP])
 
@@ -253,12 +252,14 @@ class ColourShift:
 
 class LogTable(NamedTuple):
     """Where a model's table over ln D lives (:func:`log_table_layout`): the name of the array in
-    :meth:`ColourShift.tables`, the grid's step in ln D, and ``limit``: the global grid's nodes are
-    k·step for |k| ≤ limit (:data:`DOPPLER_TABLE_RANGE`)."""
+    :meth:`ColourShift.tables`, the grid's step in ln D, ``limit`` (the global grid's nodes are k·step
+    for |k| ≤ limit, :data:`DOPPLER_TABLE_RANGE`), and the shape of one node's values, node axis
+    removed: (3, 3) for a matrix, (3, R, R, 3) for the sigmoid's chroma table."""
 
     name: str
     step: float
     limit: int
+    node_shape: tuple[int, ...]
 
 
 def log_table_layout(spectrum: str) -> LogTable | None:
@@ -268,8 +269,20 @@ def log_table_layout(spectrum: str) -> LogTable | None:
     if spectrum == "dominant-wavelength":
         return None
     if spectrum == "sigmoid":
-        return LogTable("chroma", _CHROMA_LOG_STEP, round(_LOG_LIMIT / _CHROMA_LOG_STEP))
-    return LogTable("matrices", MATRIX_LOG_STEP, round(_LOG_LIMIT / MATRIX_LOG_STEP))
+        resolution = TABLE_RESOLUTION
+        return LogTable("chroma", _CHROMA_LOG_STEP, round(_LOG_LIMIT / _CHROMA_LOG_STEP), (3, resolution, resolution, 3))
+    return LogTable("matrices", MATRIX_LOG_STEP, round(_LOG_LIMIT / MATRIX_LOG_STEP), (3, 3))
+
+
+def model_code(spectrum: str) -> int:
+    """The colour stage's code of the model ``spectrum`` (:data:`terrell.options.COLOUR_CODES`): the
+    one a :class:`ColourShift` of it runs, without building its tables."""
+    spectrum_option.check(spectrum)
+    return COLOUR_CODES[_MODEL_STAGES.get(spectrum, "matrix")]
+
+
+#: The colour stage of each model with a stage of its own; the linear models are matrices.
+_MODEL_STAGES = {"dominant-wavelength": "dominant-wavelength", "sigmoid": "chroma-table"}
 
 
 def log_table(spectrum: str, first: int, last: int) -> NDArray[np.float64]:

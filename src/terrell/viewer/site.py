@@ -33,9 +33,9 @@ The files (paths relative to the site's root):
 
 Every ``.bin`` is little-endian and is stored either ``raw`` (what the server sends) or
 ``shuffle-gzip`` (what an export writes: the bytes of each element regrouped by significance, then
-gzip at level 9 with no timestamp, so that an export is the same bytes each time; the page inflates
-it with the browser's own ``DecompressionStream``). Its entry in ``site.json`` says which, and its
-decoded length.
+gzip at level 6 — level 9 saves 0.5 % in three times the time — with no timestamp, so that an export
+is the same bytes each time; the page inflates it with the browser's own ``DecompressionStream``). Its
+entry in ``site.json`` says which, and its decoded length.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from terrell.colour.blackbody import planck_table
-from terrell.colour.models import SPECTRA, ColourShift, log_table, log_table_layout
+from terrell.colour.models import SPECTRA, ColourShift, log_table, log_table_layout, model_code
 from terrell.errors import OutputError
 from terrell.sampling.panorama import Panorama
 from terrell.sky.stars import StarField
@@ -153,7 +153,7 @@ def encode_file(data: bytes | np.ndarray, encoding: str, element_bytes: int) -> 
     # Byte k of every element together: the exponents and high bytes of neighbouring values repeat,
     # which gzip finds (a sigmoid table 26 → 19 MB, half-float levels 3.5 → 2.6 MB).
     planes = np.frombuffer(raw, dtype=np.uint8).reshape(-1, element_bytes).T
-    return gzip.compress(np.ascontiguousarray(planes).tobytes(), compresslevel=9, mtime=0)
+    return gzip.compress(np.ascontiguousarray(planes).tobytes(), compresslevel=6, mtime=0)
 
 
 class Site:
@@ -304,11 +304,11 @@ class Site:
     def _table_entry(self, spectrum: str) -> dict[str, Any]:
         """The description of a spectral model's tables: its fixed arrays in one file and its table
         over ln D in files of :data:`CHUNK_NODES` nodes (module docstring)."""
-        # A stage of D = 1 only: its code, and the fixed arrays of a model whose tables do not depend on D.
-        shift = ColourShift(spectrum)
         layout = log_table_layout(spectrum)
-        entry: dict[str, Any] = {"code": int(shift.code), "arrays": [], "log_table": None}
+        entry: dict[str, Any] = {"code": model_code(spectrum), "arrays": [], "log_table": None}
         if layout is None:
+            # The fixed arrays of a model whose tables do not depend on D (dominant-wavelength's).
+            shift = ColourShift(spectrum)
             arrays = {name: array for name, array in shift.tables().items() if name not in ("matrices", "chroma", "table_params")}
             described, make = _packed(arrays)
             entry["arrays"] = described
@@ -323,7 +323,7 @@ class Site:
                     f"data/tables/{spectrum}/{k}.bin", lambda s=spectrum, a=start, b=stop: _node_major(s, a, b), 4
                 )
                 chunks.append({**chunk, "first": start, "count": stop - start + 1})
-            node_shape = list(_node_shape(spectrum))
+            node_shape = list(layout.node_shape)
             entry["log_table"] = {
                 "name": layout.name,
                 "step": layout.step,
@@ -436,12 +436,6 @@ def _browser_decodes(path: Path, pyramid) -> bool:
     """Whether the page can decode the panorama file itself, to the codes terrell decoded: an 8-bit
     JPEG or PNG (16-bit PNGs and TIFFs are sent as levels)."""
     return path.suffix.lower() in BROWSER_IMAGE_EXTENSIONS and pyramid.texel_format == "srgb8" and path.is_file()
-
-
-def _node_shape(spectrum: str) -> tuple[int, ...]:
-    """The shape of one node of a model's ln D table, node-major: (3, 3) or (3, R, R, 3)."""
-    table = log_table(spectrum, 0, 1)
-    return table.shape[1:] if table.ndim == 3 else (table.shape[0], table.shape[1], table.shape[2], table.shape[4])
 
 
 def _node_major(spectrum: str, first: int, last: int) -> np.ndarray:

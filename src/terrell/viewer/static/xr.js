@@ -113,6 +113,7 @@ export class Flight {
     this.lastTime = null;
     this.buttons = new Map();
     this.hudText = "";
+    this.frames = [];
     this.session = session;
     session.addEventListener("squeezestart", (event) => this._headTowards(event));
     session.addEventListener("end", () => this._ended());
