@@ -18,7 +18,8 @@ string printed with the table says which ran.
 ``--size``, both eyes side by side (each (W/2)×H: the desktop canvas's pixels in all), in an
 immersive-vr session entered through the page's button; each XR frame waits for the GPU
 (``terrell.xr.setMeasure``), and the table gives the median render time of ``--repeat`` × 10 frames
-per case beside the desktop's ``renderNow`` at W×H, and the frames' interval.
+per case beside the desktop's ``renderNow`` at W×H, the frames' interval, and the CPU's part of a frame
+(the XR callback's own time when it does not wait for the GPU: uniforms, controllers, the HUD).
 
 ``--first-frame``: seconds from a fresh page (its own browser context: nothing cached) to its first
 drawn frame, alternating between the exported static site of the panorama on a plain static host and
@@ -228,19 +229,24 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
                 frames = 10 * args.repeat
                 page.wait_for_function(f"() => terrell.xr.frames().length >= {first + frames}", timeout=600_000)
                 measured = page.evaluate("terrell.xr.frames()")[first:]
+                # What a frame costs the CPU alone: the callback's time when it does not wait.
+                page.evaluate("terrell.xr.setMeasure(false)")
+                start = page.evaluate("terrell.xr.frames().length") + 2
+                page.wait_for_function(f"() => terrell.xr.frames().length >= {start + frames}", timeout=600_000)
+                cpu = statistics.median(m[1] for m in page.evaluate("terrell.xr.frames()")[start:])
                 page.evaluate("terrell.xr.exit()")
                 page.wait_for_function("() => !terrell.xr.active()")
                 rows.append((name, statistics.median(desktop), statistics.median(m[1] for m in measured),
-                             statistics.median(m[0] for m in measured)))
+                             statistics.median(m[0] for m in measured), cpu))
             browser.close()
     finally:
         server.shutdown()
     print(f"terrell viewer: a headset's frame (IWER's Quest 3, two eyes of {width // 2}×{height}) beside the desktop's "
           f"({width}×{height}), β = {args.beta}; renderer: {renderer}\n")
-    print("| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) |")
-    print("|---|---:|---:|---:|---:|")
-    for name, desktop, vr, interval in rows:
-        print(f"| {name} | {desktop:.1f} | {vr:.1f} | {vr / desktop:.2f} | {interval:.1f} |")
+    print("| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) | CPU's part of a VR frame (ms) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name, desktop, vr, interval, cpu in rows:
+        print(f"| {name} | {desktop:.1f} | {vr:.1f} | {vr / desktop:.2f} | {interval:.1f} | {cpu:.2f} |")
     return 0
 
 

@@ -5,7 +5,8 @@ The site is the small summit as an 8-bit JPEG: the page decodes it and builds th
 checked: it loads from its folder alone (no request outside it, the content-security policy in its
 ``<meta>``); the JPEG's levels the page builds are terrell's, byte for byte; its colour matches terrell's
 CPU render at speeds across the whole slider, for every spectral model, with the tolerances of the
-server-backed viewer's tests; and its pixels are the server-backed viewer's own, state for state.
+server-backed viewer's tests; and its pixels are the server-backed viewer's own, state for state,
+within one code.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -136,7 +138,23 @@ def test_the_static_site_shows_what_the_server_shows(static_page, server_page, c
     static = gpu_render(static_page, state)
     served = gpu_render(server_page, state)
     assert static.std() > 1  # a real image
-    np.testing.assert_array_equal(static, served)
+    # The same files, so the same pixels but where the two pages hold a model's table from different
+    # first nodes (fetched earlier for another speed whose range covers this one): the same nodes, the
+    # interpolation's position then rounded differently in float32 — at most one code (the issue's
+    # bound), seen at 2 pixels of 110 592.
+    difference = np.abs(static.astype(int) - served.astype(int))
+    assert difference.max() <= 1 and (difference > 0).mean() < 1e-3, (difference.max(), (difference > 0).mean())
+
+
+def test_a_screenshot_of_the_static_site(static_page):
+    static_page.set_state({**DEFAULT_STATE, "beta": 0.9, "effects": "full", "exposure": -5})
+    static_page.render()
+    with static_page.page.expect_download() as info:
+        static_page.page.click("#screenshot")
+    assert info.value.suggested_filename == "summit-512-beta0.9.png"
+    shot = cv2.imread(info.value.path(), cv2.IMREAD_COLOR)[:, :, ::-1]
+    # The PNG is the canvas, pixel for pixel.
+    np.testing.assert_array_equal(shot, static_page.pixels())
 
 
 # --- opening files -----------------------------------------------------------------------------------
