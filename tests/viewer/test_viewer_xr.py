@@ -27,6 +27,10 @@ from viewer_states import FULL_MAE_BOUND, mae
 #: The vendored runtime (tests/viewer/vendor/iwer/NOTICE.md).
 IWER = Path(__file__).parent / "vendor" / "iwer" / "iwer.min.js"
 
+#: xr.js's rapidity per second at full stick, and the longest time step a frame takes.
+RAPIDITY_PER_S = 1.0
+MAX_FRAME_S = 0.1
+
 #: The window, CSS pixels: IWER renders the session into it, both eyes side by side (80×90 each).
 WINDOW = (160, 90)
 
@@ -179,18 +183,22 @@ def test_controllers_change_the_rapidity_eased_and_lock_the_heading(headset):
     eta0 = math.atanh(0.5)
     right = "xrDevice.controllers.right"
     # Thumbstick forward: faster; the rapidity rises smoothly, never jumping.
+    start = headset.page.evaluate("terrell.xr.frames().length")
     headset.page.evaluate(f"{right}.updateAxes('thumbstick', 0, -1)")
-    samples = [headset.page.evaluate("terrell.xr.state().beta") for _ in range(20)]
+    poll(headset.page, "terrell.xr.state().beta", lambda b: math.atanh(b) > eta0 + 0.3)
     headset.page.evaluate(f"{right}.updateAxes('thumbstick', 0, 0)")
-    etas = [math.atanh(b) for b in samples]
-    assert etas[-1] > eta0 + 0.05 and all(b >= a - 1e-12 for a, b in zip(etas, etas[1:]))
-    assert max(np.diff([eta0, *etas])) < 0.2  # eased: no step of more than a fifth of a unit of rapidity
+    # Frame by frame the rapidity rose smoothly: never back, never by more than the stick's rate over
+    # the longest step a frame takes (0.1 s), whatever the frame rate.
+    etas = [frame[2] for frame in headset.page.evaluate("terrell.xr.frames()")[start:]]
+    steps = np.diff(etas)
+    assert len(etas) > 3 and steps.min() >= -1e-12 and steps.max() <= RAPIDITY_PER_S * MAX_FRAME_S + 1e-9, steps.max()
     # Let go, the speed eases on to its target and settles there, below the slider's top.
+    pushed = headset.page.evaluate("terrell.xr.state().beta")
     headset.page.wait_for_timeout(2500)
     before = headset.page.evaluate("terrell.xr.state().beta")
     headset.page.wait_for_timeout(300)
     after = headset.page.evaluate("terrell.xr.state().beta")
-    assert before > samples[-1] and abs(math.atanh(after) - math.atanh(before)) < 1e-3 and after < 1
+    assert before > pushed and abs(math.atanh(after) - math.atanh(before)) < 1e-3 and after < 1
     # The left trigger slows down.
     headset.page.evaluate("xrDevice.controllers.left.updateButtonValue('trigger', 1)")
     poll(headset.page, "terrell.xr.state().beta", lambda b: b < after - 0.01)

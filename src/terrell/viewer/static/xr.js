@@ -75,7 +75,7 @@ export class Flight {
     this.renderer = renderer;
     this.hooks = hooks;
     this.session = null;
-    this.frames = [];       // [callback interval ms, render ms] of recent frames
+    this.frames = [];       // [callback interval ms, render ms, rapidity] of recent frames
     this.measure = false;   // wait for the GPU each frame (benchmarks), so render ms is real
     this.showHud = true;
     this.captures = [];     // pending test read-backs
@@ -192,7 +192,7 @@ export class Flight {
       gl.finish();
       gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, new Uint8Array(4));
     }
-    this.frames.push([interval, performance.now() - started]);
+    this.frames.push([interval, performance.now() - started, this.rapidity]);
     if (this.frames.length > 600) this.frames.shift();
     // Leave the layer's framebuffer bound and no scissor: the runtime clears what is bound next frame.
     gl.bindFramebuffer(gl.FRAMEBUFFER, this.layer.framebuffer);
