@@ -24,6 +24,7 @@ FLOORS: dict[str, int] = {
     "terrell.sampling": 3,
     "terrell.io": 3,
     "terrell.sky": 3,
+    "terrell.plan": 3,
     "terrell.stitch": 4,
     "terrell.sources": 5,
     "terrell.render": 6,

@@ -1,4 +1,4 @@
-"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``calibrate`` and ``stitch``.
+"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate`` and ``stitch``.
 
 Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
 never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary name and renamed, so a failed run leaves no
@@ -8,6 +8,7 @@ half-written file.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import re
 import sys
@@ -57,7 +58,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INPUT
     debug = getattr(args, "debug", False)
     try:
-        return args.handler(args)
+        with _one_line_warnings():
+            return args.handler(args)
     except KeyboardInterrupt:
         _error("interrupted")
         return 130
@@ -81,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``calibrate``, ``stitch``)."""
+    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``)."""
     parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
     parser.add_argument("--debug", action="store_true", help="on an error, print the traceback as well as the one-line message")
@@ -103,13 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
         "or a camera rig file (.toml, stitched with its [stitch] settings); optional with --stars or --cmb (a sky on black)",
     )
     render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
-    render.add_argument("--beta", type=_speed, default=DEFAULT_BETA, help="speed in units of c, |beta| < 1")
-    render.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
-    render.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=_text(DEFAULT_LOOK_DEG), help="camera orientation")
-    render.add_argument("--fov", type=_positive_float, metavar="DEG", default=DEFAULT_FOV_DEG, help="horizontal field of view (perspective, fisheye)")
-    render.add_argument("--size", type=_size, metavar="WxH", default="x".join(map(str, DEFAULT_SIZE)), help="output size in pixels")
-    _choice(render, options.projection, "output projection")
-    _choice(render, options.fisheye_model, "fisheye lens model")
+    _view_arguments(render)
     _choice(render, options.effects, options.effects.describe())
     _choice(render, options.spectrum, "spectral model for doppler/full (RGB input): " + options.spectrum.describe())
     render.add_argument(
@@ -199,6 +195,38 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     movie.set_defaults(handler=_run_movie)
 
+    plan = sub.add_parser(
+        "plan",
+        help="the source resolution a view or a film needs, and a shot list to capture it",
+        description="Plan a capture: how many source pixels per degree each direction of the panorama needs for this view "
+        "(or every frame of a scene), where the panorama IN falls short and by how much; optionally a map of it "
+        "over the sphere and a Papywizard shot list for a robotic panoramic head. Angles in degrees.",
+        formatter_class=_DefaultsFormatter,
+    )
+    plan.add_argument(
+        "input", metavar="IN", nargs="?", default=None,
+        help="the source panorama, as for render (default: none, or a scene's [source] panorama)",
+    )  # fmt: skip
+    plan.add_argument("--scene", metavar="SCENE.toml", default=None, help="plan every frame of a film's scene file instead of one view")
+    _view_arguments(plan)
+    plan.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    plan.add_argument("--map", metavar="OUT.png", default=None, help="write the required density over the sphere: an equirect picture, log colour scale")
+    # The defaults below are terrell.plan's DEFAULT_MAP_HEIGHT and DEFAULT_OVERLAP, written here so that
+    # --help need not import the plan (tests/cli/test_cli_plan.py checks they agree).
+    plan.add_argument("--map-height", type=_positive_int, metavar="H", default=360, help="rows of the map (2H columns)")
+    shots = plan.add_argument_group("shot list", "a Papywizard presets file for a robotic panoramic head")
+    shots.add_argument("--papywizard", metavar="OUT.xml", default=None, help="write the shots of the whole sphere (and of the region that needs a longer lens)")
+    shots.add_argument("--focal-mm", type=_positive_float, metavar="MM", default=None, help="the lens's focal length")
+    shots.add_argument("--sensor", metavar="WxH|NAME", default="full-frame", help="sensor size in mm (landscape), or full-frame, aps-c, aps-c-canon, micro-four-thirds, one-inch")
+    shots.add_argument("--sensor-px", type=_size, metavar="WxH", default="6000x4000", help="the photos' size in pixels (landscape)")
+    shots.add_argument("--portrait", action="store_true", help="the camera is turned to portrait on the head")
+    shots.add_argument("--overlap", type=_overlap, metavar="FRACTION", default=0.25, help="share of a photo's width and height its neighbours overlap")
+    shots.add_argument(
+        "--detail-focal-mm", type=_positive_float, metavar="MM", default=None,
+        help="the longer lens of the detail shots (default: the shortest that meets the plan, rounded up to a mm)",
+    )  # fmt: skip
+    plan.set_defaults(handler=_run_plan)
+
     calib = sub.add_parser(
         "calibrate",
         help="estimate a rotation-only rig from overlapping photos",
@@ -238,13 +266,24 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     stitch.set_defaults(handler=_run_stitch)
 
-    for p in (parser, render, demo, view, movie, calib, stitch):
+    for p in (parser, render, demo, view, movie, plan, calib, stitch):
         # Let "-90,0" be a value (a negative angle list), not an unknown option.
         p._negative_number_matcher = _NEGATIVE_NUMBERS
-    for p in (render, demo, view, movie, calib, stitch):
+    for p in (render, demo, view, movie, plan, calib, stitch):
         # --debug after the command as well; SUPPRESS keeps "terrell --debug render …" from being reset.
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="on an error, print the traceback too")
     return parser
+
+
+def _view_arguments(parser: argparse.ArgumentParser) -> None:
+    """The view's motion, camera and projection, for ``render`` and ``plan``."""
+    parser.add_argument("--beta", type=_speed, default=DEFAULT_BETA, help="speed in units of c, |beta| < 1")
+    parser.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
+    parser.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=_text(DEFAULT_LOOK_DEG), help="camera orientation")
+    parser.add_argument("--fov", type=_positive_float, metavar="DEG", default=DEFAULT_FOV_DEG, help="horizontal field of view (perspective, fisheye)")
+    parser.add_argument("--size", type=_size, metavar="WxH", default="x".join(map(str, DEFAULT_SIZE)), help="output size in pixels")
+    _choice(parser, options.projection, "output projection")
+    _choice(parser, options.fisheye_model, "fisheye lens model")
 
 
 def _run_render(args: argparse.Namespace) -> int:
@@ -264,6 +303,7 @@ def _run_render(args: argparse.Namespace) -> int:
         if args.input is not None:
             beat.step(f"reading {args.input}")
             panorama = load_panorama(args.input)
+            _warn_if_short(args, panorama)
         if args.stars is not None:
             from terrell.sky import StarField
 
@@ -275,6 +315,13 @@ def _run_render(args: argparse.Namespace) -> int:
         write_image(output, image)
     print(f"wrote {output}")
     return 0
+
+
+def _warn_if_short(args: argparse.Namespace, panorama) -> None:
+    """One line on stderr if the panorama is more than 2x too coarse somewhere in the view (terrell plan)."""
+    from terrell.cli.plan import view_of, warn_if_short
+
+    warn_if_short([view_of(args)], panorama.width)
 
 
 def _render_view(render, panorama, args: argparse.Namespace, encoding: str):
@@ -327,6 +374,10 @@ def _run_movie(args: argparse.Namespace) -> int:
         raise InputError("--threads-per-worker goes with --workers (an existing cluster's workers set their own)")
     # The scene first: its errors come before any worker is started.
     scene = load_scene(args.scene)
+    if not args.preview:
+        from terrell.cli.plan import warn_if_short_film
+
+        warn_if_short_film(scene)
     try:
         if args.workers is None and args.scheduler is None:
             target = render_movie(scene, output=args.output, preview=args.preview)
@@ -341,6 +392,12 @@ def _run_movie(args: argparse.Namespace) -> int:
         return 130
     print(f"wrote {target}")
     return 0
+
+
+def _run_plan(args: argparse.Namespace) -> int:
+    from terrell.cli.plan import run_plan
+
+    return run_plan(args)
 
 
 def _run_calibrate(args: argparse.Namespace) -> int:
@@ -507,6 +564,27 @@ def _error(message: str) -> None:
     print(f"terrell: error: {message}", file=sys.stderr)
 
 
+@contextlib.contextmanager
+def _one_line_warnings():
+    """terrell's own warnings (those of its ``terrell.*`` categories) as one line each on stderr,
+    ``terrell: warning: …``, while a command runs; Python's ``-W`` and ``PYTHONWARNINGS`` still
+    filter them, and any other warning keeps Python's format."""
+    import warnings
+
+    original = warnings.formatwarning
+
+    def one_line(message, category, filename, lineno, line=None):
+        if category.__module__.startswith("terrell."):
+            return f"terrell: warning: {message}\n"
+        return original(message, category, filename, lineno, line)
+
+    warnings.formatwarning = one_line
+    try:
+        yield
+    finally:
+        warnings.formatwarning = original
+
+
 def _debug_traceback(debug: bool) -> None:
     """With ``--debug``, the traceback of the exception being handled, before its one line."""
     if debug:
@@ -586,6 +664,13 @@ def _magnitude(text: str) -> float:
     except argparse.ArgumentTypeError:
         # `--stars` takes an optional magnitude, so a panorama after it is read as one.
         raise argparse.ArgumentTypeError(f"expected a magnitude, got {text!r} (a panorama goes before --stars, or write --stars=MAG)") from None
+
+
+def _overlap(text: str) -> float:
+    value = _float(text, "overlap")
+    if not 0.0 <= value <= 0.9:
+        raise argparse.ArgumentTypeError(f"overlap must be a fraction in [0, 0.9], got {text!r}")
+    return value
 
 
 def _positive_float(text: str) -> float:
