@@ -59,8 +59,14 @@ def gpu_render(page, state: dict) -> np.ndarray:
 
 
 def cpu_render(panorama, state: dict, size: tuple[int, int] = SIZE) -> np.ndarray:
-    """terrell.render of the viewer's state (the CLI's names and units)."""
-    return terrell.render(panorama, size=size, exposure_ev=state["exposure"], tonemap=state["tonemap"], **view_fields(state))
+    """terrell.render of the viewer's state (the CLI's names and units), with its filter (the page's
+    own "gpu" filter has no CPU twin: rendered with terrell's default)."""
+    sampling = state.get("sampling", terrell.options.sampling.default)
+    if sampling not in terrell.options.sampling.choices:
+        sampling = terrell.options.sampling.default
+    return terrell.render(
+        panorama, size=size, exposure_ev=state["exposure"], tonemap=state["tonemap"], sampling=sampling, **view_fields(state)
+    )
 
 
 def mae(a: np.ndarray, b: np.ndarray) -> float:

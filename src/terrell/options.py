@@ -116,7 +116,7 @@ Spectrum = Literal["dominant-wavelength", "primaries", "gaussian", "fourier", "s
 Tonemap = Literal["clip", "reinhard", "aces"]
 Projection = Literal["perspective", "equirect", "fisheye"]
 FisheyeModel = Literal["equidistant", "equisolid"]
-Sampling = Literal["anisotropic", "trilinear", "bilinear"]
+Sampling = Literal["anisotropic", "trilinear", "bilinear", "bicubic", "lanczos"]
 AutoExposure = Literal["log-average", "percentile"]
 Encoding = Literal["srgb", "linear"]
 #: Celestial frames a sky of stars is given in (terrell.sky.frames).
@@ -186,8 +186,12 @@ sampling = Choice(
         "anisotropic": "footprint-filtered along the aberration's stretch",
         "trilinear": "mip-mapped, isotropic",
         "bilinear": "no prefilter (aliases when minified)",
+        "bicubic": "Catmull–Rom (4×4 taps) where magnified, anisotropic where minified",
+        "lanczos": "Lanczos-3 (6×6 taps) where magnified, anisotropic where minified",
     },
-    codes={"bilinear": 0, "trilinear": 1, "anisotropic": 2},
+    # bicubic and lanczos filter a footprint whose longer axis is at most one texel with their kernel
+    # at level 0, any larger one exactly as anisotropic does (terrell.sampling.kernels).
+    codes={"bilinear": 0, "trilinear": 1, "anisotropic": 2, "bicubic": 3, "lanczos": 4},
 )
 #: The viewer's filters: terrell's own, plus the GPU's built-in anisotropic filter (``textureGrad``).
 viewer_sampling = Choice(
@@ -195,7 +199,7 @@ viewer_sampling = Choice(
     (*SAMPLINGS, "gpu"),
     sampling.default,
     {**sampling.descriptions, "gpu": "the GPU's own anisotropic filter"},
-    codes={**(sampling.codes or {}), "gpu": 3},
+    codes={**(sampling.codes or {}), "gpu": len(SAMPLINGS)},
 )
 auto_exposure = Choice(
     "auto_exposure",

@@ -190,7 +190,7 @@ def test_options_script_is_terrells_options(server):
     assert sky["v_effective_nm"] == V_EFFECTIVE_NM and sky["log_v_zero_point"] == math.log(V_ZERO_POINT_W_M2_NM)
     assert sky["cmb_temperature_k"] == CMB_TEMPERATURE_K
     assert sent["menus"]["effects"]["choices"] == list(terrell.options.EFFECTS)
-    assert sent["codes"]["sampling"] == {"bilinear": 0, "trilinear": 1, "anisotropic": 2, "gpu": 3}
+    assert sent["codes"]["sampling"] == {"bilinear": 0, "trilinear": 1, "anisotropic": 2, "bicubic": 3, "lanczos": 4, "gpu": 5}
     assert sent["rec709_luma"] == list(terrell.constants.REC709_LUMA)
     assert get(server, "/static/options.js?x=1")[0] == 404
 

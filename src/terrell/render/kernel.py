@@ -27,7 +27,7 @@ from terrell.colour.models import no_preparation, planck_colour, prepare_colour_
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
 from terrell.jit import INTERNAL
-from terrell.options import RADIANCE_POWER
+from terrell.options import RADIANCE_POWER, sampling as _sampling
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
     PERSPECTIVE_CODE,
@@ -39,6 +39,7 @@ from terrell.projections.equirect import atan2_scalar, direction_to_equirect_sca
 from terrell.render.apex import MAX_APEX_SUPERSAMPLE, SAMPLES_PER_SCALE
 from terrell.sampling.kernels import (
     anisotropic_footprint,
+    anisotropic_magnified_taps,
     anisotropic_taps,
     sample_bilinear,
     sample_trilinear,
@@ -51,6 +52,10 @@ _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 
 #: The searchlight's power of D on wavelength-integrated radiance (L' = D⁻⁴ L).
 _SEARCHLIGHT_POWER = RADIANCE_POWER["searchlight"]
+
+#: The sampling code of the Lanczos-3 magnification filter (the other of its two, bicubic, is the
+#: loop's last branch as well: terrell.options.sampling).
+_LANCZOS = (_sampling.codes or {})["lanczos"]
 
 #: Lower bound of cos(latitude) in the equirect Jacobian: keeps the longitude derivative finite at
 #: the exact pole, where the footprint covers whole rows anyway.
@@ -244,8 +249,15 @@ def _render_tiles(
                             # Trilinear at the longer axis (P_max is the larger footprint_length).
                             p = scratch[2, k]
                             sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
-                        else:
+                        elif sampling_code == 0:
                             sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
+                        else:
+                            # bicubic or lanczos: their kernel at level 0 where the footprint is at most
+                            # a texel, the anisotropic taps (bit for bit) where it is larger.
+                            sr, sg, sb = anisotropic_magnified_taps(
+                                texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
+                                scratch[5, k], scratch[6, k], scratch[7, k], sampling_code == _LANCZOS,
+                            )
                         scratch[14, k] = sr
                         scratch[15, k] = sg
                         scratch[16, k] = sb

@@ -264,8 +264,11 @@ def render(
     encoding : {"srgb", "linear"}
         ``"srgb"``: uint8 (H, W, 3) sRGB image; ``"linear"``: float32 (H, W, 3) linear radiance,
         exposure applied, not tone-mapped or clamped (for EXR).
-    sampling : {"anisotropic", "trilinear", "bilinear"}
-        Footprint filter (bilinear aliases where the view minifies the panorama).
+    sampling : {"anisotropic", "trilinear", "bilinear", "bicubic", "lanczos"}
+        Footprint filter (bilinear aliases where the view minifies the panorama). ``bicubic``
+        (Catmull–Rom, 4×4 texels) and ``lanczos`` (Lanczos-3, 6×6) are ``anisotropic`` with a sharper
+        filter where the view magnifies the panorama (a footprint of at most one texel, as looking
+        back at high speed), and exactly ``anisotropic`` elsewhere (:mod:`terrell.sampling.kernels`).
     supersample : int
         Samples per pixel along each axis (1–16); each sample is filtered by its own footprint.
     max_aniso : int

@@ -18,7 +18,18 @@ Filters:
   of its shorter one, as in the EXT_texture_filter_anisotropic rule (wherever the camera projection
   stretches the footprint). Footprint lengths are measured on the sphere: near the poles the equirect
   map stretches rings by 1/cos φ, and measured in raw texels that stretch would call for more taps
-  than the cap and blur a "star" into each pole.
+  than the cap and blur a "star" into each pole;
+* ``bicubic`` and ``lanczos``: where the map magnifies (the footprint's longer axis, measured on the
+  sphere as for ``anisotropic``, is at most one texel: P_max ≤ 1), a sharper reconstruction filter at
+  level 0 in place of the bilinear lookup ``anisotropic`` makes there — Catmull–Rom (Keys' cubic
+  convolution with a = −0.5, 4×4 taps) or Lanczos-3 (sinc(t)·sinc(t/3) for |t| < 3, 6×6 taps, the
+  weights of each axis normalised to sum 1); where it minifies (P_max > 1), exactly the
+  ``anisotropic`` taps, bit for bit. The switch sits where ``anisotropic`` itself switches from one
+  bilinear lookup to its taps, so the two agree wherever the footprint is larger than a texel, and at
+  P_max = 1 both sides reconstruct level 0 at the texel's own scale (the magnification filter only
+  sharper than the bilinear taps). The taps use the pyramid's addressing like every lookup: round the
+  seam and over the poles (at any distance) for a panorama, the edge texel repeated for an image.
+  Both kernels have negative lobes; a result below 0 (beside a bright edge) is clamped at 0.
 """
 
 from __future__ import annotations
@@ -45,6 +56,14 @@ __all__ = [
     "sample_image_bilinear",
     "sample_image_trilinear",
     "footprint_length",
+    "sample_bicubic",
+    "sample_lanczos",
+    "sample_image_bicubic",
+    "sample_image_lanczos",
+    "sample_anisotropic_magnified",
+    "anisotropic_magnified_taps",
+    "CUBIC_A",
+    "LANCZOS_LOBES",
 ]
 
 #: How many samples ahead along the image row (the order the render loop walks) the anisotropic
@@ -401,6 +420,32 @@ def anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, 
 
 
 @numba.njit(**INTERNAL)
+def sample_anisotropic_magnified(texture, u0, v0, dudx, dvdx, dudy, dvdy, cos_latitude, max_aniso, lanczos):
+    """:func:`sample_anisotropic`, with a magnification filter where the footprint is at most a texel:
+    Lanczos-3 (:func:`sample_lanczos`) if ``lanczos``, else Catmull–Rom (:func:`sample_bicubic`).
+
+    Where the footprint's longer axis P_max (on the sphere, :func:`footprint_length`) exceeds one
+    texel the result is :func:`sample_anisotropic`'s, bit for bit (the ``bicubic`` and ``lanczos``
+    filters of the module docstring)."""
+    p_max, taps, lod, axis_u, axis_v, step_u, step_v = anisotropic_footprint(
+        dudx, dvdx, dudy, dvdy, cos_latitude, texture[7][0], texture[8][0], max_aniso
+    )
+    return anisotropic_magnified_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v, lanczos)
+
+
+@numba.njit(**INTERNAL)
+def anisotropic_magnified_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v, lanczos):
+    """The lookups of :func:`sample_anisotropic_magnified` for a footprint from
+    :func:`anisotropic_footprint`: the magnification filter at level 0 where P_max ≤ 1 (where
+    :func:`anisotropic_taps` makes one bilinear lookup), :func:`anisotropic_taps` itself elsewhere."""
+    if p_max <= 1.0:
+        # As anisotropic_taps does for its one lookup: level 0's texels for the later sample now.
+        _prefetch_level(texture, _LEVEL_0, u0 + step_u, v0 + step_v)
+        return _separable_level(texture, _LEVEL_0, u0, v0, lanczos)
+    return anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v)
+
+
+@numba.njit(**INTERNAL)
 def sample_image_bilinear(texture, image, u0, v0):
     """Bilinear lookup in level 0 of image ``image`` of a stack (clamp addressing), at that image's
     level-0 texel coordinates (u0, v0) from its corner."""
@@ -423,3 +468,231 @@ def sample_image_trilinear(texture, image, u0, v0, lod):
     level = first + k
     upper = level + 1 if t != 0.0 else level  # read only when blended (t > 0 implies k < top)
     return _trilinear(texture, u0, v0, level, t, texture[9][level], texture[12][level], texture[9][upper], texture[12][upper])
+
+
+# --- magnification filters (bicubic, lanczos) -------------------------------------------------------
+
+#: Catmull–Rom's parameter a of Keys' cubic convolution kernel (R. Keys, "Cubic convolution
+#: interpolation for digital image processing", IEEE Trans. ASSP 29, 1981): the one value for which
+#: the interpolant reproduces quadratics (Pillow's ``BICUBIC``; OpenCV's ``INTER_CUBIC`` uses −0.75).
+CUBIC_A = -0.5
+#: Lobes a of the Lanczos kernel L(t) = sinc(t)·sinc(t/a), |t| < a (Pillow's ``LANCZOS``; OpenCV's
+#: ``INTER_LANCZOS4`` has 4): 2a = 6 taps per axis.
+LANCZOS_LOBES = 3
+
+#: √3/2 = sin(π/3) = sin(2π/3): the sines of the taps' offsets m·π/3 in the Lanczos weights.
+_HALF_SQRT3 = 0.5 * math.sqrt(3.0)
+#: The least value a magnification filter returns: their negative lobes can undershoot below 0 beside
+#: a bright edge (a sun, a hot texel of a temperature map), and no texel — radiance, a band, a
+#: temperature — is negative. Overshoot above the brightest texel is kept (it is the kernel's).
+_NO_UNDERSHOOT = 0.0
+
+
+@numba.njit(**INTERNAL)
+def _cubic_weights(f):
+    """Keys' weights W(t) (a = :data:`CUBIC_A`) of the four texels i0 − 1 … i0 + 2 around a point a
+    fraction ``f`` in [0, 1) past texel i0's centre (t = f + 1, f, 1 − f, 2 − f):
+    W(t) = (a + 2)|t|³ − (a + 3)|t|² + 1 for |t| ≤ 1, a|t|³ − 5a|t|² + 8a|t| − 4a for 1 < |t| < 2.
+    They sum to 1 (to rounding) and reproduce linear ramps exactly."""
+    a = CUBIC_A
+    t0 = f + 1.0
+    g = 1.0 - f
+    t3 = 2.0 - f
+    w0 = (((t0 - 5.0) * t0 + 8.0) * t0 - 4.0) * a
+    w1 = ((a + 2.0) * f - (a + 3.0)) * f * f + 1.0
+    w2 = ((a + 2.0) * g - (a + 3.0)) * g * g + 1.0
+    w3 = (((t3 - 5.0) * t3 + 8.0) * t3 - 4.0) * a
+    return w0, w1, w2, w3
+
+
+@numba.njit(**INTERNAL)
+def _lanczos_weights(f):
+    """Lanczos-3 weights of the six texels i0 − 2 … i0 + 3 around a point a fraction ``f`` in [0, 1)
+    past texel i0's centre, normalised to sum 1 (the kernel's own sum is 0.994–1).
+
+    L(t) = sinc(t)·sinc(t/3) = 3 sin(πt) sin(πt/3)/(πt)² at t = f − m for the taps m = −2 … 3, where
+    sin(πt) = (−1)^m sin(πf) and sin(πt/3) = s cos(mπ/3) − c sin(mπ/3) with s = sin(πf/3) and
+    c = cos(πf/3) = √(1 − s²) (πf/3 < π/3): one sine a lookup, and the common factor 3 sin(πf)/π²
+    cancels in the normalisation."""
+    if f == 0.0:
+        return 0.0, 0.0, 1.0, 0.0, 0.0, 0.0  # on texel i0's centre: the texel itself
+    s = math.sin(f * (math.pi / LANCZOS_LOBES))
+    c = math.sqrt(1.0 - s * s)
+    hs = 0.5 * s
+    hc = _HALF_SQRT3 * c
+    t0 = f + 2.0
+    t1 = f + 1.0
+    t3 = f - 1.0
+    t4 = f - 2.0
+    t5 = f - 3.0
+    w0 = (hc - hs) / (t0 * t0)
+    w1 = -(hs + hc) / (t1 * t1)
+    w2 = s / (f * f)
+    w3 = (hc - hs) / (t3 * t3)
+    w4 = -(hs + hc) / (t4 * t4)
+    w5 = s / (t5 * t5)
+    inv = 1.0 / (w0 + w1 + w2 + w3 + w4 + w5)
+    return w0 * inv, w1 * inv, w2 * inv, w3 * inv, w4 * inv, w5 * inv
+
+
+@numba.njit(**INTERNAL)
+def _tap_index(offset, width, height, addressing, i, j):
+    """Index of texel (i, j) of a level (RGB), any distance past its edges: clamped for an image;
+    for a panorama, reflected over the poles as often as it takes (row j is row j mod 2H, and a
+    reflection, rows H … 2H − 1, is half a revolution round) and wrapped round the seam. Within one
+    reflection this is :func:`_wrap_texel`; the 6 rows of a Lanczos lookup may reach further on a
+    panorama of fewer than 3 rows."""
+    if addressing == _CLAMP:
+        i = min(max(i, 0), width - 1)
+        j = min(max(j, 0), height - 1)
+        return offset + (j * width + i) * 3
+    j = j % (2 * height)
+    if j >= height:
+        j = 2 * height - 1 - j
+        i += width // 2
+    i = i % width
+    return offset + (j * width + i) * 3
+
+
+@numba.njit(**INTERNAL)
+def _separable_level(texture, level, u, v, lanczos):
+    """Lanczos-3 (``lanczos``) or Catmull–Rom lookup in a stored level entry (a level 0) at its
+    continuous texel coordinates (u, v): the separable kernel's weights times the 6×6 or 4×4 texels
+    around (u, v), addressed as the pyramid is, clamped at 0 (:data:`_NO_UNDERSHOOT`)."""
+    i0, j0, fx, fy = _cell(u, v)
+    if lanczos:
+        r, g, b = _weighted_taps(texture, level, i0 - 2, j0 - 2, _lanczos_weights(fx), _lanczos_weights(fy))
+    else:
+        r, g, b = _weighted_taps(texture, level, i0 - 1, j0 - 1, _cubic_weights(fx), _cubic_weights(fy))
+    return max(r, _NO_UNDERSHOOT), max(g, _NO_UNDERSHOOT), max(b, _NO_UNDERSHOOT)
+
+
+@numba.njit(**INTERNAL)
+def _weighted_taps(texture, level, i_first, j_first, wx, wy):
+    """Σ_n wy[n] Σ_m wx[m] texel(i_first + m, j_first + n) in level entry ``level``, per channel; the
+    texels decoded to linear first (as every lookup does), by the level's storage."""
+    read = texture[0][level]
+    offset, width, height, addressing = texture[6][level], texture[7][level], texture[8][level], texture[13]
+    if read == 0:
+        return _weighted_codes(texture[1], texture[4], offset, width, height, addressing, i_first, j_first, wx, wy)
+    if read == 1:
+        return _weighted_codes(texture[2], texture[5], offset, width, height, addressing, i_first, j_first, wx, wy)
+    return _weighted_linear(texture[3], offset, width, height, addressing, i_first, j_first, wx, wy)
+
+
+@numba.njit(**INTERNAL)
+def _weighted_codes(codes, decode, offset, width, height, addressing, i_first, j_first, wx, wy):
+    """:func:`_weighted_taps` of texels stored as codes, each decoded to linear by table."""
+    # Inside the level every texel of a row follows the last (the common case); at an edge, per texel.
+    inside = 0 <= i_first and i_first + len(wx) <= width and 0 <= j_first and j_first + len(wy) <= height
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    for n in range(len(wy)):
+        row = offset + ((j_first + n) * width + i_first) * 3
+        rr = 0.0
+        gg = 0.0
+        bb = 0.0
+        for m in range(len(wx)):
+            a = row + 3 * m if inside else _tap_index(offset, width, height, addressing, i_first + m, j_first + n)
+            w = wx[m]
+            rr += w * decode[codes[a]]
+            gg += w * decode[codes[a + 1]]
+            bb += w * decode[codes[a + 2]]
+        w = wy[n]
+        r += w * rr
+        g += w * gg
+        b += w * bb
+    return r, g, b
+
+
+@numba.njit(**INTERNAL)
+def _weighted_linear(data, offset, width, height, addressing, i_first, j_first, wx, wy):
+    """:func:`_weighted_taps` of linear float32 texels."""
+    inside = 0 <= i_first and i_first + len(wx) <= width and 0 <= j_first and j_first + len(wy) <= height
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    for n in range(len(wy)):
+        row = offset + ((j_first + n) * width + i_first) * 3
+        rr = 0.0
+        gg = 0.0
+        bb = 0.0
+        for m in range(len(wx)):
+            a = row + 3 * m if inside else _tap_index(offset, width, height, addressing, i_first + m, j_first + n)
+            w = wx[m]
+            rr += w * data[a]
+            gg += w * data[a + 1]
+            bb += w * data[a + 2]
+        w = wy[n]
+        r += w * rr
+        g += w * gg
+        b += w * bb
+    return r, g, b
+
+
+@numba.njit(**INTERNAL)
+def sample_bicubic(texture, u0, v0):
+    """Catmull–Rom lookup in level 0: Keys' cubic convolution with a = :data:`CUBIC_A` over the 4×4
+    texels around the point, addressed as the pyramid is (a panorama: round the seam and over the
+    poles; an image: its edge texels repeated).
+
+    Parameters
+    ----------
+    texture : tuple
+        A :attr:`~terrell.sampling.mipmap.MipPyramid.texture`.
+    u0, v0 : float
+        Level-0 texel coordinates (texel centres at +0.5).
+
+    Returns
+    -------
+    r, g, b : float
+        The linear value there (texels decoded before they are weighted). It reproduces constants and
+        linear ramps; its weights go negative (to −0.074), so it may overshoot beside an edge (and it
+        is clamped at 0 where it would undershoot below it).
+
+    References
+    ----------
+    R. Keys, "Cubic convolution interpolation for digital image processing", IEEE Transactions on
+    Acoustics, Speech, and Signal Processing 29 (6), 1153–1160 (1981).
+    """
+    return _separable_level(texture, _LEVEL_0, u0, v0, False)
+
+
+@numba.njit(**INTERNAL)
+def sample_lanczos(texture, u0, v0):
+    """Lanczos-3 lookup in level 0: L(t) = sinc(t)·sinc(t/3), |t| < :data:`LANCZOS_LOBES`, over the
+    6×6 texels around the point, each axis's weights normalised to sum 1, addressed as the pyramid is.
+
+    Parameters
+    ----------
+    texture : tuple
+        A :attr:`~terrell.sampling.mipmap.MipPyramid.texture`.
+    u0, v0 : float
+        Level-0 texel coordinates (texel centres at +0.5).
+
+    Returns
+    -------
+    r, g, b : float
+        The linear value there. It reproduces constants; a linear ramp it moves by up to 0.02 texels
+        (the normalised kernel's first moment; exact on texel centres and midpoints). Its weights go
+        negative (to −0.148), so it may ring beside an edge (clamped at 0 below).
+
+    References
+    ----------
+    C. E. Duchon, "Lanczos filtering in one and two dimensions", Journal of Applied Meteorology 18 (8),
+    1016–1022 (1979); K. Turkowski, "Filters for common resampling tasks", Graphics Gems (1990).
+    """
+    return _separable_level(texture, _LEVEL_0, u0, v0, True)
+
+
+@numba.njit(**INTERNAL)
+def sample_image_bicubic(texture, image, u0, v0):
+    """:func:`sample_bicubic` in level 0 of image ``image`` of a stack (clamp addressing)."""
+    return _separable_level(texture, texture[10][image], u0, v0, False)
+
+
+@numba.njit(**INTERNAL)
+def sample_image_lanczos(texture, image, u0, v0):
+    """:func:`sample_lanczos` in level 0 of image ``image`` of a stack (clamp addressing)."""
+    return _separable_level(texture, texture[10][image], u0, v0, True)

@@ -39,9 +39,9 @@ const CONSTANTS_MARKER = "// TERRELL_CONSTANTS\n";
 /** A line `// TERRELL_INCLUDE name.glsl` is replaced by that file of the shader folder. */
 const INCLUDE_LINE = /^\/\/ TERRELL_INCLUDE (\S+)$/m;
 
-/** A shader with terrell's constants declared at its marker (the shaders read LUMA, the CMF range and
- * the sky's constants by name; their values are terrell's, sent in options.js) and its includes
- * pasted in. */
+/** A shader with terrell's constants declared at its marker (the shaders read LUMA, the CMF range,
+ * the sky's constants and the filters' codes by name; their values are terrell's, sent in options.js)
+ * and its includes pasted in. */
 function withConstants(source, includes) {
   if (!source.includes(CONSTANTS_MARKER)) throw new Error("shader: the TERRELL_CONSTANTS line is missing");
   const [first, last] = OPTIONS.cmf_range_nm;
@@ -57,6 +57,8 @@ function withConstants(source, includes) {
     `const float LOG_RADIATION_C1 = ${glslFloat(SKY.log_radiation_c1)};`,
     `const float APEX_SAMPLES_PER_SCALE = ${glslFloat(SKY.apex.samples_per_scale)};`,
     `const int MAX_APEX_SUPERSAMPLE = ${SKY.apex.max_supersample};`,
+    // The filters' codes (terrell.options.viewer_sampling): SAMPLING_BILINEAR, …, SAMPLING_LANCZOS.
+    ...Object.entries(SAMPLING_CODES).map(([name, code]) => `const int SAMPLING_${name.toUpperCase().replace(/[^A-Z0-9]/g, "_")} = ${code};`),
   ].join("\n");
   let out = source.replace(CONSTANTS_MARKER, header + "\n");
   for (let match = out.match(INCLUDE_LINE); match; match = out.match(INCLUDE_LINE)) {

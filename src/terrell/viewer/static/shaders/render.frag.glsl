@@ -39,7 +39,8 @@ uniform bool gamut;             // gamut-map each sample (colour shifted)
 uniform float exposure_scale;   // 2^EV
 uniform int tonemap_code;       // 0 clip, 1 reinhard, 2 aces
 uniform bool encode;            // true: tone map + sRGB 8 bit; false: linear radiance (alpha = seen)
-uniform int sampling_code;      // 0 bilinear, 1 trilinear, 2 anisotropic (terrell's), 3 GPU textureGrad
+uniform int sampling_code;      // SAMPLING_BILINEAR, _TRILINEAR, _ANISOTROPIC (terrell's), _GPU (textureGrad),
+                                // _BICUBIC, _LANCZOS (terrell.options.viewer_sampling's codes)
 uniform int max_aniso;          // most anisotropic taps per lookup
 uniform vec2 origin;            // the image's first pixel in the target (a padded sky target: its pad)
 
@@ -81,8 +82,9 @@ uniform vec2 table_params;          // [ln D of the first node, 1/step]
 
 out vec4 fragColor;
 
-// LUMA (the Rec.709 luminance weights) and FIRST_NM, LAST_NM (the CMF table's range) are terrell's
-// constants (terrell.constants, sent in options.js): renderer.js declares them in place of this line:
+// LUMA (the Rec.709 luminance weights), FIRST_NM, LAST_NM (the CMF table's range) and the filters'
+// codes SAMPLING_* are terrell's constants (terrell.constants and terrell.options, sent in
+// options.js): renderer.js declares them in place of this line:
 // TERRELL_CONSTANTS
 // TERRELL_INCLUDE common.glsl
 // TERRELL_INCLUDE blackbody.glsl
@@ -227,6 +229,98 @@ vec3 sample_anisotropic(vec2 uv0, vec2 dx, vec2 dy, float cos_latitude) {
     return sum / float(n);
 }
 
+// --- sampling/kernels.py: the magnification filters (bicubic, lanczos) ---------------------------
+// Where the footprint's longer axis is at most a texel, Catmull–Rom (Keys, a = CUBIC_A, 4×4 texels)
+// or Lanczos-3 (6×6, each axis's weights normalised to sum 1) at level 0, read texel by texel
+// (texelFetch: no hardware filtering), addressed as the CPU addresses a panorama (_tap_index).
+
+const float CUBIC_A = -0.5;
+const float LANCZOS_LOBES = 3.0;
+const float HALF_SQRT3 = 0.8660254037844386;
+
+// Texel (i, j) of level 0, round the seam and over the poles as often as it takes: row j is row
+// j mod 2H, and rows H … 2H − 1 of that are reflected, half a revolution round (no % on negative ints:
+// it is undefined in GLSL ES).
+vec3 wrapped_texel(int i, int j) {
+    int width = int(level0_size.x);
+    int height = int(level0_size.y);
+    int period = 2 * height;
+    j -= period * int(floor(float(j) / float(period)));
+    if (j >= height) {
+        j = period - 1 - j;
+        i += width / 2;
+    }
+    i -= width * int(floor(float(i) / float(width)));
+    return texelFetch(panorama, ivec2(i, j), 0).rgb;
+}
+
+// _cubic_weights: Keys' W(t) at t = f + 1, f, 1 − f, 2 − f for the texels i0 − 1 … i0 + 2.
+void cubic_weights(float f, out float w[6]) {
+    float a = CUBIC_A;
+    float t0 = f + 1.0, g = 1.0 - f, t3 = 2.0 - f;
+    w[0] = (((t0 - 5.0) * t0 + 8.0) * t0 - 4.0) * a;
+    w[1] = ((a + 2.0) * f - (a + 3.0)) * f * f + 1.0;
+    w[2] = ((a + 2.0) * g - (a + 3.0)) * g * g + 1.0;
+    w[3] = (((t3 - 5.0) * t3 + 8.0) * t3 - 4.0) * a;
+    w[4] = 0.0;
+    w[5] = 0.0;
+}
+
+// _lanczos_weights: sinc(t)·sinc(t/3) at t = f − m for the texels i0 + m, m = −2 … 3, normalised; with
+// s = sin(πf/3), c = cos(πf/3), sin(πt/3) = s cos(mπ/3) − c sin(mπ/3), and the common factor
+// 3 sin(πf)/π² cancelled by the normalisation.
+void lanczos_weights(float f, out float w[6]) {
+    if (f == 0.0) {
+        w[0] = 0.0; w[1] = 0.0; w[2] = 1.0; w[3] = 0.0; w[4] = 0.0; w[5] = 0.0;
+        return;
+    }
+    float s = sin(f * (PI / LANCZOS_LOBES));
+    float c = sqrt(1.0 - s * s);
+    float hs = 0.5 * s, hc = HALF_SQRT3 * c;
+    float t0 = f + 2.0, t1 = f + 1.0, t3 = f - 1.0, t4 = f - 2.0, t5 = f - 3.0;
+    w[0] = (hc - hs) / (t0 * t0);
+    w[1] = -(hs + hc) / (t1 * t1);
+    w[2] = s / (f * f);
+    w[3] = (hc - hs) / (t3 * t3);
+    w[4] = -(hs + hc) / (t4 * t4);
+    w[5] = s / (t5 * t5);
+    float inv = 1.0 / (w[0] + w[1] + w[2] + w[3] + w[4] + w[5]);
+    for (int m = 0; m < 6; ++m) w[m] *= inv;
+}
+
+// _separable_level at level 0: the weights times the 4×4 or 6×6 texels around uv0 (centres at +0.5),
+// clamped at 0.
+vec3 sample_separable(vec2 uv0, bool lanczos) {
+    vec2 xy = uv0 - 0.5;
+    vec2 cell = floor(xy);
+    vec2 f = xy - cell;
+    float wx[6], wy[6];
+    int taps, first;
+    if (lanczos) {
+        lanczos_weights(f.x, wx);
+        lanczos_weights(f.y, wy);
+        taps = 6;
+        first = -2;
+    } else {
+        cubic_weights(f.x, wx);
+        cubic_weights(f.y, wy);
+        taps = 4;
+        first = -1;
+    }
+    ivec2 i0 = ivec2(cell) + first;
+    vec3 sum = vec3(0.0);
+    for (int n = 0; n < 6; ++n) {
+        if (n >= taps) break;
+        vec3 row = vec3(0.0);
+        for (int m = 0; m < 6; ++m) {
+            if (m >= taps) break;
+            row += wx[m] * wrapped_texel(i0.x + m, i0.y + n);
+        }
+        sum += wy[n] * row;
+    }
+    return max(sum, 0.0);  // _NO_UNDERSHOOT: the negative lobes never take a value below 0
+}
+
 // One sample at image point (x, y): filtered object-frame radiance, its Doppler factor, whether seen.
 vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok) {
     vec3 a, b;
@@ -240,18 +334,24 @@ vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok
     float width0 = level0_size.x;
     float height0 = level0_size.y;
     vec2 uv0 = direction_to_equirect_scalar(d, width0, height0);
-    if (sampling_code == 0) return sample_trilinear(uv0, 0.0);
+    if (sampling_code == SAMPLING_BILINEAR) return sample_trilinear(uv0, 0.0);
     // The footprint carried through the orientation and the exact Jacobian of the aberration.
     a = rest_direction_differential_scalar(o, d, rot * (a * spacing), heading, speed, one_minus_speed, gamma);
     b = rest_direction_differential_scalar(o, d, rot * (b * spacing), heading, speed, one_minus_speed, gamma);
     float cos_latitude = max(sqrt(d.x * d.x + d.z * d.z), MIN_COS_LATITUDE);
     vec2 dx = texel_derivative(d, a, cos_latitude, width0, height0);
     vec2 dy = texel_derivative(d, b, cos_latitude, width0, height0);
-    if (sampling_code == 1) {
+    if (sampling_code == SAMPLING_TRILINEAR) {
         float p = max(footprint_length(dx, cos_latitude), footprint_length(dy, cos_latitude));
         return sample_trilinear(uv0, p > 1.0 ? log2(p) : 0.0);
     }
-    if (sampling_code == 3) {
+    if (sampling_code == SAMPLING_BICUBIC || sampling_code == SAMPLING_LANCZOS) {
+        // Magnified (P_max ≤ 1): the sharper kernel, where anisotropic makes one bilinear lookup;
+        // anisotropic otherwise (sampling/kernels.py anisotropic_magnified_taps).
+        float p_max = max(footprint_length(dx, cos_latitude), footprint_length(dy, cos_latitude));
+        if (p_max <= 1.0) return sample_separable(uv0, sampling_code == SAMPLING_LANCZOS);
+    }
+    if (sampling_code == SAMPLING_GPU) {
         // The GPU's own anisotropic filter, fed the analytic gradients (no seam discontinuity).
         return textureGrad(panorama, uv0 / level0_size, dx / level0_size, dy / level0_size).rgb;
     }
