@@ -4,8 +4,15 @@ A source is a :class:`~terrell.sampling.Panorama` or :class:`~terrell.sampling.S
 as it is), an array (``Panorama(array)``), a ``(bands, wavelengths_nm)`` pair, a
 :class:`~terrell.stitch.Rig`, or a path: an equirect image file (JPEG/PNG/TIFF are sRGB-encoded, EXR
 and .hdr linear), a spectral EXR (:mod:`terrell.io.spectral`), a directory of six cube faces, or a rig
-file (``.toml``). Rendering, the CLI, the viewer and films all load through :func:`load_panorama`;
-the datatypes (:mod:`terrell.sampling`) know nothing of files.
+file (``.toml``), or a tiled source (:mod:`terrell.io.tiled`: a tiled or pyramidal TIFF, a Deep Zoom
+``.dzi``, a Pannellum multires folder). Rendering, the CLI, the viewer and films all load through
+:func:`load_panorama`; the datatypes (:mod:`terrell.sampling`) know nothing of files.
+
+A tiled source is held whole at its finest level whose texture (the level and its mips) fits the
+texture budget (:func:`terrell.io.budget.texture_budget`, 1 GiB unless ``TERRELL_TEXTURE_BUDGET`` says
+otherwise); a coarser one is said in one line (:class:`CoarserLevelWarning`). A source without a
+pyramid of its own gets terrell's, built once with the in-memory pyramid's box filter
+(:class:`BoxFilter`) into a cache beside it, so that its levels are the in-memory mips bit for bit.
 
 Files keep their precision (docs/design.md §2, texels): 8- and 16-bit sRGB codes are decoded straight
 into level 0 of the mip pyramid, HDR files are held as half floats.
@@ -14,18 +21,34 @@ into level 0 of the mip pyramid, HDR files are held as half floats.
 from __future__ import annotations
 
 import os
+import warnings
+from collections.abc import Callable
 from importlib.resources import files
 from pathlib import Path
 from typing import Sequence
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError
-from terrell.io.images import read_image, read_image_codes
+from terrell.io.budget import TEXTURE_BUDGET_VARIABLE, check_decoded_size, format_bytes, texture_budget, whole_decode_hint
+from terrell.io.images import declared_size, read_image, read_image_codes
 from terrell.io.spectral import is_spectral_exr, read_spectral_exr
+from terrell.io.tiled import (
+    DEFAULT_TILE_SIZE,
+    TiledCubeSource,
+    TiledSource,
+    array_source,
+    is_tiled_source,
+    level_sizes,
+    open_tiled,
+    with_levels,
+    write_pyramid_tiff,
+)
 from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, reorder_cube_faces
-from terrell.sampling.mipmap import MipPyramid
+from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
 from terrell.stitch.blend import read_rig_images, stitch_equirect
@@ -33,8 +56,12 @@ from terrell.stitch.cube import cube_faces_to_equirect
 from terrell.stitch.rig import Rig, load_rig
 
 __all__ = [
+    "BoxFilter",
+    "CoarserLevelWarning",
     "load_panorama",
     "panorama_from_file",
+    "panorama_from_tiled",
+    "tile_panorama",
     "panorama_from_rig",
     "panorama_from_cube_faces",
     "spectral_panorama_from_file",
@@ -48,8 +75,9 @@ _CUBE_FACE_STEMS: dict[str, tuple[str, ...]] = {
 }
 
 
-def load_panorama(source) -> Panorama | SpectralPanorama | TemperaturePanorama:
-    """The panorama a source names (module docstring).
+def load_panorama(source, *, progress: Callable[[float, str], None] | None = None) -> Panorama | SpectralPanorama | TemperaturePanorama:
+    """The panorama a source names (module docstring). ``progress(fraction, what)`` hears how the
+    building of a tiled source's levels goes, where they are built.
 
     Raises
     ------
@@ -67,6 +95,8 @@ def load_panorama(source) -> Panorama | SpectralPanorama | TemperaturePanorama:
     if isinstance(source, tuple) and len(source) == 2 and isinstance(source[0], np.ndarray):
         return SpectralPanorama(*source)  # (bands (H, 2H, N), wavelengths_nm (N,))
     if isinstance(source, (str, os.PathLike)):
+        if is_tiled_source(source):
+            return panorama_from_tiled(source, progress=progress)
         if is_spectral_exr(source):
             return spectral_panorama_from_file(source)
         return panorama_from_file(source)
@@ -92,6 +122,11 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
         order, faces = _find_cube_faces(p)
         return panorama_from_cube_faces([read_image(f) for f in faces], order=order)
     image, encoding = read_image_codes(p)
+    return _panorama_of(p, image, encoding)
+
+
+def _panorama_of(p: Path, image: NDArray, encoding: str) -> Panorama:
+    """The panorama of an equirect image as a file holds it (codes, or linear floats)."""
     if image.shape[1] != 2 * image.shape[0]:
         raise InputError(f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)")
     if encoding == "srgb":
@@ -108,6 +143,161 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
             f"'{p}': sample values up to {float(np.max(image)):.3g} are too bright to hold as a panorama "
             "(half floats with a power-of-two scale reach 8.5e37)"
         ) from None
+
+
+class CoarserLevelWarning(UserWarning):
+    """A tiled source is rendered from a coarser level than its finest (one line: which, and why)."""
+
+
+class BoxFilter:
+    """The in-memory mip pyramid's filter (:mod:`terrell.sampling.mipmap`) as the tiled writer's
+    :class:`terrell.io.tiled.LevelFilter`: area averages (OpenCV's ``INTER_AREA``) in linear light of
+    level 0 decoded by table, the mips stored as the pyramid stores them (16-bit sRGB codes for 8- and
+    16-bit sources, linear float32 for float ones, as ``Panorama(image, storage="float32")`` holds
+    them; negatives clipped), and an 8-bit panorama's level 2 made from level 1's unrounded means
+    where the in-memory pyramid leaves level 1 unstored. So every level is bit for bit the
+    in-memory pyramid's."""
+
+    def __init__(self, dtype: np.dtype, height: int) -> None:
+        self._dtype = np.dtype(dtype)
+        self._unstored = self._dtype == np.uint8 and height >= 4 and height % 2 == 0 and (height // 2) * height * 3 * 2 > VIRTUAL_LEVEL_BYTES
+        self._decode8, self._decode16 = srgb_decode_lut(8), srgb_decode_lut(16)
+
+    def dtype(self, level: int) -> np.dtype:
+        if self._dtype.kind == "f":
+            return np.dtype(np.float32)
+        return self._dtype if level == 0 else np.dtype(np.uint16)
+
+    def linear(self, level: int, stored: NDArray) -> NDArray[np.float32]:
+        if stored.dtype == np.uint8:
+            return cv2.LUT(np.ascontiguousarray(stored), self._decode8).reshape(stored.shape)
+        if stored.dtype == np.uint16:
+            return self._decode16[stored]
+        return np.maximum(stored, np.float32(0.0)) if level == 0 else stored
+
+    def reduce(self, linear: NDArray[np.float32], width: int, height: int) -> NDArray[np.float32]:
+        return cv2.resize(linear, (width, height), interpolation=cv2.INTER_AREA).reshape(height, width, linear.shape[2])
+
+    def store(self, level: int, linear: NDArray[np.float32]) -> NDArray:
+        if self._dtype.kind == "f":
+            return linear
+        return np.rint(srgb_encode(np.clip(linear, 0.0, 1.0)) * 65535.0).astype(np.uint16)
+
+    def unstored(self, level: int) -> bool:
+        return self._unstored and level == 1
+
+
+def panorama_from_tiled(
+    path: str | os.PathLike[str], *, budget: int | None = None, progress: Callable[[float, str], None] | None = None
+) -> Panorama:
+    """The panorama of a tiled source (:func:`terrell.io.tiled.open_tiled`) at its finest level whose
+    texture fits ``budget`` bytes (default :func:`terrell.io.budget.texture_budget`); a coarser level
+    than the finest is said in one line (:class:`CoarserLevelWarning`). A source without a pyramid
+    of its own gets terrell's levels (built once, ``progress`` told how it goes) where a coarser one
+    is needed. Level 0 of an 8- or 16-bit source becomes the very pyramid the file's codes would
+    (:func:`panorama_from_file`), so a render from it is the in-memory panorama's bit for bit."""
+    p = Path(path)
+    limit = texture_budget() if budget is None else budget
+    source = open_tiled(p)
+    try:
+        if isinstance(source, TiledCubeSource):
+            return _panorama_of_cube(p, source, limit)
+        width, height = source.levels[0]
+        if width != 2 * height:
+            raise InputError(f"'{p}' is {width}x{height}: an equirectangular panorama must be 2:1 (width = 2 × height)")
+        own = source.own_pyramid
+        sizes = source.levels if own else level_sizes(width, height)
+        dtypes = source.dtypes if own else [BoxFilter(source.dtypes[0], height).dtype(k) for k in range(len(sizes))]
+        usable = [k for k, (w, h) in enumerate(sizes) if w == 2 * h]
+        fits = [k for k in usable if _texture_bytes(*sizes[k], dtypes[k]) <= limit]
+        if not fits:
+            w, h = sizes[usable[-1]]
+            raise InputError(
+                f"'{p}': not even its level {usable[-1]} ({w}x{h}) fits the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})"
+            )
+        level = fits[0]
+        if level > 0 and not own:
+            source = with_levels(source, BoxFilter(source.dtypes[0], height), progress=progress)
+        image = source.read_level(level)
+    finally:
+        source.close()
+    if level > 0:
+        w, h = sizes[level]
+        warnings.warn(
+            f"'{p}' ({width}x{height}) is rendered from its level {level}, {w}x{h}: the finest whose texture "
+            f"({format_bytes(_texture_bytes(w, h, dtypes[level]))}) fits the {format_bytes(limit)} budget ({TEXTURE_BUDGET_VARIABLE})",
+            CoarserLevelWarning,
+            stacklevel=2,
+        )
+    return _panorama_of(p, image, "linear" if image.dtype.kind == "f" else "srgb")
+
+
+def _panorama_of_cube(p: Path, source: TiledCubeSource, limit: int) -> Panorama:
+    """The equirect panorama (2N × 4N) of a Pannellum cube map's finest level that fits ``limit``."""
+    # The six faces as linear float32, and the float32 panorama made of them with its mips.
+    need = lambda side: 6 * side * side * 3 * 4 + (8 * side * side * 3 * 4 * 4) // 3  # noqa: E731
+    fits = [k for k, side in enumerate(source.levels) if need(side) <= limit]
+    if not fits:
+        raise InputError(f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})")
+    level = fits[0]
+    table = srgb_decode_lut(8 if np.dtype(source.dtype) == np.uint8 else 16)
+    faces = [table[face] for face in source.read_faces(level)]
+    if level > 0:
+        side = source.levels[level]
+        warnings.warn(
+            f"'{p}' (faces of {source.levels[0]} px) is rendered from its level {level}, faces of {side} px: the finest "
+            f"whose panorama fits the {format_bytes(limit)} budget ({TEXTURE_BUDGET_VARIABLE})",
+            CoarserLevelWarning,
+            stacklevel=3,
+        )
+    return panorama_from_cube_faces(faces, order="gl")
+
+
+def _texture_bytes(width: int, height: int, dtype: np.dtype) -> int:
+    """Bytes of a panorama of a W × H level held as the loader holds it (:func:`_panorama_of`) with its
+    mips: 8-bit codes and 16-bit mips (level 1 left out where the pyramid leaves it unstored), 16-bit
+    codes throughout, or half floats throughout."""
+    sizes = level_sizes(width, height)
+    samples = [w * h * 3 for w, h in sizes]
+    if np.dtype(dtype) == np.uint8:
+        unstored = BoxFilter(np.uint8, height).unstored(1)
+        return samples[0] + 2 * sum(count for k, count in enumerate(samples) if k > 0 and not (k == 1 and unstored))
+    return 2 * sum(samples)
+
+
+def tile_panorama(
+    path: str | os.PathLike[str], target: str | os.PathLike[str], *, tile: int = DEFAULT_TILE_SIZE,
+    progress: Callable[[float, str], None] | None = None,
+) -> tuple[int, int]:
+    """Convert any panorama terrell reads into a pyramidal tiled BigTIFF (``terrell tile``): its
+    level 0 as stored (8- or 16-bit codes, or float32 linear) and terrell's levels past it, made with
+    the in-memory pyramid's box filter (:class:`BoxFilter`). TIFFs and tiled sources stream, a row of
+    tiles at a time; JPEG, PNG, OpenEXR and Radiance files are decoded whole first (OpenCV and OpenEXR
+    decode no band of rows alone), within the decode budget; cube faces, Pannellum folders and rigs
+    become their equirect panorama (float32) first. Returns level 0's (width, height)."""
+    p = Path(path)
+    folder = _is_directory(p)
+    source: TiledSource
+    if not folder and p.suffix.lower() in (".tif", ".tiff", ".dzi"):
+        source = open_tiled(p)  # type: ignore[assignment] # any TIFF streams: a strip is a tile
+    elif folder or p.suffix.lower() == ".toml":
+        panorama = load_panorama(p)
+        if not isinstance(panorama, Panorama):
+            raise InputError(f"'{p}': a spectral panorama cannot be tiled")
+        source = array_source(p, np.ascontiguousarray(panorama.image), "linear")
+    else:
+        if is_spectral_exr(p):
+            raise InputError(f"'{p}': a spectral panorama cannot be tiled")
+        declared = declared_size(p)
+        if declared is not None:
+            check_decoded_size(p, *declared, hint=whole_decode_hint(p))
+        image, encoding = read_image_codes(p)
+        source = array_source(p, image, encoding)
+    try:
+        write_pyramid_tiff(target, source, BoxFilter(source.dtypes[0], source.levels[0][1]), tile=tile, progress=progress)
+        return source.levels[0]
+    finally:
+        source.close()
 
 
 def panorama_from_rig(rig: Rig | str | os.PathLike[str], *, frame: int = 0) -> Panorama:

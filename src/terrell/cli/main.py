@@ -1,4 +1,4 @@
-"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate`` and ``stitch``.
+"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch`` and ``tile``.
 
 Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
 never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary name and renamed, so a failed run leaves no
@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``)."""
+    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``, ``tile``)."""
     parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
     parser.add_argument("--debug", action="store_true", help="on an error, print the traceback as well as the one-line message")
@@ -266,13 +266,48 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     stitch.set_defaults(handler=_run_stitch)
 
-    for p in (parser, render, demo, view, movie, plan, calib, stitch):
+    tile = _tile_parser(sub)
+
+    for p in (parser, render, demo, view, movie, plan, calib, stitch, tile):
         # Let "-90,0" be a value (a negative angle list), not an unknown option.
         p._negative_number_matcher = _NEGATIVE_NUMBERS
-    for p in (render, demo, view, movie, plan, calib, stitch):
+    for p in (render, demo, view, movie, plan, calib, stitch, tile):
         # --debug after the command as well; SUPPRESS keeps "terrell --debug render …" from being reset.
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="on an error, print the traceback too")
     return parser
+
+
+def _tile_parser(sub) -> argparse.ArgumentParser:
+    tile = sub.add_parser(
+        "tile",
+        help="convert a panorama into a pyramidal tiled BigTIFF (for gigapixel panoramas)",
+        description="Convert any panorama terrell reads into a pyramidal tiled BigTIFF, which terrell reads a tile at a "
+        "time: level 0 as stored and terrell's own levels (the box filter of its in-memory mips). TIFFs, Deep Zoom and "
+        "Pannellum sources stream in rows of tiles; JPEG, PNG, EXR and HDR are decoded whole (within --budget).",
+        formatter_class=_DefaultsFormatter,
+    )
+    tile.add_argument("input", metavar="IN", help="equirect panorama (TIFF, JPEG, PNG, EXR, HDR, .dzi), a Pannellum folder, cube faces or a rig")
+    tile.add_argument("-o", "--output", metavar="OUT.tif", required=True, help="the tiled BigTIFF to write")
+    tile.add_argument("--tile-size", type=int, choices=(256, 512), default=512, help="tile side in pixels")
+    tile.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    tile.add_argument(
+        "--budget", type=_byte_size, metavar="SIZE", default=None,
+        help="most memory for decoding an input whole, e.g. 8G (default: 4G, or TERRELL_DECODE_BUDGET)",
+    )  # fmt: skip
+    tile.set_defaults(handler=_run_tile)
+    return tile
+
+
+def _run_tile(args: argparse.Namespace) -> int:
+    from terrell.cli.tile import run_tile
+
+    return run_tile(args)
+
+
+def _byte_size(text: str) -> int:
+    from terrell.io.budget import parse_size
+
+    return _checked(text, parse_size, text)
 
 
 def _view_arguments(parser: argparse.ArgumentParser) -> None:
@@ -302,7 +337,9 @@ def _run_render(args: argparse.Namespace) -> int:
         panorama = None
         if args.input is not None:
             beat.step(f"reading {args.input}")
-            panorama = load_panorama(args.input)
+            from terrell.cli.tile import progress_of
+
+            panorama = load_panorama(args.input, progress=progress_of(beat, f"building the levels of {args.input}"))
             _warn_if_short(args, panorama)
         if args.stars is not None:
             from terrell.sky import StarField

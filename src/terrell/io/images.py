@@ -56,14 +56,19 @@ from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError, OutputError
 from terrell.io._files import as_path, check_input_file, describe_extension, names_text, os_reason, read_bytes
 from terrell.io._native import native_output_captured
+from terrell.io.budget import check_decoded_size
+from terrell.io.deepzoom import read_dzi
 from terrell.io.atomic import atomic_path
 
 __all__ = [
     "SUPPORTED_INPUT_EXTENSIONS",
     "SUPPORTED_OUTPUT_EXTENSIONS",
+    "declared_size",
+    "decode_image_bytes",
     "read_image",
     "read_image_codes",
     "read_image_size",
+    "tiff_layout",
     "write_image",
 ]
 
@@ -145,8 +150,9 @@ def read_image_codes(path: str | os.PathLike[str]) -> tuple[NDArray, str]:
 
 
 def read_image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
-    """The (width, height) of an image file: from the header of an OpenEXR file (its data window),
-    by decoding it otherwise (OpenCV has no header-only reader, and a reduced decode rounds sizes).
+    """The (width, height) of an image file: from the header of an OpenEXR file (its data window), a
+    tiled or pyramidal TIFF (its first directory) or a Deep Zoom descriptor (``.dzi``), by decoding it
+    otherwise (OpenCV has no header-only reader, and a reduced decode rounds sizes).
 
     Raises
     ------
@@ -155,7 +161,16 @@ def read_image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
     """
     file = as_path(path)
     extension = file.suffix.lower()
+    if extension == ".dzi":  # a Deep Zoom pyramid (terrell.io.tiled): its descriptor says its size
+        info = read_dzi(file)
+        return info.width, info.height
     check_input_file(file, extension, SUPPORTED_INPUT_EXTENSIONS)
+    if extension in (".tif", ".tiff"):
+        # A tiled or pyramidal TIFF (a gigapixel panorama, read a tile at a time) is never decoded
+        # whole for its size: its first directory says it.
+        layout = tiff_layout(file)
+        if layout is not None and (layout.tiled or layout.bigtiff or layout.subifds):
+            return layout.width, layout.height
     if extension != ".exr":
         image = read_image_codes(file)[0]
         return int(image.shape[1]), int(image.shape[0])
@@ -221,6 +236,128 @@ def write_image(
             raise
         except OSError as error:
             raise OutputError(f"cannot write '{file}': {os_reason(error)}") from error
+
+
+def declared_size(path: str | os.PathLike[str]) -> tuple[int, int, int, int] | None:
+    """What an image file's header declares it decodes to, read before anything is allocated:
+    ``(width, height, channels, bytes per sample)`` of the decoder's output (PNG's IHDR; a JPEG's
+    frame, decoded to 8-bit RGB; a TIFF's first directory; an OpenEXR data window, decoded to float32
+    RGB; a Radiance resolution line, decoded to float32 RGB), at least 3 channels (grey becomes RGB).
+    None where the header cannot be read (the decoder then says what is wrong)."""
+    file = as_path(path)
+    extension = file.suffix.lower()
+    try:
+        if extension == ".png":
+            return _png_header(file)
+        if extension in (".jpg", ".jpeg"):
+            frame = _jpeg_frame(file)
+            return None if frame is None else (frame.width, frame.height, 3, 1)
+        if extension in (".tif", ".tiff"):
+            layout = tiff_layout(file)
+            return None if layout is None else (layout.width, layout.height, max(3, layout.samples), max(1, -(-layout.bits // 8)))
+        if extension == ".exr":
+            with native_output_captured():
+                header = OpenEXR.File(str(file), header_only=True).header()
+            (x0, y0), (x1, y1) = (tuple(int(v) for v in corner) for corner in header["dataWindow"])
+            return (x1 - x0 + 1, y1 - y0 + 1, 3, 4) if x1 >= x0 and y1 >= y0 else None
+        if extension == ".hdr":
+            with open(file, "rb") as stream:
+                head = stream.read(_MAX_RADIANCE_HEADER_BYTES + 64)
+            end = head.find(b"\n\n")
+            match = _RADIANCE_RESOLUTION.match(head[end + 2 :]) if end >= 0 else None
+            return None if match is None else (int(match.group(2)), int(match.group(1)), 3, 4)
+    except Exception:  # noqa: BLE001 - any header that cannot be read: the decoder reports it
+        return None
+    return None
+
+
+def decode_image_bytes(name: str | os.PathLike[str], data: bytes, extension: str, max_size: tuple[int, int]) -> NDArray:
+    """A JPEG or PNG held in memory (a tile of a tiled panorama) → RGB (h, w, 3) codes as stored
+    (uint8 or uint16), or InputError naming ``name``. Its header's size is checked against ``max_size``
+    (width, height) before it is decoded: a tile claiming more is refused unallocated."""
+    file = Path(name)
+    extension = extension.lower()
+    if extension not in (".jpg", ".jpeg", ".png"):
+        raise InputError(f"cannot read '{file}': {describe_extension(extension)} (tiles must be .jpg or .png)")
+    size = _png_size(data) if extension == ".png" else _jpeg_size(data)
+    if size is None:
+        raise InputError(f"cannot read '{file}': not a valid {_FORMAT_NAMES[extension]} image")
+    if size[0] > max_size[0] or size[1] > max_size[1]:
+        raise InputError(
+            f"cannot read '{file}': its header claims {size[0]}x{size[1]} pixels, more than a tile of "
+            f"{max_size[0]}x{max_size[1]}"
+        )
+    decoded = _decode_with_opencv(file, data, extension)
+    if decoded.dtype not in (np.uint8, np.uint16):
+        raise InputError(f"cannot read '{file}': unsupported sample type {decoded.dtype} (expected 8- or 16-bit)")
+    return np.ascontiguousarray(_grey_to_rgb(_opencv_channels_to_rgb(file, decoded)))
+
+
+class TiffLayout(NamedTuple):
+    """What a TIFF's first directory says (:func:`tiff_layout`)."""
+
+    width: int
+    height: int
+    samples: int
+    bits: int
+    tiled: bool
+    bigtiff: bool
+    subifds: bool
+
+
+#: Most entries read from a TIFF directory (real ones hold a few dozen).
+_MAX_TIFF_ENTRIES = 4096
+
+
+def tiff_layout(path: str | os.PathLike[str]) -> TiffLayout | None:
+    """Size, samples per pixel, bits per sample and layout (tiled, BigTIFF, with SubIFDs) of a TIFF's
+    first directory, read from its header alone (classic and BigTIFF, either byte order); None for
+    anything unexpected."""
+    try:
+        with open(as_path(path), "rb") as stream:
+            head = stream.read(16)
+            if len(head) < 8 or head[:2] not in (b"II", b"MM"):
+                return None
+            order = "little" if head[:2] == b"II" else "big"
+            number = lambda raw: int.from_bytes(raw, order)  # noqa: E731
+            magic = number(head[2:4])
+            if magic == 42:
+                bigtiff, offset, count_size, entry_size, value_size = False, number(head[4:8]), 2, 12, 4
+            elif magic == 43 and len(head) == 16 and number(head[4:6]) == 8:
+                bigtiff, offset, count_size, entry_size, value_size = True, number(head[8:16]), 8, 20, 8
+            else:
+                return None
+            stream.seek(offset)
+            count = number(stream.read(count_size))
+            if not 0 < count <= _MAX_TIFF_ENTRIES:
+                return None
+            entries = stream.read(count * entry_size)
+            tags: dict[int, tuple[int, int, bytes]] = {}
+            for k in range(len(entries) // entry_size):
+                entry = entries[k * entry_size : (k + 1) * entry_size]
+                tags[number(entry[0:2])] = (number(entry[2:4]), number(entry[4 : 4 + value_size]), entry[4 + value_size :])
+            def first(tag: int, default: int | None = None) -> int | None:
+                if tag not in tags:
+                    return default
+                kind, _, value = tags[tag]
+                width = {3: 2, 4: 4, 16: 8}.get(kind)  # SHORT, LONG, LONG8
+                if width is None:
+                    return None
+                # The first value sits in the entry when the values fit it (byte order as the file's).
+                return number(value[:width])
+            width, height = first(256), first(257)
+            if not width or not height:
+                return None
+            samples, bits = first(277, 1), first(258, 1)
+            if 258 in tags and tags[258][1] * 2 > value_size:
+                # The bits of several samples are listed elsewhere; they are one size in practice.
+                stream.seek(number(tags[258][2][:value_size]))
+                bits = number(stream.read(2))
+            if not samples or not bits:
+                return None
+            return TiffLayout(int(width), int(height), int(samples), int(bits), 322 in tags, bigtiff, 330 in tags)
+    except (OSError, ValueError):
+        return None
 
 
 # --- private: input ----------------------------------------------------------------------------------
@@ -318,10 +455,15 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
         frame = _jpeg_frame(file)
         if frame is not None:
             _check_jpeg_frame_size(file, frame)
+            check_decoded_size(file, frame.width, frame.height, 3, 1)
             if frame.complete:
                 rgb = _decode_jpeg_in_place(file, frame)
                 if rgb is not None:
                     return rgb
+    else:
+        declared = declared_size(file)
+        if declared is not None:
+            check_decoded_size(file, *declared)
     decoded = _decode_with_opencv(file, read_bytes(file), extension)
     if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
@@ -462,6 +604,56 @@ def _check_jpeg_frame_size(file: Path, frame: _JpegFrame) -> None:
         )
 
 
+#: PNG's signature, and the colour types' channel counts (grey, RGB, palette → RGB, grey+alpha, RGBA).
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}
+
+
+def _png_header(file: Path) -> tuple[int, int, int, int] | None:
+    """(width, height, channels ≥ 3, bytes per sample) from a PNG's IHDR chunk, or None."""
+    with open(file, "rb") as stream:
+        return _png_ihdr(stream.read(33))
+
+
+def _png_ihdr(head: bytes) -> tuple[int, int, int, int] | None:
+    if len(head) < 33 or not head.startswith(_PNG_SIGNATURE) or head[12:16] != b"IHDR":
+        return None
+    width, height = int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+    depth, colour = head[24], head[25]
+    if width == 0 or height == 0 or colour not in _PNG_CHANNELS:
+        return None
+    return width, height, max(3, _PNG_CHANNELS[colour]), 2 if depth == 16 else 1
+
+
+def _png_size(data: bytes) -> tuple[int, int] | None:
+    header = _png_ihdr(data[:33])
+    return None if header is None else header[:2]
+
+
+def _jpeg_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from the frame header of a JPEG held in memory, or None."""
+    if not data.startswith(b"\xff\xd8"):
+        return None
+    at = 2
+    while at + 4 <= len(data):
+        if data[at] != 0xFF:
+            return None
+        marker = data[at + 1]
+        if marker == 0xFF:
+            at += 1
+            continue
+        length = int.from_bytes(data[at + 2 : at + 4], "big")
+        if marker in _JPEG_FRAME_MARKERS:
+            if at + 9 > len(data):
+                return None
+            height, width = int.from_bytes(data[at + 5 : at + 7], "big"), int.from_bytes(data[at + 7 : at + 9], "big")
+            return (width, height) if width and height else None
+        if length < 2 or marker == 0xDA:
+            return None
+        at += 2 + length
+    return None
+
+
 #: What libtiff (through OpenCV's log) says when it cannot tell where the image data are: a tag that
 #: locates the strips or tiles ignored, or an error while reading. It decodes on, into a buffer it
 #: does not fill: the pixels are whatever memory held (NaN now and then, different on every read).
@@ -520,6 +712,9 @@ def _check_finite(file: Path, image: NDArray[np.floating]) -> None:
 
 def _read_exr(file: Path) -> NDArray[np.float32]:
     """OpenEXR → linear Rec.709 RGB (R, G, B channels, or Y for grey; chromaticities honoured)."""
+    declared = declared_size(file)
+    if declared is not None:
+        check_decoded_size(file, *declared)
     try:
         # OpenEXR's core prints its errors on stderr, its binding a warning on stdout: kept off both.
         with native_output_captured():
@@ -723,6 +918,7 @@ def _check_radiance_resolution(file: Path, data: bytes, start: int) -> None:
             f"cannot read '{file}': not a valid Radiance HDR image (its resolution line claims {width}x{height} "
             f"pixels, more than its {len(data)} bytes can code or OpenCV decodes)"
         )
+    check_decoded_size(file, width, height, 3, 4)  # OpenCV decodes to float32 RGB
 
 
 def _numbers(file: Path, key: str, value: str, count: int) -> NDArray[np.float64]:
