@@ -11,6 +11,12 @@ about the view's own median colour.
 
 - **spread**: the 99th percentile of each pixel's CIELAB a*b* distance from the view's median a*b*
   (colour-science: sRGB → XYZ → L*a*b*, D65), and its ratio to the same view at rest (β = 0);
+- **scatter**: the same percentile of each pixel's a*b* distance from the same pixel of the same view
+  of an exactly grey panorama (128 codes), and its ratio at rest. Ahead and behind, D is stationary and
+  nearly one value across the view, and the two measures agree; across the motion D changes by ±4 % over
+  10° (at β = 0.5), so a model whose grey is tinted by an amount that depends on D (the linear models:
+  their grey is three bands, not a flat spectrum) shows that tint's gradient in the spread about the
+  median, not scatter of nearby colours. The scatter separates the two;
 - **chroma**: the 99th percentile of √(a*² + b*²), and the median's (how strongly grey is tinted).
 
 The issue's goal: spread ≤ 3× its value at rest at every speed the tables reach, for every model.
@@ -32,6 +38,7 @@ BLACK_LIGHTNESS = 1.0
 
 
 def near_grey_panorama(height: int = 256, noise: int = 3, seed: int = 27):
+    """Every texel 128 ± ``noise`` codes per channel (seeded); ``noise`` 0 is exactly grey."""
     import terrell
 
     rng = np.random.default_rng(seed)
@@ -57,10 +64,18 @@ def spread_and_chroma(image: np.ndarray) -> tuple[float, float, float, float]:
     return spread, float(np.percentile(chroma, 99)), float(np.hypot(*median)), float(np.median(lab[:, 0]))
 
 
+def scatter(image: np.ndarray, grey: np.ndarray) -> float:
+    """p99 of each pixel's a*b* distance from the same pixel of the grey panorama's view."""
+    ab = lab_of(image)[:, 1:]
+    reference = lab_of(grey)[:, 1:]
+    return float(np.percentile(np.hypot(*(ab - reference).T), 99))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=128, help="view side in pixels (default 128)")
     parser.add_argument("--fov", type=float, default=10.0, help="view's field of view in degrees (default 10)")
+    parser.add_argument("--spectra", default=",".join(SPECTRA), help="models, comma-separated (default all)")
     args = parser.parse_args(argv)
 
     import warnings
@@ -69,25 +84,36 @@ def main(argv: list[str] | None = None) -> int:
 
     warnings.filterwarnings("ignore", module="colour")
     panorama = near_grey_panorama()
+    grey_panorama = near_grey_panorama(noise=0)
     rows = []
-    for spectrum in SPECTRA:
+    for spectrum in args.spectra.split(","):
         for name, yaw in DIRECTIONS:
-            rest = None
+            rest = rest_scatter = None
             for beta in BETAS:
-                image = terrell.render(
-                    panorama, beta=beta, heading_deg=(0.0, 0.0), look_deg=(yaw, 0.0, 0.0), fov_deg=args.fov,
+                view = dict(
+                    beta=beta, heading_deg=(0.0, 0.0), look_deg=(yaw, 0.0, 0.0), fov_deg=args.fov,
                     size=(args.size, args.size), effects="doppler", spectrum=spectrum,
                 )  # fmt: skip
+                image = terrell.render(panorama, **view)
                 spread, chroma99, tint, lightness = spread_and_chroma(image)
+                near = scatter(image, terrell.render(grey_panorama, **view))
                 rest = spread if rest is None else rest
-                rows.append((spectrum, name, beta, spread, spread / rest if rest > 0 else math.inf, chroma99, tint, lightness))
-    print("Colour near grey: 128 ± 3 codes, effects=doppler, 10° views (spread: p99 of a*b* distance from the view's median)\n")
-    print("| model | view | β | median L* | spread | × rest | p99 chroma | median's chroma (tint) |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
-    for spectrum, name, beta, spread, ratio, chroma99, tint, lightness in rows:
+                rest_scatter = near if rest_scatter is None else rest_scatter
+                rows.append((spectrum, name, beta, spread, spread / rest, near, near / rest_scatter, chroma99, tint, lightness))
+    print(
+        "Colour near grey: 128 ± 3 codes, effects=doppler, 10° views (spread: p99 of a*b* distance from the"
+        " view's median; scatter: from the grey panorama's same pixel)\n"
+    )
+    print("| model | view | β | median L* | spread | × rest | scatter | × rest | p99 chroma | median's chroma (tint) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for spectrum, name, beta, spread, ratio, near, near_ratio, chroma99, tint, lightness in rows:
         # A view the shift leaves black (its light comes from outside the model's band) says nothing.
-        shown = "black" if lightness < BLACK_LIGHTNESS else f"{ratio:.1f}"
-        print(f"| {spectrum} | {name} | {beta:g} | {lightness:.0f} | {spread:.2f} | {shown} | {chroma99:.1f} | {tint:.1f} |")
+        black = lightness < BLACK_LIGHTNESS
+        shown, near_shown = ("black", "black") if black else (f"{ratio:.1f}", f"{near_ratio:.1f}")
+        print(
+            f"| {spectrum} | {name} | {beta:g} | {lightness:.0f} | {spread:.2f} | {shown} | {near:.2f} | {near_shown}"
+            f" | {chroma99:.1f} | {tint:.1f} |"
+        )
     return 0
 
 

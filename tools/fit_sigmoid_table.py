@@ -67,6 +67,7 @@ from terrell.colour.equal_energy import (  # noqa: E402
     LINEAR_SRGB_TO_XYZ_E,
     SPECTRUM_NORMALISATION,
 )
+from terrell.colour.sigmoid import SIGMOID_DOMAIN_NM  # noqa: E402
 
 __all__ = [
     "DEFAULT_RESOLUTION",
@@ -135,8 +136,9 @@ def _grid():
     points = (lower + 0.5 * step * (1.0 + _GAUSS_NODES)).ravel()
     weights = (0.5 * step * _GAUSS_WEIGHTS).ravel()
     kernel = weights[:, np.newaxis] * cmf(points) / SPECTRUM_NORMALISATION
-    t = (points - _MID_NM) / _HALF_NM
-    return points, kernel, t
+    # The model's polynomial is evaluated at λ clamped to its domain: constant beyond (see the module).
+    t = (np.clip(points, *SIGMOID_DOMAIN_NM) - _MID_NM) / _HALF_NM
+    return np.clip(points, *SIGMOID_DOMAIN_NM), kernel, t
 
 
 def _sigmoid_and_slope(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -371,6 +373,8 @@ def render(coefficients: np.ndarray, worst_delta_e: float, between: float, comma
         "# parameterisation: channel i = index of the max component; a = rgb[(i+1)%3]/m, b = rgb[(i+2)%3]/m;"
         f" nodes a = k/{resolution - 1}, b = l/{resolution - 1}, k, l = 0..{resolution - 1} (R = {resolution});"
         " interpolate c bilinearly in (a, b).",
+        f"# domain: x is evaluated at lambda clamped to [{SIGMOID_DOMAIN_NM[0]:g}, {SIGMOID_DOMAIN_NM[1]:g}] nm: the"
+        " spectrum is constant beyond (it says nothing there that a Doppler shift could bring into view).",
         "# rows: channel i, node indices k, l, then c0 (nm^-2), c1 (nm^-1), c2 (1) by repr (exact float64).",
         "# CMFs: CIE 1931 2 degree observer, 360..830 nm at 1 nm, terrell/colour/data/cie1931_2deg_1nm.csv;"
         " integral: 3-point Gauss-Legendre on each 1 nm interval (CMFs linear there).",

@@ -229,9 +229,11 @@ DEFAULT_FOV_DEG = 90.0
 DEFAULT_LOOK_DEG = (0.0, 0.0, 0.0)
 #: Output size (width, height) in pixels.
 DEFAULT_SIZE = (1920, 1080)
-#: Flat band of the dominant-wavelength model (nm): it covers the visible window [360, 830] nm, seen
-#: through any Doppler factor D from 0.1 to 10 (rest wavelengths [360/D, 830/D]).
-DEFAULT_BAND_NM = (36.0, 8300.0)
+#: Flat band of the dominant-wavelength model (nm): it covers the visible window [360, 830] nm seen
+#: through every Doppler factor the colour tables reach, D from 1/1024 to 1024 (rest wavelengths
+#: [360/D, 830/D]), so that grey stays exactly grey at every speed (a narrower band tints it where the
+#: window leaves the band: (36, 8300) nm, the paper's tenfold widening, gave chroma 59 behind at β = 0.99).
+DEFAULT_BAND_NM = (360.0 / 1024.0, 830.0 * 1024.0)
 #: Exposure in stops.
 DEFAULT_EXPOSURE_EV = 0.0
 #: Samples per pixel along each axis.

@@ -26,6 +26,7 @@ from terrell.colour.equal_energy import (
     XYZ_E_TO_LINEAR_SRGB,
 )
 from terrell.colour.sigmoid import (
+    SIGMOID_DOMAIN_NM,
     TABLE_RESOLUTION,
     node_colours,
     node_shift_table,
@@ -100,14 +101,15 @@ def _delta_e(xyz_a, xyz_b):
 
 
 def _brute_force(rgb, doppler, samples_per_nm):
-    """XYZ_E → rgb of ∫ L(λ) cmf(Dλ) dλ by a fine trapezoid over λ ∈ [360/D, 830/D]."""
+    """XYZ_E → rgb of ∫ L(λ) cmf(Dλ) dλ by a fine trapezoid over λ ∈ [360/D, 830/D], L the model's
+    spectrum: the polynomial over its domain, constant beyond (λ clamped, written here afresh)."""
     coefficients, scale = sigmoid_coefficients(rgb)
     lam = np.linspace(360.0 / doppler, 830.0 / doppler, 470 * samples_per_nm + 1)
     weights = np.full(lam.size, lam[1] - lam[0])
     weights[0] *= 0.5
     weights[-1] *= 0.5
     kernel = weights[:, np.newaxis] * cmf(doppler * lam)
-    spectrum = scale[:, np.newaxis] * sigmoid_spectrum(coefficients[:, np.newaxis, :], lam[np.newaxis, :])
+    spectrum = scale[:, np.newaxis] * sigmoid_spectrum(coefficients[:, np.newaxis, :], np.clip(lam, *SIGMOID_DOMAIN_NM)[np.newaxis, :])
     return (spectrum @ kernel / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
 
@@ -133,13 +135,13 @@ def test_every_node_reproduces_its_target():
         targets[i, ..., i] = 0.5
         targets[i, ..., (i + 1) % 3] = 0.5 * axis[:, np.newaxis]
         targets[i, ..., (i + 2) % 3] = 0.5 * axis[np.newaxis, :]
-    # the node's spectrum, integrated by an independent fine trapezoid (1/8 nm)
+    # the node's spectrum (constant beyond its domain), integrated by an independent fine trapezoid (1/8 nm)
     lam = np.linspace(360.0, 830.0, 470 * 8 + 1)
     weights = np.full(lam.size, lam[1] - lam[0])
     weights[0] *= 0.5
     weights[-1] *= 0.5
     kernel = weights[:, np.newaxis] * cmf(lam) / SPECTRUM_NORMALISATION
-    xyz = sigmoid_spectrum(table[..., np.newaxis, :], lam) @ kernel
+    xyz = sigmoid_spectrum(table[..., np.newaxis, :], np.clip(lam, *SIGMOID_DOMAIN_NM)) @ kernel
     delta_e = _delta_e(xyz, targets @ LINEAR_SRGB_TO_XYZ_E.T)
     assert float(delta_e.max()) <= DELTA_E_THRESHOLD
 
@@ -225,8 +227,8 @@ def test_flat_white_redshift_scales_as_one_over_d_inside_the_band():
 
 @pytest.mark.parametrize("doppler", [1e-3, 0.01, 0.25, 1.0, 4.0, 100.0, 1e3])
 def test_node_shift_table_is_the_exact_integral(doppler):
-    # The table the render loop reads (compiled: whole 1 nm intervals in a vectorised loop where the
-    # spectrum is smooth, 2^j parts where it is steep, at small D) against the exact path on the node
+    # The table the render loop reads (compiled, multi-threaded: 2^j parts of each 1 nm interval where
+    # the spectrum is steep, at small D, the constant ends exactly) against the exact path on the node
     # colours themselves (a ninth of them: the steep cases are slow in numpy).
     nodes = node_colours(TABLE_RESOLUTION)[:, ::3, ::3]
     table = node_shift_table([doppler])[:, ::3, ::3, 0, :]

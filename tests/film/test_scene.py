@@ -92,7 +92,7 @@ def test_example_flight():
     assert s.camera.projection == "perspective" and s.camera.fov == math.pi / 2 and s.camera.size == (1920, 1080)
     assert s.camera.look == Look(0.0, 0.0, 0.0) and s.camera.fisheye_model is None
     c = s.colour
-    assert (c.effects, c.spectrum, c.band_nm) == ("full", "dominant-wavelength", (36.0, 8300.0))
+    assert (c.effects, c.spectrum, c.band_nm) == ("full", "dominant-wavelength", (360.0 / 1024.0, 830.0 * 1024.0))
     assert (c.exposure_ev, c.auto_exposure, c.exposure_smoothing_s, c.tonemap) == ("auto", "log-average", 0.5, "aces")
     assert (s.film.duration_s, s.film.fps, s.film.frame_count) == (12.0, 30.0, 360)
     assert (s.output.format, s.output.path, s.output.crf) == ("mp4", BASE / "flight.mp4", 18)
@@ -520,8 +520,9 @@ def test_scene_hash_is_stable_and_sensitive(tmp_path):
     s = parse(tomllib.loads(EXAMPLES["flight"]))
     assert s.scene_hash() == parse(tomllib.loads(EXAMPLES["flight"])).scene_hash() == parse_scene(s.to_dict(), "/x").scene_hash()
     # a golden value: the same on every run and machine (update it, and SCENE_FORMAT_VERSION if the
-    # meaning changed, when the canonical form changes on purpose)
-    assert s.scene_hash() == "4bc06e943f46ea74e07438bcff833f7eee7ddc1f928b8854d4096f44d6bdab4c"
+    # meaning changed, when the canonical form changes on purpose; last: the default band became
+    # 0.35 nm–0.85 mm, issue 27)
+    assert s.scene_hash() == "60f32ff0ec5656428ff3b9b17fd4f873ca268a966a62c54289e5812159cda349"
     assert re.fullmatch(r"[0-9a-f]{64}", s.scene_hash())
     changed = tomllib.loads(EXAMPLES["flight"])
     changed["film"]["fps"] = 31

@@ -194,16 +194,19 @@ def test_a_star_over_the_seam_or_a_pole_goes_on_across_it(render_page, small_pan
 
 def test_the_cmb_ahead_at_the_top_speed_matches_cpu(render_page, small_panorama, stars):
     # At the controls' top speed (γ ≈ 707) the CMB ahead is a ~3900 K blackbody within ~1/γ of the
-    # apex: a 1° view shows its glow, a photo of negligible radiance behind it. The glow spans many
+    # apex: a 1° view shows its glow, a photo of negligible radiance behind it, in Gaussian spectra
+    # (they hold no light at the millimetre waves the window sees there; the dominant-wavelength
+    # model's flat band reaches 0.85 mm, and D⁻⁵ ≈ 6e15 would make the photo as bright as the glow,
+    # its band's edge inside the view: a test of that edge, not of the CMB). The glow spans many
     # stops, so the test tone-maps by luminance (Reinhard): clipping each channel of the overexposed
     # centre would magnify float32 rounding (a gamut-mapped green of exactly 0 at the cold edge, where
     # only the CMFs' red tail sees the spectrum, comes out ~1e-7 of the luminance on the GPU).
     state = {**BASE_STATE, "beta": VIEWER_MAX_BETA, "fov": 1.0, "stars": None, "cmb": True, "panorama_radiance": 1e-12,
-             "tonemap": "reinhard"}
+             "tonemap": "reinhard", "spectrum": "gaussian"}
     gpu = gpu_render(render_page, state)
     ev = render_page.page.evaluate("terrell.exposureEv()")
     expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], beta=VIEWER_MAX_BETA, fov_deg=1.0, effects="full",
-                                           sky=Sky(cmb=True, panorama_radiance=1e-12))
+                                           spectrum="gaussian", sky=Sky(cmb=True, panorama_radiance=1e-12))
     assert ev == pytest.approx(expected_ev, abs=0.01)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     assert cpu.mean() > 20  # the glow is there

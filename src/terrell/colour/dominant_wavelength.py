@@ -18,12 +18,29 @@ Decomposition (docs/design.md §4):
    weights. Purples (the ray meets the line of purples instead) have no dominant wavelength; they get
    two spikes at the ends of that line, XYZ = s₁·cmf(380) + s₂·cmf(699) + w·Φ — never a negative spike.
 
+4. Near grey the spike gives way to blocks. A colour of low excitation purity p (the spikes' share
+   of X+Y+Z) has a spike of weight ~p/|cmf(λ_d)|: at the ends of the locus, where the CMFs are small,
+   a huge spike on a flat part, which a small shift moves to where the CMFs are large (a purple
+   3 ΔE from grey has a 380 nm spike 1300 times the flat part's height per nm, seen at D = 1.1 as a
+   vivid blue). So the hue, undefined at grey, and the spike's weight, unbounded at the locus's ends,
+   turned near-grey noise into confetti (99th-percentile spread 30× its rest value at D = 1.1–1.2).
+   Below :data:`NEAR_GREY_PURITY` the spectrum blends (weight t, smoothstep in p from 1 at p ≤ 0.1 to
+   0 at p ≥ 0.3) into the *block* metamer of the same colour: three constant heights b_k over the
+   blocks [λ_min, 490], [490, 590], [590, λ_max] nm (:data:`BLOCK_EDGES_NM`), b = B⁻¹·XYZ with B's
+   columns the blocks' XYZ. A block spectrum's deviation from flat is bounded by its deviation
+   anywhere in the visible, and a shift can only move block edges, never bring a spike into view:
+   on 128 ± 3 noise the seen spread stays below its rest value at every D (measured, ≤ 0.9×). Grey is
+   the flat part alone either way (b_k = w), so the mapping is continuous and the identity at D = 1
+   holds (both metamers reproduce XYZ). The blend is linear in the spectrum, so the shift stays
+   closed form: L = (1 − t)·spikes + Σ_k h_k·1[e_k, e_{k+1}], h_k = (1 − t)·w + t·b_k.
+
 Shift: with λ' = Dλ and L'_λ(λ') = D⁻⁵ L_λ(λ'/D), a spike of weight s keeps its shape and scales by
-D⁻⁴, the flat part by D⁻⁵ over the shifted band:
+D⁻⁴, a block by D⁻⁵ over its shifted edges:
 
-    XYZ' = D⁻⁴ [s·cmf(D λ_d) + s₂·cmf(D λ₂)] + D⁻⁵ w·[C(D λ_max) − C(D λ_min)],
+    XYZ' = D⁻⁴ (1 − t)[s·cmf(D λ_d) + s₂·cmf(D λ₂)] + D⁻⁵ Σ_k h_k·[C(D e_{k+1}) − C(D e_k)],
 
-C the cumulative CMF integral (:func:`terrell.colour.cmf.cumulative_cmf`): O(1) per colour.
+C the cumulative CMF integral (:func:`terrell.colour.cmf.cumulative_cmf`), e₀ = λ_min, e₃ = λ_max:
+O(1) per colour.
 
 References
 ----------
@@ -55,6 +72,8 @@ from terrell.options import DEFAULT_BAND_NM, check_band
 __all__ = [
     "LOCUS_FIRST_NM",
     "LOCUS_LAST_NM",
+    "NEAR_GREY_PURITY",
+    "BLOCK_EDGES_NM",
     "Decomposition",
     "DominantTables",
     "decompose",
@@ -71,6 +90,14 @@ __all__ = [
 LOCUS_FIRST_NM = 380
 LOCUS_LAST_NM = 699
 
+#: Excitation purities (p_full, p_none) between which a colour's spectrum goes from all blocks to all
+#: spikes (smoothstep in p; module docstring, step 4). 128 ± 3 noise reaches p = 0.05, ± 10 p = 0.16;
+#: up to 0.1 the gain near grey is below 1 (measured), above 0.3 the paper's model is untouched.
+NEAR_GREY_PURITY = (0.1, 0.3)
+#: The inner edges of the three blocks (nm): the blue, green and red thirds of the visible, where the
+#: dominant wavelengths of the sRGB primaries lie (blue ~465, green ~550, red ~610 nm).
+BLOCK_EDGES_NM = (490.0, 590.0)
+
 #: Bins of the hue lookup of the compiled stage (:func:`kernel_tables`): most bins hold one or two
 #: locus segments, so the walk to a colour's segment is a step or two.
 _HUE_BINS = 16384
@@ -81,28 +108,43 @@ _GREY_SINE = 1e-12
 
 
 class Decomposition:
-    """A colour as spike(s) + flat part: L(λ) = s·δ(λ − λ_d) + s₂·δ(λ − λ₂) + w·1[λ_min, λ_max](λ).
+    """A colour as spike(s) + flat part: L(λ) = s·δ(λ − λ_d) + s₂·δ(λ − λ₂) + w·1[λ_min, λ_max](λ),
+    and its near-grey blend with blocks (module docstring, step 4).
 
     Attributes (arrays of the input's leading shape): ``wavelength_nm`` λ_d, ``weight`` s,
     ``second_wavelength_nm`` λ₂ (= 699 for purples, else λ_d), ``second_weight`` s₂ (0 unless purple),
-    ``flat`` w (spectral radiance per nm), ``purple`` (bool). Units: spike weights are the spike's
-    integral (radiance); 1 in ``flat`` is the flat spectrum of sRGB white (1, 1, 1).
+    ``flat`` w (spectral radiance per nm), ``purple`` (bool), ``purity`` p (the spikes' share of
+    X+Y+Z, 0 for grey), ``block_share`` t ∈ [0, 1] and ``blocks`` b (..., 3), the block metamer's
+    heights. The spectrum the model shifts is (1 − t)·spikes + Σ_k ((1 − t)·w + t·b_k)·block_k. Units:
+    spike weights are the spike's integral (radiance); 1 in ``flat`` and ``blocks`` is the flat
+    spectrum of sRGB white (1, 1, 1).
     """
 
-    def __init__(self, wavelength_nm, weight, second_wavelength_nm, second_weight, flat, purple):
+    def __init__(self, wavelength_nm, weight, second_wavelength_nm, second_weight, flat, purple, purity, block_share, blocks):
         self.wavelength_nm = wavelength_nm
         self.weight = weight
         self.second_wavelength_nm = second_wavelength_nm
         self.second_weight = second_weight
         self.flat = flat
         self.purple = purple
+        self.purity = purity
+        self.block_share = block_share
+        self.blocks = blocks
+
+    @property
+    def block_heights(self):
+        """h_k = (1 − t)·w + t·b_k (..., 3): the heights of the three blocks of the shifted spectrum."""
+        t = self.block_share[..., np.newaxis]
+        return (1.0 - t) * self.flat[..., np.newaxis] + t * self.blocks
 
 
-def decompose(rgb: ArrayLike) -> Decomposition:
-    """Split linear sRGB colours (..., 3) into spike(s) and flat part (see the module docstring).
+def decompose(rgb: ArrayLike, band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> Decomposition:
+    """Split linear sRGB colours (..., 3) into spike(s) and flat part, and their block metamer (see
+    the module docstring).
 
-    Negative components are clipped to 0 first (no spectrum has negative power). The decomposition
-    does not depend on the band as long as the band covers the visible (:func:`terrell.options.check_band`).
+    Negative components are clipped to 0 first (no spectrum has negative power). The spikes and the
+    flat part do not depend on the band as long as the band covers the visible
+    (:func:`terrell.options.check_band`); the blocks do, a little, through the outer blocks' ends.
     """
     values = np.clip(np.asarray(rgb, dtype=np.float64), 0.0, None)
     if values.ndim == 0 or values.shape[-1] != 3:
@@ -150,6 +192,12 @@ def decompose(rgb: ArrayLike) -> Decomposition:
     second_weight = np.where(grey, 0.0, np.maximum(second_weight, 0.0))
     flat = np.where(grey, fx / ff, np.maximum(flat, 0.0))
     purple = purple & ~grey
+    # Near grey: the share of the block metamer, from the purity (the flat part's complement in X+Y+Z).
+    total = xyz.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        purity = np.where(total > 0.0, np.clip(1.0 - flat * flat_xyz.sum() / total, 0.0, 1.0), 0.0)
+    block_share = _block_share(purity)
+    blocks = xyz @ _block_inverse(check_band(band_nm)).T
     return Decomposition(
         wavelength.reshape(shape),
         weight.reshape(shape),
@@ -157,6 +205,9 @@ def decompose(rgb: ArrayLike) -> Decomposition:
         second_weight.reshape(shape),
         flat.reshape(shape),
         purple.reshape(shape),
+        purity.reshape(shape),
+        block_share.reshape(shape),
+        blocks.reshape(shape + (3,)),
     )
 
 
@@ -180,15 +231,21 @@ def dominant_wavelength_rgb_exact(
     """
     low, high = check_band(band_nm)
     values = np.asarray(rgb, dtype=np.float64)
-    parts = decompose(values)
+    parts = decompose(values, (low, high))
     doppler = np.broadcast_to(np.asarray(doppler_factor, dtype=np.float64), parts.flat.shape)
     if not np.all(np.isfinite(doppler) & (doppler > 0.0)):
         raise ValueError("doppler_factor must be finite and > 0")
     d = doppler[..., np.newaxis]
+    spikes = 1.0 - parts.block_share[..., np.newaxis]
+    # The blocks' edges seen through D: each block's integral is a difference of the cumulative CMF.
+    edges = [low, *BLOCK_EDGES_NM, high]
+    cumulative = [cumulative_cmf(doppler * edge) for edge in edges]
+    heights = parts.block_heights
+    blocks = sum(heights[..., k, np.newaxis] * (cumulative[k + 1] - cumulative[k]) for k in range(3))
     xyz = (
-        parts.weight[..., np.newaxis] * cmf(doppler * parts.wavelength_nm)
-        + parts.second_weight[..., np.newaxis] * cmf(doppler * parts.second_wavelength_nm)
-        + parts.flat[..., np.newaxis] / d * (cumulative_cmf(doppler * high) - cumulative_cmf(doppler * low))
+        spikes * parts.weight[..., np.newaxis] * cmf(doppler * parts.wavelength_nm)
+        + spikes * parts.second_weight[..., np.newaxis] * cmf(doppler * parts.second_wavelength_nm)
+        + blocks / d
     )
     return (xyz / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
@@ -207,13 +264,14 @@ class DominantTables(NamedTuple):
     to_rgb: NDArray[np.float64]
     purple_inverse: NDArray[np.float64]
     params: NDArray[np.float64]
+    block_inverse: NDArray[np.float64]
 
 
 def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTables:
     """The arrays the compiled loop's dominant-wavelength stage reads (:mod:`terrell.colour.kernels`).
 
     A :class:`DominantTables` ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cmf_rgb, cumulative,
-    to_xyz, to_rgb, purple_inverse, params)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
+    to_xyz, to_rgb, purple_inverse, params, block_inverse)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
     (a monotonic stand-in for the angle that needs one division instead of an arctangent, in [0, 4)),
     increasing from the first locus wavelength; ``bin_start[k]`` is the last locus node whose ψ is at
     most k·ψ_last/K (K bins), where a short walk finds a colour's segment; ``segment_inverse[i]`` is
@@ -224,7 +282,9 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTab
     two, which in XYZ cancels exactly where the exact path's does); ``to_xyz`` and ``to_rgb`` turn
     linear sRGB into XYZ in spectral units and back; ``params = [white_x,
     white_y, psi_first, lambda_min, lambda_max, Φx, Φy, Φz, first locus wavelength, last locus
-    wavelength, K/ψ_last]``.
+    wavelength, K/ψ_last, first inner block edge, second inner block edge, p_full, p_none]``
+    (:data:`BLOCK_EDGES_NM`, :data:`NEAR_GREY_PURITY`); ``block_inverse`` is B⁻¹, which gives a colour's
+    XYZ its three block heights.
     """
     low, high = check_band(band_nm)
     t = _tables()
@@ -242,9 +302,10 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTab
     flat = np.broadcast_to(t["flat_xyz"], locus[:-1].shape)
     segment_inverse = np.ascontiguousarray(np.linalg.inv(np.stack([locus[:-1], locus[1:], flat], axis=-1)))
     params = np.array(
-        [white[0], white[1], raw[0], low, high, *t["flat_xyz"], LOCUS_FIRST_NM, LOCUS_LAST_NM, _HUE_BINS / psi[-1]],
+        [white[0], white[1], raw[0], low, high, *t["flat_xyz"], LOCUS_FIRST_NM, LOCUS_LAST_NM, _HUE_BINS / psi[-1],
+         *BLOCK_EDGES_NM, *NEAR_GREY_PURITY],
         dtype=np.float64,
-    )
+    )  # fmt: skip
     to_rgb = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
     return DominantTables(
         psi,
@@ -257,6 +318,7 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTab
         np.ascontiguousarray(to_rgb),
         t["purple_inverse"],
         params,
+        np.ascontiguousarray(_block_inverse((low, high))),
     )
 
 
@@ -285,6 +347,23 @@ def _tables() -> dict[str, NDArray[np.float64]]:
         "theta0": np.float64(theta0),
         "purple_inverse": purple_inverse,
     }
+
+
+def _block_share(purity: NDArray[np.float64]) -> NDArray[np.float64]:
+    """t(p): 1 up to p_full, 0 from p_none, smoothstep between (:data:`NEAR_GREY_PURITY`)."""
+    full, none = NEAR_GREY_PURITY
+    u = np.clip((purity - full) / (none - full), 0.0, 1.0)
+    return 1.0 - u * u * (3.0 - 2.0 * u)
+
+
+@functools.lru_cache(maxsize=8)
+def _block_inverse(band: tuple[float, float]) -> NDArray[np.float64]:
+    """B⁻¹: B's columns are the XYZ (spectral units) of the three blocks at unit height."""
+    edges = [band[0], *BLOCK_EDGES_NM, band[1]]
+    columns = [cumulative_cmf(float(edges[k + 1])) - cumulative_cmf(float(edges[k])) for k in range(3)]
+    inverse = np.linalg.inv(np.column_stack(columns))
+    inverse.flags.writeable = False
+    return inverse
 
 
 def _locus_angle(xyz: NDArray[np.float64], tables) -> NDArray[np.float64]:

@@ -159,17 +159,18 @@ def pseudo_angle_scalar(dx, dy):
 
 @numba.njit(**_STAGE)
 def dominant_wavelength_shift_scalar(
-    r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params
+    r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params,
+    block_inverse,
 ):
     """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D
     (the tables of :func:`terrell.colour.dominant_wavelength.kernel_tables`): its three steps,
     :func:`dominant_wavelength_hue_scalar`, :func:`dominant_wavelength_spikes_scalar` and
     :func:`dominant_wavelength_spectrum_scalar`."""
     x, y, z, psi = dominant_wavelength_hue_scalar(r, g, b, *hue_constants(to_xyz, params))
-    weight, wavelength, weight2, flat = dominant_wavelength_spikes_scalar(
-        x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params
+    weight, wavelength, h0, h1, h2 = dominant_wavelength_spikes_scalar(
+        x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse
     )
-    return dominant_wavelength_spectrum_scalar(weight, wavelength, weight2, flat, doppler, nodes, cmf_rgb, cumulative, to_rgb, params)
+    return dominant_wavelength_spectrum_scalar(weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params)
 
 
 @numba.njit(**_STAGE)
@@ -221,16 +222,20 @@ def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, ou
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params):
+def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse):
     """The second step of the dominant-wavelength stage: from the colour's XYZ and hue ψ
-    (:func:`dominant_wavelength_hue_scalar`), the spectrum at rest as (s, λ, s₂, w): a spike of
-    weight s at λ (nm), a second of weight s₂ at the last locus wavelength (purples only), and the
-    flat part's height w. Nothing here depends on D."""
+    (:func:`dominant_wavelength_hue_scalar`), the spectrum at rest as five numbers (s, λ, h₀, h₁, h₂):
+    a spike of weight s at λ (nm) and the heights of the three blocks (the flat part, blended near
+    grey with the block metamer: :mod:`terrell.colour.dominant_wavelength`, step 4; the spikes'
+    weights already carry the blend's 1 − t). A purple's two spikes, at the two ends of the line of
+    purples, have λ = −s₂ ≤ 0 in the second place (s at the first end, s₂ at the last): five numbers
+    fit the render loop's five rows. Nothing here depends on D."""
     if psi == -2.0:
-        return 0.0, 0.0, 0.0, 0.0  # black
+        return 0.0, 0.0, 0.0, 0.0, 0.0  # black
+    fx, fy, fz = params[5], params[6], params[7]
     if psi < 0.0:
-        fx, fy, fz = params[5], params[6], params[7]
-        return 0.0, 0.0, 0.0, (x * fx + y * fy + z * fz) / (fx * fx + fy * fy + fz * fz)  # grey: all flat part
+        flat = (x * fx + y * fy + z * fz) / (fx * fx + fy * fy + fz * fz)  # grey: all flat part
+        return 0.0, 0.0, flat, flat, flat
     # The hue's segment of the locus from the bin table.
     last = locus_psi.shape[0] - 1
     if psi > locus_psi[last]:
@@ -238,7 +243,8 @@ def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segmen
         weight = max(purple_inverse[0, 0] * x + purple_inverse[0, 1] * y + purple_inverse[0, 2] * z, 0.0)
         weight2 = max(purple_inverse[1, 0] * x + purple_inverse[1, 1] * y + purple_inverse[1, 2] * z, 0.0)
         flat = max(purple_inverse[2, 0] * x + purple_inverse[2, 1] * y + purple_inverse[2, 2] * z, 0.0)
-        return weight, params[8], weight2, flat
+        keep, h0, h1, h2 = _near_grey_blocks(x, y, z, flat, params, block_inverse)
+        return keep * weight, -keep * weight2, h0, h1, h2
     bins = bin_start.shape[0]
     lo = np.uint64(bin_start[np.uint64(min(int(psi * params[10]), bins - 1))])
     while lo < last - 1 and locus_psi[lo + _ONE] <= psi:
@@ -256,43 +262,79 @@ def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segmen
         weight = 0.0
         t = 0.0
     # The segment as a signed integer: int → float is one instruction, uint64 → float five.
-    return weight, params[8] + np.int64(lo) + t, 0.0, flat
+    keep, h0, h1, h2 = _near_grey_blocks(x, y, z, flat, params, block_inverse)
+    return keep * weight, params[8] + np.int64(lo) + t, h0, h1, h2
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_spikes_row(count, locus_psi, bin_start, segment_inverse, purple_inverse, params, x, y, z, psi):
+def _near_grey_blocks(x, y, z, flat, params, block_inverse):
+    """(1 − t, h₀, h₁, h₂): the spikes' share and the block heights h_k = (1 − t)·w + t·b_k, t the
+    smoothstep of the purity p = 1 − w·|Φ|₁/(X+Y+Z) from 1 at p_full to 0 at p_none, b = B⁻¹·XYZ."""
+    purity = 1.0 - flat * (params[5] + params[6] + params[7]) / (x + y + z)
+    if purity >= params[14]:
+        return 1.0, flat, flat, flat  # saturated enough: the paper's spikes and flat part alone
+    u = min(max((purity - params[13]) / (params[14] - params[13]), 0.0), 1.0)
+    share = 1.0 - u * u * (3.0 - 2.0 * u)
+    keep = 1.0 - share
+    h0 = keep * flat + share * (block_inverse[0, 0] * x + block_inverse[0, 1] * y + block_inverse[0, 2] * z)
+    h1 = keep * flat + share * (block_inverse[1, 0] * x + block_inverse[1, 1] * y + block_inverse[1, 2] * z)
+    h2 = keep * flat + share * (block_inverse[2, 0] * x + block_inverse[2, 1] * y + block_inverse[2, 2] * z)
+    return keep, h0, h1, h2
+
+
+@numba.njit(**_STAGE)
+def dominant_wavelength_spikes_row(
+    count, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse, x, y, z, psi, out4
+):
     """:func:`dominant_wavelength_spikes_scalar` of the first ``count`` entries of the rows x, y, z, ψ,
-    in place: they become s, λ, s₂ and w."""
+    in place: they and ``out4`` become s, λ, h₀, h₁ and h₂."""
     for k in range(count):
-        x[k], y[k], z[k], psi[k] = dominant_wavelength_spikes_scalar(
-            x[k], y[k], z[k], psi[k], locus_psi, bin_start, segment_inverse, purple_inverse, params
+        x[k], y[k], z[k], psi[k], out4[k] = dominant_wavelength_spikes_scalar(
+            x[k], y[k], z[k], psi[k], locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse
         )
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_spectrum_scalar(weight, wavelength, weight2, flat, doppler, nodes, cmf_rgb, cumulative, to_rgb, params):
-    """The last step of the dominant-wavelength stage: D⁴·rgb' of the spikes and flat part of
+def dominant_wavelength_spectrum_scalar(weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params):
+    """The last step of the dominant-wavelength stage: D⁴·rgb' of the spikes and blocks of
     :func:`dominant_wavelength_spikes_scalar` seen with Doppler factor D. The spikes move to Dλ (their
-    colour straight from the CMFs' sRGB: no XYZ → RGB step at the end of the chain), the flat band to
-    [Dλ_min, Dλ_max] at height w/D."""
-    out_r, out_g, out_b = cmf_scalar(doppler * wavelength, cmf_rgb)
-    out_r *= weight
-    out_g *= weight
-    out_b *= weight
-    if weight2 > 0.0:
-        sr, sg, sb = cmf_scalar(doppler * params[9], cmf_rgb)
-        out_r += weight2 * sr
-        out_g += weight2 * sg
-        out_b += weight2 * sb
-    if flat > 0.0:
+    colour straight from the CMFs' sRGB: no XYZ → RGB step at the end of the chain), the blocks'
+    edges to D·e_k at heights h_k/D (one flat band [Dλ_min, Dλ_max] when the heights are equal)."""
+    if wavelength > 0.0:
+        out_r, out_g, out_b = cmf_scalar(doppler * wavelength, cmf_rgb)
+        out_r *= weight
+        out_g *= weight
+        out_b *= weight
+    else:
+        # A purple: s at the first end of the line of purples, s₂ = −λ at the last.
+        out_r, out_g, out_b = cmf_scalar(doppler * params[8], cmf_rgb)
+        out_r *= weight
+        out_g *= weight
+        out_b *= weight
+        if wavelength < 0.0:
+            sr, sg, sb = cmf_scalar(doppler * params[9], cmf_rgb)
+            out_r -= wavelength * sr
+            out_g -= wavelength * sg
+            out_b -= wavelength * sb
+    if h0 > 0.0 or h1 > 0.0 or h2 > 0.0:
         # The band's integral as a difference in XYZ, then to sRGB: where the band ends near an end of
         # the CMFs the two integrals all but cancel, and in XYZ they cancel as the exact path's do.
         hx, hy, hz = cumulative_cmf_scalar(doppler * params[4], nodes, cumulative)
         lx, ly, lz = cumulative_cmf_scalar(doppler * params[3], nodes, cumulative)
-        k = flat / doppler
-        ox = k * (hx - lx)
-        oy = k * (hy - ly)
-        oz = k * (hz - lz)
+        ox = h2 * hx - h0 * lx
+        oy = h2 * hy - h0 * ly
+        oz = h2 * hz - h0 * lz
+        if h0 != h1 or h1 != h2:
+            # Blocks of different heights: Σ h_k [C(D e_{k+1}) − C(D e_k)] adds the inner edges' steps.
+            ax, ay, az = cumulative_cmf_scalar(doppler * params[11], nodes, cumulative)
+            bx, by, bz = cumulative_cmf_scalar(doppler * params[12], nodes, cumulative)
+            ox += (h0 - h1) * ax + (h1 - h2) * bx
+            oy += (h0 - h1) * ay + (h1 - h2) * by
+            oz += (h0 - h1) * az + (h1 - h2) * bz
+        k = 1.0 / doppler
+        ox *= k
+        oy *= k
+        oz *= k
         out_r += to_rgb[0, 0] * ox + to_rgb[0, 1] * oy + to_rgb[0, 2] * oz
         out_g += to_rgb[1, 0] * ox + to_rgb[1, 1] * oy + to_rgb[1, 2] * oz
         out_b += to_rgb[2, 0] * ox + to_rgb[2, 1] * oy + to_rgb[2, 2] * oz

@@ -380,7 +380,8 @@ _EMPTY_DOMINANT = dominant_wavelength.DominantTables(
     np.zeros((3, 3)),
     np.zeros((3, 3)),
     np.zeros((3, 3)),
-    np.zeros(11),
+    np.zeros(15),
+    np.zeros((3, 3)),
 )
 _EMPTY_MATRICES = np.zeros((2, 3, 3))
 _EMPTY_CHROMA = np.zeros((3, 2, 2, 2, 3))
@@ -412,7 +413,7 @@ def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, tabl
     if code == 1:
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
         kernels.dominant_wavelength_spikes_row(
-            count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], out0, out1, out2, out3
+            count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], dominant[10], out0, out1, out2, out3, out4
         )
     elif code == 3:
         kernels.chroma_coordinates_row(count, r, g, b, chroma[1], out0, out1, out2, out3)
@@ -425,7 +426,7 @@ def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, cod
     :func:`prepare_colour_row` (unused by the matrix models), D and ln D."""
     if code == 1:
         return kernels.dominant_wavelength_spectrum_scalar(
-            p0, p1, p2, p3, doppler, dominant[3], dominant[4], dominant[5], dominant[7], dominant[9]
+            p0, p1, p2, p3, p4, doppler, dominant[3], dominant[4], dominant[5], dominant[7], dominant[9]
         )
     if code == 2:
         return kernels.matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params)

@@ -2,9 +2,9 @@
 
 A linear sRGB colour rgb ≥ 0 with largest component m > 0 is given the emission spectrum
 
-    L(λ) = 2m · S(λ; c),   S(λ) = ½ + x/(2√(1+x²)),   x = c0·λ² + c1·λ + c2   (λ in nm),
+    L(λ) = 2m · S(λ; c),   S(λ) = ½ + x/(2√(1+x²)),   x = c0·λ̂² + c1·λ̂ + c2,   λ̂ = clamp(λ, 400, 700 nm),
 
-PBRT-v4's ``RGBUnboundedSpectrum``: the coefficients c are those fitted so that S (values in (0, 1))
+PBRT-v4's ``RGBUnboundedSpectrum`` held constant beyond :data:`SIGMOID_DOMAIN_NM` (terrell's change): the coefficients c are those fitted so that S (values in (0, 1))
 stands for rgb/(2m), whose largest component is ½, so the model is homogeneous of degree 1 in
 intensity and c depends on the chromaticity only. Black (m = 0) is L ≡ 0. "Stands for" is terrell's
 convention (:mod:`terrell.colour.equal_energy`): S per nm is the colour
@@ -27,8 +27,18 @@ of c0, which flips between neighbouring nodes where c0 ≈ 0, so under a strong 
 colour of a coefficient blend jumps between black and white inside a cell.
 
 Because λ is not normalised, a Doppler shift λ → λ/D is exact on the coefficients:
-S(λ/D; c) = S(λ; c0/D², c1/D, c2) (:func:`shift_coefficients`). :func:`sigmoid_rgb_exact` integrates
-the shifted spectrum against the CMFs (the exact path, for tests and table building).
+S(λ/D; c) = S(λ; c0/D², c1/D, c2) (:func:`shift_coefficients`), and the domain moves to D·[400, 700]
+nm. :func:`sigmoid_rgb_exact` integrates the shifted spectrum against the CMFs (the exact path, for
+tests and table building): the constant ends through the CMFs' cumulative integral, the rest by
+Gauss–Legendre on each 1 nm interval's part inside the moved domain.
+
+Why the domain (issue: colour near grey). Extrapolated, a near-grey colour's polynomial (a few
+hundredths off ½ in the visible) runs to 0 or 1 in the infrared and ultraviolet, where the fit hardly
+constrains it (the CMFs are ~1 % of their peaks beyond 400 and 700 nm), and a blueshift ahead brought
+those wavelengths into view: 128 ± 3 noise scattered 18× its rest spread at D = 0.5. Held constant,
+the spectrum deviates from grey nowhere more than inside 400–700 nm, and the same noise scatters at
+most 2.0× its rest spread at any D (measured; README, "Colour near grey"). The table is fitted with
+the same clamp (``tools/fit_sigmoid_table.py``), so the identity at D = 1 is as exact as before.
 
 References
 ----------
@@ -48,11 +58,13 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from terrell.colour.cmf import cmf, cmf_table
+from terrell.colour.cmf import cmf, cmf_table, cumulative_cmf
+from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.jit import INTERNAL
 
 __all__ = [
+    "SIGMOID_DOMAIN_NM",
     "TABLE_RESOLUTION",
     "sigmoid_table",
     "parse_sigmoid_table",
@@ -65,6 +77,15 @@ __all__ = [
     "node_colours",
     "node_shift_table",
 ]
+
+#: The wavelengths (nm) over which the polynomial x(λ) shapes the spectrum; beyond them the spectrum is
+#: constant at its value at the nearer end, S(λ; c) = S(x(clamp(λ, 400, 700))). The CMFs there are
+#: within ~1 % of their peaks, so the fit hardly constrains the polynomial, and a quadratic extrapolated
+#: from the visible grows without bound: a near-grey colour's polynomial, a few hundredths off ½ in
+#: the visible, reaches 0 or 1 in the infrared, and any shift that brings those wavelengths into view
+#: (D ≈ 0.5–0.8 ahead) multiplied its small difference from grey ~18× (docs/design.md §4). Held
+#: constant, a spectrum's deviation from grey anywhere is at most its deviation inside the domain.
+SIGMOID_DOMAIN_NM = (400.0, 700.0)
 
 #: Nodes per axis of the (a, b) grid of the shipped table.
 TABLE_RESOLUTION = 32
@@ -87,8 +108,6 @@ _MAX_SUBDIVISION = 256
 #: |x| beyond which S is taken as exactly 0 or 1 on a whole 1 nm interval by the compiled table
 #: builder: the error, 1/(4x²), is then below 3e-10 (relative to the sigmoid's range of 1).
 _CONSTANT_SIGMOID_X = 3e4
-#: Quadrature points × elements evaluated at once (bounds the temporary memory to ~100 MB).
-_CHUNK_POINTS = 4_000_000
 
 
 @functools.cache
@@ -347,7 +366,7 @@ def sigmoid_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArray[np.f
             f"rgb {coefficients.shape} and doppler_factor {d.shape} do not broadcast"
         ) from error
     shifted = shift_coefficients(np.broadcast_to(coefficients, shape + (3,)), np.broadcast_to(d, shape))
-    integral = _integrate(shifted.reshape(-1, 3)).reshape(shape + (3,))
+    integral = _integrate(shifted.reshape(-1, 3), np.broadcast_to(d, shape).ravel()).reshape(shape + (3,))
     factor = (np.broadcast_to(scale, shape) / np.broadcast_to(d, shape))[..., np.newaxis]
     return (factor * integral / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
@@ -375,9 +394,8 @@ def node_shift_table(doppler_factors: ArrayLike) -> NDArray[np.float64]:
     table = sigmoid_table()
     _, cmfs = cmf_table()
     out = np.empty(table.shape[:3] + (d.size, 3))
-    points, kernel = _rule(1)
-    _node_shift_table(table.reshape(-1, 3), d, np.ascontiguousarray(cmfs), _GAUSS_NODES, _GAUSS_WEIGHTS,
-                      _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, points, np.ascontiguousarray(kernel.T), out.reshape(-1, d.size, 3))
+    _node_shift_table(table.reshape(-1, 3), d, np.ascontiguousarray(cmfs), _cumulative(), np.array(SIGMOID_DOMAIN_NM),
+                      _GAUSS_NODES, _GAUSS_WEIGHTS, _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, out.reshape(-1, d.size, 3))
     # Integral → linear sRGB; the node colours have scale 2m = 2.
     return (2.0 / d[:, np.newaxis] * out / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
@@ -420,81 +438,106 @@ def sigmoid_blend_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArra
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
-def _node_shift_table(
-    coefficients, doppler, cmfs, gauss_nodes, gauss_weights, steepness_per_step, max_subdivision, points, kernel, out
-):
-    """out[n, k] = ∫ S(λ'; shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm (the rule of :func:`_integrate`);
-    ``points`` and ``kernel`` (3, P) are :func:`_rule`'s for whole 1 nm intervals."""
+def _node_shift_table(coefficients, doppler, cmfs, cumulative, domain, gauss_nodes, gauss_weights, steepness_per_step,
+                      max_subdivision, out):  # fmt: skip
+    """out[n, k] = ∫ S(x(clamp(λ', D·domain)); shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm
+    (:func:`_clamped_integral`), for every node n and Doppler factor D_k."""
     count = coefficients.shape[0] * doppler.size
     for job in numba.prange(count):
         n = job // doppler.size
         k = job - n * doppler.size
         d = doppler[k]
-        c0 = coefficients[n, 0] / (d * d)
-        c1 = coefficients[n, 1] / d
-        c2 = coefficients[n, 2]
-        # Sub-intervals per nm from the spectrum's steepness, a power of two (as _integrate).
-        disc = c1 * c1 - 4.0 * c0 * c2
-        steep = math.sqrt(max(disc, 0.0)) + math.sqrt(abs(c0))
-        wanted = min(max(steep / steepness_per_step, 1.0), max_subdivision)
-        parts = 1
-        while parts < wanted:
-            parts *= 2
-        if parts == 1:
-            # Smooth enough for whole 1 nm intervals (every node of a β = 0.9 view's table): the
-            # rule's points and kernel, in a loop that vectorises.
-            out[n, k, 0], out[n, k, 1], out[n, k, 2] = _integrate_whole_intervals(c0, c1, c2, points, kernel)
-            continue
-        sx = 0.0
-        sy = 0.0
-        sz = 0.0
-        h = 1.0 / parts
-        vertex = -c1 / (2.0 * c0) if c0 != 0.0 else -1.0
-        for i in range(cmfs.shape[0] - 1):
-            # Steep (parts > 1): far from x's roots the sigmoid is 0 or 1 to 1/(4x²), and the interval's
-            # integral is then that constant times the linear CMF's (exact), with no subdivision.
-            a = 360.0 + i
-            xa = (c0 * a + c1) * a + c2
-            xb = (c0 * (a + 1.0) + c1) * (a + 1.0) + c2
-            smallest = min(abs(xa), abs(xb))
-            if xa * xb <= 0.0:
-                smallest = 0.0
-            elif a < vertex < a + 1.0:
-                xv = (c0 * vertex + c1) * vertex + c2
-                smallest = 0.0 if xv * xa <= 0.0 else min(smallest, abs(xv))
-            if smallest > _CONSTANT_SIGMOID_X:
-                level = 1.0 if xa > 0.0 else 0.0
-                sx += level * 0.5 * (cmfs[i, 0] + cmfs[i + 1, 0])
-                sy += level * 0.5 * (cmfs[i, 1] + cmfs[i + 1, 1])
-                sz += level * 0.5 * (cmfs[i, 2] + cmfs[i + 1, 2])
-                continue
-            for p in range(parts):
-                for q in range(3):
-                    t = (p + 0.5 * (1.0 + gauss_nodes[q])) * h
-                    lam = 360.0 + i + t
-                    x = (c0 * lam + c1) * lam + c2
-                    w = 0.5 * h * gauss_weights[q] * _sigmoid_scalar(x)
-                    sx += w * (cmfs[i, 0] + t * (cmfs[i + 1, 0] - cmfs[i, 0]))
-                    sy += w * (cmfs[i, 1] + t * (cmfs[i + 1, 1] - cmfs[i, 1]))
-                    sz += w * (cmfs[i, 2] + t * (cmfs[i + 1, 2] - cmfs[i, 2]))
-        out[n, k, 0] = sx
-        out[n, k, 1] = sy
-        out[n, k, 2] = sz
+        out[n, k, 0], out[n, k, 1], out[n, k, 2] = _clamped_integral(
+            coefficients[n, 0] / (d * d), coefficients[n, 1] / d, coefficients[n, 2], domain[0] * d, domain[1] * d,
+            cmfs, cumulative, gauss_nodes, gauss_weights, steepness_per_step, max_subdivision,
+        )  # fmt: skip
 
 
-@numba.njit(fastmath={"reassoc", "contract"}, **INTERNAL)
-def _integrate_whole_intervals(c0, c1, c2, points, kernel):
-    """Σ_p S(x(λ_p)) kernel[:, p]: the rule of :func:`_rule` (1) for the coefficients (c0, c1, c2),
-    with no branches (selects) and sums in any order, so that LLVM vectorises it."""
+@numba.njit(cache=True, error_model="numpy")
+def _integrate_many(coefficients, lows, highs, cmfs, cumulative, gauss_nodes, gauss_weights, steepness_per_step,
+                    max_subdivision, out):  # fmt: skip
+    """out[e] = :func:`_clamped_integral` of shifted coefficients e over [lows[e], highs[e]]."""
+    for e in range(coefficients.shape[0]):
+        out[e, 0], out[e, 1], out[e, 2] = _clamped_integral(
+            coefficients[e, 0], coefficients[e, 1], coefficients[e, 2], lows[e], highs[e],
+            cmfs, cumulative, gauss_nodes, gauss_weights, steepness_per_step, max_subdivision,
+        )  # fmt: skip
+
+
+@numba.njit(**INTERNAL)
+def _clamped_integral(c0, c1, c2, low, high, cmfs, cumulative, gauss_nodes, gauss_weights, steepness_per_step,
+                      max_subdivision):  # fmt: skip
+    """∫ S(x(clamp(λ, low, high))) cmf(λ) dλ over 360–830 nm, x = (c0 λ + c1) λ + c2: the shifted
+    spectrum of a colour whose polynomial holds over [low, high] (the domain times D) and is constant
+    beyond. The constant ends are their value times the CMF's integral (exact: the CMFs are linear
+    between the 1 nm nodes); the rest by the 3-point Gauss–Legendre rule on each 1 nm interval's part
+    inside [low, high], split into 2^j equal parts where the spectrum is steep, so that neither end
+    of the domain falls inside a rule's interval (a kink there costs 5e-6 relative)."""
+    first = 360.0
+    last = first + cmfs.shape[0] - 1.0
+    start = min(max(low, first), last)
+    stop = min(max(high, first), last)
     sx = 0.0
     sy = 0.0
     sz = 0.0
-    for p in range(points.size):
-        lam = points[p]
-        value = _sigmoid_scalar((c0 * lam + c1) * lam + c2)
-        sx += value * kernel[0, p]
-        sy += value * kernel[1, p]
-        sz += value * kernel[2, p]
+    if low > first:
+        level = _sigmoid_scalar((c0 * low + c1) * low + c2)
+        ex, ey, ez = cumulative_cmf_scalar(start, cmfs, cumulative)
+        sx += level * ex
+        sy += level * ey
+        sz += level * ez
+    if high < last:
+        level = _sigmoid_scalar((c0 * high + c1) * high + c2)
+        ex, ey, ez = cumulative_cmf_scalar(stop, cmfs, cumulative)
+        n = cumulative.shape[0] - 1
+        sx += level * (cumulative[n, 0] - ex)
+        sy += level * (cumulative[n, 1] - ey)
+        sz += level * (cumulative[n, 2] - ez)
+    if not (stop > start):
+        return sx, sy, sz
+    # Sub-intervals per nm from the spectrum's steepness, a power of two.
+    disc = c1 * c1 - 4.0 * c0 * c2
+    steep = math.sqrt(max(disc, 0.0)) + math.sqrt(abs(c0))
+    wanted = min(max(steep / steepness_per_step, 1.0), max_subdivision)
+    parts = 1
+    while parts < wanted:
+        parts *= 2
+    vertex = -c1 / (2.0 * c0) if c0 != 0.0 else -1.0
+    for i in range(int(start - first), min(int(math.ceil(stop - first)), cmfs.shape[0] - 1)):
+        node = first + i
+        a = max(node, start)
+        b = min(node + 1.0, stop)
+        if not (b > a):
+            continue
+        xa = (c0 * a + c1) * a + c2
+        xb = (c0 * b + c1) * b + c2
+        # Far from x's roots the sigmoid is 0 or 1 to 1/(4x²): the part's integral is then that
+        # constant times the linear CMF's (exact), with no subdivision.
+        smallest = min(abs(xa), abs(xb))
+        if xa * xb <= 0.0:
+            smallest = 0.0
+        elif a < vertex < b:
+            xv = (c0 * vertex + c1) * vertex + c2
+            smallest = 0.0 if xv * xa <= 0.0 else min(smallest, abs(xv))
+        ta = a - node
+        tb = b - node
+        if smallest > _CONSTANT_SIGMOID_X:
+            # The linear CMF's integral over the part is its length times its value at the middle.
+            level = (b - a) * (1.0 if xa > 0.0 else 0.0)
+            middle = 0.5 * (ta + tb)
+            sx += level * (cmfs[i, 0] + middle * (cmfs[i + 1, 0] - cmfs[i, 0]))
+            sy += level * (cmfs[i, 1] + middle * (cmfs[i + 1, 1] - cmfs[i, 1]))
+            sz += level * (cmfs[i, 2] + middle * (cmfs[i + 1, 2] - cmfs[i, 2]))
+            continue
+        h = (tb - ta) / parts
+        for p in range(parts):
+            for q in range(3):
+                t = ta + (p + 0.5 * (1.0 + gauss_nodes[q])) * h
+                lam = node + t
+                w = 0.5 * h * gauss_weights[q] * _sigmoid_scalar((c0 * lam + c1) * lam + c2)
+                sx += w * (cmfs[i, 0] + t * (cmfs[i + 1, 0] - cmfs[i, 0]))
+                sy += w * (cmfs[i, 1] + t * (cmfs[i + 1, 1] - cmfs[i, 1]))
+                sz += w * (cmfs[i, 2] + t * (cmfs[i + 1, 2] - cmfs[i, 2]))
     return sx, sy, sz
 
 
@@ -527,36 +570,22 @@ def _polynomial(c: NDArray[np.float64], wavelengths: NDArray[np.float64]) -> NDA
 
 
 @functools.cache
-def _rule(subdivision: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Points (P,) in nm and kernel (P, 3) = weight × cmf / 1 for ``subdivision`` parts per 1 nm."""
+def _cumulative() -> NDArray[np.float64]:
+    """The CMFs' integrals from 360 nm at the 1 nm nodes (471, 3), exact for their linear interpolant."""
     wavelengths, _ = cmf_table()
-    edges = np.linspace(0.0, 1.0, subdivision + 1)
-    lower = wavelengths[:-1, np.newaxis] + edges[np.newaxis, :-1]  # (470, n) sub-interval starts
-    width = np.diff(wavelengths)[:, np.newaxis] / subdivision
-    points = (lower[..., np.newaxis] + 0.5 * width[..., np.newaxis] * (1.0 + _GAUSS_NODES)).ravel()
-    weights = np.broadcast_to(0.5 * width[..., np.newaxis] * _GAUSS_WEIGHTS, lower.shape + (3,)).ravel()
-    kernel = weights[:, np.newaxis] * cmf(points)
-    points.flags.writeable = False
-    kernel.flags.writeable = False
-    return points, kernel
+    table = np.ascontiguousarray(cumulative_cmf(wavelengths))
+    table.flags.writeable = False
+    return table
 
 
-def _integrate(c: NDArray[np.float64]) -> NDArray[np.float64]:
-    """∫ S(λ; c) cmf(λ) dλ (nm) over 360–830 nm for coefficients (E, 3); shape (E, 3)."""
-    with np.errstate(over="ignore"):
-        discriminant = c[:, 1] * c[:, 1] - 4.0 * c[:, 0] * c[:, 2]
-        steepness = np.sqrt(np.maximum(discriminant, 0.0)) + np.sqrt(np.abs(c[:, 0]))
-    wanted = np.clip(np.nan_to_num(steepness / _STEEPNESS_PER_STEP, posinf=_MAX_SUBDIVISION), 1.0, _MAX_SUBDIVISION)
-    subdivision = (2 ** np.ceil(np.log2(wanted))).astype(np.int64)
+def _integrate(c: NDArray[np.float64], doppler: NDArray[np.float64]) -> NDArray[np.float64]:
+    """∫ S(x(clamp(λ, D·domain)); c) cmf(λ) dλ (nm) over 360–830 nm for shifted coefficients (E, 3)
+    and their Doppler factors (E,) (:func:`_clamped_integral`); shape (E, 3)."""
+    _, cmfs = cmf_table()
     out = np.empty((c.shape[0], 3))
-    for parts in np.unique(subdivision).tolist():
-        members = np.flatnonzero(subdivision == parts)
-        points, kernel = _rule(int(parts))
-        chunk = max(1, _CHUNK_POINTS // points.size)
-        for start in range(0, members.size, chunk):
-            index = members[start : start + chunk]
-            x = _polynomial(c[index, np.newaxis, :], points)
-            out[index] = _sigmoid(x) @ kernel
+    _integrate_many(np.ascontiguousarray(c), SIGMOID_DOMAIN_NM[0] * doppler, SIGMOID_DOMAIN_NM[1] * doppler,
+                    np.ascontiguousarray(cmfs), _cumulative(), _GAUSS_NODES, _GAUSS_WEIGHTS, _STEEPNESS_PER_STEP,
+                    _MAX_SUBDIVISION, out)  # fmt: skip
     return out
 
 

@@ -374,7 +374,8 @@ export class Renderer {
       to_xyz: get("to_xyz", [3, 3]).data,
       to_rgb: get("to_rgb", [3, 3]).data,
       purple_inverse: get("purple_inverse", [3, 3]).data,
-      params: get("params", [11]).data,
+      block_inverse: get("block_inverse", [3, 3]).data,
+      params: get("params", [15]).data,
       table_params: arrays.table_params ? arrays.table_params.data : new Float32Array([0, 1]),
     };
     t.counts = {
@@ -457,6 +458,7 @@ export class Renderer {
     gl.uniformMatrix3fv(u.to_xyz, false, m3(t.small.to_xyz));
     gl.uniformMatrix3fv(u.to_rgb, false, m3(t.small.to_rgb));
     gl.uniformMatrix3fv(u.purple_inverse, false, m3(t.small.purple_inverse));
+    gl.uniformMatrix3fv(u.block_inverse, false, m3(t.small.block_inverse));
     gl.uniform1fv(u.params, t.small.params);
     gl.uniform2f(u.table_params, t.small.table_params[0], t.small.table_params[1]);
     for (const [name, value] of Object.entries(t.counts)) gl.uniform1i(u[name], value);

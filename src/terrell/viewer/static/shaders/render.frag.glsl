@@ -70,7 +70,8 @@ uniform sampler2D cumulative;       // RGB32F (471, 3): their integrals from 360
 uniform mat3 to_xyz;                // (GLSL matrices are column-major: to_xyz[c][r] = array[r, c])
 uniform mat3 to_rgb;
 uniform mat3 purple_inverse;
-uniform float params[11];
+uniform mat3 block_inverse;     // B⁻¹: a colour's XYZ → its three block heights (near grey)
+uniform float params[15];
 uniform int locus_count;            // locus_psi.shape[0]
 uniform int bin_count;              // bin_start.shape[0]
 uniform sampler2D matrices;         // RGB32F (n_D, 3, 3): texel 3·k + row
@@ -441,13 +442,27 @@ vec3 dominant_wavelength_shift_scalar(vec3 rgb, float doppler) {
             lam = params[8] + float(lo) + t;
         }
     }
-    // The shift: spikes move to Dλ, the flat band to [Dλ_min, Dλ_max] at height w/D.
+    // Near grey the spikes give way to the block metamer (colour/kernels.py _near_grey_blocks): the
+    // share t from the purity p, the blocks' heights h_k = (1 − t)·w + t·b_k with b = B⁻¹·XYZ.
+    float purity = 1.0 - flat_part * (params[5] + params[6] + params[7]) / total;
+    vec3 heights = vec3(flat_part);
+    if (purity < params[14]) {
+        float u = clamp((purity - params[13]) / (params[14] - params[13]), 0.0, 1.0);
+        float share = 1.0 - u * u * (3.0 - 2.0 * u);
+        weight *= 1.0 - share;
+        weight2 *= 1.0 - share;
+        heights = (1.0 - share) * flat_part + share * (block_inverse * xyz);
+    }
+    // The shift: spikes move to Dλ, the blocks' edges to D·e_k at heights h_k/D.
     vec3 o = weight * cmf_scalar(doppler * lam);
     if (weight2 > 0.0) o += weight2 * cmf_scalar(doppler * lam2);
-    if (flat_part > 0.0) {
-        vec3 hi = cumulative_cmf_scalar(doppler * params[4]);
-        vec3 lo3 = cumulative_cmf_scalar(doppler * params[3]);
-        o += to_rgb * (flat_part / doppler * (hi - lo3));
+    if (heights.x > 0.0 || heights.y > 0.0 || heights.z > 0.0) {
+        vec3 band = heights.z * cumulative_cmf_scalar(doppler * params[4]) - heights.x * cumulative_cmf_scalar(doppler * params[3]);
+        if (heights.x != heights.y || heights.y != heights.z) {
+            band += (heights.x - heights.y) * cumulative_cmf_scalar(doppler * params[11])
+                  + (heights.y - heights.z) * cumulative_cmf_scalar(doppler * params[12]);
+        }
+        o += to_rgb * (band / doppler);
     }
     return o;
 }
