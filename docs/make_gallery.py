@@ -139,12 +139,12 @@ def _speeds(pano: terrell.Panorama) -> None:
     for beta in SPEEDS:
         for k, (where, view) in enumerate((("ahead", AHEAD), ("behind", BEHIND))):
             name = "rest" if beta == 0 else f"β = {beta:g} {where}"
-            common = dict(beta=beta, fov_deg=FOV_DEG, effects="full", tonemap=SHEET_TONEMAP, **view)
-            fixed = terrell.render(pano, size=TILE, exposure_ev=SHEET_EV, **common)
+            common = dict(beta=beta, fov_deg=FOV_DEG, effects="full", **view)
+            fixed = terrell.render(pano, size=TILE, exposure_ev=SHEET_EV, tonemap=SHEET_TONEMAP, **common)
             rows[k].append(_captioned(fixed, f"{name}   {SHEET_EV:+g} EV" if beta else f"rest ({where})   {SHEET_EV:+g} EV"))
             # The renderer's own automatic exposure ("auto"), measured first so the label can say it.
             ev = terrell.auto_exposure_ev(pano, aspect=TILE[0] / TILE[1], **common)
-            auto = terrell.render(pano, size=TILE, exposure_ev=ev, **common)
+            auto = terrell.render(pano, size=TILE, exposure_ev=ev, tonemap=SHEET_TONEMAP, **common)
             rows[2 + k].append(_captioned(auto, f"{name if beta else f'rest ({where})'}   auto {ev:+.1f} EV"))
     footer = (
         f"rows 1-2: one exposure for the sheet ({SHEET_EV:+g} EV, ACES); rows 3-4: same, auto exposure per tile.   "
@@ -159,11 +159,11 @@ def _models(pano: terrell.Panorama) -> None:
         kwargs = dict(effects="geometry") if spectrum == "geometry only" else dict(effects="full", spectrum=spectrum)
         fixed, auto = [], []
         for where, view in (("ahead", AHEAD), ("behind", BEHIND)):
-            common = dict(beta=MODEL_BETA, fov_deg=FOV_DEG, tonemap=SHEET_TONEMAP, **view, **kwargs)
-            image = terrell.render(pano, size=MODEL_TILE, exposure_ev=SHEET_EV, **common)
+            common = dict(beta=MODEL_BETA, fov_deg=FOV_DEG, **view, **kwargs)
+            image = terrell.render(pano, size=MODEL_TILE, exposure_ev=SHEET_EV, tonemap=SHEET_TONEMAP, **common)
             fixed.append(_captioned(image, f"{spectrum}, {where}"))
             ev = terrell.auto_exposure_ev(pano, aspect=MODEL_TILE[0] / MODEL_TILE[1], **common)
-            image = terrell.render(pano, size=MODEL_TILE, exposure_ev=ev, **common)
+            image = terrell.render(pano, size=MODEL_TILE, exposure_ev=ev, tonemap=SHEET_TONEMAP, **common)
             auto.append(_captioned(image, f"{spectrum}, {where}, auto {ev:+.1f} EV"))
         rows.append(fixed + auto)
     footer = (
