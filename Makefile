@@ -1,6 +1,7 @@
 # terrell — set-up and entry points. `make demo` and `make test` work on a fresh clone with only
 # Python ≥ 3.11, make and git: they create .venv, install the package from the package index and run.
-# `make demo` renders the demo's views and writes the bundled panorama's viewer as a static site.
+# `make demo` renders the demo's views and writes the bundled panorama's viewer as a static site. Both
+# first compile the render loops in parallel processes (terrell.render.warm), one per core.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -20,12 +21,14 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
+	$(BIN)/python -m terrell.render.warm geometry colour
 	$(BIN)/terrell demo
 	$(BIN)/terrell export -o terrell-demo/site --beta 0.9 --effects full --exposure auto
 
 test: $(STAMP)
 	@command -v chromium >/dev/null 2>&1 || test -n "$$TERRELL_CHROMIUM" || \
 		echo "note: the viewer tests need Chromium and will fail without it: apt-get install chromium (Debian/Ubuntu), or set TERRELL_CHROMIUM=/path/to/chrome" >&2
+	$(BIN)/python -m terrell.render.warm all
 	$(BIN)/python -m pytest -n 2 -q
 
 bench: $(STAMP)

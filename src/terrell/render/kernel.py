@@ -39,13 +39,22 @@ from terrell.projections.equirect import atan2_scalar, direction_to_equirect_sca
 from terrell.render.apex import MAX_APEX_SUPERSAMPLE, SAMPLES_PER_SCALE
 from terrell.sampling.kernels import (
     anisotropic_footprint,
-    anisotropic_magnified_taps,
     anisotropic_taps,
+    magnified_taps,
     sample_bilinear,
     sample_trilinear,
 )
 
-__all__ = ["render_kernel", "render_colour_kernel", "render_planck_kernel", "scratch_shape", "tile_count", "encode_kernel", "gamut_map_kernel"]
+__all__ = [
+    "render_kernel",
+    "render_colour_kernel",
+    "render_planck_kernel",
+    "MAGNIFYING_KERNELS",
+    "scratch_shape",
+    "tile_count",
+    "encode_kernel",
+    "gamut_map_kernel",
+]
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
 _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
@@ -105,6 +114,10 @@ _colour_prepare = no_preparation
 # Whether the loop samples the tiles near the apex more finely (terrell.render.apex): only the
 # temperature kernel does (the others' branch is compiled away, and their compile stays as it was).
 _refines_apex = False
+# Whether the loop holds the magnification filters (bicubic, lanczos): only the kernels compiled for
+# them do. Their 4×4 and 6×6 taps for every texel format, unrolled, doubled the first image's compile
+# (16 → 28 s on 2 cores, measured); a loop without them samples those modes as anisotropic.
+_magnifies = False
 
 
 def _render_tiles(
@@ -240,7 +253,10 @@ def _render_tiles(
                         if scratch[3, k] == 0.0:
                             # No taps: the camera sees nothing there (outside a fisheye circle).
                             sr = sg = sb = 0.0
-                        elif sampling_code == 2:
+                        elif sampling_code == 2 or (sampling_code > 2 and not (_magnifies and scratch[2, k] <= 1.0)):
+                            # Anisotropic; and bicubic's and lanczos's where the footprint is more than a
+                            # texel (sampling/kernels.py anisotropic_magnified_taps; one call site of the
+                            # taps in the loop: a second would compile them twice).
                             sr, sg, sb = anisotropic_taps(
                                 texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
                                 scratch[5, k], scratch[6, k], scratch[7, k],
@@ -251,13 +267,13 @@ def _render_tiles(
                             sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
                         elif sampling_code == 0:
                             sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
-                        else:
-                            # bicubic or lanczos: their kernel at level 0 where the footprint is at most
-                            # a texel, the anisotropic taps (bit for bit) where it is larger.
-                            sr, sg, sb = anisotropic_magnified_taps(
-                                texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
-                                scratch[5, k], scratch[6, k], scratch[7, k], sampling_code == _LANCZOS,
+                        elif _magnifies:
+                            # bicubic or lanczos where the footprint is at most a texel: their kernel at level 0.
+                            sr, sg, sb = magnified_taps(
+                                texture, scratch[0, k], scratch[1, k], scratch[6, k], scratch[7, k], sampling_code == _LANCZOS
                             )
+                        else:
+                            sr = sg = sb = 0.0  # not reached: without the filters codes > 2 are anisotropic
                         scratch[14, k] = sr
                         scratch[15, k] = sg
                         scratch[16, k] = sb
@@ -577,10 +593,11 @@ def scratch_shape(supersample: int, refines_apex: bool = False) -> tuple[int, in
     return _ROW_FIELDS, _TILE * (max(supersample, MAX_APEX_SUPERSAMPLE) if refines_apex else supersample)
 
 
-def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_apex: bool = False):
+def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_apex: bool = False, magnifies: bool = False):
     """:func:`_render_tiles` compiled with the colour stage ``colour_stage`` and its row steps
     ``colour_prepare`` (the loop's globals ``_colour_stage`` and ``_colour_prepare``), sampling near the
-    apex more finely if ``refines_apex`` (``_refines_apex``), as the cached kernel ``name``.
+    apex more finely if ``refines_apex`` (``_refines_apex``), with the magnification filters if
+    ``magnifies`` (``_magnifies``), as the cached kernel ``name``.
 
     The same code object under another name and with its own copy of the module's globals: numba
     caches a function by its qualified name and code, so each kernel has a cache entry of its own; a
@@ -588,7 +605,9 @@ def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_ap
     numba cannot cache, and a second compiled level would cost LLVM its whole body again.
     """
     code = _render_tiles.__code__.replace(co_name=name, co_qualname=name)
-    namespace = dict(globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare, _refines_apex=refines_apex)
+    namespace = dict(
+        globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare, _refines_apex=refines_apex, _magnifies=magnifies
+    )
     loop = types.FunctionType(code, namespace, name)
     loop.__doc__ = doc
     return numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)(loop)
@@ -620,3 +639,18 @@ render_planck_kernel = _compiled_loop(
     Compiled on the first temperature view only.""",
     refines_apex=True,
 )
+
+#: The kernels above with the magnification filters (``sampling="bicubic"`` or ``"lanczos"``),
+#: compiled at their first view (terrell.render.renderer picks them), keyed by the kernel they extend.
+MAGNIFYING_KERNELS = {
+    kernel: _compiled_loop(
+        f"{name}_magnifying", colour_stage, colour_prepare,
+        f""":data:`{name}` with the magnification filters (bicubic, lanczos) where a footprint is at most a texel.""",
+        refines_apex=refines, magnifies=True,
+    )
+    for kernel, name, colour_stage, colour_prepare, refines in (
+        (render_kernel, "render_kernel", unchanged_colour, no_preparation, False),
+        (render_colour_kernel, "render_colour_kernel", shift_prepared_scalar, prepare_colour_row, False),
+        (render_planck_kernel, "render_planck_kernel", planck_colour, no_preparation, True),
+    )
+}  # fmt: skip

@@ -82,7 +82,9 @@ from terrell.options import (
     check_speed,
 )
 from terrell.render.apex import apex_sampling
+from terrell.render.compile_cache import before_first_call
 from terrell.render.kernel import (
+    MAGNIFYING_KERNELS,
     encode_kernel,
     gamut_map_kernel,
     render_colour_kernel,
@@ -634,8 +636,13 @@ class _Compiled:
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
         supersample = override_supersample or self.supersample
+        kernel = _KERNELS.get(shift.code, render_colour_kernel)
+        if self.sampling_code in _MAGNIFYING_CODES:
+            kernel = MAGNIFYING_KERNELS[kernel]
+        # On an empty compile cache: compile the colour loop beside the first image's, or wait for it.
+        before_first_call(kernel)
         run_tiles(
-            _KERNELS.get(shift.code, render_colour_kernel),
+            kernel,
             tile_count(target.shape[1], target.shape[0]),
             pano.pyramid.texture,
             self.code,
@@ -672,6 +679,8 @@ def _keep_luminance(shifted: NDArray[np.float32], rest: NDArray[np.float32]) -> 
     shifted *= ratio[..., np.newaxis]
 
 
+#: Sampling codes of the magnification filters: their views run the loops that hold them.
+_MAGNIFYING_CODES = tuple((options.sampling.codes or {})[name] for name in ("bicubic", "lanczos"))
 #: The loop compiled for each colour stage: none, the Planck table, and every spectral model.
 _KERNELS = {options.COLOUR_CODES["none"]: render_kernel, options.COLOUR_CODES["planck"]: render_planck_kernel}
 

@@ -62,6 +62,7 @@ __all__ = [
     "sample_image_lanczos",
     "sample_anisotropic_magnified",
     "anisotropic_magnified_taps",
+    "magnified_taps",
     "CUBIC_A",
     "LANCZOS_LOBES",
 ]
@@ -439,10 +440,19 @@ def anisotropic_magnified_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v
     :func:`anisotropic_footprint`: the magnification filter at level 0 where P_max ≤ 1 (where
     :func:`anisotropic_taps` makes one bilinear lookup), :func:`anisotropic_taps` itself elsewhere."""
     if p_max <= 1.0:
-        # As anisotropic_taps does for its one lookup: level 0's texels for the later sample now.
-        _prefetch_level(texture, _LEVEL_0, u0 + step_u, v0 + step_v)
-        return _separable_level(texture, _LEVEL_0, u0, v0, lanczos)
+        return magnified_taps(texture, u0, v0, step_u, step_v, lanczos)
     return anisotropic_taps(texture, u0, v0, p_max, taps, lod, axis_u, axis_v, step_u, step_v)
+
+
+@numba.njit(**INTERNAL)
+def magnified_taps(texture, u0, v0, step_u, step_v, lanczos):
+    """The magnification filter's lookup of :func:`anisotropic_magnified_taps` (P_max ≤ 1): Lanczos-3
+    (``lanczos``) or Catmull–Rom at level 0, after a prefetch of the texels of the sample
+    ``_PREFETCH_AHEAD`` samples on (the render loop calls it, and :func:`anisotropic_taps` where the
+    footprint is larger, itself: one copy of each in the loop)."""
+    # As anisotropic_taps does for its one lookup: level 0's texels for the later sample now.
+    _prefetch_level(texture, _LEVEL_0, u0 + step_u, v0 + step_v)
+    return _separable_level(texture, _LEVEL_0, u0, v0, lanczos)
 
 
 @numba.njit(**INTERNAL)
