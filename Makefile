@@ -1,7 +1,8 @@
 # terrell — set-up and entry points. `make demo` and `make test` work on a fresh clone with only
 # Python ≥ 3.11, make and git: they create .venv, install the package from the package index and run.
-# `make demo` renders the demo's views and writes the bundled panorama's viewer as a static site. Both
-# first compile the render loops in parallel processes (terrell.render.warm), one per core.
+# `make demo` renders the demo's views and writes the bundled panorama's viewer as a static site
+# (its first view compiles the colour loop beside its own); `make test` first compiles the render loops
+# in parallel processes (terrell.render.warm), so that the test workers do not each compile them.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -21,7 +22,6 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/python -m terrell.render.warm geometry colour
 	$(BIN)/terrell demo
 	$(BIN)/terrell export -o terrell-demo/site --beta 0.9 --effects full --exposure auto
 

@@ -6,8 +6,7 @@ The modes then run one after another on the same cache, as a user trying them wo
 includes whatever that mode still had to compile. A last column gives the same command once the cache
 is warm, and "compile" is the difference. Two more rows render other sources on the same cache: a
 cube-face folder and a rig file (the first use of the cube and stitch loops). ``terrell view`` is timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once
-the packages are installed: the parallel warm-up, ``python -m terrell.render.warm geometry colour``,
-where the source has it, then ``terrell demo``) from an empty cache of its own.
+the packages are installed) from an empty cache of its own.
 
 Run from a checkout (it renders the bundled summit panorama); ``--source DIR`` times another checkout's
 ``src`` (e.g. a worktree of an older commit) with the same script, for before/after tables:
@@ -85,12 +84,7 @@ def main() -> None:
         # make demo's job on an empty cache of its own (what a fresh clone's `make demo` runs once the
         # packages are installed).
         demo_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache-demo"))
-        demo_s, demo_silence = 0.0, 0.0
-        if (source / "terrell" / "render" / "warm.py").exists():
-            # make demo first compiles the geometry and colour loops at once, a process each.
-            demo_s, demo_silence = _timed([sys.executable, "-m", "terrell.render.warm", "geometry", "colour"], demo_env)
-        demo_run_s, demo_run_silence = _timed([sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env)
-        demo_s, demo_silence = demo_s + demo_run_s, max(demo_silence, demo_run_silence)
+        demo_s, demo_silence = _timed([sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env)
         print(f"  terrell demo: {demo_s:.1f} s, longest silence {demo_silence:.1f} s", file=sys.stderr, flush=True)
     total = sum(cold for _, cold, _, _ in rows)
     if args.markdown:

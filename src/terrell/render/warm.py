@@ -2,9 +2,8 @@
 first minute").
 
 ``python -m terrell.render.warm all`` (or a list of families) compiles every loop the renders use,
-each family in a process of its own, at once: ``make test`` and ``make demo`` run it first, since the
-test workers would otherwise each compile the same loops at the same time, and the demo's geometry
-and colour views would compile one after the other. One family in one process is what
+each family in a process of its own, at once, with a line every 1.5 s: ``make test`` runs it first,
+since the test workers would otherwise each compile the same loops at the same time. One family in one process is what
 :mod:`terrell.render.compile_cache` starts beside the first image's compile.
 
 References: docs/design.md §7 (measuring the first minute).
@@ -25,6 +24,9 @@ from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import TemperaturePanorama
 
 __all__ = ["warm", "main"]
+
+#: Seconds between the lines of a parallel warm-up (as the command line's heartbeat, terrell.cli.progress).
+_HEARTBEAT_S = 1.5
 
 
 def warm(family: str) -> None:
@@ -59,7 +61,13 @@ def main(argv: list[str] | None = None) -> int:
         started = time.perf_counter()
         print(f"compiling terrell's render loops ({', '.join(families)}) in parallel: about 20 s, once", flush=True)
         children = [spawn(name) for name in families]
-        status = max(child.wait() for child in children)
+        # A line every HEARTBEAT_S while they compile: no command is silent for more than 2 s.
+        while any(child.poll() is None for child in children):
+            time.sleep(_HEARTBEAT_S)
+            running = [name for name, child in zip(families, children, strict=True) if child.poll() is None]
+            if running:
+                print(f"compiling {', '.join(running)}… {time.perf_counter() - started:.0f} s", flush=True)
+        status = max(child.returncode for child in children)
         print(f"compiled in {time.perf_counter() - started:.0f} s", flush=True)
         return status
     family = families[0]
