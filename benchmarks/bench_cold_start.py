@@ -86,6 +86,9 @@ def main() -> None:
         demo_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache-demo"))
         demo_s, demo_silence = _timed([sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env)
         print(f"  terrell demo: {demo_s:.1f} s, longest silence {demo_silence:.1f} s", file=sys.stderr, flush=True)
+        # A background compile a command started (terrell.render.compile_cache) may outlive it, still
+        # writing to the cache: let it finish before the folder goes.
+        _wait_for_background_compiles()
     total = sum(cold for _, cold, _, _ in rows)
     if args.markdown:
         print("| mode (in this order, one cache) | first run (s) | warm run (s) | compile (s) | longest silence (s) |")
@@ -100,6 +103,16 @@ def main() -> None:
             print(f"{name:40s} {cold:7.1f} {warm:7.1f} {cold - warm:7.1f} {silence:6.1f}")
         print(f"{'terrell view to its URL':40s} {view_s:7.1f}")
         print(f"{'terrell demo, empty cache':40s} {demo_s:7.1f}")
+
+
+def _wait_for_background_compiles(limit_s: float = 120.0) -> None:
+    """Wait (up to ``limit_s``) while any ``python -m terrell.render.warm`` process runs."""
+    started = time.perf_counter()
+    while time.perf_counter() - started < limit_s:
+        found = subprocess.run(["pgrep", "-f", "terrell.render.warm"], capture_output=True, text=True)
+        if not found.stdout.strip():
+            return
+        time.sleep(0.5)
 
 
 def _render_command(panorama: Path, tmp: Path, flags: tuple[str, ...]) -> list[str]:
