@@ -647,7 +647,7 @@ def _choice(parser: argparse.ArgumentParser, option: options.Choice, help: str, 
 
 def _text(values) -> str:
     """Numbers as the command line writes them: ``0,0,0``, ``36,8300``."""
-    return ",".join(f"{v:g}" for v in values)
+    return ",".join(f"{v:.15g}" for v in values)  # exact for every default (0.3515625 too)
 
 
 def _checked(text: str, check, *args):
