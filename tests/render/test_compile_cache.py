@@ -77,6 +77,20 @@ def test_a_colour_view_waits_for_the_compile_running_beside_it(fresh, monkeypatc
     assert FAKE_COMPILE_S * 0.5 <= waited <= FAKE_COMPILE_S + WAIT_SLACK_S
 
 
+def test_the_first_lanczos_view_waits_for_the_background_compile_too(fresh, monkeypatch, tmp_path):
+    from terrell.render.kernel import MAGNIFYING_KERNELS
+
+    monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)
+    other = subprocess.Popen([sys.executable, "-c", f"import time; time.sleep({FAKE_COMPILE_S})"])
+    monkeypatch.setattr(compile_cache, "_background", other)
+    (tmp_path / "colour.pid").write_text(str(other.pid))
+    started = time.perf_counter()
+    compile_cache.before_first_call(MAGNIFYING_KERNELS[render_kernel])
+    waited = time.perf_counter() - started
+    other.wait()
+    assert FAKE_COMPILE_S * 0.5 <= waited <= FAKE_COMPILE_S + WAIT_SLACK_S
+
+
 def test_no_wait_without_a_running_compile(fresh, monkeypatch, tmp_path):
     monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)
     (tmp_path / "colour.pid").write_text("999999999")  # a pid no process has

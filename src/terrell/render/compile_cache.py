@@ -2,19 +2,16 @@
 compiles (issue 27, "the first minute"); :mod:`terrell.render.warm` compiles them ahead of need.
 
 numba compiles a loop at its first call and caches it on disk (``cache=True``). After installing,
-the first geometry view compiles :data:`~terrell.render.kernel.render_kernel` (~12 s on 2 cores) and
-the first colour view :data:`~terrell.render.kernel.render_colour_kernel` (~9 s more). Compiling is
+the first geometry view compiles :data:`~terrell.render.kernel.render_kernel` (~13 s on 2 cores) and
+the first colour view :data:`~terrell.render.kernel.render_colour_kernel` (~11 s more). Compiling is
 one thread; the render itself is short. So when a process is about to compile the geometry loop on an
-empty cache it starts ``python -m terrell.render.warm colour`` beside it: a second process that
-compiles the colour loop (and the sigmoid's table builder) on the spare core and saves it to the
-same cache, where the first colour view then finds it. A process that needs the colour loop while that
-compile is still running waits for it rather than compiling the same loop twice (the command line's
-heartbeat goes on naming the step it is in).
-
-``python -m terrell.render.warm all`` (or a list of families) compiles every loop the renders use, each
-family in a process of its own, at once (``make test`` and ``make demo`` run it first: the test
-workers would otherwise each compile the same loops at the same time). ``TERRELL_BACKGROUND_COMPILE=0`` turns the background
-compile off.
+empty cache it starts ``python -m terrell.render.warm colour`` beside it: a second process (niced)
+that compiles the colour loop, then the sigmoid's table builder and the geometry loop with the
+magnification filters, on the spare core into the same cache, where the first colour (or bicubic,
+lanczos) view then finds them. A process that needs one of those loops while that compile is still
+running waits for it rather than compiling the same loop twice (the command line's heartbeat goes
+on naming the step it is in). ``TERRELL_BACKGROUND_COMPILE=0`` turns the background compile off;
+``make test`` compiles every loop first with ``python -m terrell.render.warm all``.
 
 References: docs/design.md §7 (measuring the first minute).
 """
@@ -31,7 +28,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from terrell.render.kernel import render_colour_kernel, render_kernel
+from terrell.render.kernel import MAGNIFYING_KERNELS, render_colour_kernel, render_kernel
 
 __all__ = ["BACKGROUND_ENV", "NICE_ENV", "WARM_FAMILIES", "before_first_call", "is_cached", "compile_lock", "spawn"]
 
@@ -49,6 +46,11 @@ _BACKGROUND_NICE = 5
 #: Set in a background compile's environment: the niceness it takes at its start.
 NICE_ENV = "TERRELL_COMPILE_NICE"
 
+#: What the background compile (family "colour", terrell.render.warm) compiles, in its order: the
+#: first colour view's loop, then the first bicubic or lanczos view's (the sigmoid's table builder
+#: between them is no loop of its own).
+_BACKGROUND_KERNELS = (render_colour_kernel, MAGNIFYING_KERNELS[render_kernel])
+
 _seen: set[int] = set()
 #: The background compile this process started (kept, so that it is not reaped while it runs).
 _background: subprocess.Popen | None = None
@@ -65,16 +67,16 @@ def is_cached(kernel) -> bool:
 
 def before_first_call(kernel) -> None:
     """Called by the renderer before it runs ``kernel``; the first time in a process, on an empty
-    cache: the geometry loop starts the colour loop's compile beside it, the colour loop waits for
-    that compile if it is running."""
+    cache: the geometry loop starts the colour loop's compile beside it (and after it the magnifying
+    geometry loop's), and each of those waits for that compile if it is running."""
     if id(kernel) in _seen:
         return
     _seen.add(id(kernel))
     if kernel is render_kernel and not is_cached(kernel):
         if os.environ.get(BACKGROUND_ENV, "1") != "0" and not is_cached(render_colour_kernel):
             _start_background("colour")
-    elif kernel is render_colour_kernel and not is_cached(kernel):
-        _wait_for("colour", lambda: is_cached(render_colour_kernel))
+    elif kernel in _BACKGROUND_KERNELS and not is_cached(kernel):
+        _wait_for("colour", lambda: is_cached(kernel))
 
 
 @contextlib.contextmanager

@@ -42,9 +42,11 @@ def warm(family: str) -> None:
     if family == "geometry":
         render(panorama, **small)
         return
-    # Colour: the loop, and the sigmoid's table builder (compiled at its first view otherwise).
+    # Colour: the loop, the sigmoid's table builder (compiled at its first view otherwise), then the
+    # geometry loop with the magnification filters (the first bicubic or lanczos view's: ~16 s).
     for spectrum in ("dominant-wavelength", "sigmoid"):
         render(panorama, effects="full", spectrum=spectrum, **small)
+    render(panorama, sampling="lanczos", **small)
 
 
 def main(argv: list[str] | None = None) -> int:
