@@ -25,7 +25,6 @@ The issue's goal: spread ≤ 3× its value at rest at every speed the tables rea
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 

@@ -20,7 +20,7 @@ from terrell.io.tiled import PANNELLUM_FACES, TileCache, is_tiled_source, level_
 from terrell.projections.cubemap import CUBE_FACE_ORDER
 from terrell.sampling.mipmap import MipPyramid
 from terrell.sampling.panorama import Panorama
-from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces, panorama_from_tiled
+from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces
 
 RNG = np.random.default_rng(27)
 

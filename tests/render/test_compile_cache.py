@@ -46,6 +46,18 @@ def test_is_cached_reads_numba_s_index():
     assert compile_cache.is_cached(render_colour_kernel)
 
 
+def test_is_cached_is_false_on_an_empty_cache(tmp_path):
+    # A fresh process on an empty numba cache: nothing compiled, nothing cached (and nothing compiles
+    # to find that out).
+    script = (
+        "from terrell.render import compile_cache; from terrell.render.kernel import render_kernel, render_colour_kernel; "
+        "print(compile_cache.is_cached(render_kernel), compile_cache.is_cached(render_colour_kernel))"
+    )
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False", "False"]
+
+
 def test_the_first_geometry_view_on_an_empty_cache_starts_the_colour_compile(fresh, monkeypatch):
     monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)
     compile_cache.before_first_call(render_kernel)

@@ -557,8 +557,7 @@ def _run_export(args: argparse.Namespace) -> int:
 
 def _check_output(output: Path) -> None:
     """An OutputError now, rather than after the render, if ``output`` cannot be written."""
-    import os
-
+    from terrell.cli.paths import check_output_place
     from terrell.errors import OutputError
     from terrell.io.images import SUPPORTED_OUTPUT_EXTENSIONS
 
@@ -567,13 +566,7 @@ def _check_output(output: Path) -> None:
             f"cannot write '{output}': unsupported output format {output.suffix or '(none)'!r}; "
             f"use one of {', '.join(SUPPORTED_OUTPUT_EXTENSIONS)}"
         )
-    parent = output.parent if str(output.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"cannot write '{output}': directory '{parent}' does not exist")
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"cannot write '{output}': directory '{parent}' is not writable")
-    if output.is_dir():
-        raise OutputError(f"cannot write '{output}': it is a directory")
+    check_output_place(output)
 
 
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):

@@ -13,11 +13,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import re
 import warnings
 from pathlib import Path
 
+from terrell.cli.paths import check_output_place
 from terrell.errors import InputError, OutputError
 from terrell import options
 from terrell.options import DEFAULT_BETA, DEFAULT_FOV_DEG, DEFAULT_LOOK_DEG, DEFAULT_SIZE
@@ -357,10 +357,4 @@ def _check_writable(path: Path, extensions: tuple[str, ...]) -> None:
     """An OutputError now, before any work, if ``path`` cannot be written or has the wrong extension."""
     if path.suffix.lower() not in extensions:
         raise OutputError(f"cannot write '{path}': use one of {', '.join(extensions)}")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"cannot write '{path}': directory '{parent}' does not exist")
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"cannot write '{path}': directory '{parent}' is not writable")
-    if path.is_dir():
-        raise OutputError(f"cannot write '{path}': it is a directory")
+    check_output_place(path)

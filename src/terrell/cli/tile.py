@@ -14,6 +14,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
+from terrell.cli.paths import check_output_place
 from terrell.cli.progress import Heartbeat, heartbeat
 
 __all__ = ["run_tile", "progress_of"]
@@ -41,13 +42,7 @@ def run_tile(args: argparse.Namespace) -> int:
     source, output = Path(args.input), Path(args.output)
     if output.suffix.lower() not in (".tif", ".tiff"):
         raise OutputError(f"cannot write '{output}': terrell tile writes a TIFF (.tif or .tiff), got {output.suffix or 'no extension'!r}")
-    parent = output.parent if str(output.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"cannot write '{output}': directory '{parent}' does not exist")
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"cannot write '{output}': directory '{parent}' is not writable")
-    if output.is_dir():
-        raise OutputError(f"cannot write '{output}': it is a directory")
+    check_output_place(output)
     if output.exists() and source.exists() and output.resolve() == source.resolve():
         raise InputError(f"'{output}' is the input itself: write the tiled panorama to another file")
     if output.exists() and not args.force:

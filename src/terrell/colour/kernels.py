@@ -300,22 +300,19 @@ def dominant_wavelength_spectrum_scalar(weight, wavelength, h0, h1, h2, doppler,
     :func:`dominant_wavelength_spikes_scalar` seen with Doppler factor D. The spikes move to Dλ (their
     colour straight from the CMFs' sRGB: no XYZ → RGB step at the end of the chain), the blocks'
     edges to D·e_k at heights h_k/D (one flat band [Dλ_min, Dλ_max] when the heights are equal)."""
-    if wavelength > 0.0:
-        out_r, out_g, out_b = cmf_scalar(doppler * wavelength, cmf_rgb)
-        out_r *= weight
-        out_g *= weight
-        out_b *= weight
-    else:
-        # A purple: s at the first end of the line of purples, s₂ = −λ at the last.
-        out_r, out_g, out_b = cmf_scalar(doppler * params[8], cmf_rgb)
-        out_r *= weight
-        out_g *= weight
-        out_b *= weight
-        if wavelength < 0.0:
-            sr, sg, sb = cmf_scalar(doppler * params[9], cmf_rgb)
-            out_r -= wavelength * sr
-            out_g -= wavelength * sg
-            out_b -= wavelength * sb
+    out_r = out_g = out_b = 0.0
+    if weight > 0.0:
+        # The spike; a purple's first (λ ≤ 0 in its place) at the first end of the line of purples.
+        sr, sg, sb = cmf_scalar(doppler * (wavelength if wavelength > 0.0 else params[8]), cmf_rgb)
+        out_r = weight * sr
+        out_g = weight * sg
+        out_b = weight * sb
+    if wavelength < 0.0:
+        # A purple's second spike, s₂ = −λ, at the last end.
+        sr, sg, sb = cmf_scalar(doppler * params[9], cmf_rgb)
+        out_r -= wavelength * sr
+        out_g -= wavelength * sg
+        out_b -= wavelength * sb
     if h0 > 0.0 or h1 > 0.0 or h2 > 0.0:
         # The band's integral as a difference in XYZ, then to sRGB: where the band ends near an end of
         # the CMFs the two integrals all but cancel, and in XYZ they cancel as the exact path's do.

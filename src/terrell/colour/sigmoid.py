@@ -58,7 +58,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from terrell.colour.cmf import cmf, cmf_table, cumulative_cmf
+from terrell.colour.cmf import cmf_table, cumulative_cmf
 from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.jit import INTERNAL
@@ -201,7 +201,8 @@ def sigmoid(x: ArrayLike) -> NDArray[np.float64]:
 
 
 def sigmoid_spectrum(coefficients: ArrayLike, wavelength_nm: ArrayLike) -> NDArray[np.float64]:
-    """S(λ; c) for coefficients c (..., 3) and wavelengths (...), broadcast together.
+    """S(λ; c) for coefficients c (..., 3) and wavelengths (...), broadcast together: the sigmoid of
+    the polynomial itself (the model's spectrum is this at λ clamped to :data:`SIGMOID_DOMAIN_NM`).
 
     Parameters
     ----------

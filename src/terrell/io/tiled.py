@@ -434,14 +434,7 @@ class _DeepZoomSource(TiledSource):
         # The tile as stored: its own pixels and the overlap on the sides that have a neighbour.
         stored_width = left + width + min(overlap, level_width - tx * size - width)
         stored_height = top + height + min(overlap, level_height - ty * size - height)
-        problem = file_problem(file)
-        if problem is not None:
-            raise InputError(f"cannot read '{self.path}': tile '{file}': {problem}")
-        try:
-            data = file.read_bytes()
-        except OSError as error:
-            raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
-        rgb = decode_image_bytes(file, data, file.suffix, (stored_width, stored_height))
+        rgb = _read_tile_image(self.path, file, (stored_width, stored_height))
         if rgb.shape[:2] != (stored_height, stored_width):
             raise InputError(
                 f"cannot read '{file}': a Deep Zoom tile of {rgb.shape[1]}x{rgb.shape[0]} where "
@@ -565,14 +558,7 @@ class TiledCubeSource:
         file = self._base / (name.lstrip("/") + "." + self._extension)
         side = self.levels[level]
         expected = (min(self.tile_size, side - ty * self.tile_size), min(self.tile_size, side - tx * self.tile_size))
-        problem = file_problem(file)
-        if problem is not None:
-            raise InputError(f"cannot read '{self.path}': tile '{file}': {problem}")
-        try:
-            data = file.read_bytes()
-        except OSError as error:
-            raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
-        rgb = decode_image_bytes(file, data, file.suffix, (expected[1], expected[0]))
+        rgb = _read_tile_image(self.path, file, (expected[1], expected[0]))
         if rgb.shape[:2] != expected:
             raise InputError(f"cannot read '{file}': a tile of {rgb.shape[1]}x{rgb.shape[0]} where {expected[1]}x{expected[0]} belongs")
         return rgb
@@ -908,3 +894,16 @@ def _is_directory(path: Path) -> bool | None:
     except (OSError, ValueError):
         return None
 
+
+def _read_tile_image(source: Path, file: Path, size: tuple[int, int]) -> NDArray:
+    """One tile of a tile set (Deep Zoom, Pannellum) decoded from its image file, whose declared size
+    the decoder checks against ``size`` (width, height) before it allocates; one-line errors naming
+    the set and the tile."""
+    problem = file_problem(file)
+    if problem is not None:
+        raise InputError(f"cannot read '{source}': tile '{file}': {problem}")
+    try:
+        data = file.read_bytes()
+    except OSError as error:
+        raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
+    return decode_image_bytes(file, data, file.suffix, size)
