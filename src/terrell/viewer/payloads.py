@@ -8,9 +8,14 @@ the site's files, which ``terrell export`` writes and ``terrell view`` serves.
 * The sky (:func:`sky_payload`): the star catalogue (ICRS unit vectors, temperatures and ln Ω,
   float32) and the Planck table (:func:`terrell.colour.blackbody.planck_table`, float32), for the
   stars' and the CMB's shaders.
+* A tiled panorama's tiles (:func:`tiled_region_bytes`, :func:`tile_upload_format`): a region of one
+  of a :class:`terrell.io.tiled.TiledSource`'s levels in the same upload formats, with a border of
+  :data:`TILE_BORDER` texels addressed as a panorama is (round the seam, over the poles), so that the
+  page's bilinear taps never leave a tile's slot of its atlas.
 * Options (``static/options.js``, :func:`options_script`): :func:`terrell.options.viewer_options`, the
-  sky's constants (:func:`sky_constants`) and how the page builds mips (:data:`~terrell.sampling.mipmap.VIRTUAL_LEVEL_BYTES`)
-  as an ES module, so the page's choices, codes, defaults and constants are terrell's own, not copies.
+  sky's constants (:func:`sky_constants`), how the page builds mips (:data:`~terrell.sampling.mipmap.VIRTUAL_LEVEL_BYTES`)
+  and streams tiles (:func:`tile_constants`) as an ES module, so the page's choices, codes, defaults and
+  constants are terrell's own, not copies.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import math
 import numpy as np
 
 from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, PlanckTable
-from terrell.colour.transfer import srgb_encode
+from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.options import SKY_FRAMES, viewer_options
 from terrell.render.apex import APEX_REACH, BISECTION_STEPS, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
 from terrell.render.sky import CMB_TEMPERATURE_K
@@ -39,6 +44,11 @@ __all__ = [
     "sky_constants",
     "sky_payload",
     "upload_format",
+    "TILE_BORDER",
+    "BASE_MAX_WIDTH",
+    "tile_constants",
+    "tile_upload_format",
+    "tiled_region_bytes",
 ]
 
 #: Version of the layout of a site's ``data/site.json`` (:mod:`terrell.viewer.site`): the page, told it
@@ -53,13 +63,50 @@ _CHUNK = 1 << 20
 #: Bytes per channel of each upload format.
 UPLOAD_BYTES = {"srgb8": 1, "rgb16f-le": 2}
 
+#: Texels of border round each tile the page puts in its atlas (the neighbouring tiles' texels, round
+#: the seam and over the poles): a bilinear lookup's 2×2 taps reach half a texel past its point, so
+#: one texel keeps every tap of a point inside the tile in the tile's own slot.
+TILE_BORDER = 1
+
+#: The widest level of a tiled panorama the page holds whole (with its mips, always loaded): the
+#: fallback it draws where a region's tiles have not arrived yet. 1024×512 is 1.5 MiB of 8-bit codes
+#: (3 MiB as half floats); the finer levels stream as tiles.
+BASE_MAX_WIDTH = 1024
+
+#: How the page streams tiles (``static/tiles.js``): the grid of screen cells whose required level it
+#: computes each frame, the points sampled per cell along each side, the tile fetches in flight at
+#: once, the atlas's side in texels (at most; the GPU's largest texture bounds it too) and the most
+#: tiled levels the shader's uniforms hold.
+TILE_CELLS = (16, 9)
+TILE_CELL_SAMPLES = 5
+TILE_MAX_FETCHES = 6
+TILE_ATLAS_SIDE = 4096
+TILE_MAX_LEVELS = 16
+
 
 def options_script() -> bytes:
     """``static/options.js``: ``export const OPTIONS = {…};`` of :func:`terrell.options.viewer_options`,
     with the sky's constants as ``OPTIONS.sky`` (:func:`sky_constants`) and the mips' as ``OPTIONS.mips``."""
     mips = {"virtual_level_bytes": VIRTUAL_LEVEL_BYTES}
-    body = json.dumps({**viewer_options(), "sky": sky_constants(), "mips": mips, "site_format": SITE_FORMAT}, ensure_ascii=False, allow_nan=False)
+    body = json.dumps(
+        {**viewer_options(), "sky": sky_constants(), "mips": mips, "tiles": tile_constants(), "site_format": SITE_FORMAT},
+        ensure_ascii=False, allow_nan=False,
+    )  # fmt: skip
     return f"// terrell.options.viewer_options(), made by terrell.viewer.payloads.options_script.\nexport const OPTIONS = {body};\n".encode()
+
+
+def tile_constants() -> dict:
+    """How the page streams a tiled panorama (``OPTIONS.tiles``): :data:`TILE_BORDER`,
+    :data:`BASE_MAX_WIDTH` and the ``TILE_*`` constants."""
+    return {
+        "border": TILE_BORDER,
+        "base_max_width": BASE_MAX_WIDTH,
+        "cells": list(TILE_CELLS),
+        "cell_samples": TILE_CELL_SAMPLES,
+        "max_fetches": TILE_MAX_FETCHES,
+        "atlas_side": TILE_ATLAS_SIDE,
+        "max_levels": TILE_MAX_LEVELS,
+    }
 
 
 def sky_constants() -> dict:
@@ -143,3 +190,61 @@ def pyramid_level_bytes(pyramid, k: int) -> np.ndarray:
             np.minimum(part, np.float32(_FLOAT16_MAX), out=out[at : at + part.size], casting="same_kind")
         at += part.size
     return out
+
+
+def tile_upload_format(source) -> str:
+    """The upload format of a tiled source's levels: ``srgb8`` where level 0 holds 8-bit sRGB codes
+    (its 16-bit mips rounded to 8 bits, as :func:`pyramid_level_bytes` sends an 8-bit panorama's),
+    ``rgb16f-le`` for 16-bit codes and float sources. One format for every level: the page's atlas
+    is one texture."""
+    return "srgb8" if np.dtype(source.dtypes[0]) == np.uint8 else "rgb16f-le"
+
+
+def tiled_region_bytes(source, level: int, x0: int, y0: int, x1: int, y1: int, border: int = 0) -> np.ndarray:
+    """Texels [y0 − border, y1 + border) × [x0 − border, x1 + border) of level ``level`` of a tiled
+    source (:class:`terrell.io.tiled.TiledSource`) in its upload format (:func:`tile_upload_format`),
+    one array of (rows, columns, 3) values. Texels outside the level are addressed as the samplers
+    address a panorama (docs/design.md §2): columns round the seam, and a row above the top (below
+    the bottom) is the row as far below it (above it), half a turn round. Read through the source's
+    tile cache."""
+    width, height = source.levels[level]
+    if not (0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height) or not 0 <= border <= min(width, height):
+        raise ValueError(f"region [{x0}, {x1}) × [{y0}, {y1}) with border {border} is not inside level {level} ({width}x{height})")
+    stored = np.empty((y1 - y0 + 2 * border, x1 - x0 + 2 * border, 3), dtype=source.dtypes[level])
+    columns = np.arange(x0 - border, x1 + border)
+    rows = np.arange(y0 - border, y1 + border)
+    # Over a pole: the mirrored row, half a turn round (sampling/kernels.py, render.frag.glsl wrapped_texel).
+    over = (rows < 0) | (rows >= height)
+    mirrored = np.where(rows < 0, -1 - rows, np.where(rows >= height, 2 * height - 1 - rows, rows))
+    at = 0
+    # Bands of output rows read alike: those over the top, those inside, those under the bottom.
+    for band in (rows < 0, ~over, rows >= height):
+        count = int(band.sum())
+        if count == 0:
+            continue
+        source_rows = mirrored[band]
+        shifted = (columns + (width // 2 if over[band][0] else 0)) % width
+        top, bottom = int(source_rows.min()), int(source_rows.max()) + 1
+        # Runs of consecutive source columns (a region crosses the seam at most once or twice).
+        breaks = np.flatnonzero(np.diff(shifted) != 1) + 1
+        start = 0
+        for stop in [*breaks.tolist(), len(shifted)]:
+            left = int(shifted[start])
+            block = source.read_region(level, left, top, left + (stop - start), bottom)
+            stored[at : at + count, start:stop] = block[source_rows - top]
+            start = stop
+        at += count
+    return _upload_values(stored, tile_upload_format(source))
+
+
+def _upload_values(stored: np.ndarray, texel_format: str) -> np.ndarray:
+    """Stored samples (uint8 or uint16 sRGB codes, or float32 linear) → the upload format's values."""
+    if texel_format == "srgb8":
+        if stored.dtype == np.uint8:
+            return np.ascontiguousarray(stored)
+        return ((stored.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+    if stored.dtype.kind == "f":
+        linear = stored.astype(np.float32, copy=False)
+    else:
+        linear = srgb_decode_lut(8 if stored.dtype == np.uint8 else 16)[stored]
+    return np.clip(linear, 0.0, np.float32(_FLOAT16_MAX)).astype("<f2")

@@ -22,6 +22,15 @@ The files (paths relative to the site's root):
     Every other panorama as its mip levels in the GPU's upload format
     (:func:`~terrell.viewer.payloads.upload_format`), a file a level, so that a GPU whose textures are
     smaller than level 0 fetches only the levels it can hold.
+``data/panorama/tiles/L/X_Y.bin``
+    A tiled panorama (one read out of core: ``panorama.tiled``, a :class:`terrell.io.tiled.TiledSource`)
+    as tiles: tile (X, Y) of level L, with a border of :data:`~terrell.viewer.payloads.TILE_BORDER`
+    texels (:func:`~terrell.viewer.payloads.tiled_region_bytes`), for the levels wider than
+    :data:`~terrell.viewer.payloads.BASE_MAX_WIDTH`; the level at most that wide and those coarser are
+    its ``level-K.bin`` files (``K`` counted from the finest level), the base the page always holds
+    and draws where a tile has not arrived. The page fetches the tiles each region of its view needs,
+    the level chosen from the aberration's local scale there (``static/tiles.js``). An export writes
+    every tile: a gigapixel panorama's site is as large as its pyramid.
 ``data/tables/MODEL.bin``, ``data/tables/MODEL/N.bin``
     The colour tables of the CPU renderer's Doppler stage (:class:`terrell.colour.models.ColourShift`):
     a model's fixed arrays, and its table over ln D (:func:`terrell.colour.models.log_table`) over the
@@ -43,6 +52,7 @@ from __future__ import annotations
 import gzip
 import json
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -58,7 +68,18 @@ from terrell.colour.models import SPECTRA, ColourShift, log_table, log_table_lay
 from terrell.errors import OutputError
 from terrell.sampling.panorama import Panorama
 from terrell.sky.stars import StarField
-from terrell.viewer.payloads import SITE_FORMAT, options_script, pyramid_level_bytes, sky_payload, upload_format
+from terrell.viewer.payloads import (
+    BASE_MAX_WIDTH,
+    SITE_FORMAT,
+    TILE_BORDER,
+    UPLOAD_BYTES,
+    options_script,
+    pyramid_level_bytes,
+    sky_payload,
+    tile_upload_format,
+    tiled_region_bytes,
+    upload_format,
+)
 
 __all__ = [
     "SITE_FORMAT",
@@ -119,6 +140,10 @@ CONTENT_TYPES = {
 
 #: Table files a server keeps made (bytes); the sigmoid's whole range is 37 MiB.
 _CACHE_BYTES = 96 << 20
+
+#: A tile's path below its panorama's prefix, ``tiles/L/X_Y.bin``: decimal numbers without leading
+#: zeros (one name a tile), at most 9 digits each.
+_TILE_PATH = re.compile(r"tiles/(0|[1-9][0-9]{0,8})/(0|[1-9][0-9]{0,8})_(0|[1-9][0-9]{0,8})\.bin")
 
 
 def static_manifest(static_dir: str | os.PathLike[str] = STATIC_DIR) -> dict[str, Path]:
@@ -200,6 +225,9 @@ class Site:
         self._lock = threading.Lock()
         self._cache: OrderedDict[str, bytes] = OrderedDict()
         self._cached_bytes = 0
+        #: Tiled panoramas by prefix: (their source, the tiled levels' (width, height, tile width, tile
+        #: height, columns, rows)); their tiles are data files named by pattern, not each made in advance.
+        self._tile_sets: dict[str, tuple[Any, list[tuple[int, ...]]]] = {}
         self._sky: tuple[dict, bytes] | None = None
         self._panorama = self.panorama_entry(panorama, name, "data/panorama", source)
         self._tables = {spectrum: self._table_entry(spectrum) for spectrum in SPECTRA}
@@ -232,6 +260,9 @@ class Site:
         """The description of a panorama whose files go under ``prefix`` (``data/panorama``): its
         source file if the browser decodes it, else its levels, one file each; the files are added to
         the site."""
+        tiled = getattr(panorama, "tiled", None)
+        if tiled is not None:
+            return self._tiled_entry(tiled, name, prefix)
         pyramid = panorama.pyramid
         width, height = int(pyramid.widths[0]), int(pyramid.heights[0])
         entry: dict[str, Any] = {"name": str(name), "width": width, "height": height}
@@ -257,15 +288,23 @@ class Site:
     # --- the files ---------------------------------------------------------------------------------
 
     def data_paths(self) -> list[str]:
-        """Every data file of the site but ``data/site.json``, in a stable order."""
-        return sorted(self._makers)
+        """Every data file of the site but ``data/site.json``, in a stable order (a tiled panorama's
+        tiles level by level, row by row, after the other files)."""
+        tiles = [
+            f"{prefix}/tiles/{level}/{x}_{y}.bin"
+            for prefix, (_, levels) in sorted(self._tile_sets.items())
+            for level, (*_, columns, rows) in enumerate(levels)
+            for y in range(rows)
+            for x in range(columns)
+        ]
+        return sorted(self._makers) + tiles
 
     def data_file(self, path: str) -> bytes | None:
         """The stored bytes of data file ``path`` (as :meth:`data_paths` names it), made now if not
         kept from before; None for a path that is not one of the site's."""
         if path == SITE_JSON:
             return self.description_bytes()
-        maker = self._makers.get(path)
+        maker = self._makers.get(path) or self._tile_maker(path)
         if maker is None:
             return None
         with self._lock:
@@ -290,9 +329,10 @@ class Site:
         with self._lock:
             for path in [p for p in self._makers if p.startswith(prefix)]:
                 del self._makers[path]
-                dropped = self._cache.pop(path, None)
-                if dropped is not None:
-                    self._cached_bytes -= len(dropped)
+            for key in [p for p in self._tile_sets if (p + "/").startswith(prefix)]:
+                del self._tile_sets[key]
+            for path in [p for p in self._cache if p.startswith(prefix)]:
+                self._cached_bytes -= len(self._cache.pop(path))
 
     # --- private -----------------------------------------------------------------------------------
 
@@ -300,6 +340,64 @@ class Site:
         """Add data file ``url`` (its decoded bytes from ``make``) and return its description."""
         self._makers[url] = (make, element_bytes, True)
         return {"url": url, "encoding": self.encoding, "element_bytes": element_bytes}
+
+    def _tiled_entry(self, source, name: str, prefix: str) -> dict[str, Any]:
+        """The description of a tiled panorama (module docstring): its equirect levels finer than the
+        base as tiles, the base (the finest at most :data:`BASE_MAX_WIDTH` wide, or the coarsest
+        there is) and the levels past it as whole files, all in one upload format."""
+        texel_format = tile_upload_format(source)
+        element = UPLOAD_BYTES[texel_format]
+        # Equirect levels only (a Deep Zoom pyramid's last levels are not 2:1).
+        usable = [k for k, (w, h) in enumerate(source.levels) if w == 2 * h]
+        if not usable:
+            raise ValueError(f"'{source.path}' has no equirectangular (2:1) level")
+        base = next((k for k in usable if source.levels[k][0] <= BASE_MAX_WIDTH), usable[-1])
+        width, height = source.levels[usable[0]]
+        tiled_levels = []
+        for k in [k for k in usable if k < base]:
+            w, h = source.levels[k]
+            tw, th = source.tile_sizes[k]
+            tiled_levels.append((k, w, h, tw, th, -(-w // tw), -(-h // th)))
+        whole = []
+        for count, k in enumerate(k for k in usable if k >= base):
+            w, h = source.levels[k]
+            url = f"{prefix}/level-{len(tiled_levels) + count}.bin"
+            level = {"width": w, "height": h, "format": texel_format}
+            level.update(self._entry(url, lambda k=k, w=w, h=h: tiled_region_bytes(source, k, 0, 0, w, h), element))
+            level["length"] = w * h * 3 * element
+            whole.append(level)
+        self._tile_sets[prefix] = (source, tiled_levels)
+        tiles = {
+            "url": f"{prefix}/tiles/{{level}}/{{x}}_{{y}}.bin",
+            "encoding": self.encoding,
+            "element_bytes": element,
+            "format": texel_format,
+            "border": TILE_BORDER,
+            "levels": [
+                {"width": w, "height": h, "tile_width": tw, "tile_height": th, "columns": cols, "rows": rows, "format": texel_format}
+                for _, w, h, tw, th, cols, rows in tiled_levels
+            ],
+        }
+        return {"name": str(name), "width": width, "height": height, "levels": whole, "tiles": tiles}
+
+    def _tile_maker(self, path: str) -> tuple[Callable[[], np.ndarray], int, bool] | None:
+        """The maker of tile file ``path`` of a tiled panorama (``PREFIX/tiles/L/X_Y.bin``), or None
+        if it names no tile the site has."""
+        prefix, _, rest = path.partition("/tiles/")
+        entry = self._tile_sets.get(prefix)
+        match = _TILE_PATH.fullmatch("tiles/" + rest) if entry is not None else None
+        if match is None:
+            return None
+        source, levels = entry
+        level, x, y = (int(g) for g in match.groups())
+        if level >= len(levels):
+            return None
+        k, w, h, tw, th, columns, rows = levels[level]
+        if x >= columns or y >= rows:
+            return None
+        x0, y0 = x * tw, y * th
+        make = lambda: tiled_region_bytes(source, k, x0, y0, min(w, x0 + tw), min(h, y0 + th), TILE_BORDER)  # noqa: E731
+        return make, UPLOAD_BYTES[tile_upload_format(source)], True
 
     def _table_entry(self, spectrum: str) -> dict[str, Any]:
         """The description of a spectral model's tables: its fixed arrays in one file and its table
