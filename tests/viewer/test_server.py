@@ -39,7 +39,7 @@ from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 import terrell.sky.frames
 from terrell.viewer import server as server_module
-from terrell.viewer.payloads import SITE_FORMAT
+from terrell.viewer.payloads import SITE_FORMAT, tile_constants
 from terrell.viewer.server import ViewerServer
 from terrell.viewer.site import STATIC_DIR
 from loopback import running
@@ -182,6 +182,8 @@ def test_options_script_is_terrells_options(server):
     # How the page builds mips as terrell does, and the site format it reads.
     assert sent.pop("mips") == {"virtual_level_bytes": VIRTUAL_LEVEL_BYTES}
     assert sent.pop("site_format") == SITE_FORMAT
+    # How the page streams a tiled panorama (static/tiles.js).
+    assert sent.pop("tiles") == tile_constants()
     assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
     # The sky's constants: terrell's own frames, splat and photometry.
     for frame in terrell.options.SKY_FRAMES:

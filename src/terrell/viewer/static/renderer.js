@@ -9,6 +9,7 @@ import {
   RADIANCE_POWER, TONEMAP_CODES, SAMPLING_CODES, COLOUR_CODES, SKY, shiftsColour,
   skyOn, skyToWorld, motionOf, gammaOf, dopplerRange, apexSampling, viewOf, scaledView,
 } from "./state.js";
+import { TileSet } from "./tiles.js";
 
 /** Relative rounding of a table's Doppler range, known through its float32 parameters (ln D of the
  * first node and 1/step: about 1e-7 each, times ln D up to 7). */
@@ -25,6 +26,9 @@ const TABLE_TEXTURES = ["locus_psi", "bin_start", "segment_inverse", "cmf_nodes"
 /** Texture units of the Planck table and of the sky's linear composite (read by the last pass). */
 const PLANCK_UNIT = TABLE_TEXTURES.length + 1;
 const ACCUM_UNIT = PLANCK_UNIT + 1;
+/** Texture units of a tiled panorama's atlas and page table (tiles.js). */
+const ATLAS_UNIT = ACCUM_UNIT + 1;
+const PAGE_UNIT = ATLAS_UNIT + 1;
 /** Pixels of a sky target round the image: a star's splat reaches STAR_PSF_RADIUS_PX past its centre
  * and its sprite one more, so a star just outside the image still lands its share inside. */
 const SKY_PAD = SKY.psf_radius_px + 1;
@@ -57,6 +61,8 @@ function withConstants(source, includes) {
     `const float LOG_RADIATION_C1 = ${glslFloat(SKY.log_radiation_c1)};`,
     `const float APEX_SAMPLES_PER_SCALE = ${glslFloat(SKY.apex.samples_per_scale)};`,
     `const int MAX_APEX_SUPERSAMPLE = ${SKY.apex.max_supersample};`,
+    `const int TILE_BORDER = ${OPTIONS.tiles.border};`,
+    `const int TILE_MAX_LEVELS = ${OPTIONS.tiles.max_levels};`,
     // The filters' codes (terrell.options.viewer_sampling): SAMPLING_BILINEAR, …, SAMPLING_LANCZOS.
     ...Object.entries(SAMPLING_CODES).map(([name, code]) => `const int SAMPLING_${name.toUpperCase().replace(/[^A-Z0-9]/g, "_")} = ${code};`),
   ].join("\n");
@@ -112,6 +118,8 @@ export class Renderer {
     TABLE_TEXTURES.forEach((name, k) => this.uniforms[name] && gl.uniform1i(this.uniforms[name], k + 1));
     gl.uniform1i(this.uniforms.planck, PLANCK_UNIT);
     gl.uniform1i(this.uniforms.accum, ACCUM_UNIT);
+    gl.uniform1i(this.uniforms.atlas, ATLAS_UNIT);
+    gl.uniform1i(this.uniforms.page_table, PAGE_UNIT);
     gl.useProgram(this.starProgram);
     gl.uniform1i(this.starUniforms.planck, PLANCK_UNIT);
     // Placeholder tables so that every sampler is complete before the first fetch.
@@ -121,6 +129,14 @@ export class Renderer {
     this.emptyPlanck = this._tableTexture(new Float32Array(6), 3, false);
     gl.activeTexture(gl.TEXTURE0 + ACCUM_UNIT);
     this.emptyAccum = this._tableTexture(new Float32Array(3), 3, false);
+    // An ordinary panorama's stand-ins for the tiled one's atlas and page table (every sampler complete).
+    gl.activeTexture(gl.TEXTURE0 + ATLAS_UNIT);
+    this.emptyAtlas = this._tableTexture(new Float32Array(3), 3, false);
+    gl.activeTexture(gl.TEXTURE0 + PAGE_UNIT);
+    this.emptyPage = this._tableTexture(new Int32Array([-1]), 1, true);
+    /** A tiled panorama's tiles (tiles.js), or null; `onTiles` is called when one arrives. */
+    this.tileSet = null;
+    this.onTiles = () => {};
     this.sky = null; // {count, vao, planck: texture, grid, toRgb}
     this.skyTargets = {}; // "display" and "preview": {width, height, texture, fbo, pixels}
   }
@@ -286,8 +302,9 @@ export class Renderer {
 
   // --- panorama ----------------------------------------------------------------------------------
 
-  /** Upload a panorama's levels (site.js panorama: `meta` and `levels`, each {width, height, format, data}). */
-  setPanorama({ meta, levels }) {
+  /** Upload a panorama's levels (site.js panorama: `meta` and `levels`, each {width, height, format,
+   * data}); a tiled one's (`tiles`: its site.json entry) are its base, and its tiles stream from `site`. */
+  setPanorama({ meta, levels, tiles = null }, site = null) {
     const gl = this.gl;
     const texture = gl.createTexture();
     gl.activeTexture(gl.TEXTURE0);
@@ -322,6 +339,16 @@ export class Renderer {
       gl.texParameterf(gl.TEXTURE_2D, this.aniso.TEXTURE_MAX_ANISOTROPY_EXT, Math.min(16, max));
     }
     if (this.panorama) gl.deleteTexture(this.panorama.texture);
+    if (this.tileSet) this.tileSet.dispose();
+    this.tileSet = null;
+    if (tiles) {
+      // The base is level tiles.tiles.levels.length of the whole chain; level0_size is the panorama's.
+      gl.activeTexture(gl.TEXTURE0 + ATLAS_UNIT);
+      this.tileSet = new TileSet(gl, tiles, site, () => this.onTiles());
+      const base = tiles.tiles.levels.length;
+      this.panorama = { meta, texture, width: tiles.width, height: tiles.height, topLevel: base + uploaded - 1 };
+      return;
+    }
     this.panorama = { meta, texture, width: levels[0].width, height: levels[0].height, topLevel: uploaded - 1 };
   }
 
@@ -454,6 +481,12 @@ export class Renderer {
     gl.uniform1i(u.max_aniso, OPTIONS.defaults.max_aniso);
     gl.uniform2f(u.level0_size, p.width, p.height);
     gl.uniform1f(u.top_level, p.topLevel);
+    gl.uniform1i(u.tiled, this.tileSet ? 1 : 0);
+    if (this.tileSet) this.tileSet.setUniforms(u);
+    gl.activeTexture(gl.TEXTURE0 + ATLAS_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, this.tileSet ? this.tileSet.atlas : this.emptyAtlas);
+    gl.activeTexture(gl.TEXTURE0 + PAGE_UNIT);
+    gl.bindTexture(gl.TEXTURE_2D, this.tileSet ? this.tileSet.pageTexture : this.emptyPage);
     const m3 = (a) => new Float32Array([a[0], a[3], a[6], a[1], a[4], a[7], a[2], a[5], a[8]]);
     gl.uniformMatrix3fv(u.to_xyz, false, m3(t.small.to_xyz));
     gl.uniformMatrix3fv(u.to_rgb, false, m3(t.small.to_rgb));
@@ -564,6 +597,9 @@ export class Renderer {
       const [, , w, h] = views[0].viewport;
       ev = state.exposure === "auto" ? this.autoExposureEv(state, w / h, views[0]) : state.exposure;
     }
+    // A tiled panorama: the tiles each region of each view needs, asked for (they arrive later, and
+    // are drawn from their ancestors until then).
+    if (this.tileSet) this.tileSet.update(views, motionOf(state));
     const t1 = performance.now();
     for (const view of views) {
       const [x, y, w, h] = view.viewport;

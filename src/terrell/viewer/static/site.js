@@ -2,7 +2,8 @@
 // the page, so that a static folder anywhere is the whole viewer (terrell/viewer/site.py lays it out;
 // `terrell export` writes it, `terrell view` serves it).
 //
-//   the panorama: a JPEG or PNG the browser decodes (mips built by mips.js), or its mip levels;
+//   the panorama: a JPEG or PNG the browser decodes (mips built by mips.js), or its mip levels, or a
+//                 tiled one's small base levels and its tile set (streamed by tiles.js);
 //   the colour tables: each spectral model's fixed arrays, and its table over ln D in files of a few
 //                      nodes of the global grid, fetched as a view's speed needs them;
 //   the sky: the stars and the Planck table.
@@ -39,9 +40,10 @@ export class Site {
     return new URL(path, this.base).href;
   }
 
-  /** A data file's decoded bytes (ArrayBuffer): as stored, or inflated and its bytes put back in order. */
-  async bytes(entry) {
-    const r = await fetch(this.url(entry.url));
+  /** A data file's decoded bytes (ArrayBuffer): as stored, or inflated and its bytes put back in order
+   * (`init`: fetch's options, e.g. an abort signal). */
+  async bytes(entry, init = {}) {
+    const r = await fetch(this.url(entry.url), init);
     if (!r.ok) throw new Error(`${entry.url}: ${r.status} ${(await r.text()).trim()}`);
     let buffer = await r.arrayBuffer();
     if (entry.encoding === "shuffle-gzip") {
@@ -70,6 +72,9 @@ export class Site {
     }
     let first = entry.levels.findIndex((level) => level.width <= maxWidth);
     if (first < 0) first = entry.levels.length - 1;
+    // A tiled panorama's base is small (OPTIONS.tiles.base_max_width) and held whole: its chain of
+    // levels starts there, below the tiles (tiles.js).
+    if (entry.tiles) first = 0;
     const chosen = entry.levels.slice(first);
     const buffers = await Promise.all(chosen.map((level) => this.bytes(level)));
     const levels = chosen.map((level, k) => ({
@@ -78,6 +83,10 @@ export class Site {
       format: level.format,
       data: level.format === "srgb8" ? new Uint8Array(buffers[k]) : new Uint16Array(buffers[k]),
     }));
+    if (entry.tiles) {
+      // The whole panorama's size; its finer levels stream as tiles (renderer.js, tiles.js).
+      return { meta: { name: entry.name, width: entry.width, height: entry.height, format: levels[0].format }, levels, tiles: entry };
+    }
     return { meta: { name: entry.name, width: levels[0].width, height: levels[0].height, format: levels[0].format }, levels };
   }
 

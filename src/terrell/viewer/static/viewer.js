@@ -191,7 +191,7 @@ function requestFrame() {
 
 /** Show a panorama: site.js's levels of it. */
 function showPanorama(panorama) {
-  renderer.setPanorama(panorama);
+  renderer.setPanorama(panorama, site);
   panoramaMeta = panorama.meta;
   updateHud();
   requestFrame();
@@ -498,6 +498,11 @@ const hook = {
     return renderer.lastFrameMs;
   },
   readPixels: () => renderer.readPixels(),
+  /** A tiled panorama's streaming (tiles.js TileSet.report: the last plan's cell levels and wanted
+   * tiles, every fetch started, what is resident and in flight), or null for an ordinary panorama. */
+  tiles: () => (renderer.tileSet ? renderer.tileSet.report() : null),
+  /** Drop every resident tile and the log of fetches (a cold start of the streaming). */
+  resetTiles: () => { if (renderer.tileSet) renderer.tileSet.reset(); requestFrame(); },
   /** Fix the drawing-buffer size (pixels), or follow the window again with null. */
   setCanvasSize: (w, h) => { fixedSize = w ? [w, h] : null; resizeCanvas(); requestFrame(); },
   exposureEv: () => renderer.lastExposureEv,
@@ -547,6 +552,7 @@ async function main() {
   $("motion").hidden = !MagicWindow.available();
   if (NARROW.matches) $("panel").classList.add("collapsed");
   renderer = new Renderer(canvas);
+  renderer.onTiles = requestFrame; // a tile arrived: draw again, sharper
   flight = new Flight(renderer, { state: () => state, ensureTables: (wanted) => ensureTables(wanted), ensureSky: () => ensureSky(), onEnd: leftVr });
   Flight.supported().then((offered) => { $("vr").hidden = !offered; });
   [site] = await Promise.all([Site.load().then((s) => { mark("site"); return s; }), renderer.init().then(() => mark("shaders"))]);

@@ -58,6 +58,7 @@ uniform sampler2D accum;        // the linear composite (panorama, CMB and stars
 uniform sampler2D panorama;
 uniform vec2 level0_size;       // (widths[0], heights[0])
 uniform float top_level;        // index of the last uploaded level
+// (A tiled panorama's uniforms follow terrell's constants, whose sizes they read: below.)
 
 // --- colour tables (colour/dominant_wavelength.py kernel_tables, colour/models.py ColourShift) ---
 // Every table is a 2D texture holding the flat array in row-major order, TABLE_WIDTH texels a row.
@@ -89,6 +90,22 @@ out vec4 fragColor;
 // TERRELL_CONSTANTS
 // TERRELL_INCLUDE common.glsl
 // TERRELL_INCLUDE blackbody.glsl
+
+// --- a tiled panorama (static/tiles.js): its finer levels as tiles in an atlas, `panorama` its base ---
+// The base (level tile_levels of the chain, and its mips) is always loaded; the levels finer than it
+// are tiles with a border of TILE_BORDER texels in the slots of `atlas`, found through `page_table`:
+// level l's tile (x, y) at texel (x, page_row[l] + y), holding slot·PAGE_LEVEL_CODES + the level of
+// the finest resident tile over it (its own or an ancestor's), or −1 where only the base is.
+uniform bool tiled;
+uniform sampler2D atlas;
+uniform highp isampler2D page_table;
+uniform int tile_levels;                    // tiled levels (0 … tile_levels − 1); the base is level tile_levels
+uniform vec4 tile_level[TILE_MAX_LEVELS];   // each tiled level's (width, height, tile width, tile height)
+uniform int page_row[TILE_MAX_LEVELS];      // each tiled level's first row in the page table
+uniform vec2 slot_size;                     // a slot's texels (the largest tile and its border)
+uniform int atlas_columns;                  // slots per row of the atlas
+uniform vec2 atlas_size;                    // the atlas's texels
+
 const float MIN_COS_LATITUDE = 1e-9;
 // Fisheye rays are differentiated by a central difference (camera_ray_differential_scalar). The CPU
 // steps 1e-3 px in float64; in float32 that step would be rounded to ~6 % near x = 1000, so the GPU
@@ -202,9 +219,69 @@ float footprint_length(vec2 duv, float cos_latitude) {
     return sqrt(su * su + duv.y * duv.y);
 }
 
+// --- tiled panoramas: bilinear and trilinear lookups through the page table --------------------
+
+const int PAGE_LEVEL_CODES = 32;
+
+// Level-0 texel coordinates → texel coordinates of a level of `level_size`, round the seam and over
+// the poles (a row above the top is the row as far below it, half a turn round: _tap_index).
+vec2 level_position(vec2 uv0, vec2 level_size) {
+    vec2 p = uv0 * (level_size / level0_size);
+    if (p.y < 0.0) {
+        p = vec2(p.x + 0.5 * level_size.x, -p.y);
+    } else if (p.y > level_size.y) {
+        p = vec2(p.x + 0.5 * level_size.x, 2.0 * level_size.y - p.y);
+    }
+    p.x -= level_size.x * floor(p.x / level_size.x);
+    return p;
+}
+
+// The tile of a tiled level under texel position p.
+ivec2 tile_of(vec2 p, vec4 info) {
+    vec2 last = ceil(info.xy / info.zw) - 1.0;
+    return ivec2(clamp(floor(p / info.zw), vec2(0.0), last));
+}
+
+// A bilinear lookup of tiled level `level` at level-0 texel coordinates uv0: its tile where resident,
+// else the finest resident tile over it (the page table says which), else the base's level 0.
+vec3 tiled_bilinear(vec2 uv0, int level) {
+    vec4 info = tile_level[level];
+    vec2 p = level_position(uv0, info.xy);
+    ivec2 t = tile_of(p, info);
+    int entry = texelFetch(page_table, ivec2(t.x, page_row[level] + t.y), 0).r;
+    if (entry < 0) return textureLod(panorama, uv0 / level0_size, 0.0).rgb;
+    int slot = entry / PAGE_LEVEL_CODES;
+    int resident = entry - slot * PAGE_LEVEL_CODES;
+    if (resident != level) {
+        info = tile_level[resident];
+        p = level_position(uv0, info.xy);
+        t = tile_of(p, info);
+    }
+    // Within the tile (cut at the level's right and bottom edges); its border holds the taps beyond.
+    vec2 origin = vec2(t) * info.zw;
+    vec2 q = clamp(p - origin, vec2(0.0), min(info.zw, info.xy - origin));
+    vec2 corner = vec2(float(slot - atlas_columns * (slot / atlas_columns)), float(slot / atlas_columns)) * slot_size;
+    return textureLod(atlas, (corner + float(TILE_BORDER) + q) / atlas_size, 0.0).rgb;
+}
+
+// The trilinear lookup of a tiled panorama: the two levels around lod blended (as the hardware blends
+// the mips of one texture), tiled levels through the atlas, the base and coarser from `panorama`.
+vec3 tiled_trilinear(vec2 uv0, float lod) {
+    float base = float(tile_levels);
+    lod = clamp(lod, 0.0, top_level);
+    if (lod >= base) return textureLod(panorama, uv0 / level0_size, lod - base).rgb;
+    int level = int(floor(lod));
+    float t = lod - float(level);
+    vec3 a = tiled_bilinear(uv0, level);
+    if (t == 0.0) return a;
+    vec3 b = level + 1 < tile_levels ? tiled_bilinear(uv0, level + 1) : textureLod(panorama, uv0 / level0_size, 0.0).rgb;
+    return a + t * (b - a);
+}
+
 // A trilinear lookup at level-0 texel coordinates (u0, v0) and level lod (the hardware blends the
 // two levels around lod, as _trilinear does; lod ≤ 0 is level 0 bilinear, lod ≥ top the top level).
 vec3 sample_trilinear(vec2 uv0, float lod) {
+    if (tiled) return tiled_trilinear(uv0, lod);
     return textureLod(panorama, uv0 / level0_size, clamp(lod, 0.0, top_level)).rgb;
 }
 
@@ -252,6 +329,9 @@ vec3 wrapped_texel(int i, int j) {
         i += width / 2;
     }
     i -= width * int(floor(float(i) / float(width)));
+    // A tiled panorama's level-0 texel: a bilinear lookup at its centre (the texel itself, or where its
+    // tile has not arrived, its ancestors' value there).
+    if (tiled) return tiled_bilinear(vec2(float(i), float(j)) + 0.5, 0);
     return texelFetch(panorama, ivec2(i, j), 0).rgb;
 }
 
@@ -352,7 +432,7 @@ vec3 sample_view(float x, float y, float spacing, out float doppler, out bool ok
         float p_max = max(footprint_length(dx, cos_latitude), footprint_length(dy, cos_latitude));
         if (p_max <= 1.0) return sample_separable(uv0, sampling_code == SAMPLING_LANCZOS);
     }
-    if (sampling_code == SAMPLING_GPU) {
+    if (sampling_code == SAMPLING_GPU && !tiled) {
         // The GPU's own anisotropic filter, fed the analytic gradients (no seam discontinuity).
         return textureGrad(panorama, uv0 / level0_size, dx / level0_size, dy / level0_size).rgb;
     }
