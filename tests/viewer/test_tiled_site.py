@@ -199,3 +199,15 @@ def test_an_export_writes_every_tile(sources, tmp_path, monkeypatch):
         stored = (tmp_path / "site" / PATTERN.format(level=0, x=x, y=y)).read_bytes()
         expected = upload(bordered(whole, x * TILE, y * TILE, (x + 1) * TILE, (y + 1) * TILE, TILE_BORDER), "rgb16f-le")
         assert decoded_file(stored, entry) == expected.tobytes()
+
+
+def test_terrell_export_says_it_writes_every_tile(sources, tmp_path, monkeypatch, capsys):
+    from terrell.cli import export as export_module
+
+    monkeypatch.setattr(site_module, "SPECTRA", ())
+    monkeypatch.setattr(export_module, "panorama_from_file", streamed)  # the loader once it streams (issue 27)
+    assert export_module.run_export(sources["uint8"], tmp_path / "site", defaults={}) == 0
+    out = capsys.readouterr().out
+    assert "is tiled: writing every one of its 32 tiles" in out
+    assert any(line.split()[:2] == ["panorama", "tiles"] for line in out.splitlines())
+    assert len(list((tmp_path / "site" / "data/panorama/tiles/0").iterdir())) == 32

@@ -3,6 +3,9 @@
 The folder holds the page, the panorama (a JPEG or PNG as it was given, anything else as its mip
 levels), the colour tables of every spectral model over every speed the slider reaches, and the sky.
 Its ``.bin`` files are stored compressed (``shuffle-gzip``), and an export is the same bytes each time.
+A tiled panorama (a gigapixel one, read out of core) is written as its small base and every tile of
+its finer levels, which the page fetches as its view needs them: the folder is about as large as the
+panorama's pyramid.
 """
 
 from __future__ import annotations
@@ -30,8 +33,11 @@ def run_export(panorama: str | os.PathLike[str] | None, output: Path, *, default
         beat.step(f"reading {source.name}")
         pano = panorama_from_file(source)
         site = Site(pano, name=source.name, source=source, defaults=defaults, encoding="shuffle-gzip")
+        tiles = sum(1 for path in site.data_paths() if _part(path) == "panorama tiles")
+        if tiles:
+            print(f"{source.name} is tiled: writing every one of its {tiles} tiles (the site is about as large as its pyramid)", flush=True)
         beat.step("writing the site", "the colour tables of every spectral model take about 20 s")
-        sizes = export_site(site, output, progress=lambda what: beat.step(what, "the colour tables take about 20 s in all"))
+        sizes = export_site(site, output, progress=lambda what: beat.step(what, _note(what, tiles)))
     for line in size_table(sizes, source):
         print(line)
     print(f"wrote {output} ({len(sizes)} files). To open it here:")
@@ -57,8 +63,18 @@ def size_table(sizes: Mapping[str, int], source: Path | None = None) -> list[str
     return lines
 
 
+def _note(what: str, tiles: int) -> str:
+    """The heartbeat's note while ``what`` (export_site's progress line) is written."""
+    if "/tiles/" in what:
+        return f"{tiles} tiles, the whole pyramid"
+    return "the colour tables take about 20 s in all"
+
+
 def _part(path: str) -> str:
-    """Which part of a site a file belongs to: "panorama", "tables <model>", "sky" or "page"."""
+    """Which part of a site a file belongs to: "panorama", "panorama tiles", "tables <model>", "sky"
+    or "page"."""
+    if path.startswith("data/panorama/tiles/"):
+        return "panorama tiles"
     if path.startswith("data/panorama"):
         return "panorama"
     if path.startswith("data/tables/"):

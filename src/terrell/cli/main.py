@@ -157,7 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the viewer and a panorama as a static site (any web host, a USB stick)",
         description="Write a self-contained folder: the viewer's page, the panorama, the colour tables of every "
         "spectral model and the sky. Any static file host serves it (GitHub Pages, S3, python -m http.server); "
-        "it loads nothing from anywhere else. The view options set the page's initial state (a URL's query overrides them).",
+        "it loads nothing from anywhere else. The view options set the page's initial state (a URL's query overrides them). "
+        "A tiled (gigapixel) panorama is written as every tile of its pyramid, which the page fetches as its view needs them: "
+        "the folder is about as large as the pyramid (several GB for a 65536x32768 photograph).",
         formatter_class=_DefaultsFormatter,
     )
     export.add_argument(
