@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 import terrell
 from loopback import running
@@ -167,6 +169,37 @@ def test_a_region_reads_the_seam_and_the_poles_of_small_levels(sources):
 def test_anything_but_a_tile_of_the_set_is_not_found(server, target):
     status, _, body = get(server, target)
     assert status == 404 and body == b"not found\n"
+
+
+#: Tile names the fuzzer bends: numbers of any size and sign, other separators, escapes, suffixes.
+tile_names = st.tuples(
+    st.sampled_from(["/data/panorama/tiles/", "/data/panorama/tiles//", "/data/panorama/Tiles/", "/data/panorama/tiles/0/../"]),
+    st.integers(-3, 12), st.sampled_from(["/", "%2f", "_", "/./"]), st.integers(-3, 1 << 40), st.sampled_from(["_", "-", "_0_", "%5f"]),
+    st.integers(-3, 1 << 40), st.sampled_from([".bin", ".BIN", ".bin%00", ".bin?", "", ".bin/x", ".png"]),
+).map(lambda p: "".join(map(str, p)))
+
+
+def test_fuzzed_tile_names_are_a_tile_or_nothing(server, capfd):
+    # A name is a tile's exact name, answered with its very bytes, or it is nothing: 404, one line.
+    @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(target=tile_names)
+    @example(target="/data/panorama/tiles/0/3_2.bin")
+    @example(target="/data/panorama/tiles/0/3_2.bin?")
+    def check(target: str) -> None:
+        status, _, body = get(server, target)
+        seen.add(status)
+        plain = target.startswith("/data/panorama/tiles/") and target.count("/") == 5 and target.endswith(".bin")
+        level, _, name = target[len("/data/panorama/tiles/") :].partition("/")
+        x, _, y = name.removesuffix(".bin").partition("_")
+        if status == 200:
+            assert plain and level == "0" and 0 <= int(x) < 8 and 0 <= int(y) < 4 and len(body) == 258 * 258 * 3, target
+            assert body == get(server, f"/data/panorama/tiles/0/{int(x)}_{int(y)}.bin")[2]
+        else:
+            assert status == 404 and body == b"not found\n", (target, status, body)
+
+    seen: set[int] = set()
+    check()
+    assert seen == {200, 404} and capfd.readouterr().err == ""
 
 
 def test_an_ordinary_panorama_has_no_tiles(sources):
