@@ -210,6 +210,14 @@ def test_an_ordinary_panorama_has_no_tiles(sources):
         assert get(server, "/data/panorama/tiles/0/0_0.bin")[0] == 404
 
 
+def test_a_source_no_wider_than_the_base_is_its_own_base(tmp_path):
+    path = tiled_tiff(tmp_path, np.random.default_rng(2).integers(0, 256, (512, 1024, 3), dtype=np.uint8), "srgb")
+    site = Site(streamed(path), name="small")
+    entry = site.description()["panorama"]
+    assert "tiles" not in entry and (entry["width"], entry["levels"][0]["width"], len(entry["levels"])) == (1024, 1024, 10)
+    assert site.data_file("data/panorama/level-0.bin") == open_tiled(path).read_level(0).tobytes()
+
+
 def test_other_sites_pages_cannot_fetch_tiles(server):
     status, _, _ = get(server, "/data/panorama/tiles/0/0_0.bin", headers=[("Sec-Fetch-Site", "cross-site")])
     assert status == 403

@@ -366,6 +366,9 @@ class Site:
             level.update(self._entry(url, lambda k=k, w=w, h=h: tiled_region_bytes(source, k, 0, 0, w, h), element))
             level["length"] = w * h * 3 * element
             whole.append(level)
+        entry = {"name": str(name), "width": width, "height": height, "levels": whole}
+        if not tiled_levels:
+            return entry  # small enough to be its own base: an ordinary panorama's levels
         self._tile_sets[prefix] = (source, tiled_levels)
         tiles = {
             "url": f"{prefix}/tiles/{{level}}/{{x}}_{{y}}.bin",
@@ -378,7 +381,7 @@ class Site:
                 for _, w, h, tw, th, cols, rows in tiled_levels
             ],
         }
-        return {"name": str(name), "width": width, "height": height, "levels": whole, "tiles": tiles}
+        return {**entry, "tiles": tiles}
 
     def _tile_maker(self, path: str) -> tuple[Callable[[], np.ndarray], int, bool] | None:
         """The maker of tile file ``path`` of a tiled panorama (``PREFIX/tiles/L/X_Y.bin``), or None
