@@ -24,13 +24,18 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["INLINE", "INTERNAL", "run_tiles"]
+__all__ = ["INLINE", "INTERNAL", "OUTLINED", "run_tiles"]
 
 #: Helpers that Python (the tests) may call too.
 INLINE: dict = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 
 #: Helpers called only from compiled code.
 INTERNAL: dict = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+#: Helpers called only from compiled code and left for LLVM to inline or call (no ``forceinline``): the
+#: rare paths that many lookups share, such as the paged texel addressing, whose copies inlined into
+#: every lookup would lengthen the first compile for loops that never take them.
+OUTLINED: dict = dict(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
 #: Ranges of work handed out per thread and call: a few each, taken as threads come free, so a thread

@@ -8,11 +8,14 @@ file (``.toml``), or a tiled source (:mod:`terrell.io.tiled`: a tiled or pyramid
 ``.dzi``, a Pannellum multires folder). Rendering, the CLI, the viewer and films all load through
 :func:`load_panorama`; the datatypes (:mod:`terrell.sampling`) know nothing of files.
 
-A tiled source is held whole at its finest level whose texture (the level and its mips) fits the
-texture budget (:func:`terrell.io.budget.texture_budget`, 1 GiB unless ``TERRELL_TEXTURE_BUDGET`` says
-otherwise); a coarser one is said in one line (:class:`CoarserLevelWarning`). A source without a
-pyramid of its own gets terrell's, built once with the in-memory pyramid's box filter
-(:class:`BoxFilter`) into a cache beside it, so that its levels are the in-memory mips bit for bit.
+A tiled equirect source whose texture (level 0 and its mips) fits the texture budget
+(:func:`terrell.io.budget.texture_budget`, 1 GiB unless ``TERRELL_TEXTURE_BUDGET`` says otherwise) is
+held whole; a larger one is paged (:mod:`terrell.sampling.paged`): its tiles are decoded as views read
+them, within the page budget (``TERRELL_PAGE_BUDGET``, 384 MiB). A source without a pyramid of its own
+gets terrell's, built once with the in-memory pyramid's box filter (:class:`BoxFilter`) into a cache
+beside it, so that its levels are the in-memory mips bit for bit and a paged render is the in-memory
+one's. A Pannellum cube map is held whole at its finest level that fits (a coarser one is said in one
+line, :class:`CoarserLevelWarning`).
 
 Files keep their precision (docs/design.md §2, texels): 8- and 16-bit sRGB codes are decoded straight
 into level 0 of the mip pyramid, HDR files are held as half floats.
@@ -33,7 +36,14 @@ from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError
-from terrell.io.budget import TEXTURE_BUDGET_VARIABLE, check_decoded_size, format_bytes, texture_budget, whole_decode_hint
+from terrell.io.budget import (
+    TEXTURE_BUDGET_VARIABLE,
+    check_decoded_size,
+    format_bytes,
+    page_budget,
+    texture_budget,
+    whole_decode_hint,
+)
 from terrell.io.images import declared_size, read_image, read_image_codes
 from terrell.io.spectral import is_spectral_exr, read_spectral_exr
 from terrell.io.tiled import (
@@ -49,6 +59,7 @@ from terrell.io.tiled import (
 )
 from terrell.projections.cubemap import CUBE_FACE_ORDER, CubeFaceOrder, reorder_cube_faces
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
+from terrell.sampling.paged import PagedPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
 from terrell.stitch.blend import read_rig_images, stitch_equirect
@@ -188,17 +199,21 @@ class BoxFilter:
 
 
 def panorama_from_tiled(
-    path: str | os.PathLike[str], *, budget: int | None = None, progress: Callable[[float, str], None] | None = None
-) -> Panorama:
-    """The panorama of a tiled source (:func:`terrell.io.tiled.open_tiled`) at its finest level whose
-    texture fits ``budget`` bytes (default :func:`terrell.io.budget.texture_budget`); a coarser level
-    than the finest is said in one line (:class:`CoarserLevelWarning`). A source without a pyramid
-    of its own gets terrell's levels (built once, ``progress`` told how it goes) where a coarser one
-    is needed. Level 0 of an 8- or 16-bit source becomes the very pyramid the file's codes would
-    (:func:`panorama_from_file`), so a render from it is the in-memory panorama's bit for bit."""
+    path: str | os.PathLike[str], *, budget: int | None = None, paged: bool | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> Panorama:  # fmt: skip
+    """The panorama of a tiled source (:func:`terrell.io.tiled.open_tiled`): held whole if its
+    texture fits ``budget`` bytes (default :func:`terrell.io.budget.texture_budget`), else paged
+    (:mod:`terrell.sampling.paged`; ``paged=True`` pages it whatever its size, ``False`` never: it is
+    then held at its finest level that fits, said in one line, :class:`CoarserLevelWarning`). A source
+    without a pyramid of its own gets terrell's levels (built once, ``progress`` told how it goes)
+    where it is paged or a coarser level is needed. Level 0 of an 8- or 16-bit source held whole
+    becomes the very pyramid the file's codes would (:func:`panorama_from_file`), so a render from it
+    is the in-memory panorama's bit for bit; so is a paged one's, through terrell's levels."""
     p = Path(path)
     limit = texture_budget() if budget is None else budget
     source = open_tiled(p)
+    keep_open = False
     try:
         if isinstance(source, TiledCubeSource):
             return _panorama_of_cube(p, source, limit)
@@ -210,6 +225,12 @@ def panorama_from_tiled(
         dtypes = source.dtypes if own else [BoxFilter(source.dtypes[0], height).dtype(k) for k in range(len(sizes))]
         usable = [k for k, (w, h) in enumerate(sizes) if w == 2 * h]
         fits = [k for k in usable if _texture_bytes(*sizes[k], dtypes[k]) <= limit]
+        if paged or (paged is None and (not fits or fits[0] > 0)):
+            if not own:
+                source = with_levels(source, BoxFilter(source.dtypes[0], height), progress=progress)
+            panorama = _paged_panorama(p, source)
+            keep_open = True
+            return panorama
         if not fits:
             w, h = sizes[usable[-1]]
             raise InputError(
@@ -220,7 +241,8 @@ def panorama_from_tiled(
             source = with_levels(source, BoxFilter(source.dtypes[0], height), progress=progress)
         image = source.read_level(level)
     finally:
-        source.close()
+        if not keep_open:
+            source.close()
     if level > 0:
         w, h = sizes[level]
         warnings.warn(
@@ -230,6 +252,44 @@ def panorama_from_tiled(
             stacklevel=2,
         )
     return _panorama_of(p, image, "linear" if image.dtype.kind == "f" else "srgb")
+
+
+class _TiledPages:
+    """A tiled source as a paged pyramid's :class:`~terrell.sampling.paged.PageSource`: its levels while
+    they halve as a panorama's do (2:1), pages of its tile side where every level has the same square
+    tiles of a power-of-two side (a page is a tile, decoded past the tile cache), else of
+    :data:`~terrell.io.tiled.DEFAULT_TILE_SIZE` read through the cache (strips, Deep Zoom tiles)."""
+
+    def __init__(self, source: TiledSource) -> None:
+        levels = []
+        for width, height in source.levels:
+            if width != 2 * height or (levels and height != max(1, levels[-1][1] // 2)):
+                break
+            levels.append((width, height))
+        self.source = source
+        self.levels = levels
+        self.dtypes = [np.dtype(d) for d in source.dtypes[: len(levels)]]
+        self.encoding = source.encoding
+        self.terrell_levels = source.terrell_levels or not source.own_pyramid
+        sides = {source.tile_sizes[k] for k in range(len(levels))}
+        side = next(iter(sides))[0] if len(sides) == 1 else 0
+        self.aligned = len(sides) == 1 and next(iter(sides)) == (side, side) and side >= 2 and not side & (side - 1)
+        self.page_side = side if self.aligned else DEFAULT_TILE_SIZE
+
+    def read_page(self, level: int, column: int, row: int) -> NDArray:
+        side = self.page_side
+        width, height = self.levels[level]
+        x0, y0 = column * side, row * side
+        return self.source.read_region(level, x0, y0, min(width, x0 + side), min(height, y0 + side), cached=not self.aligned)
+
+
+def _paged_panorama(p: Path, source: TiledSource) -> Panorama:
+    """The paged panorama of an equirect tiled source (with its levels)."""
+    try:
+        pyramid = PagedPyramid(_TiledPages(source), budget_bytes=page_budget())
+    except ValueError as error:
+        raise InputError(f"'{p}': {error}") from None
+    return Panorama.from_pyramid(pyramid, tiled=source)
 
 
 def _panorama_of_cube(p: Path, source: TiledCubeSource, limit: int) -> Panorama:

@@ -20,7 +20,7 @@ from terrell.io.tiled import PANNELLUM_FACES, TileCache, is_tiled_source, level_
 from terrell.projections.cubemap import CUBE_FACE_ORDER
 from terrell.sampling.mipmap import MipPyramid
 from terrell.sampling.panorama import Panorama
-from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces
+from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces, panorama_from_tiled
 
 RNG = np.random.default_rng(27)
 
@@ -297,22 +297,27 @@ def test_pannellum_errors_are_one_line(tmp_path, cache):
 # --- the loader ------------------------------------------------------------------------------------------
 
 
-def test_the_loader_holds_the_finest_level_that_fits_and_says_so(tmp_path, monkeypatch):
+def test_the_loader_holds_a_source_that_fits_and_pages_one_that_does_not(tmp_path, monkeypatch):
     image = codes(64)
     path = tmp_path / "pano.tif"
     tifffile.imwrite(path, image, tile=(16, 16), photometric="rgb")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         whole = load_panorama(path)  # fits: no warning
-    assert whole.texel_format == "srgb8" and np.array_equal(whole.pyramid.level(0), image)
+    assert whole.texel_format == "srgb8" and np.array_equal(whole.pyramid.level(0), image) and not whole.paged
     monkeypatch.setenv("TERRELL_TEXTURE_BUDGET", "20K")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paged = load_panorama(path)  # too large to hold: paged, at its full resolution, silently
+    assert paged.paged and paged.texel_format == "srgb8" and (paged.width, paged.height) == (128, 64)
+    # Not paged: the finest level that fits, said in one line.
     with pytest.warns(CoarserLevelWarning, match=r"is rendered from its level 1, 64x32: the finest whose texture \(16.0 KiB\) fits the 20.0 KiB budget"):
-        coarse = load_panorama(path)
+        coarse = panorama_from_tiled(path, paged=False)
     reference = MipPyramid.adopt(image.copy(), "srgb8")
     assert coarse.texel_format == "srgb16" and np.array_equal(coarse.pyramid.level(0), reference.level(1))
     monkeypatch.setenv("TERRELL_TEXTURE_BUDGET", "1")
     with pytest.raises(InputError, match="fits the 1 bytes texture budget"):
-        load_panorama(path)
+        panorama_from_tiled(path, paged=False)
 
 
 def test_a_render_from_a_tiled_source_is_the_in_memory_render(tmp_path, monkeypatch):
@@ -320,10 +325,13 @@ def test_a_render_from_a_tiled_source_is_the_in_memory_render(tmp_path, monkeypa
     path = tmp_path / "pano.tif"
     tifffile.imwrite(path, image, tile=(16, 16), photometric="rgb", compression="zlib")
     view = dict(beta=0.6, size=(48, 32), fov_deg=100.0, look_deg=(30.0, 10.0, 0.0), effects="full")
-    assert np.array_equal(terrell.render(str(path), **view), terrell.render(Panorama(image), **view))
-    # From a coarser level: the render of that level's codes held in memory.
+    in_memory = terrell.render(Panorama(image), **view)
+    assert np.array_equal(terrell.render(str(path), **view), in_memory)
+    # Paged (too large for the texture budget): the same render, bit for bit.
     monkeypatch.setenv("TERRELL_TEXTURE_BUDGET", "20K")
+    assert np.array_equal(terrell.render(str(path), **view), in_memory)
+    # From a coarser level: the render of that level's codes held in memory.
     level1 = MipPyramid.adopt(image.copy(), "srgb8").level(1).copy()
     with pytest.warns(CoarserLevelWarning):
-        coarse = terrell.render(str(path), **view)
+        coarse = terrell.render(panorama_from_tiled(path, paged=False), **view)
     assert np.array_equal(coarse, terrell.render(Panorama(level1), **view))

@@ -4,11 +4,12 @@ A file's header declares its size; a decoder believes it only after checking tha
 channels × bytes per sample fits :func:`decode_budget`, before it allocates anything. A file that
 does not fit (a gigapixel panorama, or a few bytes of a decompression bomb claiming to be one) is
 refused in one line that points to ``terrell tile``, which converts it into a pyramidal tiled TIFF
-read a tile at a time (:mod:`terrell.io.tiled`). The loader holds a tiled source's finest level whose
-texture (the level and its mips) fits :func:`texture_budget`.
+read a tile at a time (:mod:`terrell.io.tiled`). The loader holds a tiled source whole if its texture
+(level 0 and its mips) fits :func:`texture_budget`, else pages it (:mod:`terrell.sampling.paged`),
+holding at most :func:`page_budget` bytes of its pages.
 
-Both budgets are named constants that an environment variable overrides, as a byte count with an
-optional binary suffix (``TERRELL_DECODE_BUDGET=8G``, ``TERRELL_TEXTURE_BUDGET=512MiB``).
+The budgets are named constants that an environment variable overrides, as a byte count with an
+optional binary suffix (``TERRELL_DECODE_BUDGET=8G``, ``TERRELL_TEXTURE_BUDGET=512MiB``, ``TERRELL_PAGE_BUDGET=256M``).
 """
 
 from __future__ import annotations
@@ -24,8 +25,11 @@ __all__ = [
     "TEXTURE_BUDGET_BYTES",
     "DECODE_BUDGET_VARIABLE",
     "TEXTURE_BUDGET_VARIABLE",
+    "PAGE_BUDGET_BYTES",
+    "PAGE_BUDGET_VARIABLE",
     "decode_budget",
     "texture_budget",
+    "page_budget",
     "parse_size",
     "format_bytes",
     "check_decoded_size",
@@ -40,9 +44,15 @@ DECODE_BUDGET_BYTES = 4 << 30
 #: the 8-bit level of 16384×8192 with its 16-bit mips, 0.6 GiB, fits; 32768×16384 does not).
 TEXTURE_BUDGET_BYTES = 1 << 30
 
+#: Most bytes of decoded pages a paged panorama holds (384 MiB: 512 pages of 512² 8-bit texels, 256 of
+#: 16-bit mips; a 1920×1080 view reads a few dozen): with the compiled loops, the process stays within
+#: 1 GiB however large the panorama.
+PAGE_BUDGET_BYTES = 384 << 20
+
 #: The environment variables that override the budgets.
 DECODE_BUDGET_VARIABLE = "TERRELL_DECODE_BUDGET"
 TEXTURE_BUDGET_VARIABLE = "TERRELL_TEXTURE_BUDGET"
+PAGE_BUDGET_VARIABLE = "TERRELL_PAGE_BUDGET"
 
 _SIZE = re.compile(r"\s*([0-9]+(?:\.[0-9]*)?)\s*([kmgt]?)(i?b)?\s*", re.IGNORECASE)
 _UNITS = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}
@@ -68,6 +78,11 @@ def decode_budget() -> int:
 def texture_budget() -> int:
     """The texture budget in bytes: ``TERRELL_TEXTURE_BUDGET`` if set, else :data:`TEXTURE_BUDGET_BYTES`."""
     return _budget(TEXTURE_BUDGET_VARIABLE, TEXTURE_BUDGET_BYTES)
+
+
+def page_budget() -> int:
+    """The page budget in bytes: ``TERRELL_PAGE_BUDGET`` if set, else :data:`PAGE_BUDGET_BYTES`."""
+    return _budget(PAGE_BUDGET_VARIABLE, PAGE_BUDGET_BYTES)
 
 
 def format_bytes(size: float) -> str:

@@ -106,6 +106,8 @@ _CHAIN_ROWS = 32
 
 #: Version of the levels cache's layout (in its description: a cache of another version is rebuilt).
 _CACHE_VERSION = 1
+#: The key of a written pyramid's description that says its levels are terrell's (its value: the version).
+_LEVELS_KEY = "terrell-levels"
 
 
 # --- the tile cache ----------------------------------------------------------------------------------
@@ -183,6 +185,10 @@ class TiledSource:
     own_pyramid : bool
         Whether the levels past 0 are the source's own (a TIFF's SubIFDs, a DZI's levels) rather
         than terrell's (:func:`with_levels`).
+    terrell_levels : bool
+        Whether the levels past 0 were made by terrell's filter (:func:`write_pyramid_tiff`, which
+        says so in the file's description, or :func:`with_levels`), so that they are the in-memory
+        mips bit for bit.
     """
 
     path: Path
@@ -191,6 +197,7 @@ class TiledSource:
     dtypes: list[np.dtype]
     encoding: str
     own_pyramid: bool
+    terrell_levels: bool = False
 
     def __init__(self, cache: TileCache | None = None) -> None:
         self.cache = _SHARED_CACHE if cache is None else cache
@@ -302,6 +309,7 @@ class _TiffSource(TiledSource):
             self.dtypes = [np.dtype(np.float32) if page.dtype.kind == "f" else np.dtype(page.dtype) for page in self._pages]
             self.encoding = "linear" if self.dtypes[0].kind == "f" else "srgb"
             self.own_pyramid = len(self._pages) > 1
+            self.terrell_levels = self.own_pyramid and _made_by_terrell(self.description)
             for level, page in enumerate(self._pages):
                 self._check_page(level, page)
             self._decode_tile(0, 0, 0)  # the codec is there (LZW and JPEG need imagecodecs)
@@ -746,6 +754,8 @@ def write_pyramid_tiff(
     to raw files beside the target (a third of level 0's samples) until their turn comes.
     ``progress(fraction, what)`` is called as the work goes on."""
     final = Path(target)
+    # The description says the levels are terrell's (a levels cache's says more: what it was made from).
+    description = json.dumps({_LEVELS_KEY: _CACHE_VERSION}) if description is None else description
     if tile not in TILE_SIZES:
         raise ValueError(f"tile must be one of {', '.join(map(str, TILE_SIZES))}, got {tile}")
     width, height = source.levels[0]
@@ -817,6 +827,7 @@ class _LeveledSource(TiledSource):
         self.dtypes = base.dtypes[:1] + levels.dtypes
         self.encoding = base.encoding
         self.own_pyramid = False
+        self.terrell_levels = True
 
     def _decode_tile(self, level: int, tx: int, ty: int) -> NDArray:
         return self.base._decode_tile(0, tx, ty) if level == 0 else self._levels._decode_tile(level - 1, tx, ty)
@@ -849,7 +860,7 @@ def with_levels(
         return source
     cache = levels_cache_path(source)
     status = source.path.stat()
-    stamp = json.dumps({"terrell-levels": _CACHE_VERSION, "source": source.path.name, "bytes": status.st_size,
+    stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "source": source.path.name, "bytes": status.st_size,
                         "mtime_ns": status.st_mtime_ns, "dtype": str(source.dtypes[0])}, sort_keys=True)  # fmt: skip
     levels = _open_cache(cache, stamp, source.cache)
     if levels is None:
@@ -879,6 +890,15 @@ def _open_cache(cache: Path, stamp: str, tiles: TileCache) -> _TiffSource | None
 
 
 # --- private helpers -----------------------------------------------------------------------------------
+
+
+def _made_by_terrell(description: str) -> bool:
+    """Whether a TIFF's first description is one :func:`write_pyramid_tiff` writes."""
+    try:
+        stamp = json.loads(description)
+    except (ValueError, TypeError):
+        return False
+    return isinstance(stamp, dict) and stamp.get(_LEVELS_KEY) == _CACHE_VERSION
 
 
 def _reason(error: BaseException) -> str:

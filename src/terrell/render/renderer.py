@@ -95,6 +95,9 @@ from terrell.render.kernel import (
 )
 from terrell.render.sky import Sky, cmb_panorama
 from terrell.render.stars import splat_stars
+from terrell.errors import InputError
+from terrell.io.budget import PAGE_BUDGET_VARIABLE
+from terrell.sampling.paged import PageBudgetError, PagedPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
 from terrell.sky.frames import SkyFrame
@@ -641,10 +644,45 @@ class _Compiled:
             kernel = MAGNIFYING_KERNELS[kernel]
         # On an empty compile cache: compile the colour loop beside the first image's, or wait for it.
         before_first_call(kernel)
+        pyramid = pano.pyramid
+        if not isinstance(pyramid, PagedPyramid):
+            self._run(kernel, pyramid.texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut,
+                      supersample, keep_luminance)  # fmt: skip
+            return
+        # A paged panorama (terrell.sampling.paged): which pages the view reads depends on its geometry
+        # alone, so the geometry loop over a texture with no page resident marks them all (its image
+        # is thrown away); they are paged in, and the view is rendered. A page it still finds missing
+        # (none, as the same samples fall where they fell) is paged in and the view rendered again.
+        with pyramid.lock:
+            pyramid.clear_misses()
+            marking = _KERNELS[options.COLOUR_CODES["none"]]
+            marking = MAGNIFYING_KERNELS[marking] if self.sampling_code in _MAGNIFYING_CODES else marking
+            scratch = np.empty(target.shape[:2] + (3,), dtype=np.float32)
+            self._run(marking, pyramid.marking_texture, pano, ColourShift(None), camera, scratch, None, 1.0, 0, False, False,
+                      supersample, False)  # fmt: skip
+            del scratch
+            for _ in range(_PAGING_PASSES):
+                try:
+                    pyramid.page_in()
+                except PageBudgetError as error:
+                    raise InputError(f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)") from None
+                self._run(kernel, pyramid.texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate,
+                          gamut, supersample, keep_luminance)  # fmt: skip
+                if not pyramid.missed:
+                    return
+            raise RuntimeError("a paged render still missed pages after paging them in")
+
+    def _run(
+        self, kernel, texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample,
+        keep_luminance,
+    ):  # fmt: skip
+        """One run of a compiled loop over the output, reading ``texture``."""
+        encode = out_srgb is not None
+        target = out_srgb if encode else out_linear
         run_tiles(
             kernel,
             tile_count(target.shape[1], target.shape[0]),
-            pano.pyramid.texture,
+            texture,
             self.code,
             camera,
             self.rot,
@@ -678,6 +716,10 @@ def _keep_luminance(shifted: NDArray[np.float32], rest: NDArray[np.float32]) -> 
     ratio = np.divide(wanted, seen, out=np.zeros_like(seen), where=seen > 0.0)
     shifted *= ratio[..., np.newaxis]
 
+
+#: Runs of the loop a paged render may make after its marking pass: the first reads every page the
+#: marking pass found; a second would only follow a page the first still missed.
+_PAGING_PASSES = 2
 
 #: Sampling codes of the magnification filters: their views run the loops that hold them.
 _MAGNIFYING_CODES = tuple((options.sampling.codes or {})[name] for name in ("bicubic", "lanczos"))

@@ -44,8 +44,8 @@ from numba.core import cgutils, types
 from numba.extending import intrinsic
 
 from terrell.colour.kernels import log_scalar
-from terrell.jit import INTERNAL
-from terrell.sampling.mipmap import ADDRESSING, VIRTUAL_READ_CODE
+from terrell.jit import INTERNAL, OUTLINED
+from terrell.sampling.mipmap import ADDRESSING, PAGED_ADDRESSING_CODE, VIRTUAL_READ_CODE
 
 __all__ = [
     "sample_bilinear",
@@ -102,6 +102,8 @@ def _prefetch(typingctx, data, index):
 
 #: :data:`terrell.sampling.mipmap.ADDRESSING`'s code of ``clamp`` (the compiled loops see only codes).
 _CLAMP = ADDRESSING["clamp"]
+#: The code of a paged panorama (:mod:`terrell.sampling.paged`): ``wrap``, each texel through the page table.
+_PAGED = PAGED_ADDRESSING_CODE
 
 
 @numba.njit(**INTERNAL)
@@ -145,7 +147,11 @@ def _bilinear_level(texture, level, u, v):
         return _bilinear_virtual(texture, level, u, v)
     offset, width, height = texture[6][level], texture[7][level], texture[8][level]
     i0, j0, fx, fy = _cell(u, v)
-    if 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
+    addressing = texture[13]
+    if addressing == _PAGED:
+        # A paged panorama: its texels are where the page table says (the same values, found apart).
+        a, b, c, d = _paged_cell(texture, level, i0, j0)
+    elif 0 <= i0 < width - 1 and 0 <= j0 < height - 1:
         # Inside: the four texels are two neighbours in two neighbouring rows.
         a = offset + (j0 * width + i0) * 3
         b = a + 3
@@ -153,7 +159,6 @@ def _bilinear_level(texture, level, u, v):
         d = c + 3
     else:
         # At an edge (the seam or a pole of a panorama, the border of an image): per texel.
-        addressing = texture[13]
         a = _texel_index(offset, width, height, 3, i0, j0, addressing)
         b = _texel_index(offset, width, height, 3, i0 + 1, j0, addressing)
         c = _texel_index(offset, width, height, 3, i0, j0 + 1, addressing)
@@ -194,10 +199,24 @@ def _bilinear_virtual(texture, level, u, v):
     ic, jc = _wrap_texel(width, height, i0, j0 + 1)
     id_, jd = _wrap_texel(width, height, i0 + 1, j0 + 1)
     codes, decode = texture[1], texture[4]
-    ra, ga, ba = _box(codes, decode, offset + (2 * ja * above + 2 * ia) * 3, above)
-    rb, gb, bb = _box(codes, decode, offset + (2 * jb * above + 2 * ib) * 3, above)
-    rc, gc, bc = _box(codes, decode, offset + (2 * jc * above + 2 * ic) * 3, above)
-    rd, gd, bd = _box(codes, decode, offset + (2 * jd * above + 2 * id_) * 3, above)
+    if texture[13] == _PAGED:
+        # Each 2×2 box lies in one page (pages have an even side): found by its first texel, its rows
+        # a page's side apart.
+        stride = 1 << texture[18]
+        first_a = _paged_texel(texture, level - 1, 2 * ia, 2 * ja)
+        first_b = _paged_texel(texture, level - 1, 2 * ib, 2 * jb)
+        first_c = _paged_texel(texture, level - 1, 2 * ic, 2 * jc)
+        first_d = _paged_texel(texture, level - 1, 2 * id_, 2 * jd)
+    else:
+        stride = above
+        first_a = offset + (2 * ja * above + 2 * ia) * 3
+        first_b = offset + (2 * jb * above + 2 * ib) * 3
+        first_c = offset + (2 * jc * above + 2 * ic) * 3
+        first_d = offset + (2 * jd * above + 2 * id_) * 3
+    ra, ga, ba = _box(codes, decode, first_a, stride)
+    rb, gb, bb = _box(codes, decode, first_b, stride)
+    rc, gc, bc = _box(codes, decode, first_c, stride)
+    rd, gd, bd = _box(codes, decode, first_d, stride)
     w_a = (1.0 - fx) * (1.0 - fy)
     w_b = fx * (1.0 - fy)
     w_c = (1.0 - fx) * fy
@@ -254,8 +273,11 @@ def _prefetch_level(texture, level, u, v):
     pair in each of its two rows (inside the level only: the rare lookups at the seam or a pole are
     left to the cache)."""
     read = texture[0][level]
-    if read == VIRTUAL_READ_CODE:
-        return  # its texels are in the level before it, read four times as many: left to the cache
+    if read == VIRTUAL_READ_CODE or texture[13] == _PAGED:
+        # A virtual level's texels are in the level before it, four times as many; a paged level's
+        # would need the page table, and asking for a page not resident would mark it needed: both
+        # are left to the cache.
+        return
     offset, width, height = texture[6][level], texture[7][level], texture[8][level]
     i0 = int(math.floor(u - 0.5))
     j0 = int(math.floor(v - 0.5))
@@ -556,12 +578,19 @@ def _tap_index(offset, width, height, addressing, i, j):
         i = min(max(i, 0), width - 1)
         j = min(max(j, 0), height - 1)
         return offset + (j * width + i) * 3
+    i, j = _wrap_tap(width, height, i, j)
+    return offset + (j * width + i) * 3
+
+
+@numba.njit(**INTERNAL)
+def _wrap_tap(width, height, i, j):
+    """Texel (i, j) of a panorama level at any distance past its edges, wrapped as :func:`_tap_index`
+    says: over the poles as often as it takes, round the seam."""
     j = j % (2 * height)
     if j >= height:
         j = 2 * height - 1 - j
         i += width // 2
-    i = i % width
-    return offset + (j * width + i) * 3
+    return i % width, j
 
 
 @numba.njit(**INTERNAL)
@@ -583,6 +612,8 @@ def _weighted_taps(texture, level, i_first, j_first, wx, wy):
     texels decoded to linear first (as every lookup does), by the level's storage."""
     read = texture[0][level]
     offset, width, height, addressing = texture[6][level], texture[7][level], texture[8][level], texture[13]
+    if addressing == _PAGED:
+        return _weighted_paged(texture, level, read, i_first, j_first, wx, wy)
     if read == 0:
         return _weighted_codes(texture[1], texture[4], offset, width, height, addressing, i_first, j_first, wx, wy)
     if read == 1:
@@ -706,3 +737,84 @@ def sample_image_bicubic(texture, image, u0, v0):
 def sample_image_lanczos(texture, image, u0, v0):
     """:func:`sample_lanczos` in level 0 of image ``image`` of a stack (clamp addressing)."""
     return _separable_level(texture, texture[10][image], u0, v0, True)
+
+
+# --- paged panoramas (terrell.sampling.paged) -------------------------------------------------------
+# The same lookups as above, each texel found through the page table: its page's slot in the atlas,
+# then its place in the slot (rows a page's side apart). The weights, the texels' values and the order
+# of the sums are the same as in a whole level, so a paged render is the in-memory one bit for bit.
+# Out of line: one copy serves every lookup of every loop, and loops of in-memory panoramas only pay
+# the branch that leads here.
+
+
+@numba.njit(**OUTLINED)
+def _paged_texel(texture, level, i, j):
+    """Index in its buffer of texel (i, j), inside level entry ``level`` of a paged texture. A texel of
+    a page that is not resident marks the page missed (``texture[17]``) and reads slot 0 instead,
+    which holds zeros: the renderer pages the missed pages in and renders again."""
+    shift = texture[18]
+    mask = (1 << shift) - 1
+    page = texture[14][level] + (j >> shift) * texture[15][level] + (i >> shift)
+    base = texture[16][page]
+    if base < 0:
+        texture[17][page] = 1
+        base = 0
+    return base + (((j & mask) << shift) + (i & mask)) * 3
+
+
+@numba.njit(**OUTLINED)
+def _paged_cell(texture, level, i0, j0):
+    """The indices of the four texels (i0, j0), (i0 + 1, j0), (i0, j0 + 1), (i0 + 1, j0 + 1) of a
+    bilinear lookup in a paged level, addressed as ``wrap`` (over the poles, round the seam)."""
+    width, height, shift = texture[7][level], texture[8][level], texture[18]
+    mask = (1 << shift) - 1
+    if 0 <= i0 < width - 1 and 0 <= j0 < height - 1 and (i0 & mask) != mask and (j0 & mask) != mask:
+        # All four in one page (the common case): two neighbours in two neighbouring rows of its slot.
+        a = _paged_texel(texture, level, i0, j0)
+        c = a + (3 << shift)
+        return a, a + 3, c, c + 3
+    ia, ja = _wrap_texel(width, height, i0, j0)
+    ib, jb = _wrap_texel(width, height, i0 + 1, j0)
+    ic, jc = _wrap_texel(width, height, i0, j0 + 1)
+    id_, jd = _wrap_texel(width, height, i0 + 1, j0 + 1)
+    return (
+        _paged_texel(texture, level, ia, ja),
+        _paged_texel(texture, level, ib, jb),
+        _paged_texel(texture, level, ic, jc),
+        _paged_texel(texture, level, id_, jd),
+    )
+
+
+@numba.njit(**OUTLINED)
+def _weighted_paged(texture, level, read, i_first, j_first, wx, wy):
+    """:func:`_weighted_taps` in a paged level, each texel through the page table (as
+    :func:`_weighted_codes` and :func:`_weighted_linear` weight them, term for term)."""
+    width, height = texture[7][level], texture[8][level]
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    for n in range(len(wy)):
+        rr = 0.0
+        gg = 0.0
+        bb = 0.0
+        for m in range(len(wx)):
+            i, j = _wrap_tap(width, height, i_first + m, j_first + n)
+            a = _paged_texel(texture, level, i, j)
+            w = wx[m]
+            if read == 0:
+                rr += w * texture[4][texture[1][a]]
+                gg += w * texture[4][texture[1][a + 1]]
+                bb += w * texture[4][texture[1][a + 2]]
+            elif read == 1:
+                rr += w * texture[5][texture[2][a]]
+                gg += w * texture[5][texture[2][a + 1]]
+                bb += w * texture[5][texture[2][a + 2]]
+            else:
+                rr += w * texture[3][a]
+                gg += w * texture[3][a + 1]
+                bb += w * texture[3][a + 2]
+        w = wy[n]
+        r += w * rr
+        g += w * gg
+        b += w * bb
+    return r, g, b

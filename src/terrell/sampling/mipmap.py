@@ -53,7 +53,10 @@ from numpy.typing import NDArray
 
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 
-__all__ = ["MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "VIRTUAL_LEVEL_BYTES", "VIRTUAL_READ_CODE", "half_scale"]
+__all__ = [
+    "MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "PAGED_ADDRESSING_CODE", "VIRTUAL_LEVEL_BYTES", "VIRTUAL_READ_CODE", "READ_CODES",
+    "half_scale", "texture_tuple", "decode_tables",
+]
 
 #: Storage formats: the dtype of level 0 and of the mips.
 TEXEL_FORMATS: dict[str, tuple[type, type]] = {
@@ -65,11 +68,14 @@ TEXEL_FORMATS: dict[str, tuple[type, type]] = {
 
 #: Addressing modes (module docstring) and their codes inside compiled loops.
 ADDRESSING: dict[str, int] = {"wrap": 0, "clamp": 1}
+#: The code of a panorama whose levels are held in pages (:mod:`terrell.sampling.paged`): addressed as
+#: ``wrap``, each texel found through a page table rather than at its place in a whole level.
+PAGED_ADDRESSING_CODE = 2
 
 #: How the compiled samplers read a level, by its buffer's dtype: 0 = 8-bit codes through the 256-entry
 #: table, 1 = 16-bit codes through the 65536-entry table, 2 = float32 as they are; and
 #: :data:`VIRTUAL_READ_CODE` for a level that is not stored (the 2×2 means of the level before it, 8-bit).
-_READ_CODES = {np.dtype(np.uint8): 0, np.dtype(np.uint16): 1, np.dtype(np.float32): 2}
+READ_CODES = {np.dtype(np.uint8): 0, np.dtype(np.uint16): 1, np.dtype(np.float32): 2}
 VIRTUAL_READ_CODE = 3
 
 #: An ``srgb8`` panorama's level 1 is not stored when its 16-bit codes would take more than this many
@@ -82,8 +88,11 @@ _MIP_ROWS = 64
 
 #: Stand-ins for the buffers and tables a pyramid does not use (one argument signature for all).
 _EMPTY = {np.dtype(t): np.zeros(1, dtype=t) for t in (np.uint8, np.uint16, np.float32)}
-for _array in _EMPTY.values():
+_EMPTY_INT = np.zeros(1, dtype=np.int64)
+for _array in (*_EMPTY.values(), _EMPTY_INT):
     _array.flags.writeable = False
+#: The misses of a texture that is not paged: writable (the type the samplers are compiled for), never written.
+_NO_MISSES = np.zeros(1, dtype=np.uint8)
 
 
 @dataclass(frozen=True)
@@ -239,35 +248,18 @@ class MipPyramid:
 
     @property
     def texture(self) -> tuple:
-        """The compiled samplers' view of the pyramid (:mod:`terrell.sampling.kernels`):
-        ``(read codes per level, uint8 texels, uint16 texels, float32 texels, 8-bit table, 16-bit
-        table, offsets, widths, heights, scales, first_levels, level_counts, scales_v, addressing
-        code)``. Each level's read code (0: 8-bit codes, 1: 16-bit codes, 2: float32, 3: not stored, the
-        2×2 means of the 8-bit level before it) says which buffer holds it; the buffers of dtypes the pyramid does not use are one-element stand-ins, so every
-        format and addressing mode shares one argument signature."""
+        """The compiled samplers' view of the pyramid (:mod:`terrell.sampling.kernels`), as
+        :func:`texture_tuple` lays it out."""
         buffers = {np.dtype(t): _EMPTY[np.dtype(t)] for t in (np.uint8, np.uint16, np.float32)}
         buffers[self.mip_data.dtype] = self.mip_data
         buffers[self.level_data.dtype] = self.level_data
         reads = np.array(
-            [VIRTUAL_READ_CODE if k in self.virtual_levels else _READ_CODES[self._buffer(k).dtype] for k in range(self.levels)], dtype=np.int64
+            [VIRTUAL_READ_CODE if k in self.virtual_levels else READ_CODES[self._buffer(k).dtype] for k in range(self.levels)], dtype=np.int64
         )
-        arrays = (
-            reads,
-            buffers[np.dtype(np.uint8)],
-            buffers[np.dtype(np.uint16)],
-            buffers[np.dtype(np.float32)],
-            self.decode8,
-            self.decode16,
-            self.offsets,
-            self.widths,
-            self.heights,
-            self.scales,
-            self.first_levels,
-            self.level_counts,
-            self.scales_v,
-        )
-        # All read-only (numba types a read-only array apart from a writable one).
-        return tuple(_readonly(array) for array in arrays) + (ADDRESSING[self.addressing],)
+        return texture_tuple(
+            reads, buffers, self.decode8, self.decode16, self.offsets, self.widths, self.heights, self.scales,
+            self.first_levels, self.level_counts, self.scales_v, ADDRESSING[self.addressing],
+        )  # fmt: skip
 
     def level(self, k: int) -> NDArray:
         """View (H_k, W_k, C) of level entry ``k``'s stored texels (writable; shares memory with the
@@ -384,6 +376,41 @@ class MipPyramid:
             # Divide by the scale (a power of two: exact), round to the nearest half.
             return (linear * np.float32(1.0 / self.decode16[_HALF_ONE])).astype(np.float16).view(np.uint16)
         return np.rint(srgb_encode(np.clip(linear, 0.0, 1.0)) * 65535.0).astype(np.uint16)
+
+
+def texture_tuple(
+    reads, buffers, decode8, decode16, offsets, widths, heights, scales, first_levels, level_counts, scales_v, addressing,
+    pages=None,
+) -> tuple:  # fmt: skip
+    """The compiled samplers' view of a texture: ``(read codes per level, uint8 texels, uint16 texels,
+    float32 texels, 8-bit table, 16-bit table, offsets, widths, heights, scales, first_levels,
+    level_counts, scales_v, addressing code, page_first, page_columns, page_table, misses, page_shift)``.
+
+    Each level's read code (:data:`READ_CODES`; :data:`VIRTUAL_READ_CODE`: not stored, the 2×2 means
+    of the 8-bit level before it) says which buffer holds it; ``buffers`` maps the three dtypes to
+    their buffers, one-element stand-ins for those unused, so every format and addressing mode shares
+    one argument signature. ``pages`` is ``(page_first, page_columns, page_table, misses, page_shift)``
+    for a paged texture (:mod:`terrell.sampling.paged`; ``misses`` is the one writable array), else
+    stand-ins that no lookup reads."""
+    if pages is None:
+        pages = (_EMPTY_INT, _EMPTY_INT, _EMPTY_INT, _NO_MISSES, 0)
+    arrays = (
+        reads, buffers[np.dtype(np.uint8)], buffers[np.dtype(np.uint16)], buffers[np.dtype(np.float32)], decode8, decode16,
+        offsets, widths, heights, scales, first_levels, level_counts, scales_v,
+    )  # fmt: skip
+    page_first, page_columns, page_table, misses, page_shift = pages
+    # All read-only but the misses (numba types a read-only array apart from a writable one).
+    return (
+        tuple(_readonly(array) for array in arrays)
+        + (int(addressing),)
+        + tuple(_readonly(array) for array in (page_first, page_columns, page_table))
+        + (misses, int(page_shift))
+    )
+
+
+def decode_tables(texel_format: str, half_scale: float = 1.0) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The 8- and 16-bit decode tables of a texel format (one-element stand-ins where unused)."""
+    return _decode_tables(texel_format, half_scale)
 
 
 def half_scale(brightest: float) -> float:

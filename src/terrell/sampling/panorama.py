@@ -5,7 +5,8 @@ A :class:`Panorama` holds linear Rec.709 radiance in an equirectangular mip pyra
 source: 8- and 16-bit sRGB codes stay codes (decoded by table in the samplers), HDR files are held as
 half floats, float arrays as float32. It is made from an array or from a built pyramid; files, cube
 faces and rigs become panoramas through the loader (:mod:`terrell.sources`), as a datatype knows
-nothing of files.
+nothing of files. A panorama too large to hold is paged (:mod:`terrell.sampling.paged`): its
+:attr:`Panorama.pyramid` a :class:`~terrell.sampling.paged.PagedPyramid`, read a page at a time.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.errors import InputError
 from terrell.sampling.mipmap import MipPyramid, half_scale
+from terrell.sampling.paged import PagedPyramid
 
 __all__ = ["Panorama", "ArrayEncoding", "Storage", "STORAGES"]
 
@@ -86,16 +88,25 @@ class Panorama:
         pyramid.build()
         self.pyramid = pyramid
         self.coverage = None
+        self.tiled = None
 
     @classmethod
-    def from_pyramid(cls, pyramid: MipPyramid) -> "Panorama":
-        """A panorama of a built RGB pyramid (as the loader makes, decoding straight into level 0)."""
+    def from_pyramid(cls, pyramid: "MipPyramid | PagedPyramid", tiled: object = None) -> "Panorama":
+        """A panorama of a built RGB pyramid (as the loader makes, decoding straight into level 0), or
+        of a paged one (:mod:`terrell.sampling.paged`) with ``tiled``, the tiled source its pages come
+        from (kept as :attr:`tiled`, for the viewer's tile streaming)."""
         if pyramid.channels != 3:
             raise ValueError(f"a panorama's pyramid must have 3 channels, got {pyramid.channels}")
         panorama = cls.__new__(cls)
         panorama.pyramid = pyramid
         panorama.coverage = None
+        panorama.tiled = tiled
         return panorama
+
+    @property
+    def paged(self) -> bool:
+        """Whether the panorama is held in pages (:mod:`terrell.sampling.paged`), not whole."""
+        return isinstance(self.pyramid, PagedPyramid)
 
     def with_coverage(self, coverage: NDArray) -> "Panorama":
         """This panorama, told which directions its cameras saw: ``coverage`` (H', 2H') in [0, 1]
@@ -132,7 +143,9 @@ class Panorama:
     @property
     def image(self) -> NDArray[np.float32]:
         """The full-resolution linear image, float32 (H, 2H, 3): a view of float32 texels (do not
-        modify), a decoded copy of compact ones."""
+        modify), a decoded copy of compact ones. A paged panorama has none (it is not held whole)."""
+        if self.paged:
+            raise InputError(f"a {self.width}x{self.height} panorama held in pages is not held whole: it has no whole image")
         return self.pyramid.linear_level(0)
 
     @property
