@@ -118,7 +118,8 @@ def load_panorama(source, *, progress: Callable[[float, str], None] | None = Non
 
 
 def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
-    """Read an equirect panorama file, a directory of six cube faces or a camera rig file.
+    """Read an equirect panorama file, a directory of six cube faces, a camera rig file or a tiled
+    source (:func:`panorama_from_tiled`: held whole if it fits the texture budget, else paged).
 
     A directory must hold ``face0…face5`` (front, right, back, left, up, down: the Pannellum order of
     the faces in ``tests/data/cube-summit``) or ``posx, negx, posy, negy, posz, negz`` images. A
@@ -126,6 +127,8 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
     (:func:`terrell.stitch.stitch_equirect`; a video rig gives its frame 0).
     """
     p = Path(path)
+    if is_tiled_source(p):
+        return panorama_from_tiled(p)
     folder = _is_directory(p)
     if p.suffix.lower() == ".toml" and not folder:
         return panorama_from_rig(p)

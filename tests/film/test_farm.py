@@ -320,3 +320,24 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
 def test_threads_per_worker_needs_workers(tmp_path, capsys):
     assert main(["movie", str(_scene(tmp_path)), "--threads-per-worker", "2"]) == 2
     assert "--threads-per-worker goes with --workers" in capsys.readouterr().err
+
+
+def test_a_tiled_source_too_large_to_hold_films_paged_on_the_farm(in_process, tmp_path, monkeypatch):
+    """The bundled photo as a pyramidal tiled TIFF, under a texture budget it does not fit: in this
+    process and on each worker (a cluster started under that budget, each worker with pages of its own)
+    the film is paged, and its frames are the in-memory film's byte for byte."""
+    from terrell.io.tiled import array_source, write_pyramid_tiff
+    from terrell.sources import BoxFilter, panorama_from_file
+
+    image = np.ascontiguousarray(panorama_from_file(terrell.bundled_panorama_path()).pyramid.level(0))
+    tiled = tmp_path / "summit.tif"
+    write_pyramid_tiff(tiled, array_source(tiled, image, "srgb"), BoxFilter(np.uint8, image.shape[0]), tile=256)
+    monkeypatch.setenv("TERRELL_TEXTURE_BUDGET", "1M")
+    assert terrell.load_panorama(str(tiled)).paged
+    _, expected = in_process
+    source = f'panorama = "{tiled}"'
+    render_movie(_scene(tmp_path / "here", source=source), progress=io.StringIO())
+    assert _frames(tmp_path / "here") == expected
+    with farm.local_cluster(2, 1, progress=io.StringIO()) as client:
+        render_movie(_scene(tmp_path / "farm", source=source), progress=io.StringIO(), client=client)
+    assert _frames(tmp_path / "farm") == expected

@@ -25,7 +25,7 @@ from terrell.io.tiled import open_tiled
 from terrell.plan.density import pixel_rays, required_along, view_geometry
 from terrell.projections.equirect import direction_to_equirect
 from terrell.render.renderer import View
-from terrell.sources import tile_panorama
+from terrell.sources import panorama_from_tiled, tile_panorama
 from terrell.viewer.payloads import TILE_CELL_SAMPLES, TILE_CELLS
 from viewer_actions import ViewerPage, poll, running_server
 from viewer_states import DEFAULT_STATE, SIZE, cpu_render, mae
@@ -55,10 +55,10 @@ def summit_tiles(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def tiled_server(summit_tiles):
-    """A server of the summit streamed out of core: an in-memory panorama of a coarse level with its
-    tiled source as ``panorama.tiled`` (what terrell.sources makes of a source too large to hold)."""
-    panorama = terrell.Panorama(summit_tiles.read_level(3))
-    panorama.tiled = summit_tiles
+    """A server of the summit streamed out of core: the loader's paged panorama of the tiled TIFF (what
+    it makes of a source too large for the texture budget), its tiled source as ``panorama.tiled``."""
+    panorama = panorama_from_tiled(summit_tiles.path, paged=True)
+    assert panorama.paged and panorama.tiled is not None
     with running_server(panorama, name="summit-tiled") as server:
         yield server
 
