@@ -47,22 +47,23 @@ _RANGES_PER_THREAD = 8
 _ALIGNMENT = 64
 
 
-def run_tiles(kernel, tiles: int, *arguments, scratch: tuple[int, ...] | None = None) -> None:
-    """Run ``kernel(first, last, *arguments)`` over work items 0 … ``tiles − 1`` on numba's thread
+def run_tiles(kernel, tiles: int, *arguments, scratch: tuple[int, ...] | None = None, start: int = 0) -> None:
+    """Run ``kernel(first, last, *arguments)`` over work items ``start`` … ``tiles − 1`` on numba's thread
     count (``NUMBA_NUM_THREADS``), a range at a time. The kernels release the GIL (``nogil=True``), so
     the threads run at once. With a ``scratch`` shape, every call gets a float64 array of its own of
     that shape after ``last``, 64-byte aligned (kernels compiled without reference counting cannot
     allocate one)."""
-    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, tiles))
+    count = tiles - start
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, count))
 
     def own() -> tuple:
         return () if scratch is None else (_aligned_empty(scratch),)
 
     if threads == 1:
-        kernel(0, tiles, *own(), *arguments)
+        kernel(start, tiles, *own(), *arguments)
         return
-    step = max(1, -(-tiles // (threads * _RANGES_PER_THREAD)))
-    ranges = [(first, min(tiles, first + step)) for first in range(0, tiles, step)]
+    step = max(1, -(-count // (threads * _RANGES_PER_THREAD)))
+    ranges = [(first, min(tiles, first + step)) for first in range(start, tiles, step)]
     for future in [_pool(threads).submit(kernel, first, last, *own(), *arguments) for first, last in ranges]:
         future.result()
 

@@ -87,9 +87,10 @@ def test_a_view_reads_the_pages_its_aberration_needs_and_no_others(summit_tiles)
     assert pyramid.pages_decoded == 4
 
 
-def test_the_page_budget_evicts_and_refuses(summit_tiles, monkeypatch):
+def test_the_page_budget_evicts_groups_and_refuses(summit_tiles, monkeypatch):
     path, whole = summit_tiles
     page = 256 * 256 * 3 * 2  # a 16-bit mip page, the larger kind
+    everything = panorama_from_tiled(path, paged=True)  # under the default budget
     monkeypatch.setenv("TERRELL_PAGE_BUDGET", str(12 * page))
     paged = panorama_from_tiled(path, paged=True)
     views = [dict(beta=0.99, look_deg=(yaw, 0.0, 0.0), fov_deg=40.0) for yaw in (180.0, 90.0, 0.0, -90.0, 180.0)]
@@ -97,6 +98,15 @@ def test_the_page_budget_evicts_and_refuses(summit_tiles, monkeypatch):
         assert np.array_equal(terrell.render(paged, size=(64, 36), **view), terrell.render(whole, size=(64, 36), **view))
         assert paged.pyramid.nbytes <= 12 * page
     assert paged.pyramid.pages_decoded > paged.pyramid.resident_pages  # pages were dropped and read again
+    # A whole-sphere view reads more pages than the budget holds: it is rendered a group of rows of
+    # tiles at a time, each group's pages within the budget, and is still the in-memory render.
+    sphere = dict(projection="equirect", size=(256, 128), beta=0.5)
+    terrell.render(everything, **sphere)
+    needed = everything.pyramid.nbytes
+    assert needed > 12 * page  # with the default budget it holds them all at once
+    grouped = panorama_from_tiled(path, paged=True)
+    assert np.array_equal(terrell.render(grouped, **sphere), terrell.render(whole, **sphere))
+    assert grouped.pyramid.nbytes <= 12 * page
     monkeypatch.setenv("TERRELL_PAGE_BUDGET", str(page))
     tight = panorama_from_tiled(path, paged=True)
     with pytest.raises(InputError, match=r"more than the page budget of 0.4 MiB \(TERRELL_PAGE_BUDGET"):

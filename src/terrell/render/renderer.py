@@ -650,38 +650,59 @@ class _Compiled:
                       supersample, keep_luminance)  # fmt: skip
             return
         # A paged panorama (terrell.sampling.paged): which pages the view reads depends on its geometry
-        # alone, so the geometry loop over a texture with no page resident marks them all (its image
-        # is thrown away); they are paged in, and the view is rendered. A page it still finds missing
-        # (none, as the same samples fall where they fell) is paged in and the view rendered again.
+        # alone, so the geometry loop over a texture with no page resident marks them (its image is
+        # thrown away), a row of tiles at a time; rows are gathered while their pages fit the page
+        # budget, and each such group is paged in and rendered (one group, the whole view, unless it
+        # reads more than the budget, as a 360° view of a gigapixel panorama does near the poles).
+        if accumulate:
+            raise ValueError("a paged panorama's passes cannot accumulate (only spectral panoramas' do, and they are not paged)")
         with pyramid.lock:
-            pyramid.clear_misses()
             marking = _KERNELS[options.COLOUR_CODES["none"]]
             marking = MAGNIFYING_KERNELS[marking] if self.sampling_code in _MAGNIFYING_CODES else marking
-            scratch = np.empty(target.shape[:2] + (3,), dtype=np.float32)
-            self._run(marking, pyramid.marking_texture, pano, ColourShift(None), camera, scratch, None, 1.0, 0, False, False,
-                      supersample, False)  # fmt: skip
-            del scratch
-            for _ in range(_PAGING_PASSES):
-                try:
-                    pyramid.page_in()
-                except PageBudgetError as error:
-                    raise InputError(f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)") from None
-                self._run(kernel, pyramid.texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate,
-                          gamut, supersample, keep_luminance)  # fmt: skip
-                if not pyramid.missed:
-                    return
-            raise RuntimeError("a paged render still missed pages after paging them in")
+            row, tiles = tile_count(target.shape[1], 1), tile_count(target.shape[1], target.shape[0])
+            group, first = set(), 0
+            arguments = (pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample, keep_luminance)
+            for band in range(0, tiles, row):
+                pyramid.clear_misses()
+                # Into the output itself (every pixel of the band is rendered again): no image-sized scratch.
+                self._run(marking, pyramid.marking_texture, pano, ColourShift(None), camera, out_linear, out_srgb, 1.0, tonemap_code, False,
+                          False, supersample, False, tiles=(band, band + row))  # fmt: skip
+                pages = set(np.flatnonzero(pyramid.misses).tolist())
+                if group and pyramid.pages_bytes(group | pages) > pyramid.budget_bytes:
+                    self._render_paged(kernel, pyramid, group, arguments, (first, band))
+                    group, first = set(), band
+                group |= pages
+            self._render_paged(kernel, pyramid, group, arguments, (first, tiles))
+
+    def _render_paged(self, kernel, pyramid, pages, arguments, tiles):
+        """Page in ``pages`` and render the tiles ``tiles`` of a paged panorama's view; a page the render
+        still misses (none: its samples fall where the marking pass's fell) is paged in, and the tiles
+        rendered again."""
+        wanted = np.array(sorted(pages), dtype=np.int64)
+        for _ in range(_PAGING_PASSES):
+            try:
+                pyramid.page_in(wanted)
+            except PageBudgetError as error:
+                raise InputError(f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)") from None
+            pyramid.clear_misses()
+            self._run(kernel, pyramid.texture, *arguments, tiles=tiles)
+            if not pyramid.missed:
+                return
+            wanted = np.union1d(wanted, np.flatnonzero(pyramid.misses))
+        raise RuntimeError("a paged render still missed pages after paging them in")
 
     def _run(
         self, kernel, texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample,
-        keep_luminance,
+        keep_luminance, tiles=None,
     ):  # fmt: skip
-        """One run of a compiled loop over the output, reading ``texture``."""
+        """One run of a compiled loop over the output's tiles ``tiles`` (first, stop; default: all),
+        reading ``texture``."""
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
+        first, stop = tiles if tiles is not None else (0, tile_count(target.shape[1], target.shape[0]))
         run_tiles(
             kernel,
-            tile_count(target.shape[1], target.shape[0]),
+            stop,
             texture,
             self.code,
             camera,
@@ -704,6 +725,7 @@ class _Compiled:
             out_linear if out_linear is not None else _EMPTY_LINEAR,
             out_srgb if encode else _EMPTY_SRGB,
             scratch=scratch_shape(supersample, refines_apex=self.apex[0] > 0.0),
+            start=first,
         )
 
 
@@ -717,8 +739,8 @@ def _keep_luminance(shifted: NDArray[np.float32], rest: NDArray[np.float32]) -> 
     shifted *= ratio[..., np.newaxis]
 
 
-#: Runs of the loop a paged render may make after its marking pass: the first reads every page the
-#: marking pass found; a second would only follow a page the first still missed.
+#: Runs of the loop over a group of a paged view's tiles: the first reads every page the marking pass
+#: found; a second would only follow a page the first still missed.
 _PAGING_PASSES = 2
 
 #: Sampling codes of the magnification filters: their views run the loops that hold them.

@@ -16,8 +16,10 @@ Which pages a view reads depends on its geometry alone (where each sample falls 
 never on the texels' values. So the renderer first runs its loop over a *marking* texture whose page
 table is empty (:meth:`PagedPyramid.marking_texture`): every lookup marks the page it would read and
 reads zeros; then :meth:`PagedPyramid.page_in` decodes the pages marked (least recently used pages
-out first, within the byte budget) and the loop runs for real. A lookup of a page that is still not
-resident marks it too (:attr:`PagedPyramid.missed`), and the renderer pages it in and runs again.
+out first, within the byte budget) and the loop runs for real. It marks a row of the view's tiles at
+a time, and renders the rows in groups whose pages fit the budget (one group unless a view reads
+more). A lookup of a page that is still not resident marks it too (:attr:`PagedPyramid.missed`), and
+the renderer pages it in and runs again.
 
 The pyramid's pages come from a :class:`PageSource` (the loader adapts a tiled source to it): a
 datatype knows nothing of files.
@@ -32,6 +34,7 @@ References
 from __future__ import annotations
 
 import concurrent.futures
+import mmap
 import threading
 from collections import OrderedDict
 from typing import Protocol
@@ -49,6 +52,9 @@ from terrell.sampling.mipmap import (
 )
 
 __all__ = ["PageSource", "PagedPyramid", "PageBudgetError"]
+
+#: The advice that gives a slot's memory back (Linux, macOS and the BSDs have it; elsewhere slots keep it).
+_DONT_NEED = getattr(mmap, "MADV_DONTNEED", None)
 
 #: Threads that decode pages at once (zlib, JPEG and tifffile's decoders release the GIL).
 _DECODE_THREADS = 4
@@ -152,17 +158,19 @@ class PagedPyramid:
         self.page_table = np.full(int(counts.sum()), -1, dtype=np.int64)
         self._empty_table = np.full(int(counts.sum()), -1, dtype=np.int64)
         self.misses = np.zeros(int(counts.sum()), dtype=np.uint8)
-        # One atlas per dtype the levels use, each as large as the budget (reserved, touched as pages
-        # fill it); its slot 0 holds zeros, what a lookup of a page not resident reads.
+        # One atlas per dtype the levels use, each as large as the budget: anonymous memory, reserved
+        # and not used until pages fill it, and given back when a page leaves (the pages held, not the
+        # atlases' sizes, are what the process holds). Slot 0 stays zeros: what a lookup of a page
+        # not resident reads.
         self.budget_bytes = int(budget_bytes)
         self._atlases: dict[np.dtype, NDArray] = {}
+        self._maps: dict[np.dtype, mmap.mmap] = {}
         self._free: dict[np.dtype, list[int]] = {}
         for dtype in sorted(set(dtypes[k] for k in range(self.levels) if k not in self.virtual_levels), key=str):
             slot = side * side * 3
             slots = max(2, self.budget_bytes // (slot * dtype.itemsize) + 1)
-            atlas = np.empty(slots * slot, dtype=dtype)
-            atlas[:slot] = 0
-            self._atlases[dtype] = atlas
+            self._maps[dtype] = mmap.mmap(-1, slots * slot * dtype.itemsize)
+            self._atlases[dtype] = np.frombuffer(self._maps[dtype], dtype=dtype)
             self._free[dtype] = list(range(slots - 1, 0, -1))
         self._resident: OrderedDict[int, tuple[np.dtype, int]] = OrderedDict()
         self._held_bytes = 0
@@ -208,19 +216,23 @@ class PagedPyramid:
         """Bytes of the pages held now."""
         return self._held_bytes
 
-    def page_in(self) -> int:
-        """Make every page marked in :attr:`misses` resident, decoding those that are not (least
-        recently used pages not marked are dropped first to stay within the budget); clears the
-        marks. Returns the pages decoded.
+    def pages_bytes(self, pages) -> int:
+        """Bytes the pages numbered ``pages`` take in the atlases."""
+        return sum(self._page_bytes(int(page)) for page in pages)
+
+    def page_in(self, pages=None) -> int:
+        """Make the pages numbered ``pages`` (default: every page marked in :attr:`misses`) resident,
+        decoding those that are not (least recently used pages not wanted are dropped first to stay
+        within the budget); clears the marks. Returns the pages decoded.
 
         Raises
         ------
         PageBudgetError
-            If the pages marked take more than the budget.
+            If the pages wanted take more than the budget.
         """
-        wanted = np.flatnonzero(self.misses).tolist()
+        wanted = (np.flatnonzero(self.misses) if pages is None else np.asarray(pages, dtype=np.int64)).tolist()
         self.clear_misses()
-        needed_bytes = sum(self._page_bytes(page) for page in wanted)
+        needed_bytes = self.pages_bytes(wanted)
         if needed_bytes > self.budget_bytes:
             raise PageBudgetError(
                 f"the view reads {len(wanted)} pages ({needed_bytes / 2**20:.1f} MiB), more than the page budget of "
@@ -281,10 +293,17 @@ class PagedPyramid:
             if page not in keep and (not need_slot or held_dtype == dtype):
                 held_dtype, slot = self._resident.pop(page)
                 self.page_table[page] = -1
+                self._release(held_dtype, slot)
                 self._free[held_dtype].append(slot)
                 self._held_bytes -= self._page_bytes(page)
                 return
         raise PageBudgetError(f"the view reads more pages than the page budget of {self.budget_bytes / 2**20:.1f} MiB holds")
+
+    def _release(self, dtype: np.dtype, slot: int) -> None:
+        """Give a slot's memory back to the system (it reads as zeros until a page fills it again)."""
+        size = self.page_side * self.page_side * 3 * dtype.itemsize
+        if _DONT_NEED is not None and size % mmap.PAGESIZE == 0:
+            self._maps[dtype].madvise(_DONT_NEED, slot * size, size)
 
     def _read(self, page: int) -> NDArray:
         level, column, row = self._locate(page)
