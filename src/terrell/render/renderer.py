@@ -660,14 +660,23 @@ class _Compiled:
             marking = _KERNELS[options.COLOUR_CODES["none"]]
             marking = MAGNIFYING_KERNELS[marking] if self.sampling_code in _MAGNIFYING_CODES else marking
             row, tiles = tile_count(target.shape[1], 1), tile_count(target.shape[1], target.shape[0])
-            group, first = set(), 0
             arguments = (pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample, keep_luminance)
-            for band in range(0, tiles, row):
+
+            def mark(first: int, stop: int) -> set[int]:
+                # Into the output itself (its pixels are rendered again after): no image-sized scratch.
                 pyramid.clear_misses()
-                # Into the output itself (every pixel of the band is rendered again): no image-sized scratch.
                 self._run(marking, pyramid.marking_texture, pano, ColourShift(None), camera, out_linear, out_srgb, 1.0, tonemap_code, False,
-                          False, supersample, False, tiles=(band, band + row))  # fmt: skip
-                pages = set(np.flatnonzero(pyramid.misses).tolist())
+                          False, supersample, False, tiles=(first, stop))  # fmt: skip
+                return set(np.flatnonzero(pyramid.misses).tolist())
+
+            # The whole view at once; a row of tiles at a time only where it reads more than the budget.
+            pages = mark(0, tiles)
+            if pyramid.pages_bytes(pages) <= pyramid.budget_bytes:
+                self._render_paged(kernel, pyramid, pages, arguments, (0, tiles))
+                return
+            group, first = set(), 0
+            for band in range(0, tiles, row):
+                pages = mark(band, min(tiles, band + row))
                 if group and pyramid.pages_bytes(group | pages) > pyramid.budget_bytes:
                     self._render_paged(kernel, pyramid, group, arguments, (first, band))
                     group, first = set(), band
