@@ -48,6 +48,17 @@ class Panorama:
         precision (sRGB uint8 → 8-bit codes, sRGB uint16 → 16-bit codes, float16 → half floats, other
         floats and linear integers → float32); ``"half"`` holds floats as half floats (HDR files are loaded so); ``"float32"`` decodes
         everything to linear float32 (4 bytes a channel: exact, and the most memory).
+
+    Attributes
+    ----------
+    pyramid : MipPyramid or PagedPyramid
+        The texture the samplers read: whole, or paged (:attr:`paged`; the loader pages a tiled
+        source too large for the texture budget, :mod:`terrell.sources`).
+    tiled : TiledSource or None
+        The tiled source a paged panorama's pages come from (:mod:`terrell.io.tiled`), which the viewer
+        streams; None for a panorama held whole.
+    coverage : Panorama or None
+        Which directions a stitched rig's cameras saw (:meth:`with_coverage`).
     """
 
     def __init__(self, image: NDArray, *, encoding: ArrayEncoding = "auto", storage: Storage = "auto") -> None:
