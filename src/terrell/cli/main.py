@@ -280,12 +280,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _tile_parser(sub) -> argparse.ArgumentParser:
+    from terrell.io import budget
+
     tile = sub.add_parser(
         "tile",
         help="convert a panorama into a pyramidal tiled BigTIFF (for gigapixel panoramas)",
         description="Convert any panorama terrell reads into a pyramidal tiled BigTIFF, which terrell reads a tile at a "
         "time: level 0 as stored and terrell's own levels (the box filter of its in-memory mips). TIFFs, Deep Zoom and "
-        "Pannellum sources stream in rows of tiles; JPEG, PNG, EXR and HDR are decoded whole (within --budget).",
+        "Pannellum sources stream in rows of tiles; JPEG, PNG, EXR and HDR are decoded whole (within --budget). Every "
+        f"command renders a tiled panorama too large for the texture budget ({budget.TEXTURE_BUDGET_VARIABLE}, "
+        f"{budget.format_bytes(budget.TEXTURE_BUDGET_BYTES)}) out of core, decoding the tiles each view reads (at most "
+        f"{budget.PAGE_BUDGET_VARIABLE} of them, {budget.format_bytes(budget.PAGE_BUDGET_BYTES)}).",
         formatter_class=_DefaultsFormatter,
     )
     tile.add_argument("input", metavar="IN", help="equirect panorama (TIFF, JPEG, PNG, EXR, HDR, .dzi), a Pannellum folder, cube faces or a rig")
