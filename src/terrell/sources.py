@@ -48,9 +48,11 @@ from terrell.io.images import declared_size, read_image, read_image_codes
 from terrell.io.spectral import is_spectral_exr, read_spectral_exr
 from terrell.io.tiled import (
     DEFAULT_TILE_SIZE,
+    PANNELLUM_FACES,
     TiledCubeSource,
     TiledSource,
     array_source,
+    equirect_cache,
     is_tiled_source,
     level_sizes,
     open_tiled,
@@ -63,7 +65,7 @@ from terrell.sampling.paged import PagedPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
 from terrell.stitch.blend import read_rig_images, stitch_equirect
-from terrell.stitch.cube import cube_faces_to_equirect
+from terrell.stitch.cube import cube_band_to_equirect, cube_faces_to_equirect
 from terrell.stitch.rig import Rig, load_rig
 
 __all__ = [
@@ -219,7 +221,9 @@ def panorama_from_tiled(
     keep_open = False
     try:
         if isinstance(source, TiledCubeSource):
-            return _panorama_of_cube(p, source, limit)
+            panorama = _panorama_of_cube(p, source, limit, paged, progress)
+            keep_open = panorama.paged
+            return panorama
         width, height = source.levels[0]
         if width != 2 * height:
             raise InputError(f"'{p}' is {width}x{height}: an equirectangular panorama must be 2:1 (width = 2 × height)")
@@ -295,11 +299,19 @@ def _paged_panorama(p: Path, source: TiledSource) -> Panorama:
     return Panorama.from_pyramid(pyramid, tiled=source)
 
 
-def _panorama_of_cube(p: Path, source: TiledCubeSource, limit: int) -> Panorama:
-    """The equirect panorama (2N × 4N) of a Pannellum cube map's finest level that fits ``limit``."""
+def _panorama_of_cube(
+    p: Path, source: TiledCubeSource, limit: int, paged: bool | None, progress: Callable[[float, str], None] | None
+) -> Panorama:
+    """The equirect panorama (2N × 4N) of a Pannellum cube map: held whole if its finest level's fits
+    ``limit``, else paged from its equirect panorama built once (:class:`_CubeBands`), unless
+    ``paged`` is False (then the finest level that fits, said in one line)."""
     # The six faces as linear float32, and the float32 panorama made of them with its mips.
     need = lambda side: 6 * side * side * 3 * 4 + (8 * side * side * 3 * 4 * 4) // 3  # noqa: E731
     fits = [k for k, side in enumerate(source.levels) if need(side) <= limit]
+    if paged or (paged is None and (not fits or fits[0] > 0)):
+        bands = _CubeBands(source)
+        equirect = equirect_cache(source, bands, BoxFilter(bands.dtypes[0], bands.levels[0][1]), progress=progress)
+        return _paged_panorama(p, equirect)
     if not fits:
         raise InputError(f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})")
     level = fits[0]
@@ -314,6 +326,41 @@ def _panorama_of_cube(p: Path, source: TiledCubeSource, limit: int) -> Panorama:
             stacklevel=3,
         )
     return panorama_from_cube_faces(faces, order="gl")
+
+
+class _CubeBands(TiledSource):
+    """The equirect panorama (2N × 4N, as :func:`panorama_from_cube_faces` makes it) of a Pannellum cube
+    map's finest faces, a band of rows at a time (:func:`terrell.stitch.cube.cube_band_to_equirect`:
+    each face read over the tiles the band looks up, through the tile cache), as 16-bit sRGB codes:
+    what :func:`terrell.io.tiled.equirect_cache` writes, once, for a cube map too large to hold."""
+
+    def __init__(self, cube: TiledCubeSource) -> None:
+        super().__init__(cube.cache)
+        self.path, self._cube = cube.path, cube
+        self._size = cube.levels[0]
+        height = 2 * self._size
+        self.levels, self.tile_sizes = [(2 * height, height)], [(2 * height, min(height, DEFAULT_TILE_SIZE))]
+        self.dtypes, self.encoding, self.own_pyramid = [np.dtype(np.uint16)], "srgb", False
+        self._decode = srgb_decode_lut(8 if np.dtype(cube.dtype) == np.uint8 else 16)
+
+    def _decode_tile(self, level: int, tx: int, ty: int) -> NDArray:
+        (_, height), rows = self.levels[0], self.tile_sizes[0][1]
+        top = ty * rows
+        band = cube_band_to_equirect(self._face_region, self._size, top, min(rows, height - top), height)
+        return np.rint(srgb_encode(np.clip(band, 0.0, 1.0)) * 65535.0).astype(np.uint16)
+
+    def _face_region(self, face: int, x0: int, y0: int, x1: int, y1: int) -> NDArray[np.float32]:
+        """Pixels [y0, y1) × [x0, x1) of face ``face`` (terrell's order) at the finest level, linear."""
+        letter, side = PANNELLUM_FACES[face], self._cube.tile_size
+        out = np.empty((y1 - y0, x1 - x0, 3), dtype=np.float32)
+        for ty in range(y0 // side, (y1 - 1) // side + 1):
+            for tx in range(x0 // side, (x1 - 1) // side + 1):
+                tile = self._cube.read_tile(0, letter, tx, ty)
+                left, top = tx * side, ty * side
+                a, b = max(x0, left), min(x1, left + tile.shape[1])
+                c, d = max(y0, top), min(y1, top + tile.shape[0])
+                out[c - y0 : d - y0, a - x0 : b - x0] = self._decode[tile[c - top : d - top, a - left : b - left]]
+        return out
 
 
 def _texture_bytes(width: int, height: int, dtype: np.dtype) -> int:

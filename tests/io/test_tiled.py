@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -20,7 +21,7 @@ from terrell.io.tiled import PANNELLUM_FACES, TileCache, is_tiled_source, level_
 from terrell.projections.cubemap import CUBE_FACE_ORDER
 from terrell.sampling.mipmap import MipPyramid
 from terrell.sampling.panorama import Panorama
-from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces, panorama_from_tiled
+from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces, panorama_from_file, panorama_from_tiled
 
 RNG = np.random.default_rng(27)
 
@@ -335,3 +336,29 @@ def test_a_render_from_a_tiled_source_is_the_in_memory_render(tmp_path, monkeypa
     with pytest.warns(CoarserLevelWarning):
         coarse = terrell.render(panorama_from_tiled(path, paged=False), **view)
     assert np.array_equal(coarse, terrell.render(Panorama(level1), **view))
+
+
+#: A paged cube map's equirect against the in-memory conversion, linear: the cache holds 16-bit sRGB
+#: codes (half a code step is at most 1.9e-5 in linear light, at white), and a band's face cameras have
+#: their principal points moved to its regions' corners (rounding of 1e-13 px).
+CUBE_BAND_ATOL = 2e-5
+
+
+def test_a_cube_map_too_large_to_hold_is_converted_once_a_band_at_a_time_and_paged(tmp_path, monkeypatch):
+    faces = [cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB) for path in sorted((Path(__file__).parents[1] / "data" / "cube-summit").glob("face*.jpg"))]
+    faces = [cv2.resize(face, (256, 256), interpolation=cv2.INTER_AREA) for face in faces]
+    gl = terrell.projections.cubemap.reorder_cube_faces(faces, "pannellum")
+    write_pannellum(tmp_path / "multires", gl, tile=64, levels=2)
+    whole = load_panorama(tmp_path / "multires")
+    assert not whole.paged and whole.height == 512
+    monkeypatch.setenv("TERRELL_TEXTURE_BUDGET", "1M")
+    paged = load_panorama(tmp_path / "multires")
+    assert paged.paged and paged.tiled is not None and (paged.width, paged.height) == (whole.width, whole.height)
+    cache = tmp_path / ".multires.terrell-equirect.tif"
+    built = cache.stat().st_mtime_ns
+    table = terrell.colour.transfer.srgb_decode_lut(16)
+    assert np.abs(table[paged.tiled.read_level(0)] - whole.image).max() <= CUBE_BAND_ATOL
+    view = dict(beta=0.8, look_deg=(100.0, 70.0, 0.0), size=(96, 54), effects="full")
+    assert np.abs(terrell.render(paged, **view).astype(int) - terrell.render(whole, **view)).max() <= 1
+    # Built once: the next load pages the same cache.
+    assert panorama_from_file(tmp_path / "multires").paged and cache.stat().st_mtime_ns == built

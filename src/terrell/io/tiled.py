@@ -82,6 +82,7 @@ __all__ = [
     "with_levels",
     "write_pyramid_tiff",
     "levels_cache_path",
+    "equirect_cache",
 ]
 
 # tifffile reports what it skips in a damaged file through the logging module, which would print it on
@@ -837,15 +838,15 @@ class _LeveledSource(TiledSource):
         self.base.close()
 
 
-def levels_cache_path(source: TiledSource) -> Path:
-    """Where :func:`with_levels` keeps ``source``'s levels: ``.NAME.terrell-levels.tif`` beside it, or
-    in the user's cache folder (``$XDG_CACHE_HOME/terrell/levels``, ``~/.cache/…``) if its folder is
-    not writable."""
+def levels_cache_path(source: TiledSource | TiledCubeSource, kind: str = "levels") -> Path:
+    """Where :func:`with_levels` keeps ``source``'s levels (``kind`` "levels"; :func:`equirect_cache`'s
+    panorama: "equirect"): ``.NAME.terrell-KIND.tif`` beside it, or in the user's cache folder
+    (``$XDG_CACHE_HOME/terrell/KIND``, ``~/.cache/…``) if its folder is not writable."""
     folder = source.path.parent
     if os.access(folder if str(folder) else ".", os.W_OK):
-        return folder / f".{source.path.name}.terrell-levels.tif"
+        return folder / f".{source.path.name}.terrell-{kind}.tif"
     key = hashlib.sha256(str(source.path.resolve()).encode("utf-8", "surrogateescape")).hexdigest()[:16]
-    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell" / "levels"
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell" / kind
     return root / f"{key}-{source.path.name}.tif"
 
 
@@ -873,6 +874,30 @@ def with_levels(
         if levels is None:
             raise OutputError(f"cannot read back the levels of '{source.path}' from '{cache}'")
     return _LeveledSource(source, levels)
+
+
+def equirect_cache(
+    cube: TiledCubeSource, bands: TiledSource, filter: LevelFilter, *, progress: Callable[[float, str], None] | None = None
+) -> TiledSource:
+    """The equirect panorama of a cube map too large to hold, as a pyramidal tiled TIFF built once (from
+    ``bands``, a source of its rows made from the faces, and terrell's levels by ``filter``) into the
+    cache (:func:`levels_cache_path`, kind "equirect") and reused while the cube map's
+    ``config.json`` is unchanged."""
+    cache = levels_cache_path(cube, "equirect")
+    status = (cube.path / "config.json").stat()
+    stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "equirect-of": cube.path.name, "bytes": status.st_size,
+                        "mtime_ns": status.st_mtime_ns, "dtype": str(bands.dtypes[0])}, sort_keys=True)  # fmt: skip
+    source = _open_cache(cache, stamp, cube.cache)
+    if source is None:
+        try:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            write_pyramid_tiff(cache, bands, filter, description=stamp, progress=progress)
+        except OSError as error:
+            raise OutputError(f"cannot write the equirect panorama of '{cube.path}' to '{cache}': {os_reason(error)}") from None
+        source = _open_cache(cache, stamp, cube.cache)
+        if source is None:
+            raise OutputError(f"cannot read back the equirect panorama of '{cube.path}' from '{cache}'")
+    return source
 
 
 def _open_cache(cache: Path, stamp: str, tiles: TileCache) -> _TiffSource | None:

@@ -126,10 +126,44 @@ def cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama):
     """Resample a cube map into rows ``first_row`` … ``last_row − 1`` of the equirect ``panorama``
     (H, 2H, 3): each texel from the face that sees it (GIL released, as :func:`stitch_rows`). ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the
     clamp-addressed texture of the faces in :data:`~terrell.projections.cubemap.CUBE_FACE_ORDER`."""
-    height, width = panorama.shape[:2]
-    for j in range(first_row, last_row):
+    _cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama, 0, panorama.shape[0])
+
+
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def cube_band_rows(first_row, last_row, rotations, intrinsics, texture, band, top, height):
+    """:func:`cube_rows` into a band of rows: ``band`` (n, 2·height, 3) holds rows ``top`` … ``top + n − 1``
+    of the equirect panorama of ``height`` rows; rows ``first_row`` … ``last_row − 1`` of the band are
+    made (a panorama too large to hold is converted a band at a time, from regions of the faces)."""
+    _cube_rows(first_row, last_row, rotations, intrinsics, texture, band, top, height)
+
+
+@numba.njit(nogil=True, cache=True, error_model="numpy")
+def cube_band_extents(top, bottom, height, rotations, intrinsics, extents):
+    """Per face, the least and greatest pixel coordinates (u_min, v_min, u_max, v_max) that rows ``top`` …
+    ``bottom − 1`` of the equirect panorama of ``height`` rows look up in it (``extents`` (6, 4), filled;
+    a face no row sees keeps u_min > u_max)."""
+    width = 2 * height
+    for f in range(6):
+        extents[f, 0] = extents[f, 1] = math.inf
+        extents[f, 2] = extents[f, 3] = -math.inf
+    for j in range(top, bottom):
         for i in range(width):
             dx, dy, dz, ex, ey, ez, sx, sy, sz = equirect_differential_scalar(i + 0.5, j + 0.5, width, height)
+            face = cube_face_scalar(dx, dy, dz)
+            u, v, _ = pinhole_project_scalar(rotations[face], intrinsics[face], dx, dy, dz)
+            extents[face, 0] = min(extents[face, 0], u)
+            extents[face, 1] = min(extents[face, 1], v)
+            extents[face, 2] = max(extents[face, 2], u)
+            extents[face, 3] = max(extents[face, 3], v)
+
+
+@numba.njit(**INTERNAL)
+def _cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama, top, height):
+    """Rows ``first_row`` … ``last_row − 1`` of ``panorama``, rows ``top`` + those of an equirect of ``height`` rows."""
+    width = panorama.shape[1]
+    for j in range(first_row, last_row):
+        for i in range(width):
+            dx, dy, dz, ex, ey, ez, sx, sy, sz = equirect_differential_scalar(i + 0.5, top + j + 0.5, width, height)
             face = cube_face_scalar(dx, dy, dz)
             rotation = rotations[face]
             intr = intrinsics[face]
