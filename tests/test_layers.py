@@ -31,6 +31,7 @@ FLOORS: dict[str, int] = {
     "terrell.film": 7,
     "terrell.viewer": 7,
     "terrell.cli": 8,
+    "terrell.widget": 8,  # the notebook widget: the viewer's page in a notebook (terrell[notebook])
     "terrell": 9,  # the package root and __main__
 }
 
