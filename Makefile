@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 		{ echo "terrell needs Python >= 3.11; set PYTHON=/path/to/python3.11 (found: $$($(PYTHON) --version 2>&1))" >&2; exit 1; }
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,farm]'
+	$(BIN)/python -m pip install --quiet -e '.[test,farm,notebook]'
 	@touch $(STAMP)
 
 demo: $(STAMP)
