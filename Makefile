@@ -9,7 +9,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench install clean
+.PHONY: demo test bench docs install clean
 
 install: $(STAMP)
 
@@ -31,9 +31,21 @@ test: $(STAMP)
 	$(BIN)/python -m terrell.render.warm all
 	$(BIN)/python -m pytest -n 2 -q
 
+# The documentation site, into docs/_build/html: warnings are errors (-W), every cross-reference must
+# resolve (-n). The API pages are generated from the docstrings; the gallery's images are committed.
+DOCS_STAMP := $(VENV)/.docs-stamp
+
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,farm,notebook,docs]'
+	@touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(BIN)/python -m sphinx -b html -W -n --keep-going -j 2 -q docs docs/_build/html
+	@echo "docs: docs/_build/html/index.html"
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_render.py
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info terrell-demo
+	rm -rf $(VENV) build dist src/*.egg-info terrell-demo docs/_build docs/api
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -19,7 +19,7 @@ Decomposition (docs/design.md §4):
    two spikes at the ends of that line, XYZ = s₁·cmf(380) + s₂·cmf(699) + w·Φ — never a negative spike.
 
 4. Near grey the spike gives way to blocks. A colour of low excitation purity p (the spikes' share
-   of X+Y+Z) has a spike of weight ~p/|cmf(λ_d)|: at the ends of the locus, where the CMFs are small,
+   of X+Y+Z) has a spike of weight ~p/‖cmf(λ_d)‖: at the ends of the locus, where the CMFs are small,
    a huge spike on a flat part, which a small shift moves to where the CMFs are large (a purple
    3 ΔE from grey has a 380 nm spike 1300 times the flat part's height per nm, seen at D = 1.1 as a
    vivid blue). So the hue, undefined at grey, and the spike's weight, unbounded at the locus's ends,
