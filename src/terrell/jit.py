@@ -24,13 +24,17 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["INLINE", "INTERNAL", "OUTLINED", "run_tiles"]
+__all__ = ["INLINE", "INTERNAL", "OUTLINED", "LOOP", "run_tiles"]
 
 #: Helpers that Python (the tests) may call too.
 INLINE: dict = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 
 #: Helpers called only from compiled code.
 INTERNAL: dict = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+
+#: Loops called from Python: compiled once into the cache, the GIL released (:func:`run_tiles` hands
+#: them to plain threads).
+LOOP: dict = dict(cache=True, error_model="numpy", nogil=True)
 
 #: Helpers called only from compiled code and left for LLVM to inline or call (no ``forceinline``): the
 #: rare paths that many lookups share, such as the paged texel addressing, whose copies inlined into

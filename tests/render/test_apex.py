@@ -24,7 +24,7 @@ from terrell.physics.boost import Velocity
 from terrell.projections.camera import focal_length, forward_vector
 from terrell.projections.equirect import equirect_to_direction
 from terrell.render.apex import APEX_REACH, apex_sampling
-from terrell.render.sky import CMB_TEMPERATURE_K
+from terrell.constants import CMB_TEMPERATURE_K
 
 #: How far a pixel's value may be from the oracle's mean, as a share of the window's brightest pixel:
 #: render/apex.py spaces the samples for ~4e-3 of the peak (under one 8-bit code); measured ≤ 1e-3.

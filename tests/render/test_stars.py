@@ -18,7 +18,8 @@ import terrell
 from planck_reference import REFERENCE_RTOL, reference_xyz
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import REC709_LUMA
-from terrell.render.sky import CMB_TEMPERATURE_K, Sky
+from terrell.constants import CMB_TEMPERATURE_K
+from terrell.render.sky import Sky
 from terrell.sky import StarField
 from terrell.sky.frames import CELESTIAL_TO_WORLD, sky_to_world
 

@@ -31,9 +31,10 @@ import terrell.constants
 import terrell.options
 from terrell.cli.main import main
 from terrell.colour.blackbody import planck_table
-from terrell.colour.models import SPECTRA, ColourShift, doppler_range
+from terrell.colour.models import SPECTRA, ColourShift
+from terrell.physics.boost import Velocity
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
-from terrell.render.sky import CMB_TEMPERATURE_K
+from terrell.constants import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
@@ -463,7 +464,7 @@ def test_tables_are_the_cpu_renderers(server, spectrum):
     # nodes of the CPU renderer's table for that speed (as float32).
     model = site_json(server)["tables"][spectrum]
     for beta in (0.0, 0.3, 0.97):
-        lo, hi = doppler_range(beta)
+        lo, hi = Velocity.from_beta((0.0, 0.0, beta)).doppler_range
         shift = ColourShift(spectrum, doppler_min=lo, doppler_max=hi)
         assert model["code"] == shift.code
         tables = shift.tables()

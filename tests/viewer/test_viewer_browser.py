@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import terrell
-from terrell.colour.models import doppler_range
+from terrell.physics.boost import Velocity
 from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 # --- loading ------------------------------------------------------------------------------------------
@@ -115,7 +115,7 @@ def test_tables_follow_beta(render_page):
     render_page.render()
     high = render_page.page.evaluate("terrell.info().tables.range")
     assert high[0] < low[0] and high[1] > low[1]
-    lo, hi = doppler_range(0.999)
+    lo, hi = Velocity.from_beta((0.0, 0.0, 0.999)).doppler_range
     assert high[0] <= lo * 1.0001 and high[1] >= hi * 0.9999
 
 

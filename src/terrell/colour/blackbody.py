@@ -23,14 +23,18 @@ import functools
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import cmf
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import BOLTZMANN_CONSTANT_J_K, CMF_RANGE_NM, PLANCK_CONSTANT_J_S, REC709_LUMA, SPEED_OF_LIGHT_M_S
+from terrell.jit import INLINE
 
 __all__ = [
+    "RADIATION_C2_NM_K",
+    "LOG_RADIATION_C1",
     "WIEN_CONSTANT_NM_K",
     "BLACKBODY_BAND_ERROR",
     "MAX_BLACKBODY_BANDS",
@@ -44,9 +48,13 @@ __all__ = [
     "blackbody_log_luminance",
     "planck_table",
     "blackbody_band_wavelengths",
-    "RADIATION_C2_NM_K",
-    "LOG_RADIATION_C1",
+    "log_planck_scalar",
 ]
+
+#: The second radiation constant hc/k_B in nm·K, and ln of 2hc² in W·m⁻²·sr⁻¹·nm⁻¹ at λ in nm
+#: (B_λ = 2hc²/λ⁵ / (eˣ − 1) with λ in m is 1e36 × that with λ in nm, per m; 1e-9 per nm).
+RADIATION_C2_NM_K = PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_CONSTANT_J_K * 1e9
+LOG_RADIATION_C1 = math.log(2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2) + 45.0 * math.log(10.0) - 9.0 * math.log(10.0)
 
 #: Wien's displacement constant b = hc / (k_B x), x the root of x = 5(1 − e⁻ˣ), in nm·K (2.897771955e6).
 WIEN_CONSTANT_NM_K = 2.897771955e6
@@ -74,6 +82,16 @@ def planck_radiance(wavelength_nm: ArrayLike, temperature_k: ArrayLike) -> NDArr
     with np.errstate(over="ignore"):
         radiance = 2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2 / metres**5 / np.expm1(exponent)
     return radiance * 1e-9
+
+
+@numba.njit(**INLINE)
+def log_planck_scalar(wavelength_nm, temperature_k):
+    """ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) of :func:`planck_radiance`, compiled, without overflow at any
+    temperature > 0: ln(2hc²/λ⁵) − ln(eˣ − 1), x = c₂/(λT) (the stars' and the apex's)."""
+    x = RADIATION_C2_NM_K / (wavelength_nm * temperature_k)
+    # ln(eˣ − 1) = x + ln(1 − e⁻ˣ), exact for large x; log(expm1(x)) for small.
+    log_em1 = x + math.log(-math.expm1(-x)) if x > 1.0 else math.log(math.expm1(x))
+    return LOG_RADIATION_C1 - 5.0 * math.log(wavelength_nm) - log_em1
 
 
 def wien_peak_nm(temperature_k: ArrayLike) -> NDArray[np.float64]:
@@ -295,10 +313,6 @@ def blackbody_band_wavelengths(
 #: The largest band step in ln λ (a ratio of 1.03), where Planck's law is nearly straight.
 _MAX_BAND_STEP = 0.03
 
-#: The second radiation constant hc/k_B in nm·K, and ln of 2hc² in W·m⁻²·sr⁻¹·nm⁻¹ at λ in nm
-#: (B_λ = 2hc²/λ⁵ / (eˣ − 1) with λ in m is 1e36 × that with λ in nm, per m; 1e-9 per nm).
-RADIATION_C2_NM_K = PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_CONSTANT_J_K * 1e9
-LOG_RADIATION_C1 = math.log(2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2) + 45.0 * math.log(10.0) - 9.0 * math.log(10.0)
 
 
 def _planck_log_curvature(wavelength_nm: NDArray[np.float64], temperature_k: float) -> NDArray[np.float64]:

@@ -47,7 +47,6 @@ __all__ = [
     "log_table",
     "log_table_layout",
     "model_code",
-    "doppler_range",
     "doppler_shift_rgb",
     "doppler_shift_rgb_fast",
     "gamut_map",
@@ -66,13 +65,6 @@ MATRIX_LOG_STEP = math.log(1024.0) / 4096
 #: the table of a β = 0.9 view is 3·32·32·222 colours (15 MiB, built in ~0.9 s on 2 cores).
 _CHROMA_LOG_STEP = math.log(1024.0) / 512
 _LOG_LIMIT = math.log(DOPPLER_TABLE_RANGE[1])
-
-
-def doppler_range(speed: float) -> tuple[float, float]:
-    """The Doppler factors a camera with |β| = ``speed`` can see: [γ(1 − β), γ(1 + β)]."""
-    beta = abs(float(speed))
-    gamma = 1.0 / math.sqrt(1.0 - beta * beta)
-    return gamma * (1.0 - beta), gamma * (1.0 + beta)
 
 
 def doppler_shift_rgb(
@@ -167,7 +159,7 @@ class ColourShift:
     band_nm : (float, float)
         Flat band of the dominant-wavelength model (nm).
     doppler_min, doppler_max : float
-        The range of D the tables must cover (e.g. :func:`doppler_range` of the view's speed).
+        The range of D the tables must cover (e.g. :attr:`terrell.physics.boost.Velocity.doppler_range` of the view's motion).
     matrices : ndarray (n_D, 3, 3), optional
         A ready matrix table on the global ln D grid starting at ``log_start`` (used for spectral bands).
     cubic : bool

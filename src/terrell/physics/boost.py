@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.options import check_rapidity
+from terrell.physics.kernels import doppler_factors, rest_directions
 
 __all__ = [
     "Velocity",
@@ -184,7 +185,7 @@ def compose_velocities(beta_frame: ArrayLike, beta_in_frame: ArrayLike) -> NDArr
     return (v + u / gamma_v + gamma_v / (1.0 + gamma_v) * v_dot_u * v) / (1.0 + v_dot_u)
 
 
-def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+def rest_direction(observed: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
     """Object-frame view directions of light seen along ``observed`` by an observer moving with ``beta``.
 
     This is the aberration map observer → object frame, the map a renderer evaluates for each
@@ -195,13 +196,16 @@ def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     observed : array_like, shape (..., 3)
         View directions d' in the observer frame S' (towards what is seen). Any non-zero length;
         they are normalised.
-    beta : array_like, shape (..., 3)
-        Observer velocity in S in units of c, |β| < 1. Broadcasts against ``observed``.
+    beta : Velocity or array_like, shape (..., 3)
+        The observer's velocity in S: a :class:`Velocity` (exact at any rapidity), or velocity
+        3-vectors in units of c, |β| < 1, broadcasting against ``observed``.
 
     Returns
     -------
     ndarray, shape (..., 3)
-        Unit view directions d in the object frame S.
+        Unit view directions d in the object frame S: the render loop's own map
+        (:func:`terrell.physics.kernels.rest_direction_scalar`, the split form of docs/design.md §3
+        that cancels at no speed), value for value.
 
     Raises
     ------
@@ -209,11 +213,10 @@ def rest_direction(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         For a wrong shape, NaN/inf, a zero-length direction or |β| ≥ 1.
     """
     d_obs = _as_directions(observed, "observed")
-    b = as_velocity(beta, "beta")
-    return _aberrate(d_obs, b)
+    return _map(rest_directions, d_obs, _motions(beta, "beta"), 3)
 
 
-def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+def observed_direction(rest: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
     """Observer-frame view directions of light arriving from object-frame view directions ``rest``.
 
     The inverse of :func:`rest_direction` (object → observer frame); the same map as ERFA's ``ab``
@@ -223,8 +226,8 @@ def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
     ----------
     rest : array_like, shape (..., 3)
         View directions d in the object frame S (any non-zero length; normalised).
-    beta : array_like, shape (..., 3)
-        Observer velocity in S in units of c, |β| < 1.
+    beta : Velocity or array_like, shape (..., 3)
+        The observer's velocity in S, as for :func:`rest_direction`.
 
     Returns
     -------
@@ -232,12 +235,13 @@ def observed_direction(rest: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         Unit view directions d' in the observer frame S'.
     """
     d_rest = _as_directions(rest, "rest")
-    b = as_velocity(beta, "beta")
-    # The inverse boost is the boost with -β (docs/design.md §3).
-    return _aberrate(d_rest, -b)
+    # The inverse boost is the boost with −β (docs/design.md §3): the motion's direction reversed.
+    motions = _motions(beta, "beta").copy()
+    motions[..., :3] *= -1.0
+    return _map(rest_directions, d_rest, motions, 3)
 
 
-def doppler_factor(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
+def doppler_factor(observed: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
     """Doppler factor D = λ_observed / λ_rest = γ (1 − β·d') of light seen along ``observed``.
 
     D < 1 ahead of the motion (blueshift), D > 1 behind (redshift); D = γ looking perpendicular to
@@ -256,8 +260,7 @@ def doppler_factor(observed: ArrayLike, beta: ArrayLike) -> NDArray[np.float64]:
         D > 0, dimensionless.
     """
     d_obs = _as_directions(observed, "observed")
-    b = as_velocity(beta, "beta")
-    return _gamma_of_vector(b) * (1.0 - np.sum(b * d_obs, axis=-1))
+    return _map(doppler_factors, d_obs, _motions(beta, "beta"), 0)
 
 
 #: Norms between these bounds are computed by plain squaring without overflow or loss of precision.
@@ -265,13 +268,31 @@ _SAFE_NORM_MIN = 1e-150
 _SAFE_NORM_MAX = 1e150
 
 
-def _aberrate(direction: NDArray[np.float64], beta: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Map view directions in the moving frame to the frame in which that frame moves with ``beta``."""
-    gamma = _gamma_of_vector(beta)[..., None]
-    beta_dot_d = np.sum(beta * direction, axis=-1, keepdims=True)
-    # (γ−1)/β² = γ²/(γ+1): the β̂β̂ term without dividing by |β|.
-    numerator = direction + (gamma * gamma / (gamma + 1.0) * beta_dot_d - gamma) * beta
-    return numerator / (gamma * (1.0 - beta_dot_d))
+def _motions(beta: "Velocity | ArrayLike", name: str) -> NDArray[np.float64]:
+    """The motion rows the compiled maps read, (..., 6): n_x, n_y, n_z, β, 1 − β, γ. A
+    :class:`Velocity` gives them exact from its rapidity; velocity 3-vectors as exact as a float β
+    allows (1 − β exact for β ≥ ½ by Sterbenz's lemma, γ = 1/√((1 − β)(1 + β)))."""
+    if isinstance(beta, Velocity):
+        return np.array([*beta.direction, beta.speed, beta.one_minus_speed, beta.gamma], dtype=np.float64)
+    vectors = as_velocity(beta, name)
+    speed = np.sqrt(np.sum(vectors * vectors, axis=-1))
+    moving = speed > 0.0
+    # At rest any direction will do: the map is the identity and D = 1.
+    direction = np.where(moving[..., None], vectors / np.where(moving, speed, 1.0)[..., None], np.array([0.0, 0.0, 1.0]))
+    one_minus = 1.0 - speed
+    gamma = 1.0 / np.sqrt(one_minus * (1.0 + speed))
+    return np.concatenate([direction, speed[..., None], one_minus[..., None], gamma[..., None]], axis=-1)
+
+
+def _map(loop, directions: NDArray[np.float64], motions: NDArray[np.float64], components: int) -> NDArray[np.float64]:
+    """``loop`` (a compiled map of :mod:`terrell.physics.kernels`) over unit directions (..., 3) and
+    motions (..., 6), broadcast against each other; (...) or (..., components) values."""
+    shape = np.broadcast_shapes(directions.shape[:-1], motions.shape[:-1])
+    d = np.ascontiguousarray(np.broadcast_to(directions, shape + (3,))).reshape(-1, 3)
+    m = np.ascontiguousarray(np.broadcast_to(motions, shape + (6,))).reshape(-1, 6)
+    out = np.empty((d.shape[0], max(components, 1)), dtype=np.float64)
+    loop(d, m, out)
+    return out.reshape(shape + ((components,) if components else ()))
 
 
 def _gamma_of_vector(beta: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numba
 
-from terrell.jit import INLINE
+from terrell.jit import INLINE, LOOP
 
-__all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar"]
+__all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar", "rest_directions", "doppler_factors"]
 
 
 @numba.njit(fastmath=False, **INLINE)
@@ -78,3 +78,28 @@ def rest_direction_differential_scalar(dx, dy, dz, rx, ry, rz, ex, ey, ez, nx, n
     py = (ey - ne * ny) * inv + k * (dy - c * ny) + m * ny
     pz = (ez - ne * nz) * inv + k * (dz - c * nz) + m * nz
     return px, py, pz
+
+
+# The public maps of terrell.physics.boost, over arrays: these very scalar functions, so that the API
+# and the render loop agree value for value at any rapidity.
+
+
+@numba.njit(**LOOP)
+def rest_directions(directions, motions, out):
+    """:func:`rest_direction_scalar` of each unit direction row (n, 3) with its motion row (n, 6: n_x,
+    n_y, n_z, β, 1 − β, γ), into ``out`` (n, 3)."""
+    for k in range(directions.shape[0]):
+        m = motions[k]
+        rx, ry, rz = rest_direction_scalar(directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5])
+        out[k, 0] = rx
+        out[k, 1] = ry
+        out[k, 2] = rz
+
+
+@numba.njit(**LOOP)
+def doppler_factors(directions, motions, out):
+    """:func:`doppler_factor_scalar` of each unit direction row (n, 3) with its motion row (n, 6), into
+    ``out`` (n, 1)."""
+    for k in range(directions.shape[0]):
+        m = motions[k]
+        out[k, 0] = doppler_factor_scalar(directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5])

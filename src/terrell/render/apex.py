@@ -34,9 +34,9 @@ from __future__ import annotations
 
 import math
 
+from terrell.colour.blackbody import log_planck_scalar
 from terrell.physics.boost import Velocity
 from terrell.physics.kernels import doppler_factor_scalar
-from terrell.render.stars import log_planck_scalar
 
 __all__ = [
     "APEX_REACH",

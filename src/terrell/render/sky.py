@@ -19,15 +19,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from terrell.constants import CMB_TEMPERATURE_K
 from terrell.options import DEFAULT_PANORAMA_RADIANCE
 from terrell.sampling.spectral import TemperaturePanorama
 from terrell.sky.frames import SkyFrame, sky_to_world
 from terrell.sky.stars import StarField
 
-__all__ = ["Sky", "CMB_TEMPERATURE_K", "DEFAULT_PANORAMA_RADIANCE"]
+__all__ = ["Sky", "DEFAULT_PANORAMA_RADIANCE"]
 
-#: The CMB's temperature in its rest frame (Fixsen 2009, ApJ 707, 916).
-CMB_TEMPERATURE_K = 2.7255
 
 
 @dataclass(frozen=True)

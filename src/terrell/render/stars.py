@@ -24,7 +24,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, planck_table
+from terrell.colour.blackbody import log_planck_scalar, planck_table
 from terrell.colour.kernels import gamut_map_scalar, planck_shift_scalar
 from terrell.jit import INLINE, INTERNAL
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
@@ -32,7 +32,7 @@ from terrell.projections.equirect import direction_to_equirect_scalar
 from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 
-__all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars", "log_planck_scalar"]
+__all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars"]
 
 #: Standard deviation of the stars' Gaussian point-spread function (pixels): a FWHM of 1.65 px, so a
 #: star covers about two pixels either way, and its weights over the 5×5 pixels around it are
@@ -146,15 +146,6 @@ def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, ga
         _deposit(out, code, x, y, r, g, b, width, height, inv_pixel_solid_angle)
         drawn += 1
     return drawn
-
-
-@numba.njit(**INLINE)
-def log_planck_scalar(wavelength_nm, temperature_k):
-    """ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) without overflow at any temperature > 0: ln(2hc²/λ⁵) − ln(eˣ − 1), x = hc/λkT."""
-    x = RADIATION_C2_NM_K / (wavelength_nm * temperature_k)
-    # ln(eˣ − 1) = x + ln(1 − e⁻ˣ), exact for large x; log(expm1(x)) for small.
-    log_em1 = x + math.log(-math.expm1(-x)) if x > 1.0 else math.log(math.expm1(x))
-    return LOG_RADIATION_C1 - 5.0 * math.log(wavelength_nm) - log_em1
 
 
 @numba.njit(**INTERNAL)

@@ -30,7 +30,7 @@ import math
 
 import numba
 
-from terrell.jit import INTERNAL
+from terrell.jit import INTERNAL, LOOP
 from terrell.projections.cubemap import cube_face_scalar
 from terrell.projections.equirect import equirect_differential_scalar
 from terrell.projections.pinhole import pinhole_project_scalar
@@ -69,7 +69,7 @@ def _filtered_sample(texture, image, rotation, intrinsics, u, v, dx, dy, dz, ex,
     return sample_image_trilinear(texture, image, u, v, lod)
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
+@numba.njit(**LOOP)
 def stitch_rows(first_row, last_row, cameras, rotations, intrinsics, feather, texture, gains, background, panorama, coverage):
     """Stitch the ``cameras`` (indices into the rig) into rows ``first_row`` … ``last_row − 1`` of the
     equirect ``panorama`` (H, 2H, 3) and its ``coverage`` (H, 2H) (method: module docstring). The GIL
@@ -121,7 +121,7 @@ def stitch_rows(first_row, last_row, cameras, rotations, intrinsics, feather, te
             coverage[j, i] = min(1.0, total)
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
+@numba.njit(**LOOP)
 def cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama):
     """Resample a cube map into rows ``first_row`` … ``last_row − 1`` of the equirect ``panorama``
     (H, 2H, 3): each texel from the face that sees it (GIL released, as :func:`stitch_rows`). ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the
@@ -129,7 +129,7 @@ def cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama):
     _cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama, 0, panorama.shape[0])
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
+@numba.njit(**LOOP)
 def cube_band_rows(first_row, last_row, rotations, intrinsics, texture, band, top, height):
     """:func:`cube_rows` into a band of rows: ``band`` (n, 2·height, 3) holds rows ``top`` … ``top + n − 1``
     of the equirect panorama of ``height`` rows; rows ``first_row`` … ``last_row − 1`` of the band are
@@ -137,7 +137,7 @@ def cube_band_rows(first_row, last_row, rotations, intrinsics, texture, band, to
     _cube_rows(first_row, last_row, rotations, intrinsics, texture, band, top, height)
 
 
-@numba.njit(nogil=True, cache=True, error_model="numpy")
+@numba.njit(**LOOP)
 def cube_band_extents(top, bottom, height, rotations, intrinsics, extents):
     """Per face, the least and greatest pixel coordinates (u_min, v_min, u_max, v_max) that rows ``top`` …
     ``bottom − 1`` of the equirect panorama of ``height`` rows look up in it (``extents`` (6, 4), filled;

@@ -29,7 +29,7 @@ from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, Planck
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.options import SKY_FRAMES, viewer_options
 from terrell.render.apex import APEX_REACH, BISECTION_STEPS, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
-from terrell.render.sky import CMB_TEMPERATURE_K
+from terrell.constants import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky.frames import sky_to_world
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM

@@ -293,12 +293,6 @@ export function focalLength(projection, width, fov) {
   return 1.0;
 }
 
-/** Observer velocity (object frame) of a state: speed along the heading, or along the look direction. */
-export function observerVelocity(state) {
-  const [yaw, pitch] = state.heading ? state.heading : state.look;
-  return forwardVector(rad(yaw), rad(pitch)).map((c) => c * state.beta);
-}
-
 /** The motion as the shader reads it (terrell.physics.boost.Velocity): the unit heading, β, 1 − β
  * from the rapidity (2/(e^{2η} + 1): no cancellation, as float32 1 − β would have) and γ = cosh η. */
 export function motionOf(state) {
@@ -341,7 +335,7 @@ function fallsTo(logRadiance, level) {
   return high;
 }
 
-/** ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) with no overflow (render/stars.py log_planck_scalar). */
+/** ln B_λ (W·m⁻²·sr⁻¹·nm⁻¹) with no overflow (colour/blackbody.py log_planck_scalar, its constants from OPTIONS.sky). */
 function logPlanck(wavelengthNm, temperatureK) {
   const x = SKY.radiation_c2_nm_k / (wavelengthNm * temperatureK);
   const logEm1 = x > 1 ? x + Math.log(-Math.expm1(-x)) : Math.log(Math.expm1(x));
@@ -359,12 +353,18 @@ export function dopplerRange(beta) {
   return [Math.exp(-eta), Math.exp(eta)];
 }
 
-/** Object-frame view direction of an observer-frame one (physics/kernels.py rest_direction_scalar). */
-export function restDirection(d, b, gamma) {
-  const bd = b[0] * d[0] + b[1] * d[1] + b[2] * d[2];
-  const k = ((gamma * gamma) / (gamma + 1)) * bd - gamma;
-  const inv = 1 / (gamma * (1 - bd));
-  return [(d[0] + k * b[0]) * inv, (d[1] + k * b[1]) * inv, (d[2] + k * b[2]) * inv];
+/** Object-frame view direction of a unit observer-frame one d for a motion of motionOf, in the split
+ * form that cancels at no speed (physics/kernels.py rest_direction_scalar, common.glsl's): with
+ * u = 1 − n·d = |d − n|²/2 and q = 1 − β n·d = (1 − β) + βu, d_∥ = ((1 − β) − u)/q, d_⊥ = d′_⊥/(γq). */
+export function restDirection(d, motion) {
+  const n = motion.heading;
+  const e0 = d[0] - n[0], e1 = d[1] - n[1], e2 = d[2] - n[2];
+  const u = 0.5 * (e0 * e0 + e1 * e1 + e2 * e2);
+  const c = 1 - u;
+  const q = motion.oneMinusSpeed + motion.speed * u;
+  const along = (motion.oneMinusSpeed - u) / q;
+  const across = 1 / (motion.gamma * q);
+  return [0, 1, 2].map((k) => (d[k] - c * n[k]) * across + along * n[k]);
 }
 
 /** Camera-space ray through image point (x, y) (rows downwards), or null (camera_ray_scalar). */
@@ -396,8 +396,7 @@ export function rotate(m, v) {
 export function apparentFov(state, width = 1000, height = 1000) {
   if (state.projection === "equirect") return 360;
   const rot = orientationMatrix(rad(state.look[0]), rad(state.look[1]), rad(state.look[2]));
-  const b = observerVelocity(state);
-  const g = gammaOf(state.beta);
+  const motion = motionOf(state);
   const f = focalLength(state.projection, width, rad(state.fov));
   const steps = 256;
   let total = 0;
@@ -405,7 +404,7 @@ export function apparentFov(state, width = 1000, height = 1000) {
   for (let k = 0; k <= steps; k++) {
     const ray = cameraRay(state.projection, (k / steps) * width, 0.5 * height, width, height, f);
     if (!ray) { prev = null; continue; }
-    const d = restDirection(rotate(rot, ray), b, g);
+    const d = restDirection(rotate(rot, ray), motion);
     if (prev) {
       const dot = Math.min(Math.max(prev[0] * d[0] + prev[1] * d[1] + prev[2] * d[2], -1), 1);
       total += Math.acos(dot);

@@ -4,7 +4,7 @@
 import {
   defaultState, normaliseState, stateToQuery, queryToState, clampFov, wrapDegrees, setDefaults,
   gammaOf, apparentFov, orientationMatrix, focalLength, cameraRay, rotate, restDirection,
-  observerVelocity, directionAngles, shiftsColour, MAX_BETA, SKY_FRAMES,
+  motionOf, directionAngles, shiftsColour, MAX_BETA, SKY_FRAMES,
 } from "./state.js";
 import { OPTIONS } from "./options.js";
 import { Renderer } from "./renderer.js";
@@ -410,7 +410,7 @@ function headAt(x, y) {
   const ray = cameraRay(state.projection, x, y, w, h, f);
   if (!ray) return;
   const rot = orientationMatrix(state.look[0] * rad, state.look[1] * rad, state.look[2] * rad);
-  const d = restDirection(rotate(rot, ray), observerVelocity(state), gammaOf(state.beta));
+  const d = restDirection(rotate(rot, ray), motionOf(state));
   setState({ heading: directionAngles(d) });
 }
 

@@ -18,7 +18,7 @@
 // F = diag(1, 1, −1), turned by the yaw the desktop view had when the session began.
 
 import {
-  MAX_BETA, PROJECTION_CODES, directionAngles, frustumCamera, gammaOf, matmul, normaliseState, observerVelocity,
+  MAX_BETA, PROJECTION_CODES, directionAngles, frustumCamera, gammaOf, matmul, motionOf, normaliseState,
   orientationAngles, orientationMatrix, restDirection,
 } from "./state.js";
 
@@ -246,7 +246,7 @@ export class Flight {
     if (!pose) return;
     const aim = terrellRotation(pose.transform.orientation, this.yaw);
     const seen = [aim[0][2], aim[1][2], aim[2][2]];
-    const d = restDirection(seen, observerVelocity(this.state), gammaOf(this.state.beta));
+    const d = restDirection(seen, motionOf(this.state));
     this.state = normaliseState({ heading: directionAngles(d) }, this.state);
   }
 

@@ -48,7 +48,7 @@ flat out float inv_total;       // 1 / the Gaussian weights' sum over the window
 // LOG_V_ZERO_POINT (sky/photometry.py), RADIATION_C2_NM_K and LOG_RADIATION_C1 (colour/blackbody.py)
 // are among terrell's constants above.
 
-// ln B_λ without overflow: ln(2hc²/λ⁵) − ln(eˣ − 1), x = hc/λkT (render/stars.py log_planck_scalar).
+// ln B_λ without overflow: ln(2hc²/λ⁵) − ln(eˣ − 1), x = hc/λkT (colour/blackbody.py log_planck_scalar, its constants from OPTIONS.sky).
 float log_planck(float wavelength_nm, float temperature_k) {
     float x = RADIATION_C2_NM_K / (wavelength_nm * temperature_k);
     // ln(eˣ − 1) = x + ln(1 − e⁻ˣ) for large x; for small x a series of eˣ − 1 (GLSL has no expm1).
