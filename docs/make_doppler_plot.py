@@ -1,4 +1,5 @@
-"""Make ``docs/images/doppler-vs-angle.svg``, the README's plot of the Doppler and searchlight factors.
+"""Make ``docs/images/doppler-vs-angle.svg``, the plot of the Doppler and searchlight factors in the
+README and docs/guide/what-it-does.md.
 
 Run from the repository root: ``.venv/bin/python docs/make_doppler_plot.py``.
 

@@ -1,4 +1,4 @@
-"""Make the README's film stills: four frames of each example film in examples/.
+"""Make the film stills of docs/guide/films.md: four frames of each example film in examples/.
 
 Run: ``.venv/bin/python docs/make_film_frames.py`` (about a minute on 2 cores). For each example
 scene it takes the film renderer's own frame plan and exposures (``terrell.film.movie``) and renders

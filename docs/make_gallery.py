@@ -1,4 +1,4 @@
-"""Make the README gallery (run: ``.venv/bin/python docs/make_gallery.py [--check-cli]``).
+"""Make the gallery (docs/gallery.md) (run: ``.venv/bin/python docs/make_gallery.py [--check-cli]``).
 
 Writes three JPEGs into ``docs/images/``, all renders of the bundled summit panorama (CC BY-SA 3.0,
 see ``docs/images/NOTICE.md``) with ``effects="full"`` (aberration, Doppler colour shift and the D⁻⁴

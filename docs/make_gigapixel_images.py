@@ -1,4 +1,4 @@
-"""The README's gigapixel picture: the view behind a camera at β = 0.99 from an 8K and a 64K panorama, each
+"""The gigapixel picture (guide): the view behind a camera at β = 0.99 from an 8K and a 64K panorama, each
 with the default filter (bilinear where the panorama is magnified) and with Lanczos-3.
 
 The panoramas are ``benchmarks/gigapixel_source.py``'s synthetic scene (the bundled photo enlarged, a

@@ -1,4 +1,4 @@
-"""Make the images shown in the README (run: ``.venv/bin/python docs/make_readme_images.py``).
+"""Make the images shown in the README and docs/guide/install.md (run: ``.venv/bin/python docs/make_readme_images.py``).
 
 They are renders of the bundled summit panorama (CC BY-SA 3.0, see ``docs/images/NOTICE.md``).
 """

@@ -1,4 +1,4 @@
-"""Make the README's stitching images: the Petra photos calibrated, stitched and seen moving.
+"""Make the stitching images of docs/guide/stitching.md: the Petra photos calibrated, stitched and seen moving.
 
 Run: ``.venv/bin/python docs/make_stitch_images.py`` (about half a minute on 2 cores). It runs the two
 commands a user would (``terrell calibrate`` on the three Petra photos in ``tests/data/stitching``,

@@ -61,7 +61,7 @@ def test_near_grey_colours_stay_near_each_other_at_every_doppler_factor(spectrum
         de_ratios.append((de2000 / rest_de, float(doppler)))
         # The a*b* spread of a view whose colour the 8-bit output clips (a channel of the median at 255,
         # another at 0: a saturated colour at the rest luminance outside the display's gamut) measures
-        # the clip, which moves hue at the gamut's corners, not the model: README, "Colour near grey".
+        # the clip, which moves hue at the gamut's corners, not the model: docs/guide/colour.md, "Colour near grey".
         median = np.median(codes, axis=0)
         if not (median.max() >= 255 and median.min() <= 0):
             ab_ratios.append((ab / rest_ab, float(doppler)))
