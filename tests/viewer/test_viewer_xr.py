@@ -30,6 +30,8 @@ IWER = Path(__file__).parent / "vendor" / "iwer" / "iwer.min.js"
 #: xr.js's rapidity per second at full stick, and the longest time step a frame takes.
 RAPIDITY_PER_S = 1.0
 MAX_FRAME_S = 0.1
+#: Frame time over which an eased speed that has settled moves less than 1e-3 in rapidity.
+SETTLE_S = 0.3
 
 #: The window, CSS pixels: IWER renders the session into it, both eyes side by side (80×90 each).
 WINDOW = (160, 90)
@@ -192,13 +194,25 @@ def test_controllers_change_the_rapidity_eased_and_lock_the_heading(headset):
     etas = [frame[2] for frame in headset.page.evaluate("terrell.xr.frames()")[start:]]
     steps = np.diff(etas)
     assert len(etas) > 3 and steps.min() >= -1e-12 and steps.max() <= RAPIDITY_PER_S * MAX_FRAME_S + 1e-9, steps.max()
-    # Let go, the speed eases on to its target and settles there, below the slider's top.
+    # Let go, the speed eases on to its target and settles there, below the slider's top. The easing
+    # runs on the frames' time (each step at most MAX_FRAME_S), not the wall clock, which a loaded
+    # machine's slow frames stretch: settled is the rapidity moving less than 1e-3 over the last
+    # SETTLE_S of frame time in the page's own frame log.
     pushed = headset.page.evaluate("terrell.xr.state().beta")
-    headset.page.wait_for_timeout(2500)
-    before = headset.page.evaluate("terrell.xr.state().beta")
-    headset.page.wait_for_timeout(300)
-    after = headset.page.evaluate("terrell.xr.state().beta")
-    assert before > pushed and abs(math.atanh(after) - math.atanh(before)) < 1e-3 and after < 1
+
+    def settled(frames):
+        elapsed = 0.0
+        for interval_ms, _, eta in reversed(frames):
+            # The first frame has no interval (NaN).
+            if isinstance(interval_ms, (int, float)) and math.isfinite(interval_ms):
+                elapsed += min(interval_ms / 1000.0, MAX_FRAME_S)
+            if elapsed >= SETTLE_S:
+                return abs(frames[-1][2] - eta) < 1e-3
+        return False
+
+    frames = poll(headset.page, "terrell.xr.frames()", settled, timeout_ms=60_000)
+    after = math.tanh(frames[-1][2])
+    assert after > pushed and after < 1
     # The left trigger slows down.
     headset.page.evaluate("xrDevice.controllers.left.updateButtonValue('trigger', 1)")
     poll(headset.page, "terrell.xr.state().beta", lambda b: b < after - 0.01)
