@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour import dominant_wavelength, kernels, linear_models
 from terrell.colour.blackbody import planck_table
 from terrell.colour.sigmoid import TABLE_RESOLUTION, node_shift_table, sigmoid_blend_rgb_exact
-from terrell.jit import INLINE
+from terrell.jit import INLINE, LOOP, run_tiles
 from terrell.options import COLOUR_CODES, DEFAULT_BAND_NM, SPECTRA, Spectrum, check_band
 from terrell.options import spectrum as spectrum_option
 
@@ -130,7 +130,7 @@ def doppler_shift_rgb_fast(
     flat_doppler = np.ascontiguousarray(doppler).ravel()
     shift = ColourShift(spectrum, band_nm, float(flat_doppler.min(initial=1.0)), float(flat_doppler.max(initial=1.0)))
     out = np.empty((flat_doppler.size, 3))
-    _shift_many(values.reshape(-1, 3), flat_doppler, -4.0 if searchlight else 0.0, gamut, *shift.arguments(), out)
+    run_tiles(_shift_many, flat_doppler.size, values.reshape(-1, 3), flat_doppler, -4.0 if searchlight else 0.0, gamut, *shift.arguments(), out)
     return out.reshape(values.shape)
 
 
@@ -145,7 +145,7 @@ def gamut_map(rgb: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(f"rgb must have shape (..., 3), got shape {values.shape}")
     flat = np.ascontiguousarray(values.reshape(-1, 3))
     out = np.empty_like(flat)
-    _gamut_many(flat, out)
+    run_tiles(_gamut_many, flat.shape[0], flat, out)
     return out.reshape(values.shape)
 
 
@@ -449,9 +449,9 @@ def unchanged_colour(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, do
     return r, g, b
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _shift_many(rgb, doppler, power, gamut, code, dominant, matrices, chroma, table_params, out):
-    for n in numba.prange(rgb.shape[0]):
+@numba.njit(**LOOP)
+def _shift_many(first, last, rgb, doppler, power, gamut, code, dominant, matrices, chroma, table_params, out):
+    for n in range(first, last):
         r, g, b = shift_colour_scalar(
             rgb[n, 0], rgb[n, 1], rgb[n, 2], doppler[n], kernels.log_scalar(doppler[n]), code, dominant, matrices, chroma, table_params
         )
@@ -466,7 +466,7 @@ def _shift_many(rgb, doppler, power, gamut, code, dominant, matrices, chroma, ta
         out[n, 2] = b
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _gamut_many(rgb, out):
-    for n in numba.prange(rgb.shape[0]):
+@numba.njit(**LOOP)
+def _gamut_many(first, last, rgb, out):
+    for n in range(first, last):
         out[n, 0], out[n, 1], out[n, 2] = kernels.gamut_map_scalar(rgb[n, 0], rgb[n, 1], rgb[n, 2])

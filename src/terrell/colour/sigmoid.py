@@ -61,7 +61,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import cmf_table, cumulative_cmf
 from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
-from terrell.jit import INTERNAL
+from terrell.jit import INTERNAL, LOOP, run_tiles
 
 __all__ = [
     "SIGMOID_DOMAIN_NM",
@@ -395,8 +395,9 @@ def node_shift_table(doppler_factors: ArrayLike) -> NDArray[np.float64]:
     table = sigmoid_table()
     _, cmfs = cmf_table()
     out = np.empty(table.shape[:3] + (d.size, 3))
-    _node_shift_table(table.reshape(-1, 3), d, np.ascontiguousarray(cmfs), _cumulative(), np.array(SIGMOID_DOMAIN_NM),
-                      _GAUSS_NODES, _GAUSS_WEIGHTS, _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, out.reshape(-1, d.size, 3))
+    nodes = table.reshape(-1, 3)
+    run_tiles(_node_shift_table, nodes.shape[0] * d.size, nodes, d, np.ascontiguousarray(cmfs), _cumulative(), np.array(SIGMOID_DOMAIN_NM),
+              _GAUSS_NODES, _GAUSS_WEIGHTS, _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, out.reshape(-1, d.size, 3))
     # Integral → linear sRGB; the node colours have scale 2m = 2.
     return (2.0 / d[:, np.newaxis] * out / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
@@ -438,13 +439,13 @@ def sigmoid_blend_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArra
 # --- private helpers --------------------------------------------------------------------------------
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def _node_shift_table(coefficients, doppler, cmfs, cumulative, domain, gauss_nodes, gauss_weights, steepness_per_step,
+@numba.njit(**LOOP)
+def _node_shift_table(first, last, coefficients, doppler, cmfs, cumulative, domain, gauss_nodes, gauss_weights, steepness_per_step,
                       max_subdivision, out):  # fmt: skip
     """out[n, k] = ∫ S(x(clamp(λ', D·domain)); shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm
-    (:func:`_clamped_integral`), for every node n and Doppler factor D_k."""
-    count = coefficients.shape[0] * doppler.size
-    for job in numba.prange(count):
+    (:func:`_clamped_integral`), for the jobs ``first`` … ``last − 1`` of every (node n, Doppler factor
+    D_k), job n·len(doppler) + k (:func:`terrell.jit.run_tiles` runs it over them)."""
+    for job in range(first, last):
         n = job // doppler.size
         k = job - n * doppler.size
         d = doppler[k]

@@ -26,7 +26,7 @@ from terrell.colour.kernels import gamut_map_scalar, log_scalar
 from terrell.colour.models import no_preparation, planck_colour, prepare_colour_row, shift_prepared_scalar, unchanged_colour
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
-from terrell.jit import INTERNAL
+from terrell.jit import INTERNAL, LOOP
 from terrell.options import RADIANCE_POWER, sampling as _sampling
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
@@ -450,11 +450,12 @@ def _footprint_row(
         _store_footprint(scratch, k, dudx, dvdx, dudy, dvdy, cos_latitude, width0, height0, max_aniso)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def encode_kernel(linear, exposure_scale, tonemap_code, gamut, thresholds, start_codes, out_srgb):
-    """Exposure, tone map and 8-bit sRGB encoding of a linear image (for images rendered linear first)."""
-    height, width = linear.shape[0], linear.shape[1]
-    for j in numba.prange(height):
+@numba.njit(**LOOP)
+def encode_kernel(first_row, last_row, linear, exposure_scale, tonemap_code, gamut, thresholds, start_codes, out_srgb):
+    """Exposure, tone map and 8-bit sRGB encoding of rows ``first_row`` … ``last_row − 1`` of a linear image
+    (for images rendered linear first; :func:`terrell.jit.run_tiles` runs it over the rows)."""
+    width = linear.shape[1]
+    for j in range(first_row, last_row):
         for i in range(width):
             r = linear[j, i, 0] * exposure_scale
             g = linear[j, i, 1] * exposure_scale
@@ -467,11 +468,12 @@ def encode_kernel(linear, exposure_scale, tonemap_code, gamut, thresholds, start
             out_srgb[j, i, 2] = srgb8_encode_scalar(b, thresholds, start_codes)
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def gamut_map_kernel(linear):
-    """Gamut-map a linear (H, W, 3) float32 image in place (after spectral bands were accumulated)."""
-    height, width = linear.shape[0], linear.shape[1]
-    for j in numba.prange(height):
+@numba.njit(**LOOP)
+def gamut_map_kernel(first_row, last_row, linear):
+    """Gamut-map rows ``first_row`` … ``last_row − 1`` of a linear (H, W, 3) float32 image in place (after
+    spectral bands were accumulated; :func:`terrell.jit.run_tiles` runs it over the rows)."""
+    width = linear.shape[1]
+    for j in range(first_row, last_row):
         for i in range(width):
             linear[j, i, 0], linear[j, i, 1], linear[j, i, 2] = gamut_map_scalar(linear[j, i, 0], linear[j, i, 1], linear[j, i, 2])
 

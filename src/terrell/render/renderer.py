@@ -435,7 +435,7 @@ def _render_with_sky(panorama, view: View, sky: Sky, size, exposure_ev, auto_exp
     if encoding == "linear":
         return linear
     out8 = np.empty((height, width, 3), dtype=np.uint8)
-    encode_kernel(linear, 1.0, _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out8)
+    run_tiles(encode_kernel, height, linear, 1.0, _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out8)
     return out8
 
 
@@ -626,9 +626,9 @@ class _Compiled:
                 for pano, shift in self.rest_passes:
                     self._call(pano, shift, camera, rest, None, exposure_scale, 0, True, False, override_supersample, False)
                 _keep_luminance(linear, rest)
-            gamut_map_kernel(linear)
+            run_tiles(gamut_map_kernel, linear.shape[0], linear)
             if encode:
-                encode_kernel(linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
+                run_tiles(encode_kernel, linear.shape[0], linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
             return
         pano, shift = self.passes[0]
         self._call(pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, False, self.gamut, override_supersample)
@@ -788,5 +788,5 @@ def encode_srgb(linear: NDArray, *, exposure_ev: float = DEFAULT_EXPOSURE_EV, to
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ValueError(f"expected a linear (H, W, 3) image, got shape {arr.shape}")
     out = np.empty(arr.shape, dtype=np.uint8)
-    encode_kernel(arr, 2.0 ** check_exposure(exposure_ev), _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
+    run_tiles(encode_kernel, arr.shape[0], arr, 2.0 ** check_exposure(exposure_ev), _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
     return out
