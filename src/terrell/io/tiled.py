@@ -863,17 +863,8 @@ def with_levels(
     status = source.path.stat()
     stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "source": source.path.name, "bytes": status.st_size,
                         "mtime_ns": status.st_mtime_ns, "dtype": str(source.dtypes[0])}, sort_keys=True)  # fmt: skip
-    levels = _open_cache(cache, stamp, source.cache)
-    if levels is None:
-        try:
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            write_pyramid_tiff(cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress)
-        except OSError as error:
-            raise OutputError(f"cannot write the levels of '{source.path}' to '{cache}': {os_reason(error)}") from None
-        levels = _open_cache(cache, stamp, source.cache)
-        if levels is None:
-            raise OutputError(f"cannot read back the levels of '{source.path}' from '{cache}'")
-    return _LeveledSource(source, levels)
+    build = lambda: write_pyramid_tiff(cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress)  # noqa: E731
+    return _LeveledSource(source, _built_once(cache, stamp, source.cache, build, f"the levels of '{source.path}'"))
 
 
 def equirect_cache(
@@ -887,17 +878,24 @@ def equirect_cache(
     status = (cube.path / "config.json").stat()
     stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "equirect-of": cube.path.name, "bytes": status.st_size,
                         "mtime_ns": status.st_mtime_ns, "dtype": str(bands.dtypes[0])}, sort_keys=True)  # fmt: skip
-    source = _open_cache(cache, stamp, cube.cache)
-    if source is None:
+    build = lambda: write_pyramid_tiff(cache, bands, filter, description=stamp, progress=progress)  # noqa: E731
+    return _built_once(cache, stamp, cube.cache, build, f"the equirect panorama of '{cube.path}'")
+
+
+def _built_once(cache: Path, stamp: str, tiles: TileCache, build: Callable[[], None], what: str) -> _TiffSource:
+    """The pyramid cached at ``cache`` if it was made from this very source (its description is
+    ``stamp``), else made now by ``build`` and opened (errors name ``what``)."""
+    opened = _open_cache(cache, stamp, tiles)
+    if opened is None:
         try:
             cache.parent.mkdir(parents=True, exist_ok=True)
-            write_pyramid_tiff(cache, bands, filter, description=stamp, progress=progress)
+            build()
         except OSError as error:
-            raise OutputError(f"cannot write the equirect panorama of '{cube.path}' to '{cache}': {os_reason(error)}") from None
-        source = _open_cache(cache, stamp, cube.cache)
-        if source is None:
-            raise OutputError(f"cannot read back the equirect panorama of '{cube.path}' from '{cache}'")
-    return source
+            raise OutputError(f"cannot write {what} to '{cache}': {os_reason(error)}") from None
+        opened = _open_cache(cache, stamp, tiles)
+        if opened is None:
+            raise OutputError(f"cannot read back {what} from '{cache}'")
+    return opened
 
 
 def _open_cache(cache: Path, stamp: str, tiles: TileCache) -> _TiffSource | None:
