@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import terrell
+from browser import CHROMIUM_ARGS, CHROMIUM_MESSAGE, find_chromium
 
 DATA = Path(__file__).parent / "data"
 
@@ -37,3 +38,21 @@ def summit_1k(summit) -> terrell.Panorama:
 def cube_dir() -> Path:
     """Directory of the six real summit cube faces (Pannellum order face0..face5)."""
     return DATA / "cube-summit"
+
+
+@pytest.fixture(scope="session")
+def chromium_path() -> str:
+    path = find_chromium()
+    if path is None:
+        pytest.fail(CHROMIUM_MESSAGE, pytrace=False)
+    return path
+
+
+@pytest.fixture(scope="session")
+def browser(chromium_path):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=chromium_path, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()

@@ -1,14 +1,13 @@
 """Fixtures of the browser tests of the web viewer: Chromium, a small panorama, a running server.
 
-One browser per test session (per xdist worker); Chromium is found at /usr/bin/chromium or at
-``TERRELL_CHROMIUM``. Without it the tests fail (they are part of the suite, not optional).
-WebGL2 runs in software (SwiftShader through ANGLE), so no GPU is needed.
+One browser per test session (per xdist worker: the root conftest's ``browser``, tests/browser.py);
+Chromium is found at /usr/bin/chromium or at ``TERRELL_CHROMIUM``. Without it the tests fail (they
+are part of the suite, not optional). WebGL2 runs in software (SwiftShader through ANGLE), so no GPU
+is needed.
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 from pathlib import Path
 
 import cv2
@@ -20,37 +19,8 @@ from loopback import hosting
 from viewer_actions import SITE_FOLDER, ViewerPage, running_server
 from terrell.colour.transfer import srgb_decode, srgb_encode
 
-CHROMIUM_MESSAGE = "the viewer tests need Chromium: apt-get install chromium (Debian) or set TERRELL_CHROMIUM=/path/to/chrome"
-
-#: Flags for a headless, offline, software-WebGL2 Chromium.
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
-
 #: Size of the test panorama (the bundled summit, area-averaged in linear light).
 PANORAMA_SIZE = (512, 256)
-
-
-def find_chromium() -> str | None:
-    """The Chromium executable: ``TERRELL_CHROMIUM``, /usr/bin/chromium, or chromium on PATH."""
-    candidates = [os.environ.get("TERRELL_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"), shutil.which("chromium-browser")]
-    for candidate in candidates:
-        if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
-            return candidate
-    return None
-
-
-@pytest.fixture(scope="session")
-def chromium_path() -> str:
-    path = find_chromium()
-    if path is None:
-        pytest.fail(CHROMIUM_MESSAGE, pytrace=False)
-    return path
 
 
 @pytest.fixture(scope="session")
@@ -108,16 +78,6 @@ def upload_server(small_panorama):
     """A server of the module's own: upload tests change its panorama, not the shared one's."""
     with running_server(small_panorama) as server:
         yield server
-
-
-@pytest.fixture(scope="session")
-def browser(chromium_path):
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium_path, args=CHROMIUM_ARGS)
-        yield browser
-        browser.close()
 
 
 @pytest.fixture

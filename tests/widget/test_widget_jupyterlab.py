@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import terrell
-from viewer.conftest import CHROMIUM_ARGS, CHROMIUM_MESSAGE, PANORAMA_SIZE, find_chromium
+from viewer.conftest import PANORAMA_SIZE
 from viewer_states import FULL_MAE_BOUND, SIZE, mae
 from terrell.colour.transfer import srgb_decode
 
@@ -114,19 +114,6 @@ def lab(tmp_path_factory, panorama):
         except subprocess.TimeoutExpired:
             server.kill()
         log.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    path = find_chromium()
-    if path is None:
-        pytest.fail(CHROMIUM_MESSAGE, pytrace=False)
-    with sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
-        yield browser
-        browser.close()
 
 
 #: Runs Python in the notebook's kernel (as a cell would) and resolves to the reply's status.
