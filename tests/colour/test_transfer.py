@@ -12,10 +12,7 @@ import numpy as np
 import pytest
 
 from terrell.colour.transfer import SRGB8_TABLE_BINS, srgb8_encode_scalar, srgb8_tables, srgb_decode, srgb_encode
-from tolerances import ROUNDOFF
-
-#: float64 evaluation of the same closed form in two orders of operations.
-CURVE_ATOL = 1e-15
+from tolerances import FEW_ULPS, ROUNDOFF
 #: Relative distance from a code step at which the float64 formula's rounding (~1e-16) cannot flip it.
 BOUNDARY_MARGIN = 1e-12
 
@@ -33,8 +30,8 @@ def iec_code(linear: float) -> int:
 
 def test_curve_matches_iec_and_round_trips():
     v = np.linspace(0.0, 1.0, 2001)
-    np.testing.assert_allclose(srgb_encode(v), [iec_encode(x) for x in v], rtol=0, atol=CURVE_ATOL)
-    np.testing.assert_allclose(srgb_decode(srgb_encode(v)), v, rtol=ROUNDOFF, atol=CURVE_ATOL)
+    np.testing.assert_allclose(srgb_encode(v), [iec_encode(x) for x in v], rtol=0, atol=FEW_ULPS)
+    np.testing.assert_allclose(srgb_decode(srgb_encode(v)), v, rtol=ROUNDOFF, atol=FEW_ULPS)
     # Published anchor: 18 % grey encodes to 0.4614 (118/255 rounded).
     assert srgb_encode(0.18) == pytest.approx(0.46135612950044164, abs=ROUNDOFF)
     assert iec_code(0.18) == 118

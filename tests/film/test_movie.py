@@ -25,8 +25,6 @@ from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
 from terrell.projections.camera import orientation_angles, orientation_matrix
 from tolerances import FEW_ULPS, ROUNDOFF
 
-#: Relative accuracy of the closed-form kinematics against the textbook formulas (float64 rounding).
-KINEMATICS_RTOL = 1e-12
 #: H.264 at crf 18 in yuv420p on a small, detailed frame: mean absolute error per channel (measured
 #: ~2/255 on the summit; chroma subsampling dominates).
 MP4_MEAN_ABS_ERROR = 6.0
@@ -70,9 +68,9 @@ def test_frame_kinematics_follow_hyperbolic_motion(tmp_path):
     assert [p.tau_s for p in plans] == [0.0, 0.25, 0.5, 0.75]
     for p in plans:
         eta = alpha * p.tau_s / c
-        assert p.beta == pytest.approx(math.tanh(eta), rel=KINEMATICS_RTOL, abs=1e-300)
-        assert p.gamma == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
-        assert p.t_s == pytest.approx(c / alpha * math.sinh(eta), rel=KINEMATICS_RTOL, abs=1e-300)
+        assert p.beta == pytest.approx(math.tanh(eta), rel=ROUNDOFF, abs=1e-300)
+        assert p.gamma == pytest.approx(math.cosh(eta), rel=ROUNDOFF)
+        assert p.t_s == pytest.approx(c / alpha * math.sinh(eta), rel=ROUNDOFF, abs=1e-300)
         assert p.x_m == pytest.approx(c * c / alpha * (math.cosh(eta) - 1.0), rel=1e-9, abs=1e-300)
         np.testing.assert_allclose(p.velocity, [0.0, 0.0, p.beta], atol=FEW_ULPS)
 
@@ -97,10 +95,10 @@ def test_frames_equal_the_single_frame_renderer_and_the_sidecar_is_written(tmp_p
     # The sidecar's D range against the rapidity's closed form e^{∓η} (not its own β and γ).
     eta = alpha * 0.5 / c
     beta, gamma = float(rows[3][4]), float(rows[3][5])
-    assert beta == pytest.approx(math.tanh(eta), rel=KINEMATICS_RTOL)
-    assert gamma == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
-    assert float(rows[3][6]) == pytest.approx(math.exp(-eta), rel=KINEMATICS_RTOL, abs=0.0)
-    assert float(rows[3][7]) == pytest.approx(math.exp(eta), rel=KINEMATICS_RTOL, abs=0.0)
+    assert beta == pytest.approx(math.tanh(eta), rel=ROUNDOFF)
+    assert gamma == pytest.approx(math.cosh(eta), rel=ROUNDOFF)
+    assert float(rows[3][6]) == pytest.approx(math.exp(-eta), rel=ROUNDOFF, abs=0.0)
+    assert float(rows[3][7]) == pytest.approx(math.exp(eta), rel=ROUNDOFF, abs=0.0)
 
 
 def _fast_scene(tmp_path, effects: str, exposure: str) -> Path:
@@ -143,9 +141,9 @@ def test_a_film_past_the_float_speed_of_light_is_exact_and_complete(tmp_path, su
         rows = list(csv.DictReader(handle))
     for k, (frame, row) in enumerate(zip(frames, rows)):
         eta = FAST_RATE * k
-        assert float(row["doppler_min"]) == pytest.approx(math.exp(-eta), rel=KINEMATICS_RTOL, abs=0.0)
-        assert float(row["doppler_max"]) == pytest.approx(math.exp(eta), rel=KINEMATICS_RTOL, abs=0.0)
-        assert float(row["gamma"]) == pytest.approx(math.cosh(eta), rel=KINEMATICS_RTOL)
+        assert float(row["doppler_min"]) == pytest.approx(math.exp(-eta), rel=ROUNDOFF, abs=0.0)
+        assert float(row["doppler_max"]) == pytest.approx(math.exp(eta), rel=ROUNDOFF, abs=0.0)
+        assert float(row["gamma"]) == pytest.approx(math.cosh(eta), rel=ROUNDOFF)
         assert all(math.isfinite(float(v)) for v in row.values())
         image = read_image(frame)
         assert np.all(np.isfinite(image))

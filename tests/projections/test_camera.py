@@ -9,31 +9,31 @@ import pytest
 
 import terrell
 from terrell.projections import camera_rays, forward_vector, orientation_matrix
+from tolerances import ROUNDOFF
 
-EXACT = 1e-12
 
 
 def test_forward_ray_formula():
     for yaw, pitch in [(0.3, 0.2), (-2.0, -1.1), (3.0, 1.5)]:
         expected = (math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw))
-        np.testing.assert_allclose(orientation_matrix(yaw, pitch, 0.7)[:, 2], expected, atol=EXACT)
-        np.testing.assert_allclose(forward_vector(yaw, pitch), expected, atol=EXACT)
+        np.testing.assert_allclose(orientation_matrix(yaw, pitch, 0.7)[:, 2], expected, atol=ROUNDOFF)
+        np.testing.assert_allclose(forward_vector(yaw, pitch), expected, atol=ROUNDOFF)
 
 
 def test_yaw_turns_right_and_pitch_looks_up():
-    np.testing.assert_allclose(forward_vector(math.pi / 2, 0.0), [1, 0, 0], atol=EXACT)
-    np.testing.assert_allclose(forward_vector(0.0, math.pi / 2), [0, 1, 0], atol=EXACT)
+    np.testing.assert_allclose(forward_vector(math.pi / 2, 0.0), [1, 0, 0], atol=ROUNDOFF)
+    np.testing.assert_allclose(forward_vector(0.0, math.pi / 2), [0, 1, 0], atol=ROUNDOFF)
 
 
 def test_positive_roll_tilts_the_camera_up_vector_to_its_right():
     rotation = orientation_matrix(0.0, 0.0, math.pi / 2)
-    np.testing.assert_allclose(rotation[:, 1], [1, 0, 0], atol=EXACT)  # camera up → world +x
-    np.testing.assert_allclose(rotation[:, 2], [0, 0, 1], atol=EXACT)  # forward unchanged
+    np.testing.assert_allclose(rotation[:, 1], [1, 0, 0], atol=ROUNDOFF)  # camera up → world +x
+    np.testing.assert_allclose(rotation[:, 2], [0, 0, 1], atol=ROUNDOFF)  # forward unchanged
 
 
 def test_orientation_is_a_rotation():
     r = orientation_matrix(0.4, -0.3, 1.2)
-    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=EXACT)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), atol=ROUNDOFF)
     assert np.linalg.det(r) == pytest.approx(1.0)
 
 
@@ -56,7 +56,7 @@ def test_fisheye_maps_the_half_width_to_half_the_fov(model):
     angle = math.degrees(math.acos(rays[200, -1, 2]))
     assert angle == pytest.approx(90.0 * (1 - 0.5 / 200), abs=0.3)
     assert valid[200, -1]
-    np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=EXACT)
+    np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=ROUNDOFF)
 
 
 def test_fisheye_beyond_180_degrees_sees_nothing():
@@ -129,4 +129,4 @@ def test_camera_ray_derivatives_match_numerical_derivatives(projection):
     for j, i in [(0, 0), (height // 2, width // 3), (height - 1, width - 1)]:
         *ray, ok = camera_ray_differential_scalar(code, i + 0.5, j + 0.5, width, height, f)[:4]
         assert ok == valid[j, i]
-        np.testing.assert_allclose(ray, rays[j, i], atol=EXACT)
+        np.testing.assert_allclose(ray, rays[j, i], atol=ROUNDOFF)

@@ -78,7 +78,7 @@ def constant_panorama(value, height: int = 16) -> terrell.Panorama:
 
 
 @pytest.fixture(scope="module")
-def test_colours() -> np.ndarray:
+def hdr_colours() -> np.ndarray:
     """Colours from black to HDR: random ones over five decades, primaries, greys, a few huge values."""
     rng = np.random.default_rng(2024)
     random = rng.random((400, 3)) * np.exp(rng.uniform(np.log(1e-3), np.log(1e2), (400, 1)))
@@ -102,13 +102,16 @@ def colourful() -> terrell.Panorama:
 
 
 @pytest.mark.parametrize("exposure_ev", [0.0, 1.5, -2.25])
-def test_aces_matches_hills_fit(test_colours, exposure_ev):
-    image = as_image(test_colours)
+def test_aces_matches_hills_fit(hdr_colours, exposure_ev):
+    image = as_image(hdr_colours)
     got = encode_srgb(image, exposure_ev=exposure_ev, tonemap="aces").astype(np.int64)
     expected = srgb8(hill_aces(image.astype(np.float64) * 2.0**exposure_ev))
     assert got.shape == expected.shape
     assert np.abs(got - expected).max() <= CODE_TOLERANCE
-    assert got.min() >= 0 and got.max() <= 255
+    # The curve's ends: black stays code 0 (its fit dips below 0 there and is clamped) and the
+    # brightest white saturates at 255.
+    ends = encode_srgb(np.array([[[0.0, 0.0, 0.0], [1e3, 1e3, 1e3]]], dtype=np.float32), exposure_ev=exposure_ev, tonemap="aces")
+    assert ends[0, 0].tolist() == [0, 0, 0] and ends[0, 1].tolist() == [255, 255, 255]
 
 
 def test_aces_is_monotone_in_exposure_for_grey():
@@ -142,10 +145,10 @@ def test_reinhard_grey_maps_to_l_over_one_plus_l():
     assert np.abs(got - expected[:, None]).max() <= CODE_TOLERANCE
 
 
-def test_reinhard_scales_colour_by_its_luminance(test_colours):
+def test_reinhard_scales_colour_by_its_luminance(hdr_colours):
     """Global operator on luminance, applied as one factor per pixel: hue kept."""
-    rgb = test_colours.astype(np.float64)
-    got = encode_srgb(as_image(test_colours), exposure_ev=0.5, tonemap="reinhard")[0].astype(np.int64)
+    rgb = hdr_colours.astype(np.float64)
+    got = encode_srgb(as_image(hdr_colours), exposure_ev=0.5, tonemap="reinhard")[0].astype(np.int64)
     scaled = rgb * 2.0**0.5
     expected = srgb8(scaled / (1.0 + scaled @ LUMA)[:, None])
     assert np.abs(got - expected).max() <= CODE_TOLERANCE

@@ -600,7 +600,10 @@ def test_bad_port_value(image):
 def test_shutdown_without_serving_and_twice(image, static_dir):
     with ViewerServer(terrell.Panorama(image), static_dir=static_dir) as s:
         pass
-    s.shutdown()
+    s.shutdown()  # a second shutdown, of a server that never served: returns at once, raises nothing
+    # Its socket is closed: the port is free to listen on again.
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as again:
+        again.bind(("127.0.0.1", s.port))
 
 
 def test_verbose_logs_requests(image, static_dir, capfd):
