@@ -75,29 +75,20 @@ def test_nothing_starts_when_cached_or_turned_off(fresh, monkeypatch):
     assert fresh == []
 
 
-def test_a_colour_view_waits_for_the_compile_running_beside_it(fresh, monkeypatch, tmp_path):
-    monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)
-    # The compile this process started holds the colour lock while it "compiles" (and, once it has
-    # exited, is not mistaken for a running one while it waits to be reaped).
-    other = subprocess.Popen([sys.executable, "-c", f"import time; time.sleep({FAKE_COMPILE_S})"])
-    monkeypatch.setattr(compile_cache, "_background", other)
-    (tmp_path / "colour.pid").write_text(str(other.pid))
-    started = time.perf_counter()
-    compile_cache.before_first_call(render_colour_kernel)
-    waited = time.perf_counter() - started
-    other.wait()
-    assert FAKE_COMPILE_S * 0.5 <= waited <= FAKE_COMPILE_S + WAIT_SLACK_S
-
-
-def test_the_first_lanczos_view_waits_for_the_background_compile_too(fresh, monkeypatch, tmp_path):
+@pytest.mark.parametrize("kernel", ["colour", "magnifying geometry"])
+def test_a_colour_or_magnifying_view_waits_for_the_compile_running_beside_it(fresh, monkeypatch, tmp_path, kernel):
     from terrell.render.kernel import MAGNIFYING_KERNELS
 
+    first = render_colour_kernel if kernel == "colour" else MAGNIFYING_KERNELS[render_kernel]
     monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)
+    # The compile this process started holds the colour lock while it "compiles" (and, once it has
+    # exited, is not mistaken for a running one while it waits to be reaped); the background compile
+    # takes the colour loop and the geometry loop with the magnification filters, so both wait.
     other = subprocess.Popen([sys.executable, "-c", f"import time; time.sleep({FAKE_COMPILE_S})"])
     monkeypatch.setattr(compile_cache, "_background", other)
     (tmp_path / "colour.pid").write_text(str(other.pid))
     started = time.perf_counter()
-    compile_cache.before_first_call(MAGNIFYING_KERNELS[render_kernel])
+    compile_cache.before_first_call(first)
     waited = time.perf_counter() - started
     other.wait()
     assert FAKE_COMPILE_S * 0.5 <= waited <= FAKE_COMPILE_S + WAIT_SLACK_S
