@@ -1164,7 +1164,7 @@ def _run_images(folder: Path, name: str) -> None:
     import numpy as np
 
     from terrell.io.images import read_image, read_image_codes
-    from terrell.io.spectral import is_spectral_exr
+    from terrell.io.spectral_exr import is_spectral_exr
     from terrell.sampling import Panorama, SpectralPanorama
     from terrell.sources import load_panorama
 
@@ -1198,7 +1198,7 @@ def _image_seed(target: str, seed_name: str) -> Callable[[], Case]:
 # Spectral EXR: channel names and files
 # ---------------------------------------------------------------------------------------------------
 
-#: The channel-name expression of Fichet et al.'s reference code (terrell.io.spectral's docstring).
+#: The channel-name expression of Fichet et al.'s reference code (terrell.io.spectral_exr's docstring).
 _LAYOUT_NAME = r"S0\.\d*,?\d*([Ee][+-]?\d+)?(Y|Z|E|P|T|G|M|k|h|da|d|c|m|u|n|p)?(m|Hz)"
 
 #: Names around the edges of the expression: other layers, empty or huge numbers and exponents, zero.
@@ -1231,7 +1231,7 @@ def _run_spectral_name(folder: Path, name: str) -> None:
     """parse_spectral_channel_name's contract: None, a positive finite wavelength or a one-line
     ValueError; a wavelength read is written back (spectral_channel_name) as a name that reads back
     to it within the six decimals, or refused with a one-line ValueError."""
-    from terrell.io.spectral import parse_spectral_channel_name, spectral_channel_name
+    from terrell.io.spectral_exr import parse_spectral_channel_name, spectral_channel_name
 
     del folder
     try:
@@ -1286,7 +1286,7 @@ def _run_spectral_exr(folder: Path, name: str) -> None:
     """read_spectral_exr and the loader on a fuzzed EXR; what is read is well-formed."""
     import numpy as np
 
-    from terrell.io.spectral import is_spectral_exr, read_spectral_exr
+    from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr
     from terrell.sampling import Panorama, SpectralPanorama
     from terrell.sources import load_panorama
 
@@ -1799,7 +1799,7 @@ def _run_paths(folder: Path, name: str) -> None:
     nothing outside it is named): each refuses it in one line or reads what is there."""
     from terrell.film import load_scene
     from terrell.io.images import read_image, read_image_codes
-    from terrell.io.spectral import is_spectral_exr, read_spectral_exr
+    from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr
     from terrell.io.spherical_metadata import read_spherical_metadata
     from terrell.io.video import read_video_info
     from terrell.sources import load_panorama

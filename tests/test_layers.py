@@ -79,7 +79,7 @@ IMPORTS = _imports()
 def test_the_graph_was_read():
     # The walk found the package's modules and their imports (a broken walk would pass everything).
     assert len({module for module, *_ in IMPORTS}) > 30
-    assert ("terrell.render.kernel", "terrell.sampling.kernels") in {(a, b) for a, b, *_ in IMPORTS}
+    assert ("terrell.render.loop", "terrell.sampling.kernels") in {(a, b) for a, b, *_ in IMPORTS}
 
 
 def test_imports_run_downhill():

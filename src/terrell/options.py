@@ -119,7 +119,7 @@ FisheyeModel = Literal["equidistant", "equisolid"]
 Sampling = Literal["anisotropic", "trilinear", "bilinear", "bicubic", "lanczos"]
 AutoExposure = Literal["log-average", "percentile"]
 Encoding = Literal["srgb", "linear"]
-#: Celestial frames a sky of stars is given in (terrell.sky.frames).
+#: Celestial frames a sky of stars is given in (terrell.sky.celestial).
 SkyFrame = Literal["icrs", "galactic"]
 
 EFFECTS: tuple[str, ...] = get_args(Effects)
@@ -132,7 +132,7 @@ AUTO_EXPOSURES: tuple[str, ...] = get_args(AutoExposure)
 ENCODINGS: tuple[str, ...] = get_args(Encoding)
 SKY_FRAMES: tuple[str, ...] = get_args(SkyFrame)
 
-#: W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1 when stars or the CMB are added (terrell.render.sky): a
+#: W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1 when stars or the CMB are added (terrell.render.sky_composite): a
 #: night-sky photograph's, the Milky Way's band (~20.5 V mag/arcsec², ~1e-8) at pixel values ~0.4.
 DEFAULT_PANORAMA_RADIANCE = 2.5e-8
 

@@ -3,7 +3,7 @@
 A source is a :class:`~terrell.sampling.Panorama` or :class:`~terrell.sampling.SpectralPanorama` (used
 as it is), an array (``Panorama(array)``), a ``(bands, wavelengths_nm)`` pair, a
 :class:`~terrell.stitch.Rig`, or a path: an equirect image file (JPEG/PNG/TIFF are sRGB-encoded, EXR
-and .hdr linear), a spectral EXR (:mod:`terrell.io.spectral`), a directory of six cube faces, or a rig
+and .hdr linear), a spectral EXR (:mod:`terrell.io.spectral_exr`), a directory of six cube faces, or a rig
 file (``.toml``), or a tiled source (:mod:`terrell.io.tiled`: a tiled or pyramidal TIFF, a Deep Zoom
 ``.dzi``, a Pannellum multires folder). Rendering, the CLI, the viewer and films all load through
 :func:`load_panorama`; the datatypes (:mod:`terrell.sampling`) know nothing of files.
@@ -45,7 +45,7 @@ from terrell.io.budget import (
     whole_decode_hint,
 )
 from terrell.io.images import declared_size, read_image, read_image_codes
-from terrell.io.spectral import is_spectral_exr, read_spectral_exr
+from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr
 from terrell.io.tiled import (
     DEFAULT_TILE_SIZE,
     PANNELLUM_FACES,
@@ -433,7 +433,7 @@ def panorama_from_cube_faces(faces: Sequence[NDArray], *, order: CubeFaceOrder =
 
 
 def spectral_panorama_from_file(path: str | os.PathLike[str]) -> SpectralPanorama:
-    """Read a spectral OpenEXR (:func:`terrell.io.spectral.read_spectral_exr`)."""
+    """Read a spectral OpenEXR (:func:`terrell.io.spectral_exr.read_spectral_exr`)."""
     bands, wavelengths = read_spectral_exr(path)
     return SpectralPanorama(bands, wavelengths)
 

@@ -18,7 +18,7 @@ import pytest
 import terrell
 from terrell.cli.main import main
 from terrell.colour.blackbody import BLACKBODY_BAND_ERROR, blackbody_band_wavelengths, planck_radiance
-from terrell.io.spectral import write_spectral_exr
+from terrell.io.spectral_exr import write_spectral_exr
 from terrell.render import AUTO_EXPOSURES, EFFECTS, SPECTRA, TONEMAPS
 
 W, H = 32, 18

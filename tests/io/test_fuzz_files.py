@@ -22,7 +22,7 @@ from hypothesis import given
 from fuzzing import TARGETS, Case, check, fuzz_settings, seed_images, shared_worker
 from terrell.errors import InputError
 from terrell.io.images import read_image, read_image_codes
-from terrell.io.spectral import is_spectral_exr, read_spectral_exr
+from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr
 from terrell.sources import load_panorama
 
 # --- fuzzing ----------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Tests of terrell.io.spectral: the Fichet et al. (2021) spectral OpenEXR layout.
+"""Tests of terrell.io.spectral_exr: the Fichet et al. (2021) spectral OpenEXR layout.
 
 References are independent of the code under test: channel names and wavelengths worked out by hand
 from the layout's rules, and files made directly with the OpenEXR API (with channels in any order,
@@ -15,8 +15,8 @@ import OpenEXR
 import pytest
 
 from terrell.errors import InputError, OutputError
-from terrell.io import spectral, write_image
-from terrell.io.spectral import (
+from terrell.io import spectral_exr, write_image
+from terrell.io.spectral_exr import (
     is_spectral_exr,
     parse_spectral_channel_name,
     read_spectral_exr,
@@ -297,7 +297,7 @@ def test_is_spectral_exr_reads_only_the_header(tmp_path, monkeypatch):
         calls.append(kwargs)
         return real_file(*args, **kwargs)
 
-    monkeypatch.setattr(spectral.OpenEXR, "File", recording_file)
+    monkeypatch.setattr(spectral_exr.OpenEXR, "File", recording_file)
     assert is_spectral_exr(tmp_path / "s.exr")
     assert calls == [{"header_only": True}]
 
@@ -455,7 +455,7 @@ def test_openexr_failure_midway_leaves_old_file_and_no_temporary(tmp_path, monke
             Path(filename).write_bytes(b"v/1\x01partial")
             raise RuntimeError("Cannot write image file\nsecond line of detail")
 
-    monkeypatch.setattr(spectral.OpenEXR, "File", FailingFile)
+    monkeypatch.setattr(spectral_exr.OpenEXR, "File", FailingFile)
     with pytest.raises(OutputError, match="OpenEXR failed") as info:
         write_spectral_exr(target, np.ones((2, 2, 2)), [400, 500])
     assert_one_line_naming(info, target)
@@ -472,7 +472,7 @@ def test_os_error_midway_is_output_error_and_leaves_nothing(tmp_path, monkeypatc
             Path(filename).write_bytes(b"v/1\x01")
             raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(spectral.OpenEXR, "File", FullDisk)
+    monkeypatch.setattr(spectral_exr.OpenEXR, "File", FullDisk)
     target = tmp_path / "s.exr"
     with pytest.raises(OutputError, match="no space left on device") as info:
         write_spectral_exr(target, np.ones((2, 2, 2)), [400, 500])
@@ -489,7 +489,7 @@ def test_interrupted_write_leaves_nothing(tmp_path, monkeypatch):
             Path(filename).write_bytes(b"v/1\x01")
             raise KeyboardInterrupt
 
-    monkeypatch.setattr(spectral.OpenEXR, "File", Interrupted)
+    monkeypatch.setattr(spectral_exr.OpenEXR, "File", Interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_spectral_exr(tmp_path / "s.exr", np.ones((2, 2, 2)), [400, 500])
     assert files_in(tmp_path) == []

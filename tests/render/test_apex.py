@@ -1,5 +1,5 @@
 """Temperature panoramas near the apex at high rapidity: each pixel is the mean over the pixel
-(terrell.render.apex, and the loop's per-tile sample count in terrell.render.kernel).
+(terrell.render.apex, and the loop's per-tile sample count in terrell.render.loop).
 
 The oracle integrates the pixel itself: 128 × 128 rays through each pixel of a window about the apex
 (the projections' own definitions, docs/design.md §2), D = γ(1 − β) + γβ(1 − n·d) in float64 at each,

@@ -17,7 +17,7 @@ import time
 import pytest
 
 from terrell.render import compile_cache
-from terrell.render.kernel import render_colour_kernel, render_kernel
+from terrell.render.loop import render_colour_kernel, render_kernel
 
 #: How long the fake compile below runs (s), and the slack a wait for it may take beyond that (the
 #: poll's period and a process's start on a busy machine).
@@ -50,7 +50,7 @@ def test_is_cached_is_false_on_an_empty_cache(tmp_path):
     # A fresh process on an empty numba cache: nothing compiled, nothing cached (and nothing compiles
     # to find that out).
     script = (
-        "from terrell.render import compile_cache; from terrell.render.kernel import render_kernel, render_colour_kernel; "
+        "from terrell.render import compile_cache; from terrell.render.loop import render_kernel, render_colour_kernel; "
         "print(compile_cache.is_cached(render_kernel), compile_cache.is_cached(render_colour_kernel))"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
@@ -77,7 +77,7 @@ def test_nothing_starts_when_cached_or_turned_off(fresh, monkeypatch):
 
 @pytest.mark.parametrize("kernel", ["colour", "magnifying geometry"])
 def test_a_colour_or_magnifying_view_waits_for_the_compile_running_beside_it(fresh, monkeypatch, tmp_path, kernel):
-    from terrell.render.kernel import MAGNIFYING_KERNELS
+    from terrell.render.loop import MAGNIFYING_KERNELS
 
     first = render_colour_kernel if kernel == "colour" else MAGNIFYING_KERNELS[render_kernel]
     monkeypatch.setattr(compile_cache, "is_cached", lambda kernel: False)

@@ -30,10 +30,10 @@ from terrell import options
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import REC709_LUMA
 from terrell.projections.camera import forward_vector, orientation_matrix
-from terrell.render.sky import Sky
+from terrell.render.sky_composite import Sky
 from terrell.render.stars import STAR_PSF_RADIUS_PX
 from terrell.sky import StarField
-from terrell.sky.frames import CELESTIAL_TO_WORLD
+from terrell.sky.celestial import CELESTIAL_TO_WORLD
 
 #: The wide view the crops are cut from. Its height is odd so that no pixel centre lies where
 #: |x − W/2| = |y − H/2|: there the view's footprint is exactly round (the perspective map, the

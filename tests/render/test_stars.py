@@ -19,9 +19,9 @@ from planck_reference import REFERENCE_RTOL, reference_xyz
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import REC709_LUMA
 from terrell.constants import CMB_TEMPERATURE_K
-from terrell.render.sky import Sky
+from terrell.render.sky_composite import Sky
 from terrell.sky import StarField
-from terrell.sky.frames import CELESTIAL_TO_WORLD, sky_to_world
+from terrell.sky.celestial import CELESTIAL_TO_WORLD, sky_to_world
 
 #: How far a star's centroid may be from where ERFA puts it (the issue's bound).
 CENTROID_PX = 0.5

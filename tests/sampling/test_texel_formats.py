@@ -230,7 +230,7 @@ def test_two_compiled_render_loops_serve_every_mode_and_format(summit_pair, tmp_
     # Two compiled loops in all, one signature each: one without the spectral models (geometry,
     # searchlight), compiled for the first image, and one with them, compiled at the first colour view;
     # every texel format, projection, sampling mode, encoding and model shares them.
-    kernels = sys.modules["terrell.render.kernel"]
+    kernels = sys.modules["terrell.render.loop"]
     assert len(kernels.render_kernel.signatures) == 1
     assert len(kernels.render_colour_kernel.signatures) == 1
     assert kernels.render_kernel.signatures == kernels.render_colour_kernel.signatures

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from terrell.sky import ballesteros_temperature
-from terrell.sky.frames import ICRS_TO_GALACTIC, icrs_direction, sky_to_world
+from terrell.sky.celestial import ICRS_TO_GALACTIC, icrs_direction, sky_to_world
 from terrell.sky.photometry import DEFAULT_STAR_TEMPERATURE_K, star_solid_angle
 
 #: The galactic rotation from its defining angles against ERFA's (both from the same angles).

@@ -38,7 +38,7 @@ SMOOTH_TOLERANCE = 2e-3
 EDGE_TOLERANCE = 8e-3
 #: Largest deviation from a one-pixel checkerboard's mean (0.5) in a panorama four times coarser than
 #: the faces. Unfiltered (bilinear in the faces), the squares alias into moiré of up to ±0.5. Filtered,
-#: the level is log2(footprint) − LOD_BIAS (terrell.stitch.kernel): a texel spans at least ~3.1 face
+#: the level is log2(footprint) − LOD_BIAS (terrell.stitch.loops): a texel spans at least ~3.1 face
 #: pixels here, so at most 35 % of level 0 (the checkerboard's ±0.5) mixes with level 1 (exactly 0.5),
 #: a deviation of at most 0.175 (measured 0.128).
 CHECKER_DEVIATION = 0.175

@@ -38,7 +38,7 @@ from terrell.constants import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
-import terrell.sky.frames
+import terrell.sky.celestial
 from terrell.viewer import server as server_module
 from terrell.viewer.payloads import SITE_FORMAT, tile_constants
 from terrell.viewer.server import ViewerServer
@@ -188,7 +188,7 @@ def test_options_script_is_terrells_options(server):
     assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
     # The sky's constants: terrell's own frames, splat and photometry.
     for frame in terrell.options.SKY_FRAMES:
-        np.testing.assert_array_equal(sky["frames"][frame], terrell.sky.frames.sky_to_world(frame))
+        np.testing.assert_array_equal(sky["frames"][frame], terrell.sky.celestial.sky_to_world(frame))
     assert (sky["psf_sigma_px"], sky["psf_radius_px"]) == (STAR_PSF_SIGMA_PX, STAR_PSF_RADIUS_PX)
     assert sky["v_effective_nm"] == V_EFFECTIVE_NM and sky["log_v_zero_point"] == math.log(V_ZERO_POINT_W_M2_NM)
     assert sky["cmb_temperature_k"] == CMB_TEMPERATURE_K

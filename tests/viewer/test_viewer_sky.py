@@ -19,7 +19,7 @@ import terrell
 from terrell.constants import REC709_LUMA
 from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
 from terrell.projections.camera import orientation_matrix
-from terrell.render.sky import Sky
+from terrell.render.sky_composite import Sky
 from terrell.sky import StarField
 from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
 from viewer_states import gpu_render, view_fields
@@ -159,7 +159,7 @@ def test_a_star_over_the_seam_or_a_pole_goes_on_across_it(render_page, small_pan
     # Sirius turned onto the equirect seam (0.3 px from it), or another bright star turned to within
     # half a row of the north pole: its splat continues across (the next column round, or the row
     # reflected half a turn round), on the GPU as on the CPU.
-    world = stars.directions @ terrell.sky.frames.sky_to_world("icrs").T
+    world = stars.directions @ terrell.sky.celestial.sky_to_world("icrs").T
     width, height = SIZE
     if where == "seam":
         index = int(_brightest(stars, 1)[0])

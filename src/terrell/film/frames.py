@@ -25,8 +25,8 @@ from terrell.io.atomic import atomic_path
 from terrell.io.images import write_image
 from terrell.physics.boost import Velocity
 from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
-from terrell.render.sky import Sky
-from terrell.sky.stars import StarField
+from terrell.render.sky_composite import Sky
+from terrell.sky.star_field import StarField
 from terrell.sources import load_panorama
 
 __all__ = [
@@ -140,7 +140,7 @@ def measure_exposure(job: FilmJob, sources: FilmSources, plan: FramePlan) -> flo
 
 @functools.lru_cache(maxsize=2)
 def film_sky(settings: SkySettings | None) -> Sky | None:
-    """The :class:`~terrell.render.sky.Sky` of a scene's ``[sky]`` (the catalogue read once per
+    """The :class:`~terrell.render.sky_composite.Sky` of a scene's ``[sky]`` (the catalogue read once per
     process), or None."""
     if settings is None or not (settings.stars or settings.cmb):
         return None  # nothing to add: the panorama in its own units, as without [sky]

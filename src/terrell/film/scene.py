@@ -263,7 +263,7 @@ class SkySettings:
     """``[sky]``: the catalogue's stars (``stars``; brighter than ``magnitude_limit`` as seen, if
     given) and the CMB (``cmb``), in the celestial ``frame`` turned by ``rotation_deg`` (radians here,
     like every angle of a scene), with the panorama's pixel value 1 at ``panorama_radiance``
-    W·m⁻²·sr⁻¹·nm⁻¹ (:mod:`terrell.render.sky`)."""
+    W·m⁻²·sr⁻¹·nm⁻¹ (:mod:`terrell.render.sky_composite`)."""
 
     stars: bool = False
     magnitude_limit: float | None = None

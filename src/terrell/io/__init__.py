@@ -10,7 +10,7 @@ from terrell.io.images import (
     read_image,
     write_image,
 )
-from terrell.io.spectral import is_spectral_exr, read_spectral_exr, write_spectral_exr
+from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr, write_spectral_exr
 
 __all__ = [
     "SUPPORTED_INPUT_EXTENSIONS",

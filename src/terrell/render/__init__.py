@@ -18,7 +18,7 @@ from terrell.render.renderer import (
     render,
     render_view,
 )
-from terrell.render.sky import Sky
+from terrell.render.sky_composite import Sky
 
 __all__ = [
     "AUTO_EXPOSURES",

@@ -8,7 +8,7 @@ of the direction of motion, smaller than a pixel of most views. One sample a pix
 only as hot as the nearest pixel centre does (at 1280×720 and 100°, ~2000 K and a 160th of the pixel's
 mean radiance) or not at all. So the pixels that may look within the spot's reach are sampled more
 finely, enough for each pixel's mean: :func:`apex_sampling` gives the scales, and the loop
-(terrell.render.kernel) renders a 16-pixel tile within reach a pixel at a time, counting each pixel's
+(terrell.render.loop) renders a 16-pixel tile within reach a pixel at a time, counting each pixel's
 samples from its angle (the viewer's shader does the same per pixel); the rest of the image keeps the
 view's own supersampling.
 

@@ -2,8 +2,8 @@
 compiles (issue 27, "the first minute"); :mod:`terrell.render.warm` compiles them ahead of need.
 
 numba compiles a loop at its first call and caches it on disk (``cache=True``). After installing,
-the first geometry view compiles :data:`~terrell.render.kernel.render_kernel` (~13 s on 2 cores) and
-the first colour view :data:`~terrell.render.kernel.render_colour_kernel` (~11 s more). Compiling is
+the first geometry view compiles :data:`~terrell.render.loop.render_kernel` (~13 s on 2 cores) and
+the first colour view :data:`~terrell.render.loop.render_colour_kernel` (~11 s more). Compiling is
 one thread; the render itself is short. So when a process is about to compile the geometry loop on an
 empty cache it starts ``python -m terrell.render.warm colour`` beside it: a second process (niced)
 that compiles the colour loop, then the sigmoid's table builder and the geometry loop with the
@@ -28,7 +28,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from terrell.render.kernel import MAGNIFYING_KERNELS, render_colour_kernel, render_kernel
+from terrell.render.loop import MAGNIFYING_KERNELS, render_colour_kernel, render_kernel
 
 __all__ = ["BACKGROUND_ENV", "NICE_ENV", "WARM_FAMILIES", "before_first_call", "is_cached", "compile_lock", "spawn"]
 

@@ -17,7 +17,7 @@ A :class:`~terrell.sampling.spectral.SpectralPanorama` (bands at known wavelengt
 its own spectrum is shifted. Nor does a :class:`~terrell.sampling.spectral.TemperaturePanorama`: a
 blackbody at T is seen as one at T/D, whose colour the loop reads from a table over T (exact at any D).
 
-Everything per pixel runs in one compiled loop (:mod:`terrell.render.kernel`).
+Everything per pixel runs in one compiled loop (:mod:`terrell.render.loop`).
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ from terrell.options import (
 )
 from terrell.render.apex import apex_sampling
 from terrell.render.compile_cache import before_first_call
-from terrell.render.kernel import (
+from terrell.render.loop import (
     MAGNIFYING_KERNELS,
     encode_kernel,
     gamut_map_kernel,
@@ -93,15 +93,15 @@ from terrell.render.kernel import (
     scratch_shape,
     tile_count,
 )
-from terrell.render.sky import Sky, cmb_panorama
+from terrell.render.sky_composite import Sky, cmb_panorama
 from terrell.render.stars import splat_stars
 from terrell.errors import InputError
 from terrell.io.budget import PAGE_BUDGET_VARIABLE
 from terrell.sampling.paged import PageBudgetError, PagedPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
-from terrell.sky.frames import SkyFrame
-from terrell.sky.stars import StarField
+from terrell.sky.celestial import SkyFrame
+from terrell.sky.star_field import StarField
 from terrell.sources import load_panorama
 
 __all__ = [
@@ -289,13 +289,13 @@ def render(
         Add the cosmic microwave background (a 2.7255 K blackbody, in absolute units).
     sky_frame : {"icrs", "galactic"}
         The celestial frame of the stars laid on the panorama's world (pole up, longitude 0 ahead,
-        increasing to the left; :mod:`terrell.sky.frames`).
+        increasing to the left; :mod:`terrell.sky.celestial`).
     sky_rotation_deg : (yaw, pitch, roll), optional
         A further turn of the sky against the panorama (degrees).
     magnitude_limit : float, optional
         The faintest V magnitude of stars drawn, as the moving camera sees them.
     panorama_radiance : float
-        With stars or the CMB: W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1 (:mod:`terrell.render.sky`).
+        With stars or the CMB: W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1 (:mod:`terrell.render.sky_composite`).
 
     Returns
     -------
@@ -329,7 +329,7 @@ def render_view(
 ) -> NDArray:
     """Render a :class:`View` of the panorama: :func:`render` with the view's fields given as one
     value (parameters and result as there), and what :func:`render`'s sky parameters make, a
-    :class:`~terrell.render.sky.Sky`, as ``sky`` (then ``panorama`` may be None)."""
+    :class:`~terrell.render.sky_composite.Sky`, as ``sky`` (then ``panorama`` may be None)."""
     if not isinstance(view, View):
         raise TypeError(f"view must be a terrell.render.View, got {type(view).__name__}")
     if sky is not None:
@@ -381,7 +381,7 @@ def auto_exposure_ev(
     elif view_fields:
         raise TypeError(f"give either a view or its fields, not both (got {', '.join(sorted(view_fields))})")
     if sky is not None:
-        # With a sky (terrell.render.sky.Sky): the composite, in absolute units (panorama may be None).
+        # With a sky (terrell.render.sky_composite.Sky): the composite, in absolute units (panorama may be None).
         return _SkyComposite(panorama, view, sky).exposure(aspect, method)
     return _measure_exposure(_Compiled(load_panorama(panorama), view), aspect, method)
 

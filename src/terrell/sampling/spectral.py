@@ -11,7 +11,7 @@ For the render loop the bands are split into groups of three, each a mip-mapped 
 the loop runs once per group with that group's 3×3 block of the band → colour matrix at each pixel's
 D (:func:`terrell.colour.linear_models.band_matrix_exact`), adding into one linear image.
 
-Files: multi-channel OpenEXR with channels named by wavelength (:mod:`terrell.io.spectral`).
+Files: multi-channel OpenEXR with channels named by wavelength (:mod:`terrell.io.spectral_exr`).
 
 Blackbodies need no bands: a :class:`TemperaturePanorama` holds a temperature per texel, and the
 render loop gives each sample the colour of the blackbody at T/D, exactly (docs/design.md §4,

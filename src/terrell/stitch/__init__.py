@@ -3,7 +3,7 @@
 :func:`load_rig` / :func:`write_rig` read and write the TOML rig file (:mod:`terrell.stitch.rig`);
 :func:`calibrate` estimates a rig from overlapping photos (:mod:`terrell.stitch.calibrate`);
 :func:`stitch_equirect` blends the cameras' images into a panorama with a coverage map
-(:mod:`terrell.stitch.blend`, run by the compiled loop of :mod:`terrell.stitch.kernel`);
+(:mod:`terrell.stitch.blend`, run by the compiled loop of :mod:`terrell.stitch.loops`);
 :func:`cube_faces_to_equirect` resamples a cube map, six 90° cameras (:mod:`terrell.stitch.cube`).
 """
 

@@ -1,7 +1,7 @@
 """Stitching a rotation-only rig into an equirect panorama, with feathered blending.
 
 Every output texel's direction d (:func:`terrell.projections.equirect.equirect_to_direction`, pixel
-centres at +0.5) is looked up in every camera by one compiled loop (:mod:`terrell.stitch.kernel`):
+centres at +0.5) is looked up in every camera by one compiled loop (:mod:`terrell.stitch.loops`):
 the camera-space direction Rᵀd is projected with the pinhole + radial distortion model of
 :mod:`terrell.stitch.rig` (terrell's pixel convention: continuous coordinates from the image corner,
 pixel centres at +0.5, so an undistorted camera with the default principal point is the exact inverse
@@ -50,7 +50,7 @@ from terrell.io.video import VideoFrameReader
 from terrell.jit import run_tiles
 from terrell.projections.pinhole import INTRINSICS_FIELDS
 from terrell.sampling.mipmap import MipPyramid
-from terrell.stitch.kernel import stitch_rows
+from terrell.stitch.loops import stitch_rows
 from terrell.stitch.rig import Rig, RigCamera, auto_height
 
 __all__ = ["stitch_equirect", "camera_gains", "read_rig_images", "decode_video_frame"]

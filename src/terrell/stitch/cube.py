@@ -4,7 +4,7 @@ Each face (square, N×N, in :data:`terrell.projections.cubemap.CUBE_FACE_ORDER`)
 of a 90° camera with focal length N/2 and the principal point at its centre
 (:func:`terrell.projections.cubemap.cube_face_rotations`). Every texel of the panorama is looked up in
 the face that sees its direction (:func:`terrell.projections.cubemap.cube_face_scalar`) by the
-stitcher's sampling (:mod:`terrell.stitch.kernel`): trilinear in the face's mip pyramid
+stitcher's sampling (:mod:`terrell.stitch.loops`): trilinear in the face's mip pyramid
 (:mod:`terrell.sampling`, clamp addressing) at the level of the texel's footprint, so a panorama coarser
 than the faces is filtered rather than aliased. Faces tile the sphere, so there is no blend.
 """
@@ -22,7 +22,7 @@ from terrell.jit import run_tiles
 from terrell.projections.cubemap import CUBE_FACE_ORDER, cube_face_rotations
 from terrell.projections.pinhole import INTRINSICS_FIELDS
 from terrell.sampling.mipmap import MipPyramid
-from terrell.stitch.kernel import cube_band_extents, cube_band_rows, cube_rows
+from terrell.stitch.loops import cube_band_extents, cube_band_rows, cube_rows
 
 __all__ = ["cube_faces_to_equirect", "cube_band_to_equirect", "BAND_MARGIN", "BAND_ALIGN"]
 
@@ -81,7 +81,7 @@ def cube_band_to_equirect(
 ) -> NDArray[np.float32]:
     """Rows ``top`` … ``top + rows − 1`` of :func:`cube_faces_to_equirect`'s panorama of ``height`` rows
     from faces of ``size`` pixels too large to hold: each face read only over the region the band looks
-    up (:func:`~terrell.stitch.kernel.cube_band_extents`, :data:`BAND_MARGIN` more, on a
+    up (:func:`~terrell.stitch.loops.cube_band_extents`, :data:`BAND_MARGIN` more, on a
     :data:`BAND_ALIGN` grid). ``read_region(face, x0, y0, x1, y1)`` returns pixels [y0, y1) × [x0, x1) of
     face ``face`` (:data:`~terrell.projections.cubemap.CUBE_FACE_ORDER`) as linear float32 (h, w, 3).
     A band equals those rows of the whole conversion up to rounding (its face cameras' principal

@@ -31,10 +31,10 @@ from terrell.options import SKY_FRAMES, viewer_options
 from terrell.render.apex import APEX_REACH, BISECTION_STEPS, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
 from terrell.constants import CMB_TEMPERATURE_K
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
-from terrell.sky.frames import sky_to_world
+from terrell.sky.celestial import sky_to_world
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
-from terrell.sky.stars import StarField
+from terrell.sky.star_field import StarField
 
 __all__ = [
     "SITE_FORMAT",
@@ -111,7 +111,7 @@ def tile_constants() -> dict:
 
 def sky_constants() -> dict:
     """What the stars' and the CMB's shaders need besides the arrays of :func:`sky_payload`: the frames
-    (ICRS → world of each, :func:`terrell.sky.frames.sky_to_world` without a rotation, row-major), the
+    (ICRS → world of each, :func:`terrell.sky.celestial.sky_to_world` without a rotation, row-major), the
     splat, the photometry and the radiation constants, the CMB's temperature, and how finely the CMB is
     sampled near the apex."""
     return {

@@ -67,7 +67,7 @@ from terrell.colour.blackbody import planck_table
 from terrell.colour.models import SPECTRA, ColourShift, log_table, log_table_layout, model_code
 from terrell.errors import OutputError
 from terrell.sampling.panorama import Panorama
-from terrell.sky.stars import StarField
+from terrell.sky.star_field import StarField
 from terrell.viewer.payloads import (
     BASE_MAX_WIDTH,
     SITE_FORMAT,

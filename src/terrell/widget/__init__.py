@@ -28,7 +28,7 @@ import traitlets
 
 from terrell import options
 from terrell.options import SKY_FRAMES, VIEWER_MAX_BETA
-from terrell.sky.stars import StarField
+from terrell.sky.star_field import StarField
 from terrell.sources import bundled_panorama_path, load_panorama
 from terrell.viewer.site import Site
 from terrell.widget.bundle import widget_module

@@ -29,7 +29,7 @@ export const PROJECTION_CODES = {
 /** Largest speed the controls reach. */
 export const MAX_BETA = OPTIONS.max_beta;
 
-/** The sky: its frames (ICRS → world matrices, terrell.sky.frames) and the default radiance of a
+/** The sky: its frames (ICRS → world matrices, terrell.sky.celestial) and the default radiance of a
  * panorama value of 1 (W·m⁻²·sr⁻¹·nm⁻¹, terrell.options.DEFAULT_PANORAMA_RADIANCE). */
 export const SKY = OPTIONS.sky;
 export const SKY_FRAMES = Object.keys(OPTIONS.sky.frames);
@@ -247,7 +247,7 @@ export function directionAngles(d) {
   return [(Math.atan2(d[0], d[2]) * 180) / Math.PI, (Math.asin(Math.min(Math.max(d[1] / n, -1), 1)) * 180) / Math.PI];
 }
 
-/** ICRS → world of a state's sky: its frame's matrix turned by sky_rotation (terrell.sky.frames.sky_to_world). */
+/** ICRS → world of a state's sky: its frame's matrix turned by sky_rotation (terrell.sky.celestial.sky_to_world). */
 export function skyToWorld(state) {
   const frame = SKY.frames[state.sky_frame];
   if (!state.sky_rotation) return frame;

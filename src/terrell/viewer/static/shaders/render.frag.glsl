@@ -1,6 +1,6 @@
 #version 300 es
 // terrell's render loop per pixel, on the GPU: a line-by-line port of
-// src/terrell/render/kernel.py (render_kernel, _sample, _tonemap), with the same symbols and the
+// src/terrell/render/loop.py (render_kernel, _sample, _tonemap), with the same symbols and the
 // conventions of docs/design.md (y up, z forward, x right; view directions, not propagation directions):
 //
 //   pixel → camera ray (projections/camera.py camera_ray_scalar / camera_ray_differential_scalar)
@@ -44,7 +44,7 @@ uniform int sampling_code;      // SAMPLING_BILINEAR, _TRILINEAR, _ANISOTROPIC (
 uniform int max_aniso;          // most anisotropic taps per lookup
 uniform vec2 origin;            // the image's first pixel in the target (a padded sky target: its pad)
 
-// --- sky (render/sky.py): the CMB, added to the panorama in absolute units, and the last pass -----
+// --- sky (render/sky_composite.py): the CMB, added to the panorama in absolute units, and the last pass -----
 uniform bool cmb;               // add the cosmic microwave background
 uniform float cmb_temperature;  // its rest temperature (K)
 uniform float cmb_log_scale;    // ln of the scale of absolute radiance (2^EV, or 1/panorama_radiance)
@@ -206,7 +206,7 @@ vec3 rest_direction_differential_scalar(vec3 d, vec3 r, vec3 e, vec3 n, float b,
     return (e - ne * n) * inv + (b * ne * inv / q) * (d - c * n) + (ne * inv * inv) * n;
 }
 
-// --- render/kernel.py _texel_derivative, sampling/kernels.py ---------------------------------
+// --- render/loop.py _texel_derivative, sampling/kernels.py ---------------------------------
 
 vec2 texel_derivative(vec3 d, vec3 e, float cos_latitude, float width0, float height0) {
     float du = width0 / (2.0 * PI) * (d.z * e.x - d.x * e.z) / (cos_latitude * cos_latitude);
@@ -610,7 +610,7 @@ vec3 shift_colour_scalar(vec3 rgb, float doppler, int code) {
     return rgb;
 }
 
-// --- render/kernel.py _tonemap ----------------------------------------------------------------
+// --- render/loop.py _tonemap ----------------------------------------------------------------
 
 float aces_curve(float v) {
     return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081);
@@ -652,7 +652,7 @@ vec3 cmb_radiance(float doppler) {
     return gamut_map_scalar(planck_shift_scalar(cmb_temperature, doppler, shift, keep_luminance, log_scale));
 }
 
-// The angle between unit vectors, accurate at any size (render/kernel.py _angle).
+// The angle between unit vectors, accurate at any size (render/loop.py _angle).
 float angle_between(vec3 a, vec3 b) {
     return atan(length(cross(a, b)), dot(a, b));
 }
@@ -660,7 +660,7 @@ float angle_between(vec3 a, vec3 b) {
 // The CMB over the pixel centred on (x, y), whose centre sees D = `doppler`: that one sample, or, where
 // the pixel may see within cmb_apex_reach of the apex, the mean of samples spaced cmb_apex_scale /
 // APEX_SAMPLES_PER_SCALE apart, at most MAX_APEX_SUPERSAMPLE a side (render/apex.py; the CPU counts a
-// whole 16-pixel tile's samples the same way, render/kernel.py _apex_samples): at high rapidity the
+// whole 16-pixel tile's samples the same way, render/loop.py _apex_samples): at high rapidity the
 // CMB's light gathers into a spot smaller than a pixel there.
 vec3 cmb_pixel(float x, float y, float doppler) {
     vec3 centre = cmb_radiance(doppler);

@@ -16,11 +16,11 @@ precision highp float;
 precision highp int;
 precision highp sampler2D;
 
-in vec3 direction;          // ICRS unit vector (sky/frames.py icrs_direction)
+in vec3 direction;          // ICRS unit vector (sky/celestial.py icrs_direction)
 in float temperature;       // K (sky/photometry.py: Ballesteros 2012 from B − V)
 in float log_solid_angle;   // ln Ω (sr): F_λ = Ω·B_λ(λ, T)
 
-uniform mat3 sky_to_world;      // ICRS → the panorama's world (sky/frames.py sky_to_world)
+uniform mat3 sky_to_world;      // ICRS → the panorama's world (sky/celestial.py sky_to_world)
 uniform mat3 rot;               // camera → world
 uniform vec3 heading;           // unit direction of the motion
 uniform float speed;            // β

@@ -1,6 +1,6 @@
 """The render kernels are cached: a fresh process loads each from numba's cache rather than compiling.
 
-The three kernels are one body compiled with three colour stages (terrell.render.kernel), each
+The three kernels are one body compiled with three colour stages (terrell.render.loop), each
 under a name of its own; a cache that could not key them apart, or could not cache them at all, would
 make every run after installing pay the first run's compile again.
 """
@@ -18,13 +18,13 @@ _SCRIPT = """
 import json
 import numpy as np
 import terrell
-from terrell.render import kernel
+from terrell.render import loop
 panorama = terrell.Panorama(np.full((32, 64, 3), 0.5, np.float32))
 terrell.render(panorama, beta=0.5, size=(8, 6))
 terrell.render(panorama, beta=0.5, size=(8, 6), effects="full")
 terrell.render(terrell.TemperaturePanorama(5000.0, height=8), beta=0.5, size=(8, 6))
 names = ("render_kernel", "render_colour_kernel", "render_planck_kernel")
-stats = {name: getattr(kernel, name).stats for name in names}
+stats = {name: getattr(loop, name).stats for name in names}
 print(json.dumps({name: [sum(s.cache_hits.values()), sum(s.cache_misses.values())] for name, s in stats.items()}))
 """
 

@@ -1,6 +1,6 @@
 """The compiled stitching loops: equirect texel → direction → camera → filtered sample → blend.
 
-One inverse map, like the renderer's (:mod:`terrell.render.kernel`), and the same sampling engine
+One inverse map, like the renderer's (:mod:`terrell.render.loop`), and the same sampling engine
 (:mod:`terrell.sampling.kernels`, clamp addressing). For each output texel of the equirect panorama
 the loop takes its view direction d and the texel's extent on the sphere from
 :func:`terrell.projections.equirect.equirect_differential_scalar` (docs/design.md §2, pixel centres at

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from terrell.errors import InputError
-from terrell.sky.frames import icrs_direction
+from terrell.sky.celestial import icrs_direction
 from terrell.sky.photometry import ballesteros_temperature, star_solid_angle
 
 __all__ = ["StarField", "HIPPARCOS_COLUMNS"]

@@ -22,8 +22,8 @@ from numpy.typing import NDArray
 from terrell.constants import CMB_TEMPERATURE_K
 from terrell.options import DEFAULT_PANORAMA_RADIANCE
 from terrell.sampling.spectral import TemperaturePanorama
-from terrell.sky.frames import SkyFrame, sky_to_world
-from terrell.sky.stars import StarField
+from terrell.sky.celestial import SkyFrame, sky_to_world
+from terrell.sky.star_field import StarField
 
 __all__ = ["Sky", "DEFAULT_PANORAMA_RADIANCE"]
 
@@ -40,7 +40,7 @@ class Sky:
     cmb : bool
         Add the cosmic microwave background.
     frame : {"icrs", "galactic"}
-        The celestial frame laid on the panorama's world (:func:`terrell.sky.frames.sky_to_world`).
+        The celestial frame laid on the panorama's world (:func:`terrell.sky.celestial.sky_to_world`).
     rotation_deg : (yaw, pitch, roll), optional
         A further turn of the sky against the panorama (degrees).
     magnitude_limit : float, optional
