@@ -9,7 +9,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench docs install clean
+.PHONY: demo test bench docs lint install clean
 
 install: $(STAMP)
 
@@ -42,6 +42,18 @@ $(DOCS_STAMP): $(STAMP)
 docs: $(DOCS_STAMP)
 	$(BIN)/python -m sphinx -b html -W -n --keep-going -j 2 -q docs docs/_build/html
 	@echo "docs: docs/_build/html/index.html"
+
+# Lint: ruff's rules and its formatter (pyproject.toml [tool.ruff]), then mypy over the package.
+LINT_STAMP := $(VENV)/.lint-stamp
+
+$(LINT_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,farm,notebook,lint]'
+	@touch $(LINT_STAMP)
+
+lint: $(LINT_STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_render.py

@@ -51,40 +51,70 @@ MODES: tuple[tuple[str, tuple[str, ...]], ...] = (
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--source", type=Path, default=Path(__file__).resolve().parents[1] / "src", help="the src folder to time")
+    parser.add_argument(
+        "--source", type=Path, default=Path(__file__).resolve().parents[1] / "src", help="the src folder to time"
+    )
     parser.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     args = parser.parse_args()
     source = args.source.resolve()
     panorama = source / "terrell" / "data" / "summit-4096x2048.jpg"
     rows = []
     with tempfile.TemporaryDirectory(prefix="terrell-cold-") as tmp:
-        env = dict(os.environ, PYTHONUNBUFFERED="1", TERRELL_PROGRESS="1", NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"), PYTHONPATH=str(source))
+        env = dict(
+            os.environ,
+            PYTHONUNBUFFERED="1",
+            TERRELL_PROGRESS="1",
+            NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"),
+            PYTHONPATH=str(source),
+        )
         env.pop("NUMBA_DISABLE_JIT", None)
-        print(f"timing {source} with an empty numba cache in {tmp} ({os.cpu_count()} cores)", file=sys.stderr, flush=True)
+        print(
+            f"timing {source} with an empty numba cache in {tmp} ({os.cpu_count()} cores)", file=sys.stderr, flush=True
+        )
         for name, flags in MODES:
             command = _render_command(panorama, Path(tmp), flags)
             cold, silence = _timed(command, env)
             warm, _ = _timed(command, env)
             rows.append((name, cold, warm, silence))
-            print(f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s", file=sys.stderr, flush=True)
+            print(
+                f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
         # Other sources, on the same cache: a cube-face folder and a rig file (three Arches photos,
         # calibrated first), whose first use compiles the cube and stitch loops.
         data = source.parent / "tests" / "data"
         rig = Path(tmp) / "arches.toml"
         photos = sorted(str(p) for p in (data / "stitching" / "arches").glob("JDW_03*.jpg"))
-        subprocess.run([sys.executable, "-m", "terrell", "calibrate", *photos, "-o", str(rig)], env=env, check=True,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        for name, path in (("a cube-face folder (summit faces)", data / "cube-summit"), ("a rig file (Arches, 3 photos)", rig)):
+        subprocess.run(
+            [sys.executable, "-m", "terrell", "calibrate", *photos, "-o", str(rig)],
+            env=env,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        for name, path in (
+            ("a cube-face folder (summit faces)", data / "cube-summit"),
+            ("a rig file (Arches, 3 photos)", rig),
+        ):
             command = _render_command(Path(path), Path(tmp), ())
             cold, silence = _timed(command, env)
             warm, _ = _timed(command, env)
             rows.append((name, cold, warm, silence))
-            print(f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s", file=sys.stderr, flush=True)
-        view_s, view_silence = _time_to_url([sys.executable, "-m", "terrell", "view", str(panorama), "--no-browser"], env)
+            print(
+                f"  {name}: {cold:.1f} s cold, {warm:.1f} s warm, longest silence {silence:.1f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+        view_s, view_silence = _time_to_url(
+            [sys.executable, "-m", "terrell", "view", str(panorama), "--no-browser"], env
+        )
         # make demo's job on an empty cache of its own (what a fresh clone's `make demo` runs once the
         # packages are installed).
         demo_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache-demo"))
-        demo_s, demo_silence = _timed([sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env)
+        demo_s, demo_silence = _timed(
+            [sys.executable, "-m", "terrell", "demo", "-o", str(Path(tmp) / "demo")], demo_env
+        )
         print(f"  terrell demo: {demo_s:.1f} s, longest silence {demo_silence:.1f} s", file=sys.stderr, flush=True)
         # A background compile a command started (terrell.render.compile_cache) may outlive it, still
         # writing to the cache: let it finish before the folder goes.

@@ -59,7 +59,7 @@ exposure_ev = -1.0
 duration_s = {frames / 8}
 fps = 8
 [output]
-path = "{folder / 'frames' / 'f-%04d.png'}"
+path = "{folder / "frames" / "f-%04d.png"}"
 """,
         encoding="utf-8",
     )
@@ -90,8 +90,12 @@ def _costs(root: Path, name: str, frames: tuple[int, int], client=None) -> tuple
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--frames", type=int, default=24, help="frames of the longer film (the shorter has a third; default 24)")
-    parser.add_argument("--storage-mb-s", type=float, default=110.0, help="shared folder bandwidth for the k-machine estimate")
+    parser.add_argument(
+        "--frames", type=int, default=24, help="frames of the longer film (the shorter has a third; default 24)"
+    )
+    parser.add_argument(
+        "--storage-mb-s", type=float, default=110.0, help="shared folder bandwidth for the k-machine estimate"
+    )
     args = parser.parse_args()
     cores = os.cpu_count() or 1
     lengths = (max(1, args.frames // 3), args.frames)
@@ -113,7 +117,9 @@ def main() -> int:
             if frames != expected:
                 print(f"farm {workers}×{threads}: frames differ from in-process", file=sys.stderr)
                 return 1
-            rows.append((f"--workers {workers}", f"{threads} thread{'s' if threads > 1 else ''} each", per_frame, start))
+            rows.append(
+                (f"--workers {workers}", f"{threads} thread{'s' if threads > 1 else ''} each", per_frame, start)
+            )
 
         base = rows[0][2]
         print(f"Films of {lengths[0]} and {lengths[1]} frames, {WIDTH}×{HEIGHT}, full colour, PNG; {cores} cores. "
@@ -123,8 +129,13 @@ def main() -> int:
         for name, threads, cost, start in rows:
             print(f"| {name} | {threads} | {cost:.3f} | {1 / cost:.2f} | {cost / base:.2f}× | {start:.2f} |")
         one = next(cost for name, _, cost, _ in rows if name == "--workers 1")
-        print(f"\nFarm overhead per frame (--workers 1 with 2 threads against in-process): {100 * (one / base - 1):+.1f} % (target ≤ 10 %)")
-        print("Cluster start, before the above: " + ", ".join(f"{w}×{t}: {s:.1f} s" for (w, t), s in cluster_start.items()))
+        print(
+            f"\nFarm overhead per frame (--workers 1 with 2 threads against in-process): {100 * (one / base - 1):+.1f} % (target ≤ 10 %)"
+        )
+        print(
+            "Cluster start, before the above: "
+            + ", ".join(f"{w}×{t}: {s:.1f} s" for (w, t), s in cluster_start.items())
+        )
 
         # What crosses the network per frame: the task (the pickled job and plan), the frame file
         # written to the shared folder, and the reply (index, path, sha256).
@@ -136,11 +147,15 @@ def main() -> int:
         cap = args.storage_mb_s * 1e6 / (frame_bytes + job_bytes + 200)
         print(f"\nPer frame: ~{job_bytes / 1e3:.1f} kB of task, {frame_bytes / 1e6:.2f} MB of PNG to the shared folder, ~0.2 kB of reply; "
               f"the panorama is read once per worker.\n")  # fmt: skip
-        print(f"| machines like this one | expected frames/s (best farm layout, {1 / best:.2f} frames/s each) | limited by |")
+        print(
+            f"| machines like this one | expected frames/s (best farm layout, {1 / best:.2f} frames/s each) | limited by |"
+        )
         print("| ---: | ---: | --- |")
         for k in (1, 2, 4, 8, 16, 32, 64):
             rate = min(k / best, cap)
-            print(f"| {k} | {rate:.1f} | {'the shared folder (' + format(args.storage_mb_s, 'g') + ' MB/s)' if rate == cap else 'rendering'} |")
+            print(
+                f"| {k} | {rate:.1f} | {'the shared folder (' + format(args.storage_mb_s, 'g') + ' MB/s)' if rate == cap else 'rendering'} |"
+            )
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return 0

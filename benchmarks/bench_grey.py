@@ -98,7 +98,9 @@ def main(argv: list[str] | None = None) -> int:
                 near = scatter(image, terrell.render(grey_panorama, **view))
                 rest = spread if rest is None else rest
                 rest_scatter = near if rest_scatter is None else rest_scatter
-                rows.append((spectrum, name, beta, spread, spread / rest, near, near / rest_scatter, chroma99, tint, lightness))
+                rows.append(
+                    (spectrum, name, beta, spread, spread / rest, near, near / rest_scatter, chroma99, tint, lightness)
+                )
     print(
         "Colour near grey: 128 ± 3 codes, effects=doppler, 10° views (spread: p99 of a*b* distance from the"
         " view's median; scatter: from the grey panorama's same pixel)\n"

@@ -55,8 +55,22 @@ def main() -> None:
         # Warm the compile cache first, so every row measures a render and not the compiler.
         for source in (here, other) if other else (here,):
             for effects in ("geometry", "full"):
-                _peak_mib([sys.executable, "-m", "terrell", "render", str(terrell.bundled_panorama_path()), "-o", f"{tmp}/warm.png",
-                           "--size", "64x36", "--effects", effects], source)
+                _peak_mib(
+                    [
+                        sys.executable,
+                        "-m",
+                        "terrell",
+                        "render",
+                        str(terrell.bundled_panorama_path()),
+                        "-o",
+                        f"{tmp}/warm.png",
+                        "--size",
+                        "64x36",
+                        "--effects",
+                        effects,
+                    ],
+                    source,
+                )
         for width, height in SIZES:
             path = Path(tmp) / f"pano-{width}x{height}.jpg"
             print(f"making {path.name}", file=sys.stderr, flush=True)
@@ -64,15 +78,44 @@ def main() -> None:
             cv2.imwrite(str(path), big, [cv2.IMWRITE_JPEG_QUALITY, 90])
             del big
             e2p = _peak_mib([sys.executable, "-c", _E2P, str(path), f"{tmp}/e2p.png"], here)
-            geometry = _peak_mib([sys.executable, "-m", "terrell", "render", str(path), "-o", f"{tmp}/g.png", "--beta", "0.9"], here)
-            full = _peak_mib([sys.executable, "-m", "terrell", "render", str(path), "-o", f"{tmp}/f.png", "--beta", "0.9", "--effects", "full"], here)
-            before = _peak_mib([sys.executable, "-m", "terrell", "render", str(path), "-o", f"{tmp}/b.png", "--beta", "0.9"], other) if other else None
+            geometry = _peak_mib(
+                [sys.executable, "-m", "terrell", "render", str(path), "-o", f"{tmp}/g.png", "--beta", "0.9"], here
+            )
+            full = _peak_mib(
+                [
+                    sys.executable,
+                    "-m",
+                    "terrell",
+                    "render",
+                    str(path),
+                    "-o",
+                    f"{tmp}/f.png",
+                    "--beta",
+                    "0.9",
+                    "--effects",
+                    "full",
+                ],
+                here,
+            )
+            before = (
+                _peak_mib(
+                    [sys.executable, "-m", "terrell", "render", str(path), "-o", f"{tmp}/b.png", "--beta", "0.9"], other
+                )
+                if other
+                else None
+            )
             rows.append((f"{width}×{height}", e2p, geometry, full, before))
-            print(f"  {width}x{height}: e2p {e2p:.0f} MiB, terrell {geometry:.0f} / {full:.0f} MiB, other {before}", file=sys.stderr, flush=True)
+            print(
+                f"  {width}x{height}: e2p {e2p:.0f} MiB, terrell {geometry:.0f} / {full:.0f} MiB, other {before}",
+                file=sys.stderr,
+                flush=True,
+            )
     print(f"Whole-process peak resident memory, 1920×1080 output, {os.cpu_count()} cores")
     print()
     extra = f" {other} geometry (MiB) | ratio |" if other else ""
-    print(f"| panorama (JPEG) | py360convert e2p (MiB) | terrell render, geometry (MiB) | ratio | terrell render, full colour (MiB) | ratio |{extra}")
+    print(
+        f"| panorama (JPEG) | py360convert e2p (MiB) | terrell render, geometry (MiB) | ratio | terrell render, full colour (MiB) | ratio |{extra}"
+    )
     print("| --- | ---: | ---: | ---: | ---: | ---: |" + (" ---: | ---: |" if other else ""))
     for name, e2p, geometry, full, before in rows:
         row = f"| {name} | {e2p:.0f} | {geometry:.0f} | {geometry / e2p:.2f}× | {full:.0f} | {full / e2p:.2f}× |"

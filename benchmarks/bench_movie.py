@@ -74,11 +74,21 @@ def main() -> int:
         terrell.render(panorama, beta=plans[-1].velocity, size=(64, 36), effects="full")
         start = time.perf_counter()
         for plan in plans:
-            terrell.render(panorama, beta=plan.velocity, look_deg=plan.look_deg, size=(WIDTH, HEIGHT),
-                           effects="full", exposure_ev=-2.0, tonemap="aces")
+            terrell.render(
+                panorama,
+                beta=plan.velocity,
+                look_deg=plan.look_deg,
+                size=(WIDTH, HEIGHT),
+                effects="full",
+                exposure_ev=-2.0,
+                tonemap="aces",
+            )
         pure = time.perf_counter() - start
         results = {"pure render (in memory)": pure}
-        for label, output in (("terrell movie → PNG frames", "png/f-%05d.png"), ("terrell movie → MP4 (H.264)", "film.mp4")):
+        for label, output in (
+            ("terrell movie → PNG frames", "png/f-%05d.png"),
+            ("terrell movie → MP4 (H.264)", "film.mp4"),
+        ):
             path = _scene(folder, args.frames, output)
             start = time.perf_counter()
             render_movie(path, progress=_Quiet())

@@ -21,7 +21,6 @@ Usage: ``python benchmarks/bench_paged.py [--folder DIR] [--runs 3] [--effects g
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import statistics
@@ -68,13 +67,20 @@ def child(path: Path, mode: str, view: dict) -> tuple[dict, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folder", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell-bench")
+    parser.add_argument(
+        "--folder",
+        type=Path,
+        default=Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell-bench",
+    )
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--effects", default="geometry")
     parser.add_argument("--height", type=int, default=32768, help="rows of the large source (65536×32768 by default)")
     args = parser.parse_args()
     args.folder.mkdir(parents=True, exist_ok=True)
-    small, large = args.folder / "synthetic-8192x4096.tif", args.folder / f"synthetic-{2 * args.height}x{args.height}.tif"
+    small, large = (
+        args.folder / "synthetic-8192x4096.tif",
+        args.folder / f"synthetic-{2 * args.height}x{args.height}.tif",
+    )
     for path, height in ((small, 4096), (large, args.height)):
         if not path.exists():
             started = time.perf_counter()
@@ -83,7 +89,11 @@ def main() -> None:
             print(f"  {path.stat().st_size / 2**20:.0f} MiB in {time.perf_counter() - started:.0f} s", file=sys.stderr)
     view = dict(VIEW, effects=args.effects)
     # One unmeasured run of each first: the compile cache and the levels, warm.
-    cases = {"in-memory 8K": (small, "whole"), "paged 8K": (small, "paged"), f"paged {2 * args.height // 1024}K": (large, "paged")}
+    cases = {
+        "in-memory 8K": (small, "whole"),
+        "paged 8K": (small, "paged"),
+        f"paged {2 * args.height // 1024}K": (large, "paged"),
+    }
     for path, mode in cases.values():
         child(path, mode, view)
     results: dict[str, list[tuple[dict, float]]] = {name: [] for name in cases}
@@ -92,8 +102,12 @@ def main() -> None:
             results[name].append(child(path, mode, view))
     base = statistics.median(r["first"] for r, _ in results["in-memory 8K"])
     base_rss = statistics.median(m for _, m in results["in-memory 8K"])
-    print(f"\nview: 1920x1080, 90°, looking back at β = 0.99, effects {args.effects}; {os.cpu_count()} cores; {args.runs} runs (medians)\n")
-    print("| case | load (s) | first view (s) | again (s) | pages read | peak RSS (MiB) | first view / in-memory 8K | peak RSS / in-memory 8K |")
+    print(
+        f"\nview: 1920x1080, 90°, looking back at β = 0.99, effects {args.effects}; {os.cpu_count()} cores; {args.runs} runs (medians)\n"
+    )
+    print(
+        "| case | load (s) | first view (s) | again (s) | pages read | peak RSS (MiB) | first view / in-memory 8K | peak RSS / in-memory 8K |"
+    )
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name, rows in results.items():
         load = statistics.median(r["load"] for r, _ in rows)
@@ -101,7 +115,9 @@ def main() -> None:
         again = statistics.median(r["again"] for r, _ in rows)
         rss = statistics.median(m for _, m in rows)
         pages = rows[0][0]["pages"]
-        print(f"| {name} | {load:.2f} | {first:.2f} | {again:.2f} | {pages} | {rss:.0f} | {first / base:.2f} | {rss / base_rss:.2f} |")
+        print(
+            f"| {name} | {load:.2f} | {first:.2f} | {again:.2f} | {pages} | {rss:.0f} | {first / base:.2f} | {rss / base_rss:.2f} |"
+        )
     same = {r["sha"] for r, _ in results["in-memory 8K"]} == {r["sha"] for r, _ in results["paged 8K"]}
     print(f"\npaged 8K image {'==' if same else '!='} in-memory 8K image (bit for bit)")
 

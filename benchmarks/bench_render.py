@@ -67,12 +67,15 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=7, help="timed runs per case (median reported)")
     parser.add_argument("--case", help=argparse.SUPPRESS)
     parser.add_argument(
-        "--baseline", type=os.path.abspath, metavar="SRC",
+        "--baseline",
+        type=os.path.abspath,
+        metavar="SRC",
         help="another checkout's src folder (e.g. a worktree of an older commit): its terrell cases run too, "
         "each right after the same case of this one, and the table gains a column of ratios to it",
     )
     parser.add_argument(
-        "--interleaved", action="store_true",
+        "--interleaved",
+        action="store_true",
         help="only the full-colour ratios to geometry, every case in one process, in turn round by round",
     )
     args = parser.parse_args()
@@ -132,19 +135,27 @@ def _interleaved(repeat: int) -> int:
     median_geometry, fastest_geometry = statistics.median(times[cases[1]]), min(times[cases[1]])
     print(f"8192×4096 → {WIDTH}×{HEIGHT}, fov {FOV_DEG:g}°, {os.cpu_count()} cores, {repeat} rounds in one process")
     print()
-    print("| case | median (ms) | ratio to e2p | ratio to geometry | fastest (ms) | ratio to e2p | ratio to geometry "
-          "| per round: ratio to e2p | ratio to geometry |")
+    print(
+        "| case | median (ms) | ratio to e2p | ratio to geometry | fastest (ms) | ratio to e2p | ratio to geometry "
+        "| per round: ratio to e2p | ratio to geometry |"
+    )
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for case in cases:
         median, fastest = statistics.median(times[case]), min(times[case])
-        to_geometry = (f"{median / median_geometry:.2f}×", f"{fastest / fastest_geometry:.2f}×") if case != peer else ("", "")
+        to_geometry = (
+            (f"{median / median_geometry:.2f}×", f"{fastest / fastest_geometry:.2f}×") if case != peer else ("", "")
+        )
         # The median over rounds of each round's own ratio: the calls of one round run within a second
         # of each other, so a machine whose speed drifts over minutes moves both sides of it alike.
         per_round_peer = statistics.median(t / p for t, p in zip(times[case], times[peer]))
-        per_round_geometry = statistics.median(t / g for t, g in zip(times[case], times[cases[1]])) if case != peer else None
-        print(f"| {case} | {median * 1e3:.0f} | {median / median_peer:.2f}× | {to_geometry[0]} | {fastest * 1e3:.0f} | "
-              f"{fastest / fastest_peer:.2f}× | {to_geometry[1]} | {per_round_peer:.2f}× | "
-              f"{'' if per_round_geometry is None else f'{per_round_geometry:.2f}×'} |")
+        per_round_geometry = (
+            statistics.median(t / g for t, g in zip(times[case], times[cases[1]])) if case != peer else None
+        )
+        print(
+            f"| {case} | {median * 1e3:.0f} | {median / median_peer:.2f}× | {to_geometry[0]} | {fastest * 1e3:.0f} | "
+            f"{fastest / fastest_peer:.2f}× | {to_geometry[1]} | {per_round_peer:.2f}× | "
+            f"{'' if per_round_geometry is None else f'{per_round_geometry:.2f}×'} |"
+        )
     return 0
 
 
@@ -155,8 +166,13 @@ def _subprocess_case(case: str, repeat: int, source: str | None) -> dict:
     if source is not None:
         env["PYTHONPATH"] = source
         env["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), "terrell-bench-baseline-cache")
-    out = subprocess.run([sys.executable, __file__, "--case", case, "--repeat", str(repeat)], check=True,
-                         capture_output=True, text=True, env=env)
+    out = subprocess.run(
+        [sys.executable, __file__, "--case", case, "--repeat", str(repeat)],
+        check=True,
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -189,7 +205,10 @@ def _make_calls(case, panorama, np, cv2, terrell):
     fov_pair = (math.degrees(2 * math.atan(t)), math.degrees(2 * math.atan(t * HEIGHT / WIDTH)))
     if case.startswith("e2p (new view"):
         # A different yaw each call defeats the per-view map cache, as a moving camera would.
-        return [lambda yaw=yaw: py360convert.e2p(panorama, fov_pair, yaw, 0.0, (HEIGHT, WIDTH)) for yaw in np.linspace(0, 10, 64)]
+        return [
+            lambda yaw=yaw: py360convert.e2p(panorama, fov_pair, yaw, 0.0, (HEIGHT, WIDTH))
+            for yaw in np.linspace(0, 10, 64)
+        ]
     if case.startswith("e2p (same view"):
         return [lambda: py360convert.e2p(panorama, fov_pair, 0.0, 0.0, (HEIGHT, WIDTH))]
     if case.startswith("OpenCV remap"):
@@ -211,19 +230,39 @@ def _make_calls(case, panorama, np, cv2, terrell):
 
         def build():
             cache.cache_clear()
-            models.ColourShift(model, doppler_min=models.doppler_range(BETA)[0], doppler_max=models.doppler_range(BETA)[1])
+            models.ColourShift(
+                model, doppler_min=models.doppler_range(BETA)[0], doppler_max=models.doppler_range(BETA)[1]
+            )
 
         return [build]
     prepared = terrell.Panorama(panorama)
     if " full " in case:
         spectrum = case.rsplit(", ", 1)[1]
-        return [lambda: terrell.render(prepared, beta=BETA, size=(WIDTH, HEIGHT), fov_deg=FOV_DEG, effects="full",
-                                       spectrum=spectrum, exposure_ev=-1.0)]
+        return [
+            lambda: terrell.render(
+                prepared,
+                beta=BETA,
+                size=(WIDTH, HEIGHT),
+                fov_deg=FOV_DEG,
+                effects="full",
+                spectrum=spectrum,
+                exposure_ev=-1.0,
+            )
+        ]
     effects = "searchlight" if "searchlight" in case else "geometry"
     sampling = "bilinear" if "bilinear" in case else "anisotropic"
     exposure = "auto" if effects == "searchlight" else 0.0
-    return [lambda: terrell.render(prepared, beta=BETA, size=(WIDTH, HEIGHT), fov_deg=FOV_DEG, effects=effects,
-                                   sampling=sampling, exposure_ev=exposure)]
+    return [
+        lambda: terrell.render(
+            prepared,
+            beta=BETA,
+            size=(WIDTH, HEIGHT),
+            fov_deg=FOV_DEG,
+            effects=effects,
+            sampling=sampling,
+            exposure_ev=exposure,
+        )
+    ]
 
 
 def _panorama_8k():

@@ -43,7 +43,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7, help="rounds (default 7)")
     parser.add_argument("--size", default="1920x1080", help="output WxH (default 1920x1080)")
-    parser.add_argument("--pictures", type=Path, metavar="DIR", help="write the README's bilinear/lanczos crops to DIR instead")
+    parser.add_argument(
+        "--pictures", type=Path, metavar="DIR", help="write the README's bilinear/lanczos crops to DIR instead"
+    )
     args = parser.parse_args()
     size = tuple(int(s) for s in args.size.lower().split("x"))
     panorama = terrell.load_panorama(terrell.bundled_panorama_path())
@@ -54,8 +56,10 @@ def main() -> int:
             cv2.imwrite(str(path), np.ascontiguousarray(image[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 9])
             print(f"wrote {path} ({path.stat().st_size // 1024} KiB)")
         return 0
-    print(f"terrell {terrell.__version__}, {platform.machine()} {os.cpu_count()} cores, {size[0]}×{size[1]} from the 4096×2048 summit, "
-          f"{args.repeat} interleaved rounds\n")
+    print(
+        f"terrell {terrell.__version__}, {platform.machine()} {os.cpu_count()} cores, {size[0]}×{size[1]} from the 4096×2048 summit, "
+        f"{args.repeat} interleaved rounds\n"
+    )
     print("| view | filter | median ms | × anisotropic (median of rounds) | × bilinear |")
     print("| --- | --- | ---: | ---: | ---: |")
     for name, view in VIEWS.items():
@@ -70,8 +74,12 @@ def main() -> int:
             to_aniso = statistics.median(t / a for t, a in zip(times[f], times["anisotropic"]))
             to_bilinear = statistics.median(t / b for t, b in zip(times[f], times["bilinear"]))
             print(f"| {name} | {f} | {1e3 * statistics.median(times[f]):.0f} | {to_aniso:.2f} | {to_bilinear:.2f} |")
-        changed = {f: float(np.mean(np.any(images[f] != images["anisotropic"], axis=-1))) for f in ("bicubic", "lanczos")}
-        print(f"| {name} | pixels that differ from anisotropic | | bicubic {100 * changed['bicubic']:.1f} %, lanczos {100 * changed['lanczos']:.1f} % | |")
+        changed = {
+            f: float(np.mean(np.any(images[f] != images["anisotropic"], axis=-1))) for f in ("bicubic", "lanczos")
+        }
+        print(
+            f"| {name} | pixels that differ from anisotropic | | bicubic {100 * changed['bicubic']:.1f} %, lanczos {100 * changed['lanczos']:.1f} % | |"
+        )
     return 0
 
 

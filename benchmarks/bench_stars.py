@@ -41,7 +41,11 @@ def main() -> None:
     stars = terrell.StarField.hipparcos()
     directions = np.ascontiguousarray(stars.directions @ sky_to_world("galactic").T)
     rows = []
-    for projection, fov, model in (("perspective", 90.0, "equidistant"), ("equirect", 360.0, "equidistant"), ("fisheye", 180.0, "equidistant")):
+    for projection, fov, model in (
+        ("perspective", 90.0, "equidistant"),
+        ("equirect", 360.0, "equidistant"),
+        ("fisheye", 180.0, "equidistant"),
+    ):
         for beta in (0.0, 0.9):
             motion = Velocity.from_rapidity(math.atanh(beta), (0.0, 0.0, 1.0))
             loop_motion = motion.kernel_motion

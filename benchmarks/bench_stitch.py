@@ -35,7 +35,12 @@ SETS = {
     "Arches 18 mm (3 × 477×720)": sorted((DATA / "arches").glob("JDW_03*.jpg")),
     "Petra 18 mm (3 × 3000×1987)": sorted((DATA / "petra").glob("DFM_*.jpg")),
 }
-CASES = ("OpenCV Stitcher (PANORAMA)", "terrell calibrate", "terrell stitch (auto height)", "terrell calibrate + stitch")
+CASES = (
+    "OpenCV Stitcher (PANORAMA)",
+    "terrell calibrate",
+    "terrell stitch (auto height)",
+    "terrell calibrate + stitch",
+)
 
 
 def main() -> int:
@@ -54,13 +59,18 @@ def main() -> int:
         results = {}
         for case in CASES:
             out = subprocess.run(
-                [sys.executable, __file__, "--case", name, case, "--repeat", str(args.repeat)], check=True, capture_output=True, text=True
+                [sys.executable, __file__, "--case", name, case, "--repeat", str(args.repeat)],
+                check=True,
+                capture_output=True,
+                text=True,
             )
             results[case] = json.loads(out.stdout.strip().splitlines()[-1])
         base = results[CASES[0]]["median_s"]
         for case in CASES:
             r = results[case]
-            print(f"| {name} | {case} | {r['median_s']:.2f} | {r['median_s'] / base:.2f}× | {r['output']} | {r['peak_mib']:.0f} |")
+            print(
+                f"| {name} | {case} | {r['median_s']:.2f} | {r['median_s'] / base:.2f}× | {r['output']} | {r['peak_mib']:.0f} |"
+            )
     return 0
 
 

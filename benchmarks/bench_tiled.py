@@ -88,9 +88,14 @@ def main() -> None:
             for name, command in cases.items():
                 (Path(folder) / f".{source.name}.terrell-levels.tif").unlink(missing_ok=True)
                 results[name].append(run(command, env))
-        medians = {name: (statistics.median(t for t, _ in rows), statistics.median(m for _, m in rows)) for name, rows in results.items()}
+        medians = {
+            name: (statistics.median(t for t, _ in rows), statistics.median(m for _, m in rows))
+            for name, rows in results.items()
+        }
         load_time, load_rss = medians["load"]
-        print("\n| case | time (s) | peak RSS (MiB) | time / load | peak RSS / load |\n| --- | ---: | ---: | ---: | ---: |")
+        print(
+            "\n| case | time (s) | peak RSS (MiB) | time / load | peak RSS / load |\n| --- | ---: | ---: | ---: | ---: |"
+        )
         for name, (seconds, rss) in medians.items():
             print(f"| {name} | {seconds:.2f} | {rss:.0f} | {seconds / load_time:.2f} | {rss / load_rss:.2f} |")
         raw = 2 * args.height * args.height * 3 / 2**20

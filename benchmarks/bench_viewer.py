@@ -47,14 +47,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=7, help="timed frames per case (default 7)")
     parser.add_argument("--beta", type=float, default=0.9)
     parser.add_argument("--panorama", help="panorama file (default: the bundled summit)")
-    parser.add_argument("--chromium", default=None, help="Chromium executable (default: TERRELL_CHROMIUM or /usr/bin/chromium)")
+    parser.add_argument(
+        "--chromium", default=None, help="Chromium executable (default: TERRELL_CHROMIUM or /usr/bin/chromium)"
+    )
     parser.add_argument("--gpu", action="store_true", help="use the machine's GPU instead of SwiftShader")
     parser.add_argument("--sampling", action="store_true", help="also time the other footprint filters")
     parser.add_argument("--sky", action="store_true", help="also time the sky: every Hipparcos star, the CMB, both")
-    parser.add_argument("--first-frame", action="store_true",
-                        help="instead: time a fresh page to its first frame, the static site against the server")
+    parser.add_argument(
+        "--first-frame",
+        action="store_true",
+        help="instead: time a fresh page to its first frame, the static site against the server",
+    )
     parser.add_argument("--vr", action="store_true", help="instead: a headset's frame time beside the desktop's")
-    parser.add_argument("--site", action="store_true", help="instead: export the panorama and print what the site weighs")
+    parser.add_argument(
+        "--site", action="store_true", help="instead: export the panorama and print what the site weighs"
+    )
     args = parser.parse_args(argv)
     width, height = (int(v) for v in args.size.lower().split("x"))
 
@@ -86,13 +93,19 @@ def main(argv: list[str] | None = None) -> int:
     cases = [("geometry", {"effects": "geometry"}), ("searchlight", {"effects": "searchlight", "exposure": -6})]
     cases += [(f"full, {s}", {"effects": "full", "spectrum": s, "exposure": -6}) for s in SPECTRA]
     if args.sampling:
-        cases += [(f"geometry, sampling={s}", {"effects": "geometry", "sampling": s}) for s in ("trilinear", "bilinear", "gpu")]
+        cases += [
+            (f"geometry, sampling={s}", {"effects": "geometry", "sampling": s})
+            for s in ("trilinear", "bilinear", "gpu")
+        ]
         cases += [("full, dominant-wavelength, sampling=gpu", {"effects": "full", "exposure": -6, "sampling": "gpu"})]
     if args.sky:
         full = {"effects": "full", "exposure": -6}
-        cases += [("full + all 117955 stars", {**full, "stars": "all"}), ("full + CMB", {**full, "cmb": True}),
-                  ("full + stars + CMB", {**full, "stars": "all", "cmb": True}),
-                  ("full + stars, equirect", {**full, "stars": "all", "projection": "equirect"})]
+        cases += [
+            ("full + all 117955 stars", {**full, "stars": "all"}),
+            ("full + CMB", {**full, "cmb": True}),
+            ("full + stars + CMB", {**full, "stars": "all", "cmb": True}),
+            ("full + stars, equirect", {**full, "stars": "all", "projection": "equirect"}),
+        ]
     rows = []
     try:
         with sync_playwright() as playwright:
@@ -103,9 +116,18 @@ def main(argv: list[str] | None = None) -> int:
             info = page.evaluate("terrell.info()")
             page.evaluate(f"terrell.setCanvasSize({width}, {height})")
             for name, partial in cases:
-                state = {"beta": args.beta, "look": [0, 0, 0], "heading": None, "fov": 90, "exposure": 0,
-                         "spectrum": "dominant-wavelength", "tonemap": "clip", "projection": "perspective",
-                         "sampling": "anisotropic", **partial}
+                state = {
+                    "beta": args.beta,
+                    "look": [0, 0, 0],
+                    "heading": None,
+                    "fov": 90,
+                    "exposure": 0,
+                    "spectrum": "dominant-wavelength",
+                    "tonemap": "clip",
+                    "projection": "perspective",
+                    "sampling": "anisotropic",
+                    **partial,
+                }
                 page.evaluate("s => terrell.setState(s)", state)
                 times = page.evaluate(
                     """async (n) => { const t = []; await terrell.renderNow(); await terrell.renderNow();
@@ -118,8 +140,10 @@ def main(argv: list[str] | None = None) -> int:
         server.shutdown()
 
     base = rows[0][1]
-    print(f"terrell viewer frame time, {width}×{height}, β = {args.beta}, panorama {info['panorama']['width']}×"
-          f"{info['panorama']['height']}, median of {args.repeat}; renderer: {info['renderer']}\n")
+    print(
+        f"terrell viewer frame time, {width}×{height}, β = {args.beta}, panorama {info['panorama']['width']}×"
+        f"{info['panorama']['height']}, median of {args.repeat}; renderer: {info['renderer']}\n"
+    )
     print("| case | frame (ms) | × geometry |")
     print("|---|---:|---:|")
     for name, ms in rows:
@@ -152,12 +176,15 @@ def _first_frame(source: Path, chromium, flags, repeat, sync_playwright, ViewerS
     import time
 
     from loopback import hosting
+
     from terrell.sources import panorama_from_file
     from terrell.viewer.site import Site, export_site
 
     folder = Path(tempfile.mkdtemp())
     print("exporting the static site…", file=sys.stderr)
-    export_site(Site(panorama_from_file(source), name=source.name, source=source, encoding="shuffle-gzip"), folder / "site")
+    export_site(
+        Site(panorama_from_file(source), name=source.name, source=source, encoding="shuffle-gzip"), folder / "site"
+    )
     server = ViewerServer(source, port=0)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     cases = {"static site (python's http.server)": None, "terrell view (server)": server.url}
@@ -185,8 +212,12 @@ def _first_frame(source: Path, chromium, flags, repeat, sync_playwright, ViewerS
     print("|---|---:|---:|---:|---:|")
     for name in cases:
         step = {key: statistics.median(t[key] for t in steps[name]) / 1000 for key in ("shaders", "panorama", "tables")}
-        print(f"| {name} | {statistics.median(times[name]):.2f} | {step['shaders']:.2f} | {step['panorama']:.2f} | {step['tables']:.2f} |")
-    ratio = statistics.median(times["static site (python's http.server)"]) / statistics.median(times["terrell view (server)"])
+        print(
+            f"| {name} | {statistics.median(times[name]):.2f} | {step['shaders']:.2f} | {step['panorama']:.2f} | {step['tables']:.2f} |"
+        )
+    ratio = statistics.median(times["static site (python's http.server)"]) / statistics.median(
+        times["terrell view (server)"]
+    )
     print(f"\nstatic / server: {ratio:.2f}")
     return 0
 
@@ -213,13 +244,27 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
             page.evaluate("window.terrell.ready")
             renderer = page.evaluate("terrell.info().renderer")
             for name, partial in cases:
-                state = {"beta": args.beta, "look": [0, 0, 0], "heading": None, "fov": 90, "exposure": 0, "spectrum": "dominant-wavelength",
-                         "tonemap": "clip", "projection": "perspective", "sampling": "anisotropic", "stars": None, "cmb": False, **partial}
+                state = {
+                    "beta": args.beta,
+                    "look": [0, 0, 0],
+                    "heading": None,
+                    "fov": 90,
+                    "exposure": 0,
+                    "spectrum": "dominant-wavelength",
+                    "tonemap": "clip",
+                    "projection": "perspective",
+                    "sampling": "anisotropic",
+                    "stars": None,
+                    "cmb": False,
+                    **partial,
+                }
                 page.evaluate("s => terrell.setState(s)", state)
                 page.evaluate(f"terrell.setCanvasSize({width}, {height})")
                 desktop = page.evaluate(
                     """async (n) => { const t = []; await terrell.renderNow(); await terrell.renderNow();
-                       for (let i = 0; i < n; i++) t.push(await terrell.renderNow()); return t; }""", args.repeat)
+                       for (let i = 0; i < n; i++) t.push(await terrell.renderNow()); return t; }""",
+                    args.repeat,
+                )
                 page.evaluate("terrell.setCanvasSize(0, 0)")
                 page.click("#vr")
                 page.wait_for_function("() => terrell.xr.active()")
@@ -236,14 +281,25 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
                 cpu = statistics.median(m[1] for m in page.evaluate("terrell.xr.frames()")[start:])
                 page.evaluate("terrell.xr.exit()")
                 page.wait_for_function("() => !terrell.xr.active()")
-                rows.append((name, statistics.median(desktop), statistics.median(m[1] for m in measured),
-                             statistics.median(m[0] for m in measured), cpu))
+                rows.append(
+                    (
+                        name,
+                        statistics.median(desktop),
+                        statistics.median(m[1] for m in measured),
+                        statistics.median(m[0] for m in measured),
+                        cpu,
+                    )
+                )
             browser.close()
     finally:
         server.shutdown()
-    print(f"terrell viewer: a headset's frame (IWER's Quest 3, two eyes of {width // 2}×{height}) beside the desktop's "
-          f"({width}×{height}), β = {args.beta}; renderer: {renderer}\n")
-    print("| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) | CPU's part of a VR frame (ms) |")
+    print(
+        f"terrell viewer: a headset's frame (IWER's Quest 3, two eyes of {width // 2}×{height}) beside the desktop's "
+        f"({width}×{height}), β = {args.beta}; renderer: {renderer}\n"
+    )
+    print(
+        "| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) | CPU's part of a VR frame (ms) |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     for name, desktop, vr, interval, cpu in rows:
         print(f"| {name} | {desktop:.1f} | {vr:.1f} | {vr / desktop:.2f} | {interval:.1f} | {cpu:.2f} |")

@@ -39,7 +39,9 @@ def delta_e(candidate, reference, rest):
     floor = FLOOR * np.max(rest @ LINEAR_SRGB_TO_XYZ.T, axis=-1, keepdims=True)
     scale = 1.0 / np.maximum(np.max(np.abs(xyz_r), axis=-1, keepdims=True), floor)
     white = colour.XYZ_to_xy(colour.xy_to_XYZ(D65_WHITE_XY))
-    return colour.delta_E(colour.XYZ_to_Lab(xyz_c * scale, white), colour.XYZ_to_Lab(xyz_r * scale, white), method="CIE 2000")
+    return colour.delta_E(
+        colour.XYZ_to_Lab(xyz_c * scale, white), colour.XYZ_to_Lab(xyz_r * scale, white), method="CIE 2000"
+    )
 
 
 def main() -> int:

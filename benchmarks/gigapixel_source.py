@@ -103,7 +103,9 @@ def _chart(height: int) -> tuple[tuple[int, int], np.ndarray]:
             chart[y + 100 + 2 * k * pair : y + 100 + (2 * k + 1) * pair, x : x + 20 * pair] = (10, 90, 10)
         x += 20 * pair + 60
     if height != full:
-        chart = cv2.resize(chart, (max(1, side_x * height // full), max(1, side_y * height // full)), interpolation=cv2.INTER_AREA)
+        chart = cv2.resize(
+            chart, (max(1, side_x * height // full), max(1, side_y * height // full)), interpolation=cv2.INTER_AREA
+        )
     u, v = chart_centre(height)
     return (int(u) - chart.shape[1] // 2, int(v) - chart.shape[0] // 2), chart
 

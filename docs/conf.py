@@ -36,9 +36,7 @@ extensions = [
 ]
 
 # Docstrings write |β| for a magnitude; reST would read it as a substitution.
-rst_prolog = "\n".join(
-    f".. |{s}| replace:: \\|{s}\\|" for s in ("β", "η", "v", "x", "t", "q", "beta", "y", "k")
-)
+rst_prolog = "\n".join(f".. |{s}| replace:: \\|{s}\\|" for s in ("β", "η", "v", "x", "t", "q", "beta", "y", "k"))
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
@@ -50,14 +48,20 @@ templates_path = ["_templates"]
 # are ignored by name below; terrell's own must all resolve.
 nitpicky = True
 nitpick_ignore_regex = [
-    (r"py:.*", r"(numpy|np|numba|cv2|distributed|dask|tifffile|OpenEXR|pathlib|os|collections|typing|"
-     r"collections\.abc|concurrent\.futures|threading|http\.server|socketserver|dataclasses|enum|"
-     r"warnings|io|types|webbrowser)(\..+)?"),
-    (r"py:(class|exc|obj|func|data)", r"(int|float|str|bytes|bool|tuple|list|dict|set|frozenset|object|"
-     r"type|None|True|False|Exception|ValueError|TypeError|OSError|RuntimeError|KeyError|IndexError|"
-     r"FileNotFoundError|UserWarning|Warning|NotImplementedError|MemoryError|KeyboardInterrupt|"
-     r"ArithmeticError|callable|iterable|array-like|array_like|sequence|optional|path-like|"
-     r"ndarray|Path|Iterable|Iterator|Sequence|Mapping|Callable|Any)"),
+    (
+        r"py:.*",
+        r"(numpy|np|numba|cv2|distributed|dask|tifffile|OpenEXR|pathlib|os|collections|typing|"
+        r"collections\.abc|concurrent\.futures|threading|http\.server|socketserver|dataclasses|enum|"
+        r"warnings|io|types|webbrowser)(\..+)?",
+    ),
+    (
+        r"py:(class|exc|obj|func|data)",
+        r"(int|float|str|bytes|bool|tuple|list|dict|set|frozenset|object|"
+        r"type|None|True|False|Exception|ValueError|TypeError|OSError|RuntimeError|KeyError|IndexError|"
+        r"FileNotFoundError|UserWarning|Warning|NotImplementedError|MemoryError|KeyboardInterrupt|"
+        r"ArithmeticError|callable|iterable|array-like|array_like|sequence|optional|path-like|"
+        r"ndarray|Path|Iterable|Iterator|Sequence|Mapping|Callable|Any)",
+    ),
 ]
 nitpick_ignore: list[tuple[str, str]] = []
 
@@ -154,8 +158,16 @@ def _write_api_pages() -> None:
                 shown = home[len(public) + 1 :] if home.startswith(public + ".") else home
                 elsewhere.append(f"{shown}.{name}")
         title = f"``{public}``"
-        lines = [title, "=" * len(title), "", f".. automodule:: {public}", "   :no-members:", "",
-                 f".. currentmodule:: {public}", ""]
+        lines = [
+            title,
+            "=" * len(title),
+            "",
+            f".. automodule:: {public}",
+            "   :no-members:",
+            "",
+            f".. currentmodule:: {public}",
+            "",
+        ]
         if own:
             lines += [".. autosummary::", "   :toctree: generated", "   :nosignatures:", ""]
             lines += [f"   {n}" for n in own] + [""]
@@ -165,12 +177,19 @@ def _write_api_pages() -> None:
             lines += [f"   ~{n}" for n in elsewhere] + [""]
         pages[f"{public}.rst"] = "\n".join(lines)
     title = "API reference"
-    index = [title, "=" * len(title), "",
-             "Every name in the ``__all__`` of terrell's public modules, from its numpydoc docstring. The "
-             "top-level package re-exports the names most scripts need; each subpackage holds one topic "
-             "(design §8 lists the floors they sit on). A name is documented once, under the public module "
-             "it is defined in; the others that export it link there.", "",
-             ".. toctree::", "   :maxdepth: 1", ""]
+    index = [
+        title,
+        "=" * len(title),
+        "",
+        "Every name in the ``__all__`` of terrell's public modules, from its numpydoc docstring. The "
+        "top-level package re-exports the names most scripts need; each subpackage holds one topic "
+        "(design §8 lists the floors they sit on). A name is documented once, under the public module "
+        "it is defined in; the others that export it link there.",
+        "",
+        ".. toctree::",
+        "   :maxdepth: 1",
+        "",
+    ]
     index += [f"   {public}" for public in PUBLIC_MODULES] + ["   modules", ""]
     pages["index.rst"] = "\n".join(index)
     for info in sorted(pkgutil.walk_packages(terrell.__path__, "terrell."), key=lambda i: i.name):
@@ -178,10 +197,15 @@ def _write_api_pages() -> None:
             continue
         INTERNAL_MODULES.append(info.name)
     title = "Modules"
-    lines = [title, "=" * len(title), "",
-             "Where each part of terrell lives: the docstring of every module that the public modules "
-             "build on (their public names are documented on the pages of the public modules, which "
-             "import them). Docstrings that name a helper of one of these modules link here.", ""]
+    lines = [
+        title,
+        "=" * len(title),
+        "",
+        "Where each part of terrell lives: the docstring of every module that the public modules "
+        "build on (their public names are documented on the pages of the public modules, which "
+        "import them). Docstrings that name a helper of one of these modules link here.",
+        "",
+    ]
     for name in INTERNAL_MODULES:
         parent, _, leaf = name.rpartition(".")
         # terrell.colour.cmf is a module and a function of terrell.colour: the function keeps the name.

@@ -14,8 +14,7 @@ import cv2
 import numpy as np
 
 import terrell
-from terrell.film import load_scene
-from terrell.film import movie
+from terrell.film import load_scene, movie
 from terrell.film.frames import FilmJob, FilmSources, film_exposures, film_sky, frame_view, measure_exposure
 
 HERE = Path(__file__).resolve().parent
@@ -33,7 +32,15 @@ def main() -> int:
         size = (STILL_WIDTH, round(STILL_WIDTH * height / width))
         # The film's own view, sources, sky and exposures (automatic exposure depends on the aspect,
         # not the size): what render_movie renders, at a small size.
-        job = FilmJob(scene, movie._scene_view(scene, False), (width, height), "srgb", scene.colour.tonemap or "clip", "", "stills")
+        job = FilmJob(
+            scene,
+            movie._scene_view(scene, False),
+            (width, height),
+            "srgb",
+            scene.colour.tonemap or "clip",
+            "",
+            "stills",
+        )
         sources = FilmSources(scene.source)
         exposures = film_exposures(scene, plans, lambda runs: [measure_exposure(job, sources, plan) for plan in runs])
         tiles = []

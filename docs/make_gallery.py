@@ -65,9 +65,20 @@ _CAPTION = 28
 #: The β glyph as a stroke in units of the font's cap height (x right, y up, baseline at 0).
 _BETA_STROKE = np.array(
     [
-        (0.08, -0.32), (0.08, 0.55), (0.13, 0.76), (0.27, 0.86), (0.42, 0.80), (0.47, 0.66),
-        (0.42, 0.53), (0.24, 0.47), (0.44, 0.40), (0.53, 0.24), (0.48, 0.07), (0.33, -0.01),
-        (0.17, 0.02), (0.08, 0.12),
+        (0.08, -0.32),
+        (0.08, 0.55),
+        (0.13, 0.76),
+        (0.27, 0.86),
+        (0.42, 0.80),
+        (0.47, 0.66),
+        (0.42, 0.53),
+        (0.24, 0.47),
+        (0.44, 0.40),
+        (0.53, 0.24),
+        (0.48, 0.07),
+        (0.33, -0.01),
+        (0.17, 0.02),
+        (0.08, 0.12),
     ]
 )
 _BETA_ADVANCE = 0.66
@@ -81,7 +92,8 @@ def _smooth(points: np.ndarray, steps: int = 8) -> np.ndarray:
     for k in range(1, len(p) - 2):
         p0, p1, p2, p3 = p[k - 1], p[k], p[k + 1], p[k + 2]
         out.append(
-            0.5 * ((2 * p1) + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t**2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3)
+            0.5
+            * ((2 * p1) + (-p0 + p2) * t + (2 * p0 - 5 * p1 + 4 * p2 - p3) * t**2 + (-p0 + 3 * p1 - 3 * p2 + p3) * t**3)
         )
     out.append(p[-2:-1])
     return np.vstack(out)
@@ -96,7 +108,9 @@ def _put_text(image: np.ndarray, text: str, origin: tuple[int, int], scale: floa
     cap = cv2.getTextSize("H", _FONT, scale, thickness)[0][1]
     for k, part in enumerate(text.split("β")):
         if k:
-            pts = np.round(np.column_stack([x + _BETA_CURVE[:, 0] * cap, y - _BETA_CURVE[:, 1] * cap]) * 16).astype(np.int32)
+            pts = np.round(np.column_stack([x + _BETA_CURVE[:, 0] * cap, y - _BETA_CURVE[:, 1] * cap]) * 16).astype(
+                np.int32
+            )
             cv2.polylines(image, [pts], False, _INK, thickness, cv2.LINE_AA, shift=4)
             x += round(_BETA_ADVANCE * cap)
         if part:
@@ -141,7 +155,9 @@ def _speeds(pano: terrell.Panorama) -> None:
             name = "rest" if beta == 0 else f"β = {beta:g} {where}"
             common = dict(beta=beta, fov_deg=FOV_DEG, effects="full", **view)
             fixed = terrell.render(pano, size=TILE, exposure_ev=SHEET_EV, tonemap=SHEET_TONEMAP, **common)
-            rows[k].append(_captioned(fixed, f"{name}   {SHEET_EV:+g} EV" if beta else f"rest ({where})   {SHEET_EV:+g} EV"))
+            rows[k].append(
+                _captioned(fixed, f"{name}   {SHEET_EV:+g} EV" if beta else f"rest ({where})   {SHEET_EV:+g} EV")
+            )
             # The renderer's own automatic exposure ("auto"), measured first so the label can say it.
             ev = terrell.auto_exposure_ev(pano, aspect=TILE[0] / TILE[1], **common)
             auto = terrell.render(pano, size=TILE, exposure_ev=ev, tonemap=SHEET_TONEMAP, **common)
@@ -206,7 +222,9 @@ def _fig4(pano: terrell.Panorama, check_cli: bool) -> None:
             _captioned(moving, f"β = {FIG4_BETA:g} ahead, full colour, intensity halved (-1 EV, clip)", scale=0.6),
         ]
     ]
-    footer = "the setting of Fig. 4 of Weiskopf, Kobras & Ruder (2000): Doppler + searchlight, dominant-wavelength spectra"
+    footer = (
+        "the setting of Fig. 4 of Weiskopf, Kobras & Ruder (2000): Doppler + searchlight, dominant-wavelength spectra"
+    )
     _write("gallery-fig4.jpg", _grid(tiles, footer))
 
 
@@ -229,7 +247,9 @@ def _check_cli(image: np.ndarray) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check-cli", action="store_true", help="check the Fig. 4 image against `python -m terrell render`")
+    parser.add_argument(
+        "--check-cli", action="store_true", help="check the Fig. 4 image against `python -m terrell render`"
+    )
     args = parser.parse_args(argv)
     pano = terrell.load_panorama(terrell.bundled_panorama_path())
     _speeds(pano)

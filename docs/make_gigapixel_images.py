@@ -42,7 +42,11 @@ def _label(image: np.ndarray, text: str) -> np.ndarray:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--folder", type=Path, default=Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell-bench")
+    parser.add_argument(
+        "--folder",
+        type=Path,
+        default=Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "terrell-bench",
+    )
     args = parser.parse_args()
     args.folder.mkdir(parents=True, exist_ok=True)
     sources = {"8192x4096": 4096, "65536x32768": 32768}

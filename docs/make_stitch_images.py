@@ -43,8 +43,17 @@ def main() -> int:
     # The photos look up at the facade: camera 0 is the reference (yaw 0, pitch 0), the tomb above it.
     look = (8.0, 8.0, 0.0)
     for beta, effects in ((0.0, "geometry"), (0.5, "full"), (0.9, "full")):
-        image = terrell.render(pano, beta=beta, look_deg=look, fov_deg=80.0, size=(TILE_H * 4 // 5, TILE_H), effects=effects,
-                               exposure_ev="auto", auto_exposure="percentile", tonemap="aces")
+        image = terrell.render(
+            pano,
+            beta=beta,
+            look_deg=look,
+            fov_deg=80.0,
+            size=(TILE_H * 4 // 5, TILE_H),
+            effects=effects,
+            exposure_ev="auto",
+            auto_exposure="percentile",
+            tonemap="aces",
+        )
         tiles.append(_caption(image, f"beta = {beta:g}" + (", full colour" if effects == "full" else "")))
     gap = np.zeros((tiles[0].shape[0], 4, 3), dtype=np.uint8)
     sheet = np.hstack([t for tile in tiles for t in (tile, gap)][:-1])

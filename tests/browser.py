@@ -12,7 +12,9 @@ from pathlib import Path
 
 __all__ = ["CHROMIUM_MESSAGE", "CHROMIUM_ARGS", "find_chromium"]
 
-CHROMIUM_MESSAGE = "the viewer tests need Chromium: apt-get install chromium (Debian) or set TERRELL_CHROMIUM=/path/to/chrome"
+CHROMIUM_MESSAGE = (
+    "the viewer tests need Chromium: apt-get install chromium (Debian) or set TERRELL_CHROMIUM=/path/to/chrome"
+)
 
 #: Flags for a headless, offline, software-WebGL2 Chromium.
 CHROMIUM_ARGS = [
@@ -24,9 +26,15 @@ CHROMIUM_ARGS = [
     "--disable-sync",
 ]
 
+
 def find_chromium() -> str | None:
     """The Chromium executable: ``TERRELL_CHROMIUM``, /usr/bin/chromium, or chromium on PATH."""
-    candidates = [os.environ.get("TERRELL_CHROMIUM"), "/usr/bin/chromium", shutil.which("chromium"), shutil.which("chromium-browser")]
+    candidates = [
+        os.environ.get("TERRELL_CHROMIUM"),
+        "/usr/bin/chromium",
+        shutil.which("chromium"),
+        shutil.which("chromium-browser"),
+    ]
     for candidate in candidates:
         if candidate and Path(candidate).is_file() and os.access(candidate, os.X_OK):
             return candidate

@@ -7,9 +7,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from browser import CHROMIUM_ARGS, CHROMIUM_MESSAGE, find_chromium
 
 import terrell
-from browser import CHROMIUM_ARGS, CHROMIUM_MESSAGE, find_chromium
 
 DATA = Path(__file__).parent / "data"
 

@@ -162,7 +162,9 @@ class Verdict:
         return not self.problems
 
     def report(self) -> str:
-        lines = [f"target {self.case.target!r}: {self.outcome} {self.message!r}, {len(self.problems)} rule(s) broken ({self.seconds:.2f} s)"]
+        lines = [
+            f"target {self.case.target!r}: {self.outcome} {self.message!r}, {len(self.problems)} rule(s) broken ({self.seconds:.2f} s)"
+        ]
         lines += [f"- {problem}" for problem in self.problems]
         lines.append(f"case: {self.case!r}")
         return "\n".join(lines)
@@ -301,7 +303,13 @@ class Worker:
             (folder / name).write_bytes(data)
         before = _listing(folder)
         output_size = self.output.stat().st_size
-        request = {"command": "case", "target": case.target, "folder": str(folder), "payload": case.payload, "strict": strict}
+        request = {
+            "command": "case",
+            "target": case.target,
+            "folder": str(folder),
+            "payload": case.payload,
+            "strict": strict,
+        }
         reply = self._ask(request)
         problems = []
         outcome, message, seconds = reply.get("outcome", "died"), reply.get("message", ""), reply.get("seconds", 0.0)
@@ -426,7 +434,9 @@ def serve() -> None:
         if request["command"] == "limit":
             _write_frame(replies, {"limit_mib": _limit_memory(request["budget_mib"])})
         else:
-            _write_frame(replies, _run_request(request["target"], Path(request["folder"]), request["payload"], request["strict"]))
+            _write_frame(
+                replies, _run_request(request["target"], Path(request["folder"]), request["payload"], request["strict"])
+            )
 
 
 def _limit_memory(budget_mib: float) -> float | None:
@@ -593,7 +603,9 @@ def mutated_text(draw, text: str, *, max_edits: int = 3) -> bytes:
             lines[i], lines[j] = lines[j], lines[i]
             text = "\n".join(lines)
         elif edit == "replace-line":
-            lines[draw(st.integers(0, len(lines) - 1))] = "".join(draw(st.lists(st.sampled_from(_TOML_FRAGMENTS), max_size=4)))
+            lines[draw(st.integers(0, len(lines) - 1))] = "".join(
+                draw(st.lists(st.sampled_from(_TOML_FRAGMENTS), max_size=4))
+            )
             text = "\n".join(lines)
         elif edit == "nest":
             # Arrays or inline tables nested n deep: a recursive-descent parser's stack.
@@ -646,7 +658,7 @@ INTERESTING_STRINGS = CHOICE_STRINGS + PATH_STRINGS
 
 _TOML_TIMES = st.one_of(
     st.datetimes(min_value=dt.datetime(1, 1, 1), max_value=dt.datetime(9999, 12, 31)),
-    st.datetimes(timezones=st.just(dt.timezone.utc)),
+    st.datetimes(timezones=st.just(dt.UTC)),
     st.dates(),
     st.times(),
 )
@@ -672,7 +684,9 @@ PLAUSIBLE_VALUES = st.one_of(
     st.sampled_from(BOUNDARY_NUMBERS),
     st.sampled_from(INTERESTING_STRINGS),
     st.lists(st.sampled_from(BOUNDARY_NUMBERS) | st.floats(-1e3, 1e3), min_size=0, max_size=4),
-    st.lists(st.lists(st.sampled_from(BOUNDARY_NUMBERS) | st.floats(-2, 2), min_size=3, max_size=3), min_size=3, max_size=3),
+    st.lists(
+        st.lists(st.sampled_from(BOUNDARY_NUMBERS) | st.floats(-2, 2), min_size=3, max_size=3), min_size=3, max_size=3
+    ),
     TOML_VALUES,
 )
 
@@ -852,7 +866,9 @@ def _exr_bytes(channels: dict, header: dict | None = None) -> bytes:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "seed.exr"
         # OpenEXR.File turns the arrays of the dict it is given into Channel objects: give it a copy.
-        OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(header or {})}, dict(channels)).write(str(path))
+        OpenEXR.File(
+            {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(header or {})}, dict(channels)
+        ).write(str(path))
         return path.read_bytes()
 
 
@@ -889,7 +905,9 @@ def seed_images() -> dict[str, bytes]:
         "grey.exr": _exr_bytes({"Y": planes["G"]}),
         "ap1.exr": _exr_bytes(planes, {"chromaticities": ap1}),
         "tiled.exr": _exr_bytes(planes, {"type": OpenEXR.tiledimage, "tiles": _tiles(4)}),
-        "spectral.exr": _exr_bytes({"S0.450,000000nm": planes["B"], "S0.550,000000nm": planes["G"], "S0.650,000000nm": planes["R"]}),
+        "spectral.exr": _exr_bytes(
+            {"S0.450,000000nm": planes["B"], "S0.550,000000nm": planes["G"], "S0.650,000000nm": planes["R"]}
+        ),
     }
 
 
@@ -914,7 +932,18 @@ def seed_videos() -> dict[str, bytes]:
                     film.write(frame)
         # Without +faststart ffmpeg's muxer puts the index (moov) after the media data.
         subprocess.run(
-            [imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-i", str(root / "plain.mp4"), "-c", "copy", "-fflags", "+bitexact", str(root / "tail.mp4")],
+            [
+                imageio_ffmpeg.get_ffmpeg_exe(),
+                "-v",
+                "error",
+                "-i",
+                str(root / "plain.mp4"),
+                "-c",
+                "copy",
+                "-fflags",
+                "+bitexact",
+                str(root / "tail.mp4"),
+            ],
             check=True,
         )
         return {name: (root / name).read_bytes() for name in ("plain.mp4", "spherical.mp4", "tail.mp4")}
@@ -930,7 +959,26 @@ _IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".exr", ".hdr", "
 
 #: JPEG markers written over a marker byte: frames (baseline, progressive, arithmetic, lossless),
 #: tables, scan, restart, application, comment and the image's start and end.
-_JPEG_MARKERS = (0xC0, 0xC1, 0xC2, 0xC3, 0xC4, 0xC9, 0xCC, 0xD0, 0xD8, 0xD9, 0xDA, 0xDB, 0xDD, 0xE0, 0xE1, 0xFE, 0xFF, 0x00)
+_JPEG_MARKERS = (
+    0xC0,
+    0xC1,
+    0xC2,
+    0xC3,
+    0xC4,
+    0xC9,
+    0xCC,
+    0xD0,
+    0xD8,
+    0xD9,
+    0xDA,
+    0xDB,
+    0xDD,
+    0xE0,
+    0xE1,
+    0xFE,
+    0xFF,
+    0x00,
+)
 
 
 def jpeg_segments(data: bytes) -> list[tuple[int, int, int | None]]:
@@ -1023,7 +1071,9 @@ def mutated_png(draw, seed: bytes) -> bytes:
             del data[at : at + 12 + length]
         elif edit == "chunk" and len(chunks) > 1:
             # A chunk before IEND: ancillary (its decoder may skip it) or critical, of any content.
-            kind = draw(st.sampled_from((b"tEXt", b"gAMA", b"iCCP", b"sRGB", b"pHYs", b"zzZz", b"PLTE", b"IDAT", b"ZZZZ")))
+            kind = draw(
+                st.sampled_from((b"tEXt", b"gAMA", b"iCCP", b"sRGB", b"pHYs", b"zzZz", b"PLTE", b"IDAT", b"ZZZZ"))
+            )
             body = draw(st.binary(max_size=40))
             at = chunks[-1][0]
             data[at:at] = len(body).to_bytes(4, "big") + kind + body + zlib.crc32(kind + body).to_bytes(4, "big")
@@ -1093,7 +1143,24 @@ def image_cases(draw, target: str, extensions: tuple[str, ...]) -> Case:
 
 #: Header variable values: numbers, too many or too few of them, zeros, negatives, non-finite numbers
 #: and words.
-_RADIANCE_NUMBERS = ("1", "2", "0.5", "0", "-1", "1e-320", "1e309", "-1e309", "nan", "inf", "abc", "1,5", "", " ", "1e308", "3e38")
+_RADIANCE_NUMBERS = (
+    "1",
+    "2",
+    "0.5",
+    "0",
+    "-1",
+    "1e-320",
+    "1e309",
+    "-1e309",
+    "nan",
+    "inf",
+    "abc",
+    "1,5",
+    "",
+    " ",
+    "1e308",
+    "3e38",
+)
 
 _RADIANCE_SIGNATURES = (b"#?RADIANCE",) * 4 + (b"#?RGBE", b"#?", b"#!RADIANCE", b"")
 
@@ -1102,9 +1169,19 @@ _RADIANCE_SIGNATURES = (b"#?RADIANCE",) * 4 + (b"#?RGBE", b"#?", b"#!RADIANCE", 
 def radiance_numbers(draw, count: int) -> str:
     """``count`` positive numbers half the time (a valid value), else any words, nearly as many."""
     if draw(st.booleans()):
-        words = draw(st.lists(st.floats(1e-3, 1e3).map(repr) | st.sampled_from(("1", "0.5", "2")), min_size=count, max_size=count))
+        words = draw(
+            st.lists(
+                st.floats(1e-3, 1e3).map(repr) | st.sampled_from(("1", "0.5", "2")), min_size=count, max_size=count
+            )
+        )
     else:
-        words = draw(st.lists(st.sampled_from(_RADIANCE_NUMBERS) | st.floats().map(repr), min_size=max(0, count - 2), max_size=count + 2))
+        words = draw(
+            st.lists(
+                st.sampled_from(_RADIANCE_NUMBERS) | st.floats().map(repr),
+                min_size=max(0, count - 2),
+                max_size=count + 2,
+            )
+        )
     return " ".join(words)
 
 
@@ -1118,15 +1195,26 @@ def radiance_header_line(draw) -> bytes:
     elif kind == "COLORCORR":
         value = draw(radiance_numbers(3))
     elif kind == "PRIMARIES":
-        chromaticities = ("0.640 0.330 0.300 0.600 0.150 0.060 0.3127 0.3290", "0 0 0 0 0 0 0 0", "1 1 1 1 1 1 1 1", "0.64 0.33 0.3 0.6 0.15 0.06 0.3127 0")
+        chromaticities = (
+            "0.640 0.330 0.300 0.600 0.150 0.060 0.3127 0.3290",
+            "0 0 0 0 0 0 0 0",
+            "1 1 1 1 1 1 1 1",
+            "0.64 0.33 0.3 0.6 0.15 0.06 0.3127 0",
+        )
         value = draw(st.sampled_from(chromaticities) | radiance_numbers(8))
     elif kind == "comment":
         return b"# " + draw(st.binary(max_size=12)).replace(b"\n", b"")
     elif kind == "other":
-        return draw(st.sampled_from((b"GAMMA=1", b"SOFTWARE=x", b"\tpfilt -1", b"VIEW= -vtv", b"=", b"EXPOSURE", b"FORMAT")))
+        return draw(
+            st.sampled_from((b"GAMMA=1", b"SOFTWARE=x", b"\tpfilt -1", b"VIEW= -vtv", b"=", b"EXPOSURE", b"FORMAT"))
+        )
     else:
         return draw(st.binary(max_size=16)).replace(b"\n", b"")
-    key = kind.encode() if not one_in(draw, 6) else draw(st.sampled_from((b" " + kind.encode(), kind.lower().encode(), kind.encode() + b"\x0b")))
+    key = (
+        kind.encode()
+        if not one_in(draw, 6)
+        else draw(st.sampled_from((b" " + kind.encode(), kind.lower().encode(), kind.encode() + b"\x0b")))
+    )
     return key + b"=" + value.encode()
 
 
@@ -1150,7 +1238,15 @@ def radiance_cases(draw) -> Case:
     resolution, pixels = seed[header_end:resolution_end], seed[resolution_end + 1 :]
     if draw(st.booleans()):  # otherwise the seed's own resolution line and pixels
         height, width = (draw(st.sampled_from(_RADIANCE_SIZES) | st.integers(-2, 40)) for _ in range(2))
-        layout = ("-Y {h} +X {w}", "-Y {h} +X {w}", "+Y {h} +X {w}", "+X {w} -Y {h}", "-Y {h}", "{h} {w}", "-Y {h} +X {w} extra")
+        layout = (
+            "-Y {h} +X {w}",
+            "-Y {h} +X {w}",
+            "+Y {h} +X {w}",
+            "+X {w} -Y {h}",
+            "-Y {h}",
+            "{h} {w}",
+            "-Y {h} +X {w} extra",
+        )
         resolution = draw(st.sampled_from(layout)).format(h=height, w=width).encode()
     if one_in(draw, 3):
         pixels = draw(mutated_bytes(pixels, header=64))
@@ -1179,9 +1275,14 @@ def _run_images(folder: Path, name: str) -> None:
     coded, result = attempt(read_image_codes, path)
     if coded:
         codes, encoding = result
-        assert (codes.dtype, encoding) in ((np.uint8, "srgb"), (np.uint16, "srgb"), (np.float32, "linear")), (codes.dtype, encoding)
+        assert (codes.dtype, encoding) in ((np.uint8, "srgb"), (np.uint16, "srgb"), (np.float32, "linear")), (
+            codes.dtype,
+            encoding,
+        )
         assert codes.shape == image.shape if read else True
-    assert read == coded, f"read_image {'read' if read else 'refused'} the file but read_image_codes {'read' if coded else 'refused'} it"
+    assert read == coded, (
+        f"read_image {'read' if read else 'refused'} the file but read_image_codes {'read' if coded else 'refused'} it"
+    )
     loaded, panorama = attempt(load_panorama, path)
     if loaded:
         assert isinstance(panorama, (Panorama, SpectralPanorama)), type(panorama)
@@ -1210,7 +1311,9 @@ _EDGE_NAMES = (
 
 SPECTRAL_NAMES = st.one_of(
     st.from_regex(_LAYOUT_NAME, fullmatch=True),
-    st.floats(min_value=0.0, exclude_min=True, allow_infinity=False).map(lambda w: "S0." + f"{w:f}".replace(".", ",") + "nm"),
+    st.floats(min_value=0.0, exclude_min=True, allow_infinity=False).map(
+        lambda w: "S0." + f"{w:f}".replace(".", ",") + "nm"
+    ),
     st.text(alphabet="0123456789,.eE+-nmuµHzkTdapY\u0663 \n", max_size=14).map(lambda s: "S0." + s),
     st.sampled_from(_EDGE_NAMES),
     st.text(max_size=10),
@@ -1272,7 +1375,9 @@ def spectral_exr_cases(draw) -> Case:
         plane = np.full((height, width), draw(st.sampled_from(_SPECTRAL_VALUES[:3])), dtype=np.float64)
         plane.flat[draw(st.integers(0, plane.size - 1))] = draw(st.sampled_from(_SPECTRAL_VALUES))
         with np.errstate(invalid="ignore", over="ignore"):
-            channels[name] = plane.astype(dtype) if dtype != np.uint32 else np.nan_to_num(plane).clip(0, 1e9).astype(dtype)
+            channels[name] = (
+                plane.astype(dtype) if dtype != np.uint32 else np.nan_to_num(plane).clip(0, 1e9).astype(dtype)
+            )
     try:
         data = _exr_bytes(channels) if channels else seed_images()["float.exr"]
     except Exception:  # noqa: BLE001 - OpenEXR refuses some names (empty, too long): keep the rest
@@ -1441,9 +1546,13 @@ def mutated_mp4(draw, seed: bytes) -> bytes:
                 raw = struct.pack(">I4s", 8 + len(raw), box_type) + raw
             siblings[index] = _Node(box_type, raw=raw)
         elif edit == "payload" and node.children is None:
-            node.payload = draw(st.one_of(st.just(node.payload[: draw(st.integers(0, len(node.payload)))]), st.binary(max_size=24)))
+            node.payload = draw(
+                st.one_of(st.just(node.payload[: draw(st.integers(0, len(node.payload)))]), st.binary(max_size=24))
+            )
         elif edit == "count" and node.children is None and len(node.payload) >= 8:
-            node.payload = node.payload[:4] + draw(st.sampled_from(_INTERESTING_WORDS)).to_bytes(4, "big") + node.payload[8:]
+            node.payload = (
+                node.payload[:4] + draw(st.sampled_from(_INTERESTING_WORDS)).to_bytes(4, "big") + node.payload[8:]
+            )
         elif edit == "v1" and node.type == b"uuid":
             node.payload = node.payload[:16] + draw(_v1_payloads())
     data = mp4_bytes(tree)
@@ -1452,7 +1561,24 @@ def mutated_mp4(draw, seed: bytes) -> bytes:
         offsets = mp4_box_offsets(data)
         if offsets and draw(st.booleans()):
             at, size = draw(st.sampled_from(offsets))
-            value = draw(st.sampled_from((0, 1, 7, 8, 9, size - 1, size + 1, 2 * size, len(data) - at, len(data) - at + 1, 0x7FFFFFFF, 0xFFFFFFFF)))
+            value = draw(
+                st.sampled_from(
+                    (
+                        0,
+                        1,
+                        7,
+                        8,
+                        9,
+                        size - 1,
+                        size + 1,
+                        2 * size,
+                        len(data) - at,
+                        len(data) - at + 1,
+                        0x7FFFFFFF,
+                        0xFFFFFFFF,
+                    )
+                )
+            )
             patched = bytearray(data)
             patched[at : at + 4] = (value % 2**32).to_bytes(4, "big")
             if value == 1 and at + 16 <= len(data):  # a 64-bit size follows the type
@@ -1558,11 +1684,23 @@ def seed_scenes() -> tuple[dict, ...]:
 @functools.cache
 def seed_csv_scenes() -> tuple[dict, ...]:
     """Valid scenes with a positions CSV ("walk.csv"): a video, frames and a rig, along the path or not."""
-    common = {"motion": {"kind": "uniform", "beta": 0.5, "speed_of_light_m_s": 3.0}, "film": {"duration_s": 1.0, "fps": 10}, "output": {"path": "out.mp4"}}
+    common = {
+        "motion": {"kind": "uniform", "beta": 0.5, "speed_of_light_m_s": 3.0},
+        "film": {"duration_s": 1.0, "fps": 10},
+        "output": {"path": "out.mp4"},
+    }
     return (
-        {**common, "source": {"video": "walk.mp4", "positions_csv": "walk.csv", "select": "blend"}, "direction": {"along": "path"}},
+        {
+            **common,
+            "source": {"video": "walk.mp4", "positions_csv": "walk.csv", "select": "blend"},
+            "direction": {"along": "path"},
+        },
         {**common, "source": {"frames": "f-%03d.png", "positions_csv": "walk.csv"}},
-        {**common, "source": {"rig": "rig.toml", "positions_csv": "walk.csv", "select": "nearest"}, "direction": {"along": "path"}},
+        {
+            **common,
+            "source": {"rig": "rig.toml", "positions_csv": "walk.csv", "select": "nearest"},
+            "direction": {"along": "path"},
+        },
     )
 
 
@@ -1618,7 +1756,9 @@ def positions_csv(draw) -> bytes:
             frame += draw(st.sampled_from((1,) * 8 + (10, 0, -1)))
             if not one_in(draw, 3):  # otherwise the camera stood still
                 ordinary = st.floats(-100, 100)
-                point = [draw(st.one_of(ordinary, ordinary, ordinary, st.sampled_from(_CSV_COORDINATES))) for _ in range(3)]
+                point = [
+                    draw(st.one_of(ordinary, ordinary, ordinary, st.sampled_from(_CSV_COORDINATES))) for _ in range(3)
+                ]
             values = {"frame": str(frame), "x_m": repr(point[0]), "y_m": repr(point[1]), "z_m": repr(point[2])}
             rows.append([values.get(name, "0") for name in columns] or ["0"])
         else:
@@ -1806,7 +1946,16 @@ def _run_paths(folder: Path, name: str) -> None:
     from terrell.stitch.rig import load_rig
 
     path = folder / name.lstrip("/")
-    for reader in (read_image, read_image_codes, load_panorama, read_spectral_exr, read_spherical_metadata, read_video_info, load_rig, load_scene):
+    for reader in (
+        read_image,
+        read_image_codes,
+        load_panorama,
+        read_spectral_exr,
+        read_spherical_metadata,
+        read_video_info,
+        load_rig,
+        load_scene,
+    ):
         attempt(reader, path)
     assert is_spectral_exr(path) in (True, False)
 
@@ -1853,4 +2002,3 @@ TARGETS: dict[str, Target] = {
                lambda: Case("paths", {"pano.jpg": seed_images()["rgb.jpg"]}, "pano.jpg"), _run_paths, seed_reads=False),
     )
 }  # fmt: skip
-

@@ -19,7 +19,9 @@ POLL_S = 0.02
 @contextlib.contextmanager
 def running(server: ViewerServer) -> Iterator[ViewerServer]:
     """``server`` answering in a daemon thread for the block; shut down and joined after it."""
-    thread = threading.Thread(target=server.serve_forever, args=(POLL_S,), name=f"terrell-viewer-{server.port}", daemon=True)
+    thread = threading.Thread(
+        target=server.serve_forever, args=(POLL_S,), name=f"terrell-viewer-{server.port}", daemon=True
+    )
     thread.start()
     try:
         yield server

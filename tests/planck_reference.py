@@ -65,7 +65,9 @@ def _fine_table() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     with warnings.catch_warnings():
         # 0.1 nm steps are not exact in binary, which colour-science notes; the grid is the intended one.
         warnings.simplefilter("ignore")
-        cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape, interpolator=LinearInterpolator)
+        cmfs = (
+            colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape, interpolator=LinearInterpolator)
+        )
     weights = np.full(cmfs.wavelengths.size, 0.1)
     weights[[0, -1]] = 0.05
     return cmfs.wavelengths, cmfs.values, weights

@@ -54,5 +54,3 @@ def wrapped_texel(level: np.ndarray, i: int, j: int) -> np.ndarray:
     elif j >= height:
         j, i = 2 * height - 1 - j, i + width // 2
     return level[j, i % width].astype(np.float64)
-
-

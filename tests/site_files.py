@@ -42,7 +42,9 @@ def assembled_log_table(get: Callable[[str], bytes], model: dict, lo: float, hi:
     for chunk in table["chunks"]:
         if chunk["first"] + chunk["count"] <= first or chunk["first"] > last:
             continue
-        values = np.frombuffer(decoded_file(get(chunk["url"]), chunk), dtype="<f4").reshape(chunk["count"], *table["node_shape"])
+        values = np.frombuffer(decoded_file(get(chunk["url"]), chunk), dtype="<f4").reshape(
+            chunk["count"], *table["node_shape"]
+        )
         for k in range(chunk["count"]):
             if first <= chunk["first"] + k <= last:
                 nodes.append(values[k])

@@ -92,19 +92,30 @@ def test_imports_run_downhill():
 
 
 def test_imports_are_absolute():
-    relative = [f"{module}:{line} imports {imported}" for module, imported, line, _ in IMPORTS if imported.startswith(".")]
-    assert not relative, "relative imports (terrell imports absolutely, so the graph reads plainly):\n" + "\n".join(relative)
+    relative = [
+        f"{module}:{line} imports {imported}" for module, imported, line, _ in IMPORTS if imported.startswith(".")
+    ]
+    assert not relative, "relative imports (terrell imports absolutely, so the graph reads plainly):\n" + "\n".join(
+        relative
+    )
 
 
 def test_no_function_local_imports_outside_the_cli():
-    local = [f"{module}:{line} imports {imported}" for module, imported, line, inside in IMPORTS
-             if inside and _package(module) not in DEFERRING]
+    local = [
+        f"{module}:{line} imports {imported}"
+        for module, imported, line, inside in IMPORTS
+        if inside and _package(module) not in DEFERRING
+    ]
     assert not local, "terrell imported inside functions:\n" + "\n".join(local)
 
 
 def test_every_package_has_a_floor():
     packages = {_package(module) for module, *_ in IMPORTS} | {_package(imported) for _, imported, *_ in IMPORTS}
-    top_level = {f"terrell.{p.stem if p.is_file() else p.name}" for p in (SRC / "terrell").iterdir()
-                 if (p.is_dir() and (p / "__init__.py").exists()) or (p.suffix == ".py" and p.stem not in ("__init__", "__main__"))}
+    top_level = {
+        f"terrell.{p.stem if p.is_file() else p.name}"
+        for p in (SRC / "terrell").iterdir()
+        if (p.is_dir() and (p / "__init__.py").exists())
+        or (p.suffix == ".py" and p.stem not in ("__init__", "__main__"))
+    }
     assert top_level <= set(FLOORS), f"packages without a floor: {sorted(top_level - set(FLOORS))}"
     assert packages <= set(FLOORS)

@@ -103,7 +103,11 @@ def test_render_and_view_defaults_are_the_options():
         options.spectrum.default,
         options.sampling.default,
     )
-    assert (view.fov_deg, view.look_deg, view.band_nm) == (options.DEFAULT_FOV_DEG, options.DEFAULT_LOOK_DEG, options.DEFAULT_BAND_NM)
+    assert (view.fov_deg, view.look_deg, view.band_nm) == (
+        options.DEFAULT_FOV_DEG,
+        options.DEFAULT_LOOK_DEG,
+        options.DEFAULT_BAND_NM,
+    )
     assert (view.supersample, view.max_aniso) == (options.DEFAULT_SUPERSAMPLE, options.DEFAULT_MAX_ANISO)
     # render() has the view's fields as parameters, with the same defaults.
     parameters = inspect.signature(terrell.render).parameters

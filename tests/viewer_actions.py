@@ -8,7 +8,6 @@ import contextlib
 
 import cv2
 import numpy as np
-
 from loopback import running
 
 __all__ = ["SITE_FOLDER", "ViewerPage", "running_server", "poll", "solid_png", "drop_file"]
@@ -33,13 +32,17 @@ class ViewerPage:
     def __init__(self, browser, url: str, viewport=(800, 600), *, page=None) -> None:
         """A new page of ``browser`` (``viewport`` in CSS pixels), or the given Playwright ``page``
         (one of a context of its own: an emulated headset or phone)."""
-        self.page = page or browser.new_page(viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1)
+        self.page = page or browser.new_page(
+            viewport={"width": viewport[0], "height": viewport[1]}, device_scale_factor=1
+        )
         self.errors: list[str] = []
-        self.page.on("console", lambda m: self.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
+        self.page.on(
+            "console", lambda m: self.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None
+        )
         self.page.on("pageerror", lambda e: self.errors.append(f"pageerror: {e}"))
         self.base = url
 
-    def open(self, query: str = "") -> "ViewerPage":
+    def open(self, query: str = "") -> ViewerPage:
         self.page.goto(self.base + (f"?{query}" if query else ""))
         self.page.evaluate("window.terrell.ready")
         return self
@@ -67,8 +70,6 @@ class ViewerPage:
 
     def close(self) -> None:
         self.page.close()
-
-
 
 
 def poll(page, expression: str, predicate, timeout_ms: int = 10_000):

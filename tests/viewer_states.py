@@ -65,7 +65,12 @@ def cpu_render(panorama, state: dict, size: tuple[int, int] = SIZE) -> np.ndarra
     if sampling not in terrell.options.sampling.choices:
         sampling = terrell.options.sampling.default
     return terrell.render(
-        panorama, size=size, exposure_ev=state["exposure"], tonemap=state["tonemap"], sampling=sampling, **view_fields(state)
+        panorama,
+        size=size,
+        exposure_ev=state["exposure"],
+        tonemap=state["tonemap"],
+        sampling=sampling,
+        **view_fields(state),
     )
 
 

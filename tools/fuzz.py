@@ -100,12 +100,22 @@ def save(verdict: fuzzing.Verdict, folder: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--cases", type=int, default=300, metavar="N", help="cases per target (default 300)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="Hypothesis seed (default 0)")
-    parser.add_argument("--target", action="append", choices=sorted(fuzzing.TARGETS), metavar="NAME", help="a target (repeatable; default all)")
+    parser.add_argument(
+        "--target",
+        action="append",
+        choices=sorted(fuzzing.TARGETS),
+        metavar="NAME",
+        help="a target (repeatable; default all)",
+    )
     parser.add_argument("--list", action="store_true", help="list the targets and exit")
-    parser.add_argument("--save", type=Path, metavar="DIR", help="write each distinct failure's files and report under DIR")
+    parser.add_argument(
+        "--save", type=Path, metavar="DIR", help="write each distinct failure's files and report under DIR"
+    )
     options = parser.parse_args(argv)
     if options.list:
         for name, target in fuzzing.TARGETS.items():
@@ -126,10 +136,16 @@ def main(argv: list[str] | None = None) -> int:
             tallies[name] = tally
             o = tally.outcomes
             total = sum(o.values())
-            print(f"{name:15} {total:6} {o['ok']:6} {o['error']:6} {o['broke a rule']:6} {tally.seconds:7.1f}", flush=True)
+            print(
+                f"{name:15} {total:6} {o['ok']:6} {o['error']:6} {o['broke a rule']:6} {tally.seconds:7.1f}", flush=True
+            )
     finally:
         worker.close()
-    failures = [(name, key, tally.counts[key], verdict) for name, tally in tallies.items() for key, verdict in tally.failures.items()]
+    failures = [
+        (name, key, tally.counts[key], verdict)
+        for name, tally in tallies.items()
+        for key, verdict in tally.failures.items()
+    ]
     total_cases = sum(sum(t.outcomes.values()) for t in tallies.values())
     print(f"\n{total_cases} cases in {time.perf_counter() - started:.1f} s; {len(failures)} distinct failure(s)")
     for name, key, count, verdict in failures:

@@ -76,8 +76,10 @@ def main() -> int:
     args = parser.parse_args()
     hashes = _hashes()
     if args.write:
-        provenance = {"_recorded": f"{_commit()} on {platform.machine()} {platform.processor() or ''} ({os.cpu_count()} cores), "
-                      f"numpy {np.__version__}, numba {numba.__version__}, OpenCV {cv2.__version__}"}
+        provenance = {
+            "_recorded": f"{_commit()} on {platform.machine()} {platform.processor() or ''} ({os.cpu_count()} cores), "
+            f"numpy {np.__version__}, numba {numba.__version__}, OpenCV {cv2.__version__}"
+        }
         args.write.write_text(json.dumps(provenance | hashes, indent=1, sort_keys=True) + "\n")
         print(f"wrote {len(hashes)} hashes to {args.write}")
         return 0
@@ -128,12 +130,16 @@ def _hashes() -> dict[str, str]:
     for name, kwargs in renders.items():
         out[f"render {name}"] = _digest(terrell.render(summit, **(dict(beta=0.9, size=SIZE) | kwargs)))
     # Other source kinds: an HDR file, a cube-face folder, a spectral blackbody panorama, a temperature map.
-    out["render hdr file"] = _digest(terrell.render(str(DATA / "hdr" / "quarry_01_1k.hdr"), beta=0.6, size=SIZE, encoding="linear"))
+    out["render hdr file"] = _digest(
+        terrell.render(str(DATA / "hdr" / "quarry_01_1k.hdr"), beta=0.6, size=SIZE, encoding="linear")
+    )
     out["render cube folder"] = _digest(terrell.render(str(DATA / "cube-summit"), beta=0.6, size=SIZE))
     blackbody = terrell.blackbody_panorama(np.full((32, 64), 5800.0))
     out["render blackbody"] = _digest(terrell.render(blackbody, beta=0.5, size=SIZE, effects="full", encoding="linear"))
     temperatures = terrell.TemperaturePanorama(np.linspace(2000.0, 20000.0, 32)[:, None].repeat(64, axis=1))
-    out["render temperature"] = _digest(terrell.render(temperatures, beta=0.9, size=SIZE, effects="full", encoding="linear"))
+    out["render temperature"] = _digest(
+        terrell.render(temperatures, beta=0.9, size=SIZE, effects="full", encoding="linear")
+    )
     with tempfile.TemporaryDirectory(prefix="terrell-golden-") as tmp:
         out.update(_film(Path(tmp), summit))
         out.update(_stitch(Path(tmp)))
@@ -152,11 +158,28 @@ def _film(tmp: Path, summit: str) -> dict[str, str]:
 def _stitch(tmp: Path) -> dict[str, str]:
     photos = sorted(str(p) for p in (DATA / "stitching" / "arches").glob("JDW_03*.jpg"))
     rig = tmp / "arches.toml"
-    subprocess.run([sys.executable, "-m", "terrell", "calibrate", *photos, "-o", str(rig)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "terrell", "calibrate", *photos, "-o", str(rig)], check=True, capture_output=True
+    )
     stitched = tmp / "arches.exr"
     coverage = tmp / "coverage.png"
-    subprocess.run([sys.executable, "-m", "terrell", "stitch", str(rig), "-o", str(stitched), "--height", "256", "--coverage", str(coverage)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "terrell",
+            "stitch",
+            str(rig),
+            "-o",
+            str(stitched),
+            "--height",
+            "256",
+            "--coverage",
+            str(coverage),
+        ],
+        check=True,
+        capture_output=True,
+    )
     return {
         "stitch rig file": _digest(rig.read_text().replace(str(DATA), "DATA")),
         "stitch panorama": _digest(cv2.imread(str(stitched), cv2.IMREAD_UNCHANGED)),

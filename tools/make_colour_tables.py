@@ -30,9 +30,7 @@ __all__ = ["DATASET", "DEFAULT_PATH", "HEADER_ROW", "table_rows", "render", "mai
 #: The colour-science dataset the table is taken from.
 DATASET = "CIE 1931 2 Degree Standard Observer"
 #: The committed table, relative to this script's repository.
-DEFAULT_PATH = (
-    Path(__file__).resolve().parents[1] / "src" / "terrell" / "colour" / "data" / "cie1931_2deg_1nm.csv"
-)
+DEFAULT_PATH = Path(__file__).resolve().parents[1] / "src" / "terrell" / "colour" / "data" / "cie1931_2deg_1nm.csv"
 #: The CSV header row (after the ``#`` provenance lines).
 HEADER_ROW = "wavelength_nm,x_bar,y_bar,z_bar"
 

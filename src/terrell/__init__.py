@@ -11,6 +11,7 @@ transform — aberration (where things appear), Doppler shift (colour) and the s
 
 from importlib.metadata import version as _version
 
+from terrell.colour.models import doppler_shift_rgb
 from terrell.physics import (
     compose_velocities,
     doppler_factor,
@@ -21,7 +22,6 @@ from terrell.physics import (
     speed_from_rapidity,
 )
 from terrell.render import View, auto_exposure_ev, encode_srgb, observer_velocity, render, render_view
-from terrell.colour.models import doppler_shift_rgb
 from terrell.sampling import Panorama, SpectralPanorama, TemperaturePanorama, blackbody_panorama
 from terrell.sky import StarField
 from terrell.sources import bundled_panorama_path, load_panorama

@@ -6,7 +6,14 @@ of terrell: every floor may use it (docs/design.md §8).
 
 from __future__ import annotations
 
-__all__ = ["SPEED_OF_LIGHT_M_S", "PLANCK_CONSTANT_J_S", "BOLTZMANN_CONSTANT_J_K", "CMB_TEMPERATURE_K", "REC709_LUMA", "CMF_RANGE_NM"]
+__all__ = [
+    "SPEED_OF_LIGHT_M_S",
+    "PLANCK_CONSTANT_J_S",
+    "BOLTZMANN_CONSTANT_J_K",
+    "CMB_TEMPERATURE_K",
+    "REC709_LUMA",
+    "CMF_RANGE_NM",
+]
 
 #: Speed of light in vacuum c, m/s (exact: it defines the metre).
 SPEED_OF_LIGHT_M_S = 299_792_458.0

@@ -207,7 +207,9 @@ auto_exposure = Choice(
     "log-average",
     {"log-average": "log-average luminance to middle grey", "percentile": "99th percentile of luminance to white"},
 )
-encoding = Choice("encoding", ENCODINGS, "srgb", {"srgb": "8-bit sRGB, tone-mapped", "linear": "linear radiance, float"})
+encoding = Choice(
+    "encoding", ENCODINGS, "srgb", {"srgb": "8-bit sRGB, tone-mapped", "linear": "linear radiance, float"}
+)
 
 #: Radiance exponent of each effect: L' = D^power · L (docs/design.md §3, wavelength-integrated).
 RADIANCE_POWER = {"geometry": 0, "searchlight": -4, "doppler": 0, "full": -4}
@@ -404,7 +406,9 @@ def check_frustum(projection_name: str, frustum_deg: Any) -> tuple[float, float,
             raise TypeError
         values = tuple(float(a) for a in frustum_deg)
     except (TypeError, ValueError):
-        raise ValueError(f"frustum_deg must be 4 angles (left, right, up, down) in degrees, got {frustum_deg!r}") from None
+        raise ValueError(
+            f"frustum_deg must be 4 angles (left, right, up, down) in degrees, got {frustum_deg!r}"
+        ) from None
     if len(values) != 4 or not all(math.isfinite(v) for v in values):
         raise ValueError(f"frustum_deg must be 4 finite angles (left, right, up, down) in degrees, got {frustum_deg!r}")
     limit = MAX_FRUSTUM_ANGLE_DEG
@@ -441,11 +445,20 @@ def viewer_options() -> dict[str, Any]:
         },
         "radiance_power": dict(RADIANCE_POWER),
         "shifts_colour": list(SHIFTS_COLOUR),
-        "defaults": {"beta": 0.0, "fov_deg": DEFAULT_FOV_DEG, "exposure_ev": DEFAULT_EXPOSURE_EV, "max_aniso": DEFAULT_MAX_ANISO},
+        "defaults": {
+            "beta": 0.0,
+            "fov_deg": DEFAULT_FOV_DEG,
+            "exposure_ev": DEFAULT_EXPOSURE_EV,
+            "max_aniso": DEFAULT_MAX_ANISO,
+        },
         "fov_range_deg": fov_range,
         "max_exposure_ev": MAX_EXPOSURE_EV,
         "max_beta": VIEWER_MAX_BETA,
-        "auto_exposure": {"key": AUTO_EXPOSURE_KEY, "preview": AUTO_EXPOSURE_PREVIEW, "log_average_delta": LOG_AVERAGE_DELTA},
+        "auto_exposure": {
+            "key": AUTO_EXPOSURE_KEY,
+            "preview": AUTO_EXPOSURE_PREVIEW,
+            "log_average_delta": LOG_AVERAGE_DELTA,
+        },
         "rec709_luma": list(REC709_LUMA),
         "cmf_range_nm": list(CMF_RANGE_NM),
         "default_panorama_radiance": DEFAULT_PANORAMA_RADIANCE,

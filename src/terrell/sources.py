@@ -25,10 +25,9 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from importlib.resources import files
 from pathlib import Path
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -88,7 +87,9 @@ _CUBE_FACE_STEMS: dict[str, tuple[str, ...]] = {
 }
 
 
-def load_panorama(source, *, progress: Callable[[float, str], None] | None = None) -> Panorama | SpectralPanorama | TemperaturePanorama:
+def load_panorama(
+    source, *, progress: Callable[[float, str], None] | None = None
+) -> Panorama | SpectralPanorama | TemperaturePanorama:
     """The panorama a source names (module docstring). ``progress(fraction, what)`` hears how the
     building of a tiled source's levels goes, where they are built.
 
@@ -144,7 +145,9 @@ def panorama_from_file(path: str | os.PathLike[str]) -> Panorama:
 def _panorama_of(p: Path, image: NDArray, encoding: str) -> Panorama:
     """The panorama of an equirect image as a file holds it (codes, or linear floats)."""
     if image.shape[1] != 2 * image.shape[0]:
-        raise InputError(f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)")
+        raise InputError(
+            f"'{p}' is {image.shape[1]}x{image.shape[0]}: an equirectangular panorama must be 2:1 (width = 2 × height)"
+        )
     if encoding == "srgb":
         # 8- and 16-bit sRGB codes stay codes: the decoder's own buffer becomes level 0.
         return Panorama.from_pyramid(MipPyramid.adopt(image, "srgb8" if image.dtype == np.uint8 else "srgb16"))
@@ -176,7 +179,12 @@ class BoxFilter:
 
     def __init__(self, dtype: np.dtype, height: int) -> None:
         self._dtype = np.dtype(dtype)
-        self._unstored = self._dtype == np.uint8 and height >= 4 and height % 2 == 0 and (height // 2) * height * 3 * 2 > VIRTUAL_LEVEL_BYTES
+        self._unstored = (
+            self._dtype == np.uint8
+            and height >= 4
+            and height % 2 == 0
+            and (height // 2) * height * 3 * 2 > VIRTUAL_LEVEL_BYTES
+        )
         self._decode8, self._decode16 = srgb_decode_lut(8), srgb_decode_lut(16)
 
     def dtype(self, level: int) -> np.dtype:
@@ -287,7 +295,9 @@ class _TiledPages:
         side = self.page_side
         width, height = self.levels[level]
         x0, y0 = column * side, row * side
-        return self.source.read_region(level, x0, y0, min(width, x0 + side), min(height, y0 + side), cached=not self.aligned)
+        return self.source.read_region(
+            level, x0, y0, min(width, x0 + side), min(height, y0 + side), cached=not self.aligned
+        )
 
 
 def _paged_panorama(p: Path, source: TiledSource) -> Panorama:
@@ -313,7 +323,9 @@ def _panorama_of_cube(
         equirect = equirect_cache(source, bands, BoxFilter(bands.dtypes[0], bands.levels[0][1]), progress=progress)
         return _paged_panorama(p, equirect)
     if not fits:
-        raise InputError(f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})")
+        raise InputError(
+            f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})"
+        )
     level = fits[0]
     table = srgb_decode_lut(8 if np.dtype(source.dtype) == np.uint8 else 16)
     faces = [table[face] for face in source.read_faces(level)]
@@ -376,7 +388,10 @@ def _texture_bytes(width: int, height: int, dtype: np.dtype) -> int:
 
 
 def tile_panorama(
-    path: str | os.PathLike[str], target: str | os.PathLike[str], *, tile: int = DEFAULT_TILE_SIZE,
+    path: str | os.PathLike[str],
+    target: str | os.PathLike[str],
+    *,
+    tile: int = DEFAULT_TILE_SIZE,
     progress: Callable[[float, str], None] | None = None,
 ) -> tuple[int, int]:
     """Convert any panorama terrell reads into a pyramidal tiled BigTIFF (``terrell tile``): its
@@ -404,7 +419,9 @@ def tile_panorama(
         image, encoding = read_image_codes(p)
         source = array_source(p, image, encoding)
     try:
-        write_pyramid_tiff(target, source, BoxFilter(source.dtypes[0], source.levels[0][1]), tile=tile, progress=progress)
+        write_pyramid_tiff(
+            target, source, BoxFilter(source.dtypes[0], source.levels[0][1]), tile=tile, progress=progress
+        )
         return source.levels[0]
     finally:
         source.close()
@@ -420,7 +437,9 @@ def panorama_from_rig(rig: Rig | str | os.PathLike[str], *, frame: int = 0) -> P
     return Panorama(panorama, encoding="linear").with_coverage(coverage)
 
 
-def panorama_from_cube_faces(faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None) -> Panorama:
+def panorama_from_cube_faces(
+    faces: Sequence[NDArray], *, order: CubeFaceOrder = "gl", height: int | None = None
+) -> Panorama:
     """A panorama of six linear cube faces given in ``order`` (:mod:`terrell.projections.cubemap`),
     resampled as a rig of six 90° cameras (:func:`terrell.stitch.cube_faces_to_equirect`); ``height``
     defaults to twice the faces' side."""

@@ -105,8 +105,21 @@ def assert_one_error_line(code: int, err: str, *names: str) -> None:
 
 @pytest.mark.parametrize("spectrum", SPECTRA)
 def test_full_effect_writes_png_for_every_spectrum(capsys, pano, tmp_path, spectrum):
-    out = render_ok(capsys, [str(pano), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--effects", "full",
-                             "--spectrum", spectrum, *SMALL])
+    out = render_ok(
+        capsys,
+        [
+            str(pano),
+            "-o",
+            str(tmp_path / "view.png"),
+            "--beta",
+            "0.5",
+            "--effects",
+            "full",
+            "--spectrum",
+            spectrum,
+            *SMALL,
+        ],
+    )
     # The command line's picture is the library's render of the same view, code for code (the
     # physics of each model is tested against colour-science in tests/colour and tests/render).
     expected = terrell.render(pano, beta=0.5, effects="full", spectrum=spectrum, size=(W, H))
@@ -119,7 +132,9 @@ def test_full_effect_writes_png_for_every_spectrum(capsys, pano, tmp_path, spect
 def test_full_effect_at_rest_is_geometry_in_linear_exr(capsys, pano, tmp_path, spectrum):
     common = [str(pano), "--beta", "0", "--look=30,-10,0", *SMALL]
     geometry = read_exr(render_ok(capsys, [*common, "-o", str(tmp_path / "geometry.exr"), "--effects", "geometry"]))
-    full = read_exr(render_ok(capsys, [*common, "-o", str(tmp_path / "full.exr"), "--effects", "full", "--spectrum", spectrum]))
+    full = read_exr(
+        render_ok(capsys, [*common, "-o", str(tmp_path / "full.exr"), "--effects", "full", "--spectrum", spectrum])
+    )
     assert full.dtype == np.float32 and full.shape == (H, W, 3)
     assert geometry.max() > 0.5  # a real picture, so the comparison means something
     np.testing.assert_allclose(full, geometry, rtol=IDENTITY_RELATIVE, atol=0.0)
@@ -130,8 +145,21 @@ def test_paper_figure_4_setting_equals_the_library(capsys, tmp_path):
     library's render of the same view, code for code."""
     source = terrell.bundled_panorama_path()
     size = (64, 36)
-    out = render_ok(capsys, [str(source), "-o", str(tmp_path / "fig4.png"), "--beta", "0.3", "--effects", "full",
-                             "--exposure=-1", "--size", f"{size[0]}x{size[1]}"])
+    out = render_ok(
+        capsys,
+        [
+            str(source),
+            "-o",
+            str(tmp_path / "fig4.png"),
+            "--beta",
+            "0.3",
+            "--effects",
+            "full",
+            "--exposure=-1",
+            "--size",
+            f"{size[0]}x{size[1]}",
+        ],
+    )
     expected = terrell.render(source, beta=0.3, effects="full", exposure_ev=-1.0, size=size)
     np.testing.assert_array_equal(read_png(out), expected)
 
@@ -140,16 +168,33 @@ def test_paper_figure_4_setting_equals_the_library(capsys, tmp_path):
 
 
 def test_spectral_exr_renders_with_full_effects(capsys, spectral_exr, blackbody_bands, tmp_path):
-    out = render_ok(capsys, [str(spectral_exr), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--effects", "full",
-                             "--exposure=-3", *SMALL])
+    out = render_ok(
+        capsys,
+        [
+            str(spectral_exr),
+            "-o",
+            str(tmp_path / "view.png"),
+            "--beta",
+            "0.5",
+            "--effects",
+            "full",
+            "--exposure=-3",
+            *SMALL,
+        ],
+    )
     image = read_png(out)
-    expected = terrell.render(terrell.SpectralPanorama(*blackbody_bands), beta=0.5, effects="full", exposure_ev=-3.0, size=(W, H))
+    expected = terrell.render(
+        terrell.SpectralPanorama(*blackbody_bands), beta=0.5, effects="full", exposure_ev=-3.0, size=(W, H)
+    )
     np.testing.assert_array_equal(image, expected)
 
 
 def test_spectral_exr_at_rest_has_the_colour_of_its_spectrum(capsys, spectral_exr, blackbody_bands, tmp_path):
-    linear = read_exr(render_ok(capsys, [str(spectral_exr), "-o", str(tmp_path / "rest.exr"), "--beta", "0",
-                                         "--effects", "full", *SMALL]))
+    linear = read_exr(
+        render_ok(
+            capsys, [str(spectral_exr), "-o", str(tmp_path / "rest.exr"), "--beta", "0", "--effects", "full", *SMALL]
+        )
+    )
     rest = terrell.SpectralPanorama(*blackbody_bands).rgb()[0, 0]
     np.testing.assert_allclose(linear, np.broadcast_to(rest, linear.shape), rtol=SPECTRAL_RELATIVE)
     # The chromaticity of the exact 6500 K blackbody (which has another scale), but for the bands'
@@ -163,17 +208,37 @@ def test_spectral_exr_at_rest_has_the_colour_of_its_spectrum(capsys, spectral_ex
 
 @pytest.mark.parametrize("method", AUTO_EXPOSURES)
 def test_auto_exposure_from_the_command_line(capsys, pano, tmp_path, method):
-    out = render_ok(capsys, [str(pano), "-o", str(tmp_path / "auto.png"), "--beta", "0.5", "--effects", "full",
-                             "--exposure", "auto", "--auto-exposure", method, "--tonemap", "aces", *SMALL])
-    expected = terrell.render(pano, beta=0.5, effects="full", exposure_ev="auto", auto_exposure=method, tonemap="aces",
-                              size=(W, H))
+    out = render_ok(
+        capsys,
+        [
+            str(pano),
+            "-o",
+            str(tmp_path / "auto.png"),
+            "--beta",
+            "0.5",
+            "--effects",
+            "full",
+            "--exposure",
+            "auto",
+            "--auto-exposure",
+            method,
+            "--tonemap",
+            "aces",
+            *SMALL,
+        ],
+    )
+    expected = terrell.render(
+        pano, beta=0.5, effects="full", exposure_ev="auto", auto_exposure=method, tonemap="aces", size=(W, H)
+    )
     np.testing.assert_array_equal(read_png(out), expected)
 
 
 @pytest.mark.parametrize("tonemap", TONEMAPS)
 def test_tonemap_from_the_command_line(capsys, pano, tmp_path, tonemap):
-    out = render_ok(capsys, [str(pano), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--exposure", "2",
-                             "--tonemap", tonemap, *SMALL])
+    out = render_ok(
+        capsys,
+        [str(pano), "-o", str(tmp_path / "view.png"), "--beta", "0.5", "--exposure", "2", "--tonemap", tonemap, *SMALL],
+    )
     expected = terrell.render(pano, beta=0.5, exposure_ev=2.0, tonemap=tonemap, size=(W, H))
     np.testing.assert_array_equal(read_png(out), expected)
 
@@ -200,7 +265,9 @@ def test_help_lists_colour_options_and_choices(capsys):
         pytest.param(["--effects", "full", "--band", "x,y"], ["--band", "x"], id="band-not-numbers"),
         pytest.param(["--effects", "full", "--band", "36,8300,9000"], ["--band"], id="band-three-values"),
         pytest.param(["--effects", "full", "--spectrum", "nope"], ["--spectrum", "nope"], id="spectrum"),
-        pytest.param(["--exposure", "auto", "--auto-exposure", "nope"], ["--auto-exposure", "nope"], id="auto-exposure"),
+        pytest.param(
+            ["--exposure", "auto", "--auto-exposure", "nope"], ["--auto-exposure", "nope"], id="auto-exposure"
+        ),
         pytest.param(["--tonemap", "nope"], ["--tonemap", "nope"], id="tonemap"),
         pytest.param(["--effects", "nope"], ["--effects", "nope"], id="effects"),
     ],

@@ -164,9 +164,17 @@ CASES = [
     # exposure and choices
     ("exposure-foo", ["{pano}", "-o", "{out}", "--exposure", "foo", *SMALL], ["--exposure", "foo"]),
     ("exposure-nan", ["{pano}", "-o", "{out}", "--exposure", "nan", *SMALL], ["--exposure"]),
-    ("projection-unknown", ["{pano}", "-o", "{out}", "--projection", "cylindrical", *SMALL], ["--projection", "cylindrical"]),
+    (
+        "projection-unknown",
+        ["{pano}", "-o", "{out}", "--projection", "cylindrical", *SMALL],
+        ["--projection", "cylindrical"],
+    ),
     ("effects-unknown", ["{pano}", "-o", "{out}", "--effects", "colour", *SMALL], ["--effects", "colour"]),
-    ("spectrum-unknown", ["{pano}", "-o", "{out}", "--effects", "full", "--spectrum", "rainbow", *SMALL], ["--spectrum", "rainbow"]),
+    (
+        "spectrum-unknown",
+        ["{pano}", "-o", "{out}", "--effects", "full", "--spectrum", "rainbow", *SMALL],
+        ["--spectrum", "rainbow"],
+    ),
     ("band-narrow", ["{pano}", "-o", "{out}", "--effects", "full", "--band", "400,800", *SMALL], ["--band", "400,800"]),
     ("band-malformed", ["{pano}", "-o", "{out}", "--effects", "full", "--band", "36", *SMALL], ["--band", "36"]),
     ("tonemap-unknown", ["{pano}", "-o", "{out}", "--tonemap", "filmic", *SMALL], ["--tonemap", "filmic"]),
@@ -356,7 +364,9 @@ def _console_script() -> list[str]:
     [
         pytest.param(_console_script(), ["{corrupt_jpg}", "-o", "{out}"], ["corrupt.jpg"], id="script-corrupt-jpeg"),
         pytest.param(_console_script(), ["{pano}", "-o", "{out}", "--beta", "1.5"], ["--beta"], id="script-beta"),
-        pytest.param(_console_script(), ["{pano}", "-o", "{out}", "--fov", "180", *SMALL], ["fov"], id="script-fov-in-renderer"),
+        pytest.param(
+            _console_script(), ["{pano}", "-o", "{out}", "--fov", "180", *SMALL], ["fov"], id="script-fov-in-renderer"
+        ),
         pytest.param(
             [sys.executable, "-m", "terrell"],
             ["{pano}", "-o", "{outdir}/nodir/view.png", *SMALL],
@@ -422,7 +432,10 @@ def test_a_speed_within_an_ulp_of_light_along_any_heading_renders(capsys, inputs
     beta = 1.0 - float(np.finfo(np.float64).eps) / 2
     assert beta < 1.0
     out = out_dir / "view.exr"
-    code, _, err = run_main(capsys, ["render", str(inputs.pano), "-o", str(out), "--beta", repr(beta), "--heading", "91,20", "--size", "4x4"])
+    code, _, err = run_main(
+        capsys,
+        ["render", str(inputs.pano), "-o", str(out), "--beta", repr(beta), "--heading", "91,20", "--size", "4x4"],
+    )
     assert code == 0, err
     image = read_image(out)
     assert image.shape == (4, 4, 3) and np.all(np.isfinite(image))

@@ -19,13 +19,13 @@ from xml.etree import ElementTree
 import cv2
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 import terrell
 from terrell.cli.main import main
 from terrell.cli.plan import SHORTFALL_WARNING, warn_if_short_film
 from terrell.film.scene_file import load_scene
 from terrell.plan import SourceResolutionWarning
-from tolerances import ROUNDOFF
 
 SUMMIT = str(terrell.bundled_panorama_path())
 BACK = ["--beta", "0.99", "--look", "180,0,0", "--heading", "0,0"]
@@ -67,7 +67,9 @@ def test_json_of_the_summit_looking_back(capsys):
     assert {"required_px_per_deg", "source_px_per_deg", "shortfall", "worst", "frames"} <= set(report)
     assert report["required_px_per_deg"] == pytest.approx(_corner_requirement(0.99, 1920, 1080, 90.0), rel=ROUNDOFF)
     assert report["source_px_per_deg"] == pytest.approx(4096 / 360, rel=ROUNDOFF)
-    assert report["shortfall"] == pytest.approx(report["required_px_per_deg"] / report["source_px_per_deg"], rel=ROUNDOFF)
+    assert report["shortfall"] == pytest.approx(
+        report["required_px_per_deg"] / report["source_px_per_deg"], rel=ROUNDOFF
+    )
     assert report["frames"] == 1
     assert report["source"]["size"] == [4096, 2048]
     # The worst direction is on the panorama a few degrees round yaw 180°.
@@ -96,7 +98,22 @@ def test_without_a_source(capsys):
 
 def test_map_is_written(capsys, tmp_path):
     target = tmp_path / "map.png"
-    report = _plan_json(capsys, [SUMMIT, "--beta", "0.9", "--projection", "equirect", "--size", "1024x512", "--map", str(target), "--map-height", "90"])
+    report = _plan_json(
+        capsys,
+        [
+            SUMMIT,
+            "--beta",
+            "0.9",
+            "--projection",
+            "equirect",
+            "--size",
+            "1024x512",
+            "--map",
+            str(target),
+            "--map-height",
+            "90",
+        ],
+    )
     assert report["map"] == str(target)
     picture = cv2.imread(str(target), cv2.IMREAD_COLOR)
     assert picture is not None and picture.shape[1] == 180 and picture.shape[0] > 90
@@ -113,7 +130,9 @@ def test_papywizard_presets(capsys, tmp_path):
     presets = root.findall("preset")
     # 24 mm gives 70 px/deg, the view needs ~450: the whole sphere at 24 mm and the region behind longer.
     assert [p["focal_mm"] for p in shots["presets"]] == [24.0, math.ceil(shots["focal_mm_needed"])]
-    assert shots["focal_mm_needed"] == pytest.approx(report["required_px_per_deg"] * 180 / math.pi * 0.006, rel=ROUNDOFF)
+    assert shots["focal_mm_needed"] == pytest.approx(
+        report["required_px_per_deg"] * 180 / math.pi * 0.006, rel=ROUNDOFF
+    )
     assert [len(p.find("shoot").findall("pict")) for p in presets] == [p["shots"] for p in shots["presets"]]
     assert all(p.find("tooltip").text for p in presets)
     detail = [(float(p.get("yaw")), float(p.get("pitch"))) for p in presets[1].find("shoot").findall("pict")]
@@ -132,7 +151,7 @@ def test_papywizard_with_a_lens_long_enough(capsys, tmp_path):
 # --- a film ---------------------------------------------------------------------------------------------------
 
 
-def _scene(tmp_path: Path, camera: str = 'look_deg = [180, 0, 0]\nsize = [640, 360]') -> Path:
+def _scene(tmp_path: Path, camera: str = "look_deg = [180, 0, 0]\nsize = [640, 360]") -> Path:
     path = tmp_path / "scene.toml"
     path.write_text(f"""
 [source]
@@ -162,7 +181,9 @@ def test_film_maximum_is_the_fastest_frame(capsys, tmp_path):
     from terrell.film.movie import plan_frames
 
     last = plan_frames(load_scene(scene))[-1]
-    assert report["required_px_per_deg"] == pytest.approx(_corner_requirement(math.tanh(last.rapidity), 640, 360, 90.0), rel=1e-9)
+    assert report["required_px_per_deg"] == pytest.approx(
+        _corner_requirement(math.tanh(last.rapidity), 640, 360, 90.0), rel=1e-9
+    )
 
 
 # --- the warning of render and movie ------------------------------------------------------------------------
@@ -206,7 +227,7 @@ def test_movie_warns_before_rendering(capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(movie, "render_movie", lambda *a, **k: tmp_path / "film.mp4")
     with pytest.warns(SourceResolutionWarning):
         assert main(["movie", str(scene)]) == 0
-    slow = _scene(tmp_path, 'size = [320, 180]')
+    slow = _scene(tmp_path, "size = [320, 180]")
     with warnings.catch_warnings():
         warnings.simplefilter("error", SourceResolutionWarning)
         assert main(["movie", str(slow)]) == 0  # looking ahead the corners need 1.4x the summit: no warning
@@ -220,8 +241,14 @@ def test_movie_warns_before_rendering(capsys, tmp_path, monkeypatch):
     "argv, named",
     [
         pytest.param(["--papywizard", "{tmp}/s.xml"], "--focal-mm", id="no-focal"),
-        pytest.param(["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--sensor", "huge"], "--sensor", id="bad-sensor"),
-        pytest.param(["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--sensor-px", "4000x6000"], "square pixels", id="sensor-mismatch"),
+        pytest.param(
+            ["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--sensor", "huge"], "--sensor", id="bad-sensor"
+        ),
+        pytest.param(
+            ["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--sensor-px", "4000x6000"],
+            "square pixels",
+            id="sensor-mismatch",
+        ),
         pytest.param(["--papywizard", "{tmp}/s.txt", "--focal-mm", "24"], ".xml", id="shots-extension"),
         pytest.param(["--map", "{tmp}/m.gif"], ".png", id="map-extension"),
         pytest.param(["--map", "{tmp}/missing/m.png"], "does not exist", id="map-folder"),
@@ -231,7 +258,11 @@ def test_movie_warns_before_rendering(capsys, tmp_path, monkeypatch):
         pytest.param(["--scene", "{tmp}/missing.toml"], "missing.toml", id="missing-scene"),
         pytest.param(["--scene", "{scene}", "--beta", "0.5"], "--beta", id="scene-and-view"),
         pytest.param(["--beta", "1.5"], "beta", id="beta"),
-        pytest.param(["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--detail-focal-mm", "5000", *BACK, *HD], "shots", id="too-many-shots"),
+        pytest.param(
+            ["--papywizard", "{tmp}/s.xml", "--focal-mm", "24", "--detail-focal-mm", "5000", *BACK, *HD],
+            "shots",
+            id="too-many-shots",
+        ),
     ],
 )
 def test_bad_input_is_one_line(capsys, tmp_path, argv, named):

@@ -11,10 +11,10 @@ import cv2
 import numpy as np
 import OpenEXR
 import pytest
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.cli.main import DEMO_BETAS, main
-from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
@@ -149,9 +149,15 @@ def test_render_default_options_except_size(capsys, panos, tmp_path):
     "options, shape",
     [
         pytest.param(["--projection", "fisheye", "--size", "24x24"], (24, 24, 3), id="fisheye"),
-        pytest.param(["--projection", "fisheye", "--fisheye-model", "equisolid", "--fov", "360", "--size", "24x20"], (20, 24, 3), id="fisheye-equisolid-360"),
+        pytest.param(
+            ["--projection", "fisheye", "--fisheye-model", "equisolid", "--fov", "360", "--size", "24x20"],
+            (20, 24, 3),
+            id="fisheye-equisolid-360",
+        ),
         pytest.param(["--projection", "equirect", "--size", "40x20"], (20, 40, 3), id="equirect"),
-        pytest.param(["--projection", "perspective", "--fov", "120", "--size", "30x10"], (10, 30, 3), id="perspective-wide"),
+        pytest.param(
+            ["--projection", "perspective", "--fov", "120", "--size", "30x10"], (10, 30, 3), id="perspective-wide"
+        ),
     ],
 )
 def test_projections_give_requested_size(capsys, panos, tmp_path, options, shape):
@@ -167,7 +173,9 @@ def test_projections_give_requested_size(capsys, panos, tmp_path, options, shape
         pytest.param(["--exposure", "AUTO"], id="exposure-auto-caps"),
         pytest.param(["--exposure", "1.5"], id="exposure-ev"),
         pytest.param(["--tonemap", "reinhard"], id="tonemap-reinhard"),
-        pytest.param(["--exposure", "auto", "--tonemap", "reinhard", "--effects", "searchlight"], id="auto-reinhard-searchlight"),
+        pytest.param(
+            ["--exposure", "auto", "--tonemap", "reinhard", "--effects", "searchlight"], id="auto-reinhard-searchlight"
+        ),
         pytest.param(["--sampling", "bilinear", "--supersample", "2"], id="bilinear-supersample"),
     ],
 )
@@ -180,7 +188,18 @@ def test_exposure_and_tonemap_options_run(capsys, panos, tmp_path, options):
 def test_auto_exposure_brightens_a_dark_view(capsys, panos, tmp_path):
     """--exposure auto takes the grey world (0.18) to middle grey whatever the searchlight did."""
     fixed, auto = tmp_path / "fixed.exr", tmp_path / "auto.exr"
-    common = [str(panos["grey"]), *SMALL, "--beta", "0.9", "--look", "180,0,0", "--heading", "0,0", "--effects", "searchlight"]
+    common = [
+        str(panos["grey"]),
+        *SMALL,
+        "--beta",
+        "0.9",
+        "--look",
+        "180,0,0",
+        "--heading",
+        "0,0",
+        "--effects",
+        "searchlight",
+    ]
     render_ok(capsys, [*common, "-o", str(fixed)])
     render_ok(capsys, [*common, "--exposure", "auto", "-o", str(auto)])
     assert read_exr(auto).mean() > 10 * read_exr(fixed).mean()
@@ -376,7 +395,21 @@ def test_searchlight_factor_at_the_centre(capsys, panos, tmp_path, beta, options
     """A uniform grey world seen along (against) the motion is grey × D⁻⁴ = grey × ((1+β)/(1−β))^±2."""
     out = tmp_path / "searchlight.exr"
     # Odd size: the centre pixel's ray is exactly the optical axis.
-    render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", "33x19", "--beta", str(beta), "--effects", "searchlight", *options])
+    render_ok(
+        capsys,
+        [
+            str(panos["grey"]),
+            "-o",
+            str(out),
+            "--size",
+            "33x19",
+            "--beta",
+            str(beta),
+            "--effects",
+            "searchlight",
+            *options,
+        ],
+    )
     image = read_exr(out)
     expected = GREY_HELD * ((1.0 + beta) / (1.0 - beta)) ** power
     np.testing.assert_allclose(image[9, 16], expected, rtol=1e-5)
@@ -392,7 +425,20 @@ def test_searchlight_is_d_to_the_minus_4_at_every_pixel(capsys, panos, tmp_path)
     so the exponent itself is checked, not just "brighter ahead"."""
     beta, width, height = 0.9, 33, 19
     out = tmp_path / "searchlight.exr"
-    render_ok(capsys, [str(panos["grey"]), "-o", str(out), "--size", f"{width}x{height}", "--beta", str(beta), "--effects", "searchlight"])
+    render_ok(
+        capsys,
+        [
+            str(panos["grey"]),
+            "-o",
+            str(out),
+            "--size",
+            f"{width}x{height}",
+            "--beta",
+            str(beta),
+            "--effects",
+            "searchlight",
+        ],
+    )
     # Each pixel centre's ray (a 90° pinhole looking along the motion), written out independently.
     focal = 0.5 * width / math.tan(math.radians(45.0))
     x, y = np.meshgrid(np.arange(width) + 0.5 - 0.5 * width, 0.5 * height - (np.arange(height) + 0.5))

@@ -36,7 +36,10 @@ def test_tile_keeps_an_existing_output_without_force(tmp_path, capsys):
     tifffile.imwrite(source, RNG.integers(0, 256, (32, 64, 3), dtype=np.uint8), rowsperstrip=4, photometric="rgb")
     (tmp_path / "out.tif").write_bytes(b"keep")
     assert main(["tile", str(source), "-o", str(tmp_path / "out.tif")]) == 2
-    assert capsys.readouterr().err.strip() == f"terrell: error: '{tmp_path / 'out.tif'}' exists: give --force to replace it"
+    assert (
+        capsys.readouterr().err.strip()
+        == f"terrell: error: '{tmp_path / 'out.tif'}' exists: give --force to replace it"
+    )
     assert (tmp_path / "out.tif").read_bytes() == b"keep"
     assert main(["tile", str(source), "-o", str(tmp_path / "out.tif"), "--force"]) == 0
     with open_tiled(tmp_path / "out.tif") as tiled:
@@ -50,7 +53,10 @@ def test_tile_keeps_an_existing_output_without_force(tmp_path, capsys):
         (["pano.png", "-o", "out.png"], "terrell tile writes a TIFF"),
         (["pano.png", "-o", "nowhere/out.tif"], "directory 'nowhere' does not exist"),
         (["wide.png", "-o", "out.tif"], "must be 2:1"),
-        (["pano.png", "-o", "out.tif", "--budget", "1K"], "is decoded whole, so `terrell tile` needs that much memory too"),
+        (
+            ["pano.png", "-o", "out.tif", "--budget", "1K"],
+            "is decoded whole, so `terrell tile` needs that much memory too",
+        ),
     ],
 )
 def test_tile_errors_are_one_line(tmp_path, capsys, monkeypatch, arguments, message):
@@ -66,13 +72,18 @@ def test_tile_errors_are_one_line(tmp_path, capsys, monkeypatch, arguments, mess
 def test_render_and_movie_from_a_tiled_source(tmp_path, capsys):
     image = RNG.integers(0, 256, (64, 128, 3), dtype=np.uint8)
     tifffile.imwrite(tmp_path / "pano.tif", image, tile=(32, 32), photometric="rgb", compression="zlib")
-    assert main(["render", str(tmp_path / "pano.tif"), "-o", str(tmp_path / "view.png"), "--size", "32x16", "--beta", "0.5"]) == 0
+    assert (
+        main(
+            ["render", str(tmp_path / "pano.tif"), "-o", str(tmp_path / "view.png"), "--size", "32x16", "--beta", "0.5"]
+        )
+        == 0
+    )
     expected = terrell.render(terrell.Panorama(image), beta=0.5, size=(32, 16), encoding="srgb")
     assert np.array_equal(cv2.imread(str(tmp_path / "view.png"))[:, :, ::-1], expected)
     scene = tmp_path / "scene.toml"
     scene.write_text(f'''
 [source]
-panorama = "{tmp_path / 'pano.tif'}"
+panorama = "{tmp_path / "pano.tif"}"
 [motion]
 kind = "uniform"
 beta = 0.5
@@ -82,7 +93,7 @@ size = [32, 16]
 duration_s = 0.5
 fps = 4
 [output]
-path = "{tmp_path / 'frames' / 'f-%03d.png'}"
+path = "{tmp_path / "frames" / "f-%03d.png"}"
 ''')
     assert main(["movie", str(scene)]) == 0, capsys.readouterr().err
     frames = sorted((tmp_path / "frames").glob("f-*.png"))

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 import pytest
-
 from planck_reference import REFERENCE_RTOL, planck_law_nm, reference_xyz
+
 from terrell.colour.blackbody import (
     BLACKBODY_BAND_ERROR,
     PLANCK_TABLE_RANGE_K,
@@ -37,7 +37,9 @@ def test_blackbody_integrals_match_colour_science_from_300_k_to_1e12_k():
     rgb = blackbody_rgb(temperatures)
     np.testing.assert_allclose(rgb, reference_xyz(temperatures) @ (XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION).T,
                                rtol=REFERENCE_RTOL, atol=0.0)  # fmt: skip
-    np.testing.assert_allclose(np.exp(blackbody_log_luminance(temperatures)), rgb @ np.array(REC709_LUMA), rtol=REFERENCE_RTOL)
+    np.testing.assert_allclose(
+        np.exp(blackbody_log_luminance(temperatures)), rgb @ np.array(REC709_LUMA), rtol=REFERENCE_RTOL
+    )
 
 
 def test_the_slopes_are_the_derivatives_of_the_values_also_where_the_values_underflow():

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 from terrell.colour import cmf, cmf_table, cumulative_cmf, spectrum_to_xyz
-from tolerances import ROUNDOFF
 
 with warnings.catch_warnings():
     # colour-science notes at import that Matplotlib is absent; nothing here plots.
@@ -63,9 +63,7 @@ def reference() -> tuple[np.ndarray, np.ndarray]:
 def reference_interp(reference, wavelengths: np.ndarray) -> np.ndarray:
     """Linear interpolation of colour-science's table with numpy, zero outside 360–830 nm."""
     nm, values = reference
-    return np.stack(
-        [np.interp(wavelengths, nm, values[:, k], left=0.0, right=0.0) for k in range(3)], axis=-1
-    )
+    return np.stack([np.interp(wavelengths, nm, values[:, k], left=0.0, right=0.0) for k in range(3)], axis=-1)
 
 
 # --- the table ------------------------------------------------------------------------------------
@@ -93,15 +91,20 @@ def test_table_is_cached_and_read_only():
 
 
 def test_generator_check_passes_on_committed_file():
-    result = subprocess.run(
-        [sys.executable, str(GENERATOR), "--check"], capture_output=True, text=True, timeout=120
-    )
+    result = subprocess.run([sys.executable, str(GENERATOR), "--check"], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     text = (REPO / "src" / "terrell" / "colour" / "data" / "cie1931_2deg_1nm.csv").read_text()
     header = [line for line in text.splitlines() if line.startswith("#")]
     joined = "\n".join(header)
-    for needle in (DATASET, colour.__version__, "360..830 nm", "step 1 nm",
-                   "python tools/make_colour_tables.py", "date:", "public data"):
+    for needle in (
+        DATASET,
+        colour.__version__,
+        "360..830 nm",
+        "step 1 nm",
+        "python tools/make_colour_tables.py",
+        "date:",
+        "public data",
+    ):
         assert needle in joined, needle
 
 
@@ -122,10 +125,12 @@ def test_generator_check_fails_on_a_changed_number(tmp_path, capsys):
 
 def test_cmf_module_does_not_import_colour_science():
     tree = ast.parse(CMF_SOURCE.read_text())
-    imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import)
-                for alias in node.names}
-    imported |= {node.module.split(".")[0] for node in ast.walk(tree)
-                 if isinstance(node, ast.ImportFrom) and node.module}
+    imported = {
+        alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names
+    }
+    imported |= {
+        node.module.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
+    }
     assert "colour" not in imported
 
 
@@ -137,8 +142,7 @@ def test_cmf_at_fractional_wavelengths_is_linear_interpolation(reference):
     wavelengths = np.concatenate(
         [rng.uniform(350.0, 840.0, 5000), np.arange(360.0, 831.0), [359.999, 360.0, 830.0, 830.001]]
     )
-    np.testing.assert_allclose(cmf(wavelengths), reference_interp(reference, wavelengths),
-                               rtol=0, atol=INTERP_ATOL)
+    np.testing.assert_allclose(cmf(wavelengths), reference_interp(reference, wavelengths), rtol=0, atol=INTERP_ATOL)
 
 
 def test_cmf_is_exact_at_nodes_and_zero_outside(reference):
@@ -174,8 +178,7 @@ def test_cumulative_differences_equal_brute_force_integrals(reference):
     for a, b in pairs:
         expected = brute_force_integral(reference, max(a, 360.0), min(b, 830.0))
         got = cumulative_cmf(b) - cumulative_cmf(a)
-        np.testing.assert_allclose(got, expected, rtol=INTEGRAL_RTOL, atol=CUMULATIVE_ATOL,
-                                   err_msg=f"[{a}, {b}]")
+        np.testing.assert_allclose(got, expected, rtol=INTEGRAL_RTOL, atol=CUMULATIVE_ATOL, err_msg=f"[{a}, {b}]")
 
 
 def test_cumulative_total_equals_numpy_trapezoid_of_table(reference):
@@ -214,17 +217,14 @@ def test_blackbody_chromaticity_matches_colour_science(reference):
     sd = colour.sd_blackbody(6500, cmfs.shape)
     # "Integration" over the full 360–830 nm (colour's default, ASTM E308, trims 1 nm data to
     # 360–780 nm); an explicit equal-energy illuminant on the same shape is colour's emissive case.
-    reference_xy = colour.XYZ_to_xy(
-        colour.sd_to_XYZ(sd, cmfs, colour.sd_ones(cmfs.shape), method="Integration")
-    )
+    reference_xy = colour.XYZ_to_xy(colour.sd_to_XYZ(sd, cmfs, colour.sd_ones(cmfs.shape), method="Integration"))
     xyz = spectrum_to_xyz(sd.wavelengths, sd.values)
     xy = xyz[:2] / xyz.sum()
     np.testing.assert_allclose(xy, reference_xy, rtol=0, atol=BLACKBODY_XY_ATOL)
     # The whole difference is the trapezoid's half weight at the two end samples.
     ends = 0.5 * (sd.values[0] * values[0] + sd.values[-1] * values[-1])
     corrected = xyz + ends
-    np.testing.assert_allclose(corrected[:2] / corrected.sum(), reference_xy, rtol=0,
-                               atol=BLACKBODY_CORRECTED_XY_ATOL)
+    np.testing.assert_allclose(corrected[:2] / corrected.sum(), reference_xy, rtol=0, atol=BLACKBODY_CORRECTED_XY_ATOL)
 
 
 def test_non_uniform_samples_and_batches(reference):

@@ -17,6 +17,7 @@ import warnings
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, ROUNDOFF
 
 from terrell.colour import dominant_wavelength, linear_models, models
 from terrell.colour.cmf import cmf_table
@@ -30,7 +31,6 @@ from terrell.colour.models import SPECTRA, doppler_shift_rgb, doppler_shift_rgb_
 from terrell.colour.sigmoid import node_shift_table
 from terrell.colour.spaces import D65_WHITE_XY, LINEAR_SRGB_TO_XYZ
 from terrell.options import DEFAULT_BAND_NM
-from tolerances import FEW_ULPS, ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -81,9 +81,10 @@ def delta_e_2000(candidate: np.ndarray, reference: np.ndarray, rest: np.ndarray)
 def test_flat_spectrum_is_white_and_the_adaptation_matches_colour_science():
     # The flat spectrum integrates to W_E; sRGB white maps there, by a Bradford adaptation that
     # colour-science computes independently.
-    _, cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].wavelengths, colour.MSDS_CMFS[
-        "CIE 1931 2 Degree Standard Observer"
-    ].values
+    _, cmfs = (
+        colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].wavelengths,
+        colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].values,
+    )
     reference = np.trapezoid(cmfs[(_ >= 360) & (_ <= 830)], dx=1.0, axis=0)
     np.testing.assert_allclose(EQUAL_ENERGY_WHITE_XYZ * SPECTRUM_NORMALISATION, reference, rtol=ROUNDOFF)
     adaptation = colour.adaptation.matrix_chromatic_adaptation_VonKries(
@@ -112,7 +113,9 @@ def test_shifted_colour_is_homogeneous_of_degree_one(spectrum):
     rgb = np.array([[0.2, 0.5, 0.9], [1.0, 0.0, 1.0], [0.7, 0.6, 0.1]])
     doppler = np.array([0.4, 1.3, 2.5])
     once = doppler_shift_rgb(rgb, doppler, spectrum=spectrum)
-    np.testing.assert_allclose(doppler_shift_rgb(1000.0 * rgb, doppler, spectrum=spectrum), 1000.0 * once, rtol=1e-10, atol=1e-300)
+    np.testing.assert_allclose(
+        doppler_shift_rgb(1000.0 * rgb, doppler, spectrum=spectrum), 1000.0 * once, rtol=1e-10, atol=1e-300
+    )
     np.testing.assert_array_equal(doppler_shift_rgb(np.zeros((2, 3)), doppler[:2], spectrum=spectrum), 0.0)
 
 
@@ -249,14 +252,19 @@ def test_dominant_wavelength_closed_form_equals_brute_force_integration():
     for rgb in ([0.2, 0.5, 0.9], [1.0, 0.0, 1.0], [0.9, 0.6, 0.1]):
         parts = dominant_wavelength.decompose(np.array(rgb))
         for doppler in (0.37, 1.0, 1.9, 12.0):
-            xyz = doppler**-4 * (parts.weight * cmf_cs(doppler * parts.wavelength_nm) + parts.second_weight * cmf_cs(doppler * parts.second_wavelength_nm))
+            xyz = doppler**-4 * (
+                parts.weight * cmf_cs(doppler * parts.wavelength_nm)
+                + parts.second_weight * cmf_cs(doppler * parts.second_wavelength_nm)
+            )
             start, stop = max(360.0, doppler * low), min(830.0, doppler * high)
             grid = np.union1d(np.linspace(start, stop, 400_001), np.arange(math.ceil(start), math.floor(stop) + 1.0))
             cmfs = np.stack([np.interp(grid, lam, table[:, k]) for k in range(3)], axis=-1)
             xyz = xyz + doppler**-5 * parts.flat * np.trapezoid(cmfs, grid, axis=0)
             expected = (xyz / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
             got = doppler_shift_rgb(np.array(rgb), doppler)
-            np.testing.assert_allclose(got, expected, rtol=BRUTE_FORCE_RTOL, atol=BRUTE_FORCE_RTOL * np.abs(expected).max())
+            np.testing.assert_allclose(
+                got, expected, rtol=BRUTE_FORCE_RTOL, atol=BRUTE_FORCE_RTOL * np.abs(expected).max()
+            )
 
 
 def test_flat_spectrum_keeps_its_shape_and_its_total_power_scales_as_d_to_the_minus_four():
@@ -312,7 +320,9 @@ def test_linear_model_matrices_equal_brute_force_integration(model):
             # (Fourier) basis jumps, so the integrands are continuous on them.
             def integral(d):
                 start, stop = (max(360.0, 360.0 * d), min(830.0, 830.0 * d)) if model == "fourier" else (360.0, 830.0)
-                grid = np.union1d(np.linspace(start, stop, 200_001), np.arange(math.ceil(start), math.floor(stop) + 1.0))
+                grid = np.union1d(
+                    np.linspace(start, stop, 200_001), np.arange(math.ceil(start), math.floor(stop) + 1.0)
+                )
                 grid = grid[(grid >= start) & (grid <= stop)]
                 cmfs = np.stack([np.interp(grid, lam, table[:, k]) for k in range(3)], axis=-1)
                 # Evaluate the basis a hair inside its support at the ends (the jump belongs outside).
@@ -331,7 +341,9 @@ def test_band_matrix_of_a_flat_spectrum_is_white_and_matches_brute_force():
     wavelengths = np.array([300.0, 420.5, 500.0, 610.0, 700.0, 900.0])
     # Zero at both ends, so the shifted spectrum is continuous and the fine trapezoid is O(h²).
     values = np.array([0.0, 1.0, 0.5, 0.8, 0.3, 0.0])
-    np.testing.assert_allclose(linear_models.band_matrix_exact(np.array([300.0, 900.0]), 1.0) @ [1.0, 1.0], [1.0, 1.0, 1.0], rtol=ROUNDOFF)
+    np.testing.assert_allclose(
+        linear_models.band_matrix_exact(np.array([300.0, 900.0]), 1.0) @ [1.0, 1.0], [1.0, 1.0, 1.0], rtol=ROUNDOFF
+    )
     observer = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     lam, table = observer.wavelengths, observer.values
     grid = np.arange(360.0, 830.0 + 1e-9, 0.005)
@@ -365,13 +377,25 @@ def test_gamut_map_keeps_luminance_and_hue_and_leaves_in_gamut_colours_alone():
 
 @pytest.mark.parametrize("spectrum", SPECTRA)
 def test_fast_path_with_gamut_mapping_is_never_negative_or_nan(spectrum):
-    rgb = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1e6, 1e6, 1e6], [1e-30, 0.0, 0.0]])
+    rgb = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 1.0],
+            [1e6, 1e6, 1e6],
+            [1e-30, 0.0, 0.0],
+        ]
+    )
     # Beyond the tables' [1/1024, 1024] the colour is frozen (the D⁻⁴ factor is not): the cheap
     # models are taken far past it; the integrated tables (Gaussian, Fourier, sigmoid) over the
     # issue's range, to keep the test fast.
     cheap = spectrum in ("dominant-wavelength", "primaries")
     doppler = np.geomspace(1e-4, 1e4, 41) if cheap else np.geomspace(0.05, 20.0, 41)
-    out = doppler_shift_rgb_fast(np.repeat(rgb, doppler.size, axis=0), np.tile(doppler, rgb.shape[0]), spectrum=spectrum, gamut=True)
+    out = doppler_shift_rgb_fast(
+        np.repeat(rgb, doppler.size, axis=0), np.tile(doppler, rgb.shape[0]), spectrum=spectrum, gamut=True
+    )
     assert np.all(np.isfinite(out)) and np.all(out >= 0.0)
 
 

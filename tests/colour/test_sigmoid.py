@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, ROUNDOFF
 
 import terrell.colour
 from terrell.colour.cmf import cmf
@@ -38,7 +39,6 @@ from terrell.colour.sigmoid import (
     sigmoid_spectrum,
     sigmoid_table,
 )
-from tolerances import FEW_ULPS, ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science's import-time Matplotlib notice
@@ -84,11 +84,22 @@ WHITE_XY = EQUAL_ENERGY_WHITE_XYZ[:2] / EQUAL_ENERGY_WHITE_XYZ.sum()
 #: Primaries, secondaries, grey, black, HDR and a few off-white node colours (all on table nodes).
 NODE_COLOURS = np.array(
     [
-        [1, 0, 0], [0, 1, 0], [0, 0, 1],
-        [1, 1, 0], [0, 1, 1], [1, 0, 1],
-        [1, 1, 1], [0.5, 0.5, 0.5], [0, 0, 0],
-        [1000, 0, 0], [0, 0, 1000], [1000, 1000, 1000], [1000, 0, 1000],
-        [1.0, 10 / 31, 20 / 31], [3 / 31, 1.0, 0.0], [0.25, 0.25 * 7 / 31, 0.25],
+        [1, 0, 0],
+        [0, 1, 0],
+        [0, 0, 1],
+        [1, 1, 0],
+        [0, 1, 1],
+        [1, 0, 1],
+        [1, 1, 1],
+        [0.5, 0.5, 0.5],
+        [0, 0, 0],
+        [1000, 0, 0],
+        [0, 0, 1000],
+        [1000, 1000, 1000],
+        [1000, 0, 1000],
+        [1.0, 10 / 31, 20 / 31],
+        [3 / 31, 1.0, 0.0],
+        [0.25, 0.25 * 7 / 31, 0.25],
     ],
     dtype=np.float64,
 )
@@ -109,7 +120,9 @@ def _brute_force(rgb, doppler, samples_per_nm):
     weights[0] *= 0.5
     weights[-1] *= 0.5
     kernel = weights[:, np.newaxis] * cmf(doppler * lam)
-    spectrum = scale[:, np.newaxis] * sigmoid_spectrum(coefficients[:, np.newaxis, :], np.clip(lam, *SIGMOID_DOMAIN_NM)[np.newaxis, :])
+    spectrum = scale[:, np.newaxis] * sigmoid_spectrum(
+        coefficients[:, np.newaxis, :], np.clip(lam, *SIGMOID_DOMAIN_NM)[np.newaxis, :]
+    )
     return (spectrum @ kernel / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 
 
@@ -222,7 +235,9 @@ def test_integral_matches_brute_force(doppler):
 def test_flat_white_redshift_scales_as_one_over_d_inside_the_band():
     # grey has S ≡ ½ for every D, so the result is D⁻¹ · white · (the 360–830 nm band is all of it)
     for doppler in (0.5, 2.0):
-        np.testing.assert_allclose(sigmoid_rgb_exact([1.0, 1.0, 1.0], doppler), np.full(3, 1.0 / doppler), rtol=ROUNDOFF)
+        np.testing.assert_allclose(
+            sigmoid_rgb_exact([1.0, 1.0, 1.0], doppler), np.full(3, 1.0 / doppler), rtol=ROUNDOFF
+        )
 
 
 @pytest.mark.parametrize("doppler", [1e-3, 0.01, 0.25, 1.0, 4.0, 100.0, 1e3])
@@ -293,7 +308,9 @@ def test_bad_inputs_raise(call, error):
 
 
 def test_broken_table_raises_runtime_error():
-    shipped = (Path(terrell.colour.__file__).parent / "data" / f"sigmoid_srgb_{TABLE_RESOLUTION}.csv").read_text(encoding="utf-8")
+    shipped = (Path(terrell.colour.__file__).parent / "data" / f"sigmoid_srgb_{TABLE_RESOLUTION}.csv").read_text(
+        encoding="utf-8"
+    )
     assert np.array_equal(parse_sigmoid_table(shipped), sigmoid_table())
     lines = shipped.splitlines()
     broken = {
@@ -313,9 +330,7 @@ def test_broken_table_raises_runtime_error():
 
 
 def test_fitter_check_passes_on_committed_file():
-    completed = subprocess.run(
-        [sys.executable, str(FITTER), "--check"], capture_output=True, text=True, timeout=120
-    )
+    completed = subprocess.run([sys.executable, str(FITTER), "--check"], capture_output=True, text=True, timeout=120)
     assert completed.returncode == 0, completed.stderr
     assert "matches" in completed.stdout
 

@@ -126,9 +126,7 @@ def test_xyz_to_srgb_is_exact_inverse_and_near_iec_inverse():
     np.testing.assert_allclose(XYZ_TO_LINEAR_SRGB, IEC_XYZ_TO_SRGB, rtol=0, atol=IEC_INVERSE_ATOL)
     # The published inverse is the inverse of the published (rounded) forward matrix, to 4 decimals:
     # this checks the transcription of both reference matrices.
-    np.testing.assert_allclose(
-        np.linalg.inv(IEC_SRGB_TO_XYZ), IEC_XYZ_TO_SRGB, rtol=0, atol=FOUR_DECIMALS_ATOL + 1e-5
-    )
+    np.testing.assert_allclose(np.linalg.inv(IEC_SRGB_TO_XYZ), IEC_XYZ_TO_SRGB, rtol=0, atol=FOUR_DECIMALS_ATOL + 1e-5)
 
 
 def test_srgb_white_is_d65_with_unit_luminance():
@@ -140,8 +138,7 @@ def test_srgb_white_is_d65_with_unit_luminance():
 
 
 def test_constants_are_read_only():
-    for constant in (LINEAR_SRGB_TO_XYZ, XYZ_TO_LINEAR_SRGB, BRADFORD_MATRIX, D65_WHITE_XY,
-                     REC709_PRIMARIES_XY):
+    for constant in (LINEAR_SRGB_TO_XYZ, XYZ_TO_LINEAR_SRGB, BRADFORD_MATRIX, D65_WHITE_XY, REC709_PRIMARIES_XY):
         with pytest.raises(ValueError):
             constant[0] = 0.0
 
@@ -168,9 +165,7 @@ def test_rgb_to_xyz_matrix_ap1_matches_aces():
 
 def test_bradford_d65_to_d50_matches_lindbloom():
     matrix = bradford_adaptation(D65_WHITE_XY, D50_WHITE_XY)
-    np.testing.assert_allclose(
-        matrix, LINDBLOOM_BRADFORD_D65_TO_D50, rtol=0, atol=LINDBLOOM_WHITES_ATOL
-    )
+    np.testing.assert_allclose(matrix, LINDBLOOM_BRADFORD_D65_TO_D50, rtol=0, atol=LINDBLOOM_WHITES_ATOL)
 
 
 @settings(max_examples=50, deadline=None)
@@ -185,9 +180,7 @@ def test_bradford_maps_white_to_white_and_inverts(src, dst):
 
 
 def test_bradford_same_white_is_identity():
-    np.testing.assert_allclose(
-        bradford_adaptation(D65_WHITE_XY, D65_WHITE_XY), np.eye(3), atol=FLOAT64_ATOL
-    )
+    np.testing.assert_allclose(bradford_adaptation(D65_WHITE_XY, D65_WHITE_XY), np.eye(3), atol=FLOAT64_ATOL)
 
 
 def test_rgb_to_linear_srgb_matrix_of_srgb_is_identity():

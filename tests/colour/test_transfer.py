@@ -10,9 +10,10 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, ROUNDOFF
 
 from terrell.colour.transfer import SRGB8_TABLE_BINS, srgb8_encode_scalar, srgb8_tables, srgb_decode, srgb_encode
-from tolerances import FEW_ULPS, ROUNDOFF
+
 #: Relative distance from a code step at which the float64 formula's rounding (~1e-16) cannot flip it.
 BOUNDARY_MARGIN = 1e-12
 
@@ -51,7 +52,13 @@ def test_eight_bit_encoder_is_exact_at_every_step():
 def test_eight_bit_encoder_on_random_and_special_values():
     thresholds, start_codes = srgb8_tables()
     rng = np.random.default_rng(7)
-    values = np.concatenate([rng.uniform(0, 1, 20000), 10.0 ** rng.uniform(-6, 0, 20000), np.arange(SRGB8_TABLE_BINS + 1) / SRGB8_TABLE_BINS])
+    values = np.concatenate(
+        [
+            rng.uniform(0, 1, 20000),
+            10.0 ** rng.uniform(-6, 0, 20000),
+            np.arange(SRGB8_TABLE_BINS + 1) / SRGB8_TABLE_BINS,
+        ]
+    )
     for v in values:
         assert srgb8_encode_scalar(float(v), thresholds, start_codes) == iec_code(float(v))
     for v, code in [(0.0, 0), (-1.0, 0), (-np.inf, 0), (np.nan, 0), (1.0, 255), (7.5, 255), (np.inf, 255)]:

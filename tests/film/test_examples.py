@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 import terrell
+from terrell.constants import REC709_LUMA
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames
-from terrell.constants import REC709_LUMA
 from terrell.options import AUTO_EXPOSURE_KEY, LOG_AVERAGE_DELTA
-from tolerances import ROUNDOFF
 
 #: Stops by which the float32 preview's log-average and a float64 one may differ (1e-6 relative).
 EV_ROUNDOFF = 1e-5
@@ -68,7 +68,9 @@ def test_example_frames_render(path):
     # (Reinhard et al. 2002, Eq. 1).
     size = (256, 128) if scene.camera.projection == "equirect" else (256, 144)
     for plan in (plans[0], plans[len(plans) // 2], plans[-1]):
-        fields = dict(beta=plan.velocity, look_deg=plan.look_deg, projection=scene.camera.projection, effects=scene.colour.effects)
+        fields = dict(
+            beta=plan.velocity, look_deg=plan.look_deg, projection=scene.camera.projection, effects=scene.colour.effects
+        )
         linear = terrell.render(panorama, size=size, encoding="linear", **fields).astype(np.float64)
         log_average = math.exp(np.mean(np.log(LOG_AVERAGE_DELTA + linear @ np.array(REC709_LUMA))))
         ev = terrell.auto_exposure_ev(panorama, aspect=size[0] / size[1], **fields)

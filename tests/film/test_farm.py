@@ -30,12 +30,13 @@ from terrell.film import farm
 from terrell.film import movie as movie_module
 from terrell.film.movie import render_movie
 
-
 #: Seconds a test waits for a cluster to do something (start, restart a killed worker, finish).
 CLUSTER_TIMEOUT_S = 120.0
 
 
-def _scene(folder: Path, *, frames: int = 8, supersample: int = 1, source: str | None = None, exposure='"auto"') -> Path:
+def _scene(
+    folder: Path, *, frames: int = 8, supersample: int = 1, source: str | None = None, exposure='"auto"'
+) -> Path:
     """A film of ``frames`` frames at 64×32 (equirect, full colour, automatic exposure) into
     ``folder/frames``."""
     source = source or f'panorama = "{terrell.bundled_panorama_path()}"'
@@ -56,7 +57,7 @@ exposure_ev = {exposure}
 duration_s = {frames / 4}
 fps = 4
 [output]
-path = "{folder / 'frames' / 'f-%03d.png'}"
+path = "{folder / "frames" / "f-%03d.png"}"
 """
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "scene.toml"
@@ -118,7 +119,11 @@ def test_a_worker_killed_mid_film_loses_no_frame(client, tmp_path):
     thread.start()
     # Once the first frame is in, kill (SIGKILL) a worker that is rendering one.
     deadline = time.monotonic() + CLUSTER_TIMEOUT_S
-    while time.monotonic() < deadline and not (folder / "frames" / "f-000.png").exists() and not list((folder / "frames").glob("f-*.png")):
+    while (
+        time.monotonic() < deadline
+        and not (folder / "frames" / "f-000.png").exists()
+        and not list((folder / "frames").glob("f-*.png"))
+    ):
         time.sleep(0.01)
     busy = {address: keys for address, keys in client.processing().items() if keys}
     assert busy, "the film finished before a worker could be killed"
@@ -202,7 +207,10 @@ def test_a_recorded_video_renders_on_the_farm_as_in_process(client, tmp_path):
     films = []
     for name, farm_client in (("in-process", None), ("farm", client)):
         text = _scene(tmp_path / name, frames=12, source=source).read_text(encoding="utf-8")
-        text = text.replace('kind = "accelerate"\nproper_acceleration_m_s2 = 3.0e8', 'kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0')
+        text = text.replace(
+            'kind = "accelerate"\nproper_acceleration_m_s2 = 3.0e8',
+            'kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0',
+        )
         (tmp_path / name / "scene.toml").write_text(text, encoding="utf-8")
         render_movie(tmp_path / name / "scene.toml", progress=io.StringIO(), client=farm_client)
         films.append(_frames(tmp_path / name))
@@ -223,7 +231,10 @@ def test_an_input_error_stops_the_film_with_one_line(tmp_path, capfd):
     broken.write_bytes(broken.read_bytes()[:40])
     source = f'frames = "{recording / "r-%02d.png"}"\nrecorded_fps = 4\nspeed_m_s = 1.0'
     scene = _scene(tmp_path / "film", source=source, exposure="0.0").read_text(encoding="utf-8")
-    scene = scene.replace('kind = "accelerate"\nproper_acceleration_m_s2 = 3.0e8', 'kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0')
+    scene = scene.replace(
+        'kind = "accelerate"\nproper_acceleration_m_s2 = 3.0e8',
+        'kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0',
+    )
     (tmp_path / "film" / "scene.toml").write_text(scene, encoding="utf-8")
     capfd.readouterr()
     status = main(["movie", str(tmp_path / "film" / "scene.toml"), "--workers", "2", "--threads-per-worker", "1"])

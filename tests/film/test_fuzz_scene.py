@@ -12,13 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
-
 from fuzzing import TARGETS, check, fuzz_settings
+from hypothesis import given
+from tolerances import ROUNDOFF
+
 from terrell.errors import InputError
 from terrell.film import load_scene, parse_scene
 from terrell.film.recording import Recording
-from tolerances import ROUNDOFF
 
 # --- fuzzing ----------------------------------------------------------------------------------------
 
@@ -80,13 +80,17 @@ def test_toml_nested_too_deeply_is_a_syntax_error(tmp_path):
 @pytest.mark.parametrize("frame", [10**9 + 1, 2**63, 10**30])
 def test_csv_frame_numbers_beyond_a_billion_are_refused(tmp_path, frame):
     """A frame number beyond 64 bits was read, and the recording's int64 array overflowed."""
-    message = refused(csv_scene(tmp_path, f"frame,x_m,y_m,z_m\n0,0,0,0\n{frame},0,0,1\n"), tmp_path, "source.positions_csv")
+    message = refused(
+        csv_scene(tmp_path, f"frame,x_m,y_m,z_m\n0,0,0,0\n{frame},0,0,1\n"), tmp_path, "source.positions_csv"
+    )
     assert "expected a frame number (an integer in 0..1000000000) on line 3" in message
 
 
 def test_csv_path_too_long_for_a_float_is_refused(tmp_path):
     """Finite coordinates more than the largest float apart gave a path of infinite length."""
-    message = refused(csv_scene(tmp_path, "frame,x_m,y_m,z_m\n0,-1e308,0,0\n1,1e308,0,0\n"), tmp_path, "source.positions_csv")
+    message = refused(
+        csv_scene(tmp_path, "frame,x_m,y_m,z_m\n0,-1e308,0,0\n1,1e308,0,0\n"), tmp_path, "source.positions_csv"
+    )
     assert "expected a path of finite length in walk.csv" in message
 
 
@@ -113,7 +117,7 @@ def test_tangent_where_the_camera_stood_still_is_the_nearest_direction(tmp_path)
 
 
 def test_unknown_user_in_a_path_is_kept_as_written(tmp_path):
-    """"~no-such-user/x.jpg": pathlib's expanduser raised RuntimeError; a shell keeps such a path."""
+    """ "~no-such-user/x.jpg": pathlib's expanduser raised RuntimeError; a shell keeps such a path."""
     mapping = video_scene() | {"source": {"panorama": "~no-such-user/x.jpg"}}
     scene = parse_scene(mapping, tmp_path, name=NAME)
     assert scene.source.path == tmp_path / "~no-such-user" / "x.jpg"
@@ -121,7 +125,11 @@ def test_unknown_user_in_a_path_is_kept_as_written(tmp_path):
 
 @pytest.mark.parametrize(
     ("table", "key", "value"),
-    [("source", "positions_csv", "a\x00b.csv"), ("source", "panorama", "a\x00b.jpg"), ("output", "path", "o\x00ut.mp4")],
+    [
+        ("source", "positions_csv", "a\x00b.csv"),
+        ("source", "panorama", "a\x00b.jpg"),
+        ("output", "path", "o\x00ut.mp4"),
+    ],
 )
 def test_paths_with_a_nul_character_are_refused(tmp_path, table, key, value):
     """A NUL in positions_csv made open() raise ValueError; one in another path was accepted, to fail

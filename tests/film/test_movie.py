@@ -14,16 +14,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, ROUNDOFF
 
 import terrell
 from terrell.cli.main import main
-from terrell.io.images import read_image
-from terrell.film import load_scene
-from terrell.film import frames as frames_module
 from terrell.errors import InputError
+from terrell.film import frames as frames_module
+from terrell.film import load_scene
 from terrell.film.movie import SIDECAR_COLUMNS, plan_frames, render_movie
+from terrell.io.images import read_image
 from terrell.projections.camera import orientation_angles, orientation_matrix
-from tolerances import FEW_ULPS, ROUNDOFF
 
 #: H.264 at crf 18 in yuv420p on a small, detailed frame: mean absolute error per channel (measured
 #: ~2/255 on the summit; chroma subsampling dominates).
@@ -32,7 +32,9 @@ MP4_MEAN_ABS_ERROR = 6.0
 SIZE = (64, 36)
 
 
-def _scene(tmp_path, output="frames/f-%03d.png", extra_colour="", camera="", motion=None, film="duration_s = 1.0\nfps = 4"):
+def _scene(
+    tmp_path, output="frames/f-%03d.png", extra_colour="", camera="", motion=None, film="duration_s = 1.0\nfps = 4"
+):
     motion = motion or 'kind = "accelerate"\nproper_acceleration_m_s2 = 3.0e8'
     text = f"""
 [source]
@@ -84,8 +86,15 @@ def test_frames_equal_the_single_frame_renderer_and_the_sidecar_is_written(tmp_p
     for k, frame in enumerate(frames):
         eta = alpha * (k / 4) / c
         # Moving along +z, looking back.
-        expected = terrell.render(summit, rapidity=eta, heading_deg=(0.0, 0.0), look_deg=(180.0, 0.0, 0.0), size=SIZE,
-                                  effects="full", exposure_ev=-1.0)
+        expected = terrell.render(
+            summit,
+            rapidity=eta,
+            heading_deg=(0.0, 0.0),
+            look_deg=(180.0, 0.0, 0.0),
+            size=SIZE,
+            effects="full",
+            exposure_ev=-1.0,
+        )
         got = cv2.imread(str(frame), cv2.IMREAD_COLOR)[:, :, ::-1]
         np.testing.assert_array_equal(got, expected)
     with open(tmp_path / "frames" / "f.csv", newline="") as handle:
@@ -105,7 +114,8 @@ def _fast_scene(tmp_path, effects: str, exposure: str) -> Path:
     """Reach β = 0.99 in half a second, then keep accelerating for 8 s (η = 16·atanh(0.99) = 42.4 at
     the end), as 8 EXR frames of 16×9."""
     path = tmp_path / "fast.toml"
-    path.write_text(f"""
+    path.write_text(
+        f"""
 [source]
 panorama = "{terrell.bundled_panorama_path()}"
 [motion]
@@ -122,7 +132,9 @@ duration_s = 8.0
 fps = 1
 [output]
 path = "frames/f-%03d.exr"
-""", encoding="utf-8")
+""",
+        encoding="utf-8",
+    )
     return path
 
 
@@ -278,7 +290,10 @@ def test_cli_movie_and_its_errors(tmp_path, capsys):
     assert len(lines) == 1 and "fps" in lines[0] and "Traceback" not in err
     recorded = tmp_path / "walk.toml"
     recorded.write_text(
-        scene.read_text().replace(f'panorama = "{terrell.bundled_panorama_path()}"', 'frames = "walk/f-%04d.jpg"\nrecorded_fps = 30\nspeed_m_s = 1.4')
+        scene.read_text().replace(
+            f'panorama = "{terrell.bundled_panorama_path()}"',
+            'frames = "walk/f-%04d.jpg"\nrecorded_fps = 30\nspeed_m_s = 1.4',
+        )
     )
     assert main(["movie", str(recorded)]) == 2
     _, err = capsys.readouterr()
@@ -305,9 +320,13 @@ class _Sink:
         ("searchlight", "-1.0", "f-%03d.exr", "8.0", r"\[colour\] exposure_ev = -1: .* use exposure_ev = \"auto\""),
     ],
 )
-def test_a_film_that_cannot_stay_exact_is_refused_before_any_frame(tmp_path, effects, exposure, output, duration, expected):
+def test_a_film_that_cannot_stay_exact_is_refused_before_any_frame(
+    tmp_path, effects, exposure, output, duration, expected
+):
     path = _fast_scene(tmp_path, effects, exposure)
-    path.write_text(path.read_text().replace("f-%03d.exr", output).replace("duration_s = 8.0", f"duration_s = {duration}"))
+    path.write_text(
+        path.read_text().replace("f-%03d.exr", output).replace("duration_s = 8.0", f"duration_s = {duration}")
+    )
     with pytest.raises(InputError, match=expected) as caught:
         render_movie(path, progress=_Sink())
     assert "\n" not in str(caught.value)
@@ -339,7 +358,7 @@ cmb = true
 frame = "galactic"
 panorama_radiance = 1e-6
 [output]
-path = "{tmp_path / 'f-%d.exr'}"
+path = "{tmp_path / "f-%d.exr"}"
 """
     (tmp_path / "sky.toml").write_text(text, encoding="utf-8")
     scene = load_scene(tmp_path / "sky.toml")
@@ -375,7 +394,7 @@ stars = 4.0
 cmb = true
 frame = "galactic"
 [output]
-path = "{tmp_path / 'f-%d.exr'}"
+path = "{tmp_path / "f-%d.exr"}"
 """
     (tmp_path / "sky.toml").write_text(text, encoding="utf-8")
     scene = load_scene(tmp_path / "sky.toml")

@@ -15,15 +15,24 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, ROUNDOFF
 
 from terrell.colour.transfer import srgb_decode
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames, render_movie
 from terrell.film.recording import Recording
-from tolerances import FEW_ULPS, ROUNDOFF
 
 #: Distinct sRGB colours of the recorded frames (8-bit codes).
-COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200), (200, 40, 200), (120, 120, 120), (250, 250, 250)]
+COLOURS = [
+    (200, 40, 40),
+    (40, 200, 40),
+    (40, 40, 200),
+    (200, 200, 40),
+    (40, 200, 200),
+    (200, 40, 200),
+    (120, 120, 120),
+    (250, 250, 250),
+]
 #: An 8-bit code of rounding either way.
 ONE_CODE = 1
 #: H.264 (crf 18, yuv420p) on solid colours: a few codes.
@@ -38,7 +47,9 @@ def _write_frames(folder):
         cv2.imwrite(str(folder / f"f-{n:02d}.png"), image)
 
 
-def _scene(tmp_path, source, direction="", select="nearest", motion='kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0'):
+def _scene(
+    tmp_path, source, direction="", select="nearest", motion='kind = "uniform"\nbeta = 0.5\nspeed_of_light_m_s = 2.0'
+):
     path = tmp_path / "walk.toml"
     path.write_text(
         f"""
@@ -85,7 +96,9 @@ def test_constant_speed_recording_positions_and_the_frames_a_film_sees(tmp_path)
 
 def test_blend_mixes_the_two_neighbours_in_linear_light(tmp_path):
     _write_frames(tmp_path / "rec")
-    scene = load_scene(_scene(tmp_path, 'frames = "rec/f-%02d.png"\nrecorded_fps = 10\nspeed_m_s = 1.0', select="blend"))
+    scene = load_scene(
+        _scene(tmp_path, 'frames = "rec/f-%02d.png"\nrecorded_fps = 10\nspeed_m_s = 1.0', select="blend")
+    )
     render_movie(scene, progress=_Sink())
     for plan in plan_frames(scene):
         i, j, w = plan.source
@@ -99,9 +112,15 @@ def test_blend_mixes_the_two_neighbours_in_linear_light(tmp_path):
 def test_csv_positions_and_travel_along_the_path(tmp_path):
     _write_frames(tmp_path / "rec")
     # An L-shaped path: 0.3 m along +x (yaw 90°), then along +z (yaw 0°).
-    rows = ["frame,x_m,y_m,z_m"] + [f"{n},{min(n, 3) * 0.1:.3f},0,{max(n - 3, 0) * 0.1:.3f}" for n in range(len(COLOURS))]
+    rows = ["frame,x_m,y_m,z_m"] + [
+        f"{n},{min(n, 3) * 0.1:.3f},0,{max(n - 3, 0) * 0.1:.3f}" for n in range(len(COLOURS))
+    ]
     (tmp_path / "walk.csv").write_text("\n".join(rows) + "\n")
-    scene = load_scene(_scene(tmp_path, 'frames = "rec/f-%02d.png"\npositions_csv = "walk.csv"', direction='[direction]\nalong = "path"'))
+    scene = load_scene(
+        _scene(
+            tmp_path, 'frames = "rec/f-%02d.png"\npositions_csv = "walk.csv"', direction='[direction]\nalong = "path"'
+        )
+    )
     recording = Recording(scene.source)
     np.testing.assert_allclose(recording.distances_m, np.arange(len(COLOURS)) * 0.1, atol=ROUNDOFF)
     assert recording.tangent(0.15) == pytest.approx((math.pi / 2, 0.0))

@@ -13,6 +13,7 @@ import math
 import cv2
 import numpy as np
 import pytest
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.cli.main import main
@@ -20,11 +21,10 @@ from terrell.errors import InputError
 from terrell.film import load_scene
 from terrell.film.movie import plan_frames, render_movie
 from terrell.film.recording import Recording
-from terrell.io.video import Mp4Writer
 from terrell.io.images import read_image, write_image
+from terrell.io.video import Mp4Writer
 from terrell.stitch import load_rig, stitch_equirect
 from terrell.stitch.blend import read_rig_images
-from tolerances import FLOAT32_ROUNDOFF
 
 #: sRGB colours of the recorded instants (8-bit codes).
 COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200), (200, 40, 200)]
@@ -146,9 +146,26 @@ def test_stitched_instants_reproduce_the_panorama_they_were_filmed_in(tmp_path):
     # Used as one panorama, a video rig is its frame 0; terrell stitch --frame picks another instant.
     frame0 = terrell.load_panorama(tmp_path / "rig.toml").image
     np.testing.assert_array_equal(frame0, recording.panorama(0).image)
-    assert main(["stitch", str(tmp_path / "rig.toml"), "-o", str(tmp_path / "third.exr"), "--frame", "2", "--no-exposure-compensation"]) == 0
+    assert (
+        main(
+            [
+                "stitch",
+                str(tmp_path / "rig.toml"),
+                "-o",
+                str(tmp_path / "third.exr"),
+                "--frame",
+                "2",
+                "--no-exposure-compensation",
+            ]
+        )
+        == 0
+    )
     third = read_image(tmp_path / "third.exr")
-    expected, _ = stitch_equirect(load_rig(tmp_path / "rig.toml"), images=read_rig_images(load_rig(tmp_path / "rig.toml"), 2), exposure_compensation=False)
+    expected, _ = stitch_equirect(
+        load_rig(tmp_path / "rig.toml"),
+        images=read_rig_images(load_rig(tmp_path / "rig.toml"), 2),
+        exposure_compensation=False,
+    )
     np.testing.assert_allclose(third, expected, rtol=FLOAT32_ROUNDOFF, atol=1e-7)
 
 
@@ -178,10 +195,10 @@ def test_video_rig_validation(tmp_path):
         "cameras[0].frame_offset ": '[[cameras]]\nvideo = "cam0.mp4"\nfov_deg = 90.0\nframe_offset = -1\n',
         "cameras[1].video ": '[[cameras]]\nimage = "still.png"\nfov_deg = 90.0\n[[cameras]]\nvideo = "cam0.mp4"\nfov_deg = 90.0\n',
         "cameras[0].video": '[[cameras]]\nvideo = "still.png"\nfov_deg = 90.0\n',
-        "stitch.height": '[stitch]\nheight = 0\n' + base,
-        "stitch.background": '[stitch]\nbackground = [1, 2]\n' + base,
+        "stitch.height": "[stitch]\nheight = 0\n" + base,
+        "stitch.background": "[stitch]\nbackground = [1, 2]\n" + base,
         "stitch.exposure_compensation": '[stitch]\nexposure_compensation = "yes"\n' + base,
-        "stitch.blend": '[stitch]\nblend = true\n' + base,
+        "stitch.blend": "[stitch]\nblend = true\n" + base,
     }
     for key, text in cases.items():
         if key == "cameras[1].video":

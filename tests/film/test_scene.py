@@ -10,11 +10,11 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
-from terrell.errors import InputError
-from terrell.constants import SPEED_OF_LIGHT_M_S
-from terrell.film import Look, load_scene, parse_scene
 from tolerances import FEW_ULPS
+
+from terrell.constants import SPEED_OF_LIGHT_M_S
+from terrell.errors import InputError
+from terrell.film import Look, load_scene, parse_scene
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "scene-format.md"
 BASE = Path("/scenes")
@@ -128,7 +128,13 @@ def test_example_flight_360_is_flight_with_an_equirect_camera():
 def test_example_walk():
     s = parse(tomllib.loads(EXAMPLES["walk"]))
     src = s.source
-    assert (src.kind, src.path, src.speed_m_s, src.recorded_fps, src.select) == ("video", BASE / "walk.mp4", 1.4, None, "nearest")
+    assert (src.kind, src.path, src.speed_m_s, src.recorded_fps, src.select) == (
+        "video",
+        BASE / "walk.mp4",
+        1.4,
+        None,
+        "nearest",
+    )
     assert src.recorded and src.first is None and src.positions is None
     assert (s.motion.beta, s.motion.speed_of_light_m_s) == (0.7, 2.0)
     assert s.camera.look == Look(math.pi, 0.0, 0.0)
@@ -152,7 +158,12 @@ def test_defaults():
     assert s.direction.kind == "heading" and (s.direction.yaw, s.direction.pitch) == (0.0, 0.0)
     assert s.camera.projection == "perspective" and s.camera.fov == math.pi / 2
     assert (s.camera.size, s.camera.sampling, s.camera.supersample) == ((1920, 1080), "anisotropic", 1)
-    assert (s.colour.effects, s.colour.spectrum, s.colour.exposure_ev, s.colour.tonemap) == ("geometry", None, 0.0, "clip")
+    assert (s.colour.effects, s.colour.spectrum, s.colour.exposure_ev, s.colour.tonemap) == (
+        "geometry",
+        None,
+        0.0,
+        "clip",
+    )
     assert s.film.fps == 30.0 and s.film.frame_count == 60 and s.film.frame_tau_s(30) == 1.0
     assert s.motion.speed_of_light_m_s == 299_792_458.0
 
@@ -176,7 +187,9 @@ def test_keyframed_motion_and_fisheye():
 
 
 def test_accelerate_with_proper_acceleration_and_slow_light():
-    s = parse(with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 9.81, "speed_of_light_m_s": 10}))
+    s = parse(
+        with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 9.81, "speed_of_light_m_s": 10})
+    )
     assert (s.motion.proper_acceleration_m_s2, s.motion.cruise_beta, s.speed_of_light_m_s) == (9.81, None, 10.0)
 
 
@@ -236,7 +249,10 @@ def test_unreadable_scene_files(tmp_path):
 
 
 def test_load_scene_errors_name_the_file(tmp_path):
-    f = write(tmp_path / "s.toml", '[source]\npanorama = "a.jpg"\n[motion]\nkind = "uniform"\nbeta = 1\n[film]\nduration_s = 1\n[output]\npath = "o.mp4"\n')
+    f = write(
+        tmp_path / "s.toml",
+        '[source]\npanorama = "a.jpg"\n[motion]\nkind = "uniform"\nbeta = 1\n[film]\nduration_s = 1\n[output]\npath = "o.mp4"\n',
+    )
     with pytest.raises(InputError) as info:
         load_scene(f)
     assert str(info.value) == f"'{f}': [motion.beta] expected a speed β (units of c) in [0, 1), got 1"
@@ -261,7 +277,11 @@ def test_positions_csv_any_column_order_blank_lines_and_bom(tmp_path):
 
 @pytest.mark.parametrize(
     ("key", "value", "phrases"),
-    [("first", 1, ["positions_csv", "frame column"]), ("last", 9, ["positions_csv"]), ("recorded_fps", 30, ["only for speed_m_s"])],
+    [
+        ("first", 1, ["positions_csv", "frame column"]),
+        ("last", 9, ["positions_csv"]),
+        ("recorded_fps", 30, ["only for speed_m_s"]),
+    ],
 )
 def test_frame_range_keys_are_not_used_with_a_csv(tmp_path, key, value, phrases):
     write(tmp_path / "walk.csv", "frame,x_m,y_m,z_m\n0,0,0,0\n1,0,0,1\n")
@@ -314,9 +334,24 @@ ERRORS = [
     ("fps 241", with_(film={"fps": 241}), "film.fps", ["got 241"]),
     ("huge integer", with_(film={"fps": 10**400}), "film.fps", ["(0, 240]"]),
     ("duration 0", with_(film={"duration_s": 0}), "film.duration_s", ["(0, 3200000000]"]),
-    ("duration over a century", with_(film={"duration_s": 3.3e9, "time_scale": 1e8}), "film.duration_s", ["got 3300000000"]),
-    ("too many frames", with_(film={"duration_s": 1e6, "fps": 30}), "film.duration_s", ["at most 26000000 frames", "got 3e+07"]),
-    ("time scale tiny", with_(film={"time_scale": 1e-300}), "film.duration_s", ["at most 26000000 frames", "got 6e+301"]),
+    (
+        "duration over a century",
+        with_(film={"duration_s": 3.3e9, "time_scale": 1e8}),
+        "film.duration_s",
+        ["got 3300000000"],
+    ),
+    (
+        "too many frames",
+        with_(film={"duration_s": 1e6, "fps": 30}),
+        "film.duration_s",
+        ["at most 26000000 frames", "got 3e+07"],
+    ),
+    (
+        "time scale tiny",
+        with_(film={"time_scale": 1e-300}),
+        "film.duration_s",
+        ["at most 26000000 frames", "got 6e+301"],
+    ),
     ("time scale 0", with_(film={"time_scale": 0}), "film.time_scale", ["(0, 1000000000000]"]),
     ("sky stars not a magnitude", with_(sky={"stars": "bright"}), "sky.stars", ["magnitude"]),
     ("sky frame", with_(sky={"frame": "ecliptic"}), "sky.frame", ['"galactic"']),
@@ -333,9 +368,24 @@ ERRORS = [
     ("perspective fov 180", with_(camera={"fov_deg": 180}), "camera.fov_deg", ["(0, 180)°"]),
     ("perspective fov 0", with_(camera={"fov_deg": 0}), "camera.fov_deg", ["got 0"]),
     ("fisheye fov 361", with_(camera={"projection": "fisheye", "fov_deg": 361}), "camera.fov_deg", ["(0, 360]°"]),
-    ("fov with equirect", with_(camera={"projection": "equirect", "fov_deg": 90}), "camera.fov_deg", ["equirect", "remove it"]),
-    ("fisheye model with perspective", with_(camera={"fisheye_model": "equisolid"}), "camera.fisheye_model", ['"fisheye"']),
-    ("bad projection", with_(camera={"projection": "Perspective"}), "camera.projection", ['did you mean "perspective"?']),
+    (
+        "fov with equirect",
+        with_(camera={"projection": "equirect", "fov_deg": 90}),
+        "camera.fov_deg",
+        ["equirect", "remove it"],
+    ),
+    (
+        "fisheye model with perspective",
+        with_(camera={"fisheye_model": "equisolid"}),
+        "camera.fisheye_model",
+        ['"fisheye"'],
+    ),
+    (
+        "bad projection",
+        with_(camera={"projection": "Perspective"}),
+        "camera.projection",
+        ['did you mean "perspective"?'],
+    ),
     ("look pitch", with_(camera={"look_deg": [0, 95, 0]}), "camera.look_deg", ["pitch in [-90, 90]", "pitch 95"]),
     ("look two values", with_(camera={"look_deg": [180, 0]}), "camera.look_deg", ["3 values"]),
     ("look not a list", with_(camera={"look_deg": "back"}), "camera.look_deg", ['got "back"']),
@@ -344,55 +394,190 @@ ERRORS = [
     # motion
     ("kind missing", with_(motion={"kind": None}), "motion.kind", ["required"]),
     ("kind typo", with_(motion={"kind": "uniformm"}), "motion.kind", ['did you mean "uniform"?']),
-    ("beta with accelerate", with_(motion={"kind": "accelerate", "proper_acceleration_m_s2": 9.81}), "motion.beta", ['kind = "uniform"', "remove it"]),
-    ("acceleration 0", with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 0}), "motion.proper_acceleration_m_s2", ["(0, ∞) m/s²"]),
-    ("neither acceleration", with_(motion={"kind": "accelerate", "beta": None}), "motion", ["proper_acceleration_m_s2", "reach_beta", "neither"]),
+    (
+        "beta with accelerate",
+        with_(motion={"kind": "accelerate", "proper_acceleration_m_s2": 9.81}),
+        "motion.beta",
+        ['kind = "uniform"', "remove it"],
+    ),
+    (
+        "acceleration 0",
+        with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 0}),
+        "motion.proper_acceleration_m_s2",
+        ["(0, ∞) m/s²"],
+    ),
+    (
+        "neither acceleration",
+        with_(motion={"kind": "accelerate", "beta": None}),
+        "motion",
+        ["proper_acceleration_m_s2", "reach_beta", "neither"],
+    ),
     (
         "both accelerations",
-        with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 1, "reach_beta": 0.9, "in_proper_time_s": 2}),
+        with_(
+            motion={
+                "kind": "accelerate",
+                "beta": None,
+                "proper_acceleration_m_s2": 1,
+                "reach_beta": 0.9,
+                "in_proper_time_s": 2,
+            }
+        ),
         "motion.reach_beta",
         ["got both proper_acceleration_m_s2 and reach_beta"],
     ),
-    ("reach without time", with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0.9}), "motion.in_proper_time_s", ["required with reach_beta"]),
-    ("time without reach", with_(motion={"kind": "accelerate", "beta": None, "in_proper_time_s": 3}), "motion.reach_beta", ["required with in_proper_time_s"]),
-    ("reach 0", with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0, "in_proper_time_s": 3}), "motion.reach_beta", ["(0, 1)"]),
+    (
+        "reach without time",
+        with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0.9}),
+        "motion.in_proper_time_s",
+        ["required with reach_beta"],
+    ),
+    (
+        "time without reach",
+        with_(motion={"kind": "accelerate", "beta": None, "in_proper_time_s": 3}),
+        "motion.reach_beta",
+        ["required with in_proper_time_s"],
+    ),
+    (
+        "reach 0",
+        with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0, "in_proper_time_s": 3}),
+        "motion.reach_beta",
+        ["(0, 1)"],
+    ),
     (
         "cruise below reach",
-        with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0.9, "in_proper_time_s": 3, "cruise_beta": 0.5}),
+        with_(
+            motion={"kind": "accelerate", "beta": None, "reach_beta": 0.9, "in_proper_time_s": 3, "cruise_beta": 0.5}
+        ),
         "motion.cruise_beta",
         ["≥ reach_beta", "[0.9, 1)"],
     ),
-    ("cruise 1", with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 9.8, "cruise_beta": 1}), "motion.cruise_beta", ["(0, 1)"]),
+    (
+        "cruise 1",
+        with_(motion={"kind": "accelerate", "beta": None, "proper_acceleration_m_s2": 9.8, "cruise_beta": 1}),
+        "motion.cruise_beta",
+        ["(0, 1)"],
+    ),
     ("cruise with uniform", with_(motion={"cruise_beta": 0.5}), "motion.cruise_beta", ['kind = "accelerate"']),
     ("tau with uniform", with_(motion={"tau_s": [0, 1]}), "motion.tau_s", ['kind = "keyframes"']),
-    ("keyframes not from 0", with_(motion={"kind": "keyframes", "tau_s": [1, 2], "beta": [0, 0.5]}), "motion.tau_s", ["from 0", "got [1, 2] (starting at 1)"]),
-    ("keyframes not increasing", with_(motion={"kind": "keyframes", "tau_s": [0, 2, 2], "beta": [0, 0.5, 0.6]}), "motion.tau_s", ["strictly increasing", "(2 at index 2 after 2)"]),
+    (
+        "keyframes not from 0",
+        with_(motion={"kind": "keyframes", "tau_s": [1, 2], "beta": [0, 0.5]}),
+        "motion.tau_s",
+        ["from 0", "got [1, 2] (starting at 1)"],
+    ),
+    (
+        "keyframes not increasing",
+        with_(motion={"kind": "keyframes", "tau_s": [0, 2, 2], "beta": [0, 0.5, 0.6]}),
+        "motion.tau_s",
+        ["strictly increasing", "(2 at index 2 after 2)"],
+    ),
     ("one keyframe", with_(motion={"kind": "keyframes", "tau_s": [0], "beta": [0.5]}), "motion.tau_s", ["at least 2"]),
-    ("keyframe lengths", with_(motion={"kind": "keyframes", "tau_s": [0, 1, 2], "beta": [0, 0.5]}), "motion.beta", ["3 values (one per tau_s)", "got 2"]),
-    ("keyframe beta range", with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": [0, 1.5]}), "motion.beta", ["1.5 at index 1"]),
-    ("keyframe beta a number", with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": 0.5}), "motion.beta", ["a list of speeds"]),
+    (
+        "keyframe lengths",
+        with_(motion={"kind": "keyframes", "tau_s": [0, 1, 2], "beta": [0, 0.5]}),
+        "motion.beta",
+        ["3 values (one per tau_s)", "got 2"],
+    ),
+    (
+        "keyframe beta range",
+        with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": [0, 1.5]}),
+        "motion.beta",
+        ["1.5 at index 1"],
+    ),
+    (
+        "keyframe beta a number",
+        with_(motion={"kind": "keyframes", "tau_s": [0, 1], "beta": 0.5}),
+        "motion.beta",
+        ["a list of speeds"],
+    ),
     # source
-    ("no source", with_(source=("replace", {"select": "nearest"})), "source", ["one of panorama, frames, video or rig", "got none"]),
+    (
+        "no source",
+        with_(source=("replace", {"select": "nearest"})),
+        "source",
+        ["one of panorama, frames, video or rig", "got none"],
+    ),
     ("two sources", with_(source={"video": "a.mp4"}), "source.video", ["got both panorama and video"]),
     ("empty path", with_(source={"panorama": ""}), "source.panorama", ['got ""']),
     ("panorama with speed", with_(source={"speed_m_s": 1.4}), "source.speed_m_s", ["recorded source", "remove it"]),
     ("panorama with select", with_(source={"select": "blend"}), "source.select", ["recorded source"]),
-    ("pattern without %d", with_(source=("replace", RECORDED_FRAMES | {"frames": "walk/f.jpg"})), "source.frames", ["one %d"]),
-    ("pattern with two %d", with_(source=("replace", RECORDED_FRAMES | {"frames": "w%d/f-%04d.jpg"})), "source.frames", ["one %d"]),
-    ("pattern with %s", with_(source=("replace", RECORDED_FRAMES | {"frames": "w%s/f-%04d.jpg"})), "source.frames", ["one %d"]),
-    ("recorded without positions", with_(source=("replace", {"video": "a.mp4"})), "source", ["speed_m_s or positions_csv", "neither"]),
-    ("recorded with both", with_(source=("replace", {"video": "a.mp4", "speed_m_s": 1, "positions_csv": "p.csv"})), "source.speed_m_s", ["got both speed_m_s and positions_csv"]),
-    ("frames without recorded fps", with_(source=("replace", {"frames": "walk/f-%04d.jpg", "speed_m_s": 1.4})), "source.recorded_fps", ["required with speed_m_s and frames"]),
+    (
+        "pattern without %d",
+        with_(source=("replace", RECORDED_FRAMES | {"frames": "walk/f.jpg"})),
+        "source.frames",
+        ["one %d"],
+    ),
+    (
+        "pattern with two %d",
+        with_(source=("replace", RECORDED_FRAMES | {"frames": "w%d/f-%04d.jpg"})),
+        "source.frames",
+        ["one %d"],
+    ),
+    (
+        "pattern with %s",
+        with_(source=("replace", RECORDED_FRAMES | {"frames": "w%s/f-%04d.jpg"})),
+        "source.frames",
+        ["one %d"],
+    ),
+    (
+        "recorded without positions",
+        with_(source=("replace", {"video": "a.mp4"})),
+        "source",
+        ["speed_m_s or positions_csv", "neither"],
+    ),
+    (
+        "recorded with both",
+        with_(source=("replace", {"video": "a.mp4", "speed_m_s": 1, "positions_csv": "p.csv"})),
+        "source.speed_m_s",
+        ["got both speed_m_s and positions_csv"],
+    ),
+    (
+        "frames without recorded fps",
+        with_(source=("replace", {"frames": "walk/f-%04d.jpg", "speed_m_s": 1.4})),
+        "source.recorded_fps",
+        ["required with speed_m_s and frames"],
+    ),
     ("speed 0", with_(source=("replace", RECORDED_FRAMES | {"speed_m_s": 0})), "source.speed_m_s", ["(0, ∞) m/s"]),
-    ("last before first", with_(source=("replace", RECORDED_FRAMES | {"first": 10, "last": 5})), "source.last", ["10..1000000000"]),
+    (
+        "last before first",
+        with_(source=("replace", RECORDED_FRAMES | {"first": 10, "last": 5})),
+        "source.last",
+        ["10..1000000000"],
+    ),
     ("negative first", with_(source=("replace", RECORDED_FRAMES | {"first": -1})), "source.first", ["0..1000000000"]),
-    ("first with video", with_(source=("replace", {"video": "a.mp4", "speed_m_s": 1, "first": 1})), "source.first", ["frames source"]),
-    ("bad select", with_(source=("replace", RECORDED_FRAMES | {"select": "mix"})), "source.select", ['"nearest", "blend"']),
+    (
+        "first with video",
+        with_(source=("replace", {"video": "a.mp4", "speed_m_s": 1, "first": 1})),
+        "source.first",
+        ["frames source"],
+    ),
+    (
+        "bad select",
+        with_(source=("replace", RECORDED_FRAMES | {"select": "mix"})),
+        "source.select",
+        ['"nearest", "blend"'],
+    ),
     # direction
-    ("along path with a panorama", with_(direction={"along": "path"}), "direction.along", ["recorded source", "single panorama"]),
-    ("along path with speed", with_(source=("replace", RECORDED_FRAMES), direction={"along": "path"}), "direction.along", ["positions_csv", "heading_deg"]),
+    (
+        "along path with a panorama",
+        with_(direction={"along": "path"}),
+        "direction.along",
+        ["recorded source", "single panorama"],
+    ),
+    (
+        "along path with speed",
+        with_(source=("replace", RECORDED_FRAMES), direction={"along": "path"}),
+        "direction.along",
+        ["positions_csv", "heading_deg"],
+    ),
     ("along something else", with_(direction={"along": "road"}), "direction.along", ['"path"', 'got "road"']),
-    ("heading and along", with_(direction={"heading_deg": [0, 0], "along": "path"}), "direction.along", ["got both heading_deg and along"]),
+    (
+        "heading and along",
+        with_(direction={"heading_deg": [0, 0], "along": "path"}),
+        "direction.along",
+        ["got both heading_deg and along"],
+    ),
     ("heading pitch", with_(direction={"heading_deg": [0, 91]}), "direction.heading_deg", ["pitch 91"]),
     ("heading three values", with_(direction={"heading_deg": [0, 0, 0]}), "direction.heading_deg", ["2 values"]),
     (
@@ -401,23 +586,73 @@ ERRORS = [
         "direction.heading_keyframes.yaw_deg",
         ["2 values (one per tau_s)"],
     ),
-    ("heading keyframe key", with_(direction={"heading_keyframes": {"tau_s": [0, 1], "yaw": [0, 1]}}), "direction.heading_keyframes.yaw", ["did you mean yaw_deg?"]),
-    ("heading keyframe pitch", with_(direction={"heading_keyframes": {"tau_s": [0, 1], "yaw_deg": [0, 1], "pitch_deg": [0, -100]}}), "direction.heading_keyframes.pitch_deg", ["[-90, 90]"]),
-    ("heading keyframe times", with_(direction={"heading_keyframes": {"tau_s": [0, -1], "yaw_deg": [0, 1]}}), "direction.heading_keyframes.tau_s", ["-1 at index 1"]),
-    ("heading keyframes not a table", with_(direction={"heading_keyframes": [0, 1]}), "direction.heading_keyframes", ["expected a table"]),
+    (
+        "heading keyframe key",
+        with_(direction={"heading_keyframes": {"tau_s": [0, 1], "yaw": [0, 1]}}),
+        "direction.heading_keyframes.yaw",
+        ["did you mean yaw_deg?"],
+    ),
+    (
+        "heading keyframe pitch",
+        with_(direction={"heading_keyframes": {"tau_s": [0, 1], "yaw_deg": [0, 1], "pitch_deg": [0, -100]}}),
+        "direction.heading_keyframes.pitch_deg",
+        ["[-90, 90]"],
+    ),
+    (
+        "heading keyframe times",
+        with_(direction={"heading_keyframes": {"tau_s": [0, -1], "yaw_deg": [0, 1]}}),
+        "direction.heading_keyframes.tau_s",
+        ["-1 at index 1"],
+    ),
+    (
+        "heading keyframes not a table",
+        with_(direction={"heading_keyframes": [0, 1]}),
+        "direction.heading_keyframes",
+        ["expected a table"],
+    ),
     # colour
     ("bad effects", with_(colour={"effects": "relativistic"}), "colour.effects", ['"geometry"', '"full"']),
     ("exposure Auto", with_(colour={"exposure_ev": "Auto"}), "colour.exposure_ev", ['did you mean "auto"?']),
     ("exposure too big", with_(colour={"exposure_ev": 2000}), "colour.exposure_ev", ["[-1000, 1000]"]),
     ("exposure bool", with_(colour={"exposure_ev": False}), "colour.exposure_ev", ["got false"]),
-    ("auto method with fixed exposure", with_(colour={"auto_exposure": "percentile"}), "colour.auto_exposure", ['exposure_ev = "auto"']),
-    ("smoothing with fixed exposure", with_(colour={"exposure_smoothing_s": 1}), "colour.exposure_smoothing_s", ['exposure_ev = "auto"']),
-    ("negative smoothing", with_(colour={"exposure_ev": "auto", "exposure_smoothing_s": -1}), "colour.exposure_smoothing_s", ["[0, 3200000000] s"]),
-    ("bad auto method", with_(colour={"exposure_ev": "auto", "auto_exposure": "mean"}), "colour.auto_exposure", ['"log-average"']),
-    ("spectrum with geometry", with_(colour={"spectrum": "sigmoid"}), "colour.spectrum", ['effects = "doppler" or "full"']),
+    (
+        "auto method with fixed exposure",
+        with_(colour={"auto_exposure": "percentile"}),
+        "colour.auto_exposure",
+        ['exposure_ev = "auto"'],
+    ),
+    (
+        "smoothing with fixed exposure",
+        with_(colour={"exposure_smoothing_s": 1}),
+        "colour.exposure_smoothing_s",
+        ['exposure_ev = "auto"'],
+    ),
+    (
+        "negative smoothing",
+        with_(colour={"exposure_ev": "auto", "exposure_smoothing_s": -1}),
+        "colour.exposure_smoothing_s",
+        ["[0, 3200000000] s"],
+    ),
+    (
+        "bad auto method",
+        with_(colour={"exposure_ev": "auto", "auto_exposure": "mean"}),
+        "colour.auto_exposure",
+        ['"log-average"'],
+    ),
+    (
+        "spectrum with geometry",
+        with_(colour={"spectrum": "sigmoid"}),
+        "colour.spectrum",
+        ['effects = "doppler" or "full"'],
+    ),
     ("bad spectrum", with_(colour={"effects": "full", "spectrum": "rainbow"}), "colour.spectrum", ['"sigmoid"']),
     ("band not covering", with_(colour={"effects": "full", "band_nm": [400, 830]}), "colour.band_nm", ["min ≤ 360"]),
-    ("band with sigmoid", with_(colour={"effects": "full", "spectrum": "sigmoid", "band_nm": [36, 8300]}), "colour.band_nm", ["dominant-wavelength"]),
+    (
+        "band with sigmoid",
+        with_(colour={"effects": "full", "spectrum": "sigmoid", "band_nm": [36, 8300]}),
+        "colour.band_nm",
+        ["dominant-wavelength"],
+    ),
     ("bad tonemap", with_(colour={"tonemap": "filmic"}), "colour.tonemap", ['"aces"']),
     ("tonemap with exr", with_(output={"path": "f-%04d.exr"}, colour={"tonemap": "aces"}), "colour.tonemap", ["EXR"]),
     # output
@@ -425,7 +660,12 @@ ERRORS = [
     ("output mov", with_(output={"path": "flight.mov"}), "output.path", ['".mp4"', 'got "flight.mov"']),
     ("pattern jpg", with_(output={"path": "f-%04d.jpg"}), "output.path", ['".png" or ".exr"']),
     ("format mismatch", with_(output={"path": "flight.mp4", "format": "png"}), "output.format", ['expected "mp4"']),
-    ("pattern format mismatch", with_(output={"path": "f-%04d.png", "format": "exr"}), "output.format", ['expected "png"']),
+    (
+        "pattern format mismatch",
+        with_(output={"path": "f-%04d.png", "format": "exr"}),
+        "output.format",
+        ['expected "png"'],
+    ),
     ("mp4 folder", with_(output={"path": "frames/", "format": "mp4"}), "output.path", [".mp4"]),
     ("bad format", with_(output={"path": "frames/", "format": "gif"}), "output.format", ['"mp4", "png", "exr"']),
     ("crf with png", with_(output={"path": "frames/", "crf": 20}), "output.crf", ["MP4"]),
@@ -485,9 +725,19 @@ def variants(tmp_path: Path) -> list:
         ),
         parse(with_(motion={"kind": "accelerate", "beta": None, "reach_beta": 0.7, "in_proper_time_s": 3.3}), tmp_path),
         # A century of proper time shown fast, with stars to magnitude 6, the CMB and a turned sky.
-        parse(with_(film={"duration_s": 2.4e8, "fps": 30, "time_scale": 1.2e7},
-                    sky={"stars": 6.0, "cmb": True, "frame": "galactic", "rotation_deg": [3.0, -2.0, 0.5], "panorama_radiance": 1e-8}),
-              tmp_path),  # fmt: skip
+        parse(
+            with_(
+                film={"duration_s": 2.4e8, "fps": 30, "time_scale": 1.2e7},
+                sky={
+                    "stars": 6.0,
+                    "cmb": True,
+                    "frame": "galactic",
+                    "rotation_deg": [3.0, -2.0, 0.5],
+                    "panorama_radiance": 1e-8,
+                },
+            ),
+            tmp_path,
+        ),  # fmt: skip
         parse(with_(sky={"stars": True}), tmp_path),
     ]
     return scenes
@@ -511,14 +761,22 @@ def test_degrees_round_trip_exactly():
         roll = rng.uniform(-720, 720)
         scene = parse(with_(camera={"look_deg": [yaw, pitch, roll]}))
         written = scene.to_dict()["camera"]["look_deg"]
-        assert [math.radians(a) for a in written] == [scene.camera.look.yaw, scene.camera.look.pitch, scene.camera.look.roll]
+        assert [math.radians(a) for a in written] == [
+            scene.camera.look.yaw,
+            scene.camera.look.pitch,
+            scene.camera.look.roll,
+        ]
     for degrees in (90, 100, 0.1):
         assert parse(with_(camera={"look_deg": [degrees, 0, 0]})).to_dict()["camera"]["look_deg"][0] == degrees
 
 
 def test_scene_hash_is_stable_and_sensitive(tmp_path):
     s = parse(tomllib.loads(EXAMPLES["flight"]))
-    assert s.scene_hash() == parse(tomllib.loads(EXAMPLES["flight"])).scene_hash() == parse_scene(s.to_dict(), "/x").scene_hash()
+    assert (
+        s.scene_hash()
+        == parse(tomllib.loads(EXAMPLES["flight"])).scene_hash()
+        == parse_scene(s.to_dict(), "/x").scene_hash()
+    )
     # a golden value: the same on every run and machine (update it, and SCENE_FORMAT_VERSION if the
     # meaning changed, when the canonical form changes on purpose; last: the default band became
     # 0.35 nm–0.85 mm, issue 27)

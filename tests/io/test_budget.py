@@ -24,10 +24,14 @@ TILE_HINT = r"convert it with `terrell tile .* -o .*\.tif` and render from that"
 
 def png_declaring(path, width, height, depth=8, colour=2):
     """A PNG signature and IHDR claiming ``width`` × ``height``, one tiny IDAT, IEND."""
+
     def chunk(kind, data):
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
     ihdr = struct.pack(">IIBBBBB", width, height, depth, colour, 0, 0, 0)
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 16)) + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 16)) + chunk(b"IEND", b"")
+    )
     return path
 
 
@@ -42,7 +46,9 @@ def test_a_png_declaring_65536_by_32768_is_refused_before_decoding(tmp_path):
     path = png_declaring(tmp_path / "panorama.png", 65536, 32768)
     assert path.stat().st_size < 100 and declared_size(path) == (65536, 32768, 3, 1)
     for reader in (read_image, read_image_codes, load_panorama):
-        with pytest.raises(InputError, match=rf"65536×32768 RGB needs 6.0 GiB decoded, more than the 4.0 GiB budget .*; {TILE_HINT}"):
+        with pytest.raises(
+            InputError, match=rf"65536×32768 RGB needs 6.0 GiB decoded, more than the 4.0 GiB budget .*; {TILE_HINT}"
+        ):
             reader(path)
     with pytest.raises(InputError, match="16.0 GiB"):  # 16-bit RGBA
         read_image(png_declaring(tmp_path / "deep.png", 65536, 32768, depth=16, colour=6))
@@ -70,7 +76,10 @@ def test_a_tiff_declaring_a_huge_size_is_refused(tmp_path):
 def test_an_exr_declaring_a_huge_data_window_is_refused(tmp_path):
     path = tmp_path / "huge.exr"
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    OpenEXR.File(header, {"R": np.zeros((2, 2), np.float32), "G": np.zeros((2, 2), np.float32), "B": np.zeros((2, 2), np.float32)}).write(str(path))
+    OpenEXR.File(
+        header,
+        {"R": np.zeros((2, 2), np.float32), "G": np.zeros((2, 2), np.float32), "B": np.zeros((2, 2), np.float32)},
+    ).write(str(path))
     data = path.read_bytes()
     at = data.index(b"dataWindow\0box2i\0") + len(b"dataWindow\0box2i\0") + 4
     crafted = data[:at] + struct.pack("<iiii", 0, 0, 99999, 49999) + data[at + 16 :]
@@ -91,7 +100,9 @@ def test_a_radiance_file_and_a_jpeg_over_a_smaller_budget_are_refused(tmp_path, 
     jpeg = tmp_path / "pano.jpg"
     jpeg.write_bytes(encoded.tobytes())
     for reader in (read_image, read_image_codes):
-        with pytest.raises(InputError, match=rf"400×200 RGB needs 234.4 KiB decoded, more than the 64.0 KiB budget .*; {TILE_HINT}"):
+        with pytest.raises(
+            InputError, match=rf"400×200 RGB needs 234.4 KiB decoded, more than the 64.0 KiB budget .*; {TILE_HINT}"
+        ):
             reader(jpeg)
 
 

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
+from fuzzing import TARGETS, Case, check, fuzz_settings, seed_images, shared_worker
 from hypothesis import given
 
-from fuzzing import TARGETS, Case, check, fuzz_settings, seed_images, shared_worker
 from terrell.errors import InputError
 from terrell.io.images import read_image, read_image_codes
 from terrell.io.spectral_exr import is_spectral_exr, read_spectral_exr
@@ -158,11 +158,16 @@ def test_tiff_whose_strips_cannot_be_located_is_refused():
         if int.from_bytes(data[entry : entry + 2], "little") == 284:  # PlanarConfiguration
             data[entry + 8 : entry + 10] = (2).to_bytes(2, "little")  # separate planes
     message = refused(Case("tiff", {"planes.tif": bytes(data)}, "planes.tif"))
-    assert 'not a valid TIFF image (libtiff: TIFFFetchStripThing: Incorrect count for "StripOffsets"; tag ignored)' in message
+    assert (
+        'not a valid TIFF image (libtiff: TIFFFetchStripThing: Incorrect count for "StripOffsets"; tag ignored)'
+        in message
+    )
 
 
 def write_exr(path: Path, channels: dict, header: dict | None = None) -> Path:
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(header or {})}, channels).write(str(path))
+    OpenEXR.File(
+        {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage, **(header or {})}, channels
+    ).write(str(path))
     return path
 
 
@@ -193,7 +198,14 @@ def test_exr_attribute_whose_repr_fails_is_described_by_its_type(tmp_path):
 def radiance(header_lines: list[bytes], resolution: bytes = b"-Y 1 +X 2") -> bytes:
     """A flat (not run-length encoded) 2 × 1 Radiance file with the given header lines."""
     pixels = bytes([128, 64, 32, 129, 10, 200, 90, 130])
-    return b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n" + b"".join(l + b"\n" for l in header_lines) + b"\n" + resolution + b"\n" + pixels
+    return (
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n"
+        + b"".join(l + b"\n" for l in header_lines)
+        + b"\n"
+        + resolution
+        + b"\n"
+        + pixels
+    )
 
 
 def test_radiance_resolution_beyond_opencv_leaves_no_temporary_file():
@@ -207,7 +219,9 @@ def test_radiance_exposure_that_cannot_be_undone_is_refused_without_a_warning(tm
     """EXPOSURE=1e-320 divided to infinity with numpy's RuntimeWarning on the terminal (an error here:
     the suite turns RuntimeWarnings into errors)."""
     (tmp_path / "dim.hdr").write_bytes(radiance([b"EXPOSURE=1e-320"]))
-    with pytest.raises(InputError, match=r"its EXPOSURE and COLORCORR factors \(1e-320, 1e-320, 1e-320\) cannot be undone"):
+    with pytest.raises(
+        InputError, match=r"its EXPOSURE and COLORCORR factors \(1e-320, 1e-320, 1e-320\) cannot be undone"
+    ):
         read_image(tmp_path / "dim.hdr")
 
 
@@ -278,7 +292,12 @@ def test_cli_prints_only_its_own_line_for_a_corrupt_file(tmp_path, name):
     (tmp_path / name).write_bytes(corrupt_files()[name])
     environment = {key: value for key, value in os.environ.items() if key != "OPENCV_LOG_LEVEL"}
     result = subprocess.run(
-        [*terrell_command(), "render", name, "-o", "out.png"], cwd=tmp_path, capture_output=True, text=True, env=environment, timeout=120
+        [*terrell_command(), "render", name, "-o", "out.png"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        env=environment,
+        timeout=120,
     )
     assert result.returncode != 0
     lines = result.stderr.splitlines()
@@ -286,4 +305,3 @@ def test_cli_prints_only_its_own_line_for_a_corrupt_file(tmp_path, name):
     assert name in lines[0]
     assert result.stdout == ""
     assert sorted(os.listdir(tmp_path)) == [name]  # no output file, no temporary
-

@@ -9,9 +9,9 @@ from __future__ import annotations
 import struct
 
 import pytest
+from fuzzing import TARGETS, Case, check, fuzz_settings, mp4_bytes, mp4_tree, seed_videos
 from hypothesis import given
 
-from fuzzing import TARGETS, Case, check, fuzz_settings, mp4_bytes, mp4_tree, seed_videos
 from terrell.errors import InputError
 from terrell.io.spherical_metadata import inject_spherical_metadata, read_spherical_metadata
 from terrell.io.video import read_video_info
@@ -97,7 +97,9 @@ def test_truncated_st3d_box_is_malformed_metadata(tmp_path):
 
     path = tmp_path / "film.mp4"
     path.write_bytes(edited("spherical.mp4", cut))
-    assert "malformed spherical metadata (truncated 'st3d' box (4 bytes))" in one_line_input_error(read_spherical_metadata, path)
+    assert "malformed spherical metadata (truncated 'st3d' box (4 bytes))" in one_line_input_error(
+        read_spherical_metadata, path
+    )
 
 
 def test_video_stream_without_a_picture_size_is_refused(tmp_path):

@@ -20,10 +20,10 @@ from terrell.errors import InputError, OutputError
 from terrell.io import (
     SUPPORTED_INPUT_EXTENSIONS,
     SUPPORTED_OUTPUT_EXTENSIONS,
+    images,
     read_image,
     write_image,
 )
-from terrell.io import images
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "hdr"
 
@@ -134,9 +134,7 @@ def test_png_16bit_round_trip(tmp_path):
     assert raw.dtype == np.uint16
     np.testing.assert_array_equal(raw[:, :, ::-1], codes)
     image = read_image(tmp_path / "b.png")
-    np.testing.assert_allclose(
-        image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9
-    )
+    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9)
 
 
 def test_jpeg_round_trip_within_jpeg_error(tmp_path):
@@ -163,9 +161,7 @@ def test_tiff_16bit_read_with_channel_order(tmp_path):
     # Written with OpenCV directly (BGR order), as any 16-bit TIFF from elsewhere.
     assert cv2.imwrite(str(tmp_path / "d.tif"), codes[:, :, ::-1].copy())
     image = read_image(tmp_path / "d.tif")
-    np.testing.assert_allclose(
-        image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9
-    )
+    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9)
     np.testing.assert_array_equal(image[0, 0], [1.0, 0.0, 0.0])
 
 
@@ -179,15 +175,11 @@ def test_alpha_is_dropped(tmp_path):
     rgba = random_codes((3, 4, 4), np.uint8, seed=5)
     assert cv2.imwrite(str(tmp_path / "rgba.png"), rgba[:, :, [2, 1, 0, 3]].copy())
     image = read_image(tmp_path / "rgba.png")
-    np.testing.assert_allclose(
-        image, srgb_decode_reference(rgba[:, :, :3], 255), rtol=FLOAT32_RTOL, atol=0
-    )
+    np.testing.assert_allclose(image, srgb_decode_reference(rgba[:, :, :3], 255), rtol=FLOAT32_RTOL, atol=0)
 
 
 def test_float_to_png_is_srgb_encoded_and_clipped(tmp_path):
-    linear = np.array(
-        [[[0.0, SRGB_CODE_128_LINEAR, 1.0], [-0.5, 2.0, np.inf], [0.001, 0.5, 0.9]]]
-    )
+    linear = np.array([[[0.0, SRGB_CODE_128_LINEAR, 1.0], [-0.5, 2.0, np.inf], [0.001, 0.5, 0.9]]])
     write_image(tmp_path / "e.png", linear)
     raw = cv2.imread(str(tmp_path / "e.png"), cv2.IMREAD_UNCHANGED)[:, :, ::-1]
     assert raw.dtype == np.uint8
@@ -243,18 +235,14 @@ def test_exr_half_pixels_become_float32(tmp_path):
 
 def test_exr_rec709_chromaticities_are_not_converted(tmp_path):
     linear = np.random.default_rng(8).uniform(0, 3, (3, 3, 3)).astype(np.float32)
-    write_exr_directly(
-        tmp_path / "709.exr", rgb_planes(linear), {"chromaticities": REC709_CHROMATICITIES}
-    )
+    write_exr_directly(tmp_path / "709.exr", rgb_planes(linear), {"chromaticities": REC709_CHROMATICITIES})
     np.testing.assert_array_equal(read_image(tmp_path / "709.exr"), linear)
 
 
 def test_exr_ap0_white_becomes_srgb_white(tmp_path):
     # ACES2065-1: (1, 1, 1) is the ACES white (0.32168, 0.33767); Bradford to D65 gives sRGB white.
     linear = np.full((2, 2, 3), 4.0, dtype=np.float32)
-    write_exr_directly(
-        tmp_path / "ap0.exr", rgb_planes(linear), {"chromaticities": AP0_CHROMATICITIES}
-    )
+    write_exr_directly(tmp_path / "ap0.exr", rgb_planes(linear), {"chromaticities": AP0_CHROMATICITIES})
     image = read_image(tmp_path / "ap0.exr")
     np.testing.assert_allclose(image, 4.0, rtol=0, atol=4 * FLOAT32_MATRIX_ATOL)
 
@@ -262,9 +250,7 @@ def test_exr_ap0_white_becomes_srgb_white(tmp_path):
 def test_exr_acescg_primaries_convert_to_published_matrix(tmp_path):
     # Pure AP1 red, green and blue become the columns of the published ACEScg → Rec.709 matrix.
     linear = np.eye(3, dtype=np.float32).reshape(1, 3, 3)
-    write_exr_directly(
-        tmp_path / "ap1.exr", rgb_planes(linear), {"chromaticities": AP1_CHROMATICITIES}
-    )
+    write_exr_directly(tmp_path / "ap1.exr", rgb_planes(linear), {"chromaticities": AP1_CHROMATICITIES})
     image = read_image(tmp_path / "ap1.exr")
     np.testing.assert_allclose(image[0].T, ACESCG_TO_SRGB, rtol=0, atol=FIVE_DECIMALS_ATOL)
 
@@ -334,9 +320,7 @@ def test_hdr_exposure_is_divided_out(tmp_path):
 def test_hdr_exposures_are_cumulative(tmp_path):
     values = hdr_values()
     write_hdr_with_header_lines(tmp_path / "plain.hdr", values, [])
-    write_hdr_with_header_lines(
-        tmp_path / "exp.hdr", values, [b"EXPOSURE=2", b"# a comment", b"EXPOSURE= 1.5e0"]
-    )
+    write_hdr_with_header_lines(tmp_path / "exp.hdr", values, [b"EXPOSURE=2", b"# a comment", b"EXPOSURE= 1.5e0"])
     plain = read_image(tmp_path / "plain.hdr")
     np.testing.assert_allclose(read_image(tmp_path / "exp.hdr"), plain / 3.0, rtol=FLOAT32_RTOL)
 

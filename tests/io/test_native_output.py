@@ -40,7 +40,9 @@ def test_a_thread_printing_during_a_decode_still_reaches_the_terminal(tmp_path):
         thread.join()
         """
     )
-    result = subprocess.run([sys.executable, "-c", script, str(tmp_path / "half.jpg")], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path / "half.jpg")], capture_output=True, text=True, timeout=120
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     # Only the thread's beats (a beat printed just as a capture starts may lose its line break to
     # it, so two can share a line), and nothing of libjpeg's.

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import OpenEXR
 import pytest
+from tolerances import FEW_ULPS
 
 from terrell.errors import InputError, OutputError
 from terrell.io import spectral_exr, write_image
@@ -23,7 +24,6 @@ from terrell.io.spectral_exr import (
     spectral_channel_name,
     write_spectral_exr,
 )
-from tolerances import FEW_ULPS
 
 #: c = 299 792 458 m/s: 545 THz is 299792458 / 545e12 m = 550.077904587... nm (worked by hand).
 NM_AT_545_THZ = 299_792_458 / 545e12 * 1e9
@@ -42,9 +42,7 @@ def write_exr_directly(path, channels, header=None):
 def random_bands(height, width, count, seed=0):
     """Non-negative float32 radiance with a spread of magnitudes (exact round trip expected)."""
     rng = np.random.default_rng(seed)
-    return (rng.random((height, width, count)) * 10.0 ** rng.integers(-3, 4, size=count)).astype(
-        np.float32
-    )
+    return (rng.random((height, width, count)) * 10.0 ** rng.integers(-3, 4, size=count)).astype(np.float32)
 
 
 def plane(value, shape=(3, 4)):

@@ -21,7 +21,14 @@ from terrell.io.tiled import PANNELLUM_FACES, TileCache, is_tiled_source, level_
 from terrell.projections.cubemap import CUBE_FACE_ORDER
 from terrell.sampling.mipmap import MipPyramid
 from terrell.sampling.panorama import Panorama
-from terrell.sources import BoxFilter, CoarserLevelWarning, load_panorama, panorama_from_cube_faces, panorama_from_file, panorama_from_tiled
+from terrell.sources import (
+    BoxFilter,
+    CoarserLevelWarning,
+    load_panorama,
+    panorama_from_cube_faces,
+    panorama_from_file,
+    panorama_from_tiled,
+)
 
 RNG = np.random.default_rng(27)
 
@@ -108,7 +115,11 @@ def test_levels_built_for_a_tiff_without_a_pyramid_are_the_in_memory_mips(tmp_pa
         reference = MipPyramid.adopt(image.copy(), "srgb8" if dtype == np.uint8 else "srgb16")
         with open_tiled(path, cache) as plain:
             source = with_levels(plain, BoxFilter(plain.dtypes[0], 96))
-            assert source.levels == level_sizes(192, 96) == [(int(w), int(h)) for w, h in zip(reference.widths, reference.heights)]
+            assert (
+                source.levels
+                == level_sizes(192, 96)
+                == [(int(w), int(h)) for w, h in zip(reference.widths, reference.heights)]
+            )
             for k in range(1, len(source.levels)):
                 level = source.read_level(k)
                 assert level.dtype == reference.level(k).dtype and np.array_equal(level, reference.level(k)), k
@@ -226,7 +237,9 @@ def test_a_deep_zoom_tile_of_the_wrong_size_is_refused(tmp_path, cache):
     with open_tiled(tmp_path / "pano.dzi", cache) as source:
         with pytest.raises(InputError, match="a Deep Zoom tile of 8x8 where 32x32 belongs"):
             source.read_level(0)
-    (tmp_path / "bomb.dzi").write_text('<!DOCTYPE x [<!ENTITY a "aaaa">]><Image TileSize="1" Format="png"><Size Width="2" Height="1"/></Image>')
+    (tmp_path / "bomb.dzi").write_text(
+        '<!DOCTYPE x [<!ENTITY a "aaaa">]><Image TileSize="1" Format="png"><Size Width="2" Height="1"/></Image>'
+    )
     with pytest.raises(InputError, match="DOCTYPE"):
         open_tiled(tmp_path / "bomb.dzi", cache)
 
@@ -249,7 +262,10 @@ def write_pannellum(folder, faces_gl, tile, levels):
             (folder / "tiles" / str(level)).mkdir(parents=True, exist_ok=True)
             for y in range(-(-size // tile)):
                 for x in range(-(-size // tile)):
-                    cv2.imwrite(str(folder / "tiles" / str(level) / f"{letter}{y}_{x}.png"), data[y * tile : (y + 1) * tile, x * tile : (x + 1) * tile, ::-1])
+                    cv2.imwrite(
+                        str(folder / "tiles" / str(level) / f"{letter}{y}_{x}.png"),
+                        data[y * tile : (y + 1) * tile, x * tile : (x + 1) * tile, ::-1],
+                    )
             size //= 2
 
 
@@ -312,7 +328,10 @@ def test_the_loader_holds_a_source_that_fits_and_pages_one_that_does_not(tmp_pat
         paged = load_panorama(path)  # too large to hold: paged, at its full resolution, silently
     assert paged.paged and paged.texel_format == "srgb8" and (paged.width, paged.height) == (128, 64)
     # Not paged: the finest level that fits, said in one line.
-    with pytest.warns(CoarserLevelWarning, match=r"is rendered from its level 1, 64x32: the finest whose texture \(16.0 KiB\) fits the 20.0 KiB budget"):
+    with pytest.warns(
+        CoarserLevelWarning,
+        match=r"is rendered from its level 1, 64x32: the finest whose texture \(16.0 KiB\) fits the 20.0 KiB budget",
+    ):
         coarse = panorama_from_tiled(path, paged=False)
     reference = MipPyramid.adopt(image.copy(), "srgb8")
     assert coarse.texel_format == "srgb16" and np.array_equal(coarse.pyramid.level(0), reference.level(1))
@@ -345,7 +364,10 @@ CUBE_BAND_ATOL = 2e-5
 
 
 def test_a_cube_map_too_large_to_hold_is_converted_once_a_band_at_a_time_and_paged(tmp_path, monkeypatch):
-    faces = [cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB) for path in sorted((Path(__file__).parents[1] / "data" / "cube-summit").glob("face*.jpg"))]
+    faces = [
+        cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
+        for path in sorted((Path(__file__).parents[1] / "data" / "cube-summit").glob("face*.jpg"))
+    ]
     faces = [cv2.resize(face, (256, 256), interpolation=cv2.INTER_AREA) for face in faces]
     gl = terrell.projections.cubemap.reorder_cube_faces(faces, "pannellum")
     write_pannellum(tmp_path / "multires", gl, tile=64, levels=2)

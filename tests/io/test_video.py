@@ -22,12 +22,12 @@ from pathlib import Path
 import imageio_ffmpeg
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 from terrell.errors import InputError, OutputError
 from terrell.io import video
 from terrell.io.spherical_metadata import inject_spherical_metadata, read_spherical_metadata
 from terrell.io.video import Mp4Writer, read_video_info
-from tolerances import ROUNDOFF
 
 FFMPEG = imageio_ffmpeg.get_ffmpeg_exe()
 WIDTH, HEIGHT = 64, 32
@@ -200,7 +200,7 @@ def test_faststart_puts_moov_before_mdat(tmp_path):
 class Box:
     """One box of a file: its type, its whole bytes and, for containers, its children."""
 
-    def __init__(self, box_type: bytes, data: bytes, children: list["Box"], header: int = 8):
+    def __init__(self, box_type: bytes, data: bytes, children: list[Box], header: int = 8):
         self.type, self.data, self.children, self.header = box_type, data, children, header
 
     def serialise(self) -> bytes:
@@ -211,7 +211,7 @@ class Box:
         body = prefix + b"".join(child.serialise() for child in self.children)
         return struct.pack(">I4s", 8 + len(body), self.type) + body
 
-    def find(self, *path: bytes) -> "Box | None":
+    def find(self, *path: bytes) -> Box | None:
         box = self
         for box_type in path:
             box = next((child for child in box.children if child.type == box_type), None)
@@ -387,7 +387,11 @@ def test_64_bit_box_sizes_are_walked_and_overflowing_offsets_promote_stco(films,
     # Rebuild the file with its moov's stco offsets replaced by two that sit near 2³² (pointing past
     # moov: the injection must shift them) and a 64-bit-size free box at the front.
     moov_box = next(box for box in top if box.type == b"moov")
-    video_trak = next(trak for trak in moov_box.children if trak.type == b"trak" and trak.find(b"mdia", b"hdlr").data[16:20] == b"vide")
+    video_trak = next(
+        trak
+        for trak in moov_box.children
+        if trak.type == b"trak" and trak.find(b"mdia", b"hdlr").data[16:20] == b"vide"
+    )
     table = video_trak.find(b"mdia", b"minf", b"stbl")
     offsets = [0xFFFFFF00, 0xFFFFFFF0]
     stco = next(box for box in table.children if box.type == b"stco")
@@ -480,7 +484,9 @@ def _kill_encoders() -> None:
             killed.append(entry)
     assert killed, "no ffmpeg encoder was running"
     deadline = time.monotonic() + 10
-    while any((e / "stat").exists() and (e / "stat").read_text().rsplit(")", 1)[1].split()[0] not in "ZX" for e in killed):
+    while any(
+        (e / "stat").exists() and (e / "stat").read_text().rsplit(")", 1)[1].split()[0] not in "ZX" for e in killed
+    ):
         assert time.monotonic() < deadline, "the killed encoder did not stop"
         time.sleep(0.01)
 

@@ -31,6 +31,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from tolerances import EPS, ROUNDOFF
 
 from terrell.physics.boost import (
     compose_velocities,
@@ -41,8 +42,6 @@ from terrell.physics.boost import (
     rest_direction,
     speed_from_rapidity,
 )
-from tolerances import EPS, ROUNDOFF
-
 
 #: Rounding budget, in units of γ²ε (see the module docstring for why errors scale with γ²).
 ROUNDING_ULPS = 8.0
@@ -258,7 +257,9 @@ def test_zero_velocity_is_identity():
 def test_lorentz_factor_and_rapidity_known_values():
     # β = 3/5 → γ = 5/4, η = artanh(3/5) = ½ ln 4 = ln 2; β = 4/5 → γ = 5/3, η = ln 3.
     np.testing.assert_allclose(lorentz_factor([0.0, 0.6, -0.6, 0.8]), [1.0, 1.25, 1.25, 5.0 / 3.0], rtol=2 * EPS)
-    np.testing.assert_allclose(rapidity([0.0, 0.6, -0.6, 0.8]), [0.0, math.log(2.0), -math.log(2.0), math.log(3.0)], rtol=4 * EPS)
+    np.testing.assert_allclose(
+        rapidity([0.0, 0.6, -0.6, 0.8]), [0.0, math.log(2.0), -math.log(2.0), math.log(3.0)], rtol=4 * EPS
+    )
     np.testing.assert_allclose(speed_from_rapidity([math.log(2.0), math.log(3.0)]), [0.6, 0.8], rtol=2 * EPS)
     assert np.shape(lorentz_factor(np.zeros((2, 3)))) == (2, 3)
 
@@ -284,7 +285,16 @@ def test_rapidity_round_trip():
     assert np.all(np.abs(lorentz_factor(speed_from_rapidity(etas)) / np.cosh(etas) - 1.0) <= 4 * EPS * cosh_sq)
 
 
-COLLINEAR_PAIRS = [(0.5, 0.5), (0.9, 0.9), (0.99, 0.5), (0.6, -0.8), (-0.3, -0.4), (0.99, -0.99), (0.999, 0.9), (0.0, 0.7)]
+COLLINEAR_PAIRS = [
+    (0.5, 0.5),
+    (0.9, 0.9),
+    (0.99, 0.5),
+    (0.6, -0.8),
+    (-0.3, -0.4),
+    (0.99, -0.99),
+    (0.999, 0.9),
+    (0.0, 0.7),
+]
 
 
 @pytest.mark.parametrize(("b1", "b2"), COLLINEAR_PAIRS)
@@ -384,7 +394,9 @@ def test_non_collinear_boosts_compose_up_to_wigner_rotation():
         d_direct = observed_direction(d, u)
         # 1e-11: three boosts of speed ≤ 0.95 inside the matrix route (γ² ≤ 10 each, compounded).
         np.testing.assert_allclose(d2, d_direct @ rot.T, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), doppler_factor(d_direct, u), rtol=ROUNDOFF)
+        np.testing.assert_allclose(
+            doppler_factor(d1, beta1) * doppler_factor(d2, beta2), doppler_factor(d_direct, u), rtol=ROUNDOFF
+        )
         # The two-step route also matches the matrix product directly.
         d_mat, dop_mat = photon_through(boost_matrix(beta2) @ boost_matrix(beta1), d)
         np.testing.assert_allclose(d2, d_mat, rtol=0, atol=1e-11)

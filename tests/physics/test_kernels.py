@@ -21,11 +21,11 @@ import math
 import numba
 import numpy as np
 import pytest
+from tolerances import EPS
 
 from terrell.options import MAX_RAPIDITY
 from terrell.physics.boost import Velocity, doppler_factor, lorentz_factor, rest_direction
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
-from tolerances import EPS
 
 #: Rounding budget on typical inputs, in units of γ²ε (see module docstring).
 ROUNDING_ULPS = 8.0
@@ -64,7 +64,9 @@ def test_scalar_twins_match_numpy(max_speed):
 
 def test_scalar_twins_at_rest():
     # β = 0, 1 − β = 1, γ = 1: identity and D = 1 exactly, whatever the (unit) direction of "motion".
-    assert rest_direction_scalar(0.6, 0.0, 0.8, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0) == pytest.approx((0.6, 0.0, 0.8), abs=2 * EPS)
+    assert rest_direction_scalar(0.6, 0.0, 0.8, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0) == pytest.approx(
+        (0.6, 0.0, 0.8), abs=2 * EPS
+    )
     assert doppler_factor_scalar(0.6, 0.0, 0.8, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0) == 1.0
 
 
@@ -154,7 +156,13 @@ def test_the_jacobian_stretches_by_1_over_d_at_any_rapidity(eta):
     # behind where the β-vector form cancelled: the split form stays exact.
     v = Velocity.from_rapidity(eta)
     motion = (*v.direction, v.speed, v.one_minus_speed, v.gamma)
-    for d, e in [((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)), ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)), ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))]:
+    for d, e in [
+        ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)),
+        ((0.0, 0.0, -1.0), (0.0, 1.0, 0.0)),
+        ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+    ]:
         r = rest_direction_scalar(*d, *motion)
         got = rest_direction_differential_scalar(*d, *r, *e, *motion)
-        assert float(np.linalg.norm(got)) == pytest.approx(1.0 / doppler_factor_scalar(*d, *motion), rel=CLOSED_FORM_RTOL, abs=0.0)
+        assert float(np.linalg.norm(got)) == pytest.approx(
+            1.0 / doppler_factor_scalar(*d, *motion), rel=CLOSED_FORM_RTOL, abs=0.0
+        )

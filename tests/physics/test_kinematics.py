@@ -31,8 +31,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tolerances import EPS, FEW_ULPS, ROUNDOFF
 
 from terrell.constants import SPEED_OF_LIGHT_M_S
+from terrell.physics.boost import Velocity
 from terrell.physics.kinematics import (
     HyperbolicMotion,
     KeyframedMotion,
@@ -42,8 +44,6 @@ from terrell.physics.kinematics import (
     frame_times,
     proper_acceleration_for,
 )
-from terrell.physics.boost import Velocity
-from tolerances import EPS, FEW_ULPS, ROUNDOFF
 
 ROUNDING = 1e-13
 FD_STEP = 1e-4
@@ -319,9 +319,7 @@ def test_keyframes_match_simpson_quadrature_of_the_interpolated_rapidity():
     for q, t_got, x_got in zip(queries, s.t_s, s.x_m, strict=True):
         edges = np.append(knots[knots < q], q)  # integrate piece by piece: η is smooth on each
         t_ref = sum(simpson(lambda u: np.cosh(eta(u)), a, b) for a, b in zip(edges[:-1], edges[1:], strict=True))
-        x_ref = sum(
-            simpson(lambda u: c * np.sinh(eta(u)), a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)
-        )
+        x_ref = sum(simpson(lambda u: c * np.sinh(eta(u)), a, b) for a, b in zip(edges[:-1], edges[1:], strict=True))
         assert t_got == pytest.approx(t_ref, rel=SIMPSON_RTOL)
         assert x_got == pytest.approx(x_ref, rel=SIMPSON_RTOL)
     np.testing.assert_allclose(s.beta, np.tanh(eta(queries)), rtol=ROUNDING, atol=FEW_ULPS)

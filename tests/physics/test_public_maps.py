@@ -9,11 +9,11 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS
 
 import terrell
 from terrell.physics.boost import Velocity
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
-from tolerances import FEW_ULPS
 
 #: The same kernel compiled into two loops: LLVM may contract a product and a sum into one fused
 #: multiply-add in one and not the other, a rounding apart per operation, a few in all.
@@ -39,12 +39,18 @@ def test_the_public_maps_are_the_kernels(eta):
     rest = terrell.rest_direction(d, velocity)
     doppler = terrell.doppler_factor(d, velocity)
     for k in range(len(d)):
-        np.testing.assert_allclose(rest[k], rest_direction_scalar(*d[k], *n, beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0)
-        np.testing.assert_allclose(doppler[k], doppler_factor_scalar(*d[k], *n, beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0)
+        np.testing.assert_allclose(
+            rest[k], rest_direction_scalar(*d[k], *n, beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0
+        )
+        np.testing.assert_allclose(
+            doppler[k], doppler_factor_scalar(*d[k], *n, beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0
+        )
     # The inverse map is the same kernel with the motion reversed.
     seen = terrell.observed_direction(d, velocity)
     for k in range(len(d)):
-        np.testing.assert_allclose(seen[k], rest_direction_scalar(*d[k], *(-c for c in n), beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0)
+        np.testing.assert_allclose(
+            seen[k], rest_direction_scalar(*d[k], *(-c for c in n), beta, omb, gamma), rtol=SAME_KERNEL_RTOL, atol=0.0
+        )
 
 
 @pytest.mark.parametrize("eta", RAPIDITIES)

@@ -10,6 +10,7 @@ import re
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS
 
 from terrell.physics.boost import (
     compose_velocities,
@@ -20,7 +21,6 @@ from terrell.physics.boost import (
     rest_direction,
     speed_from_rapidity,
 )
-from tolerances import FEW_ULPS
 
 GOOD_DIR = [0.0, 0.0, 1.0]
 GOOD_BETA = [0.0, 0.3, 0.4]
@@ -169,7 +169,9 @@ def test_speed_from_rapidity_rejects_non_finite(bad):
         speed_from_rapidity(bad)
 
 
-@pytest.mark.parametrize("func, name", [(lorentz_factor, "speed"), (rapidity, "speed"), (speed_from_rapidity, "rapidity")])
+@pytest.mark.parametrize(
+    "func, name", [(lorentz_factor, "speed"), (rapidity, "speed"), (speed_from_rapidity, "rapidity")]
+)
 def test_speed_functions_name_the_argument_for_non_numeric_input(func, name):
     with pytest.raises((TypeError, ValueError)) as exc:
         func("fast")

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 from terrell.physics.boost import Velocity, doppler_factor, observed_direction, rest_direction
 from terrell.plan.density import (
@@ -29,7 +30,6 @@ from terrell.plan.density import (
     view_points,
 )
 from terrell.projections.camera import camera_rays, forward_vector
-from tolerances import ROUNDOFF
 
 #: A grid of 256 samples along the longer side finds the view's maximum requirement to within this
 #: share of the maximum over every pixel (the requirement is smooth; the grid holds the corners,
@@ -73,7 +73,9 @@ def test_pixel_rays_are_the_renderers(projection, model, size, fov_deg, frustum_
     frustum = None if frustum_deg is None else tuple(math.radians(a) for a in frustum_deg)
     geometry = view_geometry(_motion(0.5), (0.0, 0.0, 0.0), projection=projection, size=size, fov=math.radians(fov_deg),
                              fisheye_model=model, frustum=frustum)  # fmt: skip
-    expected, expected_valid = camera_rays(projection, *size, math.radians(fov_deg) if projection != "equirect" else 1.0, model, frustum)
+    expected, expected_valid = camera_rays(
+        projection, *size, math.radians(fov_deg) if projection != "equirect" else 1.0, model, frustum
+    )
     y, x = np.mgrid[0 : size[1], 0 : size[0]] + 0.5
     rays, valid = pixel_rays(geometry, x, y)
     np.testing.assert_array_equal(valid, expected_valid)
@@ -113,7 +115,14 @@ def test_off_axis_density_is_the_jacobians_finer_direction():
 
 @pytest.mark.parametrize("model", ["equidistant", "equisolid"])
 def test_fisheye_density_is_across_the_radius(model):
-    geometry = view_geometry(_motion(0.0), (0.0, 0.0, 0.0), projection="fisheye", size=(400, 400), fov=math.radians(300.0), fisheye_model=model)
+    geometry = view_geometry(
+        _motion(0.0),
+        (0.0, 0.0, 0.0),
+        projection="fisheye",
+        size=(400, 400),
+        fov=math.radians(300.0),
+        fisheye_model=model,
+    )
     focal = geometry.intrinsics[0]
     alpha = np.linspace(0.0, math.radians(150.0), 31)
     rays = np.stack([np.sin(alpha), np.zeros_like(alpha), np.cos(alpha)], axis=-1)
@@ -185,7 +194,9 @@ def test_requirement_is_doppler_times_pinhole_density(beta):
 def test_requirement_at_any_rapidity():
     """At η = 30 (β rounds to 1) straight back is D = e^η to rounding: the plan stays exact."""
     eta = 30.0
-    geometry = view_geometry(Velocity.from_rapidity(eta, (0.0, 0.0, 1.0)), BACK, size=(101, 101), fov=math.radians(60.0))
+    geometry = view_geometry(
+        Velocity.from_rapidity(eta, (0.0, 0.0, 1.0)), BACK, size=(101, 101), fov=math.radians(60.0)
+    )
     focal = geometry.intrinsics[0]
     density = required_density(geometry, np.array([0.0, 0.0, -1.0]))
     assert float(density) == pytest.approx(math.exp(eta) * focal, rel=1e-12)
@@ -229,8 +240,12 @@ def test_sphere_map_has_the_views_requirement_where_it_sees():
     # Straight ahead: D = e^{−η}, the smallest requirement; straight back the largest.
     eta = math.atanh(0.9)
     centre = equirect_density(720)
-    assert float(required_density(geometry, np.array([0.0, 0.0, 1.0]))) == pytest.approx(math.exp(-eta) * centre, rel=ROUNDOFF)
-    assert float(required_density(geometry, np.array([0.0, 0.0, -1.0]))) == pytest.approx(math.exp(eta) * centre, rel=ROUNDOFF)
+    assert float(required_density(geometry, np.array([0.0, 0.0, 1.0]))) == pytest.approx(
+        math.exp(-eta) * centre, rel=ROUNDOFF
+    )
+    assert float(required_density(geometry, np.array([0.0, 0.0, -1.0]))) == pytest.approx(
+        math.exp(eta) * centre, rel=ROUNDOFF
+    )
 
 
 def test_sphere_map_is_zero_where_no_view_sees():

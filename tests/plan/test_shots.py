@@ -13,6 +13,7 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 from terrell.plan.shots import (
     SENSORS,
@@ -27,7 +28,6 @@ from terrell.plan.shots import (
     sweep_order,
 )
 from terrell.projections.camera import forward_vector, orientation_matrix
-from tolerances import ROUNDOFF
 
 #: Directions sampling the sphere: neighbours ~0.4° apart, far finer than any frame's overlap.
 SPHERE_SAMPLES = 250_000
@@ -55,7 +55,11 @@ def _in_frame(camera: ShotCamera, shot: Shot, d: np.ndarray) -> np.ndarray:
     """Inside one photo, written out: camera space by R(yaw, pitch)ᵀ, then the sensor's bounds."""
     l = d @ orientation_matrix(shot.yaw, shot.pitch, 0.0)
     half_w, half_h = 0.5 * camera.sensor_mm[0] / camera.focal_mm, 0.5 * camera.sensor_mm[1] / camera.focal_mm
-    return (l[:, 2] > 0) & (np.abs(l[:, 0] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_w) & (np.abs(l[:, 1] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_h)
+    return (
+        (l[:, 2] > 0)
+        & (np.abs(l[:, 0] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_w)
+        & (np.abs(l[:, 1] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_h)
+    )
 
 
 @pytest.mark.parametrize(
@@ -151,7 +155,12 @@ def test_focal_for_density_is_the_inverse_of_focal_px():
 
 @pytest.mark.parametrize(
     "arguments",
-    [(0.0, (36.0, 24.0), (6000, 4000)), (24.0, (36.0, -24.0), (6000, 4000)), (24.0, (36.0, 24.0), (4000, 6000)), (24.0, (36.0, 24.0), (6000, 0))],
+    [
+        (0.0, (36.0, 24.0), (6000, 4000)),
+        (24.0, (36.0, -24.0), (6000, 4000)),
+        (24.0, (36.0, 24.0), (4000, 6000)),
+        (24.0, (36.0, 24.0), (6000, 0)),
+    ],
 )
 def test_bad_cameras_are_refused(arguments):
     with pytest.raises(ValueError):
@@ -162,7 +171,9 @@ def test_papywizard_file_has_the_presets_structure():
     camera = CAMERAS["24mm-portrait"]
     base = shot_grid(camera)
     detail = (Shot(math.pi, 0.0), Shot(math.pi + 0.1, 0.05))
-    text = papywizard_xml([Preset("terrell: whole sphere", "all of it", base), Preset("terrell: detail", "the back", detail)])
+    text = papywizard_xml(
+        [Preset("terrell: whole sphere", "all of it", base), Preset("terrell: detail", "the back", detail)]
+    )
     assert text.startswith('<?xml version="1.0" encoding="utf-8"?>\n<papywizard>')
     root = ElementTree.fromstring(text.encode("utf-8"))
     assert root.tag == "papywizard"

@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 import terrell
 from terrell.projections import camera_rays, forward_vector, orientation_matrix
-from tolerances import ROUNDOFF
-
 
 
 def test_forward_ray_formula():
@@ -67,7 +66,9 @@ def test_fisheye_beyond_180_degrees_sees_nothing():
 
 def _centre_doppler(look, heading, beta):
     grey = np.ones((16, 32, 3), dtype=np.float32)
-    image = terrell.render(grey, beta=beta, heading_deg=heading, look_deg=look, size=(3, 3), effects="searchlight", encoding="linear")
+    image = terrell.render(
+        grey, beta=beta, heading_deg=heading, look_deg=look, size=(3, 3), effects="searchlight", encoding="linear"
+    )
     return float(image[1, 1, 0]) ** -0.25
 
 
@@ -122,8 +123,12 @@ def test_camera_ray_derivatives_match_numerical_derivatives(projection):
             out = camera_ray_differential_scalar(code, px, py, width, height, f)
             return np.array(out[:3])
 
-        np.testing.assert_allclose((ray_at(x + h, y) - ray_at(x - h, y)) / (2 * h), (ax, ay, az), atol=RAY_DERIVATIVE_ATOL[projection])
-        np.testing.assert_allclose((ray_at(x, y + h) - ray_at(x, y - h)) / (2 * h), (bx, by, bz), atol=RAY_DERIVATIVE_ATOL[projection])
+        np.testing.assert_allclose(
+            (ray_at(x + h, y) - ray_at(x - h, y)) / (2 * h), (ax, ay, az), atol=RAY_DERIVATIVE_ATOL[projection]
+        )
+        np.testing.assert_allclose(
+            (ray_at(x, y + h) - ray_at(x, y - h)) / (2 * h), (bx, by, bz), atol=RAY_DERIVATIVE_ATOL[projection]
+        )
     # And the ray itself is the one the numpy reference gives for a pixel centre.
     rays, valid = camera_rays(projection, width, height, fov)
     for j, i in [(0, 0), (height // 2, width // 3), (height - 1, width - 1)]:

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import terrell
-from terrell.sources import panorama_from_cube_faces
 from terrell.projections import CUBE_FACE_VIEWS_DEG, reorder_cube_faces
+from terrell.sources import panorama_from_cube_faces
 
 #: Mean |difference| (8-bit codes) of a face rendered from the equirect vs the published face, both
 #: at 512²: JPEG noise of two encodings plus resampling, measured 0.5–4.8 codes per face.

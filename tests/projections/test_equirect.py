@@ -23,7 +23,9 @@ def test_atan2_is_within_two_ulp_of_libm_over_the_sphere():
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     # Octant edges, where the reduction switches branch, and near-axis directions.
     t = math.tan(math.pi / 8)
-    edges = np.array([[t, 1.0], [1.0, t], [1.0, 1.0], [-1.0, 1.0], [1e-300, 1.0], [1.0, 1e-300], [1e-9, -1.0], [-1e-9, -1.0]])
+    edges = np.array(
+        [[t, 1.0], [1.0, t], [1.0, 1.0], [-1.0, 1.0], [1e-300, 1.0], [1.0, 1e-300], [1e-9, -1.0], [-1e-9, -1.0]]
+    )
     y = np.concatenate([d[:, 0], edges[:, 0], np.nextafter(edges[:, 0], 2.0)])
     x = np.concatenate([d[:, 2], edges[:, 1], edges[:, 1]])
     fast, libm = np.empty_like(y), np.empty_like(y)

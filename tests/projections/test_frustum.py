@@ -53,7 +53,10 @@ DERIVATIVE_ATOL = 1e-9
 def _reference_rays(frustum_deg, width, height, x, y) -> np.ndarray:
     """Unit camera-space rays of image points (x, y), from the tangents of the frustum's edges."""
     tan_left, tan_right, tan_up, tan_down = np.tan(np.radians(frustum_deg))
-    q = np.stack([tan_left + (x / width) * (tan_right - tan_left), tan_up - (y / height) * (tan_up - tan_down), np.ones_like(x)], axis=-1)
+    q = np.stack(
+        [tan_left + (x / width) * (tan_right - tan_left), tan_up - (y / height) * (tan_up - tan_down), np.ones_like(x)],
+        axis=-1,
+    )
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
@@ -134,7 +137,9 @@ def test_the_ordinary_view_is_the_symmetric_form_exactly():
     tan_half = math.tan(fov / 2)
     right = math.degrees(math.atan(tan_half))
     up = math.degrees(math.atan(tan_half * height / width))
-    np.testing.assert_allclose(_intrinsics((-right, right, up, -up), width, height), (focal, focal, width / 2, height / 2), rtol=ROUNDOFF)
+    np.testing.assert_allclose(
+        _intrinsics((-right, right, up, -up), width, height), (focal, focal, width / 2, height / 2), rtol=ROUNDOFF
+    )
 
 
 @pytest.mark.parametrize("projection", ["equirect", "fisheye"])

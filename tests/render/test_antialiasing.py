@@ -38,7 +38,9 @@ def _error(a, b):
 
 
 def test_reference_is_converged(renders):
-    assert _error(renders["ss8"], renders["ss16"]) < REFERENCE_CONVERGENCE_RATIO * _error(renders["anisotropic"], renders["ss8"])
+    assert _error(renders["ss8"], renders["ss16"]) < REFERENCE_CONVERGENCE_RATIO * _error(
+        renders["anisotropic"], renders["ss8"]
+    )
 
 
 @pytest.mark.parametrize("sampling", ["anisotropic", "trilinear"])
@@ -51,7 +53,6 @@ def test_filtered_render_matches_supersampled_far_better_than_bilinear(renders, 
 def test_anisotropic_beats_isotropic_trilinear(renders):
     """Isotropic mip filtering over-blurs where the footprint is elongated (near the panorama's poles)."""
     assert _error(renders["anisotropic"], renders["ss8"]) < _error(renders["trilinear"], renders["ss8"])
-
 
 
 #: Within 10° of a pole the filtered render's error against the supersampled reference must be at
@@ -70,6 +71,8 @@ def test_poles_are_not_blurred(summit, pitch_deg):
     near_pole = np.hypot(x - 80, y - 80) < 27  # 10° of a 60° view of 160 px ≈ 27 px
 
     def pole_error(sampling):
-        return float(np.abs(terrell.render(summit, sampling=sampling, **kwargs) - reference).mean(axis=-1)[near_pole].mean())
+        return float(
+            np.abs(terrell.render(summit, sampling=sampling, **kwargs) - reference).mean(axis=-1)[near_pole].mean()
+        )
 
     assert pole_error("anisotropic") < POLE_FILTERED_TO_BILINEAR_ERROR_RATIO * pole_error("bilinear")

@@ -19,12 +19,11 @@ from planck_reference import reference_xyz
 
 import terrell
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
-from terrell.constants import REC709_LUMA
+from terrell.constants import CMB_TEMPERATURE_K, REC709_LUMA
 from terrell.physics.boost import Velocity
 from terrell.projections.camera import focal_length, forward_vector
 from terrell.projections.equirect import equirect_to_direction
 from terrell.render.apex import APEX_REACH, apex_sampling
-from terrell.constants import CMB_TEMPERATURE_K
 
 #: How far a pixel's value may be from the oracle's mean, as a share of the window's brightest pixel:
 #: render/apex.py spaces the samples for ~4e-3 of the peak (under one 8-bit code); measured ≤ 1e-3.
@@ -143,7 +142,9 @@ def test_the_apex_scales_are_the_wien_tails_closed_form():
     # The searchlight alone (no colour shift): f = D⁻⁴, so D/D_apex = e^{1/4} and APEX_REACH^{−1/4}.
     scale, reach = apex_sampling(CMB_TEMPERATURE_K, Velocity.from_rapidity(eta), -4, False)
     assert scale == pytest.approx(math.acos(1.0 - (math.exp(0.25) - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9)
-    assert reach == pytest.approx(math.acos(1.0 - (APEX_REACH**-0.25 - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9)
+    assert reach == pytest.approx(
+        math.acos(1.0 - (APEX_REACH**-0.25 - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9
+    )
 
 
 def test_nothing_is_refined_where_nothing_depends_on_d():

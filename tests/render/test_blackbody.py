@@ -14,14 +14,14 @@ import warnings
 
 import numpy as np
 import pytest
+from planck_reference import REFERENCE_RTOL, reference_xyz
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
-from planck_reference import REFERENCE_RTOL, reference_xyz
 from terrell.colour.blackbody import WIEN_CONSTANT_NM_K, blackbody_rgb
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.constants import REC709_LUMA
 from terrell.errors import InputError
-from tolerances import FLOAT32_ROUNDOFF
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -117,13 +117,18 @@ def test_a_temperature_map_is_aberrated_and_shifted_texel_by_texel():
     # Pixels whose lookup falls between the first and last row centres (not clamped at a pole).
     inner = (v > 0.5 + 1e-6) & (v < height - 0.5 - 1e-6)
     assert inner.mean() > 0.9
-    images = {effects: _render(panorama, beta, effects, size=(256, 128)) for effects in ("geometry", "searchlight", "doppler", "full")}
+    images = {
+        effects: _render(panorama, beta, effects, size=(256, 128))
+        for effects in ("geometry", "searchlight", "doppler", "full")
+    }
     full = _reference_rgb(temperature / doppler)
     _check_colour(images["full"][inner], full[inner], TEMPERATURE_PATH_RTOL)
     # geometry: the colour at rest of the temperature seen there; searchlight: that × D⁻⁴.
     rest_colour = _reference_rgb(temperature)
     _check_colour(images["geometry"][inner], rest_colour[inner], TEMPERATURE_PATH_RTOL)
-    np.testing.assert_allclose(images["searchlight"], images["geometry"] * doppler[..., None] ** -4.0, rtol=FLOAT32_ROUNDOFF)
+    np.testing.assert_allclose(
+        images["searchlight"], images["geometry"] * doppler[..., None] ** -4.0, rtol=FLOAT32_ROUNDOFF
+    )
     # doppler: full's colour at geometry's luminance (where full's colour is in gamut; gamut mapping
     # keeps luminance, not the ratio of the channels).
     doppler_image = images["doppler"][inner]
@@ -146,7 +151,9 @@ def test_a_cold_map_needs_a_scale_and_a_hot_one_is_normalised_to_luminance_one()
     assert np.all(_render(cmb, 0.0, size=(8, 4)) == 0.0)
     # Seen at η = 7.6 (γ ≈ 1000) it is a blackbody at 2.7255 K · e^7.6 ahead (~5450 K), visible.
     eta = 7.6
-    ahead = terrell.render(cmb, rapidity=eta, size=(3, 3), fov_deg=1e-3, effects="full", encoding="linear")[1, 1].astype(np.float64)
+    ahead = terrell.render(cmb, rapidity=eta, size=(3, 3), fov_deg=1e-3, effects="full", encoding="linear")[
+        1, 1
+    ].astype(np.float64)
     reference = _reference_rgb(np.array(2.7255 * math.exp(eta)))
     np.testing.assert_allclose(ahead @ _LUMA, reference @ _LUMA, rtol=TEMPERATURE_PATH_RTOL)
 
@@ -204,7 +211,9 @@ def test_blackbody_bands_are_accurate_for_d_from_a_tenth_to_ten(temperature, bet
     white = np.array([1.0 / 3.0, 1.0 / 3.0])
     y = seen_xyz[..., 1:2]
     delta_e = colour.delta_E(
-        colour.XYZ_to_Lab(image_xyz / y, illuminant=white), colour.XYZ_to_Lab(seen_xyz / y, illuminant=white), method="CIE 2000"
+        colour.XYZ_to_Lab(image_xyz / y, illuminant=white),
+        colour.XYZ_to_Lab(seen_xyz / y, illuminant=white),
+        method="CIE 2000",
     )
     assert delta_e[in_gamut].max() <= BAND_DELTA_E
 
@@ -226,7 +235,11 @@ def test_the_wien_peak_seen_moves_by_d(path):
     # b/T′ = D·b/T checked along the equator, ahead and behind (T/D from 3300 K to 12900 K, where the
     # colours are in gamut and the CCT is reliable).
     temperature, beta = 6500.0, 0.6
-    panorama = terrell.TemperaturePanorama(temperature, height=8) if path == "temperature" else terrell.blackbody_panorama(temperature, height=8)
+    panorama = (
+        terrell.TemperaturePanorama(temperature, height=8)
+        if path == "temperature"
+        else terrell.blackbody_panorama(temperature, height=8)
+    )
     width, height = 48, 24
     image = _render(panorama, beta, size=(width, height))
     _, doppler = _equirect_view(width, height, beta)

@@ -129,7 +129,9 @@ def _flux(image: np.ndarray, solid_angles: np.ndarray) -> np.ndarray:
 
 def _apex_pixel() -> tuple[float, float]:
     """Where the wide view sees the direction of motion (image x, y)."""
-    camera = orientation_matrix(*(math.radians(a) for a in LOOK_DEG)).T @ forward_vector(*(math.radians(a) for a in MOTION["heading_deg"]))
+    camera = orientation_matrix(*(math.radians(a) for a in LOOK_DEG)).T @ forward_vector(
+        *(math.radians(a) for a in MOTION["heading_deg"])
+    )
     focal = _wide_focal()
     return WIDE_SIZE[0] / 2 + focal * camera[0] / camera[2], WIDE_SIZE[1] / 2 - focal * camera[1] / camera[2]
 
@@ -156,7 +158,7 @@ def test_stars_in_a_crop_are_the_wide_views_stars(summit):
     seen = terrell.render(None, size=(i1 - i0, j1 - j0), frustum_deg=frustum, **common)
     wide_crop = wide[j0:j1, i0:i1]
     # Some splat crosses the crop's edge: lit pixels on both sides of it, side by side.
-    lit = (wide.max(axis=-1) > 0.0)
+    lit = wide.max(axis=-1) > 0.0
     across = [lit[j0:j1, i0 - 1] & lit[j0:j1, i0], lit[j0:j1, i1 - 1] & lit[j0:j1, i1], lit[j0 - 1, i0:i1] & lit[j0, i0:i1],
               lit[j1 - 1, i0:i1] & lit[j1, i0:i1]]  # fmt: skip
     assert any(a.any() for a in across)
@@ -242,7 +244,9 @@ def test_the_pixel_solid_angle_of_a_frustum_is_the_tangent_planes():
     def corner(big_x, big_y):
         return math.atan(big_x * big_y / math.sqrt(1.0 + big_x**2 + big_y**2))
 
-    whole = corner(tan_right, tan_up) - corner(tan_left, tan_up) - corner(tan_right, tan_down) + corner(tan_left, tan_down)
+    whole = (
+        corner(tan_right, tan_up) - corner(tan_left, tan_up) - corner(tan_right, tan_down) + corner(tan_left, tan_down)
+    )
     assert exact.sum() == pytest.approx(whole, rel=1e-12)
 
 
@@ -256,7 +260,9 @@ def test_a_star_keeps_its_flux_through_pixels_that_are_not_square():
         big_x, big_y = _tangents(QUEST_FRUSTUM_DEG, width, height, x, y)
         direction = np.array([big_x, big_y, 1.0]) / math.sqrt(1.0 + big_x**2 + big_y**2)
         star = StarField((CELESTIAL_TO_WORLD.T @ direction)[None, :], [6500.0], [1.0])
-        image = terrell.render(None, stars=star, size=(width, height), frustum_deg=QUEST_FRUSTUM_DEG, encoding="linear", exposure_ev=0.0)
+        image = terrell.render(
+            None, stars=star, size=(width, height), frustum_deg=QUEST_FRUSTUM_DEG, encoding="linear", exposure_ev=0.0
+        )
         np.testing.assert_allclose(_flux(image, solid), expected * star.solid_angle_sr[0], rtol=STAR_FLUX_RTOL)
         # Where the star lands: the splat's centroid is at (x, y) (its pixels' solid angles differ
         # only slightly over 5 px, so the radiance-weighted centroid is within a tenth of a pixel).
@@ -276,7 +282,9 @@ def test_automatic_exposure_measures_the_frustums_view(summit):
     ev = terrell.auto_exposure_ev(summit, view)
     width = options.AUTO_EXPOSURE_PREVIEW
     height = round(width * 9 / 16)  # auto_exposure_ev's default aspect
-    preview = terrell.render(summit, beta=0.5, frustum_deg=frustum, size=(width, height), encoding="linear", exposure_ev=0.0)
+    preview = terrell.render(
+        summit, beta=0.5, frustum_deg=frustum, size=(width, height), encoding="linear", exposure_ev=0.0
+    )
     log_average = math.exp(float(np.mean(np.log(options.LOG_AVERAGE_DELTA + preview.astype(np.float64) @ _LUMA))))
     assert ev == pytest.approx(math.log2(options.AUTO_EXPOSURE_KEY / log_average), abs=1e-9)
     assert abs(ev - terrell.auto_exposure_ev(summit, terrell.View(beta=0.5))) > 0.25
@@ -300,7 +308,9 @@ def test_a_symmetric_frustum_is_the_ordinary_view(summit):
 
 def test_with_a_frustum_the_fov_is_not_used(summit):
     common = dict(beta=0.6, frustum_deg=QUEST_FRUSTUM_DEG, size=(16, 15), encoding="linear")
-    np.testing.assert_array_equal(terrell.render(summit, fov_deg=20.0, **common), terrell.render(summit, fov_deg=170.0, **common))
+    np.testing.assert_array_equal(
+        terrell.render(summit, fov_deg=20.0, **common), terrell.render(summit, fov_deg=170.0, **common)
+    )
     assert terrell.View(frustum_deg=QUEST_FRUSTUM_DEG, fov_deg=500.0).frustum_deg == QUEST_FRUSTUM_DEG
 
 
@@ -317,7 +327,10 @@ def test_with_a_frustum_the_fov_is_not_used(summit):
         ((-10.0, 10.0, 20.0, -95.0), r"frustum_deg down must be in \(-90°, 90°\), got -95°"),
         ((-10.0, 90.0, 20.0, -20.0), r"frustum_deg right must be in \(-90°, 90°\), got 90°"),
         ((math.nan, 10.0, 20.0, -20.0), r"4 finite angles \(left, right, up, down\) in degrees, got \(nan"),
-        ((-10.0, 10.0, math.inf, -20.0), r"4 finite angles \(left, right, up, down\) in degrees, got \(-10.0, 10.0, inf"),
+        (
+            (-10.0, 10.0, math.inf, -20.0),
+            r"4 finite angles \(left, right, up, down\) in degrees, got \(-10.0, 10.0, inf",
+        ),
         ((-10.0, 10.0, 20.0), r"4 finite angles \(left, right, up, down\) in degrees, got \(-10.0, 10.0, 20.0\)"),
         ("wide", r"4 angles \(left, right, up, down\) in degrees, got 'wide'"),
         (45.0, r"4 angles \(left, right, up, down\) in degrees, got 45.0"),
@@ -334,5 +347,9 @@ def test_a_bad_frustum_is_refused_with_what_was_expected(frustum, message):
 
 @pytest.mark.parametrize("projection", ["equirect", "fisheye"])
 def test_a_frustum_needs_the_perspective_projection(projection):
-    with pytest.raises(ValueError, match=f"frustum_deg is for projection='perspective' only, got projection='{projection}'"):
-        terrell.render(np.full((8, 16, 3), 0.5, np.float32), projection=projection, frustum_deg=QUEST_FRUSTUM_DEG, size=(4, 4))
+    with pytest.raises(
+        ValueError, match=f"frustum_deg is for projection='perspective' only, got projection='{projection}'"
+    ):
+        terrell.render(
+            np.full((8, 16, 3), 0.5, np.float32), projection=projection, frustum_deg=QUEST_FRUSTUM_DEG, size=(4, 4)
+        )

@@ -14,13 +14,13 @@ import warnings
 
 import numpy as np
 import pytest
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.colour.blackbody import planck_radiance, wien_peak_nm
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
-from terrell.render import SPECTRA
 from terrell.constants import REC709_LUMA
-from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
+from terrell.render import SPECTRA
 
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # colour-science notes that Matplotlib is absent
@@ -70,7 +70,9 @@ def test_blackbody_seen_moving_has_the_colour_of_a_blackbody_at_t_over_d(tempera
     # Oracle 5 through the whole pipeline: D⁻⁵ B(λ'/D, T) = B(λ', T/D), absolute (not just hue).
     panorama = terrell.blackbody_panorama(temperature, height=16, scale=1.0, wavelengths_nm=TEST_BANDS_NM)
     width, height = 48, 24
-    image = terrell.render(panorama, beta=beta, projection="equirect", size=(width, height), effects="full", encoding="linear")
+    image = terrell.render(
+        panorama, beta=beta, projection="equirect", size=(width, height), effects="full", encoding="linear"
+    )
     doppler = _equirect_dopplers(width, height, beta)
     # Several D per test: a column of pixels from ahead (D < 1) to behind (D > 1).
     rows, cols = np.meshgrid(np.arange(0, height, 3), np.arange(0, width, 4), indexing="ij")
@@ -119,7 +121,9 @@ def test_grey_seen_moving_is_white_at_d_to_the_minus_five_per_wavelength():
     grey = np.full((16, 32, 3), 0.25, dtype=np.float32)
     beta = 0.7
     width, height = 32, 16
-    image = terrell.render(grey, beta=beta, projection="equirect", size=(width, height), effects="full", encoding="linear")
+    image = terrell.render(
+        grey, beta=beta, projection="equirect", size=(width, height), effects="full", encoding="linear"
+    )
     doppler = _equirect_dopplers(width, height, beta)
     np.testing.assert_allclose(image, np.repeat((0.25 * doppler**-5)[..., None], 3, axis=2), rtol=FLOAT32_RTOL)
 
@@ -130,6 +134,7 @@ def test_doppler_effect_changes_colour_and_keeps_the_rest_luminance(summit):
     shifted = terrell.render(summit, effects="doppler", **kwargs)
     luma = np.array([0.2126, 0.7152, 0.0722])
     np.testing.assert_allclose(shifted @ luma, geometry @ luma, rtol=FLOAT32_RTOL, atol=1e-7)
+
     # … but not its chromaticity.
     def chromaticity(image):
         return image[..., :2] / np.maximum(image.sum(-1, keepdims=True), 1e-12)
@@ -186,7 +191,9 @@ def test_every_effect_renders_a_spectral_panorama_as_its_definition_says():
                                           wavelengths_nm=np.geomspace(36.0, 8300.0, 96))  # fmt: skip
     beta, width, height = 0.9, 32, 16
     images = {
-        effects: terrell.render(panorama, beta=beta, projection="equirect", size=(width, height), effects=effects, encoding="linear")
+        effects: terrell.render(
+            panorama, beta=beta, projection="equirect", size=(width, height), effects=effects, encoding="linear"
+        )
         for effects in ("geometry", "searchlight", "doppler", "full")
     }
     for effects, image in images.items():

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PIL import Image
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
-from tolerances import FLOAT32_ROUNDOFF
 
 #: Pillow's float32 intermediate and the render's float32 output (values in [0, 1]).
 PILLOW_TOLERANCE = FLOAT32_ROUNDOFF
@@ -36,11 +36,15 @@ def _wrapped(image: np.ndarray, i: int, j: int) -> np.ndarray:
 
 def _pillow_upscale_wrapped(image: np.ndarray, scale: int, resample) -> np.ndarray:
     height, width = image.shape[:2]
-    padded = np.array([[_wrapped(image, i, j) for i in range(-PAD, width + PAD)] for j in range(-PAD, height + PAD)], dtype=np.float32)
+    padded = np.array(
+        [[_wrapped(image, i, j) for i in range(-PAD, width + PAD)] for j in range(-PAD, height + PAD)], dtype=np.float32
+    )
     out = []
     for c in range(3):
         plane = Image.fromarray(np.ascontiguousarray(padded[:, :, c]), mode="F")
-        resized = np.asarray(plane.resize((padded.shape[1] * scale, padded.shape[0] * scale), resample), dtype=np.float64)
+        resized = np.asarray(
+            plane.resize((padded.shape[1] * scale, padded.shape[0] * scale), resample), dtype=np.float64
+        )
         out.append(resized[PAD * scale : -PAD * scale, PAD * scale : -PAD * scale])
     return np.maximum(np.stack(out, axis=-1), 0.0)  # clamped at 0, as the samplers clamp undershoot
 
@@ -49,8 +53,12 @@ def _pillow_upscale_wrapped(image: np.ndarray, scale: int, resample) -> np.ndarr
 def test_an_equirect_view_at_rest_is_pillows_upscale(sampling):
     rng = np.random.default_rng(60)
     image = rng.random((16, 32, 3)).astype(np.float32)
-    seen = terrell.render(terrell.Panorama(image), beta=0.0, projection="equirect", size=(64, 32), sampling=sampling, encoding="linear")
-    np.testing.assert_allclose(seen, _pillow_upscale_wrapped(image, 2, RESAMPLE[sampling]), atol=PILLOW_TOLERANCE, rtol=0)
+    seen = terrell.render(
+        terrell.Panorama(image), beta=0.0, projection="equirect", size=(64, 32), sampling=sampling, encoding="linear"
+    )
+    np.testing.assert_allclose(
+        seen, _pillow_upscale_wrapped(image, 2, RESAMPLE[sampling]), atol=PILLOW_TOLERANCE, rtol=0
+    )
     # And the anisotropic view there is bilinear: the magnification filter is what changed it.
     plain = terrell.render(terrell.Panorama(image), beta=0.0, projection="equirect", size=(64, 32), encoding="linear")
     assert np.abs(seen - plain).max() > 0.05
@@ -61,7 +69,10 @@ def test_minified_views_are_anisotropic_bit_for_bit(sampling):
     """The summit (4096×2048) at 160×90 looking ahead at β = 0.9 (every footprint several texels), in
     8-bit and in linear output, in a perspective (vectorised row pass) and a fisheye view."""
     summit = terrell.load_panorama(terrell.bundled_panorama_path())
-    for view in (dict(beta=0.9, size=(160, 90)), dict(beta=0.9, size=(96, 96), projection="fisheye", fov_deg=180.0, encoding="linear")):
+    for view in (
+        dict(beta=0.9, size=(160, 90)),
+        dict(beta=0.9, size=(96, 96), projection="fisheye", fov_deg=180.0, encoding="linear"),
+    ):
         anisotropic = terrell.render(summit, **view)
         assert np.array_equal(terrell.render(summit, sampling=sampling, **view), anisotropic)
 
@@ -69,14 +80,19 @@ def test_minified_views_are_anisotropic_bit_for_bit(sampling):
 def _smooth(d: np.ndarray) -> np.ndarray:
     """A smooth function of the direction (smooth in 3-D, so on the sphere and at its poles too)."""
     x, y, z = d[..., 0], d[..., 1], d[..., 2]
-    return np.stack([0.5 + 0.3 * np.sin(4 * x + 3 * y), 0.5 + 0.3 * np.cos(5 * z - 2 * x), 0.5 + 0.2 * np.sin(3 * y * z + 2 * z)], axis=-1)
+    return np.stack(
+        [0.5 + 0.3 * np.sin(4 * x + 3 * y), 0.5 + 0.3 * np.cos(5 * z - 2 * x), 0.5 + 0.2 * np.sin(3 * y * z + 2 * z)],
+        axis=-1,
+    )
 
 
 def _smooth_panorama(height: int) -> terrell.Panorama:
     v, u = np.mgrid[0:height, 0 : 2 * height] + 0.5
     longitude = np.pi * u / height - np.pi
     latitude = np.pi / 2 - np.pi * v / height
-    d = np.stack([np.cos(latitude) * np.sin(longitude), np.sin(latitude), np.cos(latitude) * np.cos(longitude)], axis=-1)
+    d = np.stack(
+        [np.cos(latitude) * np.sin(longitude), np.sin(latitude), np.cos(latitude) * np.cos(longitude)], axis=-1
+    )
     return terrell.Panorama(_smooth(d).astype(np.float32))
 
 
@@ -98,7 +114,10 @@ def test_looking_back_the_filters_reconstruct_a_smooth_panorama_better_than_bili
     view = dict(beta=0.99, look_deg=(180.0, 0.0, 0.0), heading_deg=(0.0, 0.0), size=(96, 54), encoding="linear")
     truth = terrell.render(_smooth_panorama(1024), sampling="bilinear", **view).astype(np.float64)
     coarse = _smooth_panorama(height)
-    errors = {s: float(np.sqrt(np.mean((terrell.render(coarse, sampling=s, **view) - truth) ** 2))) for s in ("anisotropic", "bilinear", "bicubic", "lanczos")}
+    errors = {
+        s: float(np.sqrt(np.mean((terrell.render(coarse, sampling=s, **view) - truth) ** 2)))
+        for s in ("anisotropic", "bilinear", "bicubic", "lanczos")
+    }
     # Every pixel magnified: anisotropic is bilinear here.
     assert errors["anisotropic"] == errors["bilinear"]
     for sampling, share in SMOOTH_CASES[height].items():

@@ -13,11 +13,11 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.options import MAX_RAPIDITY
 from terrell.physics.boost import Velocity
-from tolerances import FLOAT32_ROUNDOFF
 
 GREY = 0.18
 

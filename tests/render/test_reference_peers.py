@@ -47,7 +47,9 @@ def _e2p_fov(fov_deg: float, width: int, height: int) -> tuple[float, float]:
 @pytest.mark.parametrize("yaw, pitch", [(0.0, 0.0), (60.0, 20.0), (-120.0, -30.0), (170.0, 45.0)])
 def test_beta_zero_perspective_equals_py360convert_e2p(summit, yaw, pitch):
     width, height = 640, 480
-    ours = terrell.render(summit, beta=0.0, size=(width, height), fov_deg=90.0, look_deg=(yaw, pitch, 0.0), sampling="bilinear")
+    ours = terrell.render(
+        summit, beta=0.0, size=(width, height), fov_deg=90.0, look_deg=(yaw, pitch, 0.0), sampling="bilinear"
+    )
     reference_linear = py360convert.e2p(summit.image, _e2p_fov(90.0, width, height), yaw, pitch, (height, width))
     reference = np.round(srgb_encode(reference_linear) * 255).astype(np.int16)
     difference = np.abs(ours.astype(np.int16) - reference)
@@ -68,8 +70,15 @@ def test_equirect_render_equals_numpy_map_and_opencv_remap(summit_1k, beta, head
     """The compiled loop's whole map (equirect camera ray → aberration → panorama coordinates)
     equals the numpy physics core's map sampled by OpenCV's bilinear remap with wrapping."""
     width, height = 512, 256
-    ours = terrell.render(summit_1k, beta=beta, heading_deg=heading, projection="equirect", size=(width, height),
-                          sampling="bilinear", encoding="linear")
+    ours = terrell.render(
+        summit_1k,
+        beta=beta,
+        heading_deg=heading,
+        projection="equirect",
+        size=(width, height),
+        sampling="bilinear",
+        encoding="linear",
+    )
     u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
     observed = equirect_to_direction(u, v, width, height)
     velocity = terrell.observer_velocity(beta, heading_deg=heading)
@@ -77,9 +86,12 @@ def test_equirect_render_equals_numpy_map_and_opencv_remap(summit_1k, beta, head
     x, y = direction_to_equirect(rest, summit_1k.width, summit_1k.height)
     # Pad one row over each pole (half a turn round) so OpenCV's sampling matches the pole rule.
     image = summit_1k.image
-    padded = np.vstack([np.roll(image[:1], image.shape[1] // 2, axis=1), image, np.roll(image[-1:], image.shape[1] // 2, axis=1)])
-    reference = cv2.remap(padded, (x - 0.5).astype(np.float32), (y + 0.5).astype(np.float32), cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_WRAP)
+    padded = np.vstack(
+        [np.roll(image[:1], image.shape[1] // 2, axis=1), image, np.roll(image[-1:], image.shape[1] // 2, axis=1)]
+    )
+    reference = cv2.remap(
+        padded, (x - 0.5).astype(np.float32), (y + 0.5).astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP
+    )
     difference = np.abs(ours - reference)
     assert difference.mean() <= REMAP_MEAN_ABS
     assert np.percentile(difference, 99) <= REMAP_P99_ABS

@@ -22,7 +22,9 @@ GREY = 0.25
 
 def _write_grey_exr(path, height=64):
     pixels = np.full((height, 2 * height, 3), GREY, dtype=np.float32)
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"RGB": pixels}).write(str(path))
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"RGB": pixels}).write(
+        str(path)
+    )
 
 
 def _read_exr(path):
@@ -36,10 +38,23 @@ def test_uniform_grey_gives_d_to_the_minus_4_in_linear_exr(tmp_path, beta, headi
     output = tmp_path / "out.exr"
     _write_grey_exr(source)
     width, height = 256, 128
-    status = main([
-        "render", str(source), "-o", str(output), "--beta", str(beta), f"--heading={heading[0]},{heading[1]}",
-        "--projection", "equirect", "--size", f"{width}x{height}", "--effects", "searchlight",
-    ])
+    status = main(
+        [
+            "render",
+            str(source),
+            "-o",
+            str(output),
+            "--beta",
+            str(beta),
+            f"--heading={heading[0]},{heading[1]}",
+            "--projection",
+            "equirect",
+            "--size",
+            f"{width}x{height}",
+            "--effects",
+            "searchlight",
+        ]
+    )
     assert status == 0
     rendered = _read_exr(output)
     u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
@@ -56,8 +71,15 @@ def test_isotropic_radiance_integrates_to_gamma_squared(beta):
     """(1/4π)∮ D⁻⁴ dΩ' = γ²(1 + β²/3), through the whole renderer on a full-sphere output."""
     width, height = 1024, 512
     grey = np.ones((64, 128, 3), dtype=np.float32)
-    image = terrell.render(grey, beta=beta, heading_deg=(20.0, 35.0), projection="equirect", size=(width, height),
-                           effects="searchlight", encoding="linear")
+    image = terrell.render(
+        grey,
+        beta=beta,
+        heading_deg=(20.0, 35.0),
+        projection="equirect",
+        size=(width, height),
+        effects="searchlight",
+        encoding="linear",
+    )
     latitude = math.pi / 2 - math.pi * (np.arange(height) + 0.5) / height
     weights = np.cos(latitude)[:, None] * (2 * math.pi / width) * (math.pi / height)
     mean = float(np.sum(image[..., 1] * weights) / (4 * math.pi))

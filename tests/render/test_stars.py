@@ -13,12 +13,11 @@ import math
 import erfa
 import numpy as np
 import pytest
+from planck_reference import REFERENCE_RTOL, reference_xyz
 
 import terrell
-from planck_reference import REFERENCE_RTOL, reference_xyz
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
-from terrell.constants import REC709_LUMA
-from terrell.constants import CMB_TEMPERATURE_K
+from terrell.constants import CMB_TEMPERATURE_K, REC709_LUMA
 from terrell.render.sky_composite import Sky
 from terrell.sky import StarField
 from terrell.sky.celestial import CELESTIAL_TO_WORLD, sky_to_world
@@ -65,7 +64,9 @@ def test_bright_stars_land_where_erfa_puts_them(beta):
     # proper direction of its catalogue direction (no light deflection: s = 1e30 au).
     all_stars = StarField.hipparcos()
     keep = np.isin(all_stars.ids, BRIGHT)
-    stars = StarField(all_stars.directions[keep], all_stars.temperature_k[keep], all_stars.magnitude[keep], all_stars.ids[keep])
+    stars = StarField(
+        all_stars.directions[keep], all_stars.temperature_k[keep], all_stars.magnitude[keep], all_stars.ids[keep]
+    )
     width, height = 2048, 1024
     heading = (30.0, 10.0)
     image = terrell.render(None, stars=stars, beta=beta, heading_deg=heading, projection="equirect", size=(width, height),
@@ -73,7 +74,9 @@ def test_bright_stars_land_where_erfa_puts_them(beta):
     weights = (image.astype(np.float64) @ _LUMA) * _equirect_solid_angles(width, height)
     to_world = sky_to_world("icrs")
     yaw, pitch = (math.radians(a) for a in heading)
-    velocity_world = beta * np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw)])
+    velocity_world = beta * np.array(
+        [math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw)]
+    )
     velocity_icrs = to_world.T @ velocity_world
     for direction in stars.directions:
         seen_icrs = erfa.ab(direction, velocity_icrs, 1e30, math.sqrt(1.0 - beta * beta))
@@ -117,7 +120,9 @@ def test_a_star_keeps_its_flux_at_every_sub_pixel_position_and_in_every_projecti
     fluxes = []
     for step in range(8):
         yaw = 3.0 + step * (360.0 / width) / 8  # an eighth of a pixel at a time
-        image = terrell.render(None, stars=star_at(yaw), projection="equirect", size=(width, height), encoding="linear", exposure_ev=0.0)
+        image = terrell.render(
+            None, stars=star_at(yaw), projection="equirect", size=(width, height), encoding="linear", exposure_ev=0.0
+        )
         fluxes.append(_seen_flux(image, _equirect_solid_angles(width, height)) @ _LUMA)
     np.testing.assert_allclose(fluxes, fluxes[0], rtol=1e-6)
     # Perspective and fisheye: Σ radiance × the pixel's solid angle (f/|q|³; sin α/(f² α)) is the same flux.
@@ -151,7 +156,9 @@ def test_the_cmb_ahead_at_gamma_1000_is_a_visible_blackbody():
     # Isotropic 2.7255 K in the object frame; straight ahead at rapidity η it is a blackbody at
     # T·e^η: at γ = 1000 (η = 7.6) about 5400 K, in absolute units.
     eta = math.acosh(1000.0)
-    ahead = terrell.render(None, cmb=True, rapidity=eta, size=(3, 3), fov_deg=1e-3, effects="full", encoding="linear")[1, 1]
+    ahead = terrell.render(None, cmb=True, rapidity=eta, size=(3, 3), fov_deg=1e-3, effects="full", encoding="linear")[
+        1, 1
+    ]
     expected = reference_xyz(np.array(CMB_TEMPERATURE_K * math.exp(eta))) @ _XYZ_TO_RGB.T
     assert np.all(expected > 0.0)  # ~5450 K: inside the sRGB gamut, so every channel is compared
     np.testing.assert_allclose(ahead.astype(np.float64), expected, rtol=STAR_FLUX_RTOL)
@@ -211,14 +218,18 @@ def test_a_star_at_the_edge_of_the_image_keeps_only_the_share_that_falls_inside(
     direction = np.array([(x - width / 2) / focal, 0.0, 1.0])
     direction /= np.linalg.norm(direction)
     star = _one_star(direction)
-    image = terrell.render(None, stars=star, size=(width, height), fov_deg=fov, encoding="linear", exposure_ev=0.0).astype(np.float64)
+    image = terrell.render(
+        None, stars=star, size=(width, height), fov_deg=fov, encoding="linear", exposure_ev=0.0
+    ).astype(np.float64)
     px = np.arange(width) + 0.5 - width / 2
     py = height / 2 - (np.arange(height) + 0.5)
     xx, yy = np.meshgrid(px, py)
     solid = focal / (xx * xx + yy * yy + focal * focal) ** 1.5
     seen = _seen_flux(image, solid) @ _LUMA
     # The whole flux, from the same star well inside a wider view.
-    wide = terrell.render(None, stars=star, size=(width, height), fov_deg=120.0, encoding="linear", exposure_ev=0.0).astype(np.float64)
+    wide = terrell.render(
+        None, stars=star, size=(width, height), fov_deg=120.0, encoding="linear", exposure_ev=0.0
+    ).astype(np.float64)
     focal_wide = 0.5 * width / math.tan(math.radians(60.0))
     whole = _seen_flux(wide, focal_wide / (xx * xx + yy * yy + focal_wide**2) ** 1.5) @ _LUMA
     # The Gaussian's share right of x = 0 for a centre at −0.5 px (σ = 0.7 px, over the 5×5 stamp).
@@ -279,5 +290,7 @@ def test_every_effect_treats_a_star_as_its_definition_says():
     np.testing.assert_allclose(flux["geometry"], rest, rtol=STAR_FLUX_RTOL)
     np.testing.assert_allclose(flux["searchlight"], rest * doppler**-2, rtol=STAR_FLUX_RTOL)
     assert flux["doppler"] @ _LUMA == pytest.approx(rest @ _LUMA, rel=STAR_FLUX_RTOL)
-    np.testing.assert_allclose(flux["doppler"] / flux["doppler"].sum(), flux["full"] / flux["full"].sum(), rtol=STAR_FLUX_RTOL)
+    np.testing.assert_allclose(
+        flux["doppler"] / flux["doppler"].sum(), flux["full"] / flux["full"].sum(), rtol=STAR_FLUX_RTOL
+    )
     assert doppler < 0.5

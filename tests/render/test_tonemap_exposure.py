@@ -13,13 +13,13 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.constants import REC709_LUMA
 from terrell.options import AUTO_EXPOSURE_KEY, LOG_AVERAGE_DELTA
 from terrell.render import SPECTRA, auto_exposure_ev, encode_srgb
 from terrell.sampling.panorama import COVERAGE_HEIGHT
-from tolerances import FLOAT32_ROUNDOFF
 
 #: The 8-bit result of a float32 pipeline against a float64 formula: a value within rounding of a
 #: code boundary may land on either side, so one code value either way.
@@ -38,16 +38,20 @@ PERCENTILE_EV_TOLERANCE = 2 * FILTER_RELATIVE
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 # S. Hill, BakingLab ACES.hlsl (MIT): sRGB → (RRT_SAT ∘ AP1 ∘ D65→D60) and (ODT_SAT ∘ … → sRGB).
-HILL_INPUT = np.array([
-    [0.59719, 0.35458, 0.04823],
-    [0.07600, 0.90834, 0.01566],
-    [0.02840, 0.13383, 0.83777],
-])
-HILL_OUTPUT = np.array([
-    [1.60475, -0.53108, -0.07367],
-    [-0.10208, 1.10813, -0.00605],
-    [-0.00327, -0.07276, 1.07602],
-])
+HILL_INPUT = np.array(
+    [
+        [0.59719, 0.35458, 0.04823],
+        [0.07600, 0.90834, 0.01566],
+        [0.02840, 0.13383, 0.83777],
+    ]
+)
+HILL_OUTPUT = np.array(
+    [
+        [1.60475, -0.53108, -0.07367],
+        [-0.10208, 1.10813, -0.00605],
+        [-0.00327, -0.07276, 1.07602],
+    ]
+)
 
 
 def hill_aces(rgb: np.ndarray) -> np.ndarray:
@@ -82,7 +86,17 @@ def hdr_colours() -> np.ndarray:
     """Colours from black to HDR: random ones over five decades, primaries, greys, a few huge values."""
     rng = np.random.default_rng(2024)
     random = rng.random((400, 3)) * np.exp(rng.uniform(np.log(1e-3), np.log(1e2), (400, 1)))
-    special = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0.18, 0.18, 0.18], [8, 0.1, 0], [1e3, 1e3, 1e3]]
+    special = [
+        [0, 0, 0],
+        [1, 0, 0],
+        [0, 1, 0],
+        [0, 0, 1],
+        [1, 0, 1],
+        [1, 1, 1],
+        [0.18, 0.18, 0.18],
+        [8, 0.1, 0],
+        [1e3, 1e3, 1e3],
+    ]
     return np.vstack([random, special]).astype(np.float32)
 
 
@@ -90,11 +104,14 @@ def hdr_colours() -> np.ndarray:
 def colourful() -> terrell.Panorama:
     """A smooth, colourful, partly HDR 32×64 float panorama."""
     v, u = np.mgrid[0:32, 0:64]
-    rgb = np.stack([
-        0.6 + 0.5 * np.sin(2 * np.pi * u / 64),
-        0.5 + 0.4 * np.cos(2 * np.pi * v / 32),
-        0.2 + 3.0 * ((u + 2 * v) % 16 == 0),
-    ], axis=-1)
+    rgb = np.stack(
+        [
+            0.6 + 0.5 * np.sin(2 * np.pi * u / 64),
+            0.5 + 0.4 * np.cos(2 * np.pi * v / 32),
+            0.2 + 3.0 * ((u + 2 * v) % 16 == 0),
+        ],
+        axis=-1,
+    )
     return terrell.Panorama(rgb.astype(np.float32))
 
 
@@ -110,7 +127,9 @@ def test_aces_matches_hills_fit(hdr_colours, exposure_ev):
     assert np.abs(got - expected).max() <= CODE_TOLERANCE
     # The curve's ends: black stays code 0 (its fit dips below 0 there and is clamped) and the
     # brightest white saturates at 255.
-    ends = encode_srgb(np.array([[[0.0, 0.0, 0.0], [1e3, 1e3, 1e3]]], dtype=np.float32), exposure_ev=exposure_ev, tonemap="aces")
+    ends = encode_srgb(
+        np.array([[[0.0, 0.0, 0.0], [1e3, 1e3, 1e3]]], dtype=np.float32), exposure_ev=exposure_ev, tonemap="aces"
+    )
     assert ends[0, 0].tolist() == [0, 0, 0] and ends[0, 1].tolist() == [255, 255, 255]
 
 
@@ -228,14 +247,27 @@ def test_fisheye_outside_the_circle_is_ignored():
 
 @pytest.mark.parametrize(
     ("effects", "spectrum"),
-    [("searchlight", "primaries"), ("full", "dominant-wavelength"), ("full", "primaries"), ("full", "sigmoid"), ("doppler", "gaussian")],
+    [
+        ("searchlight", "primaries"),
+        ("full", "dominant-wavelength"),
+        ("full", "primaries"),
+        ("full", "sigmoid"),
+        ("doppler", "gaussian"),
+    ],
 )
 def test_fisheye_outside_the_circle_is_black_in_every_colour_stage(effects, spectrum):
     # Samples outside the circle have no taps; the colour pass still shades them (at D = 1), so a D
     # left over from another row must never reach the searchlight's power or a table index.
     pano = constant_panorama(0.5)
     image = terrell.render(
-        pano, beta=0.9, projection="fisheye", fov_deg=360.0, size=(32, 32), effects=effects, spectrum=spectrum, encoding="linear"
+        pano,
+        beta=0.9,
+        projection="fisheye",
+        fov_deg=360.0,
+        size=(32, 32),
+        effects=effects,
+        spectrum=spectrum,
+        encoding="linear",
     )
     assert np.isfinite(image).all()
     assert image[0, 0].max() == 0.0 and image[-1, -1].max() == 0.0
@@ -295,8 +327,15 @@ def test_full_effect_output_is_finite_and_non_negative(spectrum, beta):
     for look_yaw, heading_yaw, projection in DIRECTIONS:
         for name, pano in panoramas.items():
             image = terrell.render(
-                pano, beta=beta, look_deg=(look_yaw, 0.0, 0.0), heading_deg=(heading_yaw, 0.0), projection=projection,
-                size=(32, 16), effects="full", spectrum=spectrum, encoding="linear",
+                pano,
+                beta=beta,
+                look_deg=(look_yaw, 0.0, 0.0),
+                heading_deg=(heading_yaw, 0.0),
+                projection=projection,
+                size=(32, 16),
+                effects="full",
+                spectrum=spectrum,
+                encoding="linear",
             )
             where = f"{name}, beta={beta}, look={look_yaw}, {projection}"
             assert image.shape == (16, 32, 3) and image.dtype == np.float32, where

@@ -24,6 +24,7 @@ import numba
 import numpy as np
 import pytest
 from PIL import Image
+from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF
 
 from terrell.sampling.kernels import (
     sample_anisotropic,
@@ -35,7 +36,6 @@ from terrell.sampling.kernels import (
     sample_lanczos,
 )
 from terrell.sampling.mipmap import MipPyramid
-from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF
 
 #: Compiled (float64 weights on float32 texels) against numpy in float64: only the order of a 16- or
 #: 36-term sum and of the weights' arithmetic differs.
@@ -76,7 +76,15 @@ def _footprint_lookups(texture, mode, footprints, out):
     """At every row (u, v, du/dx, dv/dx, du/dy, dv/dy, cos φ) of ``footprints``: mode 0 anisotropic,
     1 bicubic-magnified, 2 Lanczos-magnified, 3 bilinear, 4 bicubic, 5 Lanczos (16 taps at most)."""
     for n in range(footprints.shape[0]):
-        u, v, a, b, c, d, cos_latitude = footprints[n, 0], footprints[n, 1], footprints[n, 2], footprints[n, 3], footprints[n, 4], footprints[n, 5], footprints[n, 6]
+        u, v, a, b, c, d, cos_latitude = (
+            footprints[n, 0],
+            footprints[n, 1],
+            footprints[n, 2],
+            footprints[n, 3],
+            footprints[n, 4],
+            footprints[n, 5],
+            footprints[n, 6],
+        )
         if mode == 0:
             r, g, bl = sample_anisotropic(texture, u, v, a, b, c, d, cos_latitude, 16)
         elif mode == 1:
@@ -112,7 +120,9 @@ def _run_footprints(pyramid: MipPyramid, mode: int, footprints: np.ndarray) -> n
 def _keys(t: np.ndarray, a: float = -0.5) -> np.ndarray:
     """Keys' cubic convolution kernel (1981)."""
     t = np.abs(t)
-    return np.where(t <= 1, (a + 2) * t**3 - (a + 3) * t**2 + 1, np.where(t < 2, a * t**3 - 5 * a * t**2 + 8 * a * t - 4 * a, 0.0))
+    return np.where(
+        t <= 1, (a + 2) * t**3 - (a + 3) * t**2 + 1, np.where(t < 2, a * t**3 - 5 * a * t**2 + 8 * a * t - 4 * a, 0.0)
+    )
 
 
 def _lanczos3(t: np.ndarray) -> np.ndarray:
@@ -153,7 +163,9 @@ def _separable_reference(level: np.ndarray, u: float, v: float, name: str, texel
 def _padded(image: np.ndarray, texel) -> np.ndarray:
     """``image`` with PAD texels round it, each fetched by ``texel`` (its addressing)."""
     height, width = image.shape[:2]
-    return np.array([[texel(image, i, j) for i in range(-PAD, width + PAD)] for j in range(-PAD, height + PAD)], dtype=np.float32)
+    return np.array(
+        [[texel(image, i, j) for i in range(-PAD, width + PAD)] for j in range(-PAD, height + PAD)], dtype=np.float32
+    )
 
 
 def _pillow_upscale(image: np.ndarray, scale: int, resample, texel) -> np.ndarray:
@@ -162,7 +174,9 @@ def _pillow_upscale(image: np.ndarray, scale: int, resample, texel) -> np.ndarra
     channels = []
     for c in range(image.shape[2]):
         plane = Image.fromarray(np.ascontiguousarray(padded[:, :, c]), mode="F")
-        resized = np.asarray(plane.resize((padded.shape[1] * scale, padded.shape[0] * scale), resample), dtype=np.float64)
+        resized = np.asarray(
+            plane.resize((padded.shape[1] * scale, padded.shape[0] * scale), resample), dtype=np.float64
+        )
         channels.append(resized[PAD * scale : -PAD * scale, PAD * scale : -PAD * scale])
     return np.maximum(np.stack(channels, axis=-1), 0.0)
 
@@ -189,7 +203,14 @@ def test_panorama_upscale_matches_pillow_round_the_seam_and_over_the_poles(name,
     np.testing.assert_allclose(ours, reference, atol=PILLOW_TOLERANCE, rtol=0)
     # The padding matters: the seam's columns see the far side, the poles' rows the far half.
     unpadded = np.stack(
-        [np.asarray(Image.fromarray(np.ascontiguousarray(image[:, :, c]), mode="F").resize((16 * scale, 8 * scale), resample)) for c in range(3)],
+        [
+            np.asarray(
+                Image.fromarray(np.ascontiguousarray(image[:, :, c]), mode="F").resize(
+                    (16 * scale, 8 * scale), resample
+                )
+            )
+            for c in range(3)
+        ],
         axis=-1,
     )
     assert np.abs(ours[0] - unpadded[0]).max() > 1e-3 and np.abs(ours[:, 0] - unpadded[:, 0]).max() > 1e-3
@@ -220,10 +241,22 @@ def test_panorama_lookups_match_the_kernel_anywhere(name, texel_format):
     else:
         pyramid = MipPyramid.from_image(rng.random((8, 16, 3)).astype(np.float32))
     level = pyramid.linear_level(0)
-    points = np.concatenate([
-        rng.uniform((0.0, 0.0), (16.0, 8.0), (40, 2)),
-        [(0.0, 4.0), (16.0, 4.0), (0.1, 0.05), (15.9, 7.95), (8.0, 0.0), (3.5, 0.5), (12.5, 7.5), (0.5, 3.5), (7.25, 0.3)],
-    ])
+    points = np.concatenate(
+        [
+            rng.uniform((0.0, 0.0), (16.0, 8.0), (40, 2)),
+            [
+                (0.0, 4.0),
+                (16.0, 4.0),
+                (0.1, 0.05),
+                (15.9, 7.95),
+                (8.0, 0.0),
+                (3.5, 0.5),
+                (12.5, 7.5),
+                (0.5, 3.5),
+                (7.25, 0.3),
+            ],
+        ]
+    )
     mode = MODES[name][0]
     ours = _run(pyramid, mode, points)
     reference = np.array([_separable_reference(level, u, v, name, _wrapped_any) for u, v in points])
@@ -299,12 +332,16 @@ def test_minified_footprints_are_the_anisotropic_filter_bit_for_bit():
     lengths = np.exp(rng.uniform(np.log(0.05), np.log(20.0), (n, 2)))
     angles = rng.uniform(0.0, 2 * np.pi, (n, 2))
     cos_latitude = np.sin(np.pi * centres[:, 1] / 64.0).clip(1e-9, None)
-    footprints = np.column_stack([
-        centres,
-        lengths[:, 0] * np.cos(angles[:, 0]), lengths[:, 0] * np.sin(angles[:, 0]),
-        lengths[:, 1] * np.cos(angles[:, 1]), lengths[:, 1] * np.sin(angles[:, 1]),
-        cos_latitude,
-    ])
+    footprints = np.column_stack(
+        [
+            centres,
+            lengths[:, 0] * np.cos(angles[:, 0]),
+            lengths[:, 0] * np.sin(angles[:, 0]),
+            lengths[:, 1] * np.cos(angles[:, 1]),
+            lengths[:, 1] * np.sin(angles[:, 1]),
+            cos_latitude,
+        ]
+    )
     sphere = np.hypot(footprints[:, [2, 4]] * cos_latitude[:, None], footprints[:, [3, 5]])
     minified = sphere.max(axis=1) > 1.0
     assert 50 < minified.sum() < n - 50

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS
 
 from terrell.sampling.mipmap import MipPyramid
-from tolerances import FEW_ULPS
 
 
 @pytest.mark.parametrize("height", [64, 48, 6, 1])

@@ -64,7 +64,10 @@ def test_an_unstored_level_1_is_read_through_level_0s_pages(tmp_path, monkeypatc
     paged = panorama_from_tiled(path, paged=True)
     assert whole.pyramid.virtual_levels == (1,) and paged.pyramid.virtual_levels == (1,)
     # Minified views: the footprints fall between levels 0, 1 and 2, so level 1's means are read.
-    for view in (dict(fov_deg=150.0, size=(64, 36)), dict(beta=0.9, fov_deg=120.0, size=(48, 27), sampling="trilinear")):
+    for view in (
+        dict(fov_deg=150.0, size=(64, 36)),
+        dict(beta=0.9, fov_deg=120.0, size=(48, 27), sampling="trilinear"),
+    ):
         assert np.array_equal(terrell.render(paged, **view), terrell.render(whole, **view))
 
 
@@ -95,7 +98,9 @@ def test_the_page_budget_evicts_groups_and_refuses(summit_tiles, monkeypatch):
     paged = panorama_from_tiled(path, paged=True)
     views = [dict(beta=0.99, look_deg=(yaw, 0.0, 0.0), fov_deg=40.0) for yaw in (180.0, 90.0, 0.0, -90.0, 180.0)]
     for view in views:
-        assert np.array_equal(terrell.render(paged, size=(64, 36), **view), terrell.render(whole, size=(64, 36), **view))
+        assert np.array_equal(
+            terrell.render(paged, size=(64, 36), **view), terrell.render(whole, size=(64, 36), **view)
+        )
         assert paged.pyramid.nbytes <= 12 * page
     assert paged.pyramid.pages_decoded > paged.pyramid.resident_pages  # pages were dropped and read again
     # A whole-sphere view reads more pages than the budget holds: it is rendered a group of rows of

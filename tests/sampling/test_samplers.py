@@ -13,9 +13,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from sampler_reference import bilinear_reference as _bilinear_reference
+from sampler_reference import lookups
+from sampler_reference import run_samplers as _run
+from sampler_reference import wrapped_texel as _wrapped
 
 from terrell.sampling.mipmap import MipPyramid
-from sampler_reference import bilinear_reference as _bilinear_reference, lookups, run_samplers as _run, wrapped_texel as _wrapped
 
 #: Compiled (float64 weights on float32 texels) against numpy (float64 throughout): float32 texels are
 #: read exactly, so only the float64 rounding of a four-term sum differs.
@@ -46,7 +49,16 @@ def test_wrap_addressing_at_the_seam_and_over_the_poles():
     pyramid = MipPyramid.from_image(image)
     # Points near the seam (u within a texel of 0 or W), past the top and bottom rows, and inside.
     points = np.array(
-        [(0.1, 3.3, 0), (15.9, 4.7, 0), (0.5, 0.2, 0), (7.25, 0.1, 0), (12.0, 7.9, 0), (15.95, 0.05, 0), (6.3, 4.4, 0), (16.0, 2.0, 0)]
+        [
+            (0.1, 3.3, 0),
+            (15.9, 4.7, 0),
+            (0.5, 0.2, 0),
+            (7.25, 0.1, 0),
+            (12.0, 7.9, 0),
+            (15.95, 0.05, 0),
+            (6.3, 4.4, 0),
+            (16.0, 2.0, 0),
+        ]
     )
     ours = _run(pyramid, 0, points)
     reference = np.array([_bilinear_reference(image, u, v, _wrapped) for u, v, _ in points])
@@ -60,7 +72,9 @@ def test_panorama_trilinear_blends_the_area_averaged_levels():
     levels = _area_mips(image, wrap=True)
     for k, level in enumerate(levels):
         np.testing.assert_allclose(pyramid.level(k), level, atol=MIP_TOLERANCE, rtol=0)
-    points = np.array([(u, v, lod) for u, v in [(0.3, 0.4), (17.2, 9.9), (31.8, 15.7)] for lod in (0.0, 0.6, 1.0, 2.25, 9.0)])
+    points = np.array(
+        [(u, v, lod) for u, v in [(0.3, 0.4), (17.2, 9.9), (31.8, 15.7)] for lod in (0.0, 0.6, 1.0, 2.25, 9.0)]
+    )
     ours = _run(pyramid, 1, points)
     reference = []
     top = len(levels) - 1
@@ -104,7 +118,16 @@ def test_clamp_addressing_repeats_the_edge_texels():
     for m, image in enumerate(images):
         h, w = image.shape[:2]
         # Corners, edges, a point past the image, and the inside.
-        points = np.array([(0.0, 0.0, 0), (w, h, 0), (0.2, h / 2, 0), (w - 0.1, 1.3, 0), (-3.0, h + 2.0, 0), (w / 2 + 0.3, h / 2 - 0.2, 0)])
+        points = np.array(
+            [
+                (0.0, 0.0, 0),
+                (w, h, 0),
+                (0.2, h / 2, 0),
+                (w - 0.1, 1.3, 0),
+                (-3.0, h + 2.0, 0),
+                (w / 2 + 0.3, h / 2 - 0.2, 0),
+            ]
+        )
         ours = _run(pyramid, 2, points, image=m)
         reference = np.array([_bilinear_reference(image, u, v, _clamped) for u, v, _ in points])
         np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
@@ -128,7 +151,9 @@ def test_image_trilinear_scales_width_and_height_apart(texel_format):
     tolerance = MIP_TOLERANCE if texel_format == "float32" else 1e-4
     for k, level in enumerate(levels):
         np.testing.assert_allclose(pyramid.linear_level(first + k), level, atol=tolerance, rtol=0)
-    points = np.array([(u, v, lod) for u, v in [(0.2, 12.9), (13.4, 6.6), (26.9, 0.1)] for lod in (0.0, 0.5, 1.7, 3.0, 7.0)])
+    points = np.array(
+        [(u, v, lod) for u, v in [(0.2, 12.9), (13.4, 6.6), (26.9, 0.1)] for lod in (0.0, 0.5, 1.7, 3.0, 7.0)]
+    )
     ours = _run(pyramid, 3, points, image=1)
     top = len(levels) - 1
     reference = []

@@ -14,11 +14,11 @@ import colour
 import cv2
 import numpy as np
 import pytest
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.colour.models import SPECTRA
 from terrell.sampling.mipmap import TEXEL_FORMATS, MipPyramid, half_scale
-from tolerances import FLOAT32_ROUNDOFF
 
 DATA = Path(__file__).parents[1] / "data"
 
@@ -134,7 +134,9 @@ def test_the_loader_keeps_file_precision(tmp_path, summit_srgb8):
 def test_from_image_builds_every_format_like_the_panorama_does(texel_format):
     rng = np.random.default_rng(11)
     if texel_format.startswith("srgb"):
-        image = rng.integers(0, 256 if texel_format == "srgb8" else 65536, (16, 32, 3)).astype(TEXEL_FORMATS[texel_format][0])
+        image = rng.integers(0, 256 if texel_format == "srgb8" else 65536, (16, 32, 3)).astype(
+            TEXEL_FORMATS[texel_format][0]
+        )
         reference = terrell.Panorama(image).pyramid
     else:
         image = rng.uniform(0.0, 3e5, (16, 32, 3)).astype(np.float32)
@@ -225,8 +227,16 @@ def test_two_compiled_render_loops_serve_every_mode_and_format(summit_pair, tmp_
         for projection, fov in (("perspective", 90.0), ("equirect", 90.0), ("fisheye", 180.0)):
             for sampling in ("anisotropic", "trilinear", "bilinear"):
                 for encoding in ("srgb", "linear"):
-                    terrell.render(panorama, beta=0.6, size=(8, 6), projection=projection, fov_deg=fov,
-                                   sampling=sampling, encoding=encoding, supersample=2)
+                    terrell.render(
+                        panorama,
+                        beta=0.6,
+                        size=(8, 6),
+                        projection=projection,
+                        fov_deg=fov,
+                        sampling=sampling,
+                        encoding=encoding,
+                        supersample=2,
+                    )
     # Two compiled loops in all, one signature each: one without the spectral models (geometry,
     # searchlight), compiled for the first image, and one with them, compiled at the first colour view;
     # every texel format, projection, sampling mode, encoding and model shares them.

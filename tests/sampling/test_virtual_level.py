@@ -8,11 +8,11 @@ from __future__ import annotations
 import colour
 import numpy as np
 import pytest
+from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
+from tolerances import FLOAT32_ROUNDOFF
 
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
 from terrell.viewer.payloads import pyramid_level_bytes, upload_format
-from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
-from tolerances import FLOAT32_ROUNDOFF
 
 #: A lookup of the unstored level (float32 decoded texels; their means and weights in float64) against
 #: the float64 reference of the same codes: the decode table's float32 rounding.
@@ -70,7 +70,9 @@ def test_the_unstored_level_is_the_2x2_means_of_level_zero(height):
         if reference is None or reference.shape[0] % 2:
             reference = None
             continue
-        reference = 0.25 * (reference[0::2, 0::2] + reference[1::2, 0::2] + reference[0::2, 1::2] + reference[1::2, 1::2])
+        reference = 0.25 * (
+            reference[0::2, 0::2] + reference[1::2, 0::2] + reference[0::2, 1::2] + reference[1::2, 1::2]
+        )
         encoded = colour.models.eotf_inverse_sRGB(virtual.linear_level(k).astype(np.float64))
         assert np.max(np.abs(encoded - colour.models.eotf_inverse_sRGB(reference))) <= (k - 1) * 0.5 * CODE16 + 1e-6
 

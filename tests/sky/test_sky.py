@@ -28,7 +28,9 @@ def test_the_galactic_frame_is_erfas_icrs2g():
     ra = rng.uniform(0.0, 2 * math.pi, 500)
     dec = np.arcsin(rng.uniform(-1.0, 1.0, 500))
     longitude, latitude = erfa.icrs2g(ra, dec)
-    galactic = np.stack([np.cos(latitude) * np.cos(longitude), np.cos(latitude) * np.sin(longitude), np.sin(latitude)], -1)
+    galactic = np.stack(
+        [np.cos(latitude) * np.cos(longitude), np.cos(latitude) * np.sin(longitude), np.sin(latitude)], -1
+    )
     np.testing.assert_allclose(icrs_direction(ra, dec) @ ICRS_TO_GALACTIC.T, galactic, rtol=0.0, atol=FRAME_ATOL)
     # In the world, the galactic centre is straight ahead and the north galactic pole up.
     to_world = sky_to_world("galactic")
@@ -41,7 +43,9 @@ def test_the_galactic_frame_is_erfas_icrs2g():
     np.testing.assert_allclose(to_world @ icrs_direction(left_ra, left_dec), [-1.0, 0.0, 0.0], atol=FRAME_ATOL)
 
 
-@pytest.mark.parametrize("name, b_minus_v, temperature", [("Sun", 0.653, 5772.0), ("Procyon", 0.42, 6530.0), ("Arcturus", 1.23, 4286.0)])
+@pytest.mark.parametrize(
+    "name, b_minus_v, temperature", [("Sun", 0.653, 5772.0), ("Procyon", 0.42, 6530.0), ("Arcturus", 1.23, 4286.0)]
+)
 def test_ballesteros_against_published_temperatures(name, b_minus_v, temperature):
     # Sun: IAU 2015 nominal T_eff, B−V from Ramírez et al. (2012); Procyon and Arcturus: interferometric
     # T_eff (Aufdenberg et al. 2005; Ramírez & Allende Prieto 2011).
@@ -52,8 +56,6 @@ def test_ballesteros_is_kept_in_its_range_and_defaults_without_a_colour():
     assert float(ballesteros_temperature(5.0)) == float(ballesteros_temperature(2.0))
     assert float(ballesteros_temperature(-1.0)) == float(ballesteros_temperature(-0.4))
     assert float(ballesteros_temperature(np.nan)) == DEFAULT_STAR_TEMPERATURE_K
-
-
 
 
 def test_stars_of_one_colour_keep_their_flux_ratios():

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 import terrell
 from terrell.cli.main import main
@@ -16,7 +17,6 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.stitch import Rig, load_rig, stitch_equirect
 from terrell.stitch.calibrate import calibrate
-from tolerances import ROUNDOFF
 
 VIEW_W, VIEW_H, FOV = 640, 480, 90.0
 FOCAL = VIEW_W / 2 / math.tan(math.radians(FOV / 2))  # 320 px
@@ -29,7 +29,9 @@ def views(tmp_path_factory) -> list[Path]:
     source = read_image(terrell.bundled_panorama_path())
     paths = []
     for i, (yaw, pitch) in enumerate(VIEWS):
-        view = terrell.render(source, beta=0.0, look_deg=(yaw, pitch, 0.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="srgb")
+        view = terrell.render(
+            source, beta=0.0, look_deg=(yaw, pitch, 0.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="srgb"
+        )
         path = folder / f"view{i}.png"
         write_image(path, view)
         paths.append(path)

@@ -17,8 +17,8 @@ import terrell
 from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import direction_to_equirect
-from terrell.stitch import load_rig, stitch_equirect
 from terrell.projections.pinhole import pinhole_project_scalar
+from terrell.stitch import load_rig, stitch_equirect
 
 #: The y flip between terrell's camera axes (y up) and OpenCV's (y down).
 FLIP = np.diag([1.0, -1.0, 1.0])
@@ -49,7 +49,9 @@ def test_projection_matches_opencv(k1, k2):
     # OpenCV: camera-space points with y down, pixel centres at integers (terrell's minus 0.5).
     camera_cv = (world @ rotation) @ FLIP
     k = np.array([[f, 0, cx - 0.5], [0, f, cy - 0.5], [0, 0, 1]])
-    theirs, _ = cv2.projectPoints(camera_cv.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), k, np.array([k1, k2, 0.0, 0.0]))
+    theirs, _ = cv2.projectPoints(
+        camera_cv.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), k, np.array([k1, k2, 0.0, 0.0])
+    )
     np.testing.assert_allclose(ours, theirs.reshape(-1, 2) + 0.5, atol=PROJECTION_TOLERANCE_PX, rtol=0)
 
 
@@ -98,9 +100,19 @@ def distorted_rig(tmp_path_factory):
     lines = ["[stitch]", "exposure_compensation = false", ""]
     for n, yaw in enumerate(YAWS):
         write_image(folder / f"cam{n}.exr", _distorted_view(small, yaw, k1, k2))
-        lines += ["[[cameras]]", f'image = "cam{n}.exr"', f"focal_px = {FOCAL}", f"k1 = {k1}", f"k2 = {k2}", f"yaw_deg = {float(yaw)}", ""]
+        lines += [
+            "[[cameras]]",
+            f'image = "cam{n}.exr"',
+            f"focal_px = {FOCAL}",
+            f"k1 = {k1}",
+            f"k2 = {k2}",
+            f"yaw_deg = {float(yaw)}",
+            "",
+        ]
     (folder / "rig.toml").write_text("\n".join(lines), encoding="utf-8")
-    (folder / "ignored.toml").write_text("\n".join(l for l in lines if not l.startswith(("k1", "k2"))), encoding="utf-8")
+    (folder / "ignored.toml").write_text(
+        "\n".join(l for l in lines if not l.startswith(("k1", "k2"))), encoding="utf-8"
+    )
     return folder, source
 
 

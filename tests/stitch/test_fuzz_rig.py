@@ -7,9 +7,9 @@ refused in one line, quietly; a rig read has usable cameras and an automatic pan
 from __future__ import annotations
 
 import pytest
+from fuzzing import TARGETS, Case, check, fuzz_settings, seed_images, toml_text
 from hypothesis import given
 
-from fuzzing import TARGETS, Case, check, fuzz_settings, seed_images, toml_text
 from terrell.errors import InputError
 from terrell.stitch.rig import load_rig
 
@@ -52,7 +52,10 @@ def test_toml_nested_too_deeply_is_a_syntax_error(tmp_path):
 @pytest.mark.parametrize(
     ("image", "phrase"),
     [
-        ("a\x00b.png", "[cameras[0].image] expected an image file name, got \"a\\u0000b.png\" (a path cannot hold a NUL character)"),
+        (
+            "a\x00b.png",
+            '[cameras[0].image] expected an image file name, got "a\\u0000b.png" (a path cannot hold a NUL character)',
+        ),
         ("x" * 5000 + ".png", "[cameras[0].image] expected an existing image file, got"),
     ],
 )

@@ -22,13 +22,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from tolerances import ROUNDOFF
 
 from terrell.colour.transfer import srgb_encode
 from terrell.projections.camera import orientation_matrix
 from terrell.stitch import Rig, stitch_equirect
 from terrell.stitch.blend import camera_gains, read_rig_images
 from terrell.stitch.calibrate import calibrate
-from tolerances import ROUNDOFF
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "stitching"  # the photo sets, with their licence
 
@@ -104,7 +104,11 @@ def _rays(cam, points):
 def _pixels(cam, directions):
     local = directions @ cam.matrix
     return np.stack(
-        [cam.focal_px * local[:, 0] / local[:, 2] + cam.cx - 0.5, -cam.focal_px * local[:, 1] / local[:, 2] + cam.cy - 0.5], axis=1
+        [
+            cam.focal_px * local[:, 0] / local[:, 2] + cam.cx - 0.5,
+            -cam.focal_px * local[:, 1] / local[:, 2] + cam.cy - 0.5,
+        ],
+        axis=1,
     )
 
 
@@ -130,7 +134,10 @@ def test_overlaps_agree_geometrically(photo_set):
 
 
 def _singles(rig, images, gains):
-    return [stitch_equirect(Rig((cam,), rig.stitch), OVERLAP_HEIGHT, images=[im], gains=[g]) for cam, im, g in zip(rig.cameras, images, gains)]
+    return [
+        stitch_equirect(Rig((cam,), rig.stitch), OVERLAP_HEIGHT, images=[im], gains=[g])
+        for cam, im, g in zip(rig.cameras, images, gains)
+    ]
 
 
 def _overlaps(singles):
@@ -164,7 +171,10 @@ def test_overlaps_agree_photometrically(photo_set):
     # The PSNR measures alignment: camera 1 turned 0.5° about its vertical axis loses at least 3 dB.
     i, j, _, psnr = next(o for o in overlaps if 1 in o[:2])
     turned = dataclasses.replace(
-        rig.cameras[1], rotation=tuple(tuple(r) for r in (rig.cameras[1].matrix @ orientation_matrix(math.radians(0.5), 0.0, 0.0)).tolist())
+        rig.cameras[1],
+        rotation=tuple(
+            tuple(r) for r in (rig.cameras[1].matrix @ orientation_matrix(math.radians(0.5), 0.0, 0.0)).tolist()
+        ),
     )
     off = Rig(tuple(turned if k == 1 else cam for k, cam in enumerate(rig.cameras)), rig.stitch)
     worse = {(a, b): p for a, b, _, p in _overlaps(_singles(off, images, gains))}

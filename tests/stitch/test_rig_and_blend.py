@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.errors import InputError
@@ -17,7 +18,6 @@ from terrell.io.images import read_image, write_image
 from terrell.projections.camera import orientation_matrix
 from terrell.projections.equirect import equirect_to_direction
 from terrell.stitch import Rig, load_rig, stitch_equirect, write_rig
-from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
 
 VIEW_W, VIEW_H, FOV = 512, 400, 90.0
 YAWS = (0, 60, 120, 180, 240, 300)
@@ -46,7 +46,9 @@ def rig_dir(tmp_path_factory, source) -> Path:
     pano = source
     entries = []
     for i, yaw in enumerate(YAWS):
-        view = terrell.render(pano, beta=0.0, look_deg=(yaw, 0.0, 0.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="linear")
+        view = terrell.render(
+            pano, beta=0.0, look_deg=(yaw, 0.0, 0.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="linear"
+        )
         write_image(folder / f"cam{i}.exr", view)
         entries.append({"image": f"cam{i}.exr", "fov_deg": FOV, "yaw_deg": float(yaw)})
     (folder / "rig.toml").write_text(_rig_text(entries))
@@ -96,9 +98,17 @@ def test_coarse_stitch_is_filtered_not_aliased(rig_dir, source):
         with np.errstate(divide="ignore", invalid="ignore"):
             u = cam.focal_px * local[..., 0] / local[..., 2] + cam.cx
             v = -cam.focal_px * local[..., 1] / local[..., 2] + cam.cy
-        facing = np.abs(np.angle(np.exp(1j * (np.arctan2(d[..., 0], d[..., 2]) - math.radians(YAWS[i]))))) <= math.radians(30)
+        facing = np.abs(
+            np.angle(np.exp(1j * (np.arctan2(d[..., 0], d[..., 2]) - math.radians(YAWS[i]))))
+        ) <= math.radians(30)
         image = read_image(rig_dir / f"cam{i}.exr")
-        sample = cv2.remap(image, (u - 0.5).astype(np.float32), (v - 0.5).astype(np.float32), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        sample = cv2.remap(
+            image,
+            (u - 0.5).astype(np.float32),
+            (v - 0.5).astype(np.float32),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
         point[facing] = sample[facing]
     filtered_psnr = _psnr(panorama[seen], reference[seen])
     point_psnr = _psnr(point[seen], reference[seen])
@@ -176,13 +186,17 @@ def test_rig_round_trip(rig_dir, tmp_path):
     assert (cam.width, cam.height) == (VIEW_W, VIEW_H)
     assert cam.focal_px == pytest.approx(VIEW_W / 2 / math.tan(math.radians(FOV / 2)))
     assert (cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2)
-    np.testing.assert_allclose(cam.matrix[:, 2], [math.sin(math.radians(60)), 0, math.cos(math.radians(60))], atol=FEW_ULPS)
+    np.testing.assert_allclose(
+        cam.matrix[:, 2], [math.sin(math.radians(60)), 0, math.cos(math.radians(60))], atol=FEW_ULPS
+    )
     write_rig(rig, rig_dir / "copy.toml")
     _assert_same_rig(load_rig(rig_dir / "copy.toml"), rig)
     # Written for people: the angles, not the matrix.
     written = tomllib.loads((rig_dir / "copy.toml").read_text())["cameras"][1]
     assert "rotation" not in written and written["yaw_deg"] == pytest.approx(60.0, abs=ROUNDOFF)
-    assert written["pitch_deg"] == pytest.approx(0.0, abs=ROUNDOFF) and written["roll_deg"] == pytest.approx(0.0, abs=ROUNDOFF)
+    assert written["pitch_deg"] == pytest.approx(0.0, abs=ROUNDOFF) and written["roll_deg"] == pytest.approx(
+        0.0, abs=ROUNDOFF
+    )
     sub = tmp_path / "elsewhere"
     sub.mkdir()
     write_rig(rig, sub / "moved.toml")
@@ -202,7 +216,12 @@ def test_written_angles_read_back_for_any_orientation(tmp_path, rig_dir):
     rng = np.random.default_rng(3)
     cams = []
     base = load_rig(rig_dir / "rig.toml").cameras[0]
-    for angles in [*(rng.uniform(-180, 180, 3) * (1, 0.5, 1) for _ in range(20)), (30, 90, 10), (-50, -90, 0), (0, 0, 180)]:
+    for angles in [
+        *(rng.uniform(-180, 180, 3) * (1, 0.5, 1) for _ in range(20)),
+        (30, 90, 10),
+        (-50, -90, 0),
+        (0, 0, 180),
+    ]:
         rotation = orientation_matrix(*(math.radians(a) for a in angles))
         cams.append(dataclasses.replace(base, rotation=tuple(tuple(map(float, row)) for row in rotation)))
     rig = Rig(tuple(cams))
@@ -251,12 +270,21 @@ def test_missing_rig_file(tmp_path):
 
 def test_pixel_convention_matches_perspective_render(source, tmp_path):
     """A pitched, rolled view reprojects best with the principal point at exactly the image centre."""
-    view = terrell.render(source, beta=0.0, look_deg=(30.0, 10.0, 5.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="linear")
+    view = terrell.render(
+        source, beta=0.0, look_deg=(30.0, 10.0, 5.0), fov_deg=FOV, size=(VIEW_W, VIEW_H), encoding="linear"
+    )
     write_image(tmp_path / "c.exr", view)
     reference = cv2.resize(source, (2048, 1024), interpolation=cv2.INTER_AREA)
     psnr = {}
     for dx in (0.0, 0.5, -0.5):
-        entry = {"image": "c.exr", "fov_deg": FOV, "yaw_deg": 30.0, "pitch_deg": 10.0, "roll_deg": 5.0, "cx": VIEW_W / 2 + dx}
+        entry = {
+            "image": "c.exr",
+            "fov_deg": FOV,
+            "yaw_deg": 30.0,
+            "pitch_deg": 10.0,
+            "roll_deg": 5.0,
+            "cx": VIEW_W / 2 + dx,
+        }
         (tmp_path / "r.toml").write_text(_rig_text([entry]))
         panorama, coverage = stitch_equirect(load_rig(tmp_path / "r.toml"), 1024)
         full = coverage >= 1
@@ -292,7 +320,7 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
     scene = tmp_path / "film.toml"
     scene.write_text(
         f'[source]\npanorama = "{rig_file.as_posix()}"\n[motion]\nkind = "uniform"\nbeta = 0.5\n'
-        '[direction]\nheading_deg = [30, 0]\n[camera]\nsize = [64, 32]\n[film]\nduration_s = 0.1\nfps = 10\n'
+        "[direction]\nheading_deg = [30, 0]\n[camera]\nsize = [64, 32]\n[film]\nduration_s = 0.1\nfps = 10\n"
         f'[output]\npath = "{(tmp_path / "f-%02d.exr").as_posix()}"\n',
         encoding="utf-8",
     )
@@ -311,10 +339,17 @@ def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys
 
 def test_stitch_settings_round_trip_and_apply(rig_dir, tmp_path):
     text = (rig_dir / "rig.toml").read_text()
-    settings = "[stitch]\nheight = 96\nexposure_compensation = false\nfeather = false\nbackground = [0.5, 0.25, 1.0]\n\n"
+    settings = (
+        "[stitch]\nheight = 96\nexposure_compensation = false\nfeather = false\nbackground = [0.5, 0.25, 1.0]\n\n"
+    )
     (rig_dir / "set.toml").write_text(settings + text)
     rig = load_rig(rig_dir / "set.toml")
-    assert (rig.stitch.height, rig.stitch.exposure_compensation, rig.stitch.feather, rig.stitch.background) == (96, False, False, (0.5, 0.25, 1.0))
+    assert (rig.stitch.height, rig.stitch.exposure_compensation, rig.stitch.feather, rig.stitch.background) == (
+        96,
+        False,
+        False,
+        (0.5, 0.25, 1.0),
+    )
     write_rig(rig, tmp_path / "copy.toml")
     _assert_same_rig(load_rig(tmp_path / "copy.toml"), rig)
     panorama, coverage = stitch_equirect(rig)
@@ -358,7 +393,21 @@ def test_cli_stitch_writes_the_coverage_as_an_alpha(rig_dir, tmp_path, capsys):
     panorama, coverage = stitch_equirect(rig, 64)
     for suffix in (".exr", ".png"):
         mask = tmp_path / f"mask{suffix}"
-        assert main(["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--height", "64", "--coverage", str(mask)]) == 0
+        assert (
+            main(
+                [
+                    "stitch",
+                    str(rig_dir / "rig.toml"),
+                    "-o",
+                    str(tmp_path / "p.exr"),
+                    "--height",
+                    "64",
+                    "--coverage",
+                    str(mask),
+                ]
+            )
+            == 0
+        )
         np.testing.assert_array_equal(read_image(tmp_path / "p.exr"), panorama)
         if suffix == ".exr":
             got = read_image(mask)[..., 0]  # grey EXR (Y) reads as RGB
@@ -367,7 +416,12 @@ def test_cli_stitch_writes_the_coverage_as_an_alpha(rig_dir, tmp_path, capsys):
             got = cv2.imread(str(mask), cv2.IMREAD_UNCHANGED)
             np.testing.assert_array_equal(got, np.rint(coverage * 255).astype(np.uint8))
     capsys.readouterr()
-    assert main(["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--coverage", str(tmp_path / "p.exr")]) == 2
+    assert (
+        main(
+            ["stitch", str(rig_dir / "rig.toml"), "-o", str(tmp_path / "p.exr"), "--coverage", str(tmp_path / "p.exr")]
+        )
+        == 2
+    )
     assert "must differ" in capsys.readouterr().err
 
 
@@ -380,6 +434,8 @@ def test_an_image_that_changed_size_since_the_rig_was_read(rig_dir, tmp_path):
     with pytest.raises(InputError) as info:
         stitch_equirect(rig, 32)
     message = str(info.value)
-    assert "\n" not in message and f"expected a {VIEW_W}x{VIEW_H} image as the rig says, got 120x100" in message, message
+    assert "\n" not in message and f"expected a {VIEW_W}x{VIEW_H} image as the rig says, got 120x100" in message, (
+        message
+    )
     with pytest.raises(ValueError, match="images\\[0\\] must have shape"):
         stitch_equirect(rig, 32, images=[np.zeros((100, 120, 3), dtype=np.float32)])

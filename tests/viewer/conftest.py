@@ -13,10 +13,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-
-import terrell
 from loopback import hosting
 from viewer_actions import SITE_FOLDER, ViewerPage, running_server
+
+import terrell
 from terrell.colour.transfer import srgb_decode, srgb_encode
 
 #: Size of the test panorama (the bundled summit, area-averaged in linear light).

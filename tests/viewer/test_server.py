@@ -25,26 +25,26 @@ import colour
 import cv2
 import numpy as np
 import pytest
+from loopback import running
+from site_files import assembled_log_table, decoded_file
 
 import terrell
 import terrell.constants
 import terrell.options
+import terrell.sky.celestial
 from terrell.cli.main import main
 from terrell.colour.blackbody import planck_table
 from terrell.colour.models import SPECTRA, ColourShift
-from terrell.physics.boost import Velocity
-from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.constants import CMB_TEMPERATURE_K
+from terrell.physics.boost import Velocity
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
+from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
-import terrell.sky.celestial
 from terrell.viewer import server as server_module
 from terrell.viewer.payloads import SITE_FORMAT, tile_constants
 from terrell.viewer.server import ViewerServer
 from terrell.viewer.site import STATIC_DIR
-from loopback import running
-from site_files import assembled_log_table, decoded_file
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
 STATIC_FILES = {
@@ -193,7 +193,14 @@ def test_options_script_is_terrells_options(server):
     assert sky["v_effective_nm"] == V_EFFECTIVE_NM and sky["log_v_zero_point"] == math.log(V_ZERO_POINT_W_M2_NM)
     assert sky["cmb_temperature_k"] == CMB_TEMPERATURE_K
     assert sent["menus"]["effects"]["choices"] == list(terrell.options.EFFECTS)
-    assert sent["codes"]["sampling"] == {"bilinear": 0, "trilinear": 1, "anisotropic": 2, "bicubic": 3, "lanczos": 4, "gpu": 5}
+    assert sent["codes"]["sampling"] == {
+        "bilinear": 0,
+        "trilinear": 1,
+        "anisotropic": 2,
+        "bicubic": 3,
+        "lanczos": 4,
+        "gpu": 5,
+    }
     assert sent["rec709_luma"] == list(terrell.constants.REC709_LUMA)
     assert get(server, "/static/options.js?x=1")[0] == 404
 
@@ -205,7 +212,12 @@ def test_the_page_copies_no_option_by_hand():
     assert {"state.js", "renderer.js", "viewer.js", "index.html", "render.frag.glsl"} <= set(texts)
     copied = [repr(f"{w}") for w in terrell.constants.REC709_LUMA]
     copied += [repr(terrell.options.AUTO_EXPOSURE_KEY), repr(terrell.options.VIEWER_MAX_BETA), "<option"]
-    for option in (terrell.options.effects, terrell.options.spectrum, terrell.options.tonemap, terrell.options.projection):
+    for option in (
+        terrell.options.effects,
+        terrell.options.spectrum,
+        terrell.options.tonemap,
+        terrell.options.projection,
+    ):
         copied.append(", ".join(f'"{c}"' for c in option.choices))  # a JS array literal of the choices
     for name, text in texts.items():
         for fact in copied:
@@ -217,7 +229,12 @@ def test_the_page_copies_no_option_by_hand():
 def test_other_sites_pages_cannot_use_the_api(server, site):
     # Fetch Metadata: another origin's page (even on another localhost port) gets 403 from the data
     # files and the upload, before any table is made; the page itself stays reachable by a link.
-    for method, target in [("GET", "/data/tables/sigmoid/16.bin"), ("GET", "/data/site.json"), ("GET", "/data/sky.bin"), ("POST", "/api/upload")]:
+    for method, target in [
+        ("GET", "/data/tables/sigmoid/16.bin"),
+        ("GET", "/data/site.json"),
+        ("GET", "/data/sky.bin"),
+        ("POST", "/api/upload"),
+    ]:
         status, _, body = request(server, method, target, headers=[("Sec-Fetch-Site", site)])
         assert status == 403 and b"own page" in body, (target, status, body)
     assert get(server, "/?beta=0.9", headers=[("Sec-Fetch-Site", site)])[0] == 200
@@ -275,15 +292,33 @@ def test_quiet_by_default(server, capfd):
 
 @pytest.mark.parametrize(
     "host",
-    [None, "evil.com", "127.0.0.1:1", "localhost.evil.com:{port}", "evil.com:{port}", "127.0.0.1", "localhost",
-     "127.0.0.2:{port}", "[::1]:{port}", "0.0.0.0:{port}", "127.0.0.1:{port}.evil.com", ""],
+    [
+        None,
+        "evil.com",
+        "127.0.0.1:1",
+        "localhost.evil.com:{port}",
+        "evil.com:{port}",
+        "127.0.0.1",
+        "localhost",
+        "127.0.0.2:{port}",
+        "[::1]:{port}",
+        "0.0.0.0:{port}",
+        "127.0.0.1:{port}.evil.com",
+        "",
+    ],
 )
 def test_wrong_host_is_forbidden(server, host):
     if host == "":
         host = " "  # an empty Host header
     elif host is not None:
         host = host.format(port=server.port)
-    for method, target in [("GET", "/"), ("GET", "/static/a.js"), ("GET", "/data/site.json"), ("POST", "/api/upload"), ("PUT", "/")]:
+    for method, target in [
+        ("GET", "/"),
+        ("GET", "/static/a.js"),
+        ("GET", "/data/site.json"),
+        ("POST", "/api/upload"),
+        ("PUT", "/"),
+    ]:
         status, headers, body = request(server, method, target, host=host)
         assert status == 403, (host, method, target)
         assert headers["Content-Type"] == "text/plain; charset=utf-8"
@@ -425,7 +460,10 @@ def test_site_description(server):
     assert description["format"] == SITE_FORMAT
     assert description["upload"] == "api/upload" and description["defaults"] == {}
     assert set(description["tables"]) == set(SPECTRA)
-    assert description["sky"] == {"description": "data/sky.json", "file": {"url": "data/sky.bin", "encoding": "raw", "element_bytes": 4}}
+    assert description["sky"] == {
+        "description": "data/sky.json",
+        "file": {"url": "data/sky.bin", "encoding": "raw", "element_bytes": 4},
+    }
 
 
 def test_panorama_levels_round_trip_in_float16(server):
@@ -450,7 +488,12 @@ def test_a_jpeg_goes_to_the_page_as_it_is(tmp_path):
     with running(ViewerServer(path, static_dir=STATIC_DIR)) as s:
         entry = site_json(s)["panorama"]
         assert entry["name"] == "small.jpg" and "levels" not in entry
-        assert entry["image"] == {"url": "data/panorama.jpg", "encoding": "raw", "element_bytes": 1, "length": path.stat().st_size}
+        assert entry["image"] == {
+            "url": "data/panorama.jpg",
+            "encoding": "raw",
+            "element_bytes": 1,
+            "length": path.stat().st_size,
+        }
         status, headers, body = get(s, "/data/panorama.jpg")
         assert (status, headers["Content-Type"], body) == (200, "image/jpeg", path.read_bytes())
 
@@ -475,8 +518,12 @@ def test_tables_are_the_cpu_renderers(server, spectrum):
                 assert entry["offset"] == end
                 end += entry["length"]
                 dtype = "<i4" if entry["dtype"] == "i32" else "<f4"
-                got = np.frombuffer(body, dtype=dtype, count=entry["length"] // 4, offset=entry["offset"]).reshape(entry["shape"])
-                np.testing.assert_array_equal(got, np.asarray(tables[entry["name"]]).astype(dtype), err_msg=entry["name"])
+                got = np.frombuffer(body, dtype=dtype, count=entry["length"] // 4, offset=entry["offset"]).reshape(
+                    entry["shape"]
+                )
+                np.testing.assert_array_equal(
+                    got, np.asarray(tables[entry["name"]]).astype(dtype), err_msg=entry["name"]
+                )
             assert end == len(body)
         if model["log_table"] is None:
             assert spectrum == "dominant-wavelength"
@@ -512,7 +559,9 @@ def test_upload_adds_a_panorama(upload_server, tmp_path):
     assert cv2.imwrite(str(path), srgb[:, :, ::-1])
     body = path.read_bytes()
     origin = f"http://localhost:{s.port}"
-    status, headers, reply = request(s, "POST", "/api/upload", headers=[("X-Filename", "my%20photo.png"), ("Origin", origin)], body=body)
+    status, headers, reply = request(
+        s, "POST", "/api/upload", headers=[("X-Filename", "my%20photo.png"), ("Origin", origin)], body=body
+    )
     assert status == 200, reply
     entry = json.loads(reply)
     assert entry["name"] == "my photo.png" and (entry["width"], entry["height"]) == (16, 8)
@@ -525,7 +574,9 @@ def test_upload_adds_a_panorama(upload_server, tmp_path):
     assert get(s, "/data/panorama/level-0.bin")[0] == 200
     urls = [entry["levels"][0]["url"]]
     for name in ("b.png", "c.png"):
-        status, _, reply = request(s, "POST", "/api/upload", headers=[("X-Filename", name)], body=body)  # no Origin: not a browser
+        status, _, reply = request(
+            s, "POST", "/api/upload", headers=[("X-Filename", name)], body=body
+        )  # no Origin: not a browser
         assert status == 200
         urls.append(json.loads(reply)["levels"][0]["url"])
     assert [get(s, "/" + url)[0] for url in urls] == [404, 200, 200]
@@ -552,8 +603,16 @@ def test_upload_of_a_bad_file_is_400(upload_server, filename, body, words):
 def test_upload_rules(upload_server):
     s = upload_server
     body = png_bytes(np.zeros((8, 16, 3), dtype=np.uint8))
-    for origin in ("http://evil.com", f"http://127.0.0.1:{s.port + 1}", f"https://127.0.0.1:{s.port}", "null", f"http://localhost.evil.com:{s.port}"):
-        status, _, _ = request(s, "POST", "/api/upload", headers=[("X-Filename", "a.png"), ("Origin", origin)], body=body)
+    for origin in (
+        "http://evil.com",
+        f"http://127.0.0.1:{s.port + 1}",
+        f"https://127.0.0.1:{s.port}",
+        "null",
+        f"http://localhost.evil.com:{s.port}",
+    ):
+        status, _, _ = request(
+            s, "POST", "/api/upload", headers=[("X-Filename", "a.png"), ("Origin", origin)], body=body
+        )
         assert status == 403, origin
     assert request(s, "POST", "/api/upload", headers=[("X-Filename", "a.exe")], body=body)[0] == 400
     # A rig file names other local files: the server shows only what it was given, so no rigs by upload.
@@ -566,7 +625,11 @@ def test_upload_rules(upload_server):
     # Ends early: the connection closes before all the promised bytes.
     short = [("X-Filename", "a.png"), ("Content-Length", str(len(body) + 10))]
     with socket.create_connection(("127.0.0.1", s.port), timeout=10) as sock:
-        head = f"POST /api/upload HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\n" + "".join(f"{k}: {v}\r\n" for k, v in short) + "\r\n"
+        head = (
+            f"POST /api/upload HTTP/1.1\r\nHost: 127.0.0.1:{s.port}\r\n"
+            + "".join(f"{k}: {v}\r\n" for k, v in short)
+            + "\r\n"
+        )
         sock.sendall(head.encode() + body)
         sock.shutdown(socket.SHUT_WR)
         response = http.client.HTTPResponse(sock)
@@ -632,7 +695,9 @@ def test_sky_files_are_the_catalogue_and_the_planck_table(server):
     }
     assert [a["name"] for a in description["arrays"]] == list(expected)
     for array in description["arrays"]:
-        values = np.frombuffer(body, dtype="<f4", count=array["length"] // 4, offset=array["offset"]).reshape(array["shape"])
+        values = np.frombuffer(body, dtype="<f4", count=array["length"] // 4, offset=array["offset"]).reshape(
+            array["shape"]
+        )
         np.testing.assert_array_equal(values, expected[array["name"]].astype(np.float32))
     assert sum(a["length"] for a in description["arrays"]) == len(body)
 
@@ -694,15 +759,61 @@ def test_cli_view_opens_with_the_view_and_sky_it_is_given(pano_file, capsys, mon
     # defaults, in the names and forms of the page's URL query.
     seen = []
     monkeypatch.setattr(server_module, "view", lambda panorama, **kwargs: seen.append(kwargs) or 0)
-    argv = ["view", str(pano_file), "--no-browser", "--stars", "4.5", "--cmb", "--sky-frame", "galactic",
-            "--sky-rotation", "10,-5,2", "--panorama-radiance", "1e-9"]
+    argv = [
+        "view",
+        str(pano_file),
+        "--no-browser",
+        "--stars",
+        "4.5",
+        "--cmb",
+        "--sky-frame",
+        "galactic",
+        "--sky-rotation",
+        "10,-5,2",
+        "--panorama-radiance",
+        "1e-9",
+    ]
     assert main(argv) == 0
-    assert seen[0]["defaults"] == {"stars": "4.5", "cmb": "1", "sky_frame": "galactic", "sky_rotation": "10.0,-5.0,2.0", "panorama_radiance": "1e-09"}
-    argv = ["view", "--no-browser", "--beta", "0.99", "--look=-30,5,0", "--heading", "10,0", "--fov", "70", "--effects", "full",
-            "--spectrum", "sigmoid", "--tonemap", "aces", "--projection", "fisheye", "--exposure", "auto"]
+    assert seen[0]["defaults"] == {
+        "stars": "4.5",
+        "cmb": "1",
+        "sky_frame": "galactic",
+        "sky_rotation": "10.0,-5.0,2.0",
+        "panorama_radiance": "1e-09",
+    }
+    argv = [
+        "view",
+        "--no-browser",
+        "--beta",
+        "0.99",
+        "--look=-30,5,0",
+        "--heading",
+        "10,0",
+        "--fov",
+        "70",
+        "--effects",
+        "full",
+        "--spectrum",
+        "sigmoid",
+        "--tonemap",
+        "aces",
+        "--projection",
+        "fisheye",
+        "--exposure",
+        "auto",
+    ]
     assert main(argv) == 0
-    assert seen[-1]["defaults"] == {"beta": "0.99", "look": "-30.0,5.0,0.0", "heading": "10.0,0.0", "fov": "70.0", "effects": "full",
-                                    "spectrum": "sigmoid", "tonemap": "aces", "projection": "fisheye", "exposure": "auto"}
+    assert seen[-1]["defaults"] == {
+        "beta": "0.99",
+        "look": "-30.0,5.0,0.0",
+        "heading": "10.0,0.0",
+        "fov": "70.0",
+        "effects": "full",
+        "spectrum": "sigmoid",
+        "tonemap": "aces",
+        "projection": "fisheye",
+        "exposure": "auto",
+    }
     assert main(["view", str(pano_file), "--no-browser", "--stars"]) == 0
     assert seen[-1]["defaults"] == {"stars": "all"}
     assert main(["view", str(pano_file), "--no-browser"]) == 0

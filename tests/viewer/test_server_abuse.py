@@ -29,10 +29,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from loopback import running
 
 import terrell
 from terrell.viewer import server as server_module
-from loopback import running
 from terrell.viewer.server import MAX_HEAD_BYTES, MAX_UPLOAD_BYTES, ViewerServer
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
@@ -411,7 +411,9 @@ def test_a_client_that_stops_reading_is_dropped_after_the_idle_timeout(big_serve
 # --- uploads: size and length --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("length", [str(MAX_UPLOAD_BYTES + 1), str(10**30), "9" * 5000, "0" * 40 + str(MAX_UPLOAD_BYTES + 1)])
+@pytest.mark.parametrize(
+    "length", [str(MAX_UPLOAD_BYTES + 1), str(10**30), "9" * 5000, "0" * 40 + str(MAX_UPLOAD_BYTES + 1)]
+)
 def test_an_oversize_upload_is_refused_before_its_body_is_read(upload_server, capfd, length):
     s = upload_server
     with socket.create_connection(("127.0.0.1", s.port), timeout=CLIENT_TIMEOUT_S) as sock:
@@ -508,7 +510,9 @@ def malformed_cases() -> list[tuple[str, bytes, int]]:
     ]
 
 
-@pytest.mark.parametrize("data, status", [case[1:] for case in malformed_cases()], ids=[case[0] for case in malformed_cases()])
+@pytest.mark.parametrize(
+    "data, status", [case[1:] for case in malformed_cases()], ids=[case[0] for case in malformed_cases()]
+)
 def test_a_malformed_request_is_a_one_line_error(server, capfd, data, status):
     data = data.replace(b"{port}", str(server.port).encode())
     assert_one_line_error(*exchange(server, data), status)
@@ -576,7 +580,9 @@ def test_memory_stays_bounded_over_1000_requests(upload_server, capfd):
     assert wait_until(lambda: threading.active_count() <= threads)  # no thread left behind
     # Only the last two uploads are held, however many were sent.
     assert s._next_id > MEMORY_REQUESTS // len(kinds) and len(s._uploads) == 2
-    assert len([p for p in s.site.data_paths() if p.startswith("data/uploads/")]) == 2 * 5  # two panoramas of 32×16: 5 levels each
+    assert (
+        len([p for p in s.site.data_paths() if p.startswith("data/uploads/")]) == 2 * 5
+    )  # two panoramas of 32×16: 5 levels each
     assert capfd.readouterr().err == ""
 
 
@@ -584,14 +590,23 @@ def test_memory_stays_bounded_over_1000_requests(upload_server, capfd):
 
 #: Hypothesis settings of the fuzz tests: the same cases on every run (derandomize, no example
 #: database), a bounded count, and a deadline per case far beyond the milliseconds a case takes.
-FUZZ = dict(derandomize=True, database=None, deadline=timedelta(seconds=5), suppress_health_check=[HealthCheck.too_slow])
+FUZZ = dict(
+    derandomize=True, database=None, deadline=timedelta(seconds=5), suppress_health_check=[HealthCheck.too_slow]
+)
 
 any_text = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=24)
 #: Real names of the module server's files, which the fuzzer bends: other cases, percent-escapes of
 #: plain letters, dots, slashes, NULs, suffixes and queries.
 REAL_TARGETS = (
-    "/data/site.json", "/data/panorama/level-0.bin", "/data/panorama/level-7.bin", "/data/tables/primaries/8.bin",
-    "/data/tables/sigmoid/0.bin", "/data/tables/dominant-wavelength.bin", "/data/sky.json", "/static/a.js", "/static/options.js",
+    "/data/site.json",
+    "/data/panorama/level-0.bin",
+    "/data/panorama/level-7.bin",
+    "/data/tables/primaries/8.bin",
+    "/data/tables/sigmoid/0.bin",
+    "/data/tables/dominant-wavelength.bin",
+    "/data/sky.json",
+    "/static/a.js",
+    "/static/options.js",
 )
 bends = st.sampled_from([
     lambda t: t, lambda t: t.upper(), lambda t: t.replace("a", "%61", 1), lambda t: t.replace("/", "//", 1),
@@ -600,7 +615,9 @@ bends = st.sampled_from([
 ])  # fmt: skip
 targets = st.one_of(
     st.tuples(st.sampled_from(REAL_TARGETS), bends).map(lambda tb: tb[1](tb[0])),
-    st.tuples(st.sampled_from(REAL_TARGETS), any_text).map(lambda ta: ta[0] + "?" + urllib.parse.quote(ta[1], safe="%&=+;/?:@!$'()*,")),
+    st.tuples(st.sampled_from(REAL_TARGETS), any_text).map(
+        lambda ta: ta[0] + "?" + urllib.parse.quote(ta[1], safe="%&=+;/?:@!$'()*,")
+    ),
     st.tuples(st.sampled_from(["/data/", "/data/tables/", "/data/uploads/", "/static/"]), any_text).map(
         lambda pa: pa[0] + urllib.parse.quote(pa[1], safe="%/.")
     ),
@@ -648,7 +665,9 @@ def sample_images() -> dict[str, bytes]:
 
 
 upload_names = st.sampled_from([".png", ".jpg", ".jpeg", ".tif", ".exr", ".hdr"]).flatmap(
-    lambda ext: st.sampled_from([f"a{ext}", f"../../escape{ext}", f"/etc/x{ext}", f"..\\..\\x{ext}", f"%2e%2e%2fx{ext}"])
+    lambda ext: st.sampled_from(
+        [f"a{ext}", f"../../escape{ext}", f"/etc/x{ext}", f"..\\..\\x{ext}", f"%2e%2e%2fx{ext}"]
+    )
 ) | any_text.map(urllib.parse.quote)
 
 
@@ -669,7 +688,9 @@ def test_fuzzed_uploads_get_proper_answers_and_write_only_a_temp_dir(
     bodies = st.one_of(
         st.binary(max_size=2048),
         st.sampled_from(sorted(sample_images)).flatmap(
-            lambda ext: st.tuples(st.just(ext), st.integers(0, len(sample_images[ext]))).map(lambda t: sample_images[t[0]][: t[1]])
+            lambda ext: st.tuples(st.just(ext), st.integers(0, len(sample_images[ext]))).map(
+                lambda t: sample_images[t[0]][: t[1]]
+            )
         ),
         st.sampled_from(sorted(sample_images)).flatmap(
             lambda ext: st.lists(st.integers(0, 8 * len(sample_images[ext]) - 1), min_size=1, max_size=3).map(

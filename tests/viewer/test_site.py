@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from site_files import decoded_file
 
 import terrell
-from site_files import decoded_file
 from terrell.cli.main import main
 from terrell.errors import OutputError
 from terrell.viewer.site import CONTENT_SECURITY_POLICY, SITE_JSON, STATIC_DIR, Site, encode_file, export_site
@@ -30,7 +30,13 @@ def small_png(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory, small_png) -> tuple[Path, dict[str, int]]:
     folder = tmp_path_factory.mktemp("export") / "site"
-    site = Site(terrell.load_panorama(small_png), name="tiny.png", source=small_png, defaults={"beta": "0.9"}, encoding="shuffle-gzip")
+    site = Site(
+        terrell.load_panorama(small_png),
+        name="tiny.png",
+        source=small_png,
+        defaults={"beta": "0.9"},
+        encoding="shuffle-gzip",
+    )
     return folder, export_site(site, folder)
 
 
@@ -39,13 +45,19 @@ def test_the_site_holds_the_page_its_data_and_nothing_else(exported, small_png):
     files = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
     assert files == sorted(sizes) and all((folder / f).stat().st_size == n for f, n in sizes.items())
     # The page and every static file of the package, terrell's options, and the data.
-    static = sorted(p.relative_to(STATIC_DIR).as_posix() for p in STATIC_DIR.rglob("*") if p.is_file() and p.name != "index.html")
+    static = sorted(
+        p.relative_to(STATIC_DIR).as_posix() for p in STATIC_DIR.rglob("*") if p.is_file() and p.name != "index.html"
+    )
     assert "index.html" in files and all(f"static/{rel}" in files for rel in static) and "static/options.js" in files
     description = json.loads((folder / SITE_JSON).read_text())
     assert description["defaults"] == {"beta": "0.9"} and description["upload"] is None
     # The PNG as it was given; every data file the description names is there, and no other.
     assert (folder / "data/panorama.png").read_bytes() == small_png.read_bytes()
-    named = {description["panorama"]["image"]["url"], description["sky"]["description"], description["sky"]["file"]["url"]}
+    named = {
+        description["panorama"]["image"]["url"],
+        description["sky"]["description"],
+        description["sky"]["file"]["url"],
+    }
     for model in description["tables"].values():
         named |= {model["file"]["url"]} if model.get("file") else set()
         named |= {chunk["url"] for chunk in (model["log_table"] or {"chunks": []})["chunks"]}
@@ -77,7 +89,16 @@ def test_its_files_are_the_servers_compressed(exported, small_png):
 def test_an_export_is_the_same_bytes_each_time(exported, small_png, tmp_path):
     folder, sizes = exported
     again = tmp_path / "again"
-    export_site(Site(terrell.load_panorama(small_png), name="tiny.png", source=small_png, defaults={"beta": "0.9"}, encoding="shuffle-gzip"), again)
+    export_site(
+        Site(
+            terrell.load_panorama(small_png),
+            name="tiny.png",
+            source=small_png,
+            defaults={"beta": "0.9"},
+            encoding="shuffle-gzip",
+        ),
+        again,
+    )
     for path in sizes:
         assert (again / path).read_bytes() == (folder / path).read_bytes(), path
 
@@ -129,7 +150,25 @@ def test_a_site_written_before_is_replaced_whole(small_png, tmp_path, monkeypatc
 
 def test_the_command_line(small_png, tmp_path, capsys):
     out = tmp_path / "flight"
-    assert main(["export", str(small_png), "-o", str(out), "--beta", "0.95", "--stars", "5", "--cmb", "--look=-30,2,0", "--spectrum", "sigmoid"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                str(small_png),
+                "-o",
+                str(out),
+                "--beta",
+                "0.95",
+                "--stars",
+                "5",
+                "--cmb",
+                "--look=-30,2,0",
+                "--spectrum",
+                "sigmoid",
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "tables sigmoid" in text and "panorama" in text and "total" in text and "http.server" in text
     assert json.loads((out / SITE_JSON).read_text())["defaults"] == {

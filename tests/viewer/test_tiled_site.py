@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
-
-import terrell
 from loopback import running
 from site_files import decoded_file
+
+import terrell
 from terrell.colour.transfer import srgb_decode
 from terrell.io.tiled import array_source, open_tiled, write_pyramid_tiff
 from terrell.sources import BoxFilter
@@ -31,7 +31,6 @@ from terrell.viewer.payloads import BASE_MAX_WIDTH, TILE_BORDER, tiled_region_by
 from terrell.viewer.server import ViewerServer
 from terrell.viewer.site import SITE_JSON, Site, export_site
 
-
 SIZE = (2048, 1024)
 TILE = 256
 PATTERN = "data/panorama/tiles/{level}/{x}_{y}.bin"
@@ -39,7 +38,12 @@ PATTERN = "data/panorama/tiles/{level}/{x}_{y}.bin"
 
 def get(server, target: str, headers=()) -> tuple[int, http.client.HTTPMessage, bytes]:
     """(status, headers, body) of a GET of ``target`` as sent, from the server's own Host."""
-    lines = [f"GET {target} HTTP/1.1", f"Host: 127.0.0.1:{server.port}", *(f"{k}: {v}" for k, v in headers), "Connection: close"]
+    lines = [
+        f"GET {target} HTTP/1.1",
+        f"Host: 127.0.0.1:{server.port}",
+        *(f"{k}: {v}" for k, v in headers),
+        "Connection: close",
+    ]
     with socket.create_connection(("127.0.0.1", server.port), timeout=60) as sock:
         sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode("latin-1"))
         response = http.client.HTTPResponse(sock, method="GET")
@@ -96,7 +100,9 @@ def upload(stored: np.ndarray, texel_format: str) -> np.ndarray:
     """Stored samples in the page's upload format, written out again here: 8-bit codes (16-bit ones
     rounded to 8 bits), or linear light as float16 (sRGB codes decoded by IEC 61966-2-1's curve)."""
     if texel_format == "srgb8":
-        return stored if stored.dtype == np.uint8 else np.rint(stored.astype(np.float64) * (255 / 65535)).astype(np.uint8)
+        return (
+            stored if stored.dtype == np.uint8 else np.rint(stored.astype(np.float64) * (255 / 65535)).astype(np.uint8)
+        )
     linear = stored if stored.dtype.kind == "f" else srgb_decode(stored / float(np.iinfo(stored.dtype).max))
     return np.minimum(linear.astype(np.float32), 65504).astype("<f2")
 
@@ -109,7 +115,17 @@ def test_the_description_is_a_tile_set_and_a_base(server):
     tiles = entry["tiles"]
     assert tiles["url"] == PATTERN and tiles["format"] == "srgb8" and tiles["border"] == TILE_BORDER
     assert tiles["encoding"] == "raw" and tiles["element_bytes"] == 1
-    assert tiles["levels"] == [{"width": 2048, "height": 1024, "tile_width": 256, "tile_height": 256, "columns": 8, "rows": 4, "format": "srgb8"}]
+    assert tiles["levels"] == [
+        {
+            "width": 2048,
+            "height": 1024,
+            "tile_width": 256,
+            "tile_height": 256,
+            "columns": 8,
+            "rows": 4,
+            "format": "srgb8",
+        }
+    ]
     # The base, the finest level at most BASE_MAX_WIDTH wide, and every coarser one, whole.
     assert entry["levels"][0]["width"] == BASE_MAX_WIDTH == 1024 and entry["levels"][-1]["width"] == 2
     assert [level["url"] for level in entry["levels"]] == [f"data/panorama/level-{k}.bin" for k in range(1, 11)]
@@ -127,7 +143,9 @@ def test_served_tiles_are_the_sources_with_their_border(sources, dtype):
         for x, y in [(3, 1), (0, 0), (7, 3), (7, 0), (0, 3)]:
             status, headers, body = get(server, "/" + PATTERN.format(level=0, x=x, y=y))
             assert status == 200 and headers["Content-Type"] == "application/octet-stream"
-            expected = upload(bordered(whole, x * TILE, y * TILE, (x + 1) * TILE, (y + 1) * TILE, TILE_BORDER), texel_format)
+            expected = upload(
+                bordered(whole, x * TILE, y * TILE, (x + 1) * TILE, (y + 1) * TILE, TILE_BORDER), texel_format
+            )
             assert body == expected.tobytes(), (x, y)
         # The base and coarser levels: whole, in the same format.
         for k in (1, 4):
@@ -173,9 +191,15 @@ def test_anything_but_a_tile_of_the_set_is_not_found(server, target):
 
 #: Tile names the fuzzer bends: numbers of any size and sign, other separators, escapes, suffixes.
 tile_names = st.tuples(
-    st.sampled_from(["/data/panorama/tiles/", "/data/panorama/tiles//", "/data/panorama/Tiles/", "/data/panorama/tiles/0/../"]),
-    st.integers(-3, 12), st.sampled_from(["/", "%2f", "_", "/./"]), st.integers(-3, 1 << 40), st.sampled_from(["_", "-", "_0_", "%5f"]),
-    st.integers(-3, 1 << 40), st.sampled_from([".bin", ".BIN", ".bin%00", ".bin?", "", ".bin/x", ".png"]),
+    st.sampled_from(
+        ["/data/panorama/tiles/", "/data/panorama/tiles//", "/data/panorama/Tiles/", "/data/panorama/tiles/0/../"]
+    ),
+    st.integers(-3, 12),
+    st.sampled_from(["/", "%2f", "_", "/./"]),
+    st.integers(-3, 1 << 40),
+    st.sampled_from(["_", "-", "_0_", "%5f"]),
+    st.integers(-3, 1 << 40),
+    st.sampled_from([".bin", ".BIN", ".bin%00", ".bin?", "", ".bin/x", ".png"]),
 ).map(lambda p: "".join(map(str, p)))
 
 
@@ -214,7 +238,11 @@ def test_a_source_no_wider_than_the_base_is_its_own_base(tmp_path):
     path = tiled_tiff(tmp_path, np.random.default_rng(2).integers(0, 256, (512, 1024, 3), dtype=np.uint8), "srgb")
     site = Site(streamed(path), name="small")
     entry = site.description()["panorama"]
-    assert "tiles" not in entry and (entry["width"], entry["levels"][0]["width"], len(entry["levels"])) == (1024, 1024, 10)
+    assert "tiles" not in entry and (entry["width"], entry["levels"][0]["width"], len(entry["levels"])) == (
+        1024,
+        1024,
+        10,
+    )
     assert site.data_file("data/panorama/level-0.bin") == open_tiled(path).read_level(0).tobytes()
 
 

@@ -18,10 +18,10 @@ import urllib.parse
 
 import numpy as np
 import pytest
+from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 import terrell
 from terrell.physics.boost import Velocity
-from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 # --- loading ------------------------------------------------------------------------------------------
 
@@ -32,7 +32,9 @@ def test_page_loads_without_errors(viewer):
     assert info["panorama"]["width"] == 512 and info["panorama"]["format"] == "rgb16f-le"
     # A float panorama comes as its levels, one file each; the page read from level 0 on.
     levels = info["site"]["panorama"]["levels"]
-    assert [level["width"] for level in levels] == [512 >> k for k in range(len(levels))] and levels[0]["url"] == "data/panorama/level-0.bin"
+    assert [level["width"] for level in levels] == [512 >> k for k in range(len(levels))] and levels[0][
+        "url"
+    ] == "data/panorama/level-0.bin"
     assert info["site"]["upload"] == "api/upload"
     viewer.render()
     assert viewer.page.evaluate("Number.isFinite(terrell.lastFrameMs)")
@@ -73,8 +75,12 @@ def test_geometry_and_searchlight_match_cpu(render_page, small_panorama, case):
     if state["exposure"] == "auto":
         # The GPU measures its own 256-px preview: the same EV as terrell's auto_exposure_ev.
         ev = terrell.auto_exposure_ev(
-            small_panorama, aspect=SIZE[0] / SIZE[1], beta=state["beta"], look_deg=tuple(state["look"]),
-            heading_deg=tuple(state["heading"]) if state["heading"] else None, effects=state["effects"],
+            small_panorama,
+            aspect=SIZE[0] / SIZE[1],
+            beta=state["beta"],
+            look_deg=tuple(state["look"]),
+            heading_deg=tuple(state["heading"]) if state["heading"] else None,
+            effects=state["effects"],
         )
         assert render_page.page.evaluate("terrell.exposureEv()") == pytest.approx(ev, abs=0.01)
 
@@ -233,7 +239,12 @@ def test_toggles_change_the_image(viewer):
     for before, after in zip(names, names[1:]):
         assert mae(images[before], images[after]) > 1.0, (before, after)
     state = viewer.state()
-    assert (state["effects"], state["spectrum"], state["projection"], state["tonemap"]) == ("full", "sigmoid", "fisheye", "aces")
+    assert (state["effects"], state["spectrum"], state["projection"], state["tonemap"]) == (
+        "full",
+        "sigmoid",
+        "fisheye",
+        "aces",
+    )
     page.check("#auto-exposure")
     assert viewer.state()["exposure"] == "auto"
     assert viewer.errors == []

@@ -15,9 +15,7 @@ import colour
 import cv2
 import numpy as np
 import pytest
-
 from viewer_actions import drop_file, poll, solid_png
-
 
 # --- helpers ----------------------------------------------------------------------------------------------
 
@@ -144,7 +142,9 @@ def test_dropping_a_bad_file_shows_an_error_and_keeps_the_panorama(upload_viewer
         drop_file(page, garbage, name)
         # The page reports the error in its message box (class "error"), naming the file.
         poll(page, "document.getElementById('message').className", lambda kind: kind == "error")
-        message = poll(page, "document.getElementById('message').textContent", lambda text: text.startswith(f"cannot open {name}:"))
+        message = poll(
+            page, "document.getElementById('message').textContent", lambda text: text.startswith(f"cannot open {name}:")
+        )
         assert page.is_visible("#message")
         assert len(message) > len(f"cannot open {name}: ")  # with the decoder's reason
         page.evaluate("document.getElementById('message').className = ''")
@@ -223,7 +223,10 @@ def test_arrow_and_zoom_keys(viewer):
 
 
 def touch(cdp, kind: str, points) -> None:
-    cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": [{"x": x, "y": y, "id": i} for i, (x, y) in enumerate(points)]})
+    cdp.send(
+        "Input.dispatchTouchEvent",
+        {"type": kind, "touchPoints": [{"x": x, "y": y, "id": i} for i, (x, y) in enumerate(points)]},
+    )
 
 
 def test_pinch_zooms(viewer):

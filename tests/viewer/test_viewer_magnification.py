@@ -12,10 +12,10 @@ import re
 from pathlib import Path
 
 import pytest
+from viewer_states import DEFAULT_STATE, cpu_render, gpu_render, mae
 
 import terrell
 from terrell.sampling import kernels
-from viewer_states import DEFAULT_STATE, cpu_render, gpu_render, mae
 
 SHADER = Path(terrell.__file__).parent / "viewer" / "static" / "shaders" / "render.frag.glsl"
 

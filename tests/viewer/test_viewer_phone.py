@@ -16,10 +16,10 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-
-from terrell.projections.camera import orientation_angles
 from viewer_actions import ViewerPage, poll
 from viewer_states import DEFAULT_STATE, cpu_render, gpu_render, mae
+
+from terrell.projections.camera import orientation_angles
 
 #: A Pixel 7 as Playwright's device list describes it.
 PHONE = {
@@ -50,14 +50,19 @@ def box(page, selector: str) -> dict:
 
 def touch(page, kind: str, points: list[tuple[float, float]]) -> None:
     """One touch event of ``points`` (CSS pixels), each finger its own id."""
-    page.touch.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": [{"x": x, "y": y, "id": k} for k, (x, y) in enumerate(points)]})
+    page.touch.send(
+        "Input.dispatchTouchEvent",
+        {"type": kind, "touchPoints": [{"x": x, "y": y, "id": k} for k, (x, y) in enumerate(points)]},
+    )
 
 
 def test_the_controls_are_a_sheet_that_never_covers_the_view(phone):
     phone.open()
     page = phone.page
     width, height = PHONE["viewport"]["width"], PHONE["viewport"]["height"]
-    assert page.is_visible("#motion") and page.evaluate("document.getElementById('panel').classList.contains('collapsed')")
+    assert page.is_visible("#motion") and page.evaluate(
+        "document.getElementById('panel').classList.contains('collapsed')"
+    )
     for opened in (False, True):
         view, sheet = box(phone, "#view"), box(phone, "#panel")
         # The sheet is below the view, the whole width, inside the screen; nothing scrolls sideways.
@@ -72,7 +77,11 @@ def test_the_controls_are_a_sheet_that_never_covers_the_view(phone):
     assert box(phone, "#view")["height"] < closed_height and box(phone, "#panel")["height"] <= 0.5 * height
     assert page.is_visible("#effects")
     # The drawing buffer follows the view's new size, in device pixels.
-    poll(page, "document.getElementById('view').height", lambda h: abs(h - round(box(phone, "#view")["height"] * PHONE["device_scale_factor"])) <= 1)
+    poll(
+        page,
+        "document.getElementById('view').height",
+        lambda h: abs(h - round(box(phone, "#view")["height"] * PHONE["device_scale_factor"])) <= 1,
+    )
     assert phone.errors == []
 
 
@@ -88,7 +97,11 @@ def test_one_finger_drags_two_fingers_pinch(phone):
     expected = -100 * 90 / view["width"]
     assert phone.state()["look"][0] == pytest.approx(expected, abs=0.01)
     # The URL holds the end of the drag.
-    poll(phone.page, "new URLSearchParams(location.search).get('look')", lambda look: look and abs(float(look.split(',')[0]) - expected) < 1e-3)
+    poll(
+        phone.page,
+        "new URLSearchParams(location.search).get('look')",
+        lambda look: look and abs(float(look.split(",")[0]) - expected) < 1e-3,
+    )
     # Two fingers moving apart from 100 to 200 px: the field of view halves (90° → 45°).
     touch(phone, "touchStart", [(x - 50, y), (x + 50, y)])
     for step in range(1, 6):

@@ -14,6 +14,8 @@ import urllib.parse
 
 import numpy as np
 import pytest
+from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
+from viewer_states import gpu_render, view_fields
 
 import terrell
 from terrell.constants import REC709_LUMA
@@ -21,8 +23,6 @@ from terrell.options import DEFAULT_PANORAMA_RADIANCE, VIEWER_MAX_BETA
 from terrell.projections.camera import orientation_matrix
 from terrell.render.sky_composite import Sky
 from terrell.sky import StarField
-from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
-from viewer_states import gpu_render, view_fields
 
 SIZE = (256, 144)
 
@@ -63,7 +63,12 @@ def cpu_render(panorama, stars: StarField, state: dict, *, with_stars: bool = Tr
     exposure_ev = state["exposure"] if exposure_ev is None else exposure_ev
     if not with_stars and not state["cmb"]:
         # No sky at all: the panorama in its own units, so its radiance goes into the exposure.
-        return cpu_render(panorama, stars, {**state, "stars": None, "panorama_radiance": 1.0}, exposure_ev=exposure_ev + np.log2(state["panorama_radiance"]))
+        return cpu_render(
+            panorama,
+            stars,
+            {**state, "stars": None, "panorama_radiance": 1.0},
+            exposure_ev=exposure_ev + np.log2(state["panorama_radiance"]),
+        )
     return terrell.render(
         panorama,
         size=SIZE,
@@ -84,7 +89,10 @@ def gpu_without_stars(page, state: dict, ev: float) -> np.ndarray:
     its own units, its radiance in the exposure, as :func:`cpu_render` does)."""
     if state["cmb"]:
         return gpu_render(page, {**state, "stars": None, "exposure": ev})
-    return gpu_render(page, {**state, "stars": None, "panorama_radiance": 1.0, "exposure": ev + float(np.log2(state["panorama_radiance"]))})
+    return gpu_render(
+        page,
+        {**state, "stars": None, "panorama_radiance": 1.0, "exposure": ev + float(np.log2(state["panorama_radiance"]))},
+    )
 
 
 def star_pixels(with_stars: np.ndarray, without: np.ndarray) -> np.ndarray:
@@ -114,8 +122,14 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
     ev = render_page.page.evaluate("terrell.exposureEv()")
     if state["exposure"] == "auto":
         # The GPU measures the sky's composite on its own preview as auto_exposure_ev does.
-        sky = Sky(stars=stars, cmb=state["cmb"], frame=state["sky_frame"], panorama_radiance=state["panorama_radiance"],
-                  rotation_deg=state["sky_rotation"], magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None)
+        sky = Sky(
+            stars=stars,
+            cmb=state["cmb"],
+            frame=state["sky_frame"],
+            panorama_radiance=state["panorama_radiance"],
+            rotation_deg=state["sky_rotation"],
+            magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None,
+        )
         expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], sky=sky, **view_fields(state))
         assert ev == pytest.approx(expected_ev, abs=0.01)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
@@ -129,8 +143,13 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
     # its stars change are the CPU's, but for pixels at the threshold (changed by 2 codes on one side,
     # 3 on the other).
     gpu_mask = star_pixels(gpu, gpu_without_stars(render_page, state, ev))
-    print(f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}, star pixels on one side only {(gpu_mask ^ mask).sum()}")
-    assert (gpu_mask ^ mask).sum() <= STAR_MASK_MISMATCH * mask.sum() + STAR_MASK_MISMATCH_PIXELS, ((gpu_mask & ~mask).sum(), (mask & ~gpu_mask).sum())
+    print(
+        f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}, star pixels on one side only {(gpu_mask ^ mask).sum()}"
+    )
+    assert (gpu_mask ^ mask).sum() <= STAR_MASK_MISMATCH * mask.sum() + STAR_MASK_MISMATCH_PIXELS, (
+        (gpu_mask & ~mask).sum(),
+        (mask & ~gpu_mask).sum(),
+    )
     whole = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16)).max(axis=-1)
     assert (whole <= STAR_PIXEL_TOLERANCE_CODES).mean() >= STAR_PIXEL_SHARE and whole.mean() <= STAR_PIXEL_MAE
     assert render_page.errors == []
@@ -171,11 +190,25 @@ def test_a_star_over_the_seam_or_a_pole_goes_on_across_it(render_page, small_pan
         # (and a third of a pixel off the meridian, off a pixel boundary)
         rotation = _turn_to_latitude(world[index], 90.0 - 0.6 * 180.0 / height)
         rotation[0] = 0.37 * 360.0 / width
-    state = {**BASE_STATE, "projection": "equirect", "stars": float(stars.magnitude[index]) + 0.01, "sky_rotation": rotation,
-             "panorama_radiance": 1e-14, "effects": "geometry"}
+    state = {
+        **BASE_STATE,
+        "projection": "equirect",
+        "stars": float(stars.magnitude[index]) + 0.01,
+        "sky_rotation": rotation,
+        "panorama_radiance": 1e-14,
+        "effects": "geometry",
+    }
     # An exposure that puts the star's brightest pixel at about half of white.
-    linear = terrell.render(None, size=SIZE, projection="equirect", effects="geometry", exposure_ev=0.0, encoding="linear",
-                            stars=stars.brighter_than(state["stars"]), sky_rotation_deg=tuple(rotation))
+    linear = terrell.render(
+        None,
+        size=SIZE,
+        projection="equirect",
+        effects="geometry",
+        exposure_ev=0.0,
+        encoding="linear",
+        stars=stars.brighter_than(state["stars"]),
+        sky_rotation_deg=tuple(rotation),
+    )
     state["exposure"] = float(np.log2(0.5 / linear.max()))
     gpu = gpu_render(render_page, state)
     cpu = cpu_render(small_panorama, stars, state)
@@ -201,12 +234,27 @@ def test_the_cmb_ahead_at_the_top_speed_matches_cpu(render_page, small_panorama,
     # stops, so the test tone-maps by luminance (Reinhard): clipping each channel of the overexposed
     # centre would magnify float32 rounding (a gamut-mapped green of exactly 0 at the cold edge, where
     # only the CMFs' red tail sees the spectrum, comes out ~1e-7 of the luminance on the GPU).
-    state = {**BASE_STATE, "beta": VIEWER_MAX_BETA, "fov": 1.0, "stars": None, "cmb": True, "panorama_radiance": 1e-12,
-             "tonemap": "reinhard", "spectrum": "gaussian"}
+    state = {
+        **BASE_STATE,
+        "beta": VIEWER_MAX_BETA,
+        "fov": 1.0,
+        "stars": None,
+        "cmb": True,
+        "panorama_radiance": 1e-12,
+        "tonemap": "reinhard",
+        "spectrum": "gaussian",
+    }
     gpu = gpu_render(render_page, state)
     ev = render_page.page.evaluate("terrell.exposureEv()")
-    expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], beta=VIEWER_MAX_BETA, fov_deg=1.0, effects="full",
-                                           spectrum="gaussian", sky=Sky(cmb=True, panorama_radiance=1e-12))
+    expected_ev = terrell.auto_exposure_ev(
+        small_panorama,
+        aspect=SIZE[0] / SIZE[1],
+        beta=VIEWER_MAX_BETA,
+        fov_deg=1.0,
+        effects="full",
+        spectrum="gaussian",
+        sky=Sky(cmb=True, panorama_radiance=1e-12),
+    )
     assert ev == pytest.approx(expected_ev, abs=0.01)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     assert cpu.mean() > 20  # the glow is there
@@ -223,14 +271,26 @@ def test_the_cmb_spot_smaller_than_a_pixel_matches_cpu(render_page, small_panora
     state = {**BASE_STATE, "beta": VIEWER_MAX_BETA, "fov": 90.0, "stars": None, "cmb": True, "panorama_radiance": 1e-12}
     gpu_render(render_page, state)
     ev = render_page.page.evaluate("terrell.exposureEv()")
-    expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], beta=VIEWER_MAX_BETA, fov_deg=90.0, effects="full",
-                                           sky=Sky(cmb=True, panorama_radiance=1e-12))
+    expected_ev = terrell.auto_exposure_ev(
+        small_panorama,
+        aspect=SIZE[0] / SIZE[1],
+        beta=VIEWER_MAX_BETA,
+        fov_deg=90.0,
+        effects="full",
+        sky=Sky(cmb=True, panorama_radiance=1e-12),
+    )
     assert ev == pytest.approx(expected_ev, abs=0.01)  # the previews are refined alike
     # Compared at an exposure that puts the spot's pixels at about half scale: the automatic one
     # (+57 EV, for a frame dark but for four pixels) is past the shader's tone-map input limit.
-    linear = terrell.render(small_panorama, size=SIZE, encoding="linear", **view_fields(state), cmb=True, panorama_radiance=1e-12)
+    linear = terrell.render(
+        small_panorama, size=SIZE, encoding="linear", **view_fields(state), cmb=True, panorama_radiance=1e-12
+    )
     centre = (slice(SIZE[1] // 2 - 2, SIZE[1] // 2 + 2), slice(SIZE[0] // 2 - 2, SIZE[0] // 2 + 2))
-    fixed = {**state, "exposure": float(np.log2(0.5 / (linear[centre] @ np.array(REC709_LUMA)).max())), "tonemap": "clip"}
+    fixed = {
+        **state,
+        "exposure": float(np.log2(0.5 / (linear[centre] @ np.array(REC709_LUMA)).max())),
+        "tonemap": "clip",
+    }
     gpu = gpu_render(render_page, fixed)
     cpu = cpu_render(small_panorama, stars, fixed)
     assert cpu[centre].max() > 100  # the glow is there
@@ -244,7 +304,12 @@ def test_sky_url_round_trip_and_controls(viewer):
     viewer.open(query)
     state = viewer.state()
     assert (state["stars"], state["cmb"], state["sky_frame"], state["sky_rotation"], state["panorama_radiance"]) == (
-        4.5, True, "galactic", [10, -5, 2], 1e-9)
+        4.5,
+        True,
+        "galactic",
+        [10, -5, 2],
+        1e-9,
+    )
     page = viewer.page
     assert page.is_checked("#stars") and page.is_checked("#cmb")
     assert page.input_value("#magnitude") == "4.5" and page.input_value("#sky-frame") == "galactic"
@@ -267,8 +332,13 @@ def test_sky_url_round_trip_and_controls(viewer):
     try:
         other.open("stars=bright&cmb=maybe&sky_frame=ecliptic&sky_rotation=1,2&panorama_radiance=-1")
         state = other.state()
-        assert (state["stars"], state["cmb"], state["sky_frame"], state["sky_rotation"], state["panorama_radiance"]) == (
-            None, False, "icrs", None, DEFAULT_PANORAMA_RADIANCE)
+        assert (
+            state["stars"],
+            state["cmb"],
+            state["sky_frame"],
+            state["sky_rotation"],
+            state["panorama_radiance"],
+        ) == (None, False, "icrs", None, DEFAULT_PANORAMA_RADIANCE)
         assert other.errors == []
     finally:
         other.close()
@@ -278,7 +348,14 @@ def test_sky_url_round_trip_and_controls(viewer):
 def test_the_sky_leaves_no_state_behind(render_page):
     # A view without a sky renders the same before and after views with one (the float target, the
     # last pass's texture unit, the origin and the blending are all put back).
-    plain = {**BASE_STATE, "beta": 0.9, "stars": None, "cmb": False, "exposure": -1, "panorama_radiance": DEFAULT_PANORAMA_RADIANCE}
+    plain = {
+        **BASE_STATE,
+        "beta": 0.9,
+        "stars": None,
+        "cmb": False,
+        "exposure": -1,
+        "panorama_radiance": DEFAULT_PANORAMA_RADIANCE,
+    }
     before = gpu_render(render_page, plain)
     for projection in ("perspective", "equirect"):
         gpu_render(render_page, {**plain, "stars": "all", "cmb": True, "projection": projection, "exposure": "auto"})

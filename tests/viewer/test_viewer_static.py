@@ -17,14 +17,14 @@ import json
 import cv2
 import numpy as np
 import pytest
+from viewer_actions import SITE_FOLDER, ViewerPage, drop_file, poll, running_server, solid_png
+from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 import terrell
 from terrell.colour.models import SPECTRA
 from terrell.options import VIEWER_MAX_BETA
 from terrell.viewer.payloads import pyramid_level_bytes
 from terrell.viewer.site import CONTENT_SECURITY_POLICY
-from viewer_actions import SITE_FOLDER, ViewerPage, drop_file, poll, running_server, solid_png
-from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 
 @pytest.fixture(scope="module")
@@ -64,12 +64,16 @@ def test_the_site_loads_from_its_folder_alone(static_page, static_host, static_s
     assert info["panorama"]["name"] == "summit-512.jpg" and info["panorama"]["format"] == "srgb8"
     # The JPEG itself, decoded by the browser; no server to upload to.
     assert info["site"]["panorama"]["image"]["url"] == "data/panorama.jpg" and info["site"]["upload"] is None
-    static_page.set_state({"beta": 0.9, "effects": "full", "spectrum": "sigmoid", "stars": "all", "cmb": True, "exposure": "auto"})
+    static_page.set_state(
+        {"beta": 0.9, "effects": "full", "spectrum": "sigmoid", "stars": "all", "cmb": True, "exposure": "auto"}
+    )
     static_page.render()
     assert static_page.errors == []
     # Every request the page made is inside the site's folder on its own host, and the host was asked
     # for nothing else (a "/favicon.ico" or an absolute "/static/…" would show here).
-    assert static_page.requests and all(url.startswith(static_host.site_url) for url in static_page.requests), static_page.requests
+    assert static_page.requests and all(url.startswith(static_host.site_url) for url in static_page.requests), (
+        static_page.requests
+    )
     assert all(path.startswith(f"/{SITE_FOLDER}/") for path in static_host.requested), static_host.requested
     # It fetched only the table files its speed needed, not all of them.
     fetched = {url for url in static_page.requests if "/tables/sigmoid/" in url}
@@ -99,7 +103,10 @@ def test_the_pages_mips_are_terrells(static_page, jpeg_panorama):
         }"""
     )
     pyramid = jpeg_panorama.pyramid
-    expected = [[int(pyramid.widths[k]), hashlib.sha256(pyramid_level_bytes(pyramid, k).tobytes()).hexdigest()] for k in range(pyramid.levels)]
+    expected = [
+        [int(pyramid.widths[k]), hashlib.sha256(pyramid_level_bytes(pyramid, k).tobytes()).hexdigest()]
+        for k in range(pyramid.levels)
+    ]
     assert digests == expected
 
 
@@ -113,7 +120,15 @@ SLIDER_BETAS = (0.3, 0.9, 0.99, 0.99999, VIEWER_MAX_BETA)
 def test_colour_matches_the_cpu_at_every_speed(static_page, jpeg_panorama, spectrum):
     for beta in SLIDER_BETAS:
         # Looking across the motion, where D spans its widest range in one view.
-        state = {**DEFAULT_STATE, "beta": beta, "effects": "full", "spectrum": spectrum, "exposure": "auto", "look": [60, 0, 0], "heading": [0, 0]}
+        state = {
+            **DEFAULT_STATE,
+            "beta": beta,
+            "effects": "full",
+            "spectrum": spectrum,
+            "exposure": "auto",
+            "look": [60, 0, 0],
+            "heading": [0, 0],
+        }
         gpu = gpu_render(static_page, state)
         cpu = cpu_render(jpeg_panorama, state)
         assert mae(gpu, cpu) <= FULL_MAE_BOUND, (beta, mae(gpu, cpu))
@@ -128,7 +143,14 @@ SHARED_STATES = [
     {"beta": 0.7, "effects": "full", "spectrum": "sigmoid", "exposure": "auto", "projection": "fisheye", "fov": 200},
     {"beta": 0.5, "effects": "searchlight", "exposure": -1, "projection": "equirect", "tonemap": "reinhard"},
     {"beta": 0.9, "effects": "full", "stars": "all", "cmb": True, "exposure": "auto", "panorama_radiance": 1e-10},
-    {"beta": VIEWER_MAX_BETA, "effects": "full", "cmb": True, "exposure": "auto", "look": [0, 10, 0], "heading": [0, 0]},
+    {
+        "beta": VIEWER_MAX_BETA,
+        "effects": "full",
+        "cmb": True,
+        "exposure": "auto",
+        "look": [0, 10, 0],
+        "heading": [0, 0],
+    },
 ]
 
 
@@ -169,7 +191,11 @@ def test_a_local_jpeg_opens_and_an_exr_is_explained(browser, static_host, small_
         page.render()
         assert np.abs(page.pixels().astype(int) - (40, 90, 200)).max() <= 1
         drop_file(page.page, b"\x76\x2f\x31\x01not really an exr", "studio.exr", mime="application/octet-stream")
-        message = poll(page.page, "document.getElementById('message').textContent", lambda text: text.startswith("cannot open studio.exr"))
+        message = poll(
+            page.page,
+            "document.getElementById('message').textContent",
+            lambda text: text.startswith("cannot open studio.exr"),
+        )
         assert "terrell view" in message, message
         assert page.page.evaluate("terrell.info().panorama.name") == "blue.png"
         assert page.errors == []

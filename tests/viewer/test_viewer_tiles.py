@@ -19,6 +19,8 @@ import math
 import numpy as np
 import pytest
 from playwright.sync_api import Error as PlaywrightError
+from viewer_actions import ViewerPage, poll, running_server
+from viewer_states import DEFAULT_STATE, SIZE, cpu_render, mae
 
 import terrell
 from terrell.io.tiled import open_tiled
@@ -27,8 +29,6 @@ from terrell.projections.equirect import direction_to_equirect
 from terrell.render.renderer import View
 from terrell.sources import panorama_from_tiled, tile_panorama
 from terrell.viewer.payloads import TILE_CELL_SAMPLES, TILE_CELLS
-from viewer_actions import ViewerPage, poll, running_server
-from viewer_states import DEFAULT_STATE, SIZE, cpu_render, mae
 
 #: The geometry comparisons' bound (test_viewer_browser.py): the GPU's float32 arithmetic and
 #: hardware bilinear weights against the CPU in float64.
@@ -68,8 +68,12 @@ def required_levels(state: dict, size: tuple[int, int], tiles: dict, base_width:
     the coarsest level whose W/2π texels per radian are at least the most D·ρ′ over the cell's points,
     each cell's distance (octaves) from a level boundary, and the tiles under the points of each cell
     at its level and the next coarser (tile → the cells that want it)."""
-    view = View(beta=state["beta"], heading_deg=tuple(state["heading"]), look_deg=tuple(state["look"]), fov_deg=state["fov"])
-    geometry = view_geometry(view.motion, tuple(math.radians(a) for a in view.look_deg), size=size, fov=math.radians(view.fov_deg))
+    view = View(
+        beta=state["beta"], heading_deg=tuple(state["heading"]), look_deg=tuple(state["look"]), fov_deg=state["fov"]
+    )
+    geometry = view_geometry(
+        view.motion, tuple(math.radians(a) for a in view.look_deg), size=size, fov=math.radians(view.fov_deg)
+    )
     columns, rows = TILE_CELLS
     t = np.arange(TILE_CELL_SAMPLES) / (TILE_CELL_SAMPLES - 1)
     densities = [level["width"] / (2 * math.pi) for level in tiles["levels"]] + [base_width / (2 * math.pi)]
@@ -92,8 +96,12 @@ def required_levels(state: dict, size: tuple[int, int], tiles: dict, base_width:
                 if k >= base:
                     continue
                 info = tiles["levels"][k]
-                tx = np.clip(np.floor(u * info["width"] / width0 / info["tile_width"]), 0, info["columns"] - 1).astype(int)
-                ty = np.clip(np.floor(v * info["height"] / height0 / info["tile_height"]), 0, info["rows"] - 1).astype(int)
+                tx = np.clip(np.floor(u * info["width"] / width0 / info["tile_width"]), 0, info["columns"] - 1).astype(
+                    int
+                )
+                ty = np.clip(np.floor(v * info["height"] / height0 / info["tile_height"]), 0, info["rows"] - 1).astype(
+                    int
+                )
                 for x, y in zip(tx.tolist(), ty.tolist()):
                     wanted.setdefault((k, x, y), set()).add((cy, cx))
     return levels, margin, wanted
@@ -120,7 +128,10 @@ def test_tiles_stream_where_the_aberration_needs_them(browser, tiled_server, sum
         report = page.page.evaluate("terrell.tiles()")
         site = page.page.evaluate("terrell.info().site.panorama")
         tiles = site["tiles"]
-        assert [(level["width"], level["columns"], level["rows"]) for level in tiles["levels"]] == [(4096, 16, 8), (2048, 8, 4)]
+        assert [(level["width"], level["columns"], level["rows"]) for level in tiles["levels"]] == [
+            (4096, 16, 8),
+            (2048, 8, 4),
+        ]
 
         # The level each cell needs: the closed form's, but where a cell sits on a boundary.
         levels, margin, wanted = required_levels(STATE, SIZE, tiles, site["levels"][0]["width"], 4096, 2048)

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
+from viewer_actions import ViewerPage, poll
+from viewer_states import FULL_MAE_BOUND, mae
 
 import terrell
-from viewer_actions import ViewerPage, poll
-from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
-from viewer_states import FULL_MAE_BOUND, mae
 
 #: The vendored runtime (tests/viewer/vendor/iwer/NOTICE.md).
 IWER = Path(__file__).parent / "vendor" / "iwer" / "iwer.min.js"
@@ -152,7 +152,9 @@ def test_geometry_and_the_sky_in_the_headset(headset, small_panorama):
     # Stars and the CMB in each eye too (the sky's composite, per eye), once the catalogue is read.
     headset.page.evaluate("terrell.xr.exit()")
     poll(headset.page, "terrell.xr.active()", lambda active: not active)
-    headset.set_state({"beta": 0.9, "stars": "all", "cmb": True, "panorama_radiance": 1e-10, "effects": "full", "exposure": "auto"})
+    headset.set_state(
+        {"beta": 0.9, "stars": "all", "cmb": True, "panorama_radiance": 1e-10, "effects": "full", "exposure": "auto"}
+    )
     headset.page.click("#vr")
     poll(headset.page, "terrell.xr.active()", bool)
     headset.page.evaluate("terrell.xr.setHud(false)")

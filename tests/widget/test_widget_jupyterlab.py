@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-import terrell
 from viewer.conftest import PANORAMA_SIZE
 from viewer_states import FULL_MAE_BOUND, SIZE, mae
+
+import terrell
 from terrell.colour.transfer import srgb_decode
 
 #: The server's token (it listens on loopback only).
@@ -50,7 +50,16 @@ def _free_port() -> int:
 
 def _notebook(cell: str) -> dict:
     return {
-        "cells": [{"cell_type": "code", "execution_count": None, "id": "widget", "metadata": {}, "outputs": [], "source": cell}],
+        "cells": [
+            {
+                "cell_type": "code",
+                "execution_count": None,
+                "id": "widget",
+                "metadata": {},
+                "outputs": [],
+                "source": cell,
+            }
+        ],
         "metadata": {"kernelspec": {"display_name": "Python 3", "language": "python", "name": "python3"}},
         "nbformat": 4,
         "nbformat_minor": 5,
@@ -64,7 +73,9 @@ def panorama() -> terrell.Panorama:
 
     bgr = cv2.imread(str(terrell.bundled_panorama_path()), cv2.IMREAD_COLOR)
     linear = srgb_decode(bgr[:, :, ::-1] / 255.0).astype(np.float32)
-    return terrell.Panorama(np.ascontiguousarray(cv2.resize(linear, PANORAMA_SIZE, interpolation=cv2.INTER_AREA), dtype=np.float32))
+    return terrell.Panorama(
+        np.ascontiguousarray(cv2.resize(linear, PANORAMA_SIZE, interpolation=cv2.INTER_AREA), dtype=np.float32)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +92,9 @@ def lab(tmp_path_factory, panorama):
         "IPYTHONDIR": str(home / "ipython"),
         "JUPYTER_PLATFORM_DIRS": "1",
         # The kernel imports terrell as this test process does (a snapshot's src first).
-        "PYTHONPATH": os.pathsep.join(p for p in [str(Path(terrell.__file__).parents[1]), os.environ.get("PYTHONPATH", "")] if p),
+        "PYTHONPATH": os.pathsep.join(
+            p for p in [str(Path(terrell.__file__).parents[1]), os.environ.get("PYTHONPATH", "")] if p
+        ),
     }
     port = _free_port()
     command = [
@@ -104,7 +117,9 @@ def lab(tmp_path_factory, panorama):
             except OSError:
                 pass
             if server.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"JupyterLab did not start:\n{(home.parent / 'jupyterlab.log').read_text(errors='replace')[-3000:]}")
+                pytest.fail(
+                    f"JupyterLab did not start:\n{(home.parent / 'jupyterlab.log').read_text(errors='replace')[-3000:]}"
+                )
             time.sleep(0.2)
         yield url, root
     finally:

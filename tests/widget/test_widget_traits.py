@@ -49,10 +49,14 @@ class Comm:
 
     def page_sets(self, **state) -> None:
         """The page changed traits (a drag, the wheel): an update message, as the frontend sends it."""
-        self.widget._handle_msg({"content": {"data": {"method": "update", "state": state, "buffer_paths": []}}, "buffers": []})
+        self.widget._handle_msg(
+            {"content": {"data": {"method": "update", "state": state, "buffer_paths": []}}, "buffers": []}
+        )
 
     def page_says(self, content: dict, buffers: list | None = None) -> None:
-        self.widget._handle_msg({"content": {"data": {"method": "custom", "content": content}}, "buffers": buffers or []})
+        self.widget._handle_msg(
+            {"content": {"data": {"method": "custom", "content": content}}, "buffers": buffers or []}
+        )
 
 
 # --- the traits ------------------------------------------------------------------------------------
@@ -243,7 +247,10 @@ def test_the_bundler_refuses_what_it_does_not_know(source):
 
 
 def test_the_bundler_refuses_cycles_and_missing_modules():
-    files = {"a.js": 'import { b } from "./b.js";\nexport const a = 1;\n', "b.js": 'import { a } from "./a.js";\nexport const b = 1;\n'}
+    files = {
+        "a.js": 'import { b } from "./b.js";\nexport const a = 1;\n',
+        "b.js": 'import { a } from "./a.js";\nexport const b = 1;\n',
+    }
     with pytest.raises(BundleError, match="import cycle: entry.js → a.js → b.js → a.js"):
         bundle('import { a } from "./a.js";\n', files.__getitem__)
     with pytest.raises(BundleError, match="imports ./c.js, which cannot be read"):

@@ -4,8 +4,8 @@ colour, and a labelled contact sheet of each."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -44,12 +44,17 @@ def run_demo(panorama_path: Path, output_dir: Path, *, betas: Sequence[float], s
         raise OutputError(f"cannot create '{output_dir}': {exc.strerror or exc}") from None
     panorama = panorama_from_file(panorama_path)
     written: list[Path] = []
-    for effects, stem, sheet_name in (("geometry", "summit", "contact-sheet.png"), ("full", "summit-full", "contact-sheet-full.png")):
+    for effects, stem, sheet_name in (
+        ("geometry", "summit", "contact-sheet.png"),
+        ("full", "summit-full", "contact-sheet-full.png"),
+    ):
         tiles = []
         for beta in betas:
             if effects == "full":
                 exposure = auto_exposure_ev(panorama, beta=beta, effects="full", fov_deg=90.0, aspect=size[0] / size[1])
-                image = render(panorama, beta=beta, size=size, fov_deg=90.0, effects="full", exposure_ev=exposure, tonemap="aces")
+                image = render(
+                    panorama, beta=beta, size=size, fov_deg=90.0, effects="full", exposure_ev=exposure, tonemap="aces"
+                )
                 note = f"   full colour, {exposure:+.1f} EV"
             else:
                 image = render(panorama, beta=beta, size=size, fov_deg=90.0)
@@ -75,7 +80,9 @@ def _caption(image: np.ndarray, beta: float, note: str = "") -> np.ndarray:
     text = f"beta = {beta:g}   gamma = {gamma:.3g}   D ahead = {ahead:.3g}   D behind = {1.0 / ahead:.3g}{note}"
     strip = np.full((_CAPTION_HEIGHT, width, 3), 24, dtype=np.uint8)
     scale = max(0.4, min(1.0, width / 1200))
-    cv2.putText(strip, text, (12, int(_CAPTION_HEIGHT * 0.68)), cv2.FONT_HERSHEY_SIMPLEX, scale, (240, 240, 240), 1, cv2.LINE_AA)
+    cv2.putText(
+        strip, text, (12, int(_CAPTION_HEIGHT * 0.68)), cv2.FONT_HERSHEY_SIMPLEX, scale, (240, 240, 240), 1, cv2.LINE_AA
+    )
     return np.vstack([image, strip])
 
 

@@ -35,7 +35,10 @@ def run_export(panorama: str | os.PathLike[str] | None, output: Path, *, default
         site = Site(pano, name=source.name, source=source, defaults=defaults, encoding="shuffle-gzip")
         tiles = sum(1 for path in site.data_paths() if _part(path) == "panorama tiles")
         if tiles:
-            print(f"{source.name} is tiled: writing every one of its {tiles} tiles (the site is about as large as its pyramid)", flush=True)
+            print(
+                f"{source.name} is tiled: writing every one of its {tiles} tiles (the site is about as large as its pyramid)",
+                flush=True,
+            )
         beat.step("writing the site", "the colour tables of every spectral model take about 20 s")
         sizes = export_site(site, output, progress=lambda what: beat.step(what, _note(what, tiles)))
     for line in size_table(sizes, source):
@@ -59,7 +62,9 @@ def size_table(sizes: Mapping[str, int], source: Path | None = None) -> list[str
     if source is not None and source.is_file():
         tables = sum(size for name, size in parts.items() if name.startswith("tables"))
         file_size = source.stat().st_size
-        lines.append(f"  (the panorama file is {file_size / 1e6:.2f} MB; site / (file + tables) = {total / (file_size + tables):.2f})")
+        lines.append(
+            f"  (the panorama file is {file_size / 1e6:.2f} MB; site / (file + tables) = {total / (file_size + tables):.2f})"
+        )
     return lines
 
 

@@ -13,8 +13,9 @@ import math
 import re
 import sys
 import traceback
+from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import NoReturn
 
 from terrell import options
 from terrell.cli.progress import COMPILE_ESTIMATE, heartbeat
@@ -84,9 +85,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``, ``tile``)."""
-    parser = _Parser(prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama.")
+    parser = _Parser(
+        prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama."
+    )
     parser.add_argument("--version", action="version", version=f"terrell {_version()}")
-    parser.add_argument("--debug", action="store_true", help="on an error, print the traceback as well as the one-line message")
+    parser.add_argument(
+        "--debug", action="store_true", help="on an error, print the traceback as well as the one-line message"
+    )
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     render = sub.add_parser(
@@ -104,19 +109,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a spectral EXR (channels S0.<wavelength>nm), a directory of six cube faces "
         "or a camera rig file (.toml, stitched with its [stitch] settings); optional with --stars or --cmb (a sky on black)",
     )
-    render.add_argument("-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)")
+    render.add_argument(
+        "-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)"
+    )
     _view_arguments(render)
     _choice(render, options.effects, options.effects.describe())
     _choice(render, options.spectrum, "spectral model for doppler/full (RGB input): " + options.spectrum.describe())
     render.add_argument(
-        "--band", type=_band, metavar="MIN,MAX", default=_text(DEFAULT_BAND_NM), help="flat band of the dominant-wavelength model in nm"
+        "--band",
+        type=_band,
+        metavar="MIN,MAX",
+        default=_text(DEFAULT_BAND_NM),
+        help="flat band of the dominant-wavelength model in nm",
     )
-    render.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=_text([options.DEFAULT_EXPOSURE_EV]), help="exposure in stops, or auto")
+    render.add_argument(
+        "--exposure",
+        type=_exposure,
+        metavar="EV|auto",
+        default=_text([options.DEFAULT_EXPOSURE_EV]),
+        help="exposure in stops, or auto",
+    )
     _choice(render, options.auto_exposure, "method of --exposure auto", flag="--auto-exposure")
     _choice(render, options.tonemap, "tone mapper for PNG/JPEG output")
     _choice(render, options.sampling, "panorama filter")
     render.add_argument(
-        "--supersample", type=_supersample, metavar="N", default=options.DEFAULT_SUPERSAMPLE, help="N×N samples per pixel"
+        "--supersample",
+        type=_supersample,
+        metavar="N",
+        default=options.DEFAULT_SUPERSAMPLE,
+        help="N×N samples per pixel",
     )
     _sky_arguments(render)
     render.set_defaults(handler=_run_render)
@@ -148,7 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: the bundled summit panorama)",
     )
     view.add_argument("--port", type=_port, metavar="N", default=0, help="TCP port on 127.0.0.1; 0 = a free one")
-    view.add_argument("--no-browser", action="store_true", help="only print the URL (default: open it in the default browser)")
+    view.add_argument(
+        "--no-browser", action="store_true", help="only print the URL (default: open it in the default browser)"
+    )
     _page_arguments(view)
     view.set_defaults(handler=_run_view)
 
@@ -167,7 +190,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces or a camera rig file (.toml) "
         "(default: the bundled summit panorama)",
     )  # fmt: skip
-    export.add_argument("-o", "--output", metavar="DIR", required=True, help="the folder to write (new, empty, or a site written before)")
+    export.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        required=True,
+        help="the folder to write (new, empty, or a site written before)",
+    )
     _page_arguments(export)
     export.set_defaults(handler=_run_export)
 
@@ -179,7 +208,13 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_DefaultsFormatter,
     )
     movie.add_argument("scene", metavar="SCENE.toml", help="the scene file")
-    movie.add_argument("-o", "--output", metavar="OUT", default=None, help="override [output] path: a .mp4 or a %%d pattern of .png/.exr")
+    movie.add_argument(
+        "-o",
+        "--output",
+        metavar="OUT",
+        default=None,
+        help="override [output] path: a .mp4 or a %%d pattern of .png/.exr",
+    )
     movie.add_argument("--preview", action="store_true", help="quick low-resolution render into <name>-preview")
     farm = movie.add_mutually_exclusive_group()
     farm.add_argument(
@@ -209,20 +244,48 @@ def build_parser() -> argparse.ArgumentParser:
         "input", metavar="IN", nargs="?", default=None,
         help="the source panorama, as for render (default: none, or a scene's [source] panorama)",
     )  # fmt: skip
-    plan.add_argument("--scene", metavar="SCENE.toml", default=None, help="plan every frame of a film's scene file instead of one view")
+    plan.add_argument(
+        "--scene",
+        metavar="SCENE.toml",
+        default=None,
+        help="plan every frame of a film's scene file instead of one view",
+    )
     _view_arguments(plan)
     plan.add_argument("--json", action="store_true", help="print one JSON object instead of text")
-    plan.add_argument("--map", metavar="OUT.png", default=None, help="write the required density over the sphere: an equirect picture, log colour scale")
+    plan.add_argument(
+        "--map",
+        metavar="OUT.png",
+        default=None,
+        help="write the required density over the sphere: an equirect picture, log colour scale",
+    )
     # The defaults below are terrell.plan's DEFAULT_MAP_HEIGHT and DEFAULT_OVERLAP, written here so that
     # --help need not import the plan (tests/cli/test_cli_plan.py checks they agree).
     plan.add_argument("--map-height", type=_positive_int, metavar="H", default=360, help="rows of the map (2H columns)")
     shots = plan.add_argument_group("shot list", "a Papywizard presets file for a robotic panoramic head")
-    shots.add_argument("--papywizard", metavar="OUT.xml", default=None, help="write the shots of the whole sphere (and of the region that needs a longer lens)")
+    shots.add_argument(
+        "--papywizard",
+        metavar="OUT.xml",
+        default=None,
+        help="write the shots of the whole sphere (and of the region that needs a longer lens)",
+    )
     shots.add_argument("--focal-mm", type=_positive_float, metavar="MM", default=None, help="the lens's focal length")
-    shots.add_argument("--sensor", metavar="WxH|NAME", default="full-frame", help="sensor size in mm (landscape), or full-frame, aps-c, aps-c-canon, micro-four-thirds, one-inch")
-    shots.add_argument("--sensor-px", type=_size, metavar="WxH", default="6000x4000", help="the photos' size in pixels (landscape)")
+    shots.add_argument(
+        "--sensor",
+        metavar="WxH|NAME",
+        default="full-frame",
+        help="sensor size in mm (landscape), or full-frame, aps-c, aps-c-canon, micro-four-thirds, one-inch",
+    )
+    shots.add_argument(
+        "--sensor-px", type=_size, metavar="WxH", default="6000x4000", help="the photos' size in pixels (landscape)"
+    )
     shots.add_argument("--portrait", action="store_true", help="the camera is turned to portrait on the head")
-    shots.add_argument("--overlap", type=_overlap, metavar="FRACTION", default=0.25, help="share of a photo's width and height its neighbours overlap")
+    shots.add_argument(
+        "--overlap",
+        type=_overlap,
+        metavar="FRACTION",
+        default=0.25,
+        help="share of a photo's width and height its neighbours overlap",
+    )
     shots.add_argument(
         "--detail-focal-mm", type=_positive_float, metavar="MM", default=None,
         help="the longer lens of the detail shots (default: the shortest that meets the plan, rounded up to a mm)",
@@ -241,8 +304,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="two or more overlapping images (JPEG/PNG/TIFF/EXR/HDR), or the synchronised videos of a rig",
     )  # fmt: skip
     calib.add_argument("-o", "--output", metavar="RIG.toml", required=True, help="the rig file to write")
-    calib.add_argument("--focal", type=_positive_float, metavar="PX", default=None, help="known focal length in pixels (default: estimated)")
-    calib.add_argument("--frame", type=_non_negative_int, metavar="N", default=0, help="videos: the frame of each that is matched")
+    calib.add_argument(
+        "--focal",
+        type=_positive_float,
+        metavar="PX",
+        default=None,
+        help="known focal length in pixels (default: estimated)",
+    )
+    calib.add_argument(
+        "--frame", type=_non_negative_int, metavar="N", default=0, help="videos: the frame of each that is matched"
+    )
     calib.set_defaults(handler=_run_calibrate)
 
     stitch = sub.add_parser(
@@ -261,7 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--exposure-compensation", action=argparse.BooleanOptionalAction, default=None,
         help="match the cameras' brightness in their overlaps (default: the rig's [stitch] setting, on unless it says false)",
     )  # fmt: skip
-    stitch.add_argument("--frame", type=_non_negative_int, metavar="N", default=0, help="video rigs: the frame (instant) to stitch")
+    stitch.add_argument(
+        "--frame", type=_non_negative_int, metavar="N", default=0, help="video rigs: the frame (instant) to stitch"
+    )
     stitch.add_argument(
         "--coverage", metavar="MASK", default=None,
         help="also write the coverage (0 where no camera sees, 1 well inside the photos; an alpha) as a grey .exr, or .png (linear 8 bit)",
@@ -275,7 +348,9 @@ def build_parser() -> argparse.ArgumentParser:
         p._negative_number_matcher = _NEGATIVE_NUMBERS
     for p in (render, demo, view, movie, plan, calib, stitch, tile):
         # --debug after the command as well; SUPPRESS keeps "terrell --debug render …" from being reset.
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="on an error, print the traceback too")
+        p.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help="on an error, print the traceback too"
+        )
     return parser
 
 
@@ -293,7 +368,11 @@ def _tile_parser(sub) -> argparse.ArgumentParser:
         f"{budget.PAGE_BUDGET_VARIABLE} of them, {budget.format_bytes(budget.PAGE_BUDGET_BYTES)}).",
         formatter_class=_DefaultsFormatter,
     )
-    tile.add_argument("input", metavar="IN", help="equirect panorama (TIFF, JPEG, PNG, EXR, HDR, .dzi), a Pannellum folder, cube faces or a rig")
+    tile.add_argument(
+        "input",
+        metavar="IN",
+        help="equirect panorama (TIFF, JPEG, PNG, EXR, HDR, .dzi), a Pannellum folder, cube faces or a rig",
+    )
     tile.add_argument("-o", "--output", metavar="OUT.tif", required=True, help="the tiled BigTIFF to write")
     tile.add_argument("--tile-size", type=int, choices=(256, 512), default=512, help="tile side in pixels")
     tile.add_argument("--force", action="store_true", help="replace OUT if it exists")
@@ -320,10 +399,26 @@ def _byte_size(text: str) -> int:
 def _view_arguments(parser: argparse.ArgumentParser) -> None:
     """The view's motion, camera and projection, for ``render`` and ``plan``."""
     parser.add_argument("--beta", type=_speed, default=DEFAULT_BETA, help="speed in units of c, |beta| < 1")
-    parser.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
-    parser.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=_text(DEFAULT_LOOK_DEG), help="camera orientation")
-    parser.add_argument("--fov", type=_positive_float, metavar="DEG", default=DEFAULT_FOV_DEG, help="horizontal field of view (perspective, fisheye)")
-    parser.add_argument("--size", type=_size, metavar="WxH", default="x".join(map(str, DEFAULT_SIZE)), help="output size in pixels")
+    parser.add_argument(
+        "--heading",
+        type=_angles(2),
+        metavar="YAW,PITCH",
+        default=None,
+        help="direction of motion (default: the look direction)",
+    )
+    parser.add_argument(
+        "--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=_text(DEFAULT_LOOK_DEG), help="camera orientation"
+    )
+    parser.add_argument(
+        "--fov",
+        type=_positive_float,
+        metavar="DEG",
+        default=DEFAULT_FOV_DEG,
+        help="horizontal field of view (perspective, fisheye)",
+    )
+    parser.add_argument(
+        "--size", type=_size, metavar="WxH", default="x".join(map(str, DEFAULT_SIZE)), help="output size in pixels"
+    )
     _choice(parser, options.projection, "output projection")
     _choice(parser, options.fisheye_model, "fisheye lens model")
 
@@ -397,8 +492,8 @@ def _render_view(render, panorama, args: argparse.Namespace, encoding: str):
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from terrell.sources import bundled_panorama_path
     from terrell.cli.demo import run_demo
+    from terrell.sources import bundled_panorama_path
 
     # Printed first (and flushed): the first run after installing compiles the render loop.
     print(f"rendering the demo into {args.output} ({COMPILE_ESTIMATE})", flush=True)
@@ -428,7 +523,11 @@ def _run_movie(args: argparse.Namespace) -> int:
         else:
             from terrell.film import farm
 
-            cluster = farm.local_cluster(args.workers, args.threads_per_worker) if args.workers else farm.connect(args.scheduler)
+            cluster = (
+                farm.local_cluster(args.workers, args.threads_per_worker)
+                if args.workers
+                else farm.connect(args.scheduler)
+            )
             with cluster as client:
                 target = render_movie(scene, output=args.output, preview=args.preview, client=client)
     except KeyboardInterrupt:
@@ -460,10 +559,10 @@ def _run_calibrate(args: argparse.Namespace) -> int:
 
 
 def _run_stitch(args: argparse.Namespace) -> int:
-    from terrell.io.images import write_image
     import numpy as np
 
     from terrell.errors import InputError
+    from terrell.io.images import write_image
     from terrell.stitch.blend import read_rig_images, stitch_equirect
     from terrell.stitch.rig import load_rig
 
@@ -478,7 +577,9 @@ def _run_stitch(args: argparse.Namespace) -> int:
     if args.frame and not rig.is_video:
         raise InputError(f"'{args.rig}': --frame is for a rig of videos, this rig's cameras are still images")
     images = read_rig_images(rig, args.frame)
-    panorama, coverage = stitch_equirect(rig, args.height, exposure_compensation=args.exposure_compensation, images=images)
+    panorama, coverage = stitch_equirect(
+        rig, args.height, exposure_compensation=args.exposure_compensation, images=images
+    )
     write_image(output, panorama)
     print(f"wrote {output}")
     if mask is not None:
@@ -497,7 +598,9 @@ def _sky_arguments(parser: argparse.ArgumentParser, note: str = "in absolute uni
     )  # fmt: skip
     sky.add_argument("--cmb", action="store_true", help="add the cosmic microwave background (2.7255 K)")
     sky.add_argument("--sky-frame", choices=SKY_FRAMES, default="icrs", help="celestial frame laid on the panorama")
-    sky.add_argument("--sky-rotation", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="a further turn of the sky")
+    sky.add_argument(
+        "--sky-rotation", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="a further turn of the sky"
+    )
     sky.add_argument(
         "--panorama-radiance", type=_positive_float, metavar="W", default=DEFAULT_PANORAMA_RADIANCE,
         help="W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1, with a sky",
@@ -507,14 +610,39 @@ def _sky_arguments(parser: argparse.ArgumentParser, note: str = "in absolute uni
 def _page_arguments(parser: argparse.ArgumentParser) -> None:
     """The page's initial state, for ``view`` and ``export``: the view's options (the page's defaults
     where not given) and the sky's."""
-    page = parser.add_argument_group("initial view", "where the page starts (its controls change all of it; a URL's query overrides it)")
-    page.add_argument("--beta", type=_viewer_speed, default=None, help=f"speed in units of c, 0 <= beta <= {options.VIEWER_MAX_BETA:g}")
-    page.add_argument("--heading", type=_angles(2), metavar="YAW,PITCH", default=None, help="direction of motion (default: the look direction)")
+    page = parser.add_argument_group(
+        "initial view", "where the page starts (its controls change all of it; a URL's query overrides it)"
+    )
+    page.add_argument(
+        "--beta",
+        type=_viewer_speed,
+        default=None,
+        help=f"speed in units of c, 0 <= beta <= {options.VIEWER_MAX_BETA:g}",
+    )
+    page.add_argument(
+        "--heading",
+        type=_angles(2),
+        metavar="YAW,PITCH",
+        default=None,
+        help="direction of motion (default: the look direction)",
+    )
     page.add_argument("--look", type=_angles(3), metavar="YAW,PITCH,ROLL", default=None, help="camera orientation")
-    page.add_argument("--fov", type=_positive_float, metavar="DEG", default=None, help="horizontal field of view (perspective, fisheye)")
+    page.add_argument(
+        "--fov",
+        type=_positive_float,
+        metavar="DEG",
+        default=None,
+        help="horizontal field of view (perspective, fisheye)",
+    )
     for option in (options.effects, options.spectrum, options.tonemap, options.projection):
         flag = "--" + option.name.replace("_", "-")
-        page.add_argument(flag, dest=option.name, choices=option.choices, default=None, help=f"{option.describe()} (default: {option.default})")
+        page.add_argument(
+            flag,
+            dest=option.name,
+            choices=option.choices,
+            default=None,
+            help=f"{option.describe()} (default: {option.default})",
+        )
     page.add_argument("--exposure", type=_exposure, metavar="EV|auto", default=None, help="exposure in stops, or auto")
     _sky_arguments(parser, "the page opens with them (its sky controls toggle them)")
 
@@ -667,7 +795,9 @@ def _speed(text: str) -> float:
 def _viewer_speed(text: str) -> float:
     value = _float(text, "beta")
     if not 0.0 <= value <= options.VIEWER_MAX_BETA:
-        raise argparse.ArgumentTypeError(f"beta must be in [0, {options.VIEWER_MAX_BETA:g}] (the viewer's speeds), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"beta must be in [0, {options.VIEWER_MAX_BETA:g}] (the viewer's speeds), got {text!r}"
+        )
     return value
 
 
@@ -700,7 +830,9 @@ def _magnitude(text: str) -> float:
         return _float(text, "magnitude")
     except argparse.ArgumentTypeError:
         # `--stars` takes an optional magnitude, so a panorama after it is read as one.
-        raise argparse.ArgumentTypeError(f"expected a magnitude, got {text!r} (a panorama goes before --stars, or write --stars=MAG)") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a magnitude, got {text!r} (a panorama goes before --stars, or write --stars=MAG)"
+        ) from None
 
 
 def _overlap(text: str) -> float:

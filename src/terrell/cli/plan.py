@@ -17,22 +17,22 @@ import re
 import warnings
 from pathlib import Path
 
+from terrell import options
 from terrell.cli.paths import check_output_place
 from terrell.errors import InputError, OutputError
-from terrell import options
 from terrell.options import DEFAULT_BETA, DEFAULT_FOV_DEG, DEFAULT_LOOK_DEG, DEFAULT_SIZE
 from terrell.plan import (
     SENSORS,
     Plan,
     Preset,
     ShotCamera,
+    SourceResolutionWarning,
     ViewGeometry,
     dense_directions,
     equirect_density,
     focal_for_density,
     map_picture,
     papywizard_xml,
-    SourceResolutionWarning,
     pixel_rays,
     plan_views,
     required_along,
@@ -93,10 +93,15 @@ def run_plan(args: argparse.Namespace) -> int:
     if map_path is not None:
         from terrell.io.images import write_image
 
-        write_image(map_path, map_picture(density_map * _PER_DEGREE, None if source_density is None else source_density * _PER_DEGREE))
+        write_image(
+            map_path,
+            map_picture(density_map * _PER_DEGREE, None if source_density is None else source_density * _PER_DEGREE),
+        )
         report["map"] = str(map_path)
     if shots_path is not None:
-        report["papywizard"] = _write_shots(shots_path, camera, args.overlap, args.detail_focal_mm, plan, geometries, density_map, description)
+        report["papywizard"] = _write_shots(
+            shots_path, camera, args.overlap, args.detail_focal_mm, plan, geometries, density_map, description
+        )
     if args.json:
         print(json.dumps(report, indent=2, allow_nan=False))
     else:
@@ -109,7 +114,14 @@ def view_of(args: argparse.Namespace) -> ViewGeometry:
     checked as the renderer checks it (:class:`terrell.render.View`)."""
     from terrell.render.renderer import View
 
-    view = View(beta=args.beta, heading_deg=args.heading, look_deg=args.look, fov_deg=args.fov, projection=args.projection, fisheye_model=args.fisheye_model)
+    view = View(
+        beta=args.beta,
+        heading_deg=args.heading,
+        look_deg=args.look,
+        fov_deg=args.fov,
+        projection=args.projection,
+        fisheye_model=args.fisheye_model,
+    )
     return view_geometry(
         view.motion,
         tuple(math.radians(a) for a in view.look_deg),
@@ -142,7 +154,12 @@ def warn_if_short_film(scene) -> None:
     """:func:`warn_if_short` for a scene whose source is one panorama file (read for its size only;
     recorded sources, cube-face folders and rigs are not checked)."""
     source = scene.source
-    if source.kind != "panorama" or source.path is None or Path(source.path).is_dir() or Path(source.path).suffix.lower() == ".toml":
+    if (
+        source.kind != "panorama"
+        or source.path is None
+        or Path(source.path).is_dir()
+        or Path(source.path).suffix.lower() == ".toml"
+    ):
         return
     from terrell.io.images import read_image_size
 
@@ -236,12 +253,22 @@ def _sensor(text: str) -> tuple[float, float]:
         return SENSORS[name]
     match = re.fullmatch(r"\s*(\d+\.?\d*|\.\d+)\s*[xX×]\s*(\d+\.?\d*|\.\d+)\s*(mm)?\s*", text)
     if not match or not float(match.group(1)) > 0.0 or not float(match.group(2)) > 0.0:
-        raise InputError(f"--sensor must be WIDTHxHEIGHT in millimetres (e.g. 36x24) or one of {', '.join(SENSORS)}, got {text!r}")
+        raise InputError(
+            f"--sensor must be WIDTHxHEIGHT in millimetres (e.g. 36x24) or one of {', '.join(SENSORS)}, got {text!r}"
+        )
     return float(match.group(1)), float(match.group(2))
 
 
-def _write_shots(path: Path, camera: ShotCamera, overlap: float, detail_mm: float | None, plan: Plan,
-                 geometries: list[ViewGeometry], density_map, description: dict) -> dict:
+def _write_shots(
+    path: Path,
+    camera: ShotCamera,
+    overlap: float,
+    detail_mm: float | None,
+    plan: Plan,
+    geometries: list[ViewGeometry],
+    density_map,
+    description: dict,
+) -> dict:
     """The presets (the whole sphere with the given lens; the region that needs more with a longer
     one), written as a Papywizard file; returns what the report says of them."""
     from terrell.io.atomic import atomic_path
@@ -250,16 +277,26 @@ def _write_shots(path: Path, camera: ShotCamera, overlap: float, detail_mm: floa
     base = _grid(camera, overlap)
     lens = _lens_note(camera, overlap)
     what = f"terrell plan: {_describe(description)}; needs up to {plan.required_density * _PER_DEGREE:.4g} px/deg"
-    presets = [Preset(f"terrell: whole sphere, {camera.focal_mm:g} mm", f"{what}. {lens} Head at yaw 0, pitch 0 = the panorama's centre "
-                      "column on the horizon.", base)]
+    presets = [
+        Preset(
+            f"terrell: whole sphere, {camera.focal_mm:g} mm",
+            f"{what}. {lens} Head at yaw 0, pitch 0 = the panorama's centre column on the horizon.",
+            base,
+        )
+    ]
     lenses = [camera]
     report = {"path": str(path), "focal_mm_needed": needed_mm, "presets": []}
     if plan.required_density > camera.focal_px:
         detail = camera.with_focal(detail_mm if detail_mm is not None else math.ceil(needed_mm))
         region = dense_directions(geometries, camera.focal_px, density_map=density_map)
         shots = sweep_order(shots_seeing(detail, _grid(detail, overlap), region))
-        short = "" if detail.focal_px >= plan.required_density else (
-            f" Still {plan.required_density / detail.focal_px:.3g}x short: {needed_mm:.0f} mm would meet the plan.")
+        short = (
+            ""
+            if detail.focal_px >= plan.required_density
+            else (
+                f" Still {plan.required_density / detail.focal_px:.3g}x short: {needed_mm:.0f} mm would meet the plan."
+            )
+        )
         presets.append(Preset(
             f"terrell: detail, {detail.focal_mm:g} mm", f"{what}. {_lens_note(detail, overlap)} Only the region where "
             f"{camera.focal_mm:g} mm is not enough; change the lens, same head position.{short}", shots))  # fmt: skip
@@ -316,7 +353,11 @@ def _equirect_size(density: float) -> tuple[int, int]:
 def _describe(description: dict) -> str:
     if "scene" in description:
         return f"scene {description['scene']}"
-    heading = "" if description["heading_deg"] is None else f", heading {','.join(f'{a:g}' for a in description['heading_deg'])}"
+    heading = (
+        ""
+        if description["heading_deg"] is None
+        else f", heading {','.join(f'{a:g}' for a in description['heading_deg'])}"
+    )
     fov = f" {description['fov_deg']:g}°" if "fov_deg" in description else ""
     size = "x".join(map(str, description["size"]))
     return f"beta {description['beta']:g}, look {','.join(f'{a:g}' for a in description['look_deg'])}{heading}, {description['projection']}{fov} {size}"
@@ -348,7 +389,9 @@ def _text(report: dict) -> str:
         shots = report["papywizard"]
         for preset in shots["presets"]:
             lines.append(f"shots:     {preset['name']}: {preset['shots']} shots, {preset['px_per_deg']:.4g} px/deg")
-        lines.append(f"           the plan needs a {shots['focal_mm_needed']:.0f} mm lens on this camera (or longer) where it needs most")
+        lines.append(
+            f"           the plan needs a {shots['focal_mm_needed']:.0f} mm lens on this camera (or longer) where it needs most"
+        )
         lines.append(f"wrote {shots['path']}")
     return "\n".join(lines)
 

@@ -41,7 +41,9 @@ def run_tile(args: argparse.Namespace) -> int:
 
     source, output = Path(args.input), Path(args.output)
     if output.suffix.lower() not in (".tif", ".tiff"):
-        raise OutputError(f"cannot write '{output}': terrell tile writes a TIFF (.tif or .tiff), got {output.suffix or 'no extension'!r}")
+        raise OutputError(
+            f"cannot write '{output}': terrell tile writes a TIFF (.tif or .tiff), got {output.suffix or 'no extension'!r}"
+        )
     check_output_place(output)
     if output.exists() and source.exists() and output.resolve() == source.resolve():
         raise InputError(f"'{output}' is the input itself: write the tiled panorama to another file")
@@ -54,7 +56,9 @@ def run_tile(args: argparse.Namespace) -> int:
     try:
         with heartbeat() as beat:
             beat.step(f"tiling {source}")
-            width, height = tile_panorama(source, output, tile=args.tile_size, progress=progress_of(beat, f"tiling {source}"))
+            width, height = tile_panorama(
+                source, output, tile=args.tile_size, progress=progress_of(beat, f"tiling {source}")
+            )
     finally:
         if before is None:
             os.environ.pop(DECODE_BUDGET_VARIABLE, None)

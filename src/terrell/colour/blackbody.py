@@ -54,7 +54,9 @@ __all__ = [
 #: The second radiation constant hc/k_B in nm·K, and ln of 2hc² in W·m⁻²·sr⁻¹·nm⁻¹ at λ in nm
 #: (B_λ = 2hc²/λ⁵ / (eˣ − 1) with λ in m is 1e36 × that with λ in nm, per m; 1e-9 per nm).
 RADIATION_C2_NM_K = PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S / BOLTZMANN_CONSTANT_J_K * 1e9
-LOG_RADIATION_C1 = math.log(2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2) + 45.0 * math.log(10.0) - 9.0 * math.log(10.0)
+LOG_RADIATION_C1 = (
+    math.log(2.0 * PLANCK_CONSTANT_J_S * SPEED_OF_LIGHT_M_S**2) + 45.0 * math.log(10.0) - 9.0 * math.log(10.0)
+)
 
 #: Wien's displacement constant b = hc / (k_B x), x the root of x = 5(1 − e⁻ˣ), in nm·K (2.897771955e6).
 WIEN_CONSTANT_NM_K = 2.897771955e6
@@ -157,7 +159,9 @@ class PlanckTable(NamedTuple):
         :data:`~terrell.colour.equal_energy.XYZ_E_TO_LINEAR_SRGB` / the flat spectrum's Y."""
         return XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
 
-    def kernel_params(self, log_scale: float, *, shift: bool = True, keep_luminance: bool = False) -> NDArray[np.float64]:
+    def kernel_params(
+        self, log_scale: float, *, shift: bool = True, keep_luminance: bool = False
+    ) -> NDArray[np.float64]:
         """The compiled loop's parameters (:func:`terrell.colour.kernels.planck_shift_scalar`): ln T₀,
         1/step, step, ln of the radiance scale, the 3×3 matrix from the integrals to linear sRGB
         (:data:`~terrell.colour.equal_energy.XYZ_E_TO_LINEAR_SRGB` / the flat spectrum's Y) row by
@@ -278,7 +282,9 @@ def blackbody_band_wavelengths(
     t_low, t_high = (float(t) for t in temperature_range_k)
     d_low, d_high = (float(d) for d in doppler_range)
     if not (math.isfinite(t_low) and math.isfinite(t_high) and 0.0 < t_low <= t_high):
-        raise ValueError(f"temperature_range_k must be two finite temperatures 0 < low ≤ high (K), got {temperature_range_k!r}")
+        raise ValueError(
+            f"temperature_range_k must be two finite temperatures 0 < low ≤ high (K), got {temperature_range_k!r}"
+        )
     if not (math.isfinite(d_low) and math.isfinite(d_high) and 0.0 < d_low <= d_high):
         raise ValueError(f"doppler_range must be two finite factors 0 < low ≤ high, got {doppler_range!r}")
     if not (0.0 < error < 0.1):
@@ -312,7 +318,6 @@ def blackbody_band_wavelengths(
 
 #: The largest band step in ln λ (a ratio of 1.03), where Planck's law is nearly straight.
 _MAX_BAND_STEP = 0.03
-
 
 
 def _planck_log_curvature(wavelength_nm: NDArray[np.float64], temperature_k: float) -> NDArray[np.float64]:

@@ -63,9 +63,7 @@ def cmf_table() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     RuntimeError
         If the installed table is missing or malformed (a broken installation).
     """
-    text = resources.files("terrell.colour").joinpath("data").joinpath(_TABLE_FILE).read_text(
-        encoding="utf-8"
-    )
+    text = resources.files("terrell.colour").joinpath("data").joinpath(_TABLE_FILE).read_text(encoding="utf-8")
     return _parse_table(text)
 
 
@@ -176,9 +174,7 @@ def spectrum_to_xyz(wavelengths_nm: ArrayLike, spectral_values: ArrayLike) -> ND
     """
     wavelengths = _as_wavelengths(wavelengths_nm, "wavelengths_nm")
     if wavelengths.ndim != 1 or wavelengths.size < 2:
-        raise ValueError(
-            f"wavelengths_nm must be a 1-D array of at least 2 samples, got shape {wavelengths.shape}"
-        )
+        raise ValueError(f"wavelengths_nm must be a 1-D array of at least 2 samples, got shape {wavelengths.shape}")
     check_increasing(wavelengths, "wavelengths_nm")
     steps = np.diff(wavelengths)
     values = np.asarray(spectral_values)

@@ -120,7 +120,9 @@ class Decomposition:
     spectrum of sRGB white (1, 1, 1).
     """
 
-    def __init__(self, wavelength_nm, weight, second_wavelength_nm, second_weight, flat, purple, purity, block_share, blocks):
+    def __init__(
+        self, wavelength_nm, weight, second_wavelength_nm, second_weight, flat, purple, purity, block_share, blocks
+    ):
         self.wavelength_nm = wavelength_nm
         self.weight = weight
         self.second_wavelength_nm = second_wavelength_nm

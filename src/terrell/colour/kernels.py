@@ -159,7 +159,20 @@ def pseudo_angle_scalar(dx, dy):
 
 @numba.njit(**_STAGE)
 def dominant_wavelength_shift_scalar(
-    r, g, b, doppler, locus_psi, bin_start, segment_inverse, nodes, cmf_rgb, cumulative, to_xyz, to_rgb, purple_inverse, params,
+    r,
+    g,
+    b,
+    doppler,
+    locus_psi,
+    bin_start,
+    segment_inverse,
+    nodes,
+    cmf_rgb,
+    cumulative,
+    to_xyz,
+    to_rgb,
+    purple_inverse,
+    params,
     block_inverse,
 ):
     """D⁴·rgb' of the dominant-wavelength spectrum of (r, g, b) (≥ 0) seen with Doppler factor D
@@ -170,7 +183,9 @@ def dominant_wavelength_shift_scalar(
     weight, wavelength, h0, h1, h2 = dominant_wavelength_spikes_scalar(
         x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse
     )
-    return dominant_wavelength_spectrum_scalar(weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params)
+    return dominant_wavelength_spectrum_scalar(
+        weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params
+    )
 
 
 @numba.njit(**_STAGE)
@@ -178,7 +193,17 @@ def hue_constants(to_xyz, params):
     """The numbers :func:`dominant_wavelength_hue_scalar` reads, as two tuples: ``to_xyz`` row by
     row, and (white x, white y, ψ of the first locus wavelength, Φx, Φy, Φz)."""
     return (
-        (to_xyz[0, 0], to_xyz[0, 1], to_xyz[0, 2], to_xyz[1, 0], to_xyz[1, 1], to_xyz[1, 2], to_xyz[2, 0], to_xyz[2, 1], to_xyz[2, 2]),
+        (
+            to_xyz[0, 0],
+            to_xyz[0, 1],
+            to_xyz[0, 2],
+            to_xyz[1, 0],
+            to_xyz[1, 1],
+            to_xyz[1, 2],
+            to_xyz[2, 0],
+            to_xyz[2, 1],
+            to_xyz[2, 2],
+        ),
         (params[0], params[1], params[2], params[5], params[6], params[7]),
     )
 
@@ -222,7 +247,9 @@ def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, ou
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_spikes_scalar(x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse):
+def dominant_wavelength_spikes_scalar(
+    x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse
+):
     """The second step of the dominant-wavelength stage: from the colour's XYZ and hue ψ
     (:func:`dominant_wavelength_hue_scalar`), the spectrum at rest as five numbers (s, λ, h₀, h₁, h₂):
     a spike of weight s at λ (nm) and the heights of the three blocks (the flat part, blended near
@@ -295,7 +322,9 @@ def dominant_wavelength_spikes_row(
 
 
 @numba.njit(**_STAGE)
-def dominant_wavelength_spectrum_scalar(weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params):
+def dominant_wavelength_spectrum_scalar(
+    weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params
+):
     """The last step of the dominant-wavelength stage: D⁴·rgb' of the spikes and blocks of
     :func:`dominant_wavelength_spikes_scalar` seen with Doppler factor D. The spikes move to Dλ (their
     colour straight from the CMFs' sRGB: no XYZ → RGB step at the end of the chain), the blocks'
@@ -500,7 +529,16 @@ def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, coun
     first = np.uint64(int(offset))
     # Trilinear: eight corners, weights the products of the three 1-D ones.
     ua, ub, ud = 1.0 - ta, 1.0 - tb, 1.0 - td
-    weights = (ua * ub * ud, ua * ub * td, ua * tb * ud, ua * tb * td, ta * ub * ud, ta * ub * td, ta * tb * ud, ta * tb * td)
+    weights = (
+        ua * ub * ud,
+        ua * ub * td,
+        ua * tb * ud,
+        ua * tb * td,
+        ta * ub * ud,
+        ta * ub * td,
+        ta * tb * ud,
+        ta * tb * td,
+    )
     return (
         m * _trilinear(table, first, step_a, step_b, step_d, weights),
         m * _trilinear(table, first + _ONE, step_a, step_b, step_d, weights),
@@ -610,8 +648,12 @@ def _trilinear(table, first, step_a, step_b, step_d, weights):
     first corner), weighted."""
     w000, w001, w010, w011, w100, w101, w110, w111 = weights
     return (
-        w000 * table[first] + w001 * table[first + step_d]
-        + w010 * table[first + step_b] + w011 * table[first + step_b + step_d]
-        + w100 * table[first + step_a] + w101 * table[first + step_a + step_d]
-        + w110 * table[first + step_a + step_b] + w111 * table[first + step_a + step_b + step_d]
+        w000 * table[first]
+        + w001 * table[first + step_d]
+        + w010 * table[first + step_b]
+        + w011 * table[first + step_b + step_d]
+        + w100 * table[first + step_a]
+        + w101 * table[first + step_a + step_d]
+        + w110 * table[first + step_a + step_b]
+        + w111 * table[first + step_a + step_b + step_d]
     )

@@ -169,7 +169,8 @@ def _quadrature(doppler: NDArray[np.float64], breaks_rest_nm: ArrayLike) -> tupl
     breaks = np.asarray(breaks_rest_nm, dtype=np.float64)
     grid = np.arange(CMF_RANGE_NM[0], CMF_RANGE_NM[1] + 1.0)
     edges = np.concatenate(
-        [np.broadcast_to(grid, (doppler.size, grid.size)), np.clip(doppler[:, np.newaxis] * breaks, 360.0, 830.0)], axis=1
+        [np.broadcast_to(grid, (doppler.size, grid.size)), np.clip(doppler[:, np.newaxis] * breaks, 360.0, 830.0)],
+        axis=1,
     )
     edges.sort(axis=1)
     low = edges[:, :-1, np.newaxis]

@@ -130,7 +130,16 @@ def doppler_shift_rgb_fast(
     flat_doppler = np.ascontiguousarray(doppler).ravel()
     shift = ColourShift(spectrum, band_nm, float(flat_doppler.min(initial=1.0)), float(flat_doppler.max(initial=1.0)))
     out = np.empty((flat_doppler.size, 3))
-    run_tiles(_shift_many, flat_doppler.size, values.reshape(-1, 3), flat_doppler, -4.0 if searchlight else 0.0, gamut, *shift.arguments(), out)
+    run_tiles(
+        _shift_many,
+        flat_doppler.size,
+        values.reshape(-1, 3),
+        flat_doppler,
+        -4.0 if searchlight else 0.0,
+        gamut,
+        *shift.arguments(),
+        out,
+    )
     return out.reshape(values.shape)
 
 
@@ -204,7 +213,7 @@ class ColourShift:
         self.table_params = np.array([first * MATRIX_LOG_STEP, 1.0 / MATRIX_LOG_STEP])
 
     @classmethod
-    def planck(cls, log_scale: float, *, shift: bool, keep_luminance: bool = False) -> "ColourShift":
+    def planck(cls, log_scale: float, *, shift: bool, keep_luminance: bool = False) -> ColourShift:
         """The stage of a temperature panorama (code ``planck``): the colour of the blackbody at each
         sample's temperature T, or at T/D if ``shift`` (exact at any D: no table over D), times
         e^``log_scale``; ``keep_luminance`` keeps each sample's rest luminance (``effects="doppler"``).
@@ -262,7 +271,9 @@ def log_table_layout(spectrum: str) -> LogTable | None:
         return None
     if spectrum == "sigmoid":
         resolution = TABLE_RESOLUTION
-        return LogTable("chroma", _CHROMA_LOG_STEP, round(_LOG_LIMIT / _CHROMA_LOG_STEP), (3, resolution, resolution, 3))
+        return LogTable(
+            "chroma", _CHROMA_LOG_STEP, round(_LOG_LIMIT / _CHROMA_LOG_STEP), (3, resolution, resolution, 3)
+        )
     return LogTable("matrices", MATRIX_LOG_STEP, round(_LOG_LIMIT / MATRIX_LOG_STEP), (3, 3))
 
 
@@ -286,7 +297,9 @@ def log_table(spectrum: str, first: int, last: int) -> NDArray[np.float64]:
     if layout is None:
         raise ValueError(f"the {spectrum} model has no table over ln D")
     if not (isinstance(first, int) and isinstance(last, int) and -layout.limit <= first < last <= layout.limit):
-        raise ValueError(f"nodes must satisfy {-layout.limit} <= first < last <= {layout.limit}, got {first!r}, {last!r}")
+        raise ValueError(
+            f"nodes must satisfy {-layout.limit} <= first < last <= {layout.limit}, got {first!r}, {last!r}"
+        )
     if spectrum == "sigmoid":
         return _sigmoid_table(first, last)
     return _matrix_table(spectrum, first, last)
@@ -389,7 +402,9 @@ def shift_colour_scalar(r, g, b, doppler, log_doppler, code, dominant, matrices,
         return kernels.dominant_wavelength_shift_scalar(r, g, b, doppler, *dominant)
     if code == 3:
         return kernels.chroma_table_shift_scalar(r, g, b, log_doppler, *chroma, table_params)
-    return shift_prepared_scalar(r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params)
+    return shift_prepared_scalar(
+        r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0, doppler, log_doppler, code, dominant, matrices, chroma, table_params
+    )
 
 
 @numba.njit(**INLINE)
@@ -405,7 +420,18 @@ def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, tabl
     if code == 1:
         kernels.dominant_wavelength_hue_row(count, r, g, b, dominant[6], dominant[9], out0, out1, out2, out3)
         kernels.dominant_wavelength_spikes_row(
-            count, dominant[0], dominant[1], dominant[2], dominant[8], dominant[9], dominant[10], out0, out1, out2, out3, out4
+            count,
+            dominant[0],
+            dominant[1],
+            dominant[2],
+            dominant[8],
+            dominant[9],
+            dominant[10],
+            out0,
+            out1,
+            out2,
+            out3,
+            out4,
         )
     elif code == 3:
         kernels.chroma_coordinates_row(count, r, g, b, chroma[1], out0, out1, out2, out3)
@@ -413,7 +439,9 @@ def prepare_colour_row(count, r, g, b, log_doppler, code, dominant, chroma, tabl
 
 
 @numba.njit(**INLINE)
-def shift_prepared_scalar(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, dominant, matrices, chroma, table_params):
+def shift_prepared_scalar(
+    r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, dominant, matrices, chroma, table_params
+):
     """The rest of :func:`shift_colour_scalar`: D⁴·rgb' from the colour, the five numbers of
     :func:`prepare_colour_row` (unused by the matrix models), D and ln D."""
     if code == 1:
@@ -453,7 +481,16 @@ def unchanged_colour(r, g, b, p0, p1, p2, p3, p4, doppler, log_doppler, code, do
 def _shift_many(first, last, rgb, doppler, power, gamut, code, dominant, matrices, chroma, table_params, out):
     for n in range(first, last):
         r, g, b = shift_colour_scalar(
-            rgb[n, 0], rgb[n, 1], rgb[n, 2], doppler[n], kernels.log_scalar(doppler[n]), code, dominant, matrices, chroma, table_params
+            rgb[n, 0],
+            rgb[n, 1],
+            rgb[n, 2],
+            doppler[n],
+            kernels.log_scalar(doppler[n]),
+            code,
+            dominant,
+            matrices,
+            chroma,
+            table_params,
         )
         factor = doppler[n] ** power
         r *= factor

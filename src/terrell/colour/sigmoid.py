@@ -59,8 +59,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import cmf_table, cumulative_cmf
-from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
+from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.jit import INTERNAL, LOOP, run_tiles
 
 __all__ = [
@@ -123,9 +123,7 @@ def sigmoid_table() -> NDArray[np.float64]:
         If the installed table is missing or malformed (a broken installation).
     """
     try:
-        text = resources.files("terrell.colour").joinpath("data").joinpath(_TABLE_FILE).read_text(
-            encoding="utf-8"
-        )
+        text = resources.files("terrell.colour").joinpath("data").joinpath(_TABLE_FILE).read_text(encoding="utf-8")
     except OSError as error:
         raise RuntimeError(
             f"sigmoid table {_TABLE_FILE} cannot be read ({error}); the installation is broken "
@@ -230,9 +228,7 @@ def sigmoid_spectrum(coefficients: ArrayLike, wavelength_nm: ArrayLike) -> NDArr
     try:
         shape = np.broadcast_shapes(c.shape[:-1], wavelengths.shape)
     except ValueError as error:
-        raise ValueError(
-            f"coefficients {c.shape} and wavelength_nm {wavelengths.shape} do not broadcast"
-        ) from error
+        raise ValueError(f"coefficients {c.shape} and wavelength_nm {wavelengths.shape} do not broadcast") from error
     return _sigmoid(_polynomial(c, np.broadcast_to(wavelengths, shape)))
 
 
@@ -363,9 +359,7 @@ def sigmoid_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArray[np.f
     try:
         shape = np.broadcast_shapes(scale.shape, d.shape)
     except ValueError as error:
-        raise ValueError(
-            f"rgb {coefficients.shape} and doppler_factor {d.shape} do not broadcast"
-        ) from error
+        raise ValueError(f"rgb {coefficients.shape} and doppler_factor {d.shape} do not broadcast") from error
     shifted = shift_coefficients(np.broadcast_to(coefficients, shape + (3,)), np.broadcast_to(d, shape))
     integral = _integrate(shifted.reshape(-1, 3), np.broadcast_to(d, shape).ravel()).reshape(shape + (3,))
     factor = (np.broadcast_to(scale, shape) / np.broadcast_to(d, shape))[..., np.newaxis]
@@ -396,8 +390,20 @@ def node_shift_table(doppler_factors: ArrayLike) -> NDArray[np.float64]:
     _, cmfs = cmf_table()
     out = np.empty(table.shape[:3] + (d.size, 3))
     nodes = table.reshape(-1, 3)
-    run_tiles(_node_shift_table, nodes.shape[0] * d.size, nodes, d, np.ascontiguousarray(cmfs), _cumulative(), np.array(SIGMOID_DOMAIN_NM),
-              _GAUSS_NODES, _GAUSS_WEIGHTS, _STEEPNESS_PER_STEP, _MAX_SUBDIVISION, out.reshape(-1, d.size, 3))
+    run_tiles(
+        _node_shift_table,
+        nodes.shape[0] * d.size,
+        nodes,
+        d,
+        np.ascontiguousarray(cmfs),
+        _cumulative(),
+        np.array(SIGMOID_DOMAIN_NM),
+        _GAUSS_NODES,
+        _GAUSS_WEIGHTS,
+        _STEEPNESS_PER_STEP,
+        _MAX_SUBDIVISION,
+        out.reshape(-1, d.size, 3),
+    )
     # Integral → linear sRGB; the node colours have scale 2m = 2.
     return (2.0 / d[:, np.newaxis] * out / SPECTRUM_NORMALISATION) @ XYZ_E_TO_LINEAR_SRGB.T
 

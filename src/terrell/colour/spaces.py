@@ -72,9 +72,7 @@ def rgb_to_xyz_matrix(primaries_xy: ArrayLike, white_xy: ArrayLike) -> NDArray[n
     # chromaticity, so no division by a primary's y is needed (AP0's blue has y < 0).
     columns = np.vstack([primaries[:, 0], primaries[:, 1], 1.0 - primaries[:, 0] - primaries[:, 1]])
     if abs(np.linalg.det(columns)) < 1e-12:
-        raise ValueError(
-            f"primaries_xy must not be collinear in xy, got {primaries.tolist()!r}"
-        )
+        raise ValueError(f"primaries_xy must not be collinear in xy, got {primaries.tolist()!r}")
     # The white's XYZ with Y = 1; the per-primary scales S solve columns @ S = white_XYZ, so that
     # RGB (1, 1, 1) lands exactly on the white.
     white_xyz = _xy_to_xyz(white)

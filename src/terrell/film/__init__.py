@@ -5,6 +5,7 @@
 (:mod:`terrell.film.farm`).
 """
 
+from terrell.film.movie import render_movie
 from terrell.film.scene import (
     Camera,
     Colour,
@@ -17,7 +18,6 @@ from terrell.film.scene import (
     Source,
 )
 from terrell.film.scene_file import load_scene, parse_scene
-from terrell.film.movie import render_movie
 
 __all__ = [
     "Camera",

@@ -39,7 +39,16 @@ from dataclasses import dataclass
 from typing import TextIO
 
 from terrell.errors import FarmError, InputError, TerrellError
-from terrell.film.frames import FilmJob, FilmSources, FramePlan, film_exposures, film_sky, frame_view, measure_exposure, render_frame
+from terrell.film.frames import (
+    FilmJob,
+    FilmSources,
+    FramePlan,
+    film_exposures,
+    film_sky,
+    frame_view,
+    measure_exposure,
+    render_frame,
+)
 from terrell.render.renderer import encode_srgb, render_view
 
 __all__ = ["ALLOWED_FAILURES", "FARM_RETRIES", "connect", "import_distributed", "local_cluster", "render_frames"]
@@ -101,7 +110,9 @@ def local_cluster(workers: int, threads: int | None = None, *, progress: TextIO 
     elif isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise InputError(f"--threads-per-worker must be a whole number ≥ 1, got {threads!r}")
     stream = sys.stderr if progress is None else progress
-    stream.write(f"farm: starting {workers} local Dask worker{'s' if workers != 1 else ''} ({threads} render thread{'s' if threads != 1 else ''} each) …\n")
+    stream.write(
+        f"farm: starting {workers} local Dask worker{'s' if workers != 1 else ''} ({threads} render thread{'s' if threads != 1 else ''} each) …\n"
+    )
     stream.flush()
     with _quiet_dask(), dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         cluster = distributed.LocalCluster(
@@ -160,7 +171,9 @@ def render_frames(client, job: FilmJob, plans: list[FramePlan], todo: list[Frame
     try:
         with _quiet_dask():
             _wait_for_workers(client, stream)
-            stream.write("farm: loading the source and compiling on every worker (up to a minute on a fresh install) …\n")
+            stream.write(
+                "farm: loading the source and compiling on every worker (up to a minute on a fresh install) …\n"
+            )
             stream.flush()
             # A worker lost during its warm-up is no error (its tasks go elsewhere); an input error is.
             problems = client.run(_warm_up, job, todo[0], on_error="return")
@@ -168,7 +181,9 @@ def render_frames(client, job: FilmJob, plans: list[FramePlan], todo: list[Frame
             if job.scene.colour.exposure_ev == "auto":
                 stream.write(f"farm: measuring the automatic exposure of {len(plans)} frames …\n")
                 stream.flush()
-            exposures = film_exposures(job.scene, plans, lambda runs: _measured_exposures(client, job, runs, distributed))
+            exposures = film_exposures(
+                job.scene, plans, lambda runs: _measured_exposures(client, job, runs, distributed)
+            )
             chunk = _chunk_size(job, len(todo), len(client.nthreads()))
             runs = [todo[k : k + chunk] for k in range(0, len(todo), chunk)]
             futures = [
@@ -226,13 +241,15 @@ def _sources(job: FilmJob) -> FilmSources:
         return sources
 
 
-def _warm_up(job: FilmJob, plan: FramePlan) -> "_Failure | None":
+def _warm_up(job: FilmJob, plan: FramePlan) -> _Failure | None:
     """Load the film's source on this worker and compile its loop on a tiny frame; the input error,
     if any."""
     try:
         sources = _sources(job)
         seen = sources.panorama(plan.source[0] if plan.source is not None else None)
-        image = render_view(seen, frame_view(job.view, plan), size=_WARM_UP_SIZE, encoding="linear", sky=film_sky(job.scene.sky))
+        image = render_view(
+            seen, frame_view(job.view, plan), size=_WARM_UP_SIZE, encoding="linear", sky=film_sky(job.scene.sky)
+        )
         if job.encoding == "srgb":
             encode_srgb(image)  # the blend of recorded frames encodes separately
         return None
@@ -331,7 +348,9 @@ def _quiet_dask() -> Iterator[None]:
     runs: the progress line says what matters (the workers alive), and errors come as one line."""
     # Every logger of theirs: Dask sets levels on some children itself (distributed.client …), which a
     # parent's level would not reach.
-    names = [name for name in logging.root.manager.loggerDict if name.split(".")[0] in ("distributed", "dask", "tornado")]
+    names = [
+        name for name in logging.root.manager.loggerDict if name.split(".")[0] in ("distributed", "dask", "tornado")
+    ]
     loggers = [logging.getLogger(name) for name in {"distributed", "dask", *names}]
     levels = [logger.level for logger in loggers]
     for logger in loggers:
@@ -341,4 +360,3 @@ def _quiet_dask() -> Iterator[None]:
     finally:
         for logger, level in zip(loggers, levels):
             logger.setLevel(level)
-

@@ -149,7 +149,9 @@ def film_sky(settings: SkySettings | None) -> Sky | None:
     return Sky(stars, settings.cmb, settings.frame, rotation, settings.magnitude_limit, settings.panorama_radiance)
 
 
-def film_exposures(scene: Scene, plans: list[FramePlan], measure: Callable[[list[FramePlan]], list[float]]) -> list[float]:
+def film_exposures(
+    scene: Scene, plans: list[FramePlan], measure: Callable[[list[FramePlan]], list[float]]
+) -> list[float]:
     """Every frame's EV: the scene's fixed one, or ``measure``'s (unsmoothed, per frame: in this
     process or on a farm's workers) smoothed by :func:`smooth_exposures`."""
     if scene.colour.exposure_ev != "auto":
@@ -190,7 +192,15 @@ def render_frame(job: FilmJob, sources: FilmSources, plan: FramePlan, exposure_e
             image = encode_srgb(mixed, exposure_ev=exposure_ev, tonemap=job.tonemap)
     else:
         seen = sources.panorama(plan.source[0] if plan.source is not None else None)
-        image = render_view(seen, view, size=size, exposure_ev=exposure_ev, tonemap=job.tonemap, encoding=encoding, sky=film_sky(job.scene.sky))
+        image = render_view(
+            seen,
+            view,
+            size=size,
+            exposure_ev=exposure_ev,
+            tonemap=job.tonemap,
+            encoding=encoding,
+            sky=film_sky(job.scene.sky),
+        )
     path = Path(job.pattern % plan.index)
     _write_frame(path, image)
     return plan.index, str(path), _file_hash(path)

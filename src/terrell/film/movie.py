@@ -179,7 +179,9 @@ def render_movie(
             else:
                 # In this process: the source loaded once (or the recording, decoded forwards).
                 sources = FilmSources(scene.source, recording)
-                exposures = film_exposures(scene, plans, lambda runs: [measure_exposure(job, sources, plan) for plan in runs])
+                exposures = film_exposures(
+                    scene, plans, lambda runs: [measure_exposure(job, sources, plan) for plan in runs]
+                )
                 for plan in todo:
                     tracker.finished(*render_frame(job, sources, plan, exposures[plan.index]))
         except BaseException:
@@ -303,8 +305,17 @@ class _Tracker:
     """The film's progress where it is run: the state file (frames done and their hashes, saved after
     each frame) and the progress bar."""
 
-    def __init__(self, stream: TextIO, folder: Path, key: dict, done: set[int], hashes: dict[int, str], total: int) -> None:
-        self.stream, self.folder, self.key, self.done, self.hashes, self.total = stream, folder, key, done, hashes, total
+    def __init__(
+        self, stream: TextIO, folder: Path, key: dict, done: set[int], hashes: dict[int, str], total: int
+    ) -> None:
+        self.stream, self.folder, self.key, self.done, self.hashes, self.total = (
+            stream,
+            folder,
+            key,
+            done,
+            hashes,
+            total,
+        )
         self.rendered = 0
         self.started = time.perf_counter()
         self.workers: int | None = None
@@ -319,7 +330,9 @@ class _Tracker:
         self.show()
 
     def show(self) -> None:
-        _progress(self.stream, len(self.done), self.total, self.rendered, time.perf_counter() - self.started, self.workers)
+        _progress(
+            self.stream, len(self.done), self.total, self.rendered, time.perf_counter() - self.started, self.workers
+        )
         self.line_open = True
 
     def end_line(self) -> None:
@@ -335,7 +348,9 @@ def _encode(scene: Scene, pattern: Path, count: int, target: Path, width: int, h
     crf = scene.output.crf if scene.output.crf is not None else 18
     # crf sets the quality; x264's "veryfast" encodes these detailed frames ~3× faster than
     # "medium" (17 vs 6 frames/s at 1080p on 2 cores) at the same quality and no larger files.
-    with Mp4Writer(target, fps=scene.film.fps, size=(width, height), crf=crf, preset=_X264_PRESET, spherical=spherical) as writer:
+    with Mp4Writer(
+        target, fps=scene.film.fps, size=(width, height), crf=crf, preset=_X264_PRESET, spherical=spherical
+    ) as writer:
         for k in range(count):
             path = Path(str(pattern) % k)
             try:

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from terrell.errors import InputError
 from terrell.film.scene import Source
 from terrell.io.config import file_problem
-from terrell.io.video import read_video_info, VideoFrameReader
+from terrell.io.video import VideoFrameReader, read_video_info
 from terrell.sampling.panorama import Panorama
 from terrell.sources import panorama_from_file
 from terrell.stitch.blend import camera_gains, decode_video_frame, stitch_equirect
@@ -108,14 +108,18 @@ class Recording:
     def tangent(self, x_m: float) -> tuple[float, float]:
         """(yaw, pitch) in radians of the path's direction at distance ``x_m`` (CSV positions only)."""
         if self.positions_m is None:
-            raise InputError(f"'{self.source.path}': along = \"path\" needs positions_csv (a constant speed gives no direction)")
+            raise InputError(
+                f"'{self.source.path}': along = \"path\" needs positions_csv (a constant speed gives no direction)"
+            )
         i, _, _ = self.locate(x_m)
         i = min(i, len(self.positions_m) - 2)
         # Where the camera stood still between two recordings (at the path's ends: locate never
         # stops inside such a segment) the segment has no direction: take the nearest that has one.
         moving = self._moving_segments()
         if moving.size == 0:
-            raise InputError(f"'{self.source.path}': along = \"path\" needs a path of positive length, got every position equal")
+            raise InputError(
+                f"'{self.source.path}': along = \"path\" needs a path of positive length, got every position equal"
+            )
         k = int(np.searchsorted(moving, i))
         around = moving[max(k - 1, 0) : k + 1]
         i = int(around[np.argmin(np.abs(around - i))])
@@ -181,7 +185,9 @@ class Recording:
             # starts with), and held: no flicker, and the same film on every run.
             first_number = int(self.frame_numbers[0])
             first = self._rig_images(first_number)
-            self._rig_gains = camera_gains(rig, first, exposure_compensation=rig.stitch.exposure_compensation, feather=rig.stitch.feather)
+            self._rig_gains = camera_gains(
+                rig, first, exposure_compensation=rig.stitch.exposure_compensation, feather=rig.stitch.feather
+            )
             if number == first_number:
                 images = first  # not decoded twice
         if images is None:
@@ -193,7 +199,10 @@ class Recording:
         """Every camera's frame of instant ``number`` (frame number + its offset), in linear light."""
         if not self._rig_readers:
             self._rig_readers = [VideoFrameReader(cam.image_path) for cam in self._rig.cameras]
-        return [decode_video_frame(cam, reader.frame(number + cam.frame_offset)) for cam, reader in zip(self._rig.cameras, self._rig_readers)]
+        return [
+            decode_video_frame(cam, reader.frame(number + cam.frame_offset))
+            for cam, reader in zip(self._rig.cameras, self._rig_readers)
+        ]
 
     def close(self) -> None:
         """Stop every video decoder the recording started (a later frame starts them again)."""
@@ -204,7 +213,7 @@ class Recording:
             reader.close()
         self._rig_readers = []
 
-    def __enter__(self) -> "Recording":
+    def __enter__(self) -> Recording:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -90,7 +90,6 @@ POSITION_COLUMNS = ("frame", "x_m", "y_m", "z_m")
 DEFAULT_FRAME_NAME = "frame-%06d"
 
 
-
 # ---------------------------------------------------------------------------------------------------
 # The scene
 # ---------------------------------------------------------------------------------------------------
@@ -345,14 +344,18 @@ class Scene:
                 f"[1/{DOPPLER_TABLE_RANGE[1]:g}, {DOPPLER_TABLE_RANGE[1]:g}] (η ≤ {table_limit:.4g}), and this film reaches {where}: "
                 'use effects = "geometry" or "searchlight", or end the film sooner'
             )
-        if self.output.format == "exr" and self.colour.effects in ("searchlight", "full") and self.colour.exposure_ev != "auto":
+        if (
+            self.output.format == "exr"
+            and self.colour.effects in ("searchlight", "full")
+            and self.colour.exposure_ev != "auto"
+        ):
             # The searchlight brightens the view ahead by D⁻⁴ = e^{4η}: with the exposure, that must
             # stay inside float32 with room for HDR radiance (float16's 65504 < 2^16).
             stops = 4.0 * eta / math.log(2.0)
             if stops + float(self.colour.exposure_ev) > _EXR_HEADROOM_STOPS:
                 return (
                     f"[colour] exposure_ev = {float(self.colour.exposure_ev):g}: the searchlight brightens the view ahead "
-                    f"{stops:.4g} stops at {where}, beyond what a float32 EXR holds; use exposure_ev = \"auto\" "
+                    f'{stops:.4g} stops at {where}, beyond what a float32 EXR holds; use exposure_ev = "auto" '
                     f"or at most {_EXR_HEADROOM_STOPS - stops:.4g}"
                 )
         return None

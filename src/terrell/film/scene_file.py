@@ -43,7 +43,16 @@ from terrell.film.scene import (
     SkySettings,
     Source,
 )
-from terrell.io.config import MISSING, TableReader, absolute_path, one_line, read_toml, resolve_path, show, unknown_message
+from terrell.io.config import (
+    MISSING,
+    TableReader,
+    absolute_path,
+    one_line,
+    read_toml,
+    resolve_path,
+    show,
+    unknown_message,
+)
 from terrell.options import (
     DEFAULT_BAND_NM,
     DEFAULT_EXPOSURE_EV,
@@ -64,7 +73,18 @@ from terrell.options import (
 __all__ = ["load_scene", "parse_scene"]
 
 _TABLES: dict[str, tuple[str, ...]] = {
-    "source": ("panorama", "frames", "video", "rig", "first", "last", "recorded_fps", "speed_m_s", "positions_csv", "select"),
+    "source": (
+        "panorama",
+        "frames",
+        "video",
+        "rig",
+        "first",
+        "last",
+        "recorded_fps",
+        "speed_m_s",
+        "positions_csv",
+        "select",
+    ),
     "motion": (
         "kind",
         "beta",
@@ -155,7 +175,9 @@ def parse_scene(mapping: Mapping[str, Any], base_dir: str | os.PathLike[str], *,
         if table not in _TABLES:
             raise InputError(one_line(f"'{label}': [{table}] {unknown_message('table', table, tuple(_TABLES))}"))
         if not isinstance(value, Mapping):
-            raise InputError(one_line(f"'{label}': [{table}] expected a table ([{table}] with keys), got {show(value)}"))
+            raise InputError(
+                one_line(f"'{label}': [{table}] expected a table ([{table}] with keys), got {show(value)}")
+            )
     for table in _REQUIRED_TABLES:
         if table not in mapping:
             raise InputError(f"'{label}': [{table}] expected a table [{table}] (required), got nothing")
@@ -167,7 +189,9 @@ def parse_scene(mapping: Mapping[str, Any], base_dir: str | os.PathLike[str], *,
     stars_given = isinstance(sky, Mapping) and sky.get("stars") is not None and sky.get("stars") is not False
     sky_given = stars_given or (isinstance(sky, Mapping) and sky.get("cmb") is True)
     if "source" not in mapping and not sky_given:
-        raise InputError(f"'{label}': [source] expected a table [source] (required without a [sky] of stars or the CMB), got nothing")
+        raise InputError(
+            f"'{label}': [source] expected a table [source] (required without a [sky] of stars or the CMB), got nothing"
+        )
     # Without [source], the [sky] on black (stars and the CMB are exact at any speed).
     source = _parse_source(reader("source"), base) if "source" in mapping else Source(SKY_ONLY, None)
     motion = _parse_motion(reader("motion"))
@@ -205,7 +229,7 @@ def _parse_source(r: _SceneReader, base: Path) -> Source:
         return Source("panorama", path)
 
     if kind == "frames":
-        pattern = r.path_string("frames", "a printf pattern of numbered panoramas such as \"walk/frame-%04d.jpg\"")
+        pattern = r.path_string("frames", 'a printf pattern of numbered panoramas such as "walk/frame-%04d.jpg"')
         _check_pattern(r, "frames", pattern, "a file pattern with one %d (or %04d …) for the frame number")
         path = resolve_path(pattern, base)
     elif kind == "video":
@@ -216,7 +240,10 @@ def _parse_source(r: _SceneReader, base: Path) -> Source:
     has_speed, has_csv = r.has("speed_m_s"), r.has("positions_csv")
     if has_speed == has_csv:
         got = "both speed_m_s and positions_csv" if has_speed else "neither"
-        r.fail("speed_m_s" if has_speed else None, f"expected one of speed_m_s or positions_csv for a recorded source, got {got}")
+        r.fail(
+            "speed_m_s" if has_speed else None,
+            f"expected one of speed_m_s or positions_csv for a recorded source, got {got}",
+        )
 
     first = last = recorded_fps = speed = csv_path = positions = None
     if has_speed:
@@ -225,7 +252,9 @@ def _parse_source(r: _SceneReader, base: Path) -> Source:
             first = r.integer("first", 0, _MAX_FRAME_NUMBER, default=0)
             if r.has("last"):
                 last = r.integer("last", first, _MAX_FRAME_NUMBER)
-            recorded_fps = r.number("recorded_fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s", required_why="with speed_m_s and frames")
+            recorded_fps = r.number(
+                "recorded_fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s", required_why="with speed_m_s and frames"
+            )
         else:
             r.unused(("first", "last"), f"is only for a frames source (a {kind}'s frames count from 0)")
             if r.has("recorded_fps"):
@@ -244,15 +273,23 @@ def _parse_motion(r: _SceneReader) -> MotionSettings:
     kind = r.choice("kind", MOTION_KINDS)
     c = r.number("speed_of_light_m_s", 0.0, math.inf, lo_open=True, unit=" m/s", default=SPEED_OF_LIGHT_M_S)
     if kind == "uniform":
-        r.unused(("proper_acceleration_m_s2", "reach_beta", "in_proper_time_s", "cruise_beta"), 'is only for kind = "accelerate"')
+        r.unused(
+            ("proper_acceleration_m_s2", "reach_beta", "in_proper_time_s", "cruise_beta"),
+            'is only for kind = "accelerate"',
+        )
         r.unused(("tau_s",), 'is only for kind = "keyframes"')
         beta = r.number("beta", 0.0, 1.0, hi_open=True, what="a speed β (units of c)")
         r.finish()
         return MotionSettings("uniform", c, beta=beta)
     if kind == "keyframes":
-        r.unused(("proper_acceleration_m_s2", "reach_beta", "in_proper_time_s", "cruise_beta"), 'is only for kind = "accelerate"')
+        r.unused(
+            ("proper_acceleration_m_s2", "reach_beta", "in_proper_time_s", "cruise_beta"),
+            'is only for kind = "accelerate"',
+        )
         tau = _keyframe_times(r, "tau_s")
-        betas = r.number_list("beta", len(tau), 0.0, 1.0, hi_open=True, what="speeds β (units of c)", count_why="one per tau_s")
+        betas = r.number_list(
+            "beta", len(tau), 0.0, 1.0, hi_open=True, what="speeds β (units of c)", count_why="one per tau_s"
+        )
         r.finish()
         return MotionSettings("keyframes", c, tau_s=tau, betas=betas)
 
@@ -267,15 +304,26 @@ def _parse_motion(r: _SceneReader) -> MotionSettings:
                 other,
                 f"expected proper_acceleration_m_s2 or reach_beta with in_proper_time_s, got both proper_acceleration_m_s2 and {other}",
             )
-        r.fail(None, 'expected proper_acceleration_m_s2, or reach_beta with in_proper_time_s, for kind = "accelerate", got neither')
+        r.fail(
+            None,
+            'expected proper_acceleration_m_s2, or reach_beta with in_proper_time_s, for kind = "accelerate", got neither',
+        )
     if has_alpha:
         alpha = r.number("proper_acceleration_m_s2", 0.0, math.inf, lo_open=True, unit=" m/s²")
         reach = None
     else:
         reach = r.number(
-            "reach_beta", 0.0, 1.0, lo_open=True, hi_open=True, what="a speed β (units of c)", required_why="with in_proper_time_s"
+            "reach_beta",
+            0.0,
+            1.0,
+            lo_open=True,
+            hi_open=True,
+            what="a speed β (units of c)",
+            required_why="with in_proper_time_s",
         )
-        seconds = r.number("in_proper_time_s", 0.0, MAX_DURATION_S, lo_open=True, unit=" s", required_why="with reach_beta")
+        seconds = r.number(
+            "in_proper_time_s", 0.0, MAX_DURATION_S, lo_open=True, unit=" s", required_why="with reach_beta"
+        )
         alpha = c * math.atanh(reach) / seconds  # β = tanh(ατ/c)
     cruise = None
     if r.has("cruise_beta"):
@@ -298,7 +346,9 @@ def _parse_direction(r: _SceneReader, source: Source) -> Direction:
     if kind == "along":
         r.choice("along", ("path",))
         if not source.recorded:
-            r.fail("along", 'expected a recorded source (frames, video or rig) for along = "path", got a single panorama')
+            r.fail(
+                "along", 'expected a recorded source (frames, video or rig) for along = "path", got a single panorama'
+            )
         if source.positions is None:
             r.fail(
                 "along",
@@ -309,9 +359,17 @@ def _parse_direction(r: _SceneReader, source: Source) -> Direction:
         return Direction("path", None, None)
     sub = _SceneReader(r.label, f"{r.table}.heading_keyframes", r.raw("heading_keyframes"), _HEADING_KEYFRAME_KEYS)
     tau = _keyframe_times(sub, "tau_s")
-    yaws = sub.number_list("yaw_deg", len(tau), -math.inf, math.inf, what="yaw angles in degrees", count_why="one per tau_s")
+    yaws = sub.number_list(
+        "yaw_deg", len(tau), -math.inf, math.inf, what="yaw angles in degrees", count_why="one per tau_s"
+    )
     pitches = sub.number_list(
-        "pitch_deg", len(tau), -90.0, 90.0, what="pitch angles in degrees", count_why="one per tau_s", default=(0.0,) * len(tau)
+        "pitch_deg",
+        len(tau),
+        -90.0,
+        90.0,
+        what="pitch angles in degrees",
+        count_why="one per tau_s",
+        default=(0.0,) * len(tau),
     )
     sub.finish()
     r.finish()
@@ -325,7 +383,9 @@ def _parse_camera(r: _SceneReader, output: Output) -> Camera:
         r.unused(("fov_deg",), 'is not used with projection = "equirect" (it shows the whole sphere)')
     elif projection == "perspective":
         limit = MAX_FOV_DEG[projection]
-        fov = math.radians(r.number("fov_deg", 0.0, limit, lo_open=True, hi_open=True, unit="°", default=DEFAULT_FOV_DEG))
+        fov = math.radians(
+            r.number("fov_deg", 0.0, limit, lo_open=True, hi_open=True, unit="°", default=DEFAULT_FOV_DEG)
+        )
     else:
         limit = MAX_FOV_DEG[projection]
         fov = math.radians(r.number("fov_deg", 0.0, limit, lo_open=True, unit="°", default=_FISHEYE_FOV_DEG))
@@ -360,7 +420,11 @@ def _parse_colour(r: _SceneReader, output: Output) -> Colour:
         smoothing = r.number("exposure_smoothing_s", 0.0, MAX_DURATION_S, unit=" s", default=1.0)
     else:
         exposure = r.number(
-            "exposure_ev", -MAX_EXPOSURE_EV, MAX_EXPOSURE_EV, what='a number of stops (or "auto")', default=DEFAULT_EXPOSURE_EV
+            "exposure_ev",
+            -MAX_EXPOSURE_EV,
+            MAX_EXPOSURE_EV,
+            what='a number of stops (or "auto")',
+            default=DEFAULT_EXPOSURE_EV,
         )
         r.unused(("auto_exposure", "exposure_smoothing_s"), 'is only for exposure_ev = "auto"')
     if output.format == "exr":
@@ -375,7 +439,9 @@ def _parse_colour(r: _SceneReader, output: Output) -> Colour:
 def _parse_film(r: _SceneReader) -> Film:
     duration = r.number("duration_s", 0.0, MAX_DURATION_S, lo_open=True, unit=" s of proper time")
     fps = r.number("fps", 0.0, MAX_FPS, lo_open=True, unit=" frames/s", default=30.0)
-    scale = r.number("time_scale", 0.0, MAX_TIME_SCALE, lo_open=True, unit=" s of proper time per second of film", default=1.0)
+    scale = r.number(
+        "time_scale", 0.0, MAX_TIME_SCALE, lo_open=True, unit=" s of proper time per second of film", default=1.0
+    )
     frames = duration * fps / scale
     if not frames <= MAX_FRAMES:
         r.fail("duration_s", f"expected at most {MAX_FRAMES} frames (duration_s × fps / time_scale), got {frames:.6g}")
@@ -395,7 +461,9 @@ def _parse_sky(r: _SceneReader) -> SkySettings:
     cmb = r.boolean("cmb", default=False)
     frame = r.choice("frame", SKY_FRAMES, default="icrs")
     rotation = tuple(r.angles("rotation_deg", 3, default=(0.0, 0.0, 0.0))) if r.has("rotation_deg") else None
-    radiance = r.number("panorama_radiance", 0.0, 1e30, lo_open=True, unit=" W·m⁻²·sr⁻¹·nm⁻¹", default=DEFAULT_PANORAMA_RADIANCE)
+    radiance = r.number(
+        "panorama_radiance", 0.0, 1e30, lo_open=True, unit=" W·m⁻²·sr⁻¹·nm⁻¹", default=DEFAULT_PANORAMA_RADIANCE
+    )
     r.finish()
     return SkySettings(with_stars, limit, cmb, frame, rotation, radiance)
 
@@ -423,7 +491,10 @@ def _parse_output(r: _SceneReader, base: Path) -> Output:
         fmt, path = "mp4", resolve_path(text, base)
     elif suffix in ("png", "exr"):
         example = f"{Path(text).stem}-%05d.{suffix}"
-        r.fail("path", f'expected a frame pattern with %d (e.g. "{example}") or a folder for a frame sequence, got {show(text)}')
+        r.fail(
+            "path",
+            f'expected a frame pattern with %d (e.g. "{example}") or a folder for a frame sequence, got {show(text)}',
+        )
     else:
         r.fail("path", f'expected a ".mp4" file, a ".png"/".exr" frame pattern or a folder, got {show(text)}')
     crf = None
@@ -446,13 +517,17 @@ def _keyframe_times(r: _SceneReader, key: str) -> tuple[float, ...]:
     if len(values) < 2 or len(values) > MAX_KEYFRAMES:
         r.fail(key, f"expected {expected}, got {show(values)}")
     out = tuple(
-        r._check_number(key, v, 0.0, MAX_DURATION_S, False, False, expected, f"{show(v)} at index {i}") for i, v in enumerate(values)
+        r._check_number(key, v, 0.0, MAX_DURATION_S, False, False, expected, f"{show(v)} at index {i}")
+        for i, v in enumerate(values)
     )
     if out[0] != 0.0:
         r.fail(key, f"expected {expected}, got {show(values)} (starting at {show(values[0])})")
     for i in range(1, len(out)):
         if not out[i] > out[i - 1]:
-            r.fail(key, f"expected {expected}, got {show(values)} ({show(values[i])} at index {i} after {show(values[i - 1])})")
+            r.fail(
+                key,
+                f"expected {expected}, got {show(values)} ({show(values[i])} at index {i} after {show(values[i - 1])})",
+            )
     return out
 
 
@@ -468,7 +543,9 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         with open(path, newline="", encoding="utf-8-sig") as f:
             rows = list(csv.reader(f))
     except OSError as exc:
-        r.fail(key, f"expected a readable CSV file with columns {header}, got {show(str(path))} ({exc.strerror or exc})")
+        r.fail(
+            key, f"expected a readable CSV file with columns {header}, got {show(str(path))} ({exc.strerror or exc})"
+        )
     except (UnicodeDecodeError, csv.Error) as exc:
         r.fail(key, f"expected a CSV file (UTF-8 text) with columns {header}, got {show(str(path))} ({exc})")
     numbered = [(i + 1, [c.strip() for c in row]) for i, row in enumerate(rows) if any(c.strip() for c in row)]
@@ -476,21 +553,32 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         r.fail(key, f"expected a header line {header} and rows, got an empty file {show(str(path))}")
     line, names = numbered[0]
     if sorted(names) != sorted(POSITION_COLUMNS):
-        r.fail(key, f"expected the header {header} (any order) on line {line} of {path.name}, got {show(','.join(names))}")
+        r.fail(
+            key, f"expected the header {header} (any order) on line {line} of {path.name}, got {show(','.join(names))}"
+        )
     column = {name: names.index(name) for name in POSITION_COLUMNS}
     out: list[tuple[int, float, float, float]] = []
     for line, cells in numbered[1:]:
         if len(cells) != len(POSITION_COLUMNS):
-            r.fail(key, f"expected 4 values ({header}) on line {line} of {path.name}, got {len(cells)}: {show(','.join(cells))}")
+            r.fail(
+                key,
+                f"expected 4 values ({header}) on line {line} of {path.name}, got {len(cells)}: {show(','.join(cells))}",
+            )
         text = cells[column["frame"]]
         try:
             frame = int(text)
         except ValueError:
             frame = -1
         if not 0 <= frame <= _MAX_FRAME_NUMBER:
-            r.fail(key, f"expected a frame number (an integer in 0..{_MAX_FRAME_NUMBER}) on line {line} of {path.name}, got {show(text)}")
+            r.fail(
+                key,
+                f"expected a frame number (an integer in 0..{_MAX_FRAME_NUMBER}) on line {line} of {path.name}, got {show(text)}",
+            )
         if out and frame <= out[-1][0]:
-            r.fail(key, f"expected frame numbers strictly increasing, got {frame} after {out[-1][0]} on line {line} of {path.name}")
+            r.fail(
+                key,
+                f"expected frame numbers strictly increasing, got {frame} after {out[-1][0]} on line {line} of {path.name}",
+            )
         xyz = []
         for name in POSITION_COLUMNS[1:]:
             text = cells[column[name]]
@@ -499,7 +587,10 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
             except ValueError:
                 v = math.nan
             if not math.isfinite(v):
-                r.fail(key, f"expected a finite number of metres for {name} on line {line} of {path.name}, got {show(text)}")
+                r.fail(
+                    key,
+                    f"expected a finite number of metres for {name} on line {line} of {path.name}, got {show(text)}",
+                )
             xyz.append(v)
         out.append((frame, xyz[0], xyz[1], xyz[2]))
     if len(out) < 2:
@@ -509,7 +600,10 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         r.fail(key, f"expected a path of positive length in {path.name}, got every position equal")
     if not math.isfinite(length):
         # Each coordinate is finite, but two can be more than the largest float apart.
-        r.fail(key, f"expected a path of finite length in {path.name}, got positions too far apart to measure (an overflow)")
+        r.fail(
+            key,
+            f"expected a path of finite length in {path.name}, got positions too far apart to measure (an overflow)",
+        )
     return tuple(out)
 
 

@@ -26,9 +26,11 @@ def as_path(path: object) -> Path:
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     return Path(path)
 
+
 def describe_extension(extension: str) -> str:
     """What is wrong with an unsupported extension, for an error message."""
     return f"unsupported extension '{extension}'" if extension else "no file extension"
+
 
 def check_input_file(file: Path, extension: str | None, supported: tuple[str, ...] = ()) -> None:
     """Raise InputError unless ``file`` is an existing, non-empty regular file whose ``extension`` is
@@ -45,11 +47,11 @@ def check_input_file(file: Path, extension: str | None, supported: tuple[str, ..
         raise InputError(f"cannot read '{file}': it is a directory, not an image file")
     if extension is not None and extension not in supported:
         raise InputError(
-            f"cannot read '{file}': {describe_extension(extension)} "
-            f"(expected one of {', '.join(supported)})"
+            f"cannot read '{file}': {describe_extension(extension)} (expected one of {', '.join(supported)})"
         )
     if status.st_size == 0:
         raise InputError(f"cannot read '{file}': the file is empty")
+
 
 def file_problem(file: Path) -> str | None:
     """None if ``file`` is an existing regular file, else what is wrong in a few words ("no such
@@ -69,12 +71,14 @@ def file_problem(file: Path) -> str | None:
         return "not a regular file"
     return None
 
+
 def read_bytes(file: Path) -> bytes:
     """The whole file, or an InputError with the OS's reason."""
     try:
         return file.read_bytes()
     except OSError as error:
         raise InputError(f"cannot read '{file}': {os_reason(error)}") from None
+
 
 def os_reason(error: OSError) -> str:
     """A short, one-line description of an OS error."""
@@ -84,6 +88,7 @@ def os_reason(error: OSError) -> str:
         return "it is a directory"
     text = (error.strerror or str(error) or type(error).__name__).splitlines()[0]
     return text[:1].lower() + text[1:]
+
 
 def names_text(names) -> str:
     """Names from a file (channel names) for a one-line message: sorted, each as it is if printable and

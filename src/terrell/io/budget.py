@@ -98,7 +98,14 @@ _CHANNELS = {1: "grey", 2: "grey+alpha", 3: "RGB", 4: "RGBA"}
 
 
 def check_decoded_size(
-    file: Path, width: int, height: int, channels: int, sample_bytes: int, *, budget: int | None = None, hint: str | None = None
+    file: Path,
+    width: int,
+    height: int,
+    channels: int,
+    sample_bytes: int,
+    *,
+    budget: int | None = None,
+    hint: str | None = None,
 ) -> None:
     """Raise InputError if decoding ``file`` whole (``width`` × ``height`` pixels of ``channels``
     samples of ``sample_bytes`` each, as its header declares) needs more than ``budget`` bytes

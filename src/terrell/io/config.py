@@ -117,7 +117,9 @@ class TableReader:
                 self.fail(key, f"expected no {key}: it {reason}; remove it, got {show(value)}")
 
     # -- checked values -------------------------------------------------------------------------------
-    def number(self, key, lo, hi, *, lo_open=False, hi_open=False, unit="", what=None, default=MISSING, required_why=None) -> float:
+    def number(
+        self, key, lo, hi, *, lo_open=False, hi_open=False, unit="", what=None, default=MISSING, required_why=None
+    ) -> float:
         expected = f"{what or 'a number'} in {interval(lo, hi, lo_open, hi_open)}{unit}"
         value = self._take(key, expected, default, required_why)
         if value is default and key not in self.mapping:
@@ -208,14 +210,17 @@ class TableReader:
             self.fail(key, f"expected {expected}: {count} values{why}, got {len(value)}: {show(value)}")
         return list(value)
 
-    def number_list(self, key, count, lo, hi, *, lo_open=False, hi_open=False, what, count_why=None, default=MISSING) -> tuple[float, ...]:
+    def number_list(
+        self, key, count, lo, hi, *, lo_open=False, hi_open=False, what, count_why=None, default=MISSING
+    ) -> tuple[float, ...]:
         each = f"in {interval(lo, hi, lo_open, hi_open)}" if math.isfinite(lo) or math.isfinite(hi) else "finite"
         expected = f"a list of {what}, each {each}"
         values = self._list(key, expected, default, count, count_why)
         if values is default and key not in self.mapping:
             return tuple(values)
         return tuple(
-            self._check_number(key, v, lo, hi, lo_open, hi_open, expected, f"{show(v)} at index {i}") for i, v in enumerate(values)
+            self._check_number(key, v, lo, hi, lo_open, hi_open, expected, f"{show(v)} at index {i}")
+            for i, v in enumerate(values)
         )
 
     def angles(self, key, count, *, default) -> tuple[float, ...]:
@@ -227,9 +232,12 @@ class TableReader:
         out = []
         for i, v in enumerate(values):
             lo, hi = (-90.0, 90.0) if i == 1 else (-math.inf, math.inf)
-            out.append(math.radians(self._check_number(key, v, lo, hi, False, False, expected, f"{show(values)} ({names[i]} {show(v)})")))
+            out.append(
+                math.radians(
+                    self._check_number(key, v, lo, hi, False, False, expected, f"{show(values)} ({names[i]} {show(v)})")
+                )
+            )
         return tuple(out)
-
 
 
 def absolute_path(path: Path) -> Path:

@@ -78,8 +78,12 @@ def read_dzi(path: str | Path) -> DeepZoomInfo:
         tile_size, overlap = int(root.attrib["TileSize"]), int(root.attrib.get("Overlap", "0"))
         form = root.attrib["Format"].lower()
     except (KeyError, ValueError) as error:
-        raise InputError(f"cannot read '{file}': not a Deep Zoom descriptor (bad or missing attribute {error})") from None
-    if not (0 < width <= _MAX_SIDE and 0 < height <= _MAX_SIDE and 0 < tile_size <= 1 << 16 and 0 <= overlap < tile_size):
+        raise InputError(
+            f"cannot read '{file}': not a Deep Zoom descriptor (bad or missing attribute {error})"
+        ) from None
+    if not (
+        0 < width <= _MAX_SIDE and 0 < height <= _MAX_SIDE and 0 < tile_size <= 1 << 16 and 0 <= overlap < tile_size
+    ):
         raise InputError(
             f"cannot read '{file}': a Deep Zoom image of {width}x{height} in tiles of {tile_size} with overlap {overlap} is not one terrell reads"
         )

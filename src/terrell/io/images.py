@@ -56,9 +56,9 @@ from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError, OutputError
 from terrell.io._files import as_path, check_input_file, describe_extension, names_text, os_reason, read_bytes
 from terrell.io._native import native_output_captured
+from terrell.io.atomic import atomic_path
 from terrell.io.budget import check_decoded_size
 from terrell.io.deepzoom import read_dzi
-from terrell.io.atomic import atomic_path
 
 __all__ = [
     "SUPPORTED_INPUT_EXTENSIONS",
@@ -186,9 +186,7 @@ def read_image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
     return width, height
 
 
-def write_image(
-    path: str | os.PathLike[str], image: ArrayLike, *, quality: int = 95
-) -> None:
+def write_image(path: str | os.PathLike[str], image: ArrayLike, *, quality: int = 95) -> None:
     """Write an image, atomically, in the format given by the extension.
 
     Parameters
@@ -254,7 +252,11 @@ def declared_size(path: str | os.PathLike[str]) -> tuple[int, int, int, int] | N
             return None if frame is None else (frame.width, frame.height, 3, 1)
         if extension in (".tif", ".tiff"):
             layout = tiff_layout(file)
-            return None if layout is None else (layout.width, layout.height, max(3, layout.samples), max(1, -(-layout.bits // 8)))
+            return (
+                None
+                if layout is None
+                else (layout.width, layout.height, max(3, layout.samples), max(1, -(-layout.bits // 8)))
+            )
         if extension == ".exr":
             with native_output_captured():
                 header = OpenEXR.File(str(file), header_only=True).header()
@@ -335,7 +337,12 @@ def tiff_layout(path: str | os.PathLike[str]) -> TiffLayout | None:
             tags: dict[int, tuple[int, int, bytes]] = {}
             for k in range(len(entries) // entry_size):
                 entry = entries[k * entry_size : (k + 1) * entry_size]
-                tags[number(entry[0:2])] = (number(entry[2:4]), number(entry[4 : 4 + value_size]), entry[4 + value_size :])
+                tags[number(entry[0:2])] = (
+                    number(entry[2:4]),
+                    number(entry[4 : 4 + value_size]),
+                    entry[4 + value_size :],
+                )
+
             def first(tag: int, default: int | None = None) -> int | None:
                 if tag not in tags:
                     return default
@@ -345,6 +352,7 @@ def tiff_layout(path: str | os.PathLike[str]) -> TiffLayout | None:
                     return None
                 # The first value sits in the entry when the values fit it (byte order as the file's).
                 return number(value[:width])
+
             width, height = first(256), first(257)
             if not width or not height:
                 return None
@@ -467,8 +475,7 @@ def _read_codes_with_opencv(file: Path, extension: str) -> NDArray:
     decoded = _decode_with_opencv(file, read_bytes(file), extension)
     if decoded.dtype not in (np.uint8, np.uint16) and decoded.dtype.kind != "f":
         raise InputError(
-            f"cannot read '{file}': unsupported sample type {decoded.dtype} "
-            "(expected 8- or 16-bit unsigned, or float)"
+            f"cannot read '{file}': unsupported sample type {decoded.dtype} (expected 8- or 16-bit unsigned, or float)"
         )
     if decoded.dtype.kind == "f" and decoded.dtype != np.float32:
         decoded = decoded.astype(np.float32)
@@ -730,9 +737,7 @@ def _read_exr(file: Path) -> NDArray[np.float32]:
     if {"R", "G", "B"} <= names:
         planes = [channels["R"], channels["G"], channels["B"]]
     elif "RY" in names or "BY" in names:
-        raise InputError(
-            f"cannot read '{file}': luminance/chroma (Y, RY, BY) OpenEXR images are not supported"
-        )
+        raise InputError(f"cannot read '{file}': luminance/chroma (Y, RY, BY) OpenEXR images are not supported")
     elif "Y" in names:
         planes = [channels["Y"]]
     else:
@@ -756,14 +761,14 @@ def _read_exr(file: Path) -> NDArray[np.float32]:
     return _grey_to_rgb(image[:, :, 0]) if image.shape[2] == 1 else image
 
 
-def _to_rec709(
-    file: Path, image: NDArray[np.float32], chromaticities: object, what: str
-) -> NDArray[np.float32]:
+def _to_rec709(file: Path, image: NDArray[np.float32], chromaticities: object, what: str) -> NDArray[np.float32]:
     """Convert linear RGB with the given 8 chromaticities (rx ry gx gy bx by wx wy) to Rec.709/D65."""
     try:
         values = np.asarray(chromaticities, dtype=np.float64).reshape(4, 2)
     except (TypeError, ValueError):
-        raise InputError(f"cannot read '{file}': malformed {what} {_shown(chromaticities)} (expected 8 numbers)") from None
+        raise InputError(
+            f"cannot read '{file}': malformed {what} {_shown(chromaticities)} (expected 8 numbers)"
+        ) from None
     primaries, white = values[:3], values[3]
     if _is_rec709(primaries, white):
         return image
@@ -777,9 +782,7 @@ def _to_rec709(
         if not np.all(np.isfinite(matrix)):
             raise ValueError("no finite conversion")
     except ValueError:
-        raise InputError(
-            f"cannot read '{file}': invalid {what} {tuple(values.ravel().tolist())!r}"
-        ) from None
+        raise InputError(f"cannot read '{file}': invalid {what} {tuple(values.ravel().tolist())!r}") from None
     if image.shape[2] == 1:
         # A single Y channel has no primaries to convert; it is luminance in any RGB space.
         return image
@@ -844,9 +847,7 @@ def _read_radiance(file: Path) -> NDArray[np.float32]:
     return image
 
 
-def _parse_radiance_header(
-    file: Path, data: bytes
-) -> tuple[float, NDArray[np.float64], NDArray[np.float64] | None]:
+def _parse_radiance_header(file: Path, data: bytes) -> tuple[float, NDArray[np.float64], NDArray[np.float64] | None]:
     """Exposure product, per-channel colour correction and primaries (or None) of a Radiance header."""
     if not data.startswith(b"#?"):
         raise InputError(f"cannot read '{file}': not a valid Radiance HDR image (no '#?' signature)")
@@ -866,8 +867,7 @@ def _parse_radiance_header(
         key = key.strip()
         if key == "FORMAT" and value.strip() != "32-bit_rle_rgbe":
             raise InputError(
-                f"cannot read '{file}': unsupported Radiance format {value.strip()!r} "
-                "(expected 32-bit_rle_rgbe)"
+                f"cannot read '{file}': unsupported Radiance format {value.strip()!r} (expected 32-bit_rle_rgbe)"
             )
         if key == "EXPOSURE":
             # EXPOSURE lines are cumulative: each later processing step multiplied the values again.
@@ -939,18 +939,14 @@ def _positive_numbers(file: Path, key: str, value: str, count: int) -> NDArray[n
     """As :func:`_numbers`, and all > 0 (a zero factor cannot be undone)."""
     numbers = _numbers(file, key, value, count)
     if np.any(numbers <= 0.0):
-        raise InputError(
-            f"cannot read '{file}': invalid header line '{key}={value.strip()}' (expected values > 0)"
-        )
+        raise InputError(f"cannot read '{file}': invalid header line '{key}={value.strip()}' (expected values > 0)")
     return numbers
 
 
 # --- private: output ---------------------------------------------------------------------------------
 
 #: Rec.709 primaries and D65 white as an EXR ``chromaticities`` attribute (rx ry gx gy bx by wx wy).
-_EXR_REC709_CHROMATICITIES = tuple(
-    float(v) for v in np.concatenate([REC709_PRIMARIES_XY.ravel(), D65_WHITE_XY])
-)
+_EXR_REC709_CHROMATICITIES = tuple(float(v) for v in np.concatenate([REC709_PRIMARIES_XY.ravel(), D65_WHITE_XY]))
 
 #: Linear floats are sRGB-encoded in blocks of about this many samples, bounding the float64
 #: temporaries of a large panorama to a few tens of MB.
@@ -975,9 +971,7 @@ def _prepare_for_output(image: NDArray, extension: str) -> NDArray:
 
     if extension == ".exr":
         if kind != "f":
-            raise TypeError(
-                f"an .exr image must be a float array of linear values, got dtype {image.dtype}"
-            )
+            raise TypeError(f"an .exr image must be a float array of linear values, got dtype {image.dtype}")
         # Values beyond the float32 range become inf in the cast; the check below reports them.
         with np.errstate(over="ignore"):
             pixels = image.astype(np.float32)
@@ -1043,9 +1037,7 @@ def _write_with_opencv(temporary: Path, final: Path, pixels: NDArray, quality: i
     except cv2.error:
         ok, encoded = False, None
     if not ok or encoded is None:
-        raise OutputError(
-            f"cannot write '{final}': OpenCV could not encode the image as {_FORMAT_NAMES[extension]}"
-        )
+        raise OutputError(f"cannot write '{final}': OpenCV could not encode the image as {_FORMAT_NAMES[extension]}")
     # Writing the bytes ourselves (not cv2.imwrite) gives real OS error messages and Unicode paths.
     with open(temporary, "wb") as stream:
         stream.write(encoded.tobytes())

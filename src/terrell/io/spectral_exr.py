@@ -65,9 +65,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import check_increasing
 from terrell.errors import InputError, OutputError
-from terrell.io.atomic import atomic_path
 from terrell.io._files import as_path, check_input_file, file_problem, names_text, os_reason
 from terrell.io._native import native_output_captured
+from terrell.io.atomic import atomic_path
 
 __all__ = [
     "EMISSIVE_UNITS",
@@ -118,9 +118,7 @@ def spectral_channel_name(wavelength_nm: float) -> str:
         raise ValueError(f"wavelength_nm must be finite and positive, got {value!r}")
     number = f"{value:.6f}"
     if float(number) == 0.0:
-        raise ValueError(
-            f"wavelength_nm {value!r} is too small to be written with six decimals in nm"
-        )
+        raise ValueError(f"wavelength_nm {value!r} is too small to be written with six decimals in nm")
     return f"{_EMISSIVE_PREFIX}{number.replace('.', ',')}nm"
 
 
@@ -162,8 +160,7 @@ def parse_spectral_channel_name(name: str) -> float | None:
     wavelength = _to_nanometres(mantissa.replace(",", "."), exponent or "", prefix or "", unit)
     if not (np.isfinite(wavelength) and wavelength > 0.0):
         raise ValueError(
-            f"invalid spectral channel name {name!r}: the wavelength must be positive and finite, "
-            f"got {wavelength!r} nm"
+            f"invalid spectral channel name {name!r}: the wavelength must be positive and finite, got {wavelength!r} nm"
         )
     return wavelength
 
@@ -248,14 +245,14 @@ def read_spectral_exr(
 
     shapes = {np.shape(planes[name]) for name in names}
     if len(shapes) != 1 or len(next(iter(shapes))) != 2:
-        raise InputError(
-            f"cannot read '{file}': subsampled or non-image spectral channels are not supported"
-        )
+        raise InputError(f"cannot read '{file}': subsampled or non-image spectral channels are not supported")
     height, width = next(iter(shapes))
     try:
         bands = np.empty((height, width, len(names)), dtype=np.float32)
     except MemoryError:
-        raise InputError(f"cannot read '{file}': not enough memory for its {width}x{height}x{len(names)} samples") from None
+        raise InputError(
+            f"cannot read '{file}': not enough memory for its {width}x{height}x{len(names)} samples"
+        ) from None
     try:
         # HALF and FLOAT are converted exactly; UINT (unusual for radiance) is taken as a value.
         for index, name in enumerate(names):
@@ -266,9 +263,7 @@ def read_spectral_exr(
     return bands, wavelengths
 
 
-def write_spectral_exr(
-    path: str | os.PathLike[str], bands: ArrayLike, wavelengths_nm: ArrayLike
-) -> None:
+def write_spectral_exr(path: str | os.PathLike[str], bands: ArrayLike, wavelengths_nm: ArrayLike) -> None:
     """Write a spectral panorama, atomically, as OpenEXR in the Fichet et al. (2021) layout.
 
     Parameters
@@ -384,8 +379,7 @@ def _spectral_channels(file: Path, planes: dict[str, object]) -> list[tuple[floa
             spectral.append((wavelength, name))
     if not spectral:
         raise InputError(
-            f"cannot read '{file}': no spectral channels named 'S0.<wavelength><unit>' "
-            f"(found: {names_text(planes)})"
+            f"cannot read '{file}': no spectral channels named 'S0.<wavelength><unit>' (found: {names_text(planes)})"
         )
     if len(spectral) < 2:
         raise InputError(
@@ -409,8 +403,7 @@ def _check_samples(file: Path, bands: NDArray[np.float32], names: list[str]) -> 
         count = int(finite.size - np.count_nonzero(finite))
         channel = names[int(np.flatnonzero(~finite.all(axis=(0, 1)))[0])]
         raise InputError(
-            f"cannot read '{file}': {count} sample values are NaN or infinite "
-            f"(first in channel {channel!r})"
+            f"cannot read '{file}': {count} sample values are NaN or infinite (first in channel {channel!r})"
         )
     negative = bands < 0.0
     if negative.any():
@@ -439,8 +432,7 @@ def _prepare_bands(bands: NDArray) -> NDArray[np.float32]:
         raise ValueError("bands contain NaN or infinite values (or values beyond float32)")
     if np.any(pixels < 0.0):
         raise ValueError(
-            f"bands contain negative values (min {float(pixels.min())!r}); "
-            "spectral radiance cannot be negative"
+            f"bands contain negative values (min {float(pixels.min())!r}); spectral radiance cannot be negative"
         )
     return pixels
 
@@ -452,14 +444,9 @@ def _channel_names_for(wavelengths_nm: ArrayLike, count: int) -> list[str]:
         raise TypeError(f"wavelengths_nm must hold real numbers, got dtype {wavelengths.dtype}")
     wavelengths = wavelengths.astype(np.float64)
     if wavelengths.shape != (count,):
-        raise ValueError(
-            f"wavelengths_nm must have shape ({count},) to match the bands, got shape "
-            f"{wavelengths.shape}"
-        )
+        raise ValueError(f"wavelengths_nm must have shape ({count},) to match the bands, got shape {wavelengths.shape}")
     if not np.all(np.isfinite(wavelengths) & (wavelengths > 0.0)):
-        raise ValueError(
-            f"wavelengths_nm must be finite and positive, got {wavelengths.tolist()!r}"
-        )
+        raise ValueError(f"wavelengths_nm must be finite and positive, got {wavelengths.tolist()!r}")
     check_increasing(wavelengths, "wavelengths_nm")
     names = [spectral_channel_name(float(wavelength)) for wavelength in wavelengths]
     for index in range(count - 1):
@@ -470,4 +457,3 @@ def _channel_names_for(wavelengths_nm: ArrayLike, count: int) -> list[str]:
                 f"channel name {names[index]!r}"
             )
     return names
-

@@ -51,16 +51,13 @@ _RDF_NS = "http://www.w3.org/1999/02/22-rdf-syntax-ns#"
 _GSPHERICAL_NS = "http://ns.google.com/videos/1.0/spherical/"
 
 
-
 # --- ISO base media file format boxes ---------------------------------------------------------------
 
 #: Boxes made only of child boxes, walked on the way to the sample entries and chunk offset tables.
 _CONTAINERS = frozenset({b"moov", b"trak", b"mdia", b"minf", b"stbl", b"edts", b"dinf"})
 
 #: Visual sample entries: 78 bytes of fields (ISO/IEC 14496-12 §12.1.3) before their child boxes.
-_VISUAL_SAMPLE_ENTRIES = frozenset(
-    {b"avc1", b"avc3", b"hvc1", b"hev1", b"av01", b"vp08", b"vp09", b"mp4v", b"encv"}
-)
+_VISUAL_SAMPLE_ENTRIES = frozenset({b"avc1", b"avc3", b"hvc1", b"hev1", b"av01", b"vp08", b"vp09", b"mp4v", b"encv"})
 _VISUAL_SAMPLE_ENTRY_FIELDS = 78
 
 #: Optional boxes at the end of a VisualSampleEntry; st3d and sv3d go before the first of them.
@@ -208,9 +205,7 @@ def _read_moov(file, source: Path) -> tuple[_Box, int, int]:
         raise InputError(f"cannot read '{source}': not an MP4 file ({error})") from None
     moovs = [(offset, size) for box_type, offset, size in boxes if box_type == b"moov"]
     if len(moovs) != 1:
-        raise InputError(
-            f"cannot read '{source}': not an MP4 file (expected one 'moov' box, found {len(moovs)})"
-        )
+        raise InputError(f"cannot read '{source}': not an MP4 file (expected one 'moov' box, found {len(moovs)})")
     offset, size = moovs[0]
     file.seek(offset)
     data = file.read(size)
@@ -358,11 +353,7 @@ def inject_spherical_metadata(path: str | os.PathLike[str]) -> None:
     # V2: st3d then sv3d in the sample entry, after the codec configuration, before pasp/colr/btrt.
     entry.children = [child for child in entry.children if child.type not in (b"st3d", b"sv3d")]
     position = next(
-        (
-            index
-            for index, child in enumerate(entry.children)
-            if child.type in _TRAILING_SAMPLE_ENTRY_BOXES
-        ),
+        (index for index, child in enumerate(entry.children) if child.type in _TRAILING_SAMPLE_ENTRY_BOXES),
         len(entry.children),
     )
     entry.children[position:position] = _spherical_v2_boxes()

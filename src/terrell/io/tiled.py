@@ -254,7 +254,7 @@ class TiledSource:
     def close(self) -> None:
         """Release the files the source holds open."""
 
-    def __enter__(self) -> "TiledSource":
+    def __enter__(self) -> TiledSource:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -307,7 +307,9 @@ class _TiffSource(TiledSource):
             self._pages = self._level_pages()
             self.levels = [(int(page.imagewidth), int(page.imagelength)) for page in self._pages]
             self.tile_sizes = [self._segment_size(page) for page in self._pages]
-            self.dtypes = [np.dtype(np.float32) if page.dtype.kind == "f" else np.dtype(page.dtype) for page in self._pages]
+            self.dtypes = [
+                np.dtype(np.float32) if page.dtype.kind == "f" else np.dtype(page.dtype) for page in self._pages
+            ]
             self.encoding = "linear" if self.dtypes[0].kind == "f" else "srgb"
             self.own_pyramid = len(self._pages) > 1
             self.terrell_levels = self.own_pyramid and _made_by_terrell(self.description)
@@ -355,12 +357,21 @@ class _TiffSource(TiledSource):
 
     def _check_page(self, level: int, page) -> None:
         where = f"'{self.path}'" + (f" (level {level})" if level else "")
-        if page.dtype is None or page.dtype.kind not in "uf" or page.dtype.itemsize > 4 or (page.dtype.kind == "u" and page.dtype.itemsize == 4):
-            raise InputError(f"cannot read {where}: unsupported sample type {page.dtype} (expected 8- or 16-bit unsigned, or float)")
+        if (
+            page.dtype is None
+            or page.dtype.kind not in "uf"
+            or page.dtype.itemsize > 4
+            or (page.dtype.kind == "u" and page.dtype.itemsize == 4)
+        ):
+            raise InputError(
+                f"cannot read {where}: unsupported sample type {page.dtype} (expected 8- or 16-bit unsigned, or float)"
+            )
         if (page.dtype.kind == "f") != (self.encoding == "linear"):
             raise InputError(f"cannot read {where}: its levels mix float and integer samples")
         if page.planarconfig != 1 and page.samplesperpixel > 1:
-            raise InputError(f"cannot read {where}: separate colour planes are not supported (expected interleaved samples)")
+            raise InputError(
+                f"cannot read {where}: separate colour planes are not supported (expected interleaved samples)"
+            )
         if int(page.photometric) not in (1, 2) or page.samplesperpixel not in (1, 2, 3, 4):
             raise InputError(
                 f"cannot read {where}: unsupported colour layout (photometric {int(page.photometric)}, "
@@ -368,7 +379,9 @@ class _TiffSource(TiledSource):
             )
         orientation = page.tags.get(274)
         if orientation is not None and orientation.value != 1:
-            raise InputError(f"cannot read {where}: unsupported orientation {orientation.value} (expected rows top to bottom)")
+            raise InputError(
+                f"cannot read {where}: unsupported orientation {orientation.value} (expected rows top to bottom)"
+            )
         if page.imagedepth != 1:
             raise InputError(f"cannot read {where}: volumes are not supported")
         width, height = self.tile_sizes[level]
@@ -384,9 +397,13 @@ class _TiffSource(TiledSource):
         try:
             offset, count = int(page.dataoffsets[index]), int(page.databytecounts[index])
         except IndexError:
-            raise InputError(f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is not listed)") from None
+            raise InputError(
+                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is not listed)"
+            ) from None
         if count > self._tiff.filehandle.size or offset > self._tiff.filehandle.size:
-            raise InputError(f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} lies past the end of the file)")
+            raise InputError(
+                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} lies past the end of the file)"
+            )
         try:
             with self._lock:
                 self._tiff.filehandle.seek(offset)
@@ -395,13 +412,19 @@ class _TiffSource(TiledSource):
         except KeyError as error:  # a codec tifffile does not have without imagecodecs
             raise InputError(f"cannot read '{self.path}': {_reason(error)}") from None
         except Exception as error:  # noqa: BLE001 - the codecs raise many kinds for damaged data
-            raise InputError(f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level}: {_reason(error)})") from None
+            raise InputError(
+                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level}: {_reason(error)})"
+            ) from None
         if segment is None:
-            raise InputError(f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is empty)")
+            raise InputError(
+                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is empty)"
+            )
         height, width = self._expected_tile(level, tx, ty)
         samples = segment.reshape(segment.shape[-3:])
         if samples.shape[0] < height or samples.shape[1] < width:
-            raise InputError(f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is short)")
+            raise InputError(
+                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} is short)"
+            )
         rgb = _as_rgb(self.path, samples[:height, :width], page.samplesperpixel)
         if rgb.dtype == np.float32 and not np.all(np.isfinite(rgb)):
             raise InputError(f"cannot read '{self.path}': tile {index} of level {level} holds NaN or infinite values")
@@ -509,14 +532,25 @@ class TiledCubeSource:
         except OSError as error:
             raise InputError(f"cannot read '{config}': {os_reason(error)}") from None
         except (ValueError, KeyError, TypeError) as error:
-            raise InputError(f"cannot read '{config}': not a Pannellum multires configuration ({_reason(error)})") from None
+            raise InputError(
+                f"cannot read '{config}': not a Pannellum multires configuration ({_reason(error)})"
+            ) from None
         if "://" in base or base.startswith("//"):
             raise InputError(f"cannot read '{config}': its basePath {base!r} is a URL (terrell reads tiles from files)")
         if not (0 < self.tile_size <= 1 << 16 and 0 < max_level <= 32 and 0 < cube <= 1 << 20):
-            raise InputError(f"cannot read '{config}': tileResolution {self.tile_size}, maxLevel {max_level}, cubeResolution {cube} are not a tile set")
+            raise InputError(
+                f"cannot read '{config}': tileResolution {self.tile_size}, maxLevel {max_level}, cubeResolution {cube} are not a tile set"
+            )
         if self._extension not in ("jpg", "jpeg", "png"):
-            raise InputError(f"cannot read '{config}': tiles in {self._extension!r} are not supported (expected jpg or png)")
-        if "%s" not in self._template or "%l" not in self._template or "%x" not in self._template or "%y" not in self._template:
+            raise InputError(
+                f"cannot read '{config}': tiles in {self._extension!r} are not supported (expected jpg or png)"
+            )
+        if (
+            "%s" not in self._template
+            or "%l" not in self._template
+            or "%x" not in self._template
+            or "%y" not in self._template
+        ):
             raise InputError(f"cannot read '{config}': its path {self._template!r} must hold %l, %s, %x and %y")
         self._base = (path / base.lstrip("/")) if base else path
         self._pannellum_levels = list(range(max_level, 0, -1))
@@ -533,7 +567,11 @@ class TiledCubeSource:
 
     def read_tile(self, level: int, face: str, tx: int, ty: int) -> NDArray:
         """Tile (``tx``, ``ty``) of ``face`` (one of f, b, u, d, l, r) at ``level``, through the cache."""
-        if face not in PANNELLUM_FACES or not 0 <= level < len(self.levels) or not (0 <= tx < self.grid(level) and 0 <= ty < self.grid(level)):
+        if (
+            face not in PANNELLUM_FACES
+            or not 0 <= level < len(self.levels)
+            or not (0 <= tx < self.grid(level) and 0 <= ty < self.grid(level))
+        ):
             raise IndexError(f"no tile ({tx}, {ty}) of face {face!r} at level {level} in '{self.path}'")
         return self.cache.get((id(self), level, face, tx, ty), lambda: self._decode_tile(level, face, tx, ty))
 
@@ -545,7 +583,10 @@ class TiledCubeSource:
         for ty in range(self.grid(level)):
             for tx in range(self.grid(level)):
                 tile = self._decode_tile(level, face, tx, ty)
-                out[ty * self.tile_size : ty * self.tile_size + tile.shape[0], tx * self.tile_size : tx * self.tile_size + tile.shape[1]] = tile
+                out[
+                    ty * self.tile_size : ty * self.tile_size + tile.shape[0],
+                    tx * self.tile_size : tx * self.tile_size + tile.shape[1],
+                ] = tile
         return out
 
     def read_faces(self, level: int) -> list[NDArray]:
@@ -555,7 +596,7 @@ class TiledCubeSource:
     def close(self) -> None:
         """Nothing to release (tiles are files read whole)."""
 
-    def __enter__(self) -> "TiledCubeSource":
+    def __enter__(self) -> TiledCubeSource:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -569,7 +610,9 @@ class TiledCubeSource:
         expected = (min(self.tile_size, side - ty * self.tile_size), min(self.tile_size, side - tx * self.tile_size))
         rgb = _read_tile_image(self.path, file, (expected[1], expected[0]))
         if rgb.shape[:2] != expected:
-            raise InputError(f"cannot read '{file}': a tile of {rgb.shape[1]}x{rgb.shape[0]} where {expected[1]}x{expected[0]} belongs")
+            raise InputError(
+                f"cannot read '{file}': a tile of {rgb.shape[1]}x{rgb.shape[0]} where {expected[1]}x{expected[0]} belongs"
+            )
         return rgb
 
 
@@ -654,7 +697,9 @@ class _Chain:
     bands of even height); one of odd height is gathered whole first (its area weights straddle
     any band), which only ever happens near the top of a pyramid or for odd sources."""
 
-    def __init__(self, sizes: list[tuple[int, int]], filter: LevelFilter, sink: Callable[[int, int, NDArray], None]) -> None:
+    def __init__(
+        self, sizes: list[tuple[int, int]], filter: LevelFilter, sink: Callable[[int, int, NDArray], None]
+    ) -> None:
         self.sizes, self.filter, self.sink = sizes, filter, sink
         self.pending: list[list[NDArray]] = [[] for _ in sizes]
         self.rows = [0] * len(sizes)  # rows received per level
@@ -761,7 +806,9 @@ def write_pyramid_tiff(
         raise ValueError(f"tile must be one of {', '.join(map(str, TILE_SIZES))}, got {tile}")
     width, height = source.levels[0]
     if width != 2 * height:
-        raise InputError(f"'{source.path}' is {width}x{height}: an equirectangular panorama must be 2:1 (width = 2 × height)")
+        raise InputError(
+            f"'{source.path}' is {width}x{height}: an equirectangular panorama must be 2:1 (width = 2 × height)"
+        )
     sizes = level_sizes(width, height)
     dtypes = [np.dtype(filter.dtype(level)) for level in range(len(sizes))]
     if dtypes[0] != source.dtypes[0]:
@@ -794,7 +841,13 @@ def write_pyramid_tiff(
                     yield top, band
 
             first = 0 if include_level0 else 1
-            options = dict(photometric="rgb", compression="zlib", compressionargs={"level": _DEFLATE_LEVEL}, tile=(tile, tile), metadata=None)
+            options = dict(
+                photometric="rgb",
+                compression="zlib",
+                compressionargs={"level": _DEFLATE_LEVEL},
+                tile=(tile, tile),
+                metadata=None,
+            )
             try:
                 with tifffile.TiffWriter(temporary, bigtiff=True) as writer:
                     if not include_level0:
@@ -803,7 +856,11 @@ def write_pyramid_tiff(
                     for level in range(first, len(sizes)):
                         level_width, level_height = sizes[level]
                         bands = level0_bands() if level == 0 else spooled(level)
-                        extra = {"subifds": len(sizes) - 1 - first, "description": description} if level == first else {"subfiletype": 1}
+                        extra = (
+                            {"subifds": len(sizes) - 1 - first, "description": description}
+                            if level == first
+                            else {"subfiletype": 1}
+                        )
                         writer.write(
                             _tiles(bands, level_width, tile, dtypes[level]), shape=(level_height, level_width, 3),
                             dtype=dtypes[level], **options, **extra,
@@ -851,7 +908,11 @@ def levels_cache_path(source: TiledSource | TiledCubeSource, kind: str = "levels
 
 
 def with_levels(
-    source: TiledSource, filter: LevelFilter, *, progress: Callable[[float, str], None] | None = None, tile: int = DEFAULT_TILE_SIZE
+    source: TiledSource,
+    filter: LevelFilter,
+    *,
+    progress: Callable[[float, str], None] | None = None,
+    tile: int = DEFAULT_TILE_SIZE,
 ) -> TiledSource:
     """``source`` if it has a pyramid of its own, else a source of its level 0 and terrell's levels
     past it (:func:`level_sizes`, made by ``filter``), built once into the levels cache
@@ -863,12 +924,18 @@ def with_levels(
     status = source.path.stat()
     stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "source": source.path.name, "bytes": status.st_size,
                         "mtime_ns": status.st_mtime_ns, "dtype": str(source.dtypes[0])}, sort_keys=True)  # fmt: skip
-    build = lambda: write_pyramid_tiff(cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress)  # noqa: E731
+    build = lambda: write_pyramid_tiff(
+        cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress
+    )  # noqa: E731
     return _LeveledSource(source, _built_once(cache, stamp, source.cache, build, f"the levels of '{source.path}'"))
 
 
 def equirect_cache(
-    cube: TiledCubeSource, bands: TiledSource, filter: LevelFilter, *, progress: Callable[[float, str], None] | None = None
+    cube: TiledCubeSource,
+    bands: TiledSource,
+    filter: LevelFilter,
+    *,
+    progress: Callable[[float, str], None] | None = None,
 ) -> TiledSource:
     """The equirect panorama of a cube map too large to hold, as a pyramidal tiled TIFF built once (from
     ``bands``, a source of its rows made from the faces, and terrell's levels by ``filter``) into the

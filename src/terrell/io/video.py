@@ -68,6 +68,7 @@ X264_PRESETS: tuple[str, ...] = (
 #: Runs of the same count are byte-identical; 8 keeps most of the parallel speed-up of ordinary CPUs.
 X264_THREADS = 8
 
+
 def _ffmpeg_exe() -> str:
     """Path of the ffmpeg binary bundled with imageio-ffmpeg."""
     try:
@@ -414,9 +415,7 @@ def _check_size(size: Any) -> tuple[int, int]:
         if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value <= 0:
             raise ValueError(f"size must be two positive integers (width, height), got {size!r}")
     if width % 2 or height % 2:
-        raise ValueError(
-            f"size must be even in both dimensions for H.264 4:2:0 video, got {int(width)}x{int(height)}"
-        )
+        raise ValueError(f"size must be even in both dimensions for H.264 4:2:0 video, got {int(width)}x{int(height)}")
     return int(width), int(height)
 
 
@@ -436,9 +435,7 @@ def _as_frame_rate(fps: Any) -> Fraction:
         else:
             raise TypeError
     except (TypeError, ValueError, ZeroDivisionError):
-        raise ValueError(
-            f"fps must be a positive frame rate (e.g. 24 or '30000/1001'), got {fps!r}"
-        ) from None
+        raise ValueError(f"fps must be a positive frame rate (e.g. 24 or '30000/1001'), got {fps!r}") from None
     if rate <= 0 or rate > 1000:
         raise ValueError(f"fps must be a frame rate in (0, 1000], got {fps!r}")
     return rate
@@ -515,9 +512,7 @@ def read_video_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise InputError(f"cannot read video '{file}': the video stream has no picture size ({width}x{height})")
     typical = max(set(durations), key=lambda value: (durations.count(value), value))
     if typical <= 0 or time_base <= 0:
-        raise InputError(
-            f"cannot read video '{file}': no frame rate (packets last {typical} × {time_base} s)"
-        )
+        raise InputError(f"cannot read video '{file}': no frame rate (packets last {typical} × {time_base} s)")
     rate = 1 / (typical * time_base)
     return {
         "frames": len(durations),
@@ -580,7 +575,7 @@ class VideoFrameReader:
             self._frames = None
         self._next = 0
 
-    def __enter__(self) -> "VideoFrameReader":
+    def __enter__(self) -> VideoFrameReader:
         return self
 
     def __exit__(self, *exc: object) -> None:

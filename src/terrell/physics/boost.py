@@ -66,12 +66,12 @@ class Velocity:
         object.__setattr__(self, "rapidity", check_rapidity("rapidity", self.rapidity))
 
     @classmethod
-    def from_rapidity(cls, rapidity: float, direction: ArrayLike = (0.0, 0.0, 1.0)) -> "Velocity":
+    def from_rapidity(cls, rapidity: float, direction: ArrayLike = (0.0, 0.0, 1.0)) -> Velocity:
         """Rapidity η ≥ 0 along ``direction`` (normalised here)."""
         return cls(tuple(np.asarray(direction, dtype=np.float64).reshape(-1)), rapidity)
 
     @classmethod
-    def from_beta(cls, beta: ArrayLike) -> "Velocity":
+    def from_beta(cls, beta: ArrayLike) -> Velocity:
         """A velocity 3-vector β (units of c, |β| < 1): its direction and η = artanh |β|."""
         vector = as_velocity(beta, "beta").reshape(-1)
         if vector.shape != (3,):
@@ -185,7 +185,7 @@ def compose_velocities(beta_frame: ArrayLike, beta_in_frame: ArrayLike) -> NDArr
     return (v + u / gamma_v + gamma_v / (1.0 + gamma_v) * v_dot_u * v) / (1.0 + v_dot_u)
 
 
-def rest_direction(observed: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
+def rest_direction(observed: ArrayLike, beta: Velocity | ArrayLike) -> NDArray[np.float64]:
     """Object-frame view directions of light seen along ``observed`` by an observer moving with ``beta``.
 
     This is the aberration map observer → object frame, the map a renderer evaluates for each
@@ -216,7 +216,7 @@ def rest_direction(observed: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray
     return _map(rest_directions, d_obs, _motions(beta, "beta"), 3)
 
 
-def observed_direction(rest: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
+def observed_direction(rest: ArrayLike, beta: Velocity | ArrayLike) -> NDArray[np.float64]:
     """Observer-frame view directions of light arriving from object-frame view directions ``rest``.
 
     The inverse of :func:`rest_direction` (object → observer frame); the same map as ERFA's ``ab``
@@ -241,7 +241,7 @@ def observed_direction(rest: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray
     return _map(rest_directions, d_rest, motions, 3)
 
 
-def doppler_factor(observed: ArrayLike, beta: "Velocity | ArrayLike") -> NDArray[np.float64]:
+def doppler_factor(observed: ArrayLike, beta: Velocity | ArrayLike) -> NDArray[np.float64]:
     """Doppler factor D = λ_observed / λ_rest = γ (1 − β·d') of light seen along ``observed``.
 
     D < 1 ahead of the motion (blueshift), D > 1 behind (redshift); D = γ looking perpendicular to
@@ -268,7 +268,7 @@ _SAFE_NORM_MIN = 1e-150
 _SAFE_NORM_MAX = 1e150
 
 
-def _motions(beta: "Velocity | ArrayLike", name: str) -> NDArray[np.float64]:
+def _motions(beta: Velocity | ArrayLike, name: str) -> NDArray[np.float64]:
     """The motion rows the compiled maps read, (..., 6): n_x, n_y, n_z, β, 1 − β, γ. A
     :class:`Velocity` gives them exact from its rapidity; velocity 3-vectors as exact as a float β
     allows (1 − β exact for β ≥ ½ by Sterbenz's lemma, γ = 1/√((1 − β)(1 + β)))."""
@@ -278,7 +278,9 @@ def _motions(beta: "Velocity | ArrayLike", name: str) -> NDArray[np.float64]:
     speed = np.sqrt(np.sum(vectors * vectors, axis=-1))
     moving = speed > 0.0
     # At rest any direction will do: the map is the identity and D = 1.
-    direction = np.where(moving[..., None], vectors / np.where(moving, speed, 1.0)[..., None], np.array([0.0, 0.0, 1.0]))
+    direction = np.where(
+        moving[..., None], vectors / np.where(moving, speed, 1.0)[..., None], np.array([0.0, 0.0, 1.0])
+    )
     one_minus = 1.0 - speed
     gamma = 1.0 / np.sqrt(one_minus * (1.0 + speed))
     return np.concatenate([direction, speed[..., None], one_minus[..., None], gamma[..., None]], axis=-1)

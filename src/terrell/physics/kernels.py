@@ -20,7 +20,13 @@ import numba
 
 from terrell.jit import INLINE, LOOP
 
-__all__ = ["rest_direction_scalar", "rest_direction_differential_scalar", "doppler_factor_scalar", "rest_directions", "doppler_factors"]
+__all__ = [
+    "rest_direction_scalar",
+    "rest_direction_differential_scalar",
+    "doppler_factor_scalar",
+    "rest_directions",
+    "doppler_factors",
+]
 
 
 @numba.njit(fastmath=False, **INLINE)
@@ -90,7 +96,9 @@ def rest_directions(directions, motions, out):
     n_y, n_z, β, 1 − β, γ), into ``out`` (n, 3)."""
     for k in range(directions.shape[0]):
         m = motions[k]
-        rx, ry, rz = rest_direction_scalar(directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5])
+        rx, ry, rz = rest_direction_scalar(
+            directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5]
+        )
         out[k, 0] = rx
         out[k, 1] = ry
         out[k, 2] = rz
@@ -102,4 +110,6 @@ def doppler_factors(directions, motions, out):
     ``out`` (n, 1)."""
     for k in range(directions.shape[0]):
         m = motions[k]
-        out[k, 0] = doppler_factor_scalar(directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5])
+        out[k, 0] = doppler_factor_scalar(
+            directions[k, 0], directions[k, 1], directions[k, 2], m[0], m[1], m[2], m[3], m[4], m[5]
+        )

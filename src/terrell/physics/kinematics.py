@@ -48,7 +48,6 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.constants import SPEED_OF_LIGHT_M_S
@@ -62,6 +61,7 @@ __all__ = [
     "frame_times",
     "proper_acceleration_for",
 ]
+
 
 @dataclass(frozen=True, eq=False)
 class State:

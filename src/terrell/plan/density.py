@@ -140,7 +140,9 @@ def view_geometry(
         An off-axis perspective frustum, radians.
     """
     width, height = (int(s) for s in size)
-    intrinsics = camera_intrinsics(projection, width, height, fov if projection != "equirect" else 1.0, fisheye_model, frustum)
+    intrinsics = camera_intrinsics(
+        projection, width, height, fov if projection != "equirect" else 1.0, fisheye_model, frustum
+    )
     return ViewGeometry(motion, orientation_matrix(*look), projection, fisheye_model, (width, height), intrinsics)
 
 
@@ -190,7 +192,9 @@ def pixel_rays(geometry: ViewGeometry, x: ArrayLike, y: ArrayLike) -> tuple[NDAr
     return rays, valid
 
 
-def view_points(geometry: ViewGeometry, rays: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+def view_points(
+    geometry: ViewGeometry, rays: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Image points (x, y) of camera-space unit rays, and whether each falls inside the image.
 
     The inverse of :func:`pixel_rays`; "inside" is the image's rectangle [0, W] × [0, H] (and, for
@@ -292,7 +296,9 @@ def required_along(geometry: ViewGeometry, rays: ArrayLike) -> tuple[NDArray[np.
     return motion.gamma * q * output_density(geometry, l), directions
 
 
-def sample_view(geometry: ViewGeometry, samples: int = DEFAULT_SAMPLES) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def sample_view(
+    geometry: ViewGeometry, samples: int = DEFAULT_SAMPLES
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The required density at a grid of a view's pixel centres, and the object-frame directions they see.
 
     The grid holds every pixel of a view whose sides are at most ``samples``, else ``samples`` centres
@@ -357,7 +363,9 @@ class Plan:
         return math.atan2(x, z), math.asin(max(-1.0, min(1.0, y)))
 
 
-def plan_views(geometries: Sequence[ViewGeometry], *, source_density: float | None = None, samples: int = DEFAULT_SAMPLES) -> Plan:
+def plan_views(
+    geometries: Sequence[ViewGeometry], *, source_density: float | None = None, samples: int = DEFAULT_SAMPLES
+) -> Plan:
     """The requirement of one view or of every frame of a film, and where a source falls short.
 
     Parameters
@@ -420,7 +428,11 @@ def sphere_map(geometries: Sequence[ViewGeometry], height: int = DEFAULT_MAP_HEI
 
 
 def dense_directions(
-    geometries: Sequence[ViewGeometry], threshold: float, *, density_map: NDArray[np.float64] | None = None, samples: int = DEFAULT_SAMPLES
+    geometries: Sequence[ViewGeometry],
+    threshold: float,
+    *,
+    density_map: NDArray[np.float64] | None = None,
+    samples: int = DEFAULT_SAMPLES,
 ) -> NDArray[np.float64]:
     """Object-frame directions where some view needs more than ``threshold`` pixels per radian: the
     map's cells above it and the sampled pixels' directions above it (which find a region smaller
@@ -444,7 +456,9 @@ def dense_directions(
 # --- private helpers --------------------------------------------------------------------------------
 
 
-def _boost(d: NDArray[np.float64], n: NDArray[np.float64], motion: Velocity) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _boost(
+    d: NDArray[np.float64], n: NDArray[np.float64], motion: Velocity
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The aberration of unit view directions d by the motion along unit n, and q = 1 − β n·d.
 
     With n the motion's direction this maps observer → object frame, with −n object → observer

@@ -118,7 +118,7 @@ class ShotCamera:
         """Half the horizontal and vertical fields of view, radians."""
         return math.atan(0.5 * self.sensor_mm[0] / self.focal_mm), math.atan(0.5 * self.sensor_mm[1] / self.focal_mm)
 
-    def with_focal(self, focal_mm: float) -> "ShotCamera":
+    def with_focal(self, focal_mm: float) -> ShotCamera:
         """The same camera with another lens."""
         return replace(self, focal_mm=float(focal_mm))
 
@@ -254,7 +254,9 @@ def _row(pitch: float, half_height: float, half_x: float, half_y: float) -> list
     def holds(yaw: float) -> bool:
         d = np.stack([np.cos(band) * math.sin(yaw), np.sin(band), np.cos(band) * math.cos(yaw)], axis=-1)
         l = d @ rotation
-        return bool(np.all((l[:, 2] > 0.0) & (np.abs(l[:, 0]) <= tan_x * l[:, 2]) & (np.abs(l[:, 1]) <= tan_y * l[:, 2])))
+        return bool(
+            np.all((l[:, 2] > 0.0) & (np.abs(l[:, 0]) <= tan_x * l[:, 2]) & (np.abs(l[:, 1]) <= tan_y * l[:, 2]))
+        )
 
     low, high = 0.0, math.pi
     if holds(high):
@@ -266,7 +268,9 @@ def _row(pitch: float, half_height: float, half_x: float, half_y: float) -> list
     reach = low * _REACH_MARGIN
     count = max(1, math.ceil(math.pi / reach)) if reach > 0.0 else 0
     if count == 0:
-        raise ValueError(f"a frame of {math.degrees(2 * half_y):.3g}° cannot cover a row of {math.degrees(2 * half_height):.3g}°")
+        raise ValueError(
+            f"a frame of {math.degrees(2 * half_y):.3g}° cannot cover a row of {math.degrees(2 * half_height):.3g}°"
+        )
     step = 2.0 * math.pi / count
     return [Shot(k * step, pitch) for k in range(count)]
 

@@ -2,8 +2,8 @@
 formats (equirectangular, cube map). Conventions: docs/design.md §1–2."""
 
 from terrell.projections.camera import (
-    PROJECTIONS,
     FISHEYE_MODELS,
+    PROJECTIONS,
     FisheyeModel,
     Projection,
     camera_intrinsics,

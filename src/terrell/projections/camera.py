@@ -46,7 +46,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from terrell.jit import INLINE
-from terrell.options import FISHEYE_MODELS, PROJECTION_CODES, PROJECTIONS, FisheyeModel, Projection, check_fov, check_frustum
+from terrell.options import (
+    FISHEYE_MODELS,
+    PROJECTION_CODES,
+    PROJECTIONS,
+    FisheyeModel,
+    Projection,
+    check_fov,
+    check_frustum,
+)
 from terrell.options import fisheye_model as fisheye_model_option
 from terrell.options import projection as projection_option
 from terrell.projections.equirect import equirect_to_direction_scalar
@@ -264,9 +272,18 @@ def perspective_ray_differential_scalar(x, y, focal_x, y_scale, centre_x, centre
     # r = q/|q| with q = (cx, cy, f_x): ∂r = (∂q − r (r·∂q))/|q|, ∂q/∂x = (1, 0, 0) and
     # ∂q/∂y = (0, −f_x/f_y, 0) (a row down is f_x/f_y of a column across, in q).
     inv_y = y_scale * inv
-    return (rx, ry, rz, True,
-            (1.0 - rx * rx) * inv, -ry * rx * inv, -rz * rx * inv,
-            rx * ry * inv_y, (ry * ry - 1.0) * inv_y, rz * ry * inv_y)
+    return (
+        rx,
+        ry,
+        rz,
+        True,
+        (1.0 - rx * rx) * inv,
+        -ry * rx * inv,
+        -rz * rx * inv,
+        rx * ry * inv_y,
+        (ry * ry - 1.0) * inv_y,
+        rz * ry * inv_y,
+    )
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -288,9 +305,18 @@ def camera_ray_differential_scalar(code, x, y, width, height, camera):
         # ∂λ/∂x = 2π/W and ∂φ/∂y = −π/H on r = (cos φ sin λ, sin φ, cos φ cos λ).
         s_lon = 2.0 * math.pi / width
         s_lat = -math.pi / height
-        return (cos_lat * sin_lon, sin_lat, cos_lat * cos_lon, True,
-                s_lon * cos_lat * cos_lon, 0.0, -s_lon * cos_lat * sin_lon,
-                -s_lat * sin_lat * sin_lon, s_lat * cos_lat, -s_lat * sin_lat * cos_lon)
+        return (
+            cos_lat * sin_lon,
+            sin_lat,
+            cos_lat * cos_lon,
+            True,
+            s_lon * cos_lat * cos_lon,
+            0.0,
+            -s_lon * cos_lat * sin_lon,
+            -s_lat * sin_lat * sin_lon,
+            s_lat * cos_lat,
+            -s_lat * sin_lat * cos_lon,
+        )
     rx, ry, rz, ok = camera_ray_scalar(code, x, y, width, height, camera)
     h = _FISHEYE_DIFFERENCE_STEP
     ax, ay, az = _one_axis_difference(code, x, y, width, height, camera, h, 0.0, rx, ry, rz)

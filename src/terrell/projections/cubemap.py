@@ -25,7 +25,8 @@ which matches the OpenGL cube-map lookup rules (e.g. posx: s = −z, t = −y). 
 from __future__ import annotations
 
 import math
-from typing import Literal, Sequence, get_args
+from collections.abc import Sequence
+from typing import Literal, get_args
 
 import numba
 import numpy as np
@@ -50,7 +51,14 @@ CUBE_FACE_ORDERS: tuple[str, ...] = get_args(CubeFaceOrder)
 CUBE_FACE_ORDER: tuple[str, ...] = ("posx", "negx", "posy", "negy", "posz", "negz")
 
 #: (yaw, pitch) in degrees of the 90° camera that sees each face, in :data:`CUBE_FACE_ORDER`.
-CUBE_FACE_VIEWS_DEG: tuple[tuple[float, float], ...] = ((90.0, 0.0), (-90.0, 0.0), (0.0, 90.0), (0.0, -90.0), (0.0, 0.0), (180.0, 0.0))
+CUBE_FACE_VIEWS_DEG: tuple[tuple[float, float], ...] = (
+    (90.0, 0.0),
+    (-90.0, 0.0),
+    (0.0, 90.0),
+    (0.0, -90.0),
+    (0.0, 0.0),
+    (180.0, 0.0),
+)
 
 #: Index into the canonical order of each face of the Pannellum order (front, right, back, left, up, down).
 _PANNELLUM_TO_GL = (4, 0, 5, 1, 2, 3)

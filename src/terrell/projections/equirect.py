@@ -49,7 +49,9 @@ def equirect_to_direction(x: ArrayLike, y: ArrayLike, width: int, height: int) -
     return np.stack([cos_lat * np.sin(longitude), np.sin(latitude), cos_lat * np.cos(longitude)], axis=-1)
 
 
-def direction_to_equirect(direction: ArrayLike, width: int, height: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def direction_to_equirect(
+    direction: ArrayLike, width: int, height: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Continuous pixel coordinates (x, y) of view directions in a ``width``×``height`` equirect image.
 
     ``x`` lies in [0, width) (longitude wrapped), ``y`` in [0, height].
@@ -100,10 +102,20 @@ def equirect_differential_scalar(x, y, width, height):
 
 #: Cephes' rational approximation of atan on [0, tan(π/8)] (S. L. Moshier, Cephes Math Library,
 #: atan.c): atan(t) ≈ t + t·z·P(z)/Q(z) with z = t², peak relative error 1.8e-16 there.
-_ATAN_P = (-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
-           -1.228866684490136173410e2, -6.485021904942025371773e1)
-_ATAN_Q = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
-           4.853903996359136964868e2, 1.945506571482613964425e2)
+_ATAN_P = (
+    -8.750608600031904122785e-1,
+    -1.615753718733365076637e1,
+    -7.500855792314704667340e1,
+    -1.228866684490136173410e2,
+    -6.485021904942025371773e1,
+)
+_ATAN_Q = (
+    2.485846490142306297962e1,
+    1.650270098316988542046e2,
+    4.328810604912902668951e2,
+    4.853903996359136964868e2,
+    1.945506571482613964425e2,
+)
 #: tan(π/8): above it the argument is moved down by π/4 (atan t = π/4 + atan((t−1)/(t+1))).
 _TAN_PI_8 = 0.41421356237309504880
 #: The part of π/4 that the double nearest to it misses (Cephes' MOREBITS / 2).

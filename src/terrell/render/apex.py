@@ -64,7 +64,9 @@ MAX_APEX_SUPERSAMPLE = 64
 BISECTION_STEPS = 60
 
 
-def apex_sampling(hottest_k: float, motion: Velocity, radiance_power: float, shifts_colour: bool) -> tuple[float, float]:
+def apex_sampling(
+    hottest_k: float, motion: Velocity, radiance_power: float, shifts_colour: bool
+) -> tuple[float, float]:
     """The scale θ_e and the reach θ_R (radians) of the radiance around the apex (see the module).
 
     Parameters
@@ -90,7 +92,9 @@ def apex_sampling(hottest_k: float, motion: Velocity, radiance_power: float, shi
 
     def log_radiance(theta: float) -> float:
         # D of the direction θ from the apex, by the loop's own formula (exact near the apex).
-        log_doppler = math.log(doppler_factor_scalar(math.sin(theta), 0.0, math.cos(theta), 0.0, 0.0, 1.0, beta, one_minus_beta, gamma))
+        log_doppler = math.log(
+            doppler_factor_scalar(math.sin(theta), 0.0, math.cos(theta), 0.0, 0.0, 1.0, beta, one_minus_beta, gamma)
+        )
         if shifts_colour:
             return float(log_planck_scalar(REFERENCE_WAVELENGTH_NM, hottest_k * math.exp(-log_doppler)))
         return radiance_power * log_doppler
@@ -111,4 +115,3 @@ def _falls_to(log_radiance, level: float) -> float:
         else:
             high = middle
     return high
-

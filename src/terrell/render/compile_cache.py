@@ -147,5 +147,3 @@ def _wait_for(family: str, done: Callable[[], bool]) -> None:
     started = time.perf_counter()
     while _running(family) and not done() and time.perf_counter() - started < _WAIT_LIMIT_S:
         time.sleep(_POLL_S)
-
-

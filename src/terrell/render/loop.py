@@ -22,12 +22,20 @@ import math
 import types
 
 import numba
+
 from terrell.colour.kernels import gamut_map_scalar, log_scalar
-from terrell.colour.models import no_preparation, planck_colour, prepare_colour_row, shift_prepared_scalar, unchanged_colour
+from terrell.colour.models import (
+    no_preparation,
+    planck_colour,
+    prepare_colour_row,
+    shift_prepared_scalar,
+    unchanged_colour,
+)
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
 from terrell.jit import INTERNAL, LOOP
-from terrell.options import RADIANCE_POWER, sampling as _sampling
+from terrell.options import RADIANCE_POWER
+from terrell.options import sampling as _sampling
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
     PERSPECTIVE_CODE,
@@ -199,10 +207,26 @@ def _render_tiles(
         # a time, each with enough samples for its mean (terrell.render.apex); any other in one block.
         blocks = 1
         if _refines_apex and apex_scale > 0.0:
-            if _apex_samples(
-                projection_code, i_first, i_last, j_first, j_last, width, height, camera, rot, heading_x, heading_y, heading_z,
-                apex_scale, apex_reach, supersample,
-            ) > supersample:
+            if (
+                _apex_samples(
+                    projection_code,
+                    i_first,
+                    i_last,
+                    j_first,
+                    j_last,
+                    width,
+                    height,
+                    camera,
+                    rot,
+                    heading_x,
+                    heading_y,
+                    heading_z,
+                    apex_scale,
+                    apex_reach,
+                    supersample,
+                )
+                > supersample
+            ):
                 blocks = (i_last - i_first) * (j_last - j_first)
         for block in range(blocks):
             n = supersample
@@ -212,8 +236,21 @@ def _render_tiles(
                 i_last = i_first + 1
                 j_last = j_first + 1
                 n = _apex_samples(
-                    projection_code, i_first, i_last, j_first, j_last, width, height, camera, rot, heading_x, heading_y,
-                    heading_z, apex_scale, apex_reach, supersample,
+                    projection_code,
+                    i_first,
+                    i_last,
+                    j_first,
+                    j_last,
+                    width,
+                    height,
+                    camera,
+                    rot,
+                    heading_x,
+                    heading_y,
+                    heading_z,
+                    apex_scale,
+                    apex_reach,
+                    supersample,
                 )
             spacing = 1.0 / n  # sample spacing in pixels: the footprint of one sample
             inv_samples = 1.0 / (n * n)
@@ -241,13 +278,50 @@ def _render_tiles(
                     y = j + (sy + 0.5) * spacing
                     if projection_code == PERSPECTIVE_CODE:
                         _footprint_row(
-                            scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, focal_x, y_scale, centre_x,
-                            centre_y, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                            scratch,
+                            count,
+                            spacing,
+                            y,
+                            width0,
+                            height0,
+                            u_per_radian,
+                            v_per_radian,
+                            focal_x,
+                            y_scale,
+                            centre_x,
+                            centre_y,
+                            rot,
+                            heading_x,
+                            heading_y,
+                            heading_z,
+                            speed,
+                            one_minus_speed,
+                            gamma,
+                            max_aniso,
                         )
                     else:
                         _geometry_row(
-                            scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian,
-                            width, height, camera, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+                            scratch,
+                            count,
+                            projection_code,
+                            sampling_code,
+                            spacing,
+                            y,
+                            width0,
+                            height0,
+                            u_per_radian,
+                            v_per_radian,
+                            width,
+                            height,
+                            camera,
+                            rot,
+                            heading_x,
+                            heading_y,
+                            heading_z,
+                            speed,
+                            one_minus_speed,
+                            gamma,
+                            max_aniso,
                         )
                     for k in range(count):
                         if scratch[3, k] == 0.0:
@@ -258,19 +332,34 @@ def _render_tiles(
                             # texel (sampling/kernels.py anisotropic_magnified_taps; one call site of the
                             # taps in the loop: a second would compile them twice).
                             sr, sg, sb = anisotropic_taps(
-                                texture, scratch[0, k], scratch[1, k], scratch[2, k], scratch[3, k], scratch[22, k], scratch[4, k],
-                                scratch[5, k], scratch[6, k], scratch[7, k],
+                                texture,
+                                scratch[0, k],
+                                scratch[1, k],
+                                scratch[2, k],
+                                scratch[3, k],
+                                scratch[22, k],
+                                scratch[4, k],
+                                scratch[5, k],
+                                scratch[6, k],
+                                scratch[7, k],
                             )
                         elif sampling_code == 1:
                             # Trilinear at the longer axis (P_max is the larger footprint_length).
                             p = scratch[2, k]
-                            sr, sg, sb = sample_trilinear(texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0)
+                            sr, sg, sb = sample_trilinear(
+                                texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0
+                            )
                         elif sampling_code == 0:
                             sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
                         elif _magnifies:
                             # bicubic or lanczos where the footprint is at most a texel: their kernel at level 0.
                             sr, sg, sb = magnified_taps(
-                                texture, scratch[0, k], scratch[1, k], scratch[6, k], scratch[7, k], sampling_code == _LANCZOS
+                                texture,
+                                scratch[0, k],
+                                scratch[1, k],
+                                scratch[6, k],
+                                scratch[7, k],
+                                sampling_code == _LANCZOS,
                             )
                         else:
                             sr = sg = sb = 0.0  # not reached: without the filters codes > 2 are anisotropic
@@ -278,14 +367,42 @@ def _render_tiles(
                         scratch[15, k] = sg
                         scratch[16, k] = sb
                     _colour_prepare(
-                        count, scratch[14], scratch[15], scratch[16], scratch[13], colour_code, dominant, chroma, table_params, scratch[17],
-                        scratch[18], scratch[19], scratch[20], scratch[21],
+                        count,
+                        scratch[14],
+                        scratch[15],
+                        scratch[16],
+                        scratch[13],
+                        colour_code,
+                        dominant,
+                        chroma,
+                        table_params,
+                        scratch[17],
+                        scratch[18],
+                        scratch[19],
+                        scratch[20],
+                        scratch[21],
                     )
                     for k in range(count):
                         sr, sg, sb = _shade(
-                            scratch[14, k], scratch[15, k], scratch[16, k], scratch[17, k], scratch[18, k], scratch[19, k], scratch[20, k],
-                            scratch[21, k], scratch[8, k], scratch[13, k], _colour_stage, colour_code, dominant, matrices, chroma, table_params,
-                            keep_luminance, radiance_power, gamut,
+                            scratch[14, k],
+                            scratch[15, k],
+                            scratch[16, k],
+                            scratch[17, k],
+                            scratch[18, k],
+                            scratch[19, k],
+                            scratch[20, k],
+                            scratch[21, k],
+                            scratch[8, k],
+                            scratch[13, k],
+                            _colour_stage,
+                            colour_code,
+                            dominant,
+                            matrices,
+                            chroma,
+                            table_params,
+                            keep_luminance,
+                            radiance_power,
+                            gamut,
                         )
                         # k // n without a division: the pixels' samples are n consecutive entries.
                         i = k // n if n > 1 else k
@@ -294,8 +411,19 @@ def _render_tiles(
                         scratch[11, i] += sb
                 for i in range(i_first, i_last):
                     _store(
-                        scratch[9, i - i_first], scratch[10, i - i_first], scratch[11, i - i_first], j, i, exposure_scale * inv_samples,
-                        tonemap_code, encode, accumulate, thresholds, start_codes, out_linear, out_srgb,
+                        scratch[9, i - i_first],
+                        scratch[10, i - i_first],
+                        scratch[11, i - i_first],
+                        j,
+                        i,
+                        exposure_scale * inv_samples,
+                        tonemap_code,
+                        encode,
+                        accumulate,
+                        thresholds,
+                        start_codes,
+                        out_linear,
+                        out_srgb,
                     )
 
 
@@ -340,15 +468,34 @@ def _angle(ax, ay, az, bx, by, bz):
 
 @numba.njit(**INTERNAL)
 def _shade(
-    sr, sg, sb, p0, p1, p2, p3, p4, doppler, log_doppler, colour_stage, colour_code, dominant, matrices, chroma, table_params,
-    keep_luminance, radiance_power, gamut,
+    sr,
+    sg,
+    sb,
+    p0,
+    p1,
+    p2,
+    p3,
+    p4,
+    doppler,
+    log_doppler,
+    colour_stage,
+    colour_code,
+    dominant,
+    matrices,
+    chroma,
+    table_params,
+    keep_luminance,
+    radiance_power,
+    gamut,
 ):
     """One sample's object-frame radiance as seen (the colour stage's first steps, D and ln D given):
     colour shift, searchlight, gamut mapping."""
     if colour_code != 0:
         rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
         # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
-        sr, sg, sb = colour_stage(sr, sg, sb, p0, p1, p2, p3, p4, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params)
+        sr, sg, sb = colour_stage(
+            sr, sg, sb, p0, p1, p2, p3, p4, doppler, log_doppler, colour_code, dominant, matrices, chroma, table_params
+        )
         if keep_luminance:
             # Colour alone: the shifted colour at the luminance it had at rest.
             seen = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
@@ -398,8 +545,26 @@ def _store(r, g, b, j, i, scale, tonemap_code, encode, accumulate, thresholds, s
 
 @numba.njit(**INTERNAL)
 def _footprint_row(
-    scratch, count, spacing, y, width0, height0, u_per_radian, v_per_radian, focal_x, y_scale, centre_x, centre_y, rot,
-    heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+    scratch,
+    count,
+    spacing,
+    y,
+    width0,
+    height0,
+    u_per_radian,
+    v_per_radian,
+    focal_x,
+    y_scale,
+    centre_x,
+    centre_y,
+    rot,
+    heading_x,
+    heading_y,
+    heading_z,
+    speed,
+    one_minus_speed,
+    gamma,
+    max_aniso,
 ):
     """What :func:`_geometry_row` does, for ``count`` samples of one row of a perspective
     view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k],
@@ -419,7 +584,9 @@ def _footprint_row(
     u_scale = width0 / (2.0 * math.pi)
     v_scale = height0 / math.pi
     for k in range(count):
-        cx, cy, cz, _, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(scratch[12, k], y, focal_x, y_scale, centre_x, centre_y)
+        cx, cy, cz, _, ax, ay, az, bx, by, bz = perspective_ray_differential_scalar(
+            scratch[12, k], y, focal_x, y_scale, centre_x, centre_y
+        )
         ox = r00 * cx + r01 * cy + r02 * cz
         oy = r10 * cx + r11 * cy + r12 * cz
         oz = r20 * cx + r21 * cy + r22 * cz
@@ -437,8 +604,12 @@ def _footprint_row(
         ebx = r00 * bx + r01 * by + r02 * bz
         eby = r10 * bx + r11 * by + r12 * bz
         ebz = r20 * bx + r21 * by + r22 * bz
-        eax, eay, eaz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, eax, eay, eaz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-        ebx, eby, ebz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ebx, eby, ebz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        eax, eay, eaz = rest_direction_differential_scalar(
+            ox, oy, oz, dx, dy, dz, eax, eay, eaz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma
+        )
+        ebx, eby, ebz = rest_direction_differential_scalar(
+            ox, oy, oz, dx, dy, dz, ebx, eby, ebz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma
+        )
         cos_latitude = max(rho, _MIN_COS_LATITUDE)
         inv_cos_latitude = 1.0 / cos_latitude
         dudx, dvdx = _texel_derivative(dx, dy, dz, eax, eay, eaz, inv_cos_latitude, u_per_radian, v_per_radian)
@@ -475,7 +646,9 @@ def gamut_map_kernel(first_row, last_row, linear):
     width = linear.shape[1]
     for j in range(first_row, last_row):
         for i in range(width):
-            linear[j, i, 0], linear[j, i, 1], linear[j, i, 2] = gamut_map_scalar(linear[j, i, 0], linear[j, i, 1], linear[j, i, 2])
+            linear[j, i, 0], linear[j, i, 1], linear[j, i, 2] = gamut_map_scalar(
+                linear[j, i, 0], linear[j, i, 1], linear[j, i, 2]
+            )
 
 
 #: ACES filmic curve, S. Hill's fit of the ACES reference rendering transform and sRGB output
@@ -526,8 +699,27 @@ def _tonemap(r, g, b, tonemap_code):
 #: sample: those atomic counts on one shared counter cost both threads several per cent.
 @numba.njit(**INTERNAL)
 def _geometry_row(
-    scratch, count, projection_code, sampling_code, spacing, y, width0, height0, u_per_radian, v_per_radian, width, height,
-    camera, rot, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma, max_aniso,
+    scratch,
+    count,
+    projection_code,
+    sampling_code,
+    spacing,
+    y,
+    width0,
+    height0,
+    u_per_radian,
+    v_per_radian,
+    width,
+    height,
+    camera,
+    rot,
+    heading_x,
+    heading_y,
+    heading_z,
+    speed,
+    one_minus_speed,
+    gamma,
+    max_aniso,
 ):
     """:func:`_footprint_row` for any projection, sample by sample: for the samples at image points
     (scratch[12, k], y), u0, v0, the footprint, D and ln D into scratch[:9, k], scratch[13, k] and scratch[22, k]; no
@@ -539,7 +731,9 @@ def _geometry_row(
             cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, camera)
             ax = ay = az = bx = by = bz = 0.0
         else:
-            cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(projection_code, x, y, width, height, camera)
+            cx, cy, cz, ok, ax, ay, az, bx, by, bz = camera_ray_differential_scalar(
+                projection_code, x, y, width, height, camera
+            )
         if not ok:
             # No taps, and D = 1: the colour pass then shades black at rest (no stale D to raise to
             # the searchlight's power).
@@ -561,8 +755,12 @@ def _geometry_row(
         # exact Jacobian of the aberration, then into level-0 texels.
         ax, ay, az = _rotate(rot, ax * spacing, ay * spacing, az * spacing)
         bx, by, bz = _rotate(rot, bx * spacing, by * spacing, bz * spacing)
-        ax, ay, az = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, ax, ay, az, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
-        bx, by, bz = rest_direction_differential_scalar(ox, oy, oz, dx, dy, dz, bx, by, bz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma)
+        ax, ay, az = rest_direction_differential_scalar(
+            ox, oy, oz, dx, dy, dz, ax, ay, az, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma
+        )
+        bx, by, bz = rest_direction_differential_scalar(
+            ox, oy, oz, dx, dy, dz, bx, by, bz, heading_x, heading_y, heading_z, speed, one_minus_speed, gamma
+        )
         # cos φ = √(x² + z²), kept off zero at the exact pole (see _MIN_COS_LATITUDE).
         cos_latitude = max(math.sqrt(dx * dx + dz * dz), _MIN_COS_LATITUDE)
         inv_cos_latitude = 1.0 / cos_latitude
@@ -595,7 +793,9 @@ def scratch_shape(supersample: int, refines_apex: bool = False) -> tuple[int, in
     return _ROW_FIELDS, _TILE * (max(supersample, MAX_APEX_SUPERSAMPLE) if refines_apex else supersample)
 
 
-def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_apex: bool = False, magnifies: bool = False):
+def _compiled_loop(
+    name: str, colour_stage, colour_prepare, doc: str, refines_apex: bool = False, magnifies: bool = False
+):
     """:func:`_render_tiles` compiled with the colour stage ``colour_stage`` and its row steps
     ``colour_prepare`` (the loop's globals ``_colour_stage`` and ``_colour_prepare``), sampling near the
     apex more finely if ``refines_apex`` (``_refines_apex``), with the magnification filters if
@@ -608,7 +808,11 @@ def _compiled_loop(name: str, colour_stage, colour_prepare, doc: str, refines_ap
     """
     code = _render_tiles.__code__.replace(co_name=name, co_qualname=name)
     namespace = dict(
-        globals(), _colour_stage=colour_stage, _colour_prepare=colour_prepare, _refines_apex=refines_apex, _magnifies=magnifies
+        globals(),
+        _colour_stage=colour_stage,
+        _colour_prepare=colour_prepare,
+        _refines_apex=refines_apex,
+        _magnifies=magnifies,
     )
     loop = types.FunctionType(code, namespace, name)
     loop.__doc__ = doc

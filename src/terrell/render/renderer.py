@@ -31,14 +31,14 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from terrell import options
 from terrell.colour.linear_models import band_matrix_exact
 from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
-from terrell.physics.boost import Velocity, as_velocity
-from terrell.projections.camera import Intrinsics, camera_intrinsics, camera_rays, forward_vector, orientation_matrix, projection_code
+from terrell.errors import InputError
+from terrell.io.budget import PAGE_BUDGET_VARIABLE
 from terrell.jit import run_tiles
-from terrell import options
 from terrell.options import (
     AUTO_EXPOSURE_KEY,
     AUTO_EXPOSURE_PERCENTILE,
@@ -73,13 +73,22 @@ from terrell.options import (
     check_angles,
     check_band,
     check_choice,
-    check_rapidity,
     check_exposure,
     check_finite,
     check_fov,
     check_frustum,
+    check_rapidity,
     check_size,
     check_speed,
+)
+from terrell.physics.boost import Velocity, as_velocity
+from terrell.projections.camera import (
+    Intrinsics,
+    camera_intrinsics,
+    camera_rays,
+    forward_vector,
+    orientation_matrix,
+    projection_code,
 )
 from terrell.render.apex import apex_sampling
 from terrell.render.compile_cache import before_first_call
@@ -95,8 +104,6 @@ from terrell.render.loop import (
 )
 from terrell.render.sky_composite import Sky, cmb_panorama
 from terrell.render.stars import splat_stars
-from terrell.errors import InputError
-from terrell.io.budget import PAGE_BUDGET_VARIABLE
 from terrell.sampling.paged import PageBudgetError, PagedPyramid
 from terrell.sampling.panorama import Panorama
 from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
@@ -177,7 +184,11 @@ class View:
         options.fisheye_model.check(self.fisheye_model)
         # With a frustum the fov is not used (any finite value, as for equirect); the frustum is
         # checked after it, in the order of render()'s parameters.
-        fov_deg = check_fov(self.projection, self.fov_deg) if self.frustum_deg is None else check_finite("fov_deg", self.fov_deg)
+        fov_deg = (
+            check_fov(self.projection, self.fov_deg)
+            if self.frustum_deg is None
+            else check_finite("fov_deg", self.fov_deg)
+        )
         object.__setattr__(self, "fov_deg", fov_deg)
         object.__setattr__(self, "frustum_deg", check_frustum(self.projection, self.frustum_deg))
         options.effects.check(self.effects)
@@ -393,7 +404,7 @@ def _preview_size(aspect: float) -> tuple[int, int]:
     return max(1, round(AUTO_EXPOSURE_PREVIEW * aspect)), AUTO_EXPOSURE_PREVIEW
 
 
-def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
+def _measure_exposure(view: _Compiled, aspect: float, method: str) -> float:
     """:func:`auto_exposure_ev` of a view already turned into the loop's arguments."""
     w, h = _preview_size(aspect)
     preview = np.empty((h, w, 3), dtype=np.float32)
@@ -405,7 +416,9 @@ def _measure_exposure(view: "_Compiled", aspect: float, method: str) -> float:
         # What no camera saw is black, not dark: only the covered part of the view is measured (its
         # coverage seen through the same view, aberration included).
         seen = np.empty((h, w, 3), dtype=np.float32)
-        _Compiled(coverage, dataclasses.replace(view.view, effects="geometry")).run(seen, None, 1.0, 0, override_supersample=1)
+        _Compiled(coverage, dataclasses.replace(view.view, effects="geometry")).run(
+            seen, None, 1.0, 0, override_supersample=1
+        )
         valid = valid & (seen[:, :, 0] >= _COVERED)
     return _exposure_of(luminance[valid], method)
 
@@ -430,7 +443,9 @@ def _render_with_sky(panorama, view: View, sky: Sky, size, exposure_ev, auto_exp
     options.encoding.check(encoding)
     options.auto_exposure.check(auto_exposure)
     composite = _SkyComposite(panorama, view, sky)
-    exposure = composite.exposure(width / height, auto_exposure) if exposure_ev == "auto" else check_exposure(exposure_ev)
+    exposure = (
+        composite.exposure(width / height, auto_exposure) if exposure_ev == "auto" else check_exposure(exposure_ev)
+    )
     linear = composite.render(width, height, 2.0**exposure, None)
     if encoding == "linear":
         return linear
@@ -588,7 +603,9 @@ class _Compiled:
             # Blackbodies: the colour of T/D from the Planck table, at any D (no range to cover). Every
             # sample's colour is computed, so it is gamut-mapped, and the stage keeps the rest
             # luminance itself (the loop's would be the temperature's).
-            self.passes = [(pano.panorama, ColourShift.planck(pano.log_scale, shift=shifts, keep_luminance=self.keep_luminance))]
+            self.passes = [
+                (pano.panorama, ColourShift.planck(pano.log_scale, shift=shifts, keep_luminance=self.keep_luminance))
+            ]
             self.keep_luminance = False
             self.gamut = True
             # Exact at any D, so at high rapidity its light gathers around the apex into a spot smaller
@@ -596,11 +613,15 @@ class _Compiled:
             self.apex = apex_sampling(pano.temperature_range_k[1], motion, self.power, shifts)
         elif self.spectral:
             # One pass per group of three bands, each with its block of the band → colour matrix.
-            self.passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))]
+            self.passes = [
+                (group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))
+            ]
             if self.keep_luminance:
                 # A group's three bands are not a colour: the rest luminance that effects="doppler"
                 # keeps is the summed colour's at D = 1, so it is rendered too and applied per pixel.
-                self.rest_passes = [(group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, 1.0, 1.0))]
+                self.rest_passes = [
+                    (group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, 1.0, 1.0))
+                ]
             self.gamut = False  # mapped once the groups are summed
         else:
             shift = ColourShift(spectrum if shifts else None, band_nm, low, high)
@@ -620,21 +641,47 @@ class _Compiled:
             linear = out_linear if not encode else np.empty(out_srgb.shape, dtype=np.float32)
             linear[...] = 0.0
             for pano, shift in self.passes:
-                self._call(pano, shift, camera, linear, None, exposure_scale, 0, True, False, override_supersample, False)
+                self._call(
+                    pano, shift, camera, linear, None, exposure_scale, 0, True, False, override_supersample, False
+                )
             if self.rest_passes:
                 rest = np.zeros_like(linear)
                 for pano, shift in self.rest_passes:
-                    self._call(pano, shift, camera, rest, None, exposure_scale, 0, True, False, override_supersample, False)
+                    self._call(
+                        pano, shift, camera, rest, None, exposure_scale, 0, True, False, override_supersample, False
+                    )
                 _keep_luminance(linear, rest)
             run_tiles(gamut_map_kernel, linear.shape[0], linear)
             if encode:
                 run_tiles(encode_kernel, linear.shape[0], linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
             return
         pano, shift = self.passes[0]
-        self._call(pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, False, self.gamut, override_supersample)
+        self._call(
+            pano,
+            shift,
+            camera,
+            out_linear,
+            out_srgb,
+            exposure_scale,
+            tonemap_code,
+            False,
+            self.gamut,
+            override_supersample,
+        )
 
     def _call(
-        self, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, override_supersample, keep_luminance=None
+        self,
+        pano,
+        shift,
+        camera,
+        out_linear,
+        out_srgb,
+        exposure_scale,
+        tonemap_code,
+        accumulate,
+        gamut,
+        override_supersample,
+        keep_luminance=None,
     ):
         encode = out_srgb is not None
         target = out_srgb if encode else out_linear
@@ -655,12 +702,26 @@ class _Compiled:
         # budget, and each such group is paged in and rendered (one group, the whole view, unless it
         # reads more than the budget, as a 360° view of a gigapixel panorama does near the poles).
         if accumulate:
-            raise ValueError("a paged panorama's passes cannot accumulate (only spectral panoramas' do, and they are not paged)")
+            raise ValueError(
+                "a paged panorama's passes cannot accumulate (only spectral panoramas' do, and they are not paged)"
+            )
         with pyramid.lock:
             marking = _KERNELS[options.COLOUR_CODES["none"]]
             marking = MAGNIFYING_KERNELS[marking] if self.sampling_code in _MAGNIFYING_CODES else marking
             row, tiles = tile_count(target.shape[1], 1), tile_count(target.shape[1], target.shape[0])
-            arguments = (pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample, keep_luminance)
+            arguments = (
+                pano,
+                shift,
+                camera,
+                out_linear,
+                out_srgb,
+                exposure_scale,
+                tonemap_code,
+                accumulate,
+                gamut,
+                supersample,
+                keep_luminance,
+            )
 
             def mark(first: int, stop: int) -> set[int]:
                 # Into the output itself (its pixels are rendered again after): no image-sized scratch.
@@ -692,7 +753,9 @@ class _Compiled:
             try:
                 pyramid.page_in(wanted)
             except PageBudgetError as error:
-                raise InputError(f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)") from None
+                raise InputError(
+                    f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)"
+                ) from None
             pyramid.clear_misses()
             self._run(kernel, pyramid.texture, *arguments, tiles=tiles)
             if not pyramid.missed:
@@ -781,12 +844,23 @@ def _band_shifts(wavelengths_nm, doppler_min, doppler_max) -> list[ColourShift]:
     return shifts
 
 
-def encode_srgb(linear: NDArray, *, exposure_ev: float = DEFAULT_EXPOSURE_EV, tonemap: Tonemap = options.tonemap.default) -> NDArray[np.uint8]:
+def encode_srgb(
+    linear: NDArray, *, exposure_ev: float = DEFAULT_EXPOSURE_EV, tonemap: Tonemap = options.tonemap.default
+) -> NDArray[np.uint8]:
     """Exposure, tone map and 8-bit sRGB encoding of a linear (H, W, 3) image."""
     options.tonemap.check(tonemap)
     arr = np.ascontiguousarray(linear, dtype=np.float32)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ValueError(f"expected a linear (H, W, 3) image, got shape {arr.shape}")
     out = np.empty(arr.shape, dtype=np.uint8)
-    run_tiles(encode_kernel, arr.shape[0], arr, 2.0 ** check_exposure(exposure_ev), _TONEMAP_CODES[tonemap], False, *_SRGB8_TABLES, out)
+    run_tiles(
+        encode_kernel,
+        arr.shape[0],
+        arr,
+        2.0 ** check_exposure(exposure_ev),
+        _TONEMAP_CODES[tonemap],
+        False,
+        *_SRGB8_TABLES,
+        out,
+    )
     return out

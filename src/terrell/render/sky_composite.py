@@ -28,7 +28,6 @@ from terrell.sky.star_field import StarField
 __all__ = ["Sky", "DEFAULT_PANORAMA_RADIANCE"]
 
 
-
 @dataclass(frozen=True)
 class Sky:
     """What is added to a view besides its panorama.

@@ -26,10 +26,10 @@ from numpy.typing import NDArray
 
 from terrell.colour.blackbody import log_planck_scalar, planck_table
 from terrell.colour.kernels import gamut_map_scalar, planck_shift_scalar
-from terrell.jit import INLINE, INTERNAL
+from terrell.jit import INTERNAL
+from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
 from terrell.projections.equirect import direction_to_equirect_scalar
-from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 
 __all__ = ["STAR_PSF_RADIUS_PX", "STAR_PSF_SIGMA_PX", "splat_stars"]
@@ -45,6 +45,7 @@ STAR_PSF_RADIUS_PX = 2
 _PERSPECTIVE, _EQUIRECT, _EQUIDISTANT, _EQUISOLID = (
     PROJECTION_CODES[name] for name in ("perspective", "equirect", "fisheye-equidistant", "fisheye-equisolid")
 )
+
 
 def splat_stars(
     directions: NDArray[np.float64],
@@ -107,8 +108,23 @@ def splat_stars(
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _splat(directions, temperature, log_solid_angle, magnitude_limit, motion, gamma, rot, code, camera, exposure_scale, table, params, out,
-           flux_power, inv_pixel_solid_angle):
+def _splat(
+    directions,
+    temperature,
+    log_solid_angle,
+    magnitude_limit,
+    motion,
+    gamma,
+    rot,
+    code,
+    camera,
+    exposure_scale,
+    table,
+    params,
+    out,
+    flux_power,
+    inv_pixel_solid_angle,
+):
     height, width = out.shape[0], out.shape[1]
     nx, ny, nz, beta, one_minus_beta = motion[0], motion[1], motion[2], motion[3], motion[4]
     drawn = 0
@@ -172,7 +188,9 @@ def _pixel(code, cx, cy, cz, width, height, camera):
         else:
             x = centre_x
             y = centre_y
-    inside = -STAR_PSF_RADIUS_PX <= x < width + STAR_PSF_RADIUS_PX and -STAR_PSF_RADIUS_PX <= y < height + STAR_PSF_RADIUS_PX
+    inside = (
+        -STAR_PSF_RADIUS_PX <= x < width + STAR_PSF_RADIUS_PX and -STAR_PSF_RADIUS_PX <= y < height + STAR_PSF_RADIUS_PX
+    )
     return x, y, inside
 
 

@@ -57,7 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     families = list(WARM_FAMILIES) if arguments in ([], ["all"]) else arguments
     unknown = [name for name in families if name not in WARM_FAMILIES]
     if unknown:
-        print(f"terrell.render.warm: expected families among {', '.join(WARM_FAMILIES)} or all, got {' '.join(unknown)}", file=sys.stderr)
+        print(
+            f"terrell.render.warm: expected families among {', '.join(WARM_FAMILIES)} or all, got {' '.join(unknown)}",
+            file=sys.stderr,
+        )
         return 2
     if len(families) > 1:
         started = time.perf_counter()

@@ -236,8 +236,18 @@ def _box(codes, decode, a, width):
     d = c + 3
     # In float64 (each term 0.25 times its float32 value), as the blends weight their terms.
     r = 0.25 * decode[codes[a]] + 0.25 * decode[codes[b]] + 0.25 * decode[codes[c]] + 0.25 * decode[codes[d]]
-    g = 0.25 * decode[codes[a + 1]] + 0.25 * decode[codes[b + 1]] + 0.25 * decode[codes[c + 1]] + 0.25 * decode[codes[d + 1]]
-    bl = 0.25 * decode[codes[a + 2]] + 0.25 * decode[codes[b + 2]] + 0.25 * decode[codes[c + 2]] + 0.25 * decode[codes[d + 2]]
+    g = (
+        0.25 * decode[codes[a + 1]]
+        + 0.25 * decode[codes[b + 1]]
+        + 0.25 * decode[codes[c + 1]]
+        + 0.25 * decode[codes[d + 1]]
+    )
+    bl = (
+        0.25 * decode[codes[a + 2]]
+        + 0.25 * decode[codes[b + 2]]
+        + 0.25 * decode[codes[c + 2]]
+        + 0.25 * decode[codes[d + 2]]
+    )
     return r, g, bl
 
 
@@ -245,8 +255,18 @@ def _box(codes, decode, a, width):
 def _blend_codes(codes, decode, a, b, c, d, w_a, w_b, w_c, w_d):
     """Weighted sum of four RGB texels stored as codes, each decoded to linear by table."""
     r = w_a * decode[codes[a]] + w_b * decode[codes[b]] + w_c * decode[codes[c]] + w_d * decode[codes[d]]
-    g = w_a * decode[codes[a + 1]] + w_b * decode[codes[b + 1]] + w_c * decode[codes[c + 1]] + w_d * decode[codes[d + 1]]
-    bl = w_a * decode[codes[a + 2]] + w_b * decode[codes[b + 2]] + w_c * decode[codes[c + 2]] + w_d * decode[codes[d + 2]]
+    g = (
+        w_a * decode[codes[a + 1]]
+        + w_b * decode[codes[b + 1]]
+        + w_c * decode[codes[c + 1]]
+        + w_d * decode[codes[d + 1]]
+    )
+    bl = (
+        w_a * decode[codes[a + 2]]
+        + w_b * decode[codes[b + 2]]
+        + w_c * decode[codes[c + 2]]
+        + w_d * decode[codes[d + 2]]
+    )
     return r, g, bl
 
 
@@ -499,7 +519,9 @@ def sample_image_trilinear(texture, image, u0, v0, lod):
         t = lod - k
     level = first + k
     upper = level + 1 if t != 0.0 else level  # read only when blended (t > 0 implies k < top)
-    return _trilinear(texture, u0, v0, level, t, texture[9][level], texture[12][level], texture[9][upper], texture[12][upper])
+    return _trilinear(
+        texture, u0, v0, level, t, texture[9][level], texture[12][level], texture[9][upper], texture[12][upper]
+    )
 
 
 # --- magnification filters (bicubic, lanczos) -------------------------------------------------------

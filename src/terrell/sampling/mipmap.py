@@ -54,8 +54,16 @@ from numpy.typing import NDArray
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 
 __all__ = [
-    "MipPyramid", "TEXEL_FORMATS", "ADDRESSING", "PAGED_ADDRESSING_CODE", "VIRTUAL_LEVEL_BYTES", "VIRTUAL_READ_CODE", "READ_CODES",
-    "half_scale", "texture_tuple", "decode_tables",
+    "MipPyramid",
+    "TEXEL_FORMATS",
+    "ADDRESSING",
+    "PAGED_ADDRESSING_CODE",
+    "VIRTUAL_LEVEL_BYTES",
+    "VIRTUAL_READ_CODE",
+    "READ_CODES",
+    "half_scale",
+    "texture_tuple",
+    "decode_tables",
 ]
 
 #: Storage formats: the dtype of level 0 and of the mips.
@@ -160,7 +168,9 @@ class MipPyramid:
             self.virtual_levels and not (self.texel_format == "srgb8" and self.addressing == "wrap" and len(self.offsets) > 2
                                          and self.heights[0] == 2 * self.heights[1])
         ):  # fmt: skip
-            raise ValueError(f"only an srgb8 panorama of even height can leave its level 1 unstored, got {self.virtual_levels!r}")
+            raise ValueError(
+                f"only an srgb8 panorama of even height can leave its level 1 unstored, got {self.virtual_levels!r}"
+            )
         # Each entry's image level 0, for the scales.
         base = np.repeat(self.first_levels, self.level_counts)
         object.__setattr__(self, "scales", self.widths / self.widths[base].astype(np.float64))
@@ -168,9 +178,15 @@ class MipPyramid:
 
     @classmethod
     def allocate(
-        cls, height: int, width: int, channels: int, texel_format: str = "float32", *, half_scale: float = 1.0,
+        cls,
+        height: int,
+        width: int,
+        channels: int,
+        texel_format: str = "float32",
+        *,
+        half_scale: float = 1.0,
         virtual_level: bool | None = None,
-    ) -> "MipPyramid":
+    ) -> MipPyramid:
         """An empty pyramid of one equirect panorama whose level 0 (see :meth:`level`) the caller
         fills, then :meth:`build`. For ``half``, level 0 holds the half floats of the values divided by
         ``half_scale`` (see :func:`half_scale`). ``virtual_level``: leave an ``srgb8`` panorama's level 1
@@ -179,14 +195,14 @@ class MipPyramid:
 
     @classmethod
     def allocate_images(
-        cls, shapes: "list[tuple[int, int]]", channels: int, texel_format: str = "float32", *, half_scale: float = 1.0
-    ) -> "MipPyramid":
+        cls, shapes: list[tuple[int, int]], channels: int, texel_format: str = "float32", *, half_scale: float = 1.0
+    ) -> MipPyramid:
         """An empty clamp-addressed pyramid of images of the given (height, width) sizes; the caller
         fills each :meth:`image_level` 0, then :meth:`build`."""
         return cls._allocate(list(shapes), channels, texel_format, "clamp", half_scale)
 
     @classmethod
-    def adopt(cls, image: NDArray, texel_format: str, *, virtual_level: bool | None = None) -> "MipPyramid":
+    def adopt(cls, image: NDArray, texel_format: str, *, virtual_level: bool | None = None) -> MipPyramid:
         """A built pyramid of one equirect panorama whose level 0 *is* ``image``'s memory (8- or 16-bit
         sRGB codes): no copy of the texels. ``image`` (H, 2H, C) must own its C-contiguous data and
         nothing else may refer to it (a 16-bit one is grown in place by ``realloc`` to hold the mips
@@ -211,7 +227,7 @@ class MipPyramid:
         return pyramid
 
     @classmethod
-    def from_image(cls, image: NDArray, texel_format: str = "float32") -> "MipPyramid":
+    def from_image(cls, image: NDArray, texel_format: str = "float32") -> MipPyramid:
         """Build the pyramid of an (H, 2H, C) equirect image: sRGB codes for ``srgb8``/``srgb16``,
         linear values for ``half`` (scaled by :func:`half_scale` of its brightest value, negatives
         clipped) and ``float32``."""
@@ -220,7 +236,7 @@ class MipPyramid:
         return cls._filled([image], texel_format, "wrap")
 
     @classmethod
-    def from_images(cls, images: "list[NDArray]", texel_format: str = "float32") -> "MipPyramid":
+    def from_images(cls, images: list[NDArray], texel_format: str = "float32") -> MipPyramid:
         """Build the clamp-addressed pyramid of a stack of (H_m, W_m, C) images (any sizes, one channel
         count), in the encodings :meth:`from_image` takes."""
         if not images or any(np.ndim(image) != 3 for image in images):
@@ -254,7 +270,11 @@ class MipPyramid:
         buffers[self.mip_data.dtype] = self.mip_data
         buffers[self.level_data.dtype] = self.level_data
         reads = np.array(
-            [VIRTUAL_READ_CODE if k in self.virtual_levels else READ_CODES[self._buffer(k).dtype] for k in range(self.levels)], dtype=np.int64
+            [
+                VIRTUAL_READ_CODE if k in self.virtual_levels else READ_CODES[self._buffer(k).dtype]
+                for k in range(self.levels)
+            ],
+            dtype=np.int64,
         )
         return texture_tuple(
             reads, buffers, self.decode8, self.decode16, self.offsets, self.widths, self.heights, self.scales,
@@ -266,7 +286,9 @@ class MipPyramid:
         buffer). For a panorama, entry k is level k. A level that is not stored
         (:attr:`virtual_levels`) has none: read it with :meth:`linear_level`."""
         if k in self.virtual_levels:
-            raise ValueError(f"level {k} is not stored (its texels are the 2×2 means of level {k - 1}); use linear_level")
+            raise ValueError(
+                f"level {k} is not stored (its texels are the 2×2 means of level {k - 1}); use linear_level"
+            )
         h, w = int(self.heights[k]), int(self.widths[k])
         start = int(self.offsets[k])
         return self._buffer(k)[start : start + h * w * self.channels].reshape(h, w, self.channels)
@@ -283,7 +305,9 @@ class MipPyramid:
         if k in self.virtual_levels:
             start, stop, step = rows.indices(int(self.heights[k]))
             if step != 1:
-                raise ValueError(f"level {k} is not stored: linear_level takes a contiguous range of its rows, got step {step}")
+                raise ValueError(
+                    f"level {k} is not stored: linear_level takes a contiguous range of its rows, got step {step}"
+                )
             stop = max(start, stop)
             width = int(self.widths[k])
             out = np.empty((stop - start, width, self.channels), dtype=np.float32)
@@ -313,7 +337,7 @@ class MipPyramid:
     # --- private ------------------------------------------------------------------------------------
 
     @classmethod
-    def _allocate(cls, shapes, channels, texel_format, addressing, half_scale, virtual_level=None) -> "MipPyramid":
+    def _allocate(cls, shapes, channels, texel_format, addressing, half_scale, virtual_level=None) -> MipPyramid:
         level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
         virtual = _virtual_levels(shapes[0][0], channels, texel_format, virtual_level) if addressing == "wrap" else ()
         layout = _layout(shapes, channels, _check_addressing(addressing), level_type is mip_type, virtual)
@@ -322,14 +346,16 @@ class MipPyramid:
         return cls._from_layout(layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual)
 
     @classmethod
-    def _from_layout(cls, layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual=()) -> "MipPyramid":
+    def _from_layout(
+        cls, layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual=()
+    ) -> MipPyramid:
         return cls(
             level_data, mip_data, layout.offsets, layout.widths, layout.heights, channels, texel_format,
             *_decode_tables(texel_format, half_scale), addressing, layout.first_levels, layout.level_counts, virtual,
         )  # fmt: skip
 
     @classmethod
-    def _filled(cls, images, texel_format, addressing) -> "MipPyramid":
+    def _filled(cls, images, texel_format, addressing) -> MipPyramid:
         """Allocate for ``images``, copy them into the level 0s (half: scaled) and build."""
         shapes = [image.shape[:2] for image in images]
         channels = images[0].shape[2]
@@ -364,10 +390,14 @@ class MipPyramid:
             for row in range(0, target.shape[0], _MIP_ROWS // 2):
                 band = self.linear_level(k - 1, slice(2 * row, 2 * row + _MIP_ROWS))
                 averaged = cv2.resize(band, (target.shape[1], band.shape[0] // 2), interpolation=cv2.INTER_AREA)
-                target[row : row + band.shape[0] // 2] = self._encode(averaged.reshape(-1, target.shape[1], self.channels))
+                target[row : row + band.shape[0] // 2] = self._encode(
+                    averaged.reshape(-1, target.shape[1], self.channels)
+                )
         else:
             # Odd: area weights straddle any band; the whole (already small) level at once.
-            averaged = cv2.resize(self.linear_level(k - 1), (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA)
+            averaged = cv2.resize(
+                self.linear_level(k - 1), (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA
+            )
             target[...] = self._encode(averaged.reshape(target.shape))
 
     def _encode(self, linear: NDArray[np.float32]) -> NDArray[np.uint16]:
@@ -459,7 +489,9 @@ def _virtual_levels(height: int, channels: int, texel_format: str, virtual_level
     if virtual_level is None:
         virtual_level = possible and (height // 2) * height * channels * 2 > VIRTUAL_LEVEL_BYTES
     if virtual_level and not possible:
-        raise ValueError(f"only an srgb8 panorama of even height ≥ 4 can leave its level 1 unstored, got {texel_format} of height {height}")
+        raise ValueError(
+            f"only an srgb8 panorama of even height ≥ 4 can leave its level 1 unstored, got {texel_format} of height {height}"
+        )
     return (1,) if virtual_level and possible else ()
 
 
@@ -497,7 +529,13 @@ def _layout(shapes, channels: int, addressing: str, one_buffer: bool, virtual: t
     heights = np.array([h for h, _ in sizes], dtype=np.int64)
     widths = np.array([w for _, w in sizes], dtype=np.int64)
     return _Layout(
-        offsets, widths, heights, np.array(firsts, dtype=np.int64), np.array(counts, dtype=np.int64), filled[0], max(1, filled[1])
+        offsets,
+        widths,
+        heights,
+        np.array(firsts, dtype=np.int64),
+        np.array(counts, dtype=np.int64),
+        filled[0],
+        max(1, filled[1]),
     )
 
 

@@ -129,10 +129,14 @@ class PagedPyramid:
             raise ValueError(f"pages must have a power-of-two side ≥ 2, got {side}")
         key = (np.dtype(source.dtypes[0]), source.encoding)
         if key not in _FORMATS:
-            raise ValueError(f"a paged panorama holds 8- or 16-bit sRGB codes or float32 linear values, got {key[0]} {key[1]}")
+            raise ValueError(
+                f"a paged panorama holds 8- or 16-bit sRGB codes or float32 linear values, got {key[0]} {key[1]}"
+            )
         for width, height in source.levels:
             if width != 2 * height:
-                raise ValueError(f"an equirectangular panorama's levels must be 2:1 (width = 2 × height), got {width}x{height}")
+                raise ValueError(
+                    f"an equirectangular panorama's levels must be 2:1 (width = 2 × height), got {width}x{height}"
+                )
         self.source = source
         self.texel_format = _FORMATS[key]
         self.page_side = side
@@ -141,13 +145,16 @@ class PagedPyramid:
         self.heights = np.array([h for _, h in source.levels], dtype=np.int64)
         self.scales = self.widths / float(self.widths[0])
         self.scales_v = self.heights / float(self.heights[0])
-        self.virtual_levels = _virtual_levels(int(self.heights[0]), 3, self.texel_format, None) if source.terrell_levels else ()
+        self.virtual_levels = (
+            _virtual_levels(int(self.heights[0]), 3, self.texel_format, None) if source.terrell_levels else ()
+        )
         if self.virtual_levels and not (len(self.widths) > 2 and self.heights[0] == 2 * self.heights[1]):
             self.virtual_levels = ()
         dtypes = [np.dtype(d) for d in source.dtypes]
         self._dtypes = dtypes
         self._reads = np.array(
-            [VIRTUAL_READ_CODE if k in self.virtual_levels else READ_CODES[dtypes[k]] for k in range(self.levels)], dtype=np.int64
+            [VIRTUAL_READ_CODE if k in self.virtual_levels else READ_CODES[dtypes[k]] for k in range(self.levels)],
+            dtype=np.int64,
         )
         # The page table: each level's pages row by row, the levels one after the other.
         self.page_columns = np.array([-(-w // side) for w in self.widths.tolist()], dtype=np.int64)
@@ -297,7 +304,9 @@ class PagedPyramid:
                 self._free[held_dtype].append(slot)
                 self._held_bytes -= self._page_bytes(page)
                 return
-        raise PageBudgetError(f"the view reads more pages than the page budget of {self.budget_bytes / 2**20:.1f} MiB holds")
+        raise PageBudgetError(
+            f"the view reads more pages than the page budget of {self.budget_bytes / 2**20:.1f} MiB holds"
+        )
 
     def _release(self, dtype: np.dtype, slot: int) -> None:
         """Give a slot's memory back to the system (it reads as zeros until a page fills it again)."""

@@ -102,7 +102,7 @@ class Panorama:
         self.tiled = None
 
     @classmethod
-    def from_pyramid(cls, pyramid: "MipPyramid | PagedPyramid", tiled: object = None) -> "Panorama":
+    def from_pyramid(cls, pyramid: MipPyramid | PagedPyramid, tiled: object = None) -> Panorama:
         """A panorama of a built RGB pyramid (as the loader makes, decoding straight into level 0), or
         of a paged one (:mod:`terrell.sampling.paged`) with ``tiled``, the tiled source its pages come
         from (kept as :attr:`tiled`, for the viewer's tile streaming)."""
@@ -119,7 +119,7 @@ class Panorama:
         """Whether the panorama is held in pages (:mod:`terrell.sampling.paged`), not whole."""
         return isinstance(self.pyramid, PagedPyramid)
 
-    def with_coverage(self, coverage: NDArray) -> "Panorama":
+    def with_coverage(self, coverage: NDArray) -> Panorama:
         """This panorama, told which directions its cameras saw: ``coverage`` (H', 2H') in [0, 1]
         (1: seen, 0: no camera, as :func:`terrell.stitch.stitch_equirect` makes it; any 2:1 size).
 
@@ -156,7 +156,9 @@ class Panorama:
         """The full-resolution linear image, float32 (H, 2H, 3): a view of float32 texels (do not
         modify), a decoded copy of compact ones. A paged panorama has none (it is not held whole)."""
         if self.paged:
-            raise InputError(f"a {self.width}x{self.height} panorama held in pages is not held whole: it has no whole image")
+            raise InputError(
+                f"a {self.width}x{self.height} panorama held in pages is not held whole: it has no whole image"
+            )
         return self.pyramid.linear_level(0)
 
     @property

@@ -27,7 +27,13 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from terrell.colour.blackbody import PLANCK_TABLE_RANGE_K, blackbody_band_wavelengths, blackbody_log_luminance, blackbody_rgb, planck_radiance
+from terrell.colour.blackbody import (
+    PLANCK_TABLE_RANGE_K,
+    blackbody_band_wavelengths,
+    blackbody_log_luminance,
+    blackbody_rgb,
+    planck_radiance,
+)
 from terrell.colour.linear_models import band_matrix_exact
 from terrell.colour.models import gamut_map
 from terrell.colour.spaces import LINEAR_SRGB_TO_XYZ
@@ -64,11 +70,15 @@ class SpectralPanorama:
         if not np.issubdtype(arr.dtype, np.floating):
             raise TypeError(f"spectral bands must be floats (spectral radiance), got dtype {arr.dtype}")
         if wavelengths.shape != (arr.shape[2],):
-            raise ValueError(f"wavelengths_nm must have shape ({arr.shape[2]},) to match the bands, got {wavelengths.shape}")
+            raise ValueError(
+                f"wavelengths_nm must have shape ({arr.shape[2]},) to match the bands, got {wavelengths.shape}"
+            )
         if not (np.all(np.isfinite(wavelengths)) and wavelengths[0] > 0.0 and np.all(np.diff(wavelengths) > 0.0)):
             raise ValueError("wavelengths_nm must be positive, finite and strictly increasing (nm)")
         if arr.shape[1] != 2 * arr.shape[0]:
-            raise InputError(f"an equirectangular panorama must be 2:1 (width = 2 × height), got {arr.shape[1]}x{arr.shape[0]}")
+            raise InputError(
+                f"an equirectangular panorama must be 2:1 (width = 2 × height), got {arr.shape[1]}x{arr.shape[0]}"
+            )
         self.wavelengths_nm = wavelengths
         self.wavelengths_nm.flags.writeable = False
         groups = []
@@ -150,7 +160,9 @@ class TemperaturePanorama:
         self._temperature = temperature.astype(np.float32)
         self._temperature.flags.writeable = False
         self.temperature_range_k = (float(self._temperature.min()), float(self._temperature.max()))
-        self.panorama = Panorama(np.repeat(self._temperature[..., np.newaxis], 3, axis=2), encoding="linear", storage="float32")
+        self.panorama = Panorama(
+            np.repeat(self._temperature[..., np.newaxis], 3, axis=2), encoding="linear", storage="float32"
+        )
 
     @property
     def height(self) -> int:

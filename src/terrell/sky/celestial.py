@@ -15,6 +15,7 @@ pole at α = 192.85948°, δ = 27.12825°, and the north celestial pole at l = 1
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -60,7 +61,9 @@ def icrs_direction(ra_rad: ArrayLike, dec_rad: ArrayLike) -> NDArray[np.float64]
     return np.stack([np.cos(dec) * np.cos(ra), np.cos(dec) * np.sin(ra), np.sin(dec)], axis=-1)
 
 
-def sky_to_world(frame: SkyFrame = "icrs", rotation_deg: tuple[float, float, float] | None = None) -> NDArray[np.float64]:
+def sky_to_world(
+    frame: SkyFrame = "icrs", rotation_deg: tuple[float, float, float] | None = None
+) -> NDArray[np.float64]:
     """The rotation from ICRS unit vectors to the panorama's world: the sky frame laid as the module
     says, then turned by ``rotation_deg`` = (yaw, pitch, roll) in degrees (the camera's convention,
     :func:`terrell.projections.camera.orientation_matrix`): the direction the frame's origin faces."""
@@ -70,6 +73,8 @@ def sky_to_world(frame: SkyFrame = "icrs", rotation_deg: tuple[float, float, flo
     if rotation_deg is not None:
         angles = np.asarray(rotation_deg, dtype=np.float64)
         if angles.shape != (3,) or not np.all(np.isfinite(angles)):
-            raise ValueError(f"sky rotation must be three finite angles (yaw, pitch, roll) in degrees, got {rotation_deg!r}")
+            raise ValueError(
+                f"sky rotation must be three finite angles (yaw, pitch, roll) in degrees, got {rotation_deg!r}"
+            )
         matrix = orientation_matrix(*np.radians(angles)) @ matrix
     return matrix

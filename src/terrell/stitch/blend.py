@@ -191,14 +191,14 @@ def _check_images(rig: Rig, images: Sequence[NDArray]) -> list[NDArray[np.float3
     return out
 
 
-def _camera_gains(rig: Rig, prepared: "_Prepared", compensate: bool, feather: bool) -> NDArray[np.float64]:
+def _camera_gains(rig: Rig, prepared: _Prepared, compensate: bool, feather: bool) -> NDArray[np.float64]:
     gains = np.array([2.0 ** (-cam.exposure_ev) for cam in rig.cameras])
     if compensate and len(rig.cameras) > 1:
         gains = gains * _estimate_gains(prepared, gains, feather)
     return gains
 
 
-def _estimate_gains(prepared: "_Prepared", gains: NDArray[np.float64], feather: bool) -> NDArray[np.float64]:
+def _estimate_gains(prepared: _Prepared, gains: NDArray[np.float64], feather: bool) -> NDArray[np.float64]:
     """Relative gains (multipliers, geometric mean pulled to 1) that match the cameras in their overlaps.
 
     ``gains`` are the gains already applied (2^(−EV)). For each overlapping pair (i, j), with Lᵢⱼ the
@@ -259,7 +259,9 @@ def _prepare(rig: Rig, images: Sequence[NDArray[np.float32]]) -> _Prepared:
     # One clamp-addressed pyramid holds every camera's image (area-averaged halvings in linear light).
     pyramid = MipPyramid.from_images([np.ascontiguousarray(image, dtype=np.float32) for image in images])
     rotations = np.array([cam.matrix for cam in rig.cameras], dtype=np.float64)
-    intrinsics = np.array([[getattr(cam, field) for field in INTRINSICS_FIELDS] for cam in rig.cameras], dtype=np.float64)
+    intrinsics = np.array(
+        [[getattr(cam, field) for field in INTRINSICS_FIELDS] for cam in rig.cameras], dtype=np.float64
+    )
     return _Prepared(pyramid, rotations, intrinsics)
 
 
@@ -271,5 +273,17 @@ def _stitch(prepared: _Prepared, height, feather, gains, background, camera: int
     coverage = np.empty((height, 2 * height), dtype=np.float32)
     bg = np.asarray(background, dtype=np.float32)
     gains = np.ascontiguousarray(gains, dtype=np.float64)
-    run_tiles(stitch_rows, height, cameras, prepared.rotations, prepared.intrinsics, bool(feather), prepared.pyramid.texture, gains, bg, panorama, coverage)
+    run_tiles(
+        stitch_rows,
+        height,
+        cameras,
+        prepared.rotations,
+        prepared.intrinsics,
+        bool(feather),
+        prepared.pyramid.texture,
+        gains,
+        bg,
+        panorama,
+        coverage,
+    )
     return panorama, coverage

@@ -101,12 +101,19 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
     if len(paths) < 2:
         raise InputError(f"calibration needs at least 2 overlapping images, got {len(paths)}")
     if focal_px is not None:
-        if isinstance(focal_px, bool) or not isinstance(focal_px, (int, float)) or not math.isfinite(focal_px) or focal_px <= 0:
+        if (
+            isinstance(focal_px, bool)
+            or not isinstance(focal_px, (int, float))
+            or not math.isfinite(focal_px)
+            or focal_px <= 0
+        ):
             raise InputError(f"focal_px must be a positive focal length in pixels, got {focal_px!r}")
 
     is_video = [p.suffix.lower() in VIDEO_EXTENSIONS for p in paths]
     if any(is_video) and not all(is_video):
-        raise InputError(f"expected only still images or only videos, got both ('{paths[is_video.index(True)]}' is a video)")
+        raise InputError(
+            f"expected only still images or only videos, got both ('{paths[is_video.index(True)]}' is a video)"
+        )
     if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
         raise InputError(f"frame must be an integer >= 0, got {frame!r}")
 
@@ -221,7 +228,13 @@ def _restore_close_pairs(pairwise):
     """
     restored = []
     for info in pairwise:
-        if info.src_img_idx >= 0 and info.confidence == 0.0 and info.num_inliers > 0 and info.H is not None and np.size(info.H) == 9:
+        if (
+            info.src_img_idx >= 0
+            and info.confidence == 0.0
+            and info.num_inliers > 0
+            and info.H is not None
+            and np.size(info.H) == 9
+        ):
             info.confidence = float(info.num_inliers) / (8.0 + 0.3 * len(info.matches))
         restored.append(info)
     return restored

@@ -12,8 +12,7 @@ than the faces is filtered rather than aliased. Faces tile the sphere, so there 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -114,5 +113,13 @@ def cube_band_to_equirect(
 
 def _face_intrinsics(size: int) -> NDArray[np.float64]:
     """The six face cameras' intrinsics: 90° pinholes, focal N/2, principal point at the centre, no distortion."""
-    camera = {"focal_px": 0.5 * size, "cx": 0.5 * size, "cy": 0.5 * size, "k1": 0.0, "k2": 0.0, "width": size, "height": size}
+    camera = {
+        "focal_px": 0.5 * size,
+        "cx": 0.5 * size,
+        "cy": 0.5 * size,
+        "k1": 0.0,
+        "k2": 0.0,
+        "width": size,
+        "height": size,
+    }
     return np.tile(np.array([camera[name] for name in INTRINSICS_FIELDS], dtype=np.float64), (6, 1))

@@ -70,7 +70,9 @@ def _filtered_sample(texture, image, rotation, intrinsics, u, v, dx, dy, dz, ex,
 
 
 @numba.njit(**LOOP)
-def stitch_rows(first_row, last_row, cameras, rotations, intrinsics, feather, texture, gains, background, panorama, coverage):
+def stitch_rows(
+    first_row, last_row, cameras, rotations, intrinsics, feather, texture, gains, background, panorama, coverage
+):
     """Stitch the ``cameras`` (indices into the rig) into rows ``first_row`` … ``last_row − 1`` of the
     equirect ``panorama`` (H, 2H, 3) and its ``coverage`` (H, 2H) (method: module docstring). The GIL
     is released: :func:`terrell.jit.run_tiles` runs row ranges on threads.

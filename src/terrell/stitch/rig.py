@@ -67,7 +67,16 @@ from terrell.io.images import SUPPORTED_INPUT_EXTENSIONS, read_image_size
 from terrell.io.video import read_video_info
 from terrell.projections.camera import orientation_angles, orientation_matrix
 
-__all__ = ["Rig", "RigCamera", "StitchSettings", "load_rig", "write_rig", "auto_height", "VIDEO_EXTENSIONS", "AUTO_HEIGHT_LIMIT"]
+__all__ = [
+    "Rig",
+    "RigCamera",
+    "StitchSettings",
+    "load_rig",
+    "write_rig",
+    "auto_height",
+    "VIDEO_EXTENSIONS",
+    "AUTO_HEIGHT_LIMIT",
+]
 
 #: Largest |k1|, |k2| accepted: beyond this the radial model is meaningless for any real lens.
 MAX_ABS_DISTORTION = 10.0
@@ -173,7 +182,8 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
     settings = _parse_stitch(TableReader(str(file), "stitch", data.get("stitch", {}), _STITCH_KEYS, kind="rig"))
     base = file.parent
     parsed = tuple(
-        _parse_camera(file, base, TableReader(str(file), f"cameras[{i}]", entry, _CAMERA_KEYS, kind="rig")) for i, entry in enumerate(cameras)
+        _parse_camera(file, base, TableReader(str(file), f"cameras[{i}]", entry, _CAMERA_KEYS, kind="rig"))
+        for i, entry in enumerate(cameras)
     )
     kinds = {cam.is_video for cam in parsed}
     if len(kinds) > 1:
@@ -292,14 +302,19 @@ def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
     if r.has("focal_px"):
         focal = r.number("focal_px", 0.0, math.inf, lo_open=True, what="a focal length", unit=" pixels")
     elif r.has("fov_deg"):
-        fov = r.number("fov_deg", 0.0, 180.0, lo_open=True, hi_open=True, what="a horizontal field of view", unit=" degrees")
+        fov = r.number(
+            "fov_deg", 0.0, 180.0, lo_open=True, hi_open=True, what="a horizontal field of view", unit=" degrees"
+        )
         focal = 0.5 * width / math.tan(math.radians(0.5 * fov))
     else:
         r.fail("focal_px", "expected focal_px or fov_deg, got neither")
 
     cx = r.number("cx", 0.0, width, what="a principal point x", unit=" pixels", default=0.5 * width)
     cy = r.number("cy", 0.0, height, what="a principal point y", unit=" pixels", default=0.5 * height)
-    ks = [r.number(k, -MAX_ABS_DISTORTION, MAX_ABS_DISTORTION, what="a radial distortion coefficient", default=0.0) for k in ("k1", "k2")]
+    ks = [
+        r.number(k, -MAX_ABS_DISTORTION, MAX_ABS_DISTORTION, what="a radial distortion coefficient", default=0.0)
+        for k in ("k1", "k2")
+    ]
 
     angle_keys = [k for k in ("yaw_deg", "pitch_deg", "roll_deg") if r.has(k)]
     if r.has("rotation"):
@@ -307,7 +322,10 @@ def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
             r.fail("rotation", f"expected either rotation or yaw/pitch/roll, got both (rotation and {angle_keys[0]})")
         rotation = _rotation(r, r.raw("rotation"))
     else:
-        angles = [r.number(k, -math.inf, math.inf, what="an angle", unit=" degrees", default=0.0) for k in ("yaw_deg", "pitch_deg", "roll_deg")]
+        angles = [
+            r.number(k, -math.inf, math.inf, what="an angle", unit=" degrees", default=0.0)
+            for k in ("yaw_deg", "pitch_deg", "roll_deg")
+        ]
         rotation = orientation_matrix(*(math.radians(a) for a in angles))
     exposure = r.number("exposure_ev", -math.inf, math.inf, what="an exposure offset", unit=" stops (EV)", default=0.0)
     r.finish()
@@ -330,7 +348,9 @@ def _parse_camera(file: Path, base: Path, r: TableReader) -> RigCamera:
 def _video_size(file: Path, where: str, video: Path, shown: str) -> tuple[int, int]:
     _check_exists(file, f"{where}.video", "an existing video file", video, shown)
     if video.suffix.lower() not in VIDEO_EXTENSIONS:
-        raise InputError(f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {show(shown)}")
+        raise InputError(
+            f"'{file}': [{where}.video] expected a video ({', '.join(VIDEO_EXTENSIONS)}), got {show(shown)}"
+        )
 
     try:
         info = read_video_info(video)

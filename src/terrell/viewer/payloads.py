@@ -27,13 +27,19 @@ import numpy as np
 
 from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, PlanckTable
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
-from terrell.options import SKY_FRAMES, viewer_options
-from terrell.render.apex import APEX_REACH, BISECTION_STEPS, MAX_APEX_SUPERSAMPLE, REFERENCE_WAVELENGTH_NM, SAMPLES_PER_SCALE
 from terrell.constants import CMB_TEMPERATURE_K
+from terrell.options import SKY_FRAMES, viewer_options
+from terrell.render.apex import (
+    APEX_REACH,
+    BISECTION_STEPS,
+    MAX_APEX_SUPERSAMPLE,
+    REFERENCE_WAVELENGTH_NM,
+    SAMPLES_PER_SCALE,
+)
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
+from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky.celestial import sky_to_world
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
-from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky.star_field import StarField
 
 __all__ = [
@@ -150,11 +156,18 @@ def sky_payload(stars: StarField, table: PlanckTable) -> tuple[dict, bytes]:
     offset = 0
     for name, array in arrays.items():
         data = np.ascontiguousarray(array, dtype="<f4").tobytes()
-        described.append({"name": name, "dtype": "f32", "shape": list(np.shape(array)), "offset": offset, "length": len(data)})
+        described.append(
+            {"name": name, "dtype": "f32", "shape": list(np.shape(array)), "offset": offset, "length": len(data)}
+        )
         chunks.append(data)
         offset += len(data)
     grid = [table.log_start, 1.0 / table.log_step, table.log_step]
-    description = {"count": len(stars), "planck_grid": grid, "planck_to_rgb": table.rgb_matrix.tolist(), "arrays": described}
+    description = {
+        "count": len(stars),
+        "planck_grid": grid,
+        "planck_to_rgb": table.rgb_matrix.tolist(),
+        "arrays": described,
+    }
     return description, b"".join(chunks)
 
 
@@ -183,7 +196,11 @@ def pyramid_level_bytes(pyramid, k: int) -> np.ndarray:
             out[at : at + part.size] = part
         elif texel_format == "srgb8":
             codes = pyramid.level(k)[row : row + rows].reshape(-1)
-            part = codes if codes.dtype == np.uint8 else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+            part = (
+                codes
+                if codes.dtype == np.uint8
+                else ((codes.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
+            )
             out[at : at + part.size] = part
         else:
             part = pyramid.linear_level(k, slice(row, row + rows)).reshape(-1)
@@ -209,7 +226,9 @@ def tiled_region_bytes(source, level: int, x0: int, y0: int, x1: int, y1: int, b
     tile cache."""
     width, height = source.levels[level]
     if not (0 <= x0 < x1 <= width and 0 <= y0 < y1 <= height) or not 0 <= border <= min(width, height):
-        raise ValueError(f"region [{x0}, {x1}) × [{y0}, {y1}) with border {border} is not inside level {level} ({width}x{height})")
+        raise ValueError(
+            f"region [{x0}, {x1}) × [{y0}, {y1}) with border {border} is not inside level {level} ({width}x{height})"
+        )
     stored = np.empty((y1 - y0 + 2 * border, x1 - x0 + 2 * border, 3), dtype=source.dtypes[level])
     columns = np.arange(x0 - border, x1 + border)
     rows = np.arange(y0 - border, y1 + border)

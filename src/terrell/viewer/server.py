@@ -72,9 +72,9 @@ import threading
 import time
 import urllib.parse
 import webbrowser
+from collections.abc import Mapping
 from http import HTTPStatus
 from pathlib import Path
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -533,13 +533,17 @@ class _Handler(http.server.BaseHTTPRequestHandler):
                 super().handle_one_request()
             except _HeadTimeout:
                 if self._reader.head_bytes:
-                    self._refuse(408, f"request timeout: the request line and headers must arrive within {HEADER_TIMEOUT_S:g} s")
+                    self._refuse(
+                        408, f"request timeout: the request line and headers must arrive within {HEADER_TIMEOUT_S:g} s"
+                    )
                 else:
                     # Nothing came (a browser's spare connection, say): close without an answer, which a
                     # client that then sent a request on it could take for its own.
                     self.close_connection = True
             except _HeadTooLarge:
-                self._refuse(431, f"request header fields too large: at most {MAX_HEAD_BYTES} bytes of request line and headers")
+                self._refuse(
+                    431, f"request header fields too large: at most {MAX_HEAD_BYTES} bytes of request line and headers"
+                )
         except OSError:
             # The client went away (reset, broken pipe) or stalled past the idle timeout, perhaps while
             # being refused: nobody to answer.
@@ -779,7 +783,9 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         if extension not in SUPPORTED_INPUT_EXTENSIONS:
             # Read the body first, so that the browser sees this answer rather than a reset connection.
             self._discard(length)
-            self._text(400, f"X-Filename must name a file of type {', '.join(SUPPORTED_INPUT_EXTENSIONS)}, got {name!r}")
+            self._text(
+                400, f"X-Filename must name a file of type {', '.join(SUPPORTED_INPUT_EXTENSIONS)}, got {name!r}"
+            )
             return
         with tempfile.TemporaryDirectory(prefix="terrell-upload-") as directory:
             file = Path(directory) / f"upload{extension}"

@@ -159,7 +159,12 @@ def static_manifest(static_dir: str | os.PathLike[str] = STATIC_DIR) -> dict[str
         dirs[:] = sorted(d for d in dirs if not d.startswith(".") and not os.path.islink(os.path.join(folder, d)))
         for name in sorted(files):
             file = Path(folder) / name
-            if name.startswith(".") or file.is_symlink() or not file.is_file() or file.suffix.lower() not in CONTENT_TYPES:
+            if (
+                name.startswith(".")
+                or file.is_symlink()
+                or not file.is_file()
+                or file.suffix.lower() not in CONTENT_TYPES
+            ):
                 continue
             manifest[file.relative_to(root).as_posix()] = file
     return manifest
@@ -233,8 +238,15 @@ class Site:
         self._tables = {spectrum: self._table_entry(spectrum) for spectrum in SPECTRA}
         # The sky's arrays are described in a file of their own, fetched with them: reading the
         # catalogue takes about a second, which the page's first request should not wait for.
-        self._makers["data/sky.json"] = (lambda: json.dumps(self._sky_payload()[0], sort_keys=True).encode("utf-8"), 1, False)
-        self._sky_entry = {"description": "data/sky.json", "file": self._entry("data/sky.bin", lambda: self._sky_payload()[1], 4)}
+        self._makers["data/sky.json"] = (
+            lambda: json.dumps(self._sky_payload()[0], sort_keys=True).encode("utf-8"),
+            1,
+            False,
+        )
+        self._sky_entry = {
+            "description": "data/sky.json",
+            "file": self._entry("data/sky.bin", lambda: self._sky_payload()[1], 4),
+        }
 
     # --- the description ---------------------------------------------------------------------------
 
@@ -377,7 +389,15 @@ class Site:
             "format": texel_format,
             "border": TILE_BORDER,
             "levels": [
-                {"width": w, "height": h, "tile_width": tw, "tile_height": th, "columns": cols, "rows": rows, "format": texel_format}
+                {
+                    "width": w,
+                    "height": h,
+                    "tile_width": tw,
+                    "tile_height": th,
+                    "columns": cols,
+                    "rows": rows,
+                    "format": texel_format,
+                }
                 for _, w, h, tw, th, cols, rows in tiled_levels
             ],
         }
@@ -410,7 +430,11 @@ class Site:
         if layout is None:
             # The fixed arrays of a model whose tables do not depend on D (dominant-wavelength's).
             shift = ColourShift(spectrum)
-            arrays = {name: array for name, array in shift.tables().items() if name not in ("matrices", "chroma", "table_params")}
+            arrays = {
+                name: array
+                for name, array in shift.tables().items()
+                if name not in ("matrices", "chroma", "table_params")
+            }
             described, make = _packed(arrays)
             entry["arrays"] = described
             entry["file"] = self._entry(f"data/tables/{spectrum}.bin", make, 4)
@@ -493,7 +517,9 @@ def _site_files(site: Site, static_dir: str | os.PathLike[str]) -> Iterator[tupl
     """(path in the site, function making its bytes) of every file of an exported site."""
     manifest = static_manifest(static_dir)
     if "index.html" not in manifest:
-        raise OutputError(f"cannot export the viewer: its page is missing ({Path(static_dir) / 'index.html'}); reinstall terrell")
+        raise OutputError(
+            f"cannot export the viewer: its page is missing ({Path(static_dir) / 'index.html'}); reinstall terrell"
+        )
     yield "index.html", manifest["index.html"].read_bytes
     for rel, file in manifest.items():
         if rel != "index.html" and rel != "options.js":
@@ -510,7 +536,9 @@ def _check_export_target(target: Path) -> None:
             raise OutputError(f"cannot export to '{target}': it exists and is not a directory")
         entries = list(target.iterdir())
         if entries and not (target / SITE_JSON).is_file():
-            raise OutputError(f"cannot export to '{target}': it is a directory holding other files (choose a new or empty one)")
+            raise OutputError(
+                f"cannot export to '{target}': it is a directory holding other files (choose a new or empty one)"
+            )
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():
         raise OutputError(f"cannot export to '{target}': directory '{parent}' does not exist")

@@ -93,7 +93,9 @@ def _beta(value: Any) -> float:
 def _rapidity(value: Any) -> float:
     eta = options.check_rapidity("rapidity", value)
     if eta > _MAX_RAPIDITY:
-        raise ValueError(f"rapidity must be in [0, {_MAX_RAPIDITY:.6g}] (the viewer's top speed, β = {VIEWER_MAX_BETA:g}), got {value!r}")
+        raise ValueError(
+            f"rapidity must be in [0, {_MAX_RAPIDITY:.6g}] (the viewer's top speed, β = {VIEWER_MAX_BETA:g}), got {value!r}"
+        )
     return eta
 
 
@@ -150,13 +152,19 @@ class Viewer(anywidget.AnyWidget):
     beta = traitlets.Float(0.0).tag(sync=True)
     #: β's rapidity η = artanh β (Python only; it and beta follow each other).
     rapidity = traitlets.Float(0.0)
-    heading_deg = traitlets.Tuple(traitlets.Float(), traitlets.Float(), default_value=None, allow_none=True).tag(sync=True)
-    look_deg = traitlets.Tuple(traitlets.Float(), traitlets.Float(), traitlets.Float(), default_value=options.DEFAULT_LOOK_DEG).tag(sync=True)
+    heading_deg = traitlets.Tuple(traitlets.Float(), traitlets.Float(), default_value=None, allow_none=True).tag(
+        sync=True
+    )
+    look_deg = traitlets.Tuple(
+        traitlets.Float(), traitlets.Float(), traitlets.Float(), default_value=options.DEFAULT_LOOK_DEG
+    ).tag(sync=True)
     fov_deg = traitlets.Float(options.DEFAULT_FOV_DEG).tag(sync=True)
     projection = traitlets.Unicode(options.projection.default).tag(sync=True)
     effects = traitlets.Unicode(options.effects.default).tag(sync=True)
     spectrum = traitlets.Unicode(options.spectrum.default).tag(sync=True)
-    exposure_ev = traitlets.Union([traitlets.Float(), traitlets.Unicode()], default_value=options.DEFAULT_EXPOSURE_EV).tag(sync=True)
+    exposure_ev = traitlets.Union(
+        [traitlets.Float(), traitlets.Unicode()], default_value=options.DEFAULT_EXPOSURE_EV
+    ).tag(sync=True)
     tonemap = traitlets.Unicode(options.tonemap.default).tag(sync=True)
     stars = traitlets.Bool(False).tag(sync=True)
     magnitude_limit = traitlets.Float(None, allow_none=True).tag(sync=True)
@@ -172,7 +180,9 @@ class Viewer(anywidget.AnyWidget):
     def __init__(self, panorama: Any = None, **view: Any) -> None:
         unknown = sorted(set(view) - set(self.VIEW_TRAITS))
         if unknown:
-            raise TypeError(f"Viewer() got unexpected keyword argument(s) {', '.join(unknown)} (the view's are: {', '.join(self.VIEW_TRAITS)})")
+            raise TypeError(
+                f"Viewer() got unexpected keyword argument(s) {', '.join(unknown)} (the view's are: {', '.join(self.VIEW_TRAITS)})"
+            )
         if "beta" in view and "rapidity" in view:
             raise TypeError("Viewer() takes beta or rapidity, not both")
         source = bundled_panorama_path() if panorama is None else panorama
@@ -290,10 +300,14 @@ class Viewer(anywidget.AnyWidget):
         """
         if self._frame is None:
             reason = f" (the page says: {self.error})" if self.error else ""
-            raise RuntimeError(f"the widget has drawn no frame yet{reason}: display it, then call screenshot() in a later cell")
+            raise RuntimeError(
+                f"the widget has drawn no frame yet{reason}: display it, then call screenshot() in a later cell"
+            )
         traits, pixels = self._frame
         if traits != self._drawn_traits():
-            raise RuntimeError("the widget has not drawn the view as it is now (it draws once the cell that changed it has run): call screenshot() in a later cell")
+            raise RuntimeError(
+                "the widget has not drawn the view as it is now (it draws once the cell that changed it has run): call screenshot() in a later cell"
+            )
         return pixels.copy()
 
     def render_kwargs(self) -> dict[str, Any]:

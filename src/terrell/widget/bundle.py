@@ -136,14 +136,18 @@ def bundle(entry: str, read: Callable[[str], str], entry_name: str = "entry.js")
         try:
             text = read(name)
         except (OSError, KeyError) as exc:
-            raise BundleError(f"{visiting[-2] if len(visiting) > 1 else entry_name} imports ./{name}, which cannot be read ({exc})") from None
+            raise BundleError(
+                f"{visiting[-2] if len(visiting) > 1 else entry_name} imports ./{name}, which cannot be read ({exc})"
+            ) from None
         text, needed = _imports(text, name)
         text, exported = _exports(text, name)
         _check(text, name, entry=False)
         for module in needed:
             visit(module)
         returned = ", ".join(local if local == name_ else f"{name_}: {local}" for local, name_ in exported)
-        bodies[name] = f"// ---- {name}\nconst {_variable(name)} = (() => {{\n{text}\nreturn {{ {returned} }};\n}})();\n"
+        bodies[name] = (
+            f"// ---- {name}\nconst {_variable(name)} = (() => {{\n{text}\nreturn {{ {returned} }};\n}})();\n"
+        )
         order.append(name)
         visiting.pop()
 
