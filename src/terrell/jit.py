@@ -20,6 +20,7 @@ from __future__ import annotations
 import concurrent.futures
 import functools
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -27,19 +28,19 @@ import numpy as np
 __all__ = ["INLINE", "INTERNAL", "OUTLINED", "LOOP", "run_tiles"]
 
 #: Helpers that Python (the tests) may call too.
-INLINE: dict = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+INLINE: dict[str, Any] = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
 
 #: Helpers called only from compiled code.
-INTERNAL: dict = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+INTERNAL: dict[str, Any] = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: Loops called from Python: compiled once into the cache, the GIL released (:func:`run_tiles` hands
 #: them to plain threads).
-LOOP: dict = dict(cache=True, error_model="numpy", nogil=True)
+LOOP: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
 
 #: Helpers called only from compiled code and left for LLVM to inline or call (no ``forceinline``): the
 #: rare paths that many lookups share, such as the paged texel addressing, whose copies inlined into
 #: every lookup would lengthen the first compile for loops that never take them.
-OUTLINED: dict = dict(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+OUTLINED: dict[str, Any] = dict(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
 #: Ranges of work handed out per thread and call: a few each, taken as threads come free, so a thread
