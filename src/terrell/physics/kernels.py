@@ -3,8 +3,8 @@
 Same physics as the vectorised numpy core (docs/design.md §3), written so that no step cancels at
 any speed: the observer's motion comes as its unit direction n = (nx, ny, nz), the speed β, 1 − β
 (given, not recomputed: exact from a rapidity, 1 − tanh η = 2/(e^{2η} + 1), or from a float β ≥ ½ by
-Sterbenz's lemma) and γ. With c = n·d' and u = 1 − c = |d' − n|²/2 (no cancellation ahead, where c
-is near 1):
+Sterbenz's lemma) and γ. With c = n·d' and u = 1 − c = ‖d' − n‖²/2 (no cancellation ahead, where c
+is near 1)::
 
     1 − β·d' = (1 − β) + β u,        D = γ (1 − β·d'),
     d_∥ = (c − β)/(1 − β·d') = ((1 − β) − u)/(1 − β·d'),      d_⊥ = d'_⊥ / (γ (1 − β·d')),

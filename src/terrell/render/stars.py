@@ -1,7 +1,7 @@
 """Stars as exact point sources, splatted into a rendered view (docs/design.md §4, "Stars").
 
 For each star (object-frame direction d, temperature T, solid angle Ω: F_λ = Ω·B_λ(λ, T)) the compiled
-loop finds where the moving camera sees it and how:
+loop finds where the moving camera sees it and how::
 
     d → observer-frame direction d′ (the inverse aberration: the map of §3 with β → −β)
       → D = γ(1 − β·d′)  → seen spectral flux F′_λ(λ) = D⁻³ F_λ(λ/D) = D²·Ω·B_λ(λ, T/D)
