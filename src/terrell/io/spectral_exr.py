@@ -55,6 +55,7 @@ References
 from __future__ import annotations
 
 import decimal
+import itertools
 import os
 import re
 from pathlib import Path
@@ -64,6 +65,7 @@ import OpenEXR
 from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.cmf import check_increasing
+from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.errors import InputError, OutputError
 from terrell.io._files import as_path, check_input_file, file_problem, names_text, os_reason
 from terrell.io._native import native_output_captured
@@ -339,8 +341,9 @@ _SI_PREFIX_EXPONENTS = {
     "d": -1, "c": -2, "m": -3, "u": -6, "\u00b5": -6, "\u03bc": -6, "n": -9, "p": -12,
 }  # fmt: skip
 
-#: Speed of light in vacuum, m/s (exact by the SI definition of the metre).
-_SPEED_OF_LIGHT = decimal.Decimal(299_792_458)
+#: Speed of light in vacuum, m/s (:data:`terrell.constants.SPEED_OF_LIGHT_M_S`), as a Decimal: a whole
+#: number by the SI definition of the metre, so its int is exact.
+_SPEED_OF_LIGHT = decimal.Decimal(int(SPEED_OF_LIGHT_M_S))
 
 #: Decimal arithmetic for unit conversion, with every trap off: enough digits that the final float
 #: is correctly rounded for any name a writer produces, and an absurd exponent or 0 Hz gives
@@ -387,7 +390,7 @@ def _spectral_channels(file: Path, planes: dict[str, object]) -> list[tuple[floa
             "a spectral image needs at least 2 bands"
         )
     spectral.sort()
-    for (first, first_name), (second, second_name) in zip(spectral, spectral[1:]):
+    for (first, first_name), (second, second_name) in itertools.pairwise(spectral):
         if first == second:
             raise InputError(
                 f"cannot read '{file}': channels {first_name!r} and {second_name!r} "
