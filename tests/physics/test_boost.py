@@ -50,6 +50,18 @@ ROUNDING_ULPS = 8.0
 #: far below float64 resolution, leaving pure special-relativistic aberration.
 ERFA_FAR_FROM_SUN_AU = 1e30
 
+#: An angle in degrees from the map against the inverse cos θ' law at β = 0.99: the map's float64
+#: rounding (8 γ²ε ≈ 1e-13 rad) and acos's, far below it; 1e-9° is a loose bound on both.
+ANGLE_DEG_ATOL = 1e-9
+
+#: Two routes through three boosts of speed ≤ 0.95 (the map, composed, against 4×4 matrices): each boost
+#: rounds by ~γ²ε with γ² ≤ 10, compounded over the matrix route.
+MATRIX_ROUTE_ATOL = 1e-11
+
+#: Non-collinear boosts chained naively without the Wigner rotation: the directions differ by more than
+#: this (an effect of order 1 at β = 0.9, not a rounding).
+NON_COLLINEAR_MISMATCH = 0.1
+
 SPEEDS = (0.0, 0.1, 0.5, 0.9, 0.99)
 
 
@@ -226,7 +238,7 @@ def test_forward_view_spans_160_degrees_at_099():
     theta_rest = math.degrees(angle_between(rest_direction(edge, beta), np.array([0.0, 0.0, 1.0])))
     c = math.cos(math.radians(45.0))
     expected = math.degrees(math.acos((c - 0.99) / (1.0 - 0.99 * c)))  # inverse of the cos θ' law
-    assert theta_rest == pytest.approx(expected, abs=1e-9)
+    assert theta_rest == pytest.approx(expected, abs=ANGLE_DEG_ATOL)
     assert 159.0 < theta_rest < 162.0
 
 
@@ -337,7 +349,7 @@ def test_compose_velocities_matches_lorentz_matrices():
     v = random_velocities(rng, n, 0.99)
     u_in = random_velocities(rng, n, 0.99)
     got = compose_velocities(v, u_in)
-    for vi, ui, gi in zip(v, u_in, got):
+    for vi, ui, gi in zip(v, u_in, got, strict=True):
         four_u = np.concatenate([[1.0], ui]) / math.sqrt(1.0 - ui @ ui)
         four = boost_matrix(-vi) @ four_u
         expected = four[1:] / four[0]
@@ -392,14 +404,13 @@ def test_non_collinear_boosts_compose_up_to_wigner_rotation():
         d1 = observed_direction(d, beta1)
         d2 = observed_direction(d1, beta2)
         d_direct = observed_direction(d, u)
-        # 1e-11: three boosts of speed ≤ 0.95 inside the matrix route (γ² ≤ 10 each, compounded).
-        np.testing.assert_allclose(d2, d_direct @ rot.T, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(d2, d_direct @ rot.T, rtol=0, atol=MATRIX_ROUTE_ATOL)
         np.testing.assert_allclose(
             doppler_factor(d1, beta1) * doppler_factor(d2, beta2), doppler_factor(d_direct, u), rtol=ROUNDOFF
         )
         # The two-step route also matches the matrix product directly.
         d_mat, dop_mat = photon_through(boost_matrix(beta2) @ boost_matrix(beta1), d)
-        np.testing.assert_allclose(d2, d_mat, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(d2, d_mat, rtol=0, atol=MATRIX_ROUTE_ATOL)
         np.testing.assert_allclose(doppler_factor(d1, beta1) * doppler_factor(d2, beta2), dop_mat, rtol=ROUNDOFF)
 
     # Non-collinear, the naive chain with u is *not* the same without R (the test can tell).
@@ -407,7 +418,7 @@ def test_non_collinear_boosts_compose_up_to_wigner_rotation():
     beta2 = np.array([0.0, 0.9, 0.0])
     u = compose_velocities(beta1, beta2)
     chained = observed_direction(observed_direction(d, beta1), beta2)
-    assert np.max(np.linalg.norm(chained - observed_direction(d, u), axis=-1)) > 0.1
+    assert np.max(np.linalg.norm(chained - observed_direction(d, u), axis=-1)) > NON_COLLINEAR_MISMATCH
 
 
 # --------------------------------------------------------------------------------------------------

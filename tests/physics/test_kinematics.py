@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tolerances import EPS, FEW_ULPS, ROUNDOFF
+from tolerances import EPS, FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
 
 from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.physics.boost import Velocity
@@ -45,11 +45,27 @@ from terrell.physics.kinematics import (
     proper_acceleration_for,
 )
 
+#: float64 rounding of the motions' closed forms (cosh, sinh, sums over segments) at the scale of a few
+#: seconds and metres: some hundreds of ulps.
 ROUNDING = 1e-13
+#: The finite differences' step in proper time, s.
 FD_STEP = 1e-4
+#: Finite differences with h = 1e-4: truncation ~h² f‴ and rounding ε/h ≈ 2e-12, relative.
 FD_RTOL = 1e-7
+#: The trapezoid rule over 20 001 points of 5 s: its O(h²) error.
 TRAPEZOID_RTOL = 1e-8
+#: Composite Simpson's rule per smooth piece: its O(h⁴) error.
 SIMPSON_RTOL = 1e-11
+#: The exact position after 100 s of 1 g against Newton's ½gτ²: the relativistic term η²/12 ≈ 9e-13
+#: and float64 rounding.
+NEWTON_LIMIT_RTOL = 1e-11
+#: The jump of t and x across the cruise time over ±1e-9 s against the slope's 2e-9 γ: float64
+#: rounding of t and x near τ_c (ε·t/2e-9 ≈ 1e-7 relative).
+JUMP_RTOL = 1e-6
+#: A central difference where γβc is near 0 (m/s): its rounding ε|x|/h ≈ 2e-11 m/s, with a margin.
+FD_ATOL_M_S = 1e-9
+#: t − t₀ and x − x₀ over a few seconds: the cancellation's rounding, ε times the values (~1e-15).
+DIFFERENCE_ATOL = 1e-14
 
 #: "Slower speed of light" for walking-speed footage, m/s.
 SLOW_C = 3.0
@@ -173,7 +189,7 @@ def test_non_relativistic_limit_is_newtonian_to_rounding():
     np.testing.assert_allclose(s.x_m, 0.5 * G0 * tau**2 * (1.0 + eta**2 / 12.0), rtol=8 * EPS)
     np.testing.assert_allclose(s.t_s, tau * (1.0 + eta**2 / 6.0), rtol=8 * EPS)
     np.testing.assert_allclose(s.beta, eta * (1.0 - eta**2 / 3.0), rtol=8 * EPS)
-    assert s.x_m[-1] == pytest.approx(0.5 * G0 * 100.0**2, rel=1e-11)  # 49 km after 100 s of 1 g
+    assert s.x_m[-1] == pytest.approx(0.5 * G0 * 100.0**2, rel=NEWTON_LIMIT_RTOL)  # 49 km after 100 s of 1 g
 
 
 def test_slow_speed_of_light_makes_walking_relativistic():
@@ -258,8 +274,8 @@ def test_cruise_is_continuous_with_continuous_first_derivative():
 
     # Value: the jump across τ_c over ±1e-9 s is what the slope explains, nothing more.
     (t_lo, x_lo), (t_hi, x_hi) = at(tau_c - 1e-9), at(tau_c + 1e-9)
-    assert abs(t_hi - t_lo) <= 2e-9 * gamma_c * (1 + 1e-6)
-    assert abs(x_hi - x_lo) <= 2e-9 * gamma_c * beta_c * SLOW_C * (1 + 1e-6)
+    assert abs(t_hi - t_lo) <= 2e-9 * gamma_c * (1 + JUMP_RTOL)
+    assert abs(x_hi - x_lo) <= 2e-9 * gamma_c * beta_c * SLOW_C * (1 + JUMP_RTOL)
     # First derivative: second-order one-sided differences from each side.
     t_left, x_left = at(tau_c - np.array([0.0, h, 2 * h]))
     t_right, x_right = at(tau_c + np.array([0.0, h, 2 * h]))
@@ -288,7 +304,7 @@ def test_central_differences_give_gamma_and_gamma_beta_c(motion, knots):
     plus, minus = motion.evaluate(tau + h), motion.evaluate(tau - h)
     c = motion.speed_of_light
     np.testing.assert_allclose((plus.t_s - minus.t_s) / (2 * h), s.gamma, rtol=FD_RTOL)
-    np.testing.assert_allclose((plus.x_m - minus.x_m) / (2 * h), s.gamma * s.beta * c, rtol=FD_RTOL, atol=1e-9)
+    np.testing.assert_allclose((plus.x_m - minus.x_m) / (2 * h), s.gamma * s.beta * c, rtol=FD_RTOL, atol=FD_ATOL_M_S)
     # γ²(1 − β²) = 1; β near 1 carries ~ε, so γ² (1 − β²) carries ~γ²ε.
     assert np.all(np.abs(s.gamma**2 * (1.0 - s.beta) * (1.0 + s.beta) - 1.0) <= 16 * EPS * s.gamma**2)
     np.testing.assert_allclose(s.rapidity, np.arctanh(s.beta), rtol=ROUNDOFF, atol=FEW_ULPS)
@@ -377,8 +393,8 @@ def test_segment_with_equal_speeds_is_uniform():
     tau = np.linspace(1.0, 3.0, 9)
     s = motion.evaluate(tau)
     np.testing.assert_allclose(s.beta, 0.6, rtol=ROUNDING)
-    np.testing.assert_allclose(s.t_s - s.t_s[0], 1.25 * (tau - 1.0), rtol=ROUNDING, atol=1e-14)
-    np.testing.assert_allclose(s.x_m - s.x_m[0], 1.25 * 0.6 * SLOW_C * (tau - 1.0), rtol=ROUNDING, atol=1e-14)
+    np.testing.assert_allclose(s.t_s - s.t_s[0], 1.25 * (tau - 1.0), rtol=ROUNDING, atol=DIFFERENCE_ATOL)
+    np.testing.assert_allclose(s.x_m - s.x_m[0], 1.25 * 0.6 * SLOW_C * (tau - 1.0), rtol=ROUNDING, atol=DIFFERENCE_ATOL)
 
 
 def test_braking_back_to_rest():
@@ -526,8 +542,8 @@ def test_frame_times_ntsc_rate(fps):
     times = frame_times(10.0, fps)
     assert times.shape == (300,)  # 299.7 frames round to 300
     assert times[0] == 0.0
-    np.testing.assert_allclose(np.diff(times), 1001 / 30000, rtol=1e-6)
-    assert times[-1] == pytest.approx(299 * 1001 / 30000, rel=1e-6)
+    np.testing.assert_allclose(np.diff(times), 1001 / 30000, rtol=FLOAT32_ROUNDOFF)
+    assert times[-1] == pytest.approx(299 * 1001 / 30000, rel=FLOAT32_ROUNDOFF)
 
 
 def test_frame_times_round_half_up():

@@ -25,6 +25,10 @@ from terrell.physics.boost import (
 GOOD_DIR = [0.0, 0.0, 1.0]
 GOOD_BETA = [0.0, 0.3, 0.4]
 
+#: The norm of a direction seen at 1 − β = 1e-12 (γ ≈ 7e5): the map normalises its result, so this
+#: is a loose bound (a few ulps would do); the test is about staying finite.
+NEAR_LIGHT_NORM_ATOL = 1e-9
+
 # (function, name of the direction-like first argument, name of the velocity-like second argument)
 DIRECTION_FUNCS = [
     pytest.param(rest_direction, "observed", "beta", id="rest_direction"),
@@ -197,7 +201,7 @@ def test_accepts_speeds_just_below_light():
     beta = [0.0, 0.0, 1.0 - 1e-12]
     out = observed_direction([1.0, 0.0, 0.0], beta)
     assert np.all(np.isfinite(out))
-    assert np.linalg.norm(out) == pytest.approx(1.0, abs=1e-9)
+    assert np.linalg.norm(out) == pytest.approx(1.0, abs=NEAR_LIGHT_NORM_ATOL)
     assert np.isfinite(lorentz_factor(1.0 - 1e-15))
     assert np.isfinite(rapidity(-(1.0 - 1e-15)))
     # Negative speeds are allowed and give the same γ.
