@@ -3,14 +3,22 @@
 Every module of ``src/terrell`` belongs to a floor; it may import the floors below its own and its own
 package, never a floor above, nor a neighbour on its floor. No module but the CLI's imports terrell
 inside a function (the CLI defers its heavy imports so that ``--help`` stays fast).
+
+:data:`FLOORS` is the one list of floors: the floors design §8 and the layout page
+(docs/guide/layout.md) show are read from their text and must equal it, package by package (a module
+split or renamed inside its package changes none of them).
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
 
 #: Floors, bottom first: each package's floor (docs/design.md §8).
 FLOORS: dict[str, int] = {
@@ -119,3 +127,47 @@ def test_every_package_has_a_floor():
     }
     assert top_level <= set(FLOORS), f"packages without a floor: {sorted(top_level - set(FLOORS))}"
     assert packages <= set(FLOORS)
+
+
+def _floor_key(name: str) -> str:
+    """The FLOORS key a name in a document's list of floors stands for (``render/``, ``sources.py``,
+    ``cli``; ``__init__.py``, ``__main__`` and ``terrell`` are the package root)."""
+    stem = name.removesuffix("/").removesuffix(".py")
+    return "terrell" if stem in ("terrell", "__init__", "__main__") else f"terrell.{stem}"
+
+
+def _design_floors() -> list[tuple[str, int]]:
+    """The floors of design §8's block: one line a floor, its number and then its packages (each
+    package's own note in parentheses)."""
+    text = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+    section = text.split("\n## 8. ", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```", 2)[1]
+    found = []
+    for line in block.splitlines():
+        if match := re.fullmatch(r" ?(\d+)  (.+)", line):
+            names = re.sub(r"\([^)]*\)", " ", match[2])
+            found += [(_floor_key(name), int(match[1])) for name in re.split(r"[\s,]+", names.strip())]
+    return found
+
+
+def _layout_floors() -> list[tuple[str, int]]:
+    """The floors of the layout page's ``src/terrell/`` tree: a line that starts with its packages (``film/,
+    viewer/``) gives their floor next; continuation lines and ``data/`` give none."""
+    text = (ROOT / "docs" / "guide" / "layout.md").read_text(encoding="utf-8")
+    tree = text.split("\nsrc/terrell/", 1)[1].split("```", 1)[0]
+    found = []
+    for match in re.finditer(r"^  ([\w./]+(?:, [\w./]+)*) +(\d+)  ", tree, re.MULTILINE):
+        found += [(_floor_key(name), int(match[2])) for name in match[1].split(", ")]
+    return found
+
+
+@pytest.mark.parametrize("document", [_design_floors, _layout_floors], ids=["design §8", "guide/layout.md"])
+def test_the_docs_show_the_floors_enforced_here(document):
+    shown: dict[str, set[int]] = {}
+    for package, floor in document():
+        shown.setdefault(package, set()).add(floor)
+    assert shown == {package: {floor} for package, floor in FLOORS.items()}, (
+        f"{document.__doc__.split(':')[0]} does not show FLOORS: "
+        f"missing {sorted(set(FLOORS) - set(shown))}, extra {sorted(set(shown) - set(FLOORS))}, "
+        f"differing {sorted(p for p in set(shown) & set(FLOORS) if shown[p] != {FLOORS[p]})}"
+    )
