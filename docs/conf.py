@@ -4,7 +4,9 @@ The user guide, the design document, the benchmarks, the changelog and the contr
 MyST Markdown; the API reference is generated from the numpydoc docstrings of every name in the
 ``__all__`` of the public modules (:data:`PUBLIC_MODULES`): one page per module, written here on each
 build into ``docs/api/`` (git-ignored), and one autosummary stub per name. The gallery shows the
-pre-rendered images of ``docs/images`` (made by ``docs/make_*.py``); the build renders nothing.
+pre-rendered images of ``docs/images`` (made by ``docs/make_*.py``); the build renders nothing. The
+example notebooks of ``docs/examples`` are pages too, written here on each build as MyST from their
+cells (``docs/notebook_pages.py``; git-ignored beside them), with no notebook extension and no kernel.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ ROOT = DOCS.parent
 sys.path.insert(0, str(ROOT / "src"))
 
 import terrell  # noqa: E402
+
+sys.path.insert(0, str(DOCS))
+from notebook_pages import write_notebook_pages  # noqa: E402
 
 project = "terrell"
 author = "terrell developers"
@@ -221,6 +226,7 @@ def _write_api_pages() -> None:
 
 
 _write_api_pages()
+write_notebook_pages()
 
 
 def _lookup(path: str):
@@ -354,17 +360,9 @@ def _attribute_docs() -> dict[tuple[str, int], str]:
 # Read once here, before parallel readers fork, not once in each.
 _ATTR_DOCS: dict[tuple[str, int], str] = _attribute_docs()
 
-# TODO(issue 28): fixed by the house mending. These modules' docstrings are not reST yet (indented
-# formulas without ``::``, a bare ``|``); until the files they are in are free to edit, the modules
-# page shows them verbatim. The warnings they gave are in /tmp/helper-docs-warnings.txt.
-VERBATIM_MODULE_DOCSTRINGS = {"terrell.physics.kernels", "terrell.render.stars"}
-
 
 def _process_docstring(app, what, name, obj, options, lines):
     """A module-level name's own ``#:`` comment, never its value's type's docstring."""
-    if what == "module" and name in VERBATIM_MODULE_DOCSTRINGS and lines:
-        lines[:] = ["::", ""] + [f"   {line}" for line in lines] + [""]
-        return
     if what not in ("data", "attribute") or inspect.isclass(obj) or inspect.isroutine(obj):
         return
     own = _ATTR_DOCS.get((name.rpartition(".")[2], id(obj)))
