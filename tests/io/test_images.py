@@ -20,7 +20,9 @@ from terrell.errors import InputError, OutputError
 from terrell.io import (
     SUPPORTED_INPUT_EXTENSIONS,
     SUPPORTED_OUTPUT_EXTENSIONS,
+    exr,
     images,
+    opencv,
     read_image,
     write_image,
 )
@@ -532,7 +534,7 @@ def test_write_failing_midway_leaves_old_file_and_no_temporary(tmp_path, suffix)
 
 
 def test_encoder_refusal_is_output_error(tmp_path, monkeypatch):
-    monkeypatch.setattr(images.cv2, "imencode", lambda *args, **kwargs: (False, None))
+    monkeypatch.setattr(opencv.cv2, "imencode", lambda *args, **kwargs: (False, None))
     with pytest.raises(OutputError, match="could not encode") as info:
         write_image(tmp_path / "out.jpg", np.zeros((2, 2, 3), dtype=np.uint8))
     assert_one_line_naming(info, tmp_path / "out.jpg")
@@ -548,7 +550,7 @@ def test_exr_writer_failure_is_output_error(tmp_path, monkeypatch):
             Path(filename).write_bytes(b"v/1\x01partial")
             raise RuntimeError("Cannot write image file")
 
-    monkeypatch.setattr(images.OpenEXR, "File", FailingFile)
+    monkeypatch.setattr(exr.OpenEXR, "File", FailingFile)
     with pytest.raises(OutputError, match="OpenEXR failed") as info:
         write_image(tmp_path / "out.exr", np.zeros((2, 2, 3), dtype=np.float32))
     assert_one_line_naming(info, tmp_path / "out.exr")

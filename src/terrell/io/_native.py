@@ -3,7 +3,7 @@
 The C and C++ decoders terrell drives print on the process's standard output and error, past Python:
 libjpeg its warnings ("Corrupt JPEG data: premature end of data segment"), libpng its errors and
 warnings ("libpng error: IHDR: CRC error"), OpenEXR the errors of its core library and a warning of its
-Python binding, OpenCV its log (which :mod:`terrell.io.images` also silences at import). terrell reports
+Python binding, OpenCV its log (which :mod:`terrell.io.opencv` also silences at import). terrell reports
 a file it cannot read in one line of its own; what a library said is captured here and either used
 (libjpeg's report of missing image data refuses the file) or dropped, never shown.
 

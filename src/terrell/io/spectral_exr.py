@@ -67,9 +67,9 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import check_increasing
 from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.errors import InputError, OutputError
-from terrell.io._files import as_path, check_input_file, file_problem, names_text, os_reason
-from terrell.io._native import native_output_captured
+from terrell.io._files import as_path, check_input_file, file_problem, names_text
 from terrell.io.atomic import atomic_path
+from terrell.io.exr import open_exr_header, read_exr_channels, write_exr_channels
 
 __all__ = [
     "EMISSIVE_UNITS",
@@ -194,8 +194,8 @@ def is_spectral_exr(path: str | os.PathLike[str]) -> bool:
         return False
     try:
         # OpenEXR prints its errors on stderr and stdout: kept off the terminal.
-        with native_output_captured():
-            names = _channel_names(OpenEXR.File(str(file), header_only=True))
+        with open_exr_header(file) as exr:
+            names = _channel_names(exr)
     except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
         return False
     return any(name.startswith(_EMISSIVE_PREFIX) for name in names)
@@ -233,13 +233,9 @@ def read_spectral_exr(
     file = as_path(path)
     check_input_file(file, None)
     try:
-        with native_output_captured():
-            exr = OpenEXR.File(str(file), separate_channels=True)
-            planes = {name: channel.pixels for name, channel in exr.channels().items()}
+        _, planes = read_exr_channels(file)
     except MemoryError:
         raise InputError(f"cannot read '{file}': not enough memory to decode it") from None
-    except Exception:  # OpenEXR raises RuntimeError, ValueError and others for bad files
-        raise InputError(f"cannot read '{file}': not a valid OpenEXR image") from None
 
     spectral = _spectral_channels(file, planes)
     names = [name for _, name in spectral]
@@ -303,20 +299,9 @@ def write_spectral_exr(path: str | os.PathLike[str], bands: ArrayLike, wavelengt
     pixels = _prepare_bands(np.asarray(bands))
     names = _channel_names_for(wavelengths_nm, pixels.shape[2])
     channels = {name: np.ascontiguousarray(pixels[:, :, i]) for i, name in enumerate(names)}
-    header = {
-        "compression": OpenEXR.ZIP_COMPRESSION,
-        "type": OpenEXR.scanlineimage,
-        "spectralLayoutVersion": SPECTRAL_LAYOUT_VERSION,
-        "emissiveUnits": EMISSIVE_UNITS,
-    }
+    attributes = {"spectralLayoutVersion": SPECTRAL_LAYOUT_VERSION, "emissiveUnits": EMISSIVE_UNITS}
     with atomic_path(file) as temporary:
-        try:
-            OpenEXR.File(header, channels).write(str(temporary))
-        except OSError as error:
-            raise OutputError(f"cannot write '{file}': {os_reason(error)}") from None
-        except Exception as error:  # OpenEXR reports I/O failures as RuntimeError
-            message = str(error).splitlines()[0] if str(error) else type(error).__name__
-            raise OutputError(f"cannot write '{file}': OpenEXR failed ({message})") from None
+        write_exr_channels(temporary, file, channels, attributes)
 
 
 # --- private --------------------------------------------------------------------------------------

@@ -64,7 +64,8 @@ from terrell.io._files import file_problem, os_reason
 from terrell.io.atomic import atomic_path
 from terrell.io.budget import check_decoded_size
 from terrell.io.deepzoom import read_dzi
-from terrell.io.images import decode_image_bytes, tiff_layout
+from terrell.io.images import decode_image_bytes
+from terrell.io.tiff import tiff_layout
 
 __all__ = [
     "TILE_CACHE_BYTES",
