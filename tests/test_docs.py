@@ -1,16 +1,24 @@
-"""The docs' example notebook pages (docs/notebook_pages.py, run by docs/conf.py on each build)."""
+"""The docs: the example notebook pages (docs/notebook_pages.py, run by docs/conf.py on each build), and
+the names of terrell's modules, objects and files in the prose, which the build's -n does not check
+(it checks only roles such as ``{py:func}``; a module moved or split leaves the prose behind)."""
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import inspect
 import json
 import re
 from pathlib import Path
 
 import pytest
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
 NOTEBOOKS = sorted((DOCS / "examples").glob("*.ipynb"))
+#: The pages whose prose is checked: the site's own (the changelog's history names old modules, and
+#: the generated pages of the notebooks are checked above) and the README.
+PROSE = [*sorted(DOCS.glob("*.md")), *sorted((DOCS / "guide").glob("*.md")), ROOT / "README.md"]
 
 _spec = importlib.util.spec_from_file_location("notebook_pages", DOCS / "notebook_pages.py")
 assert _spec is not None and _spec.loader is not None
@@ -77,3 +85,51 @@ def test_the_pages_are_written_beside_their_notebooks_and_in_the_guide(tmp_path)
     toctree = (DOCS / "guide" / "index.md").read_text(encoding="utf-8")
     for path in NOTEBOOKS:
         assert f"\n../examples/{path.stem}\n" in toctree, f"{path.name}'s page is not in the guide's toctree"
+
+
+def _mentions(pattern: str) -> list[tuple[str, str]]:
+    """``(where, text)`` of every match of ``pattern`` in the prose pages, ``where`` as ``file:line``."""
+    found = []
+    for page in PROSE:
+        text = page.read_text(encoding="utf-8")
+        for match in re.finditer(pattern, text):
+            found.append((f"{page.relative_to(ROOT)}:{text.count(chr(10), 0, match.start()) + 1}", match[1]))
+    return found
+
+
+def _exists(name: str) -> bool:
+    """Whether a dotted name is a terrell module, or an object or attribute in one (an instance
+    attribute counts: a dataclass field, or one a method sets)."""
+    parts = name.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ModuleNotFoundError:
+            continue
+        for attr in parts[cut:]:
+            try:
+                obj = inspect.getattr_static(obj, attr)
+            except AttributeError:
+                fields = getattr(obj, "__annotations__", {})
+                return inspect.isclass(obj) and (attr in fields or f"self.{attr} =" in inspect.getsource(obj))
+        return True
+    return False
+
+
+def test_the_prose_names_terrell_objects_that_exist():
+    mentions = _mentions(r"\b(terrell(?:\.[A-Za-z_]\w*)+)")
+    assert len(mentions) > 50
+    missing = [f"{where}: {name}" for where, name in mentions if not _exists(name)]
+    assert not missing, "names in the docs that terrell does not have:\n" + "\n".join(missing)
+
+
+def test_the_prose_names_python_files_that_exist():
+    # tools/golden_hashes.py, tests/viewer/test_server_abuse.py; render/loop.py inside src/terrell
+    mentions = _mentions(r"(?<![\w/.-])((?:[\w.-]+/)+[\w.-]+\.py)\b")
+    assert len(mentions) > 30
+    missing = [
+        f"{where}: {path}"
+        for where, path in mentions
+        if not any((base / path).exists() for base in (ROOT, ROOT / "src" / "terrell"))
+    ]
+    assert not missing, "files the docs name that are not there:\n" + "\n".join(missing)
