@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pytest
 from planck_reference import REFERENCE_RTOL, planck_law_nm, reference_xyz
+from tolerances import FEW_ULPS
 
 from terrell.colour.blackbody import (
     BLACKBODY_BAND_ERROR,
@@ -27,6 +28,9 @@ from terrell.constants import REC709_LUMA
 #: The d/d ln T slopes against central differences of the values with step 1e-4: the difference's own
 #: truncation error (step²/6 × the third derivative, ~x³ ≤ 1e5 at 300 K) and cancellation (1e-12/1e-4).
 SLOPE_RTOL = 1e-6
+#: Far above the visible the slope is 1 + x/2 with x = hc/λkT ≤ 4e-5 at 1e9 K: the Rayleigh–Jeans limit
+#: to its first correction.
+RAYLEIGH_JEANS_RTOL = 4e-5
 
 
 def test_blackbody_integrals_match_colour_science_from_300_k_to_1e12_k():
@@ -52,13 +56,13 @@ def test_the_slopes_are_the_derivatives_of_the_values_also_where_the_values_unde
     down, _ = blackbody_xyz_log(temperatures * math.exp(-step))
     np.testing.assert_allclose(slopes, (up - down) / (2 * step), rtol=SLOPE_RTOL)
     # Rayleigh–Jeans far above the visible: ∫B cmf ∝ T, slope 1 + x/2 with x = hc/λkT ≤ 4e-5 at 1e9 K.
-    assert slopes[-1] == pytest.approx(np.ones(3), rel=4e-5)
+    assert slopes[-1] == pytest.approx(np.ones(3), rel=RAYLEIGH_JEANS_RTOL)
 
 
 def test_the_planck_table_spans_its_range_on_its_grid():
     table = planck_table()
     low, high = PLANCK_TABLE_RANGE_K
-    assert math.exp(table.log_start) == pytest.approx(low, rel=1e-15)
+    assert math.exp(table.log_start) == pytest.approx(low, rel=FEW_ULPS)
     assert math.exp(table.log_start + table.log_step * (table.log_values.shape[0] - 1)) >= high
     assert table.kernel_table().shape == (table.log_values.shape[0], 2, 3)
     with pytest.raises(ValueError):

@@ -48,6 +48,13 @@ TOTAL_RTOL = 1e-13
 BLACKBODY_XY_ATOL = 1e-6
 #: After adding those half end samples back, the two sums are the same numbers in another order.
 BLACKBODY_CORRECTED_XY_ATOL = 1e-14
+#: A central difference (h = 1e-4 nm) of the quadratic pieces is exact but for its cancellation: a
+#: few ulps of C ≤ 107 (1.4e-14) over 2h, ~2e-10.
+SLOPE_ATOL = 1e-9
+#: C just left of a node against C at it: the slope (≤ 2) times 1e-12 nm, plus a few ulps of C.
+CONTINUITY_ATOL = 1e-11
+#: The equal-energy Y, quoted as 106.857: half a unit in its last digit.
+QUOTED_Y_ATOL = 5e-4
 
 DATASET = "CIE 1931 2 Degree Standard Observer"
 
@@ -196,9 +203,9 @@ def test_cumulative_is_continuous_and_its_derivative_is_cmf():
     wavelengths = np.floor(rng.uniform(360.0, 830.0, 200)) + rng.uniform(0.1, 0.9, 200)
     h = 1e-4
     slope = (cumulative_cmf(wavelengths + h) - cumulative_cmf(wavelengths - h)) / (2 * h)
-    np.testing.assert_allclose(slope, cmf(wavelengths), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(slope, cmf(wavelengths), rtol=0, atol=SLOPE_ATOL)
     nodes = np.arange(361.0, 830.0)
-    np.testing.assert_allclose(cumulative_cmf(nodes - 1e-12), cumulative_cmf(nodes), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(cumulative_cmf(nodes - 1e-12), cumulative_cmf(nodes), rtol=0, atol=CONTINUITY_ATOL)
 
 
 # --- spectrum → XYZ -------------------------------------------------------------------------------
@@ -208,7 +215,7 @@ def test_equal_energy_spectrum_has_table_normalisation(reference):
     nm, values = reference
     xyz = spectrum_to_xyz(nm, np.ones(nm.size))
     np.testing.assert_allclose(xyz, np.trapezoid(values, nm, axis=0), rtol=TOTAL_RTOL)
-    assert xyz[1] == pytest.approx(106.857, abs=5e-4)
+    assert xyz[1] == pytest.approx(106.857, abs=QUOTED_Y_ATOL)
 
 
 def test_blackbody_chromaticity_matches_colour_science(reference):

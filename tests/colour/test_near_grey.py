@@ -21,6 +21,7 @@ from near_grey import (
     near_grey_codes,
     spread,
 )
+from tolerances import ROUNDOFF
 
 from terrell.colour.models import DOPPLER_TABLE_RANGE, SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
 from terrell.colour.transfer import srgb_decode
@@ -97,7 +98,7 @@ def test_grey_blend_is_continuous_and_exact_at_rest():
         rgb = np.clip(grey + steps * direction, 0.0, None)
         purity = decompose(rgb).purity
         assert purity[0] == 0.0 and purity[-1] > 0.3  # the walk crosses the whole blend
-        np.testing.assert_allclose(doppler_shift_rgb(rgb, 1.0, searchlight=False), rgb, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(doppler_shift_rgb(rgb, 1.0, searchlight=False), rgb, rtol=0, atol=ROUNDOFF)
         for doppler in (0.7, 1.15, 1.7):
             seen = doppler_shift_rgb(rgb, doppler, searchlight=False)
             # Continuous: where neighbours are seen furthest apart, sixteen times finer steps bring

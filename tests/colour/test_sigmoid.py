@@ -78,6 +78,9 @@ SHIFT_ATOL = 1e-12
 #: sigmoid.py's _CONSTANT_SIGMOID_X), relative to the largest |component|. Elsewhere it is the same
 #: rule summed in another order (ROUNDOFF).
 CONSTANT_SIGMOID_RTOL = 3e-10
+#: The sigmoid's coefficients depend on the chromaticity alone: those of 5·rgb against rgb's differ by
+#: the float64 rounding of the fit (some hundreds of ulps).
+COEFFICIENT_SCALE_RTOL = 1e-13
 
 WHITE_XY = EQUAL_ENERGY_WHITE_XYZ[:2] / EQUAL_ENERGY_WHITE_XYZ.sum()
 
@@ -214,7 +217,7 @@ def test_homogeneous_of_degree_one(doppler):
         np.testing.assert_allclose(sigmoid_rgb_exact(k * rgb, doppler), k * base, rtol=ROUNDOFF, atol=0)
     c1, s1 = sigmoid_coefficients(rgb)
     c2, s2 = sigmoid_coefficients(5.0 * rgb)
-    np.testing.assert_allclose(c2, c1, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(c2, c1, rtol=COEFFICIENT_SCALE_RTOL, atol=0)
     np.testing.assert_allclose(s2, 5.0 * s1, rtol=FEW_ULPS)
 
 

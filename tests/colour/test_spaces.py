@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
 
 from terrell.colour import (
     BRADFORD_MATRIX,
@@ -46,8 +47,12 @@ FOUR_DECIMALS_ATOL = 0.5e-4 + 1e-12
 #: The IEC inverse was computed from the 4-decimal forward matrix; inverting a matrix with entries
 #: perturbed by ≤ 5e-5 moves entries of size ~3 by up to ~4e-4 (condition number ≈ 8).
 IEC_INVERSE_ATOL = 5e-4
-#: Exact algebra in float64 (a few ulps of the largest entries).
-FLOAT64_ATOL = 1e-12
+#: The inverse of IEC's 4-decimal forward matrix against IEC's 4-decimal inverse: half a unit in the 4th
+#: decimal, plus 1e-5 for digits IEC's own inversion carried that the forward matrix's 4 decimals lost.
+PUBLISHED_INVERSE_ATOL = FOUR_DECIMALS_ATOL + 1e-5
+#: An adaptation times its reverse against the identity: two products through Bradford's cone matrix and
+#: its inverse, each a few hundred ulps, compounded (float64 rounding, no more).
+BRADFORD_ROUND_TRIP_ATOL = 1e-10
 
 #: ACES primaries and white (SMPTE ST 2065-1; ACES TB-2014-004 for AP1).
 AP0_PRIMARIES_XY = [[0.7347, 0.2653], [0.0, 1.0], [0.0001, -0.0770]]
@@ -122,11 +127,11 @@ def test_srgb_to_xyz_matches_iec_61966_2_1():
 
 
 def test_xyz_to_srgb_is_exact_inverse_and_near_iec_inverse():
-    np.testing.assert_allclose(XYZ_TO_LINEAR_SRGB @ LINEAR_SRGB_TO_XYZ, np.eye(3), atol=FLOAT64_ATOL)
+    np.testing.assert_allclose(XYZ_TO_LINEAR_SRGB @ LINEAR_SRGB_TO_XYZ, np.eye(3), atol=ROUNDOFF)
     np.testing.assert_allclose(XYZ_TO_LINEAR_SRGB, IEC_XYZ_TO_SRGB, rtol=0, atol=IEC_INVERSE_ATOL)
     # The published inverse is the inverse of the published (rounded) forward matrix, to 4 decimals:
     # this checks the transcription of both reference matrices.
-    np.testing.assert_allclose(np.linalg.inv(IEC_SRGB_TO_XYZ), IEC_XYZ_TO_SRGB, rtol=0, atol=FOUR_DECIMALS_ATOL + 1e-5)
+    np.testing.assert_allclose(np.linalg.inv(IEC_SRGB_TO_XYZ), IEC_XYZ_TO_SRGB, rtol=0, atol=PUBLISHED_INVERSE_ATOL)
 
 
 def test_srgb_white_is_d65_with_unit_luminance():
@@ -134,7 +139,7 @@ def test_srgb_white_is_d65_with_unit_luminance():
     # The row sums of the IEC matrix, X = 0.9505, Y = 1.0000, Z = 1.0890: each is a sum of three
     # 4-decimal entries, so it carries up to three half-units of rounding.
     np.testing.assert_allclose(white, IEC_SRGB_TO_XYZ.sum(axis=1), rtol=0, atol=3 * FOUR_DECIMALS_ATOL)
-    assert white[1] == pytest.approx(1.0, abs=FLOAT64_ATOL)
+    assert white[1] == pytest.approx(1.0, abs=ROUNDOFF)
 
 
 def test_constants_are_read_only():
@@ -147,9 +152,7 @@ def test_constants_are_read_only():
 
 
 def test_rgb_to_xyz_matrix_recovers_the_srgb_matrix():
-    np.testing.assert_allclose(
-        rgb_to_xyz_matrix(REC709_PRIMARIES_XY, D65_WHITE_XY), LINEAR_SRGB_TO_XYZ, atol=FLOAT64_ATOL
-    )
+    np.testing.assert_allclose(rgb_to_xyz_matrix(REC709_PRIMARIES_XY, D65_WHITE_XY), LINEAR_SRGB_TO_XYZ, atol=ROUNDOFF)
 
 
 def test_rgb_to_xyz_matrix_ap0_matches_smpte_st_2065_1():
@@ -175,24 +178,22 @@ def test_bradford_d65_to_d50_matches_lindbloom():
 )
 def test_bradford_maps_white_to_white_and_inverts(src, dst):
     forward = bradford_adaptation(src, dst)
-    np.testing.assert_allclose(forward @ xy_to_xyz(src), xy_to_xyz(dst), atol=FLOAT64_ATOL)
-    np.testing.assert_allclose(forward @ bradford_adaptation(dst, src), np.eye(3), atol=1e-10)
+    np.testing.assert_allclose(forward @ xy_to_xyz(src), xy_to_xyz(dst), atol=ROUNDOFF)
+    np.testing.assert_allclose(forward @ bradford_adaptation(dst, src), np.eye(3), atol=BRADFORD_ROUND_TRIP_ATOL)
 
 
 def test_bradford_same_white_is_identity():
-    np.testing.assert_allclose(bradford_adaptation(D65_WHITE_XY, D65_WHITE_XY), np.eye(3), atol=FLOAT64_ATOL)
+    np.testing.assert_allclose(bradford_adaptation(D65_WHITE_XY, D65_WHITE_XY), np.eye(3), atol=ROUNDOFF)
 
 
 def test_rgb_to_linear_srgb_matrix_of_srgb_is_identity():
-    np.testing.assert_allclose(
-        rgb_to_linear_srgb_matrix(REC709_PRIMARIES_XY, D65_WHITE_XY), np.eye(3), atol=FLOAT64_ATOL
-    )
+    np.testing.assert_allclose(rgb_to_linear_srgb_matrix(REC709_PRIMARIES_XY, D65_WHITE_XY), np.eye(3), atol=ROUNDOFF)
 
 
 def test_ap0_white_becomes_srgb_white():
     # ACES white (1, 1, 1) is the ACES white point; after Bradford to D65 it must be sRGB white.
     matrix = rgb_to_linear_srgb_matrix(AP0_PRIMARIES_XY, ACES_WHITE_XY)
-    np.testing.assert_allclose(matrix @ np.ones(3), np.ones(3), atol=FLOAT64_ATOL)
+    np.testing.assert_allclose(matrix @ np.ones(3), np.ones(3), atol=ROUNDOFF)
 
 
 def test_acescg_to_srgb_matches_published_matrix():
@@ -232,7 +233,7 @@ def test_bradford_rejects_bad_white():
 
 def test_luminance_coefficients_are_bt709():
     np.testing.assert_allclose(luminance(np.eye(3)), BT709_LUMA, rtol=0, atol=FOUR_DECIMALS_ATOL)
-    assert luminance([1.0, 1.0, 1.0]) == pytest.approx(1.0, abs=FLOAT64_ATOL)
+    assert luminance([1.0, 1.0, 1.0]) == pytest.approx(1.0, abs=ROUNDOFF)
 
 
 def test_luminance_shapes_and_dtypes():
@@ -240,7 +241,7 @@ def test_luminance_shapes_and_dtypes():
     y = luminance(image)
     assert y.shape == (4, 5)
     assert y.dtype == np.float32
-    np.testing.assert_allclose(y, 0.5, rtol=1e-6)
+    np.testing.assert_allclose(y, 0.5, rtol=FLOAT32_ROUNDOFF)
     assert luminance(np.ones((2, 3), dtype=np.uint8)).dtype == np.float64
 
 
