@@ -25,22 +25,35 @@ from typing import Any
 import numba
 import numpy as np
 
-__all__ = ["INLINE", "INTERNAL", "OUTLINED", "LOOP", "run_tiles"]
+__all__ = ["CALLABLE", "INLINE", "INLINE_CONTRACT", "INTERNAL", "OUTLINED", "LOOP", "UNCOUNTED_LOOP", "run_tiles"]
+
+#: Compiled functions that Python calls too and that are compiled on their own (no ``forceinline``):
+#: array functions such as a projection's rays, and the scalar helpers those call.
+CALLABLE: dict[str, Any] = dict(cache=True, error_model="numpy")
 
 #: Helpers that Python (the tests) may call too.
-INLINE: dict[str, Any] = dict(cache=True, error_model="numpy", forceinline=True, _nrt=False)
+INLINE: dict[str, Any] = dict(CALLABLE, forceinline=True, _nrt=False)
+
+#: :data:`INLINE` with a·b + c contracted into fused multiply-adds (one rounding instead of two, and a
+#: shorter chain of dependent steps; no other fast-math liberty): the colour stages
+#: (:mod:`terrell.colour.kernels`).
+INLINE_CONTRACT: dict[str, Any] = dict(INLINE, fastmath={"contract"})
 
 #: Helpers called only from compiled code.
 INTERNAL: dict[str, Any] = dict(INLINE, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 #: Loops called from Python: compiled once into the cache, the GIL released (:func:`run_tiles` hands
 #: them to plain threads).
-LOOP: dict[str, Any] = dict(cache=True, error_model="numpy", nogil=True)
+LOOP: dict[str, Any] = dict(CALLABLE, nogil=True)
+
+#: :data:`LOOP` with no reference counts, for loops that only read and write arrays their caller holds
+#: (the render loops, :mod:`terrell.render.loop`): none are counted per tile or per sample.
+UNCOUNTED_LOOP: dict[str, Any] = dict(LOOP, _nrt=False)
 
 #: Helpers called only from compiled code and left for LLVM to inline or call (no ``forceinline``): the
 #: rare paths that many lookups share, such as the paged texel addressing, whose copies inlined into
 #: every lookup would lengthen the first compile for loops that never take them.
-OUTLINED: dict[str, Any] = dict(cache=True, error_model="numpy", _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+OUTLINED: dict[str, Any] = dict(CALLABLE, _nrt=False, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 
 
 #: Ranges of work handed out per thread and call: a few each, taken as threads come free, so a thread
@@ -59,7 +72,7 @@ def run_tiles(kernel, tiles: int, *arguments, scratch: tuple[int, ...] | None = 
     that shape after ``last``, 64-byte aligned (kernels compiled without reference counting cannot
     allocate one)."""
     count = tiles - start
-    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, count))
+    threads = max(1, min(numba.config.NUMBA_NUM_THREADS, count))  # type: ignore[attr-defined]
 
     def own() -> tuple:
         return () if scratch is None else (_aligned_empty(scratch),)

@@ -27,7 +27,9 @@ table's coordinates, cell and lookup), each a function of its own, the first two
 the render loop runs each of those over a row of samples before the next (the first, arithmetic
 alone, vectorised) and the last sample by sample, so that each loop is a short chain of dependent
 operations that the processor overlaps across samples (a whole stage per sample is a chain too long
-for that: measured, the row steps make the dominant-wavelength stage ~15 % faster).
+for that: measured, the row steps make the dominant-wavelength stage ~15 % faster). Every stage is
+compiled with :data:`terrell.jit.INLINE_CONTRACT`: inlined, with a·b + c contracted into fused
+multiply-adds.
 
 References: docs/design.md §4 (fast path: homogeneous of degree 1, tabulate over chromaticity and log D).
 """
@@ -40,7 +42,7 @@ import numba
 import numpy as np
 
 from terrell.constants import CMF_RANGE_NM, REC709_LUMA
-from terrell.jit import INLINE
+from terrell.jit import INLINE_CONTRACT
 
 __all__ = [
     "cmf_scalar",
@@ -66,11 +68,6 @@ __all__ = [
     "planck_rgb_scalar",
     "planck_shift_scalar",
 ]
-
-#: The stages' compile options: :data:`~terrell.jit.INLINE`, with a·b + c contracted into fused
-#: multiply-adds (one rounding instead of two, and a shorter chain of dependent steps; no other
-#: fast-math liberty).
-_STAGE = dict(INLINE, fastmath={"contract"})
 
 #: First and last wavelengths of the 1 nm CMF table (nm).
 _FIRST_NM, _LAST_NM = CMF_RANGE_NM
@@ -105,7 +102,7 @@ _EXPONENT_ONE = np.int64(0x3FF0000000000000)
 _ONE = np.uint64(1)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def cmf_scalar(wavelength, nodes):
     """The CMFs at ``wavelength`` (nm) in the three columns of ``nodes`` (x̄, ȳ, z̄, or their linear
     sRGB): linear between the 1 nm nodes (471, 3), zero outside."""
@@ -123,7 +120,7 @@ def cmf_scalar(wavelength, nodes):
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def cumulative_cmf_scalar(wavelength, nodes, cumulative):
     """C(λ) = ∫ from 360 nm to λ of cmf, exactly for the linear interpolant (``cumulative`` at the
     nodes; both in the same three columns as ``nodes``)."""
@@ -144,7 +141,7 @@ def cumulative_cmf_scalar(wavelength, nodes, cumulative):
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def pseudo_angle_scalar(dx, dy):
     """A monotonic stand-in for atan2(dy, dx) mod 2π, in [0, 4): one division, no arctangent, and
     no branches (the quadrant's offset and ratio by selects, so a loop of it vectorises)."""
@@ -157,7 +154,7 @@ def pseudo_angle_scalar(dx, dy):
     return base + (numerator / denominator if denominator > 0.0 else 0.0)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_shift_scalar(
     r,
     g,
@@ -188,7 +185,7 @@ def dominant_wavelength_shift_scalar(
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def hue_constants(to_xyz, params):
     """The numbers :func:`dominant_wavelength_hue_scalar` reads, as two tuples: ``to_xyz`` row by
     row, and (white x, white y, ψ of the first locus wavelength, Φx, Φy, Φz)."""
@@ -208,7 +205,7 @@ def hue_constants(to_xyz, params):
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_hue_scalar(r, g, b, to_xyz, constants):
     """The first step of the dominant-wavelength stage, arithmetic alone (no branches, no table
     reads: a loop of it over a row vectorises): the colour's XYZ and its hue ψ in [0, 4), the
@@ -237,7 +234,7 @@ def dominant_wavelength_hue_scalar(r, g, b, to_xyz, constants):
     return x, y, z, psi
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, out_z, out_psi):
     """:func:`dominant_wavelength_hue_scalar` of the first ``count`` colours of the rows r, g, b into
     the rows out_x … out_psi."""
@@ -246,7 +243,7 @@ def dominant_wavelength_hue_row(count, r, g, b, to_xyz, params, out_x, out_y, ou
         out_x[k], out_y[k], out_z[k], out_psi[k] = dominant_wavelength_hue_scalar(r[k], g[k], b[k], xyz, constants)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_spikes_scalar(
     x, y, z, psi, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse
 ):
@@ -293,7 +290,7 @@ def dominant_wavelength_spikes_scalar(
     return keep * weight, params[8] + np.int64(lo) + t, h0, h1, h2
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def _near_grey_blocks(x, y, z, flat, params, block_inverse):
     """(1 − t, h₀, h₁, h₂): the spikes' share and the block heights h_k = (1 − t)·w + t·b_k, t the
     smoothstep of the purity p = 1 − w·|Φ|₁/(X+Y+Z) from 1 at p_full to 0 at p_none, b = B⁻¹·XYZ."""
@@ -309,7 +306,7 @@ def _near_grey_blocks(x, y, z, flat, params, block_inverse):
     return keep, h0, h1, h2
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_spikes_row(
     count, locus_psi, bin_start, segment_inverse, purple_inverse, params, block_inverse, x, y, z, psi, out4
 ):
@@ -321,7 +318,7 @@ def dominant_wavelength_spikes_row(
         )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def dominant_wavelength_spectrum_scalar(
     weight, wavelength, h0, h1, h2, doppler, nodes, cmf_rgb, cumulative, to_rgb, params
 ):
@@ -367,7 +364,7 @@ def dominant_wavelength_spectrum_scalar(
     return out_r, out_g, out_b
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def log_scalar(x):
     """ln x for x > 0, to within 1 ulp of the correctly rounded value (fdlibm's ``__ieee754_log``),
     with no branches and no call: a loop over many x (the render loop's row of ln D) vectorises,
@@ -394,7 +391,7 @@ def log_scalar(x):
     return k * _LN2_HI - ((half_square - (s * (half_square + odd + even) + k * _LN2_LO)) - f)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def _log_index(log_doppler, table_params, count):
     # Position on the uniform ln D grid, clamped to the table (colour beyond its ends is frozen).
     position = (log_doppler - table_params[0]) * table_params[1]
@@ -406,7 +403,7 @@ def _log_index(log_doppler, table_params, count):
     return k, position - k
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params):
     """D⁴·rgb' = M(ln D)·(r, g, b), M interpolated linearly between the table's ln D nodes
     (``log_doppler`` = ln D)."""
@@ -426,7 +423,7 @@ def matrix_shift_scalar(r, g, b, log_doppler, matrices, table_params):
     return out_r, out_g, out_b
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
     """:func:`matrix_shift_scalar` with M interpolated by the cubic through the four nearest ln D
     nodes (clamped at the table's ends): for spectral bands, whose colour can change with D as steeply
@@ -455,7 +452,7 @@ def matrix_cubic_shift_scalar(r, g, b, log_doppler, matrices, table_params):
     return out_r, out_g, out_b
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_table_shift_scalar(r, g, b, log_doppler, table, resolution, count, table_params):
     """D⁴·rgb' from the chroma table over (max channel, ratios a and b to it, ln D) × max
     (``log_doppler`` = ln D): :func:`chroma_coordinates_scalar`, :func:`chroma_cell_scalar`, then
@@ -466,7 +463,7 @@ def chroma_table_shift_scalar(r, g, b, log_doppler, table, resolution, count, ta
     return chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, count)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_coordinates_scalar(r, g, b, resolution):
     """The first step of the chroma-table stage, arithmetic alone (a loop of it vectorises): the
     colour's largest channel i (0, 1 or 2, as a float), its value m and the next two channels
@@ -484,7 +481,7 @@ def chroma_coordinates_scalar(r, g, b, resolution):
     return channel, m, p * scale, q * scale
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_coordinates_row(count, r, g, b, resolution, out_channel, out_m, out_a, out_b):
     """:func:`chroma_coordinates_scalar` of the first ``count`` colours of the rows r, g, b into the
     rows out_channel … out_b."""
@@ -492,7 +489,7 @@ def chroma_coordinates_row(count, r, g, b, resolution, out_channel, out_m, out_a
         out_channel[k], out_m[k], out_a[k], out_b[k] = chroma_coordinates_scalar(r[k], g[k], b[k], resolution)
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_cell_scalar(channel, m, pa, pb, log_doppler, resolution, count, table_params):
     """The second step of the chroma-table stage: from the coordinates of
     :func:`chroma_coordinates_scalar` and ln D, the table cell and the place in it, as (m, offset,
@@ -506,7 +503,7 @@ def chroma_cell_scalar(channel, m, pa, pb, log_doppler, resolution, count, table
     return m, float(offset), pa - cell_a, pb - cell_b, td
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_cell_row(samples, log_doppler, resolution, count, table_params, channel, m, pa, pb, out_td):
     """:func:`chroma_cell_scalar` of the first ``samples`` entries of the rows, in place: channel, m,
     pa, pb become m, offset, t_a, t_b, and t_D goes to ``out_td``."""
@@ -516,7 +513,7 @@ def chroma_cell_row(samples, log_doppler, resolution, count, table_params, chann
         )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, count):
     """The last step of the chroma-table stage: the table's trilinear value in the cell of
     :func:`chroma_cell_scalar`, times m."""
@@ -546,7 +543,7 @@ def chroma_table_from_cell_scalar(m, offset, ta, tb, td, table, resolution, coun
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def gamut_map_scalar(r, g, b):
     """Bring a linear colour into the sRGB gamut (no negative component) at constant luminance.
 
@@ -568,7 +565,7 @@ def gamut_map_scalar(r, g, b):
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def planck_rgb_scalar(temperature, table, params):
     """Linear sRGB of e^log_scale × B_λ(·, T) (:func:`terrell.colour.blackbody.blackbody_rgb`), from the
     Planck table ``table`` (n, 2, 3): ln ∫B cmf dλ (``[:, 0]``) by cubic Hermite interpolation over
@@ -608,7 +605,7 @@ def planck_rgb_scalar(temperature, table, params):
     )
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def planck_shift_scalar(temperature, doppler, table, params):
     """The colour stage of temperature panoramas: D⁴·rgb of the blackbody at T seen with Doppler
     factor D, the colour change alone as every stage returns it (docs/design.md §4).
@@ -636,13 +633,13 @@ def planck_shift_scalar(temperature, doppler, table, params):
     return r, g, b
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def _hermite(table, k, c, h00, h10, h01, h11):
     """Channel c of the Planck table between nodes k and k + 1 with the Hermite weights given."""
     return h00 * table[k, 0, c] + h10 * table[k, 1, c] + h01 * table[k + 1, 0, c] + h11 * table[k + 1, 1, c]
 
 
-@numba.njit(**_STAGE)
+@numba.njit(**INLINE_CONTRACT)
 def _trilinear(table, first, step_a, step_b, step_d, weights):
     """One channel of the flat chroma table's eight corners from ``first`` (its offset at the cell's
     first corner), weighted."""

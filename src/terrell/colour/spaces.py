@@ -199,9 +199,9 @@ def _xy_to_xyz(white: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([x / y, 1.0, (1.0 - x - y) / y])
 
 
-def _frozen(array: NDArray[np.float64]) -> NDArray[np.float64]:
-    """A read-only copy, so that a module-level constant cannot be changed by accident."""
-    array = np.array(array, dtype=np.float64)
+def _frozen(values: ArrayLike) -> NDArray[np.float64]:
+    """A read-only float64 copy, so that a module-level constant cannot be changed by accident."""
+    array = np.array(values, dtype=np.float64)
     array.flags.writeable = False
     return array
 

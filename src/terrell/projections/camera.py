@@ -45,7 +45,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from terrell.jit import INLINE
+from terrell.jit import CALLABLE, INLINE
 from terrell.options import (
     FISHEYE_MODELS,
     PROJECTION_CODES,
@@ -217,7 +217,7 @@ def camera_rays(
     return rays, valid
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def camera_ray_scalar(code, x, y, width, height, camera):
     """Camera-space unit ray through image point (x, y) of a ``width`` × ``height`` image with the
     intrinsics ``camera`` = (f_x, f_y, p_x, p_y) (:func:`camera_intrinsics`); returns (rx, ry, rz, valid)."""
@@ -286,7 +286,7 @@ def perspective_ray_differential_scalar(x, y, focal_x, y_scale, centre_x, centre
     )
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def camera_ray_differential_scalar(code, x, y, width, height, camera):
     """Camera-space unit ray through (x, y) and its derivatives along the image axes, per pixel.
 
@@ -324,7 +324,7 @@ def camera_ray_differential_scalar(code, x, y, width, height, camera):
     return rx, ry, rz, ok, ax, ay, az, bx, by, bz
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def _camera_rays_loop(code, width, height, camera, rays, valid):
     for j in range(height):
         for i in range(width):
@@ -335,7 +335,7 @@ def _camera_rays_loop(code, width, height, camera, rays, valid):
             valid[j, i] = ok
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def _one_axis_difference(code, x, y, width, height, camera, hx, hy, rx, ry, rz):
     # Central difference; one-sided where a neighbour falls outside the image circle.
     fx, fy, fz, f_ok = camera_ray_scalar(code, x + hx, y + hy, width, height, camera)

@@ -14,7 +14,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from terrell.jit import INLINE
+from terrell.jit import CALLABLE, INLINE
 
 __all__ = [
     "direction_to_equirect",
@@ -68,7 +68,7 @@ def direction_to_equirect(
     return x, y
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def equirect_to_direction_scalar(x, y, width, height):
     """Compiled twin of :func:`equirect_to_direction` for one pixel coordinate."""
     longitude = 2.0 * math.pi * x / width - math.pi

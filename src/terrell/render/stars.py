@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from terrell.colour.blackbody import log_planck_scalar, planck_table
 from terrell.colour.kernels import gamut_map_scalar, planck_shift_scalar
-from terrell.jit import INTERNAL
+from terrell.jit import CALLABLE, INTERNAL
 from terrell.options import PROJECTION_CODES, RADIANCE_POWER, SHIFTS_COLOUR
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_scalar
 from terrell.projections.equirect import direction_to_equirect_scalar
@@ -83,9 +83,11 @@ def splat_stars(
     flux_power = radiance_power + 2 if radiance_power else 0
     params = table.kernel_params(0.0, shift=effects in SHIFTS_COLOUR, keep_luminance=effects == "doppler")
     height, width = out.shape[0], out.shape[1]
-    if np.ndim(camera) == 0:
-        camera = (float(camera), float(camera), 0.5 * width, 0.5 * height)
-    camera = tuple(float(c) for c in camera)
+    # A focal length alone: square pixels about the image's centre.
+    values = np.asarray(camera, dtype=np.float64)
+    if values.ndim == 0:
+        values = np.array([values, values, 0.5 * width, 0.5 * height])
+    intrinsics = tuple(float(c) for c in values)
     return int(
         _splat(
             np.ascontiguousarray(directions, dtype=np.float64),
@@ -96,18 +98,18 @@ def splat_stars(
             float(gamma),
             np.ascontiguousarray(rotation, dtype=np.float64),
             int(projection_code),
-            camera,
+            intrinsics,
             float(exposure_scale),
             table.kernel_table(),
             params,
             out,
             float(flux_power),
-            _solid_angles(int(projection_code), width, height, camera),
+            _solid_angles(int(projection_code), width, height, intrinsics),
         )
     )
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def _splat(
     directions,
     temperature,

@@ -3,8 +3,8 @@ first minute").
 
 ``python -m terrell.render.warm all`` (or a list of families) compiles every loop the renders use,
 each family in a process of its own, at once, with a line every 1.5 s: ``make test`` runs it first,
-since the test workers would otherwise each compile the same loops at the same time. One family in one process is what
-:mod:`terrell.render.compile_cache` starts beside the first image's compile.
+since the test workers would otherwise each compile the same loops at the same time. One family in
+one process is what :mod:`terrell.render.compile_cache` starts beside the first image's compile.
 
 References: docs/design.md §7 (measuring the first minute).
 """
@@ -15,6 +15,7 @@ import contextlib
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,7 @@ def warm(family: str) -> None:
     tiny panorama: the very signatures real views use, so numba caches what they will load."""
     if family not in WARM_FAMILIES:
         raise ValueError(f"family must be one of {', '.join(WARM_FAMILIES)}, got {family!r}")
-    small = dict(beta=0.5, size=(16, 8), heading_deg=(0.0, 0.0))
+    small: dict[str, Any] = dict(beta=0.5, size=(16, 8), heading_deg=(0.0, 0.0))
     if family == "planck":
         render(TemperaturePanorama(np.full((8, 16), 3000.0)), effects="full", **small)
         return
