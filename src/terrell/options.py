@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Any, Generic, Literal, TypeVar, get_args
 
 from terrell.constants import CMF_RANGE_NM, REC709_LUMA
 
@@ -49,6 +49,14 @@ __all__ = [
     "viewer_sampling",
     "auto_exposure",
     "encoding",
+    "TONEMAP_CLIP",
+    "TONEMAP_REINHARD",
+    "TONEMAP_ACES",
+    "SAMPLING_BILINEAR",
+    "SAMPLING_TRILINEAR",
+    "SAMPLING_ANISOTROPIC",
+    "SAMPLING_BICUBIC",
+    "SAMPLING_LANCZOS",
     "RADIANCE_POWER",
     "SHIFTS_COLOUR",
     "COLOUR_CODES",
@@ -88,15 +96,20 @@ __all__ = [
 ]
 
 
+#: The values of a :class:`Choice` (its ``Literal`` type, e.g. :data:`Tonemap`), so that its default
+#: has that type.
+_Value = TypeVar("_Value", bound=str)
+
+
 @dataclass(frozen=True)
-class Choice:
+class Choice(Generic[_Value]):
     """An option with a fixed list of values: its parameter name, the values, the default and a short
     description of each value (for ``--help`` and the viewer's menus). ``codes`` are the integers the
     compiled loops (and the shader) read for each value, where they read one."""
 
     name: str
     choices: tuple[str, ...]
-    default: str
+    default: _Value
     descriptions: dict[str, str]
     codes: dict[str, int] | None = None
 
@@ -130,13 +143,21 @@ FISHEYE_MODELS: tuple[str, ...] = get_args(FisheyeModel)
 SAMPLINGS: tuple[str, ...] = get_args(Sampling)
 AUTO_EXPOSURES: tuple[str, ...] = get_args(AutoExposure)
 ENCODINGS: tuple[str, ...] = get_args(Encoding)
-SKY_FRAMES: tuple[str, ...] = get_args(SkyFrame)
+SKY_FRAMES: tuple[SkyFrame, ...] = get_args(SkyFrame)
 
 #: W·m⁻²·sr⁻¹·nm⁻¹ of a panorama value of 1 when stars or the CMB are added (terrell.render.sky_composite): a
 #: night-sky photograph's, the Milky Way's band (~20.5 V mag/arcsec², ~1e-8) at pixel values ~0.4.
 DEFAULT_PANORAMA_RADIANCE = 2.5e-8
 
-effects = Choice(
+#: The tone mappers' codes in the compiled loops and the shader (:data:`tonemap`'s ``codes``), by name:
+#: numba reads such module-level ints as compile-time constants.
+TONEMAP_CLIP, TONEMAP_REINHARD, TONEMAP_ACES = 0, 1, 2
+#: The filters' codes (:data:`sampling`'s ``codes``; the viewer's GPU filter, :data:`viewer_sampling`,
+#: comes after them). Bicubic and lanczos are anisotropic with a sharper kernel where magnified, so
+#: the loops test them as codes above anisotropic's.
+SAMPLING_BILINEAR, SAMPLING_TRILINEAR, SAMPLING_ANISOTROPIC, SAMPLING_BICUBIC, SAMPLING_LANCZOS = 0, 1, 2, 3, 4
+
+effects: Choice[Effects] = Choice(
     "effects",
     EFFECTS,
     "geometry",
@@ -147,7 +168,7 @@ effects = Choice(
         "full": "all three",
     },
 )
-spectrum = Choice(
+spectrum: Choice[Spectrum] = Choice(
     "spectrum",
     SPECTRA,
     "dominant-wavelength",
@@ -159,26 +180,26 @@ spectrum = Choice(
         "sigmoid": "smooth bounded sigmoid spectrum",
     },
 )
-tonemap = Choice(
+tonemap: Choice[Tonemap] = Choice(
     "tonemap",
     TONEMAPS,
     "clip",
     {"clip": "clip at white", "reinhard": "Reinhard L/(1 + L) on luminance", "aces": "ACES filmic curve"},
-    codes={"clip": 0, "reinhard": 1, "aces": 2},
+    codes={"clip": TONEMAP_CLIP, "reinhard": TONEMAP_REINHARD, "aces": TONEMAP_ACES},
 )
-projection = Choice(
+projection: Choice[Projection] = Choice(
     "projection",
     PROJECTIONS,
     "perspective",
     {"perspective": "pinhole camera", "equirect": "the whole sphere, 2:1", "fisheye": "fisheye lens, up to 360°"},
 )
-fisheye_model = Choice(
+fisheye_model: Choice[FisheyeModel] = Choice(
     "fisheye_model",
     FISHEYE_MODELS,
     "equidistant",
     {"equidistant": "radius ∝ angle", "equisolid": "radius ∝ sin(angle/2)"},
 )
-sampling = Choice(
+sampling: Choice[Sampling] = Choice(
     "sampling",
     SAMPLINGS,
     "anisotropic",
@@ -191,23 +212,29 @@ sampling = Choice(
     },
     # bicubic and lanczos filter a footprint whose longer axis is at most one texel with their kernel
     # at level 0, any larger one exactly as anisotropic does (terrell.sampling.kernels).
-    codes={"bilinear": 0, "trilinear": 1, "anisotropic": 2, "bicubic": 3, "lanczos": 4},
+    codes={
+        "bilinear": SAMPLING_BILINEAR,
+        "trilinear": SAMPLING_TRILINEAR,
+        "anisotropic": SAMPLING_ANISOTROPIC,
+        "bicubic": SAMPLING_BICUBIC,
+        "lanczos": SAMPLING_LANCZOS,
+    },
 )
 #: The viewer's filters: terrell's own, plus the GPU's built-in anisotropic filter (``textureGrad``).
-viewer_sampling = Choice(
+viewer_sampling: Choice[str] = Choice(
     "sampling",
     (*SAMPLINGS, "gpu"),
     sampling.default,
     {**sampling.descriptions, "gpu": "the GPU's own anisotropic filter"},
     codes={**(sampling.codes or {}), "gpu": len(SAMPLINGS)},
 )
-auto_exposure = Choice(
+auto_exposure: Choice[AutoExposure] = Choice(
     "auto_exposure",
     AUTO_EXPOSURES,
     "log-average",
     {"log-average": "log-average luminance to middle grey", "percentile": "99th percentile of luminance to white"},
 )
-encoding = Choice(
+encoding: Choice[Encoding] = Choice(
     "encoding", ENCODINGS, "srgb", {"srgb": "8-bit sRGB, tone-mapped", "linear": "linear radiance, float"}
 )
 
@@ -372,7 +399,8 @@ def check_band(band_nm: Any) -> tuple[float, float]:
         raise ValueError(f"band_nm must be (min, max) in nm, got {band_nm!r}") from None
     if not (math.isfinite(low) and math.isfinite(high) and 0.0 < low <= first and high >= last):
         raise ValueError(
-            f"band_nm must be finite with 0 < min ≤ {first:g} nm and max ≥ {last:g} nm (it must cover the visible), got {band_nm!r}"
+            f"band_nm must be finite with 0 < min ≤ {first:g} nm and max ≥ {last:g} nm (it must cover the visible), "
+            f"got {band_nm!r}"
         )
     return low, high
 
@@ -412,7 +440,7 @@ def check_frustum(projection_name: str, frustum_deg: Any) -> tuple[float, float,
     if len(values) != 4 or not all(math.isfinite(v) for v in values):
         raise ValueError(f"frustum_deg must be 4 finite angles (left, right, up, down) in degrees, got {frustum_deg!r}")
     limit = MAX_FRUSTUM_ANGLE_DEG
-    for name, value in zip(("left", "right", "up", "down"), values):
+    for name, value in zip(("left", "right", "up", "down"), values, strict=True):
         if not -limit < value < limit:
             raise ValueError(f"frustum_deg {name} must be in (-{limit:g}°, {limit:g}°), got {value:g}°")
     left, right, up, down = values

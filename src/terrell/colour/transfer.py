@@ -12,23 +12,42 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell.jit import INLINE
 
-__all__ = ["srgb_decode", "srgb_encode", "srgb_decode_lut", "srgb8_tables", "srgb8_encode_scalar", "SRGB8_TABLE_BINS"]
+__all__ = [
+    "srgb_decode",
+    "srgb_encode",
+    "srgb_decode_lut",
+    "srgb8_tables",
+    "srgb8_encode_scalar",
+    "SRGB8_TABLE_BINS",
+    "SRGB_ENCODED_KNEE",
+    "SRGB_LINEAR_KNEE",
+    "SRGB_SLOPE",
+    "SRGB_SCALE",
+    "SRGB_OFFSET",
+    "SRGB_EXPONENT",
+]
 
-#: Linear-segment threshold of the encoded value and the matching linear value (IEC 61966-2-1).
-_ENCODED_KNEE = 0.04045
-_LINEAR_KNEE = 0.0031308
+#: The curve's constants (IEC 61966-2-1), which the viewer's shader declares too (terrell.viewer.payloads):
+#: encoded e = SRGB_SLOPE · v up to the linear value SRGB_LINEAR_KNEE (the encoded SRGB_ENCODED_KNEE),
+#: e = SRGB_SCALE · v^(1/SRGB_EXPONENT) − SRGB_OFFSET above it.
+SRGB_ENCODED_KNEE = 0.04045
+SRGB_LINEAR_KNEE = 0.0031308
+SRGB_SLOPE = 12.92
+SRGB_SCALE = 1.055
+SRGB_OFFSET = 0.055
+SRGB_EXPONENT = 2.4
 
 
 def srgb_decode(encoded: ArrayLike) -> NDArray[np.float64]:
     """sRGB-encoded values in [0, 1] → linear values in [0, 1] (IEC 61966-2-1 inverse curve)."""
     v = np.asarray(encoded, dtype=np.float64)
-    return np.where(v <= _ENCODED_KNEE, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+    return np.where(v <= SRGB_ENCODED_KNEE, v / SRGB_SLOPE, ((v + SRGB_OFFSET) / SRGB_SCALE) ** SRGB_EXPONENT)
 
 
 def srgb_encode(linear: ArrayLike) -> NDArray[np.float64]:
     """Linear values → sRGB-encoded values; inputs are clipped to [0, 1] first."""
     v = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
-    return np.where(v <= _LINEAR_KNEE, 12.92 * v, 1.055 * v ** (1.0 / 2.4) - 0.055)
+    return np.where(v <= SRGB_LINEAR_KNEE, SRGB_SLOPE * v, SRGB_SCALE * v ** (1.0 / SRGB_EXPONENT) - SRGB_OFFSET)
 
 
 def srgb_decode_lut(bits: int) -> NDArray[np.float32]:

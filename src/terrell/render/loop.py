@@ -33,9 +33,18 @@ from terrell.colour.models import (
 )
 from terrell.colour.transfer import srgb8_encode_scalar
 from terrell.constants import REC709_LUMA
-from terrell.jit import INTERNAL, LOOP
-from terrell.options import RADIANCE_POWER
-from terrell.options import sampling as _sampling
+from terrell.jit import INTERNAL, LOOP, UNCOUNTED_LOOP
+from terrell.options import (
+    COLOUR_CODES,
+    RADIANCE_POWER,
+    SAMPLING_ANISOTROPIC,
+    SAMPLING_BILINEAR,
+    SAMPLING_LANCZOS,
+    SAMPLING_TRILINEAR,
+    TONEMAP_ACES,
+    TONEMAP_CLIP,
+    TONEMAP_REINHARD,
+)
 from terrell.physics.kernels import doppler_factor_scalar, rest_direction_differential_scalar, rest_direction_scalar
 from terrell.projections.camera import (
     PERSPECTIVE_CODE,
@@ -62,6 +71,9 @@ __all__ = [
     "tile_count",
     "encode_kernel",
     "gamut_map_kernel",
+    "ACES_INPUT",
+    "ACES_OUTPUT",
+    "ACES_CURVE",
 ]
 
 #: Rec.709 luminance weights of linear sRGB (the Y row of the sRGB → XYZ matrix).
@@ -70,9 +82,8 @@ _LUMA_R, _LUMA_G, _LUMA_B = REC709_LUMA
 #: The searchlight's power of D on wavelength-integrated radiance (L' = D⁻⁴ L).
 _SEARCHLIGHT_POWER = RADIANCE_POWER["searchlight"]
 
-#: The sampling code of the Lanczos-3 magnification filter (the other of its two, bicubic, is the
-#: loop's last branch as well: terrell.options.sampling).
-_LANCZOS = (_sampling.codes or {})["lanczos"]
+#: The colour code of no colour shift (terrell.options.COLOUR_CODES).
+_COLOUR_NONE = COLOUR_CODES["none"]
 
 #: Lower bound of cos(latitude) in the equirect Jacobian: keeps the longitude derivative finite at
 #: the exact pole, where the footprint covers whole rows anyway.
@@ -171,8 +182,8 @@ def _render_tiles(
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the
     sRGB gamut. In the temperature kernel, tiles that may look within ``apex_reach`` (radians) of the
     direction of motion are sampled finely enough for a radiance that changes over the angle
-    ``apex_scale`` there (:mod:`terrell.render.apex`; an ``apex_scale`` of 0 refines none). Pixels that see nothing (outside
-    a fisheye circle) are black.
+    ``apex_scale`` there (:mod:`terrell.render.apex`; an ``apex_scale`` of 0 refines none). Pixels that
+    see nothing (outside a fisheye circle) are black.
 
     The GIL is released: threads render disjoint tile ranges of one image at once
     (:func:`terrell.jit.run_tiles`). No reference counts (the arrays are the caller's, the scratch
@@ -327,10 +338,12 @@ def _render_tiles(
                         if scratch[3, k] == 0.0:
                             # No taps: the camera sees nothing there (outside a fisheye circle).
                             sr = sg = sb = 0.0
-                        elif sampling_code == 2 or (sampling_code > 2 and not (_magnifies and scratch[2, k] <= 1.0)):
-                            # Anisotropic; and bicubic's and lanczos's where the footprint is more than a
-                            # texel (sampling/kernels.py anisotropic_magnified_taps; one call site of the
-                            # taps in the loop: a second would compile them twice).
+                        elif sampling_code == SAMPLING_ANISOTROPIC or (
+                            sampling_code > SAMPLING_ANISOTROPIC and not (_magnifies and scratch[2, k] <= 1.0)
+                        ):
+                            # Anisotropic; and bicubic's and lanczos's (the codes above it) where the
+                            # footprint is more than a texel (sampling/kernels.py anisotropic_magnified_taps;
+                            # one call site of the taps in the loop: a second would compile them twice).
                             sr, sg, sb = anisotropic_taps(
                                 texture,
                                 scratch[0, k],
@@ -343,13 +356,13 @@ def _render_tiles(
                                 scratch[6, k],
                                 scratch[7, k],
                             )
-                        elif sampling_code == 1:
+                        elif sampling_code == SAMPLING_TRILINEAR:
                             # Trilinear at the longer axis (P_max is the larger footprint_length).
                             p = scratch[2, k]
                             sr, sg, sb = sample_trilinear(
                                 texture, scratch[0, k], scratch[1, k], math.log2(p) if p > 1.0 else 0.0
                             )
-                        elif sampling_code == 0:
+                        elif sampling_code == SAMPLING_BILINEAR:
                             sr, sg, sb = sample_bilinear(texture, scratch[0, k], scratch[1, k])
                         elif _magnifies:
                             # bicubic or lanczos where the footprint is at most a texel: their kernel at level 0.
@@ -359,10 +372,11 @@ def _render_tiles(
                                 scratch[1, k],
                                 scratch[6, k],
                                 scratch[7, k],
-                                sampling_code == _LANCZOS,
+                                sampling_code == SAMPLING_LANCZOS,
                             )
                         else:
-                            sr = sg = sb = 0.0  # not reached: without the filters codes > 2 are anisotropic
+                            # Not reached: without the filters, the codes above anisotropic's are anisotropic.
+                            sr = sg = sb = 0.0
                         scratch[14, k] = sr
                         scratch[15, k] = sg
                         scratch[16, k] = sb
@@ -490,7 +504,7 @@ def _shade(
 ):
     """One sample's object-frame radiance as seen (the colour stage's first steps, D and ln D given):
     colour shift, searchlight, gamut mapping."""
-    if colour_code != 0:
+    if colour_code != _COLOUR_NONE:
         rest_luminance = _LUMA_R * sr + _LUMA_G * sg + _LUMA_B * sb
         # Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
         sr, sg, sb = colour_stage(
@@ -568,8 +582,9 @@ def _footprint_row(
 ):
     """What :func:`_geometry_row` does, for ``count`` samples of one row of a perspective
     view (image points (scratch[12, k], y), one sample ``spacing`` apart), into scratch[:9, k],
-    scratch[13, k] and scratch[22, k]: u0, v0, the anisotropic footprint (:func:`~terrell.sampling.kernels.anisotropic_footprint`),
-    D and ln D. The camera is f_x, ``y_scale`` = f_x/f_y and the principal point (centre_x, centre_y)
+    scratch[13, k] and scratch[22, k]: u0, v0, the anisotropic footprint
+    (:func:`~terrell.sampling.kernels.anisotropic_footprint`), D and ln D. The camera is f_x,
+    ``y_scale`` = f_x/f_y and the principal point (centre_x, centre_y)
     (:func:`~terrell.projections.camera.perspective_ray_differential_scalar`).
 
     The same arithmetic as :func:`_geometry_row`, but with no branches (selects) and
@@ -652,15 +667,19 @@ def gamut_map_kernel(first_row, last_row, linear):
 
 
 #: ACES filmic curve, S. Hill's fit of the ACES reference rendering transform and sRGB output
-#: transform (BakingLab, MIT licence): linear sRGB → ACES AP1-ish input matrix, the rational fit of
-#: RRT + ODT per channel, output matrix back to linear sRGB, clamp to [0, 1].
-_ACES_INPUT = ((0.59719, 0.35458, 0.04823), (0.07600, 0.90834, 0.01566), (0.02840, 0.13383, 0.83777))
-_ACES_OUTPUT = ((1.60475, -0.53108, -0.07367), (-0.10208, 1.10813, -0.00605), (-0.00327, -0.07276, 1.07602))
+#: transform (BakingLab, MIT licence): linear sRGB → ACES AP1-ish input matrix (rows), the rational fit
+#: of RRT + ODT per channel, output matrix (rows) back to linear sRGB, clamp to [0, 1]. The viewer's
+#: shader declares the same values (terrell.viewer.payloads).
+ACES_INPUT = ((0.59719, 0.35458, 0.04823), (0.07600, 0.90834, 0.01566), (0.02840, 0.13383, 0.83777))
+ACES_OUTPUT = ((1.60475, -0.53108, -0.07367), (-0.10208, 1.10813, -0.00605), (-0.00327, -0.07276, 1.07602))
+#: The coefficients (a, b, c, d, e) of the fit's rational curve (v(v + a) − b) / (v(c·v + d) + e).
+ACES_CURVE = (0.0245786, 0.000090537, 0.983729, 0.4329510, 0.238081)
+_ACES_A, _ACES_B, _ACES_C, _ACES_D, _ACES_E = ACES_CURVE
 
 
 @numba.njit(**INTERNAL)
 def _aces_curve(v):
-    return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081)
+    return (v * (v + _ACES_A) - _ACES_B) / (v * (_ACES_C * v + _ACES_D) + _ACES_E)
 
 
 #: Tone mappers saturate long before this; clamping to it keeps their squares finite (no inf/inf).
@@ -669,22 +688,22 @@ _TONEMAP_INPUT_LIMIT = 1e30
 
 @numba.njit(**INTERNAL)
 def _tonemap(r, g, b, tonemap_code):
-    if tonemap_code != 0:
+    if tonemap_code != TONEMAP_CLIP:
         r = min(r, _TONEMAP_INPUT_LIMIT)
         g = min(g, _TONEMAP_INPUT_LIMIT)
         b = min(b, _TONEMAP_INPUT_LIMIT)
-    if tonemap_code == 2:
-        m = _ACES_INPUT
+    if tonemap_code == TONEMAP_ACES:
+        m = ACES_INPUT
         a0 = _aces_curve(m[0][0] * r + m[0][1] * g + m[0][2] * b)
         a1 = _aces_curve(m[1][0] * r + m[1][1] * g + m[1][2] * b)
         a2 = _aces_curve(m[2][0] * r + m[2][1] * g + m[2][2] * b)
-        o = _ACES_OUTPUT
+        o = ACES_OUTPUT
         return (
             min(max(o[0][0] * a0 + o[0][1] * a1 + o[0][2] * a2, 0.0), 1.0),
             min(max(o[1][0] * a0 + o[1][1] * a1 + o[1][2] * a2, 0.0), 1.0),
             min(max(o[2][0] * a0 + o[2][1] * a1 + o[2][2] * a2, 0.0), 1.0),
         )
-    if tonemap_code == 1:
+    if tonemap_code == TONEMAP_REINHARD:
         # Reinhard's global operator on luminance, L/(1+L), applied as a common scale so hue stays.
         luminance = _LUMA_R * r + _LUMA_G * g + _LUMA_B * b
         if luminance > 0.0:
@@ -727,7 +746,7 @@ def _geometry_row(
     footprint."""
     for k in range(count):
         x = scratch[12, k]
-        if sampling_code == 0:
+        if sampling_code == SAMPLING_BILINEAR:
             cx, cy, cz, ok = camera_ray_scalar(projection_code, x, y, width, height, camera)
             ax = ay = az = bx = by = bz = 0.0
         else:
@@ -748,7 +767,7 @@ def _geometry_row(
         scratch[8, k] = doppler
         scratch[13, k] = log_scalar(doppler)
         scratch[0, k], scratch[1, k] = direction_to_equirect_scalar(dx, dy, dz, width0, height0)
-        if sampling_code == 0:
+        if sampling_code == SAMPLING_BILINEAR:
             scratch[3, k] = 1.0
             continue
         # The sample's footprint (one sample spacing each way) carried through the orientation and the
@@ -816,7 +835,7 @@ def _compiled_loop(
     )
     loop = types.FunctionType(code, namespace, name)
     loop.__doc__ = doc
-    return numba.njit(nogil=True, cache=True, error_model="numpy", _nrt=False)(loop)
+    return numba.njit(**UNCOUNTED_LOOP)(loop)
 
 
 render_kernel = _compiled_loop(
