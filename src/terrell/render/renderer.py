@@ -61,6 +61,7 @@ from terrell.options import (
     SHIFTS_COLOUR,
     SPECTRA,
     SUPERSAMPLE_RANGE,
+    TONEMAP_CLIP,
     TONEMAPS,
     AutoExposure,
     Effects,
@@ -158,7 +159,7 @@ class View:
         For a field out of its range or of the wrong kind (the message names the field).
     """
 
-    beta: float | tuple[float, float, float] = 0.0
+    beta: float | ArrayLike | Velocity = 0.0
     heading_deg: tuple[float, float] | None = None
     look_deg: tuple[float, float, float] = DEFAULT_LOOK_DEG
     fov_deg: float = DEFAULT_FOV_DEG
@@ -234,9 +235,10 @@ def render(
     ----------
     panorama : Panorama, SpectralPanorama, TemperaturePanorama, Rig, ndarray, (bands, wavelengths_nm) or path
         The plenoptic function in the object frame: a :class:`~terrell.Panorama`, a
-        :class:`~terrell.SpectralPanorama`, a :class:`~terrell.TemperaturePanorama` (blackbodies), a camera rig (:class:`terrell.stitch.Rig`, stitched with
-        its settings), an (H, 2H, 3) array (float = linear, uint8/uint16 = sRGB), a pair of spectral
-        bands (H, 2H, N) and their wavelengths in nm (N,), or an image file / spectral EXR /
+        :class:`~terrell.SpectralPanorama`, a :class:`~terrell.TemperaturePanorama` (blackbodies), a
+        camera rig (:class:`terrell.stitch.Rig`, stitched with its settings), an (H, 2H, 3) array
+        (float = linear, uint8/uint16 = sRGB), a pair of spectral bands (H, 2H, N) and their
+        wavelengths in nm (N,), or an image file / spectral EXR /
         cube-face directory / rig file (``.toml``). None (black) with ``stars`` or ``cmb``.
     beta : float, array_like of shape (3,) or Velocity
         Observer velocity in units of c: a speed (|β| < 1) along ``heading_deg``, a velocity
@@ -317,9 +319,9 @@ def render(
     sky = Sky(stars, cmb, sky_frame, sky_rotation_deg, magnitude_limit, panorama_radiance)
     pano = None if panorama is None and not sky.empty else load_panorama(panorama)
     view = View(
-        beta=beta, heading_deg=heading_deg, look_deg=look_deg, fov_deg=fov_deg, projection=projection, fisheye_model=fisheye_model,
-        effects=effects, spectrum=spectrum, band_nm=band_nm, sampling=sampling, supersample=supersample, max_aniso=max_aniso,
-        rapidity=rapidity, frustum_deg=frustum_deg,
+        beta=beta, heading_deg=heading_deg, look_deg=look_deg, fov_deg=fov_deg, projection=projection,
+        fisheye_model=fisheye_model, effects=effects, spectrum=spectrum, band_nm=band_nm, sampling=sampling,
+        supersample=supersample, max_aniso=max_aniso, rapidity=rapidity, frustum_deg=frustum_deg,
     )  # fmt: skip
     return render_view(
         pano, view, size=size, exposure_ev=exposure_ev, auto_exposure=auto_exposure, tonemap=tonemap, encoding=encoding,
@@ -328,7 +330,7 @@ def render(
 
 
 def render_view(
-    panorama: Panorama | SpectralPanorama | TemperaturePanorama | NDArray | str | os.PathLike[str],
+    panorama: Panorama | SpectralPanorama | TemperaturePanorama | NDArray | str | os.PathLike[str] | None,
     view: View,
     *,
     size: tuple[int, int] = DEFAULT_SIZE,
@@ -345,22 +347,22 @@ def render_view(
         raise TypeError(f"view must be a terrell.render.View, got {type(view).__name__}")
     if sky is not None:
         return _render_with_sky(panorama, view, sky, size, exposure_ev, auto_exposure, tonemap, encoding)
-    compiled = _Compiled(load_panorama(panorama), view)
+    bound = _BoundView(load_panorama(panorama), view)
     width, height = check_size(size)
     options.tonemap.check(tonemap)
     options.encoding.check(encoding)
     options.auto_exposure.check(auto_exposure)
     if exposure_ev == "auto":
-        exposure = _measure_exposure(compiled, width / height, auto_exposure)
+        exposure = _measure_exposure(bound, width / height, auto_exposure)
     else:
         exposure = check_exposure(exposure_ev)
     scale = 2.0**exposure
     if encoding == "linear":
         out = np.empty((height, width, 3), dtype=np.float32)
-        compiled.run(out, None, scale, 0)
+        bound.run(out_linear=out, exposure_scale=scale)
         return out
     out8 = np.empty((height, width, 3), dtype=np.uint8)
-    compiled.run(None, out8, scale, _TONEMAP_CODES[tonemap])
+    bound.run(out_srgb=out8, exposure_scale=scale, tonemap_code=_TONEMAP_CODES[tonemap])
     return out8
 
 
@@ -394,7 +396,7 @@ def auto_exposure_ev(
     if sky is not None:
         # With a sky (terrell.render.sky_composite.Sky): the composite, in absolute units (panorama may be None).
         return _SkyComposite(panorama, view, sky).exposure(aspect, method)
-    return _measure_exposure(_Compiled(load_panorama(panorama), view), aspect, method)
+    return _measure_exposure(_BoundView(load_panorama(panorama), view), aspect, method)
 
 
 def _preview_size(aspect: float) -> tuple[int, int]:
@@ -404,11 +406,11 @@ def _preview_size(aspect: float) -> tuple[int, int]:
     return max(1, round(AUTO_EXPOSURE_PREVIEW * aspect)), AUTO_EXPOSURE_PREVIEW
 
 
-def _measure_exposure(view: _Compiled, aspect: float, method: str) -> float:
-    """:func:`auto_exposure_ev` of a view already turned into the loop's arguments."""
+def _measure_exposure(view: _BoundView, aspect: float, method: str) -> float:
+    """:func:`auto_exposure_ev` of a view already bound to its panorama."""
     w, h = _preview_size(aspect)
     preview = np.empty((h, w, 3), dtype=np.float32)
-    view.run(preview, None, 1.0, 0, override_supersample=1)
+    view.run(out_linear=preview, exposure_scale=1.0, supersample=1)
     luminance = preview.astype(np.float64) @ np.array(REC709_LUMA)
     _, valid = view.valid_mask(w, h)
     coverage = getattr(view.pano, "coverage", None)
@@ -416,9 +418,8 @@ def _measure_exposure(view: _Compiled, aspect: float, method: str) -> float:
         # What no camera saw is black, not dark: only the covered part of the view is measured (its
         # coverage seen through the same view, aberration included).
         seen = np.empty((h, w, 3), dtype=np.float32)
-        _Compiled(coverage, dataclasses.replace(view.view, effects="geometry")).run(
-            seen, None, 1.0, 0, override_supersample=1
-        )
+        covered = _BoundView(coverage, dataclasses.replace(view.view, effects="geometry"))
+        covered.run(out_linear=seen, exposure_scale=1.0, supersample=1)
         valid = valid & (seen[:, :, 0] >= _COVERED)
     return _exposure_of(luminance[valid], method)
 
@@ -460,9 +461,9 @@ class _SkyComposite:
 
     def __init__(self, panorama, view: View, sky: Sky) -> None:
         self.view, self.sky = view, sky
-        self.layers = [(_Compiled(cmb_panorama(), view), 1.0)] if sky.cmb else []
+        self.layers = [(_BoundView(cmb_panorama(), view), 1.0)] if sky.cmb else []
         if panorama is not None:
-            self.layers.append((_Compiled(load_panorama(panorama), view), sky.panorama_radiance))
+            self.layers.append((_BoundView(load_panorama(panorama), view), sky.panorama_radiance))
         self.directions = sky.star_directions() if sky.stars is not None else None
         motion = view.motion
         self.motion = motion.kernel_motion
@@ -476,13 +477,15 @@ class _SkyComposite:
         """The composite (H, W, 3) float32, times ``scale`` (2^EV)."""
         out = np.zeros((height, width, 3), dtype=np.float32)
         layer = np.empty_like(out)
-        for compiled, radiance in self.layers:
-            compiled.run(layer, None, scale * radiance, 0, override_supersample=supersample)
+        for bound, radiance in self.layers:
+            bound.run(out_linear=layer, exposure_scale=scale * radiance, supersample=supersample)
             out += layer
-        if self.directions is not None:
-            stars = self.sky.stars
-            splat_stars(self.directions, stars.temperature_k, stars.solid_angle_sr, self.limit, self.motion, self.gamma,
-                        self.rotation, self.code, self.camera.intrinsics(width, height), scale, out, self.view.effects)  # fmt: skip
+        stars = self.sky.stars
+        if self.directions is not None and stars is not None:
+            splat_stars(
+                self.directions, stars.temperature_k, stars.solid_angle_sr, self.limit, self.motion, self.gamma,
+                self.rotation, self.code, self.camera.intrinsics(width, height), scale, out, self.view.effects,
+            )  # fmt: skip
         return out
 
     def exposure(self, aspect: float, method: str) -> float:
@@ -560,7 +563,10 @@ class _CameraOf:
         self.projection, self.fisheye_model = view.projection, view.fisheye_model
         # Equirect ignores the fov (any finite value is accepted for it); 1 rad keeps focal_length quiet.
         self.fov = math.radians(view.fov_deg) if view.projection != "equirect" else 1.0
-        self.frustum = None if view.frustum_deg is None else tuple(math.radians(a) for a in view.frustum_deg)
+        self.frustum: tuple[float, float, float, float] | None = None
+        if view.frustum_deg is not None:
+            left, right, up, down = (math.radians(a) for a in view.frustum_deg)
+            self.frustum = (left, right, up, down)
 
     def intrinsics(self, width: int, height: int) -> Intrinsics:
         """(f_x, f_y, p_x, p_y) of a ``width`` × ``height`` output (terrell.projections.camera)."""
@@ -571,8 +577,34 @@ class _CameraOf:
         return camera_rays(self.projection, width, height, self.fov, self.fisheye_model, self.frustum)
 
 
-class _Compiled:
-    """A view of one panorama, turned into the compiled loop's arguments once."""
+@dataclass(frozen=True)
+class _Pass:
+    """One run of the compiled loop over a view's output: the panorama and colour stage it reads, and
+    where and how it writes (settings made once per render, Python side)."""
+
+    #: The panorama the pass reads (one group of a spectral panorama's bands) and its colour stage.
+    pano: Panorama
+    shift: ColourShift
+    #: The camera's intrinsics (f_x, f_y, p_x, p_y) for the output's size.
+    camera: Intrinsics
+    #: The output: linear float32 (H, W, 3), or, with ``out_srgb``, uint8 sRGB (tone-mapped).
+    out_linear: NDArray[np.float32] | None
+    out_srgb: NDArray[np.uint8] | None
+    #: 2^EV, and the tone mapper's code (terrell.options.tonemap; read only when encoding).
+    exposure_scale: float
+    tonemap_code: int
+    #: Add to ``out_linear`` rather than store (a spectral panorama's groups); gamut-map each sample.
+    accumulate: bool
+    gamut: bool
+    #: Samples per pixel along each axis.
+    supersample: int
+    #: Rescale each shifted sample to its luminance at rest (effects="doppler").
+    keep_luminance: bool
+
+
+class _BoundView:
+    """A view bound to its panorama, ready to run: the compiled loop's arguments that depend on the
+    view and the panorama alone, made once (:meth:`run` adds the output's)."""
 
     def __init__(self, pano: Panorama | SpectralPanorama | TemperaturePanorama, view: View):
         self.view = view
@@ -597,7 +629,8 @@ class _Compiled:
         shifts = effects in SHIFTS_COLOUR
         low, high = motion.doppler_range if shifts else (1.0, 1.0)
         self.spectral = isinstance(pano, SpectralPanorama)
-        self.rest_passes = []
+        self.passes: list[tuple[Panorama, ColourShift]]
+        self.rest_passes: list[tuple[Panorama, ColourShift]] = []
         self.apex = (0.0, 0.0)  # no refinement near the apex (terrell.render.apex)
         if isinstance(pano, TemperaturePanorama):
             # Blackbodies: the colour of T/D from the Planck table, at any D (no range to cover). Every
@@ -611,140 +644,130 @@ class _Compiled:
             # Exact at any D, so at high rapidity its light gathers around the apex into a spot smaller
             # than a pixel: the tiles there are sampled finely enough for their pixels' mean.
             self.apex = apex_sampling(pano.temperature_range_k[1], motion, self.power, shifts)
-        elif self.spectral:
+        elif isinstance(pano, SpectralPanorama):
             # One pass per group of three bands, each with its block of the band → colour matrix.
-            self.passes = [
-                (group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high))
-            ]
+            self.passes = list(zip(pano.groups, _band_shifts(pano.wavelengths_nm, low, high), strict=True))
             if self.keep_luminance:
                 # A group's three bands are not a colour: the rest luminance that effects="doppler"
                 # keeps is the summed colour's at D = 1, so it is rendered too and applied per pixel.
-                self.rest_passes = [
-                    (group, shift) for group, shift in zip(pano.groups, _band_shifts(pano.wavelengths_nm, 1.0, 1.0))
-                ]
+                self.rest_passes = list(zip(pano.groups, _band_shifts(pano.wavelengths_nm, 1.0, 1.0), strict=True))
             self.gamut = False  # mapped once the groups are summed
         else:
             shift = ColourShift(spectrum if shifts else None, band_nm, low, high)
             self.passes = [(pano, shift)]
             self.gamut = shifts
 
-    def valid_mask(self, width, height):
+    def valid_mask(self, width: int, height: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The camera's rays and which pixels see anything, for a ``width`` × ``height`` output."""
         return self.camera.rays(width, height)
 
-    def run(self, out_linear, out_srgb, exposure_scale, tonemap_code, override_supersample=None):
+    def run(
+        self,
+        out_linear: NDArray[np.float32] | None = None,
+        out_srgb: NDArray[np.uint8] | None = None,
+        *,
+        exposure_scale: float,
+        tonemap_code: int = TONEMAP_CLIP,
+        supersample: int | None = None,
+    ) -> None:
+        """Render the view into ``out_linear`` (float32, linear, times ``exposure_scale``) or, if given,
+        ``out_srgb`` (uint8 sRGB, tone-mapped by ``tonemap_code``); ``supersample`` in place of the
+        view's."""
         encode = out_srgb is not None
-        height, width = (out_srgb if encode else out_linear).shape[:2]
+        target = out_srgb if out_srgb is not None else out_linear
+        if target is None:
+            raise ValueError("run needs an output: out_linear or out_srgb, got neither")
+        height, width = target.shape[:2]
         # The loop's camera: (f_x, f_y, p_x, p_y) for this output size.
         camera = self.camera.intrinsics(width, height)
+        samples = supersample or self.supersample
         if self.spectral:
             # Spectral bands: add every group's linear contribution, gamut-map the sum, then encode.
-            linear = out_linear if not encode else np.empty(out_srgb.shape, dtype=np.float32)
+            linear = np.empty(target.shape, dtype=np.float32) if encode or out_linear is None else out_linear
             linear[...] = 0.0
+
+            def group(pano: Panorama, shift: ColourShift, into: NDArray[np.float32]) -> _Pass:
+                return _Pass(
+                    pano, shift, camera, out_linear=into, out_srgb=None, exposure_scale=exposure_scale,
+                    tonemap_code=TONEMAP_CLIP, accumulate=True, gamut=False, supersample=samples, keep_luminance=False,
+                )  # fmt: skip
+
             for pano, shift in self.passes:
-                self._call(
-                    pano, shift, camera, linear, None, exposure_scale, 0, True, False, override_supersample, False
-                )
+                self._call(group(pano, shift, linear))
             if self.rest_passes:
                 rest = np.zeros_like(linear)
                 for pano, shift in self.rest_passes:
-                    self._call(
-                        pano, shift, camera, rest, None, exposure_scale, 0, True, False, override_supersample, False
-                    )
+                    self._call(group(pano, shift, rest))
                 _keep_luminance(linear, rest)
             run_tiles(gamut_map_kernel, linear.shape[0], linear)
-            if encode:
+            if out_srgb is not None:
+                # The sum is exposed already (scale 1) and mapped into the gamut (no second map).
                 run_tiles(encode_kernel, linear.shape[0], linear, 1.0, tonemap_code, False, *_SRGB8_TABLES, out_srgb)
             return
         pano, shift = self.passes[0]
         self._call(
-            pano,
-            shift,
-            camera,
-            out_linear,
-            out_srgb,
-            exposure_scale,
-            tonemap_code,
-            False,
-            self.gamut,
-            override_supersample,
-        )
+            _Pass(
+                pano, shift, camera, out_linear=out_linear, out_srgb=out_srgb,
+                exposure_scale=exposure_scale, tonemap_code=tonemap_code, accumulate=False, gamut=self.gamut,
+                supersample=samples, keep_luminance=self.keep_luminance,
+            )
+        )  # fmt: skip
 
-    def _call(
-        self,
-        pano,
-        shift,
-        camera,
-        out_linear,
-        out_srgb,
-        exposure_scale,
-        tonemap_code,
-        accumulate,
-        gamut,
-        override_supersample,
-        keep_luminance=None,
-    ):
-        encode = out_srgb is not None
-        target = out_srgb if encode else out_linear
-        supersample = override_supersample or self.supersample
-        kernel = _KERNELS.get(shift.code, render_colour_kernel)
+    def _call(self, settings: _Pass) -> None:
+        """Run one pass: the loop of its colour stage (and filters), over the whole output; a paged
+        panorama's in groups of tiles whose pages fit the page budget."""
+        kernel = _KERNELS.get(settings.shift.code, render_colour_kernel)
         if self.sampling_code in _MAGNIFYING_CODES:
             kernel = MAGNIFYING_KERNELS[kernel]
         # On an empty compile cache: compile the colour loop beside the first image's, or wait for it.
         before_first_call(kernel)
-        pyramid = pano.pyramid
+        pyramid = settings.pano.pyramid
         if not isinstance(pyramid, PagedPyramid):
-            self._run(kernel, pyramid.texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut,
-                      supersample, keep_luminance)  # fmt: skip
+            self._run(kernel, pyramid.texture, settings)
             return
         # A paged panorama (terrell.sampling.paged): which pages the view reads depends on its geometry
         # alone, so the geometry loop over a texture with no page resident marks them (its image is
         # thrown away), a row of tiles at a time; rows are gathered while their pages fit the page
         # budget, and each such group is paged in and rendered (one group, the whole view, unless it
         # reads more than the budget, as a 360° view of a gigapixel panorama does near the poles).
-        if accumulate:
+        if settings.accumulate:
             raise ValueError(
                 "a paged panorama's passes cannot accumulate (only spectral panoramas' do, and they are not paged)"
             )
         with pyramid.lock:
             marking = _KERNELS[options.COLOUR_CODES["none"]]
             marking = MAGNIFYING_KERNELS[marking] if self.sampling_code in _MAGNIFYING_CODES else marking
+            target = _target(settings)
             row, tiles = tile_count(target.shape[1], 1), tile_count(target.shape[1], target.shape[0])
-            arguments = (
-                pano,
-                shift,
-                camera,
-                out_linear,
-                out_srgb,
-                exposure_scale,
-                tonemap_code,
-                accumulate,
-                gamut,
-                supersample,
-                keep_luminance,
+            # The marking pass: geometry alone (no colour stage, gamut map or luminance), unexposed.
+            geometry = dataclasses.replace(
+                settings, shift=ColourShift(None), exposure_scale=1.0, gamut=False, keep_luminance=False
             )
 
             def mark(first: int, stop: int) -> set[int]:
                 # Into the output itself (its pixels are rendered again after): no image-sized scratch.
                 pyramid.clear_misses()
-                self._run(marking, pyramid.marking_texture, pano, ColourShift(None), camera, out_linear, out_srgb, 1.0, tonemap_code, False,
-                          False, supersample, False, tiles=(first, stop))  # fmt: skip
+                self._run(marking, pyramid.marking_texture, geometry, tiles=(first, stop))
                 return set(np.flatnonzero(pyramid.misses).tolist())
 
             # The whole view at once; a row of tiles at a time only where it reads more than the budget.
             pages = mark(0, tiles)
             if pyramid.pages_bytes(pages) <= pyramid.budget_bytes:
-                self._render_paged(kernel, pyramid, pages, arguments, (0, tiles))
+                self._render_paged(kernel, pyramid, pages, settings, (0, tiles))
                 return
-            group, first = set(), 0
+            group: set[int] = set()
+            first = 0
             for band in range(0, tiles, row):
                 pages = mark(band, min(tiles, band + row))
                 if group and pyramid.pages_bytes(group | pages) > pyramid.budget_bytes:
-                    self._render_paged(kernel, pyramid, group, arguments, (first, band))
+                    self._render_paged(kernel, pyramid, group, settings, (first, band))
                     group, first = set(), band
                 group |= pages
-            self._render_paged(kernel, pyramid, group, arguments, (first, tiles))
+            self._render_paged(kernel, pyramid, group, settings, (first, tiles))
 
-    def _render_paged(self, kernel, pyramid, pages, arguments, tiles):
+    def _render_paged(
+        self, kernel, pyramid: PagedPyramid, pages: set[int], settings: _Pass, tiles: tuple[int, int]
+    ) -> None:
         """Page in ``pages`` and render the tiles ``tiles`` of a paged panorama's view; a page the render
         still misses (none: its samples fall where the marking pass's fell) is paged in, and the tiles
         rendered again."""
@@ -757,48 +780,53 @@ class _Compiled:
                     f"{error} ({PAGE_BUDGET_VARIABLE}; a smaller output or field of view reads fewer)"
                 ) from None
             pyramid.clear_misses()
-            self._run(kernel, pyramid.texture, *arguments, tiles=tiles)
+            self._run(kernel, pyramid.texture, settings, tiles=tiles)
             if not pyramid.missed:
                 return
             wanted = np.union1d(wanted, np.flatnonzero(pyramid.misses))
         raise RuntimeError("a paged render still missed pages after paging them in")
 
-    def _run(
-        self, kernel, texture, pano, shift, camera, out_linear, out_srgb, exposure_scale, tonemap_code, accumulate, gamut, supersample,
-        keep_luminance, tiles=None,
-    ):  # fmt: skip
+    def _run(self, kernel, texture, settings: _Pass, tiles: tuple[int, int] | None = None) -> None:
         """One run of a compiled loop over the output's tiles ``tiles`` (first, stop; default: all),
-        reading ``texture``."""
-        encode = out_srgb is not None
-        target = out_srgb if encode else out_linear
+        reading ``texture``, in the loop's order of arguments (terrell.render.loop._render_tiles)."""
+        target = _target(settings)
         first, stop = tiles if tiles is not None else (0, tile_count(target.shape[1], target.shape[0]))
+        encode = settings.out_srgb is not None
         run_tiles(
             kernel,
             stop,
             texture,
             self.code,
-            camera,
+            settings.camera,
             self.rot,
             self.motion,
             self.gamma,
             self.power,
-            *shift.arguments(),
-            self.keep_luminance if keep_luminance is None else keep_luminance,
-            gamut,
-            float(exposure_scale),
+            *settings.shift.arguments(),
+            settings.keep_luminance,
+            settings.gamut,
+            float(settings.exposure_scale),
             self.sampling_code,
             self.max_aniso,
-            supersample,
+            settings.supersample,
             *self.apex,
-            tonemap_code,
+            settings.tonemap_code,
             encode,
-            accumulate,
+            settings.accumulate,
             *_SRGB8_TABLES,
-            out_linear if out_linear is not None else _EMPTY_LINEAR,
-            out_srgb if encode else _EMPTY_SRGB,
-            scratch=scratch_shape(supersample, refines_apex=self.apex[0] > 0.0),
+            settings.out_linear if settings.out_linear is not None else _EMPTY_LINEAR,
+            settings.out_srgb if settings.out_srgb is not None else _EMPTY_SRGB,
+            scratch=scratch_shape(settings.supersample, refines_apex=self.apex[0] > 0.0),
             start=first,
         )
+
+
+def _target(settings: _Pass) -> NDArray:
+    """The array a pass writes: its sRGB output if it encodes, else its linear one."""
+    target = settings.out_srgb if settings.out_srgb is not None else settings.out_linear
+    if target is None:
+        raise ValueError("a pass needs an output: out_linear or out_srgb, got neither")
+    return target
 
 
 def _keep_luminance(shifted: NDArray[np.float32], rest: NDArray[np.float32]) -> None:
