@@ -25,17 +25,23 @@ import tempfile
 import warnings
 from pathlib import Path
 
+_REPO = Path(__file__).resolve().parents[1]
+if str(_REPO / "src") not in sys.path:  # run from a checkout without installing terrell
+    sys.path.insert(0, str(_REPO / "src"))
+
+from terrell.constants import CMF_RANGE_NM  # noqa: E402
+
 __all__ = ["DATASET", "DEFAULT_PATH", "HEADER_ROW", "table_rows", "render", "main"]
 
 #: The colour-science dataset the table is taken from.
 DATASET = "CIE 1931 2 Degree Standard Observer"
 #: The committed table, relative to this script's repository.
-DEFAULT_PATH = Path(__file__).resolve().parents[1] / "src" / "terrell" / "colour" / "data" / "cie1931_2deg_1nm.csv"
+DEFAULT_PATH = _REPO / "src" / "terrell" / "colour" / "data" / "cie1931_2deg_1nm.csv"
 #: The CSV header row (after the ``#`` provenance lines).
 HEADER_ROW = "wavelength_nm,x_bar,y_bar,z_bar"
 
-_FIRST_NM = 360
-_LAST_NM = 830
+#: The table's first and last wavelengths (nm), terrell's CMF range, and its step.
+_FIRST_NM, _LAST_NM = (int(nm) for nm in CMF_RANGE_NM)
 _STEP_NM = 1
 
 

@@ -169,7 +169,7 @@ def _quadrature(doppler: NDArray[np.float64], breaks_rest_nm: ArrayLike) -> tupl
     breaks = np.asarray(breaks_rest_nm, dtype=np.float64)
     grid = np.arange(CMF_RANGE_NM[0], CMF_RANGE_NM[1] + 1.0)
     edges = np.concatenate(
-        [np.broadcast_to(grid, (doppler.size, grid.size)), np.clip(doppler[:, np.newaxis] * breaks, 360.0, 830.0)],
+        [np.broadcast_to(grid, (doppler.size, grid.size)), np.clip(doppler[:, np.newaxis] * breaks, *CMF_RANGE_NM)],
         axis=1,
     )
     edges.sort(axis=1)
@@ -234,7 +234,8 @@ def _gaussian_widths() -> NDArray[np.float64]:
     """σ_k such that the Gaussian at λ_k has the excitation purity of primary k (bisection)."""
     centres, purities = _primaries()
     widths = np.empty(3)
-    grid = np.arange(360.0, 830.25, 0.25)
+    # The CMFs' range on a 0.25 nm grid, both ends included.
+    grid = np.arange(CMF_RANGE_NM[0], CMF_RANGE_NM[1] + 0.25, 0.25)
     to_rgb = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
     colours = cmf(grid) * 0.25
     for k in range(3):

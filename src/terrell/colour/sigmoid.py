@@ -4,11 +4,11 @@ A linear sRGB colour rgb ≥ 0 with largest component m > 0 is given the emissio
 
     L(λ) = 2m · S(λ; c),   S(λ) = ½ + x/(2√(1+x²)),   x = c0·λ̂² + c1·λ̂ + c2,   λ̂ = clamp(λ, 400, 700 nm),
 
-PBRT-v4's ``RGBUnboundedSpectrum`` held constant beyond :data:`SIGMOID_DOMAIN_NM` (terrell's change): the coefficients c are those fitted so that S (values in (0, 1))
-stands for rgb/(2m), whose largest component is ½, so the model is homogeneous of degree 1 in
-intensity and c depends on the chromaticity only. Black (m = 0) is L ≡ 0. "Stands for" is terrell's
-convention (:mod:`terrell.colour.equal_energy`): S per nm is the colour
-``XYZ_E_TO_LINEAR_SRGB @ (∫ S cmf dλ / SPECTRUM_NORMALISATION)``, so S ≡ 1 is white (1, 1, 1).
+PBRT-v4's ``RGBUnboundedSpectrum`` held constant beyond :data:`SIGMOID_DOMAIN_NM` (terrell's change):
+the coefficients c are those fitted so that S (values in (0, 1)) stands for rgb/(2m), whose largest
+component is ½, so the model is homogeneous of degree 1 in intensity and c depends on the chromaticity
+only. Black (m = 0) is L ≡ 0. "Stands for" is terrell's convention (:mod:`terrell.colour.equal_energy`):
+S per nm is the colour ``XYZ_E_TO_LINEAR_SRGB @ (∫ S cmf dλ / SPECTRUM_NORMALISATION)``, so S ≡ 1 is white (1, 1, 1).
 
 The coefficients come from the table ``terrell/colour/data/sigmoid_srgb_32.csv``, fitted offline by
 ``tools/fit_sigmoid_table.py`` (provenance in its header): for the largest channel i and
@@ -61,6 +61,7 @@ from numpy.typing import ArrayLike, NDArray
 from terrell.colour.cmf import cmf_table, cumulative_cmf
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.colour.kernels import cumulative_cmf_scalar
+from terrell.constants import CMF_RANGE_NM
 from terrell.jit import INTERNAL, LOOP, run_tiles
 
 __all__ = [
@@ -108,6 +109,9 @@ _MAX_SUBDIVISION = 256
 #: |x| beyond which S is taken as exactly 0 or 1 on a whole 1 nm interval by the compiled table
 #: builder: the error, 1/(4x²), is then below 3e-10 (relative to the sigmoid's range of 1).
 _CONSTANT_SIGMOID_X = 3e4
+#: First wavelength (nm) of the 1 nm CMF table (:data:`terrell.constants.CMF_RANGE_NM`), where the
+#: compiled integrals' node 0 lies.
+_CMF_FIRST_NM = CMF_RANGE_NM[0]
 
 
 @functools.cache
@@ -155,8 +159,9 @@ def parse_sigmoid_table(text: str) -> NDArray[np.float64]:
     except ValueError as error:
         raise RuntimeError(f"sigmoid table {_TABLE_FILE} holds a non-number: {error}") from error
     count = 3 * resolution * resolution
-    channel, k, l = np.unravel_index(np.arange(count), (3, resolution, resolution))
-    expected = np.stack([channel, k, l], axis=1).astype(np.float64)
+    # The rows' (channel, k, l) must run through the grid in order: k indexes a, l indexes b.
+    channel, a_node, b_node = np.unravel_index(np.arange(count), (3, resolution, resolution))
+    expected = np.stack([channel, a_node, b_node], axis=1).astype(np.float64)
     if rows.shape != (count, 6) or not np.array_equal(rows[:, :3], expected):
         raise RuntimeError(
             f"sigmoid table {_TABLE_FILE} must have {count} rows 'channel,k,l,c0,c1,c2' in order "
@@ -446,8 +451,8 @@ def sigmoid_blend_rgb_exact(rgb: ArrayLike, doppler_factor: ArrayLike) -> NDArra
 
 
 @numba.njit(**LOOP)
-def _node_shift_table(first, last, coefficients, doppler, cmfs, cumulative, domain, gauss_nodes, gauss_weights, steepness_per_step,
-                      max_subdivision, out):  # fmt: skip
+def _node_shift_table(first, last, coefficients, doppler, cmfs, cumulative, domain, gauss_nodes, gauss_weights,
+                      steepness_per_step, max_subdivision, out):  # fmt: skip
     """out[n, k] = ∫ S(x(clamp(λ', D·domain)); shift(c_n, D_k)) cmf(λ') dλ' over 360–830 nm
     (:func:`_clamped_integral`), for the jobs ``first`` … ``last − 1`` of every (node n, Doppler factor
     D_k), job n·len(doppler) + k (:func:`terrell.jit.run_tiles` runs it over them)."""
@@ -481,7 +486,7 @@ def _clamped_integral(c0, c1, c2, low, high, cmfs, cumulative, gauss_nodes, gaus
     between the 1 nm nodes); the rest by the 3-point Gauss–Legendre rule on each 1 nm interval's part
     inside [low, high], split into 2^j equal parts where the spectrum is steep, so that neither end
     of the domain falls inside a rule's interval (a kink there costs 5e-6 relative)."""
-    first = 360.0
+    first = _CMF_FIRST_NM
     last = first + cmfs.shape[0] - 1.0
     start = min(max(low, first), last)
     stop = min(max(high, first), last)
