@@ -11,6 +11,16 @@ from tolerances import ROUNDOFF
 import terrell
 from terrell.projections import camera_rays, forward_vector, orientation_matrix
 
+#: The edge pixel's angle from the axis against the equidistant value 90°(1 − ½/200), in degrees: exact
+#: for the equidistant model, 0.06° less for the equisolid one; 0.3° is two thirds of a pixel (0.45°).
+FISHEYE_EDGE_DEG_ATOL = 0.3
+#: D recovered as (D⁻⁴)^(−¼) from one pixel of a float32 render: float32 rounding of D and of the loop's
+#: arithmetic (~1e-7 each), with a margin.
+CENTRE_DOPPLER_RTOL = 1e-5
+#: A 1° view's mean against the mean of the 8 × 8 panorama texels it covers: the filter's footprint
+#: reaches the texels around them.
+PATCH_MEAN_RTOL = 0.05
+
 
 def test_forward_ray_formula():
     for yaw, pitch in [(0.3, 0.2), (-2.0, -1.1), (3.0, 1.5)]:
@@ -53,7 +63,7 @@ def test_fisheye_maps_the_half_width_to_half_the_fov(model):
     rays, valid = camera_rays("fisheye", width, height, fov, model)
     # The pixel centres next to the right edge of the middle row look ~90° off axis.
     angle = math.degrees(math.acos(rays[200, -1, 2]))
-    assert angle == pytest.approx(90.0 * (1 - 0.5 / 200), abs=0.3)
+    assert angle == pytest.approx(90.0 * (1 - 0.5 / 200), abs=FISHEYE_EDGE_DEG_ATOL)
     assert valid[200, -1]
     np.testing.assert_allclose(np.linalg.norm(rays, axis=-1), 1.0, atol=ROUNDOFF)
 
@@ -75,25 +85,26 @@ def _centre_doppler(look, heading, beta):
 def test_heading_defaults_to_the_look_direction():
     beta = 0.6
     ahead = math.sqrt((1 - beta) / (1 + beta))
-    assert _centre_doppler((120.0, 30.0, 0.0), None, beta) == pytest.approx(ahead, rel=1e-5)
+    assert _centre_doppler((120.0, 30.0, 0.0), None, beta) == pytest.approx(ahead, rel=CENTRE_DOPPLER_RTOL)
 
 
 def test_looking_back_while_moving_forward_sees_redshift():
     beta = 0.6
     behind = math.sqrt((1 + beta) / (1 - beta))
-    assert _centre_doppler((180.0, 0.0, 0.0), (0.0, 0.0), beta) == pytest.approx(behind, rel=1e-5)
+    assert _centre_doppler((180.0, 0.0, 0.0), (0.0, 0.0), beta) == pytest.approx(behind, rel=CENTRE_DOPPLER_RTOL)
 
 
 def test_looking_sideways_sees_the_transverse_doppler_factor():
     beta = 0.8
-    assert _centre_doppler((90.0, 0.0, 25.0), (0.0, 0.0), beta) == pytest.approx(1 / math.sqrt(1 - beta**2), rel=1e-5)
+    transverse = 1 / math.sqrt(1 - beta**2)
+    assert _centre_doppler((90.0, 0.0, 25.0), (0.0, 0.0), beta) == pytest.approx(transverse, rel=CENTRE_DOPPLER_RTOL)
 
 
 def test_yaw_ninety_at_rest_shows_the_panorama_three_quarters_across(summit):
     """Yaw +90° looks at +x: longitude +90°, i.e. x = 3W/4 in the panorama (docs/design.md §2)."""
     view = terrell.render(summit, beta=0.0, look_deg=(90.0, 0.0, 0.0), size=(8, 8), fov_deg=1.0, encoding="linear")
     column = summit.image[1020:1028, 3068:3076].mean(axis=(0, 1))
-    np.testing.assert_allclose(view.mean(axis=(0, 1)), column, rtol=0.05)
+    np.testing.assert_allclose(view.mean(axis=(0, 1)), column, rtol=PATCH_MEAN_RTOL)
 
 
 #: Central difference of the numpy rays at ±1e-4 px: truncation ~1e-8·|∂³r| and rounding ~1e-12,

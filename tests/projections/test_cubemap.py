@@ -37,7 +37,7 @@ def _small(image, size):
 
 def test_equirect_to_cube_faces_match_the_published_faces(summit, faces_srgb8):
     faces = reorder_cube_faces(faces_srgb8, "pannellum")
-    for face, (yaw, pitch) in zip(faces, CUBE_FACE_VIEWS_DEG):
+    for face, (yaw, pitch) in zip(faces, CUBE_FACE_VIEWS_DEG, strict=True):
         rendered = terrell.render(summit, beta=0.0, size=(512, 512), fov_deg=90.0, look_deg=(yaw, pitch, 0.0))
         reference = _small(face, (512, 512))
         assert np.abs(rendered.astype(int) - reference.astype(int)).mean() <= FACE_MEAN_CODES

@@ -48,6 +48,8 @@ RAY_ATOL_PER_TANGENT = FEW_ULPS
 #: (as tests/projections/test_camera.py does for the symmetric views).
 DIFFERENCE_STEP = 1e-4
 DERIVATIVE_ATOL = 1e-9
+#: The Quest eye's f_x/f_y quoted as 1.175: a unit in its last decimal.
+QUOTED_ASPECT_ATOL = 1e-3
 
 
 def _reference_rays(frustum_deg, width, height, x, y) -> np.ndarray:
@@ -120,7 +122,7 @@ def test_frustum_ray_derivatives_are_those_of_the_mapping(frustum_deg, size):
 def test_the_quest_eye_has_pixels_that_are_not_square():
     # What the tests above rely on to cover f_x ≠ f_y: the Quest eye's pixels are 18 % taller than wide.
     focal_x, focal_y, centre_x, centre_y = _intrinsics(QUEST_FRUSTUM_DEG, *QUEST_SIZE)
-    assert focal_x / focal_y == pytest.approx(1.175, abs=1e-3)
+    assert focal_x / focal_y == pytest.approx(1.175, abs=QUOTED_ASPECT_ATOL)
     # The principal point is off the centre: the forward axis is where tan = 0 on each axis.
     tan_left, _, tan_up, _ = np.tan(np.radians(QUEST_FRUSTUM_DEG))
     assert centre_x == pytest.approx(-tan_left * focal_x, rel=ROUNDOFF) and centre_x > QUEST_SIZE[0] / 2

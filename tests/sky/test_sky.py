@@ -21,6 +21,9 @@ FRAME_ATOL = 1e-14
 #: Ballesteros' formula is a blackbody fit to real stellar colours: within ~5 % of measured effective
 #: temperatures from F to K stars (hotter stars' Balmer jump bends B−V away from a blackbody's).
 BALLESTEROS_RTOL = 0.05
+#: Two stars' solid angles' ratio against 10^(−0.4 Δm): the float64 rounding of the two powers and the
+#: quotient, some tens of ulps.
+FLUX_RATIO_RTOL = 1e-14
 
 
 def test_the_galactic_frame_is_erfas_icrs2g():
@@ -61,4 +64,4 @@ def test_ballesteros_is_kept_in_its_range_and_defaults_without_a_colour():
 def test_stars_of_one_colour_keep_their_flux_ratios():
     # Ω·B(λ, T) for two stars of one temperature: the ratio 10^(−0.4 Δm) at every wavelength.
     omega = star_solid_angle([1.0, 3.5], [4500.0, 4500.0])
-    assert omega[1] / omega[0] == pytest.approx(10 ** (-0.4 * 2.5), rel=1e-14)
+    assert omega[1] / omega[0] == pytest.approx(10 ** (-0.4 * 2.5), rel=FLUX_RATIO_RTOL)
