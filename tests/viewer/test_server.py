@@ -41,7 +41,7 @@ from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
-from terrell.viewer import server as server_module
+from terrell.viewer import launch as launch_module
 from terrell.viewer.payloads import SITE_FORMAT, tile_constants
 from terrell.viewer.server import ViewerServer
 from terrell.viewer.site import STATIC_DIR
@@ -745,9 +745,9 @@ def test_view_ctrl_c_and_browser(pano_file, capsys, monkeypatch):
         event.wait(5)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(server_module.webbrowser, "open", fake_open)
+    monkeypatch.setattr(launch_module.webbrowser, "open", fake_open)
     monkeypatch.setattr(ViewerServer, "serve_forever", interrupted)
-    assert server_module.view(pano_file, defaults={"beta": "0.9"}) == 0
+    assert launch_module.view(pano_file, defaults={"beta": "0.9"}) == 0
     out = capsys.readouterr().out.splitlines()
     assert re.fullmatch(r"terrell viewer: http://127\.0\.0\.1:\d+/", out[0]), out[0]
     assert out[1:] == ["press Ctrl-C to stop", "stopped"]
@@ -758,7 +758,7 @@ def test_cli_view_opens_with_the_view_and_sky_it_is_given(pano_file, capsys, mon
     # terrell view --beta … --stars MAG --cmb --sky-frame … opens the page in that state: the site's
     # defaults, in the names and forms of the page's URL query.
     seen = []
-    monkeypatch.setattr(server_module, "view", lambda panorama, **kwargs: seen.append(kwargs) or 0)
+    monkeypatch.setattr(launch_module, "view", lambda panorama, **kwargs: seen.append(kwargs) or 0)
     argv = [
         "view",
         str(pano_file),

@@ -32,8 +32,10 @@ from hypothesis import strategies as st
 from loopback import running
 
 import terrell
-from terrell.viewer import server as server_module
-from terrell.viewer.server import MAX_HEAD_BYTES, MAX_UPLOAD_BYTES, ViewerServer
+from terrell.viewer import handler as handler_module
+from terrell.viewer.endpoints import MAX_UPLOAD_BYTES
+from terrell.viewer.handler import MAX_HEAD_BYTES
+from terrell.viewer.server import ViewerServer
 
 CSP = "default-src 'self'; img-src 'self' blob: data:; style-src 'self' 'unsafe-inline'"
 STATIC_FILES = {
@@ -254,7 +256,7 @@ def test_connections_beyond_the_limit_are_answered_503_at_once(server, monkeypat
     # The cap itself is MAX_CONNECTIONS (256); the rule is the same with a small one, read per
     # connection, so that the test holds a handful of sockets rather than hundreds.
     limit = 8
-    monkeypatch.setattr(server_module, "MAX_CONNECTIONS", limit)
+    monkeypatch.setattr(handler_module, "MAX_CONNECTIONS", limit)
     idle = [socket.create_connection(("127.0.0.1", server.port), timeout=CLIENT_TIMEOUT_S) for _ in range(limit)]
     try:
         assert wait_until(lambda: server.connections == limit)
@@ -328,7 +330,7 @@ SHORT_HEADER_TIMEOUT_S = 1.0
 
 
 def test_a_head_sent_a_byte_at_a_time_is_cut_off_at_its_deadline(server, monkeypatch, capfd):
-    monkeypatch.setattr(server_module, "HEADER_TIMEOUT_S", SHORT_HEADER_TIMEOUT_S)
+    monkeypatch.setattr(handler_module, "HEADER_TIMEOUT_S", SHORT_HEADER_TIMEOUT_S)
     data = head(server, "GET", "/", [("X-Slow", "z" * 200)])
     with socket.create_connection(("127.0.0.1", server.port), timeout=CLIENT_TIMEOUT_S) as sock:
         start = time.monotonic()
@@ -390,7 +392,7 @@ SHORT_IDLE_TIMEOUT_S = 1.0
 
 
 def test_a_client_that_stops_reading_is_dropped_after_the_idle_timeout(big_server, monkeypatch, capfd):
-    monkeypatch.setattr(server_module, "IDLE_TIMEOUT_S", SHORT_IDLE_TIMEOUT_S)
+    monkeypatch.setattr(handler_module, "IDLE_TIMEOUT_S", SHORT_IDLE_TIMEOUT_S)
     s = big_server
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 16384)

@@ -679,7 +679,7 @@ def _page_defaults(args: argparse.Namespace) -> dict[str, str]:
 
 
 def _run_view(args: argparse.Namespace) -> int:
-    from terrell.viewer.server import view
+    from terrell.viewer.launch import view
 
     return view(args.panorama, port=args.port, open_browser=not args.no_browser, defaults=_page_defaults(args))
 
