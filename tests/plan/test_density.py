@@ -38,6 +38,19 @@ GRID_MAXIMUM = 1e-2
 #: Central differences of the aberration with a step of 1e-6 rad: error ~ h² ≈ 1e-12 of the
 #: (unit-scale) magnification, plus rounding ε/h ≈ 2e-10.
 FINITE_DIFFERENCE = 1e-8
+#: The conformality check's tolerance: a thousand times that estimate, a wide margin (it has not been
+#: measured).
+CONFORMAL_RTOL = FINITE_DIFFERENCE * 1e3
+#: A pixel centre to its ray and back, in pixels: float64 rounding at coordinates up to ~2e3
+#: (ε·2e3 ≈ 4e-13) through the projection's trigonometry, with a margin.
+PIXEL_ROUND_TRIP_ATOL = 1e-9
+#: 1/σ_min of the pixel → ray Jacobian against central differences of the rays with a step of 1e-4 px:
+#: truncation ~h² ≈ 1e-8 and rounding ε/h ≈ 2e-12, relative.
+PIXEL_DIFFERENCE_RTOL = 1e-6
+#: The requirement through the view's rotation, the aberration and the projection against the closed
+#: form γ(1 − β cos θ′)·f/cos²θ at β ≤ 0.99: float64 rounding of both routes (the aberration's ~γ²ε),
+#: with a wide margin.
+REQUIREMENT_RTOL = 1e-10
 #: A sphere map of 0.5° cells, against the maximum over a view's pixels: the cells miss the view's
 #: very corners by up to half a cell, where the requirement changes by a few per cent per degree.
 MAP_CELL = 0.1
@@ -85,8 +98,8 @@ def test_pixel_rays_are_the_renderers(projection, model, size, fov_deg, frustum_
     assert inside.all()
     if projection == "equirect":
         px = np.where(np.abs(px - x[valid]) > size[0] / 2, px - size[0], px)
-    np.testing.assert_allclose(px, x[valid], atol=1e-9)
-    np.testing.assert_allclose(py, y[valid], atol=1e-9)
+    np.testing.assert_allclose(px, x[valid], atol=PIXEL_ROUND_TRIP_ATOL)
+    np.testing.assert_allclose(py, y[valid], atol=PIXEL_ROUND_TRIP_ATOL)
 
 
 def test_pinhole_density_is_f_over_cos_squared():
@@ -110,7 +123,7 @@ def test_off_axis_density_is_the_jacobians_finer_direction():
         across = (pixel_rays(geometry, x + step, y)[0] - pixel_rays(geometry, x - step, y)[0]) / (2 * step)
         down = (pixel_rays(geometry, x, y + step)[0] - pixel_rays(geometry, x, y - step)[0]) / (2 * step)
         smallest = np.linalg.svd(np.stack([across, down], axis=-1), compute_uv=False)[-1]
-        assert output_density(geometry, centre) == pytest.approx(1.0 / smallest, rel=1e-6)
+        assert output_density(geometry, centre) == pytest.approx(1.0 / smallest, rel=PIXEL_DIFFERENCE_RTOL)
 
 
 @pytest.mark.parametrize("model", ["equidistant", "equisolid"])
@@ -159,7 +172,7 @@ def test_aberration_is_conformal_with_scale_d():
         for t in (t1, t2, (t1 + t2) / math.sqrt(2)):
             change = (rest_direction(d + h * t, beta) - rest_direction(d - h * t, beta)) / (2 * h)
             lengths.append(np.linalg.norm(change))
-        np.testing.assert_allclose(np.array(lengths) * doppler, 1.0, rtol=FINITE_DIFFERENCE * 1e3)
+        np.testing.assert_allclose(np.array(lengths) * doppler, 1.0, rtol=CONFORMAL_RTOL)
 
 
 @pytest.mark.parametrize("beta", [0.0, 0.5, 0.99])
@@ -180,12 +193,12 @@ def test_requirement_is_doppler_times_pinhole_density(beta):
     cos_motion = observed @ np.array(motion.direction)
     cos_axis = rays.reshape(-1, 3)[:, 2]
     expected = gamma * (1.0 - beta * cos_motion) * focal / cos_axis**2
-    np.testing.assert_allclose(required_density(geometry, directions), expected, rtol=1e-10)
-    np.testing.assert_allclose(expected / (focal / cos_axis**2), doppler_factor(observed, velocity), rtol=1e-12)
+    np.testing.assert_allclose(required_density(geometry, directions), expected, rtol=REQUIREMENT_RTOL)
+    np.testing.assert_allclose(expected / (focal / cos_axis**2), doppler_factor(observed, velocity), rtol=ROUNDOFF)
     # The observer's side gives the same, and the same directions.
     density, seen = required_along(geometry, rays.reshape(-1, 3))
-    np.testing.assert_allclose(density, expected, rtol=1e-10)
-    np.testing.assert_allclose(seen, directions, atol=1e-12)
+    np.testing.assert_allclose(density, expected, rtol=REQUIREMENT_RTOL)
+    np.testing.assert_allclose(seen, directions, atol=ROUNDOFF)
     # A direction the view does not see needs nothing.
     behind_camera = observed_direction(-(geometry.rotation[:, 2]), velocity)
     assert float(required_density(geometry, rest_direction(behind_camera, velocity))) == 0.0
@@ -199,7 +212,7 @@ def test_requirement_at_any_rapidity():
     )
     focal = geometry.intrinsics[0]
     density = required_density(geometry, np.array([0.0, 0.0, -1.0]))
-    assert float(density) == pytest.approx(math.exp(eta) * focal, rel=1e-12)
+    assert float(density) == pytest.approx(math.exp(eta) * focal, rel=ROUNDOFF)
 
 
 def test_grid_finds_the_maximum_over_every_pixel():

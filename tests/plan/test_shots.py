@@ -36,6 +36,9 @@ SPHERE_SAMPLES = 250_000
 #: edge crosses them obliquely: a share may come out this much below the planned overlap.
 OVERLAP_SAMPLING = 0.01
 
+#: Papywizard's angles are written in degrees to two decimals: half a unit in the last.
+PAPYWIZARD_DEG_ATOL = 0.005
+
 CAMERAS = {
     "24mm-portrait": ShotCamera(24.0, (24.0, 36.0), (4000, 6000)),
     "50mm-landscape": ShotCamera(50.0, (36.0, 24.0), (6000, 4000)),
@@ -53,12 +56,12 @@ def _fibonacci(n: int) -> np.ndarray:
 
 def _in_frame(camera: ShotCamera, shot: Shot, d: np.ndarray) -> np.ndarray:
     """Inside one photo, written out: camera space by R(yaw, pitch)ᵀ, then the sensor's bounds."""
-    l = d @ orientation_matrix(shot.yaw, shot.pitch, 0.0)
+    local = d @ orientation_matrix(shot.yaw, shot.pitch, 0.0)
     half_w, half_h = 0.5 * camera.sensor_mm[0] / camera.focal_mm, 0.5 * camera.sensor_mm[1] / camera.focal_mm
     return (
-        (l[:, 2] > 0)
-        & (np.abs(l[:, 0] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_w)
-        & (np.abs(l[:, 1] / np.where(l[:, 2] > 0, l[:, 2], 1)) <= half_h)
+        (local[:, 2] > 0)
+        & (np.abs(local[:, 0] / np.where(local[:, 2] > 0, local[:, 2], 1)) <= half_w)
+        & (np.abs(local[:, 1] / np.where(local[:, 2] > 0, local[:, 2], 1)) <= half_h)
     )
 
 
@@ -94,10 +97,10 @@ def _centre_line(camera: ShotCamera, shot: Shot, axis: int) -> np.ndarray:
     """Directions along a photo's horizontal (axis 0) or vertical (axis 1) centre line, evenly in angle."""
     half = camera.half_angles[axis]
     t = np.tan(np.linspace(-half, half, 801))
-    l = np.zeros((t.size, 3))
-    l[:, axis], l[:, 2] = t, 1.0
-    l /= np.linalg.norm(l, axis=1, keepdims=True)
-    return l @ orientation_matrix(shot.yaw, shot.pitch, 0.0).T
+    local = np.zeros((t.size, 3))
+    local[:, axis], local[:, 2] = t, 1.0
+    local /= np.linalg.norm(local, axis=1, keepdims=True)
+    return local @ orientation_matrix(shot.yaw, shot.pitch, 0.0).T
 
 
 @pytest.mark.parametrize("name", ["24mm-portrait", "50mm-landscape", "12mm-m43"])
@@ -110,9 +113,9 @@ def test_neighbours_overlap(name):
     for shot in shots[1:-1]:
         rows.setdefault(shot.pitch, []).append(shot)
     pitches = sorted(rows, reverse=True)
-    for upper, lower in zip(pitches, pitches[1:] + [None]):
+    for upper, lower in zip(pitches, pitches[1:] + [None], strict=True):
         row = sorted(rows[upper], key=lambda s: s.yaw)
-        for shot, neighbour in zip(row, row[1:] + row[:1]):
+        for shot, neighbour in zip(row, row[1:] + row[:1], strict=True):
             if neighbour is not shot:
                 share = covered(camera, [neighbour], _centre_line(camera, shot, 0)).mean()
                 assert share >= overlap - OVERLAP_SAMPLING, (upper, shot, share)
@@ -179,12 +182,12 @@ def test_papywizard_file_has_the_presets_structure():
     assert root.tag == "papywizard"
     presets = root.findall("preset")
     assert [p.get("name") for p in presets] == ["terrell: whole sphere", "terrell: detail"]
-    for preset, shots in zip(presets, (base, detail)):
+    for preset, shots in zip(presets, (base, detail), strict=True):
         assert [child.tag for child in preset] == ["tooltip", "shoot"]
         picts = preset.find("shoot").findall("pict")
         assert len(picts) == len(shots)
-        for pict, shot in zip(picts, shots):
+        for pict, shot in zip(picts, shots, strict=True):
             assert set(pict.attrib) == {"yaw", "pitch"}
-            assert float(pict.get("yaw")) == pytest.approx(math.degrees(shot.yaw), abs=0.005)
-            assert float(pict.get("pitch")) == pytest.approx(math.degrees(shot.pitch), abs=0.005)
+            assert float(pict.get("yaw")) == pytest.approx(math.degrees(shot.yaw), abs=PAPYWIZARD_DEG_ATOL)
+            assert float(pict.get("pitch")) == pytest.approx(math.degrees(shot.pitch), abs=PAPYWIZARD_DEG_ATOL)
     assert presets[0].find("tooltip").text == "all of it"
