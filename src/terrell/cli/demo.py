@@ -66,9 +66,9 @@ def run_demo(panorama_path: Path, output_dir: Path, *, betas: Sequence[float], s
         sheet_path = output_dir / sheet_name
         write_image(sheet_path, _contact_sheet(tiles))
         written.append(sheet_path)
-    note = output_dir / "ATTRIBUTION.txt"
-    note.write_text(_ATTRIBUTION, encoding="utf-8")
-    written.append(note)
+    attribution = output_dir / "ATTRIBUTION.txt"
+    attribution.write_text(_ATTRIBUTION, encoding="utf-8")
+    written.append(attribution)
     return written
 
 

@@ -36,7 +36,8 @@ def run_export(panorama: str | os.PathLike[str] | None, output: Path, *, default
         tiles = sum(1 for path in site.data_paths() if _part(path) == "panorama tiles")
         if tiles:
             print(
-                f"{source.name} is tiled: writing every one of its {tiles} tiles (the site is about as large as its pyramid)",
+                f"{source.name} is tiled: writing every one of its {tiles} tiles "
+                "(the site is about as large as its pyramid)",
                 flush=True,
             )
         beat.step("writing the site", "the colour tables of every spectral model take about 20 s")
@@ -63,7 +64,8 @@ def size_table(sizes: Mapping[str, int], source: Path | None = None) -> list[str
         tables = sum(size for name, size in parts.items() if name.startswith("tables"))
         file_size = source.stat().st_size
         lines.append(
-            f"  (the panorama file is {file_size / 1e6:.2f} MB; site / (file + tables) = {total / (file_size + tables):.2f})"
+            f"  (the panorama file is {file_size / 1e6:.2f} MB; "
+            f"site / (file + tables) = {total / (file_size + tables):.2f})"
         )
     return lines
 

@@ -1,8 +1,9 @@
-"""``terrell`` command line: ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch`` and ``tile``.
+"""The ``terrell`` command line.
 
-Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
-never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary name and renamed, so a failed run leaves no
-half-written file.
+Its subcommands are ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch`` and
+``tile``. Every failure is reported as one line on stderr (``terrell: error: …``) with a non-zero exit status,
+never a traceback (``--debug`` prints it too: for a bug, the line says so); outputs are written to a temporary
+name and renamed, so a failed run leaves no half-written file.
 """
 
 from __future__ import annotations
@@ -84,7 +85,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser (subcommands ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``, ``tile``)."""
+    """The argument parser.
+
+    Its subcommands are ``render``, ``demo``, ``view``, ``export``, ``movie``, ``plan``, ``calibrate``, ``stitch``
+    and ``tile``.
+    """
     parser = _Parser(
         prog="terrell", description="What a camera moving close to the speed of light sees, from a 360° panorama."
     )
@@ -106,8 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="IN",
         nargs="?",
         default=None,
-        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a spectral EXR (channels S0.<wavelength>nm), a directory of six cube faces "
-        "or a camera rig file (.toml, stitched with its [stitch] settings); optional with --stars or --cmb (a sky on black)",
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a spectral EXR (channels S0.<wavelength>nm), "
+        "a directory of six cube faces or a camera rig file (.toml, stitched with its [stitch] settings); "
+        "optional with --stars or --cmb (a sky on black)",
     )
     render.add_argument(
         "-o", "--output", metavar="OUT", required=True, help="output image: .png, .jpg or .exr (linear, unclamped)"
@@ -145,8 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser(
         "demo",
         help="render the bundled panorama at several speeds",
-        description=f"Render the bundled summit panorama looking ahead at beta = {', '.join(f'{b:g}' for b in DEMO_BETAS)} "
-        "without and with full relativistic colour, and write the images and a labelled contact sheet of each.",
+        description="Render the bundled summit panorama looking ahead at beta = "
+        f"{', '.join(f'{b:g}' for b in DEMO_BETAS)} without and with full relativistic colour, "
+        "and write the images and a labelled contact sheet of each.",
         formatter_class=_DefaultsFormatter,
     )
     demo.add_argument("-o", "--output", metavar="DIR", default="terrell-demo", help="output directory")
@@ -165,8 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PANORAMA",
         nargs="?",
         default=None,
-        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces or a camera rig file (.toml) "
-        "(default: the bundled summit panorama)",
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces "
+        "or a camera rig file (.toml) (default: the bundled summit panorama)",
     )
     view.add_argument("--port", type=_port, metavar="N", default=0, help="TCP port on 127.0.0.1; 0 = a free one")
     view.add_argument(
@@ -180,15 +187,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the viewer and a panorama as a static site (any web host, a USB stick)",
         description="Write a self-contained folder: the viewer's page, the panorama, the colour tables of every "
         "spectral model and the sky. Any static file host serves it (GitHub Pages, S3, python -m http.server); "
-        "it loads nothing from anywhere else. The view options set the page's initial state (a URL's query overrides them). "
-        "A tiled (gigapixel) panorama is written as every tile of its pyramid, which the page fetches as its view needs them: "
-        "the folder is about as large as the pyramid (several GB for a 65536x32768 photograph).",
+        "it loads nothing from anywhere else. The view options set the page's initial state "
+        "(a URL's query overrides them). A tiled (gigapixel) panorama is written as every tile of its pyramid, "
+        "which the page fetches as its view needs them: the folder is about as large as the pyramid "
+        "(several GB for a 65536x32768 photograph).",
         formatter_class=_DefaultsFormatter,
     )
     export.add_argument(
         "panorama", metavar="PANORAMA", nargs="?", default=None,
-        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces or a camera rig file (.toml) "
-        "(default: the bundled summit panorama)",
+        help="equirect panorama (JPEG/PNG/TIFF/EXR/HDR, 2:1), a directory of six cube faces "
+        "or a camera rig file (.toml) (default: the bundled summit panorama)",
     )  # fmt: skip
     export.add_argument(
         "-o",
@@ -235,9 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
     plan = sub.add_parser(
         "plan",
         help="the source resolution a view or a film needs, and a shot list to capture it",
-        description="Plan a capture: how many source pixels per degree each direction of the panorama needs for this view "
-        "(or every frame of a scene), where the panorama IN falls short and by how much; optionally a map of it "
-        "over the sphere and a Papywizard shot list for a robotic panoramic head. Angles in degrees.",
+        description="Plan a capture: how many source pixels per degree each direction of the panorama needs "
+        "for this view (or every frame of a scene), where the panorama IN falls short and by how much; "
+        "optionally a map of it over the sphere and a Papywizard shot list for a robotic panoramic head. "
+        "Angles in degrees.",
         formatter_class=_DefaultsFormatter,
     )
     plan.add_argument(
@@ -296,7 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
         "calibrate",
         help="estimate a rotation-only rig from overlapping photos",
         description="Estimate every camera's orientation (and focal length unless --focal is given) from overlapping "
-        "photos taken from one point, and write a rig file. Orientations are relative: camera 0 gets yaw, pitch and roll 0.",
+        "photos taken from one point, and write a rig file. "
+        "Orientations are relative: camera 0 gets yaw, pitch and roll 0.",
         formatter_class=_DefaultsFormatter,
     )
     calib.add_argument(
@@ -319,25 +329,29 @@ def build_parser() -> argparse.ArgumentParser:
     stitch = sub.add_parser(
         "stitch",
         help="stitch a rig's images into an equirect panorama",
-        description="Blend the images of a rig file into an equirect panorama (2:1). EXR output is linear; PNG/JPEG sRGB-encoded.",
+        description="Blend the images of a rig file into an equirect panorama (2:1). "
+        "EXR output is linear; PNG/JPEG sRGB-encoded.",
         formatter_class=_DefaultsFormatter,
     )
     stitch.add_argument("rig", metavar="RIG.toml", help="the rig file")
     stitch.add_argument("-o", "--output", metavar="PANO", required=True, help="output panorama: .exr, .png or .jpg")
     stitch.add_argument(
         "--height", type=_positive_int, metavar="H", default=None,
-        help="panorama height in texels, width 2H (default: the rig's [stitch] height, else about one texel per camera pixel)",
+        help="panorama height in texels, width 2H "
+        "(default: the rig's [stitch] height, else about one texel per camera pixel)",
     )  # fmt: skip
     stitch.add_argument(
         "--exposure-compensation", action=argparse.BooleanOptionalAction, default=None,
-        help="match the cameras' brightness in their overlaps (default: the rig's [stitch] setting, on unless it says false)",
+        help="match the cameras' brightness in their overlaps "
+        "(default: the rig's [stitch] setting, on unless it says false)",
     )  # fmt: skip
     stitch.add_argument(
         "--frame", type=_non_negative_int, metavar="N", default=0, help="video rigs: the frame (instant) to stitch"
     )
     stitch.add_argument(
         "--coverage", metavar="MASK", default=None,
-        help="also write the coverage (0 where no camera sees, 1 well inside the photos; an alpha) as a grey .exr, or .png (linear 8 bit)",
+        help="also write the coverage (0 where no camera sees, 1 well inside the photos; an alpha) "
+        "as a grey .exr, or .png (linear 8 bit)",
     )  # fmt: skip
     stitch.set_defaults(handler=_run_stitch)
 
@@ -360,9 +374,10 @@ def _tile_parser(sub) -> argparse.ArgumentParser:
     tile = sub.add_parser(
         "tile",
         help="convert a panorama into a pyramidal tiled BigTIFF (for gigapixel panoramas)",
-        description="Convert any panorama terrell reads into a pyramidal tiled BigTIFF, which terrell reads a tile at a "
-        "time: level 0 as stored and terrell's own levels (the box filter of its in-memory mips). TIFFs, Deep Zoom and "
-        "Pannellum sources stream in rows of tiles; JPEG, PNG, EXR and HDR are decoded whole (within --budget). Every "
+        description="Convert any panorama terrell reads into a pyramidal tiled BigTIFF, which terrell reads "
+        "a tile at a time: level 0 as stored and terrell's own levels (the box filter of its in-memory mips). "
+        "TIFFs, Deep Zoom and Pannellum sources stream in rows of tiles; "
+        "JPEG, PNG, EXR and HDR are decoded whole (within --budget). Every "
         f"command renders a tiled panorama too large for the texture budget ({budget.TEXTURE_BUDGET_VARIABLE}, "
         f"{budget.format_bytes(budget.TEXTURE_BUDGET_BYTES)}) out of core, decoding the tiles each view reads (at most "
         f"{budget.PAGE_BUDGET_VARIABLE} of them, {budget.format_bytes(budget.PAGE_BUDGET_BYTES)}).",
@@ -707,7 +722,7 @@ def _check_output(output: Path) -> None:
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Shows "(default: …)" only where there is a default to show and the help does not give one."""
 
-    def _get_help_string(self, action: argparse.Action) -> str:
+    def _get_help_string(self, action: argparse.Action) -> str | None:  # the base class's type (typeshed)
         text = action.help or ""
         if action.default is None or action.required or "(default:" in text:
             return text

@@ -16,11 +16,12 @@ import math
 import re
 import warnings
 from pathlib import Path
+from typing import cast
 
 from terrell import options
 from terrell.cli.paths import check_output_place
 from terrell.errors import InputError, OutputError
-from terrell.options import DEFAULT_BETA, DEFAULT_FOV_DEG, DEFAULT_LOOK_DEG, DEFAULT_SIZE
+from terrell.options import DEFAULT_BETA, DEFAULT_FOV_DEG, DEFAULT_LOOK_DEG, DEFAULT_SIZE, FisheyeModel
 from terrell.plan import (
     SENSORS,
     Plan,
@@ -82,7 +83,7 @@ def run_plan(args: argparse.Namespace) -> int:
         "equirect_needed": list(_equirect_size(plan.required_density)),
         "view": description,
     }
-    if source is not None:
+    if source is not None and source_density is not None:  # (the two are None together)
         report |= {
             "source": {"path": str(source[0]), "size": list(source[1])},
             "source_px_per_deg": source_density * _PER_DEGREE,
@@ -93,12 +94,15 @@ def run_plan(args: argparse.Namespace) -> int:
     if map_path is not None:
         from terrell.io.images import write_image
 
+        assert density_map is not None  # made above whenever a map is asked for
+
         write_image(
             map_path,
             map_picture(density_map * _PER_DEGREE, None if source_density is None else source_density * _PER_DEGREE),
         )
         report["map"] = str(map_path)
     if shots_path is not None:
+        assert camera is not None and density_map is not None  # made above whenever shots are asked for
         report["papywizard"] = _write_shots(
             shots_path, camera, args.overlap, args.detail_focal_mm, plan, geometries, density_map, description
         )
@@ -124,7 +128,7 @@ def view_of(args: argparse.Namespace) -> ViewGeometry:
     )
     return view_geometry(
         view.motion,
-        tuple(math.radians(a) for a in view.look_deg),
+        _radians(view.look_deg),
         projection=view.projection,
         size=args.size,
         fov=math.radians(view.fov_deg),
@@ -142,9 +146,10 @@ def warn_if_short(geometries: list[ViewGeometry], source_width: int) -> None:
     yaw, pitch = (math.degrees(a) for a in plan.worst_yaw_pitch)
     where = f"frame {plan.worst_frame}, " if plan.frames > 1 else ""
     warnings.warn(
-        f"the panorama ({source_width} px wide, {density * _PER_DEGREE:.3g} px/deg) is {plan.shortfall:.3g}x too coarse "
-        f"for this {'film' if plan.frames > 1 else 'view'} at its worst ({where}yaw {yaw:.1f}°, pitch {pitch:.1f}° of the panorama "
-        f"needs {plan.required_density * _PER_DEGREE:.4g} px/deg), so the render is soft there; see terrell plan",
+        f"the panorama ({source_width} px wide, {density * _PER_DEGREE:.3g} px/deg) is {plan.shortfall:.3g}x "
+        f"too coarse for this {'film' if plan.frames > 1 else 'view'} at its worst ({where}yaw {yaw:.1f}°, "
+        f"pitch {pitch:.1f}° of the panorama needs {plan.required_density * _PER_DEGREE:.4g} px/deg), "
+        "so the render is soft there; see terrell plan",
         SourceResolutionWarning,
         stacklevel=2,
     )
@@ -189,7 +194,8 @@ def _views(args: argparse.Namespace) -> tuple[list[ViewGeometry], dict, str | No
         return [geometry], description, None
     given = [
         flag for flag, changed in (
-            ("--beta", args.beta != DEFAULT_BETA), ("--heading", args.heading is not None), ("--look", tuple(args.look) != tuple(DEFAULT_LOOK_DEG)),
+            ("--beta", args.beta != DEFAULT_BETA), ("--heading", args.heading is not None),
+            ("--look", tuple(args.look) != tuple(DEFAULT_LOOK_DEG)),
             ("--fov", args.fov != DEFAULT_FOV_DEG), ("--size", tuple(args.size) != tuple(DEFAULT_SIZE)),
             ("--projection", args.projection != options.projection.default),
             ("--fisheye-model", args.fisheye_model != options.fisheye_model.default),
@@ -215,9 +221,10 @@ def _scene_geometries(scene) -> list[ViewGeometry]:
 
     camera = scene.camera
     fov = camera.fov if camera.fov is not None else math.radians(DEFAULT_FOV_DEG)
-    model = camera.fisheye_model or fisheye_option.default
+    # The scene reader checked the model against the choices.
+    model = cast(FisheyeModel, camera.fisheye_model or fisheye_option.default)
     return [
-        view_geometry(frame.motion, tuple(math.radians(a) for a in frame.look_deg), projection=camera.projection,
+        view_geometry(frame.motion, _radians(frame.look_deg), projection=camera.projection,
                       size=camera.size, fov=fov, fisheye_model=model)
         for frame in plan_frames(scene)
     ]  # fmt: skip
@@ -285,7 +292,7 @@ def _write_shots(
         )
     ]
     lenses = [camera]
-    report = {"path": str(path), "focal_mm_needed": needed_mm, "presets": []}
+    report: dict = {"path": str(path), "focal_mm_needed": needed_mm, "presets": []}
     if plan.required_density > camera.focal_px:
         detail = camera.with_focal(detail_mm if detail_mm is not None else math.ceil(needed_mm))
         region = dense_directions(geometries, camera.focal_px, density_map=density_map)
@@ -304,7 +311,7 @@ def _write_shots(
     text = papywizard_xml(presets)
     with atomic_path(path) as temporary:
         temporary.write_text(text, encoding="utf-8")
-    for preset, lens_camera in zip(presets, lenses):
+    for preset, lens_camera in zip(presets, lenses, strict=True):
         report["presets"].append({"name": preset.name, "focal_mm": lens_camera.focal_mm, "shots": len(preset.shots),
                                   "px_per_deg": lens_camera.focal_px * _PER_DEGREE})  # fmt: skip
     return report
@@ -324,8 +331,15 @@ def _grid(camera: ShotCamera, overlap: float):
 
 def _lens_note(camera: ShotCamera, overlap: float) -> str:
     fov_x, fov_y = (2.0 * math.degrees(a) for a in camera.half_angles)
-    return (f"{camera.focal_mm:g} mm on {camera.sensor_mm[0]:g}x{camera.sensor_mm[1]:g} mm, {camera.sensor_px[0]}x{camera.sensor_px[1]} px "
-            f"({fov_x:.1f}x{fov_y:.1f} deg): {camera.focal_px * _PER_DEGREE:.4g} px/deg, {overlap:.0%} overlap.")  # fmt: skip
+    return (f"{camera.focal_mm:g} mm on {camera.sensor_mm[0]:g}x{camera.sensor_mm[1]:g} mm, "
+            f"{camera.sensor_px[0]}x{camera.sensor_px[1]} px ({fov_x:.1f}x{fov_y:.1f} deg): "
+            f"{camera.focal_px * _PER_DEGREE:.4g} px/deg, {overlap:.0%} overlap.")  # fmt: skip
+
+
+def _radians(angles_deg: tuple[float, float, float]) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) in radians of the same in degrees."""
+    yaw, pitch, roll = angles_deg
+    return math.radians(yaw), math.radians(pitch), math.radians(roll)
 
 
 def _centre_density(geometry: ViewGeometry) -> float:
@@ -360,7 +374,8 @@ def _describe(description: dict) -> str:
     )
     fov = f" {description['fov_deg']:g}°" if "fov_deg" in description else ""
     size = "x".join(map(str, description["size"]))
-    return f"beta {description['beta']:g}, look {','.join(f'{a:g}' for a in description['look_deg'])}{heading}, {description['projection']}{fov} {size}"
+    look = ",".join(f"{a:g}" for a in description["look_deg"])
+    return f"beta {description['beta']:g}, look {look}{heading}, {description['projection']}{fov} {size}"
 
 
 def _text(report: dict) -> str:
@@ -371,8 +386,9 @@ def _text(report: dict) -> str:
     where = f" (frame {worst['frame']})" if frames > 1 else ""
     lines = [
         f"view:      {_describe(report['view'])}" + (f", {frames} frames" if frames > 1 else ""),
-        f"required:  {report['required_px_per_deg']:.4g} px/deg at yaw {worst['yaw_deg']:.1f}°, pitch {worst['pitch_deg']:.1f}° "
-        f"of the panorama{where}; {report['centre_px_per_deg']:.4g} px/deg at the centre of the view",
+        f"required:  {report['required_px_per_deg']:.4g} px/deg at yaw {worst['yaw_deg']:.1f}°, "
+        f"pitch {worst['pitch_deg']:.1f}° of the panorama{where}; "
+        f"{report['centre_px_per_deg']:.4g} px/deg at the centre of the view",
         f"           an equirect of {width}x{height} holds that everywhere",
     ]
     if "source" in report:
@@ -380,8 +396,9 @@ def _text(report: dict) -> str:
         sw, sh = report["source"]["size"]
         lines += [
             f"source:    {report['source']['path']}: {sw}x{sh}, {report['source_px_per_deg']:.4g} px/deg",
-            f"shortfall: {report['shortfall']:.3g}x at the worst direction; short on {report['short_fraction']:.1%} of the "
-            f"{whose} pixels, by more than 2x on {report['short_fraction_2x']:.1%}",
+            f"shortfall: {report['shortfall']:.3g}x at the worst direction; "
+            f"short on {report['short_fraction']:.1%} of the {whose} pixels, "
+            f"by more than 2x on {report['short_fraction_2x']:.1%}",
         ]
     if "map" in report:
         lines.append(f"wrote {report['map']}")
@@ -390,7 +407,8 @@ def _text(report: dict) -> str:
         for preset in shots["presets"]:
             lines.append(f"shots:     {preset['name']}: {preset['shots']} shots, {preset['px_per_deg']:.4g} px/deg")
         lines.append(
-            f"           the plan needs a {shots['focal_mm_needed']:.0f} mm lens on this camera (or longer) where it needs most"
+            f"           the plan needs a {shots['focal_mm_needed']:.0f} mm lens on this camera (or longer) "
+            "where it needs most"
         )
         lines.append(f"wrote {shots['path']}")
     return "\n".join(lines)

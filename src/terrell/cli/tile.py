@@ -42,7 +42,8 @@ def run_tile(args: argparse.Namespace) -> int:
     source, output = Path(args.input), Path(args.output)
     if output.suffix.lower() not in (".tif", ".tiff"):
         raise OutputError(
-            f"cannot write '{output}': terrell tile writes a TIFF (.tif or .tiff), got {output.suffix or 'no extension'!r}"
+            f"cannot write '{output}': terrell tile writes a TIFF (.tif or .tiff), "
+            f"got {output.suffix or 'no extension'!r}"
         )
     check_output_place(output)
     if output.exists() and source.exists() and output.resolve() == source.resolve():
