@@ -111,7 +111,8 @@ def local_cluster(workers: int, threads: int | None = None, *, progress: TextIO 
         raise InputError(f"--threads-per-worker must be a whole number ≥ 1, got {threads!r}")
     stream = sys.stderr if progress is None else progress
     stream.write(
-        f"farm: starting {workers} local Dask worker{'s' if workers != 1 else ''} ({threads} render thread{'s' if threads != 1 else ''} each) …\n"
+        f"farm: starting {workers} local Dask worker{'s' if workers != 1 else ''} "
+        f"({threads} render thread{'s' if threads != 1 else ''} each) …\n"
     )
     stream.flush()
     with _quiet_dask(), dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
@@ -358,5 +359,5 @@ def _quiet_dask() -> Iterator[None]:
     try:
         yield
     finally:
-        for logger, level in zip(loggers, levels):
+        for logger, level in zip(loggers, levels, strict=True):
             logger.setLevel(level)

@@ -16,6 +16,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -23,9 +24,12 @@ from terrell.film.recording import Recording
 from terrell.film.scene import SKY_ONLY, Scene, SkySettings
 from terrell.io.atomic import atomic_path
 from terrell.io.images import write_image
+from terrell.options import AutoExposure, Encoding, SkyFrame, Tonemap
 from terrell.physics.boost import Velocity
 from terrell.render.renderer import View, auto_exposure_ev, encode_srgb, render_view
 from terrell.render.sky_composite import Sky
+from terrell.sampling.panorama import Panorama
+from terrell.sampling.spectral import SpectralPanorama, TemperaturePanorama
 from terrell.sky.star_field import StarField
 from terrell.sources import load_panorama
 
@@ -82,8 +86,8 @@ class FilmJob:
     #: The scene's view; each frame replaces the motion and the look (:func:`frame_view`).
     view: View
     size: tuple[int, int]
-    encoding: str
-    tonemap: str
+    encoding: Encoding
+    tonemap: Tonemap
     #: The frames' path pattern (``%d`` = frame index): a sequence's own, or the MP4's frame cache.
     pattern: str
     #: Names the film's source and size (the scene hash): what a worker's source cache is keyed by.
@@ -100,7 +104,7 @@ class FilmSources:
         self._source = source
         self._recording = recording
         self._owns_recording = False
-        self._panorama = None
+        self._panorama: Panorama | SpectralPanorama | TemperaturePanorama | None = None
         # A farm worker may run tasks in several threads: one loads, or decodes, at a time.
         self._lock = threading.Lock()
 
@@ -117,6 +121,8 @@ class FilmSources:
                 # The renderer's own loader: a spectral EXR becomes a SpectralPanorama, anything else a Panorama.
                 self._panorama = load_panorama(self._source.path)
             return self._panorama
+        if index is None:
+            raise ValueError("a frame of a recorded source needs the index of its recording, got None")
         if self._recording is None:
             self._recording = Recording(self._source)
             self._owns_recording = True
@@ -134,7 +140,9 @@ def measure_exposure(job: FilmJob, sources: FilmSources, plan: FramePlan) -> flo
     """The automatic exposure (EV) measured on one frame, before smoothing (:func:`smooth_exposures`)."""
     seen = sources.panorama(plan.source[0] if plan.source is not None else None)
     width, height = job.size
-    return auto_exposure_ev(seen, frame_view(job.view, plan), aspect=width / height, method=job.scene.colour.auto_exposure,
+    # The scene reader sets the method whenever the exposure is "auto", to one of the choices.
+    method = cast(AutoExposure, job.scene.colour.auto_exposure)
+    return auto_exposure_ev(seen, frame_view(job.view, plan), aspect=width / height, method=method,
                             sky=film_sky(job.scene.sky))  # fmt: skip
 
 
@@ -145,8 +153,12 @@ def film_sky(settings: SkySettings | None) -> Sky | None:
     if settings is None or not (settings.stars or settings.cmb):
         return None  # nothing to add: the panorama in its own units, as without [sky]
     stars = StarField.hipparcos() if settings.stars else None
-    rotation = None if settings.rotation is None else tuple(math.degrees(a) for a in settings.rotation)
-    return Sky(stars, settings.cmb, settings.frame, rotation, settings.magnitude_limit, settings.panorama_radiance)
+    rotation = None
+    if settings.rotation is not None:
+        yaw, pitch, roll = settings.rotation
+        rotation = (math.degrees(yaw), math.degrees(pitch), math.degrees(roll))
+    frame = cast(SkyFrame, settings.frame)  # one of the choices: the scene reader checked it
+    return Sky(stars, settings.cmb, frame, rotation, settings.magnitude_limit, settings.panorama_radiance)
 
 
 def film_exposures(
@@ -177,6 +189,7 @@ def render_frame(job: FilmJob, sources: FilmSources, plan: FramePlan, exposure_e
     """Render one frame and write it atomically; returns its index, path and the sha256 of its file."""
     view = frame_view(job.view, plan)
     size, encoding = job.size, job.encoding
+    image: np.ndarray  # linear float32, or sRGB uint8
     if plan.source is not None and plan.source[2] > 0.0:
         # Blend of the two recordings around the camera, in linear light, then the exposure and tone
         # map of a single frame.

@@ -39,7 +39,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import TextIO
+from typing import TextIO, cast
 
 import numpy as np
 
@@ -48,11 +48,20 @@ from terrell.errors import InputError, OutputError
 from terrell.film import farm
 from terrell.film.frames import FilmJob, FilmSources, FramePlan, film_exposures, measure_exposure, render_frame
 from terrell.film.recording import Recording
-from terrell.film.scene import Scene
+from terrell.film.scene import Scene, _given
 from terrell.film.scene_file import load_scene
 from terrell.io.atomic import atomic_path
 from terrell.io.video import Mp4Writer
-from terrell.options import DEFAULT_FOV_DEG
+from terrell.options import (
+    DEFAULT_BAND_NM,
+    DEFAULT_FOV_DEG,
+    Effects,
+    FisheyeModel,
+    Projection,
+    Sampling,
+    Spectrum,
+    Tonemap,
+)
 from terrell.projections.camera import forward_vector, orientation_angles, orientation_matrix
 from terrell.render.renderer import View
 
@@ -88,6 +97,8 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
     for k in range(count):
         x = float(state.x_m[k])
         if scene.direction.kind == "path":
+            if recording is None:
+                raise ValueError(f'along = "path" needs a recorded source, got a {scene.source.kind!r} source')
             yaw, pitch = recording.tangent(x)
         else:
             yaw, pitch = _heading(scene, float(tau[k]))
@@ -113,12 +124,12 @@ def plan_frames(scene: Scene, recording: Recording | None = None) -> list[FrameP
                 x_m=float(state.x_m[k]),
                 beta=beta,
                 gamma=float(state.gamma[k]),
-                velocity=tuple(float(v) for v in velocity),
+                velocity=_vector(velocity),
                 look_deg=_angles_deg(rotation),
                 exposure_ev=exposure,
                 source=source,
                 rapidity=eta,
-                heading=tuple(float(v) for v in heading),
+                heading=_vector(heading),
             )
         )
     return plans
@@ -163,7 +174,8 @@ def render_movie(
             view=_scene_view(scene, preview),
             size=(width, height),
             encoding="linear" if fmt == "exr" else "srgb",
-            tonemap=scene.colour.tonemap or options.tonemap.default,
+            # One of the choices (the scene reader checked it).
+            tonemap=cast(Tonemap, scene.colour.tonemap or options.tonemap.default),
             pattern=str(Path(pattern).absolute()),  # workers may run elsewhere
             key=f"{scene_hash}-{width}x{height}{'-preview' if preview else ''}",
         )
@@ -203,7 +215,15 @@ def _heading(scene: Scene, tau: float) -> tuple[float, float]:
     if d.kind == "heading":
         return d.yaw or 0.0, d.pitch or 0.0
     # Keyframes: linear in τ, held after the last (np.interp holds both ends).
-    return float(np.interp(tau, d.tau_s, d.yaws)), float(np.interp(tau, d.tau_s, d.pitches))
+    tau_s = _given(d.tau_s, "tau_s", d.kind)
+    yaws, pitches = _given(d.yaws, "yaws", d.kind), _given(d.pitches, "pitches", d.kind)
+    return float(np.interp(tau, tau_s, yaws)), float(np.interp(tau, tau_s, pitches))
+
+
+def _vector(v: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of floats."""
+    x, y, z = (float(c) for c in v)
+    return x, y, z
 
 
 def _angles_deg(rotation: np.ndarray) -> tuple[float, float, float]:
@@ -213,15 +233,17 @@ def _angles_deg(rotation: np.ndarray) -> tuple[float, float, float]:
 
 def _scene_view(scene: Scene, preview: bool) -> View:
     """The scene's camera and colour as a :class:`View` (the motion and look are each frame's)."""
-    optional = {"fisheye_model": scene.camera.fisheye_model, "band_nm": scene.colour.band_nm}
+    camera, colour = scene.camera, scene.colour
+    # Every choice is one of its values (the scene reader checked them): the casts only name their types.
     return View(
-        projection=scene.camera.projection,
-        fov_deg=math.degrees(scene.camera.fov) if scene.camera.fov is not None else DEFAULT_FOV_DEG,
-        effects=scene.colour.effects,
-        spectrum=scene.colour.spectrum or options.spectrum.default,
-        sampling=scene.camera.sampling,
-        supersample=1 if preview else scene.camera.supersample,
-        **{name: value for name, value in optional.items() if value},
+        projection=cast(Projection, camera.projection),
+        fov_deg=math.degrees(camera.fov) if camera.fov is not None else DEFAULT_FOV_DEG,
+        fisheye_model=cast(FisheyeModel, camera.fisheye_model or options.fisheye_model.default),
+        effects=cast(Effects, colour.effects),
+        spectrum=cast(Spectrum, colour.spectrum or options.spectrum.default),
+        band_nm=colour.band_nm or DEFAULT_BAND_NM,
+        sampling=cast(Sampling, camera.sampling),
+        supersample=1 if preview else camera.supersample,
     )
 
 

@@ -24,18 +24,19 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from terrell.errors import InputError
-from terrell.film.scene import Source
+from terrell.film.scene import Source, _given
 from terrell.io.config import file_problem
 from terrell.io.video import VideoFrameReader, read_video_info
 from terrell.sampling.panorama import Panorama
 from terrell.sources import panorama_from_file
 from terrell.stitch.blend import camera_gains, decode_video_frame, stitch_equirect
-from terrell.stitch.rig import load_rig
+from terrell.stitch.rig import Rig, load_rig
 
 __all__ = ["Recording"]
 
@@ -54,33 +55,36 @@ class Recording:
         if not source.recorded:
             raise ValueError("a Recording needs a recorded source (frames, video or rig)")
         self.source = source
-        self._rig = None
-        self._rig_gains = None
-        self._rig_readers: list = []
+        # Every recorded source has a path (only a sky-only scene has none).
+        self._path: Path = _given(source.path, "a path", source.kind)
+        self._rig: Rig | None = None
+        self._rig_gains: NDArray[np.float64] | None = None
+        self._rig_readers: list[VideoFrameReader] = []
         if source.kind == "rig":
-            self._rig = load_rig(source.path)
+            self._rig = load_rig(self._path)
             if not self._rig.is_video:
                 raise InputError(
-                    f"'{source.path}': a rig source needs cameras that are videos; a rig of still images is one panorama "
-                    f"(give it as [source] panorama)"
+                    f"'{source.path}': a rig source needs cameras that are videos; "
+                    "a rig of still images is one panorama (give it as [source] panorama)"
                 )
         if source.positions is not None:
             numbers = np.array([p[0] for p in source.positions], dtype=np.int64)
             points = np.array([p[1:] for p in source.positions], dtype=np.float64)
             steps = _segment_lengths(points)
-            self.positions_m = points
+            self.positions_m: NDArray[np.float64] | None = points
             self.distances_m = np.concatenate([[0.0], np.cumsum(steps)])
         else:
             first, count, fps = self._extent()
             numbers = first + np.arange(count, dtype=np.int64)
             self.positions_m = None
-            self.distances_m = source.speed_m_s * np.arange(count) / fps
+            speed_m_s = _given(source.speed_m_s, "speed_m_s or positions", source.kind)
+            self.distances_m = speed_m_s * np.arange(count) / fps
         if numbers.size < 1:
             raise InputError(f"'{source.path}': the recording has no frames")
         self.frame_numbers = numbers
         self._moving: NDArray[np.int64] | None = None
         self._cache: OrderedDict[int, object] = OrderedDict()
-        self._video = None
+        self._video: VideoFrameReader | None = None
 
     @property
     def length_m(self) -> float:
@@ -164,21 +168,24 @@ class Recording:
                     count += 1
             if count < 1:
                 raise InputError(f"'{source.frame_path(first)}': the first frame of the recording is missing")
-            return first, count, float(source.recorded_fps)
+            return first, count, float(_given(source.recorded_fps, "recorded_fps", source.kind))
 
         if source.kind == "rig":
-            infos = [read_video_info(cam.image_path) for cam in self._rig.cameras]
-            count = min(int(info["frames"]) - cam.frame_offset for info, cam in zip(infos, self._rig.cameras))
+            assert self._rig is not None  # loaded in __init__ for a rig source
+            cameras = self._rig.cameras
+            infos = [read_video_info(cam.image_path) for cam in cameras]
+            count = min(int(info["frames"]) - cam.frame_offset for info, cam in zip(infos, cameras, strict=True))
             if count < 1:
                 raise InputError(f"'{source.path}': the rig's videos have no frame in common after their frame offsets")
             return 0, count, float(source.recorded_fps or infos[0]["fps"])
-        info = read_video_info(source.path)
+        info = read_video_info(self._path)
         fps = float(source.recorded_fps or info["fps"])
         return 0, int(info["frames"]), fps
 
     def _rig_frame(self, number: int) -> NDArray[np.float32]:
         """The stitched panorama of the rig's instant ``number`` (linear light)."""
         rig = self._rig
+        assert rig is not None  # loaded in __init__ for a rig source
         images = None
         if self._rig_gains is None:
             # Measured once, always on the recording's first frame (whatever frame a resumed film
@@ -197,11 +204,13 @@ class Recording:
 
     def _rig_images(self, number: int) -> list[NDArray[np.float32]]:
         """Every camera's frame of instant ``number`` (frame number + its offset), in linear light."""
+        assert self._rig is not None  # loaded in __init__ for a rig source
+        cameras = self._rig.cameras
         if not self._rig_readers:
-            self._rig_readers = [VideoFrameReader(cam.image_path) for cam in self._rig.cameras]
+            self._rig_readers = [VideoFrameReader(cam.image_path) for cam in cameras]
         return [
             decode_video_frame(cam, reader.frame(number + cam.frame_offset))
-            for cam, reader in zip(self._rig.cameras, self._rig_readers)
+            for cam, reader in zip(cameras, self._rig_readers, strict=True)
         ]
 
     def close(self) -> None:
@@ -222,7 +231,7 @@ class Recording:
     def _video_frame(self, number: int) -> NDArray[np.uint8]:
         """Frame ``number`` of the video (sRGB uint8), decoding forwards (restarting if asked back)."""
         if self._video is None:
-            self._video = VideoFrameReader(self.source.path)
+            self._video = VideoFrameReader(self._path)
         return self._video.frame(number)
 
 

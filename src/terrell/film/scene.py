@@ -11,12 +11,13 @@ The format's reference is ``docs/scene-format.md``. In short::
     [output]     path (.mp4, a %d pattern or a folder), format, crf
     [sky]        stars (true or a magnitude limit), cmb, frame, rotation_deg, panorama_radiance (optional)
 
-Rules (enforced by the reader, :mod:`terrell.film.scene_file`): every key is checked (type, range, and whether it is used at all: a key the scene would
-ignore is an error, as is an unknown one); every error is one :class:`~terrell.errors.InputError`
-line ``'<file>': [table.key] expected …, got …``. Values inside are typed and in SI units, angles in
-radians (the file says degrees, in ``_deg`` keys), paths absolute (resolved against the scene file's
-folder). Only the positions CSV is read at parse time (small, and its errors are best reported with
-the scene's); every other file is opened by whoever renders the scene.
+Rules (enforced by the reader, :mod:`terrell.film.scene_file`): every key is checked (type, range, and
+whether it is used at all: a key the scene would ignore is an error, as is an unknown one); every error
+is one :class:`~terrell.errors.InputError` line ``'<file>': [table.key] expected …, got …``. Values
+inside are typed and in SI units, angles in radians (the file says degrees, in ``_deg`` keys), paths
+absolute (resolved against the scene file's folder). Only the positions CSV is read at parse time
+(small, and its errors are best reported with the scene's); every other file is opened by whoever
+renders the scene.
 
 :meth:`Scene.to_dict` gives the canonical mapping (every applicable key spelled out, angles in the
 file's degrees) that :func:`parse_scene` turns back into an equal scene, and :meth:`Scene.scene_hash`
@@ -30,7 +31,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -160,10 +161,12 @@ class MotionSettings:
         """The motion itself (:mod:`terrell.physics.kinematics`)."""
         c = self.speed_of_light_m_s
         if self.kind == "uniform":
-            return UniformMotion(self.beta, speed_of_light=c)
+            return UniformMotion(_given(self.beta, "beta", self.kind), speed_of_light=c)
         if self.kind == "accelerate":
-            return HyperbolicMotion(self.proper_acceleration_m_s2, cruise_beta=self.cruise_beta, speed_of_light=c)
-        return KeyframedMotion(self.tau_s, self.betas, speed_of_light=c)
+            acceleration = _given(self.proper_acceleration_m_s2, "proper_acceleration_m_s2", self.kind)
+            return HyperbolicMotion(acceleration, cruise_beta=self.cruise_beta, speed_of_light=c)
+        tau_s, betas = _given(self.tau_s, "tau_s", self.kind), _given(self.betas, "betas", self.kind)
+        return KeyframedMotion(tau_s, betas, speed_of_light=c)
 
 
 @dataclass(frozen=True)
@@ -314,7 +317,8 @@ class Scene:
         m = self.motion
         knots = list(m.tau_s or ())
         if m.kind == "accelerate" and m.cruise_beta is not None:
-            knots.append(m.speed_of_light_m_s * math.atanh(m.cruise_beta) / m.proper_acceleration_m_s2)
+            acceleration = _given(m.proper_acceleration_m_s2, "proper_acceleration_m_s2", m.kind)
+            knots.append(m.speed_of_light_m_s * math.atanh(m.cruise_beta) / acceleration)
         # Knots fall between frames: the frames on either side of each are the candidates.
         frames = {0, self.film.frame_count - 1}
         for t in knots:
@@ -333,15 +337,16 @@ class Scene:
         where = f"rapidity η = {eta:.4g} (β = tanh η) at τ = {tau:g} s"
         if eta > MAX_RAPIDITY:
             return (
-                f"[motion] reaches {where}, beyond the η = {MAX_RAPIDITY:g} terrell renders exactly: end the film sooner "
-                "([film] duration_s), accelerate less, or set cruise_beta"
+                f"[motion] reaches {where}, beyond the η = {MAX_RAPIDITY:g} terrell renders exactly: "
+                "end the film sooner ([film] duration_s), accelerate less, or set cruise_beta"
             )
         table_limit = math.log(DOPPLER_TABLE_RANGE[1])
         # A sky alone (no [source]) is exact at any rapidity: stars and the CMB are blackbodies.
         if self.colour.effects in SHIFTS_COLOUR and eta > table_limit and self.source.kind != SKY_ONLY:
             return (
-                f'[colour] effects = "{self.colour.effects}" shifts colour through spectra known for Doppler factors in '
-                f"[1/{DOPPLER_TABLE_RANGE[1]:g}, {DOPPLER_TABLE_RANGE[1]:g}] (η ≤ {table_limit:.4g}), and this film reaches {where}: "
+                f'[colour] effects = "{self.colour.effects}" shifts colour through spectra known for Doppler '
+                f"factors in [1/{DOPPLER_TABLE_RANGE[1]:g}, {DOPPLER_TABLE_RANGE[1]:g}] (η ≤ {table_limit:.4g}), "
+                f"and this film reaches {where}: "
                 'use effects = "geometry" or "searchlight", or end the film sooner'
             )
         if (
@@ -354,7 +359,8 @@ class Scene:
             stops = 4.0 * eta / math.log(2.0)
             if stops + float(self.colour.exposure_ev) > _EXR_HEADROOM_STOPS:
                 return (
-                    f"[colour] exposure_ev = {float(self.colour.exposure_ev):g}: the searchlight brightens the view ahead "
+                    f"[colour] exposure_ev = {float(self.colour.exposure_ev):g}: "
+                    "the searchlight brightens the view ahead "
                     f'{stops:.4g} stops at {where}, beyond what a float32 EXR holds; use exposure_ev = "auto" '
                     f"or at most {_EXR_HEADROOM_STOPS - stops:.4g}"
                 )
@@ -411,20 +417,22 @@ def _to_dict(s: Scene) -> dict[str, dict[str, Any]]:
         if m.cruise_beta is not None:
             motion["cruise_beta"] = m.cruise_beta
     else:
-        motion["tau_s"] = list(m.tau_s)
-        motion["beta"] = list(m.betas)
+        motion["tau_s"] = list(_given(m.tau_s, "tau_s", m.kind))
+        motion["beta"] = list(_given(m.betas, "betas", m.kind))
 
     d = s.direction
     if d.kind == "heading":
-        direction: dict[str, Any] = {"heading_deg": [_deg(d.yaw), _deg(d.pitch)]}
+        direction: dict[str, Any] = {
+            "heading_deg": [_deg(_given(d.yaw, "yaw", d.kind)), _deg(_given(d.pitch, "pitch", d.kind))]
+        }
     elif d.kind == "path":
         direction = {"along": "path"}
     else:
         direction = {
             "heading_keyframes": {
-                "tau_s": list(d.tau_s),
-                "yaw_deg": [_deg(a) for a in d.yaws],
-                "pitch_deg": [_deg(a) for a in d.pitches],
+                "tau_s": list(_given(d.tau_s, "tau_s", d.kind)),
+                "yaw_deg": [_deg(a) for a in _given(d.yaws, "yaws", d.kind)],
+                "pitch_deg": [_deg(a) for a in _given(d.pitches, "pitches", d.kind)],
             }
         }
 
@@ -470,12 +478,24 @@ def _to_dict(s: Scene) -> dict[str, dict[str, Any]]:
     if src.kind == SKY_ONLY:
         del tables["source"]  # a sky on black has no [source]
     if s.sky is not None:
-        sky: dict[str, Any] = {"stars": s.sky.stars if s.sky.magnitude_limit is None else s.sky.magnitude_limit, "cmb": s.sky.cmb,
-                               "frame": s.sky.frame, "panorama_radiance": s.sky.panorama_radiance}  # fmt: skip
+        stars = s.sky.stars if s.sky.magnitude_limit is None else s.sky.magnitude_limit
+        sky: dict[str, Any] = {"stars": stars, "cmb": s.sky.cmb, "frame": s.sky.frame,
+                               "panorama_radiance": s.sky.panorama_radiance}  # fmt: skip
         if s.sky.rotation is not None:
             sky["rotation_deg"] = [_deg(a) for a in s.sky.rotation]
         tables["sky"] = sky
     return tables
+
+
+_T = TypeVar("_T")
+
+
+def _given(value: _T | None, name: str, kind: str) -> _T:
+    """``value``, a field that the scene reader always fills for this ``kind`` of table (motion,
+    direction, source); ValueError if it is None (settings made by hand without it)."""
+    if value is None:
+        raise ValueError(f"{kind!r} settings need {name}, got None")
+    return value
 
 
 def _deg(radians: float) -> float:

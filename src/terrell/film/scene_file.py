@@ -9,6 +9,7 @@ a key the scene would ignore is an error, as is an unknown one. Only the positio
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 import re
@@ -302,11 +303,13 @@ def _parse_motion(r: _SceneReader) -> MotionSettings:
             other = "reach_beta" if r.has("reach_beta") else "in_proper_time_s"
             r.fail(
                 other,
-                f"expected proper_acceleration_m_s2 or reach_beta with in_proper_time_s, got both proper_acceleration_m_s2 and {other}",
+                "expected proper_acceleration_m_s2 or reach_beta with in_proper_time_s, "
+                f"got both proper_acceleration_m_s2 and {other}",
             )
         r.fail(
             None,
-            'expected proper_acceleration_m_s2, or reach_beta with in_proper_time_s, for kind = "accelerate", got neither',
+            "expected proper_acceleration_m_s2, or reach_beta with in_proper_time_s, "
+            'for kind = "accelerate", got neither',
         )
     if has_alpha:
         alpha = r.number("proper_acceleration_m_s2", 0.0, math.inf, lo_open=True, unit=" m/s²")
@@ -460,7 +463,10 @@ def _parse_sky(r: _SceneReader) -> SkySettings:
         with_stars = True
     cmb = r.boolean("cmb", default=False)
     frame = r.choice("frame", SKY_FRAMES, default="icrs")
-    rotation = tuple(r.angles("rotation_deg", 3, default=(0.0, 0.0, 0.0))) if r.has("rotation_deg") else None
+    rotation = None
+    if r.has("rotation_deg"):
+        yaw, pitch, roll = r.angles("rotation_deg", 3, default=(0.0, 0.0, 0.0))
+        rotation = (yaw, pitch, roll)
     radiance = r.number(
         "panorama_radiance", 0.0, 1e30, lo_open=True, unit=" W·m⁻²·sr⁻¹·nm⁻¹", default=DEFAULT_PANORAMA_RADIANCE
     )
@@ -562,7 +568,8 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         if len(cells) != len(POSITION_COLUMNS):
             r.fail(
                 key,
-                f"expected 4 values ({header}) on line {line} of {path.name}, got {len(cells)}: {show(','.join(cells))}",
+                f"expected 4 values ({header}) on line {line} of {path.name}, "
+                f"got {len(cells)}: {show(','.join(cells))}",
             )
         text = cells[column["frame"]]
         try:
@@ -572,12 +579,14 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         if not 0 <= frame <= _MAX_FRAME_NUMBER:
             r.fail(
                 key,
-                f"expected a frame number (an integer in 0..{_MAX_FRAME_NUMBER}) on line {line} of {path.name}, got {show(text)}",
+                f"expected a frame number (an integer in 0..{_MAX_FRAME_NUMBER}) on line {line} of {path.name}, "
+                f"got {show(text)}",
             )
         if out and frame <= out[-1][0]:
             r.fail(
                 key,
-                f"expected frame numbers strictly increasing, got {frame} after {out[-1][0]} on line {line} of {path.name}",
+                "expected frame numbers strictly increasing, "
+                f"got {frame} after {out[-1][0]} on line {line} of {path.name}",
             )
         xyz = []
         for name in POSITION_COLUMNS[1:]:
@@ -595,7 +604,7 @@ def _read_positions(r: _SceneReader, key: str, path: Path) -> tuple[tuple[int, f
         out.append((frame, xyz[0], xyz[1], xyz[2]))
     if len(out) < 2:
         r.fail(key, f"expected at least 2 positions in {path.name}, got {len(out)}")
-    length = sum(math.dist(a[1:], b[1:]) for a, b in zip(out, out[1:]))
+    length = sum(math.dist(a[1:], b[1:]) for a, b in itertools.pairwise(out))
     if not length > 0.0:
         r.fail(key, f"expected a path of positive length in {path.name}, got every position equal")
     if not math.isfinite(length):

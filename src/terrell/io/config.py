@@ -16,7 +16,7 @@ import os
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from terrell.errors import InputError
 from terrell.io._files import file_problem
@@ -83,7 +83,7 @@ class TableReader:
                 self.fail(key, unknown_message("key", key, keys, f"[{table}]"))
 
     # -- plumbing -------------------------------------------------------------------------------------
-    def fail(self, key: str | None, message: str):
+    def fail(self, key: str | None, message: str) -> NoReturn:
         where = self.table if key is None else f"{self.table}.{key}"
         raise InputError(one_line(f"'{self.label}': [{where}] {message}"))
 

@@ -40,7 +40,7 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from terrell.colour.transfer import srgb_decode_lut
 from terrell.constants import REC709_LUMA
@@ -71,7 +71,7 @@ def stitch_equirect(
     exposure_compensation: bool | None = None,
     background: Sequence[float] | None = None,
     images: Sequence[NDArray[np.float32]] | None = None,
-    gains: Sequence[float] | None = None,
+    gains: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Stitch the rig's images into an equirect panorama of ``height``×``2·height`` texels.
 
@@ -86,7 +86,7 @@ def stitch_equirect(
     images : sequence of (H, W, 3) float32 arrays, optional
         Linear images to use instead of reading the rig's files (one per camera, the rig's sizes):
         a frame of a video rig (:func:`read_rig_images`).
-    gains : sequence of float, optional
+    gains : array_like of float, optional
         Per-camera multipliers to use as they are (instead of 2^(−EV) and the estimated compensation),
         e.g. :func:`camera_gains` measured once for all frames of a film.
 
@@ -161,7 +161,8 @@ def decode_video_frame(cam: RigCamera, frame: NDArray[np.uint8]) -> NDArray[np.f
     """A camera's 8-bit sRGB video frame in linear light, its size checked against the rig's."""
     if frame.shape[:2] != (cam.height, cam.width):
         raise InputError(
-            f"'{cam.image_path}': expected {cam.width}x{cam.height} frames as the rig says, got {frame.shape[1]}x{frame.shape[0]}"
+            f"'{cam.image_path}': expected {cam.width}x{cam.height} frames as the rig says, "
+            f"got {frame.shape[1]}x{frame.shape[0]}"
         )
     return srgb_decode_lut(8)[frame]
 
@@ -183,7 +184,7 @@ def _check_images(rig: Rig, images: Sequence[NDArray]) -> list[NDArray[np.float3
     if len(images) != len(rig.cameras):
         raise ValueError(f"expected {len(rig.cameras)} images (one per camera), got {len(images)}")
     out = []
-    for i, (cam, image) in enumerate(zip(rig.cameras, images)):
+    for i, (cam, image) in enumerate(zip(rig.cameras, images, strict=True)):
         arr = np.asarray(image, dtype=np.float32)
         if arr.shape != (cam.height, cam.width, 3):
             raise ValueError(f"images[{i}] must have shape {(cam.height, cam.width, 3)}, got {arr.shape}")
