@@ -160,8 +160,8 @@ def native_output_captured() -> Iterator[list[str]]:
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
             sys.stdout, sys.stderr = streams
-            for stand_in, stream in zip(stand_ins, streams):
-                if stand_in is not stream:
+            for stand_in in stand_ins:
+                if isinstance(stand_in, _Relay):  # a stand-in of its own, not the stream itself
                     stand_in.release()  # its descriptor is the saved one, closed below
             os.close(saved[0])
             os.close(saved[1])

@@ -128,7 +128,8 @@ def whole_decode_hint(file: Path) -> str:
     """The advice for a file that ``terrell tile`` itself must decode whole (JPEG, PNG, OpenEXR,
     Radiance: no band of their rows is decoded alone by OpenCV or OpenEXR)."""
     return (
-        f"{file.suffix.lstrip('.').upper() or 'this format'} is decoded whole, so `terrell tile` needs that much memory too: "
+        f"{file.suffix.lstrip('.').upper() or 'this format'} is decoded whole, "
+        "so `terrell tile` needs that much memory too: "
         f"give it --budget (or set {DECODE_BUDGET_VARIABLE}) where the memory is there"
     )
 

@@ -85,7 +85,8 @@ def read_dzi(path: str | Path) -> DeepZoomInfo:
         0 < width <= _MAX_SIDE and 0 < height <= _MAX_SIDE and 0 < tile_size <= 1 << 16 and 0 <= overlap < tile_size
     ):
         raise InputError(
-            f"cannot read '{file}': a Deep Zoom image of {width}x{height} in tiles of {tile_size} with overlap {overlap} is not one terrell reads"
+            f"cannot read '{file}': a Deep Zoom image of {width}x{height} in tiles of {tile_size} "
+            f"with overlap {overlap} is not one terrell reads"
         )
     if form not in ("jpg", "jpeg", "png"):
         raise InputError(f"cannot read '{file}': Deep Zoom tiles in {form!r} are not supported (expected jpg or png)")

@@ -53,7 +53,7 @@ import threading
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import tifffile
@@ -345,8 +345,8 @@ class _TiffSource(TiledSource):
                 if not isinstance(page, tifffile.TiffPage):
                     break
                 previous = levels[-1]
-                if not all(abs(now - (before + 1) / 2) <= 0.5 for now, before in
-                           ((page.imagewidth, previous.imagewidth), (page.imagelength, previous.imagelength))):  # fmt: skip
+                sides = ((page.imagewidth, previous.imagewidth), (page.imagelength, previous.imagelength))
+                if not all(abs(now - (before + 1) / 2) <= 0.5 for now, before in sides):
                     break
                 levels.append(page)
         return levels
@@ -403,7 +403,8 @@ class _TiffSource(TiledSource):
             ) from None
         if count > self._tiff.filehandle.size or offset > self._tiff.filehandle.size:
             raise InputError(
-                f"cannot read '{self.path}': not a valid TIFF image (tile {index} of level {level} lies past the end of the file)"
+                f"cannot read '{self.path}': not a valid TIFF image "
+                f"(tile {index} of level {level} lies past the end of the file)"
             )
         try:
             with self._lock:
@@ -540,7 +541,8 @@ class TiledCubeSource:
             raise InputError(f"cannot read '{config}': its basePath {base!r} is a URL (terrell reads tiles from files)")
         if not (0 < self.tile_size <= 1 << 16 and 0 < max_level <= 32 and 0 < cube <= 1 << 20):
             raise InputError(
-                f"cannot read '{config}': tileResolution {self.tile_size}, maxLevel {max_level}, cubeResolution {cube} are not a tile set"
+                f"cannot read '{config}': tileResolution {self.tile_size}, maxLevel {max_level}, "
+                f"cubeResolution {cube} are not a tile set"
             )
         if self._extension not in ("jpg", "jpeg", "png"):
             raise InputError(
@@ -612,7 +614,8 @@ class TiledCubeSource:
         rgb = _read_tile_image(self.path, file, (expected[1], expected[0]))
         if rgb.shape[:2] != expected:
             raise InputError(
-                f"cannot read '{file}': a tile of {rgb.shape[1]}x{rgb.shape[0]} where {expected[1]}x{expected[0]} belongs"
+                f"cannot read '{file}': a tile of {rgb.shape[1]}x{rgb.shape[0]} "
+                f"where {expected[1]}x{expected[0]} belongs"
             )
         return rgb
 
@@ -842,7 +845,8 @@ def write_pyramid_tiff(
                     yield top, band
 
             first = 0 if include_level0 else 1
-            options = dict(
+            # TiffWriter.write's keywords, of many types.
+            options: dict[str, Any] = dict(
                 photometric="rgb",
                 compression="zlib",
                 compressionargs={"level": _DEFLATE_LEVEL},
@@ -857,7 +861,7 @@ def write_pyramid_tiff(
                     for level in range(first, len(sizes)):
                         level_width, level_height = sizes[level]
                         bands = level0_bands() if level == 0 else spooled(level)
-                        extra = (
+                        extra: dict[str, Any] = (
                             {"subifds": len(sizes) - 1 - first, "description": description}
                             if level == first
                             else {"subfiletype": 1}
@@ -925,9 +929,10 @@ def with_levels(
     status = source.path.stat()
     stamp = json.dumps({_LEVELS_KEY: _CACHE_VERSION, "source": source.path.name, "bytes": status.st_size,
                         "mtime_ns": status.st_mtime_ns, "dtype": str(source.dtypes[0])}, sort_keys=True)  # fmt: skip
-    build = lambda: write_pyramid_tiff(
-        cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress
-    )  # noqa: E731
+
+    def build() -> None:
+        write_pyramid_tiff(cache, source, filter, tile=tile, include_level0=False, description=stamp, progress=progress)
+
     return _LeveledSource(source, _built_once(cache, stamp, source.cache, build, f"the levels of '{source.path}'"))
 
 

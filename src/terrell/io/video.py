@@ -30,9 +30,10 @@ import numbers
 import os
 import subprocess
 import tempfile
+from contextlib import AbstractContextManager
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -143,19 +144,20 @@ class Mp4Writer:
             raise ValueError(f"crf must be an integer from 0 to 51, got {crf!r}")
         if preset not in X264_PRESETS:
             raise ValueError(f"preset must be one of {', '.join(X264_PRESETS)}; got {preset!r}")
-        self._crf = int(crf)
-        self._preset = preset
-        self._spherical = bool(spherical)
-        self._frames = 0
-        self._closed = False
+        # Annotated for mypy, which does not infer these attributes here.
+        self._crf: int = int(crf)
+        self._preset: str = preset
+        self._spherical: bool = bool(spherical)
+        self._frames: int = 0
+        self._closed: bool = False
         self._process: subprocess.Popen[bytes] | None = None
 
         # ffmpeg's messages go to an anonymous file (a pipe could fill up and block it).
-        self._stderr = tempfile.TemporaryFile()
+        self._stderr: IO[bytes] = tempfile.TemporaryFile()
         # The temporary file beside the target; atomic_path raises OutputError for a bad directory.
-        self._atomic = atomic_path(self._path)
+        self._atomic: AbstractContextManager[Path] = atomic_path(self._path)
         try:
-            self._temporary = self._atomic.__enter__()
+            self._temporary: Path = self._atomic.__enter__()
         except BaseException:
             self._closed = True
             self._stderr.close()
@@ -225,7 +227,7 @@ class Mp4Writer:
             raise ValueError(f"frame must have shape {expected} (height, width, RGB), got {frame.shape}")
         assert self._process is not None and self._process.stdin is not None
         try:
-            self._process.stdin.write(memoryview(np.ascontiguousarray(frame)).cast("B"))
+            self._process.stdin.write(np.ascontiguousarray(frame).data.cast("B"))
         except (BrokenPipeError, OSError) as error:
             message = self._failure_message()
             self._discard()
@@ -278,12 +280,11 @@ class Mp4Writer:
     def __enter__(self) -> Mp4Writer:
         return self
 
-    def __exit__(self, exc_type, exc, traceback) -> bool:
+    def __exit__(self, exc_type, exc, traceback) -> None:
         if exc_type is None:
             self.close()
         else:
             self.abort()
-        return False
 
     def __del__(self) -> None:
         # An unclosed writer being collected: never let the temporary file or ffmpeg outlive it.
