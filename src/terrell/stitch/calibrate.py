@@ -39,6 +39,7 @@ import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -134,18 +135,18 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
     # Scaled in linear light (where averaging is right), then encoded as the 8-bit sRGB the detectors expect.
     if scale < 1.0:
         images = [_downscale(image, scale) for image in images]
-    images = [_to_srgb8_bgr(image) for image in images]
+    srgb8 = [_to_srgb8_bgr(image) for image in images]
 
-    finder = cv2.SIFT_create() if hasattr(cv2, "SIFT_create") else cv2.ORB_create(nfeatures=4000)
+    finder = cv2.SIFT_create() if hasattr(cv2, "SIFT_create") else cv2.ORB.create(nfeatures=4000)
     features = []
-    for i, (path, image) in enumerate(zip(paths, images)):
+    for i, (path, image) in enumerate(zip(paths, srgb8, strict=True)):
         feat = cv2.detail.computeImageFeatures2(finder, image)
         feat.img_idx = i
         if len(feat.keypoints) < 8:
             raise InputError(f"'{path}': expected an image with detail to match, got {len(feat.keypoints)} features")
         features.append(feat)
 
-    matcher = cv2.detail_BestOf2NearestMatcher(False, MATCH_CONFIDENCE)
+    matcher = cv2.detail.BestOf2NearestMatcher(False, MATCH_CONFIDENCE)
     pairwise = matcher.apply2(features)
     matcher.collectGarbage()
     pairwise = _restore_close_pairs(pairwise)
@@ -159,11 +160,12 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
             f"not connected to the rest: {', '.join(repr(a) for a in alone)}"
         )
 
-    estimator = cv2.detail_HomographyBasedEstimator()
-    ok, cameras = estimator.apply(features, pairwise, None)
+    estimator = cv2.detail.HomographyBasedEstimator()
+    # cameras is an output argument: None asks OpenCV for a new list (its stubs want a list there).
+    ok, cameras = estimator.apply(features, pairwise, None)  # type: ignore[arg-type]
     if not ok or len(cameras) != len(paths):
         raise InputError("expected images whose overlaps give consistent homographies, got a failed rotation estimate")
-    for cam, image in zip(cameras, images):
+    for cam, image in zip(cameras, srgb8, strict=True):
         h, w = image.shape[:2]
         cam.R = cam.R.astype(np.float32)
         cam.ppx = 0.5 * (w - 1)
@@ -172,12 +174,13 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
         if focal_px is not None:
             cam.focal = float(focal_px) * scale
 
+    adjuster: cv2.detail.BundleAdjusterBase
     if focal_px is None:
-        adjuster = cv2.detail_BundleAdjusterRay()
+        adjuster = cv2.detail.BundleAdjusterRay()
     else:
         # BundleAdjusterRay always refines the focal length (it ignores the refinement mask);
         # BundleAdjusterReproj honours the mask, so with an all-zero mask only the rotations move.
-        adjuster = cv2.detail_BundleAdjusterReproj()
+        adjuster = cv2.detail.BundleAdjusterReproj()
         adjuster.setRefinementMask(np.zeros((3, 3), np.uint8))
     adjuster.setConfThresh(COMPONENT_CONFIDENCE)
     ok, cameras = adjuster.apply(features, pairwise, cameras)
@@ -188,7 +191,7 @@ def calibrate(image_paths: Sequence[str | os.PathLike[str]], *, focal_px: float 
     rotations = [_orthonormalise(r) for r in rotations]
     reference = rotations[0].T
     out = []
-    for path, (h, w), image, cam, rotation in zip(paths, sizes, images, cameras, rotations):
+    for path, (h, w), image, cam, rotation in zip(paths, sizes, srgb8, cameras, rotations, strict=True):
         # Back to full-size pixels with this image's own (rounded) scale.
         focal = float(focal_px) if focal_px is not None else float(cam.focal) * w / image.shape[1]
         if not math.isfinite(focal) or focal <= 0:
@@ -245,7 +248,8 @@ def _downscale(image: NDArray[np.float32], scale: float) -> NDArray[np.float32]:
     pixel over the image: a relative focal-length error below 1/(2·min(w, h)·scale)."""
     h, w = image.shape[:2]
     size = (max(1, round(w * scale)), max(1, round(h * scale)))
-    return cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    # (OpenCV's stubs type the result as a matrix of any number type: it is float32, as is ``image``.)
+    return cast(NDArray[np.float32], cv2.resize(image, size, interpolation=cv2.INTER_AREA))
 
 
 def _to_srgb8_bgr(linear: NDArray[np.float32]) -> NDArray[np.uint8]:

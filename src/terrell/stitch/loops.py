@@ -126,8 +126,9 @@ def stitch_rows(
 @numba.njit(**LOOP)
 def cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama):
     """Resample a cube map into rows ``first_row`` … ``last_row − 1`` of the equirect ``panorama``
-    (H, 2H, 3): each texel from the face that sees it (GIL released, as :func:`stitch_rows`). ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the
-    clamp-addressed texture of the faces in :data:`~terrell.projections.cubemap.CUBE_FACE_ORDER`."""
+    (H, 2H, 3): each texel from the face that sees it (GIL released, as :func:`stitch_rows`).
+    ``rotations``/``intrinsics`` are the six face cameras', ``texture`` the clamp-addressed texture of
+    the faces in :data:`~terrell.projections.cubemap.CUBE_FACE_ORDER`."""
     _cube_rows(first_row, last_row, rotations, intrinsics, texture, panorama, 0, panorama.shape[0])
 
 

@@ -96,8 +96,8 @@ VIDEO_EXTENSIONS = (".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi")
 #: Keys of the [stitch] table and of each [[cameras]] table, in the order the messages list them.
 _STITCH_KEYS = ("height", "exposure_compensation", "feather", "background")
 _CAMERA_KEYS = (
-    "image", "video", "frame_offset", "focal_px", "fov_deg", "cx", "cy", "k1", "k2", "yaw_deg", "pitch_deg", "roll_deg", "rotation",
-    "exposure_ev",
+    "image", "video", "frame_offset", "focal_px", "fov_deg", "cx", "cy", "k1", "k2",
+    "yaw_deg", "pitch_deg", "roll_deg", "rotation", "exposure_ev",
 )  # fmt: skip
 
 
@@ -189,7 +189,8 @@ def load_rig(path: str | os.PathLike[str]) -> Rig:
     if len(kinds) > 1:
         first_video = next(i for i, cam in enumerate(parsed) if cam.is_video)
         raise InputError(
-            f"'{file}': [cameras[{first_video}].video] expected every camera to be a still image or every camera a video, got both"
+            f"'{file}': [cameras[{first_video}].video] expected every camera to be a still image "
+            "or every camera a video, got both"
         )
     if parsed[0].is_video:
         _check_video_rates(file, parsed)
@@ -365,7 +366,8 @@ def _check_video_rates(file: Path, cameras: tuple[RigCamera, ...]) -> None:
     for i, rate in enumerate(rates[1:], start=1):
         if rate != rates[0]:
             raise InputError(
-                f"'{file}': [cameras[{i}].video] expected the frame rate of cameras[0] ({float(rates[0]):g}/s), got {float(rate):g}/s"
+                f"'{file}': [cameras[{i}].video] expected the frame rate of cameras[0] ({float(rates[0]):g}/s), "
+                f"got {float(rate):g}/s"
             )
 
 
@@ -373,13 +375,15 @@ def _parse_stitch(r: TableReader) -> StitchSettings:
     """The optional [stitch] table."""
     # A key left out keeps the settings' own default.
     defaults = StitchSettings()
+    # In the table's order: a table with several bad keys reports the first.
+    height = r.integer("height", 1, MAX_STITCH_HEIGHT, default=defaults.height)
+    exposure_compensation = r.boolean("exposure_compensation", default=defaults.exposure_compensation)
+    feather = r.boolean("feather", default=defaults.feather)
+    red, green, blue = r.number_list(
+        "background", 3, 0.0, math.inf, hi_open=True, what="linear RGB values", default=defaults.background
+    )
     settings = StitchSettings(
-        height=r.integer("height", 1, MAX_STITCH_HEIGHT, default=defaults.height),
-        exposure_compensation=r.boolean("exposure_compensation", default=defaults.exposure_compensation),
-        feather=r.boolean("feather", default=defaults.feather),
-        background=r.number_list(
-            "background", 3, 0.0, math.inf, hi_open=True, what="linear RGB values", default=defaults.background
-        ),
+        height=height, exposure_compensation=exposure_compensation, feather=feather, background=(red, green, blue)
     )
     r.finish()
     return settings
