@@ -42,7 +42,7 @@ from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky import StarField
 from terrell.sky.photometry import V_EFFECTIVE_NM, V_ZERO_POINT_W_M2_NM
 from terrell.viewer import launch as launch_module
-from terrell.viewer.payloads import SITE_FORMAT, tile_constants
+from terrell.viewer.payloads import SITE_FORMAT, curve_constants, tile_constants
 from terrell.viewer.server import ViewerServer
 from terrell.viewer.site import STATIC_DIR
 
@@ -185,6 +185,8 @@ def test_options_script_is_terrells_options(server):
     assert sent.pop("site_format") == SITE_FORMAT
     # How the page streams a tiled panorama (static/tiles.js).
     assert sent.pop("tiles") == tile_constants()
+    # The tone curves the shader declares (the sRGB curve's constants, the ACES fit's).
+    assert sent.pop("curves") == json.loads(json.dumps(curve_constants()))
     assert sent == json.loads(json.dumps(terrell.options.viewer_options()))
     # The sky's constants: terrell's own frames, splat and photometry.
     for frame in terrell.options.SKY_FRAMES:

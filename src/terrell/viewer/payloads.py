@@ -13,9 +13,10 @@ the site's files, which ``terrell export`` writes and ``terrell view`` serves.
   :data:`TILE_BORDER` texels addressed as a panorama is (round the seam, over the poles), so that the
   page's bilinear taps never leave a tile's slot of its atlas.
 * Options (``static/options.js``, :func:`options_script`): :func:`terrell.options.viewer_options`, the
-  sky's constants (:func:`sky_constants`), how the page builds mips (:data:`~terrell.sampling.mipmap.VIRTUAL_LEVEL_BYTES`)
-  and streams tiles (:func:`tile_constants`) as an ES module, so the page's choices, codes, defaults and
-  constants are terrell's own, not copies.
+  sky's constants (:func:`sky_constants`), the tone curves' (:func:`curve_constants`), how the page
+  builds mips (:data:`~terrell.sampling.mipmap.VIRTUAL_LEVEL_BYTES`) and streams tiles
+  (:func:`tile_constants`) as an ES module, so the page's choices, codes, defaults and constants are
+  terrell's own, not copies.
 """
 
 from __future__ import annotations
@@ -26,7 +27,16 @@ import math
 import numpy as np
 
 from terrell.colour.blackbody import LOG_RADIATION_C1, RADIATION_C2_NM_K, PlanckTable
-from terrell.colour.transfer import srgb_decode_lut, srgb_encode
+from terrell.colour.transfer import (
+    SRGB_ENCODED_KNEE,
+    SRGB_EXPONENT,
+    SRGB_LINEAR_KNEE,
+    SRGB_OFFSET,
+    SRGB_SCALE,
+    SRGB_SLOPE,
+    srgb_decode_lut,
+    srgb_encode,
+)
 from terrell.constants import CMB_TEMPERATURE_K
 from terrell.options import SKY_FRAMES, viewer_options
 from terrell.render.apex import (
@@ -36,6 +46,7 @@ from terrell.render.apex import (
     REFERENCE_WAVELENGTH_NM,
     SAMPLES_PER_SCALE,
 )
+from terrell.render.loop import ACES_CURVE, ACES_INPUT, ACES_OUTPUT
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES
 from terrell.sky.celestial import sky_to_world
@@ -45,6 +56,7 @@ from terrell.sky.star_field import StarField
 __all__ = [
     "SITE_FORMAT",
     "options_script",
+    "curve_constants",
     "UPLOAD_BYTES",
     "pyramid_level_bytes",
     "sky_constants",
@@ -92,13 +104,37 @@ TILE_MAX_LEVELS = 16
 
 def options_script() -> bytes:
     """``static/options.js``: ``export const OPTIONS = {…};`` of :func:`terrell.options.viewer_options`,
-    with the sky's constants as ``OPTIONS.sky`` (:func:`sky_constants`) and the mips' as ``OPTIONS.mips``."""
+    with the sky's constants as ``OPTIONS.sky`` (:func:`sky_constants`), the tone curves' as
+    ``OPTIONS.curves`` (:func:`curve_constants`) and the mips' as ``OPTIONS.mips``."""
     mips = {"virtual_level_bytes": VIRTUAL_LEVEL_BYTES}
-    body = json.dumps(
-        {**viewer_options(), "sky": sky_constants(), "mips": mips, "tiles": tile_constants(), "site_format": SITE_FORMAT},
-        ensure_ascii=False, allow_nan=False,
-    )  # fmt: skip
-    return f"// terrell.options.viewer_options(), made by terrell.viewer.payloads.options_script.\nexport const OPTIONS = {body};\n".encode()
+    options = {
+        **viewer_options(), "sky": sky_constants(), "curves": curve_constants(), "mips": mips,
+        "tiles": tile_constants(), "site_format": SITE_FORMAT,
+    }  # fmt: skip
+    body = json.dumps(options, ensure_ascii=False, allow_nan=False)
+    header = "// terrell.options.viewer_options(), made by terrell.viewer.payloads.options_script."
+    return f"{header}\nexport const OPTIONS = {body};\n".encode()
+
+
+def curve_constants() -> dict:
+    """The tone curves the shader runs as the CPU loop does (``OPTIONS.curves``): the sRGB transfer
+    curve's constants (:mod:`terrell.colour.transfer`) and the ACES fit's matrices (row-major) and
+    rational curve's coefficients (:data:`terrell.render.loop.ACES_CURVE`)."""
+    return {
+        "srgb": {
+            "encoded_knee": SRGB_ENCODED_KNEE,
+            "linear_knee": SRGB_LINEAR_KNEE,
+            "slope": SRGB_SLOPE,
+            "scale": SRGB_SCALE,
+            "offset": SRGB_OFFSET,
+            "exponent": SRGB_EXPONENT,
+        },
+        "aces": {
+            "input": [list(row) for row in ACES_INPUT],
+            "output": [list(row) for row in ACES_OUTPUT],
+            "curve": list(ACES_CURVE),
+        },
+    }
 
 
 def tile_constants() -> dict:

@@ -37,6 +37,12 @@ const NO_MAGNITUDE_LIMIT = 1e30;
 
 /** A GLSL float literal (always with a point: 360 → "360.0"). */
 const glslFloat = (x) => (Number.isInteger(x) ? x.toFixed(1) : String(x));
+/** A GLSL vec3 of three numbers. */
+const glslVec3 = (v) => `vec3(${v.map(glslFloat).join(", ")})`;
+/** A family's codes as GLSL ints named PREFIX_NAME (the name upper-cased, "-" → "_"):
+ * codeConstants("TONEMAP", {clip: 0, …}) → ["const int TONEMAP_CLIP = 0;", …]. */
+const codeConstants = (prefix, codes) =>
+  Object.entries(codes).map(([name, code]) => `const int ${prefix}_${name.toUpperCase().replace(/[^A-Z0-9]/g, "_")} = ${code};`);
 
 /** The line of a shader that renderer.js replaces with terrell's constants. */
 const CONSTANTS_MARKER = "// TERRELL_CONSTANTS\n";
@@ -44,11 +50,12 @@ const CONSTANTS_MARKER = "// TERRELL_CONSTANTS\n";
 const INCLUDE_LINE = /^\/\/ TERRELL_INCLUDE (\S+)$/m;
 
 /** A shader with terrell's constants declared at its marker (the shaders read LUMA, the CMF range,
- * the sky's constants and the filters' codes by name; their values are terrell's, sent in options.js)
- * and its includes pasted in. */
+ * the sky's constants, the tone curves' and the codes of the filters, tone mappers, colour stages and
+ * projections by name; their values are terrell's, sent in options.js) and its includes pasted in. */
 function withConstants(source, includes) {
   if (!source.includes(CONSTANTS_MARKER)) throw new Error("shader: the TERRELL_CONSTANTS line is missing");
   const [first, last] = OPTIONS.cmf_range_nm;
+  const { srgb, aces } = OPTIONS.curves;
   const header = [
     `const vec3 LUMA = vec3(${OPTIONS.rec709_luma.map(glslFloat).join(", ")});`,
     `const float FIRST_NM = ${glslFloat(first)};`,
@@ -63,8 +70,24 @@ function withConstants(source, includes) {
     `const int MAX_APEX_SUPERSAMPLE = ${SKY.apex.max_supersample};`,
     `const int TILE_BORDER = ${OPTIONS.tiles.border};`,
     `const int TILE_MAX_LEVELS = ${OPTIONS.tiles.max_levels};`,
-    // The filters' codes (terrell.options.viewer_sampling): SAMPLING_BILINEAR, …, SAMPLING_LANCZOS.
-    ...Object.entries(SAMPLING_CODES).map(([name, code]) => `const int SAMPLING_${name.toUpperCase().replace(/[^A-Z0-9]/g, "_")} = ${code};`),
+    // The sRGB curve (terrell.colour.transfer): e = SRGB_SLOPE·v up to SRGB_LINEAR_KNEE, else
+    // SRGB_SCALE·v^(1/SRGB_EXPONENT) − SRGB_OFFSET.
+    `const float SRGB_LINEAR_KNEE = ${glslFloat(srgb.linear_knee)};`,
+    `const float SRGB_SLOPE = ${glslFloat(srgb.slope)};`,
+    `const float SRGB_SCALE = ${glslFloat(srgb.scale)};`,
+    `const float SRGB_OFFSET = ${glslFloat(srgb.offset)};`,
+    `const float SRGB_EXPONENT = ${glslFloat(srgb.exponent)};`,
+    // The ACES fit (terrell.render.loop ACES_INPUT, ACES_OUTPUT: rows; ACES_CURVE: a … e).
+    `const vec3 ACES_INPUT[3] = vec3[3](${aces.input.map(glslVec3).join(", ")});`,
+    `const vec3 ACES_OUTPUT[3] = vec3[3](${aces.output.map(glslVec3).join(", ")});`,
+    `const float ACES_CURVE[5] = float[5](${aces.curve.map(glslFloat).join(", ")});`,
+    // The codes (terrell.options): SAMPLING_BILINEAR, …, SAMPLING_GPU (viewer_sampling's); TONEMAP_CLIP,
+    // TONEMAP_REINHARD, TONEMAP_ACES; COLOUR_NONE, COLOUR_DOMINANT_WAVELENGTH, …; PROJECTION_PERSPECTIVE,
+    // PROJECTION_EQUIRECT, PROJECTION_FISHEYE_EQUIDISTANT, PROJECTION_FISHEYE_EQUISOLID.
+    ...codeConstants("SAMPLING", SAMPLING_CODES),
+    ...codeConstants("TONEMAP", TONEMAP_CODES),
+    ...codeConstants("COLOUR", COLOUR_CODES),
+    ...codeConstants("PROJECTION", OPTIONS.codes.projection),
   ].join("\n");
   let out = source.replace(CONSTANTS_MARKER, header + "\n");
   for (let match = out.match(INCLUDE_LINE); match; match = out.match(INCLUDE_LINE)) {
@@ -123,7 +146,7 @@ export class Renderer {
     gl.useProgram(this.starProgram);
     gl.uniform1i(this.starUniforms.planck, PLANCK_UNIT);
     // Placeholder tables so that every sampler is complete before the first fetch.
-    this.emptyTables = this._uploadTables({ code: 0, spectrum: null, arrays: {} });
+    this.emptyTables = this._uploadTables({ code: COLOUR_CODES.none, spectrum: null, arrays: {} });
     this.tables = this.emptyTables;
     gl.activeTexture(gl.TEXTURE0 + PLANCK_UNIT);
     this.emptyPlanck = this._tableTexture(new Float32Array(6), 3, false);

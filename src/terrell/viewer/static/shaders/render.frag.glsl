@@ -24,7 +24,7 @@ precision highp isampler2D;
 
 // --- view -------------------------------------------------------------------------------------
 uniform vec2 size;              // output size in pixels (width, height)
-uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 fisheye equisolid
+uniform int projection_code;    // PROJECTION_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID
 uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y) in pixels (projections/camera.py camera_intrinsics):
                                 // a perspective view's focal lengths and principal point; a fisheye's f and centre
 uniform mat3 rot;               // camera → world (observer frame), orientation_matrix(yaw, pitch, roll)
@@ -33,11 +33,11 @@ uniform float speed;            // β = tanh η
 uniform float one_minus_speed;  // 1 − β = 2/(e^{2η} + 1), exact (not 1 − speed in float32)
 uniform float gamma;            // γ = cosh η
 uniform float radiance_power;   // searchlight exponent: 0 (geometry, doppler) or −4 (searchlight, full)
-uniform int colour_code;        // 0 none, 1 dominant wavelength, 2 matrix, 3 chroma table
+uniform int colour_code;        // COLOUR_NONE, _DOMINANT_WAVELENGTH, _MATRIX, _CHROMA_TABLE
 uniform bool keep_luminance;    // effects=doppler: the colour change at the rest luminance
 uniform bool gamut;             // gamut-map each sample (colour shifted)
 uniform float exposure_scale;   // 2^EV
-uniform int tonemap_code;       // 0 clip, 1 reinhard, 2 aces
+uniform int tonemap_code;       // TONEMAP_CLIP, _REINHARD, _ACES
 uniform bool encode;            // true: tone map + sRGB 8 bit; false: linear radiance (alpha = seen)
 uniform int sampling_code;      // SAMPLING_BILINEAR, _TRILINEAR, _ANISOTROPIC (terrell's), _GPU (textureGrad),
                                 // _BICUBIC, _LANCZOS (terrell.options.viewer_sampling's codes)
@@ -84,9 +84,10 @@ uniform vec2 table_params;          // [ln D of the first node, 1/step]
 
 out vec4 fragColor;
 
-// LUMA (the Rec.709 luminance weights), FIRST_NM, LAST_NM (the CMF table's range) and the filters'
-// codes SAMPLING_* are terrell's constants (terrell.constants and terrell.options, sent in
-// options.js): renderer.js declares them in place of this line:
+// LUMA (the Rec.709 luminance weights), FIRST_NM, LAST_NM (the CMF table's range), the sRGB curve's
+// SRGB_* and the ACES fit's ACES_*, and the codes SAMPLING_*, TONEMAP_*, COLOUR_* and PROJECTION_* are
+// terrell's constants (terrell.constants, terrell.options, terrell.colour.transfer and
+// terrell.render.loop, sent in options.js): renderer.js declares them in place of this line:
 // TERRELL_CONSTANTS
 // TERRELL_INCLUDE common.glsl
 // TERRELL_INCLUDE blackbody.glsl
@@ -119,14 +120,14 @@ const float TONEMAP_INPUT_LIMIT = 1e18;
 // Camera-space unit ray through image point (x, y) (y down) of a camera with intrinsics
 // k = (f_x, f_y, p_x, p_y); .w = 1 if the camera sees anything.
 vec4 camera_ray_scalar(int code, float x, float y, float width, float height, vec4 k) {
-    if (code == 1) {
+    if (code == PROJECTION_EQUIRECT) {
         return vec4(equirect_to_direction_scalar(x, y, width, height), 1.0);
     }
     float f = k.x;
     // From the principal point; image rows run downwards.
     float cx = x - k.z;
     float cy = k.w - y;
-    if (code == 0) {
+    if (code == PROJECTION_PERSPECTIVE) {
         // q = (cx, cy·f_x/f_y, f_x): an off-axis frustum's pixels need not be square.
         cy *= f / k.y;
         float inv = 1.0 / sqrt(cx * cx + cy * cy + f * f);
@@ -134,7 +135,7 @@ vec4 camera_ray_scalar(int code, float x, float y, float width, float height, ve
     }
     float r = sqrt(cx * cx + cy * cy);
     float alpha;
-    if (code == 2) {
+    if (code == PROJECTION_FISHEYE_EQUIDISTANT) {
         alpha = r / f;
     } else {
         float s = r / (2.0 * f);
@@ -164,7 +165,7 @@ vec3 one_axis_difference(int code, float x, float y, float width, float height, 
 vec3 camera_ray_differential_scalar(int code, float x, float y, float width, float height, vec4 k,
                                     out bool ok, out vec3 a, out vec3 b) {
     ok = true;
-    if (code == 0) {
+    if (code == PROJECTION_PERSPECTIVE) {
         float f = k.x;
         float y_scale = f / k.y;
         float cx = x - k.z;
@@ -176,7 +177,7 @@ vec3 camera_ray_differential_scalar(int code, float x, float y, float width, flo
         b = vec3(r.x * r.y, r.y * r.y - 1.0, r.z * r.y) * (y_scale * inv);
         return r;
     }
-    if (code == 1) {
+    if (code == PROJECTION_EQUIRECT) {
         float longitude = 2.0 * PI * x / width - PI;
         float latitude = 0.5 * PI - PI * y / height;
         float cos_lat = cos(latitude), sin_lat = sin(latitude);
@@ -604,32 +605,33 @@ vec3 chroma_table_shift_scalar(vec3 rgb, float doppler) {
 // --- colour/models.py -------------------------------------------------------------------------
 
 vec3 shift_colour_scalar(vec3 rgb, float doppler, int code) {
-    if (code == 1) return dominant_wavelength_shift_scalar(rgb, doppler);
-    if (code == 2) return matrix_shift_scalar(rgb, doppler);
-    if (code == 3) return chroma_table_shift_scalar(rgb, doppler);
+    if (code == COLOUR_DOMINANT_WAVELENGTH) return dominant_wavelength_shift_scalar(rgb, doppler);
+    if (code == COLOUR_MATRIX) return matrix_shift_scalar(rgb, doppler);
+    if (code == COLOUR_CHROMA_TABLE) return chroma_table_shift_scalar(rgb, doppler);
     return rgb;
 }
 
 // --- render/loop.py _tonemap ----------------------------------------------------------------
 
+// The fit's rational curve (v(v + a) − b) / (v(c·v + d) + e), with a … e = ACES_CURVE.
 float aces_curve(float v) {
-    return (v * (v + 0.0245786) - 0.000090537) / (v * (0.983729 * v + 0.4329510) + 0.238081);
+    return (v * (v + ACES_CURVE[0]) - ACES_CURVE[1]) / (v * (ACES_CURVE[2] * v + ACES_CURVE[3]) + ACES_CURVE[4]);
 }
 
 vec3 tonemap(vec3 c, int code) {
-    if (code != 0) c = min(c, vec3(TONEMAP_INPUT_LIMIT));
-    if (code == 2) {
-        // S. Hill's ACES fit (BakingLab, MIT licence); rows as in kernel.py _ACES_INPUT/_ACES_OUTPUT.
+    if (code != TONEMAP_CLIP) c = min(c, vec3(TONEMAP_INPUT_LIMIT));
+    if (code == TONEMAP_ACES) {
+        // S. Hill's ACES fit (BakingLab, MIT licence): the rows of render/loop.py ACES_INPUT, ACES_OUTPUT.
         vec3 a = vec3(
-            aces_curve(dot(vec3(0.59719, 0.35458, 0.04823), c)),
-            aces_curve(dot(vec3(0.07600, 0.90834, 0.01566), c)),
-            aces_curve(dot(vec3(0.02840, 0.13383, 0.83777), c)));
+            aces_curve(dot(ACES_INPUT[0], c)),
+            aces_curve(dot(ACES_INPUT[1], c)),
+            aces_curve(dot(ACES_INPUT[2], c)));
         return clamp(vec3(
-            dot(vec3(1.60475, -0.53108, -0.07367), a),
-            dot(vec3(-0.10208, 1.10813, -0.00605), a),
-            dot(vec3(-0.00327, -0.07276, 1.07602), a)), 0.0, 1.0);
+            dot(ACES_OUTPUT[0], a),
+            dot(ACES_OUTPUT[1], a),
+            dot(ACES_OUTPUT[2], a)), 0.0, 1.0);
     }
-    if (code == 1) {
+    if (code == TONEMAP_REINHARD) {
         float luminance = dot(LUMA, c);
         if (luminance > 0.0) c *= 1.0 / (1.0 + luminance);
     }
@@ -640,7 +642,7 @@ vec3 tonemap(vec3 c, int code) {
 float srgb8_encode(float v) {
     if (!(v > 0.0)) return 0.0;
     if (v >= 1.0) return 255.0;
-    float e = v <= 0.0031308 ? 12.92 * v : 1.055 * pow(v, 1.0 / 2.4) - 0.055;
+    float e = v <= SRGB_LINEAR_KNEE ? SRGB_SLOPE * v : SRGB_SCALE * pow(v, 1.0 / SRGB_EXPONENT) - SRGB_OFFSET;
     return floor(255.0 * e + 0.5);
 }
 
@@ -708,7 +710,7 @@ void main() {
         fragColor = encode ? vec4(0.0, 0.0, 0.0, 1.0) : vec4(0.0);
         return;
     }
-    if (colour_code != 0) {
+    if (colour_code != COLOUR_NONE) {
         float rest_luminance = dot(LUMA, s);
         // Doppler shift of the reconstructed spectrum (times D⁴: no searchlight yet).
         s = shift_colour_scalar(s, doppler, colour_code);

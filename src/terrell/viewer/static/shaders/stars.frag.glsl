@@ -8,7 +8,7 @@ precision highp sampler2D;
 
 uniform vec2 size;              // the image (pixels)
 uniform float pad;              // pixels of the target round the image
-uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 equisolid
+uniform int projection_code;    // PROJECTION_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID
 uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y), pixels
 
 flat in vec3 flux;
@@ -24,14 +24,14 @@ out vec4 fragColor;
 // 1 / the solid angle (sr) of pixel (i, j) from each projection's closed form at its centre, 0
 // where a fisheye sees nothing (render/stars.py _solid_angles).
 float inverse_pixel_solid_angle(int i, int j) {
-    if (projection_code == 1) {
+    if (projection_code == PROJECTION_EQUIRECT) {
         float latitude = 0.5 * PI - (float(j) + 0.5) * PI / size.y;
         return 1.0 / ((2.0 * PI / size.x) * (PI / size.y) * max(cos(latitude), 1e-12));
     }
     float focal = camera.x;
     float px = float(i) + 0.5 - camera.z;
     float py = camera.w - (float(j) + 0.5);
-    if (projection_code == 0) {
+    if (projection_code == PROJECTION_PERSPECTIVE) {
         // dΩ = (f_x²/f_y) dx dy / |q|³ with q = (x, y·f_x/f_y, f_x): f/|q|³ for square pixels.
         float y_scale = focal / camera.y;
         py *= y_scale;
@@ -39,7 +39,7 @@ float inverse_pixel_solid_angle(int i, int j) {
         return q * q * q / (focal * y_scale);
     }
     float r = sqrt(px * px + py * py);
-    if (projection_code == 3) return r > 2.0 * focal ? 0.0 : focal * focal;  // r = 2f sin(α/2): r dr = f² sin α dα
+    if (projection_code == PROJECTION_FISHEYE_EQUISOLID) return r > 2.0 * focal ? 0.0 : focal * focal;  // r = 2f sin(α/2): r dr = f² sin α dα
     // Equidistant: r = f α, so dΩ = sin α / (f² α) · r dr dφ.
     float alpha = max(r / focal, 1e-9);
     return alpha > PI ? 0.0 : focal * focal * alpha / sin(alpha);

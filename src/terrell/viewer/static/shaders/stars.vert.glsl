@@ -26,7 +26,7 @@ uniform vec3 heading;           // unit direction of the motion
 uniform float speed;            // β
 uniform float one_minus_speed;  // 1 − β, exact
 uniform float gamma;            // γ
-uniform int projection_code;    // 0 perspective, 1 equirect, 2 fisheye equidistant, 3 equisolid
+uniform int projection_code;    // PROJECTION_PERSPECTIVE, _EQUIRECT, _FISHEYE_EQUIDISTANT, _FISHEYE_EQUISOLID
 uniform vec2 size;              // the image (pixels)
 uniform float pad;              // pixels of the target round the image (the splat's reach)
 uniform vec4 camera;            // intrinsics (f_x, f_y, p_x, p_y), pixels (render.frag.glsl's)
@@ -89,20 +89,20 @@ void main() {
     // World → camera (the orientation's transpose), then the projection's inverse.
     vec3 c = transpose(rot) * o;
     vec2 p;
-    if (projection_code == 1) {
+    if (projection_code == PROJECTION_EQUIRECT) {
         p = direction_to_equirect_scalar(c, size.x, size.y);
-    } else if (projection_code == 0) {
+    } else if (projection_code == PROJECTION_PERSPECTIVE) {
         if (c.z <= 0.0) { cull(); return; }
         // The pinhole's inverse: the tangent-plane point times each axis's focal length.
         p = vec2(camera.z + camera.x * c.x / c.z, camera.w - camera.y * c.y / c.z);
     } else {
         float rho = length(c.xy);
         float alpha = atan(rho, c.z);
-        float radius = projection_code == 2 ? camera.x * alpha : 2.0 * camera.x * sin(0.5 * alpha);
+        float radius = projection_code == PROJECTION_FISHEYE_EQUIDISTANT ? camera.x * alpha : 2.0 * camera.x * sin(0.5 * alpha);
         p = rho > 0.0 ? camera.zw + radius * vec2(c.x, -c.y) / rho : camera.zw;
     }
     float r = float(STAR_PSF_RADIUS_PX);
-    if (projection_code != 1 && !(p.x >= -r && p.x < size.x + r && p.y >= -r && p.y < size.y + r)) { cull(); return; }
+    if (projection_code != PROJECTION_EQUIRECT && !(p.x >= -r && p.x < size.x + r && p.y >= -r && p.y < size.y + r)) { cull(); return; }
     ivec2 window = ivec2(floor(p)) - STAR_PSF_RADIUS_PX;
     inv_total = 1.0 / (weight_sum(p.x, window.x) * weight_sum(p.y, window.y));
     // This instance's copy (equirect only): 0 the star, 1 across the seam, 2 over the pole, 3 both.
