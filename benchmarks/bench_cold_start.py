@@ -5,8 +5,9 @@ What a new user meets right after installing: every process here is fresh and nu
 The modes then run one after another on the same cache, as a user trying them would: each row's time
 includes whatever that mode still had to compile. A last column gives the same command once the cache
 is warm, and "compile" is the difference. Two more rows render other sources on the same cache: a
-cube-face folder and a rig file (the first use of the cube and stitch loops). ``terrell view`` is timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once
-the packages are installed) from an empty cache of its own.
+cube-face folder and a rig file (the first use of the cube and stitch loops). ``terrell view`` is
+timed to the line with its URL, and ``terrell demo`` (what ``make demo`` runs once the packages are
+installed) from an empty cache of its own.
 
 Run from a checkout (it renders the bundled summit panorama); ``--source DIR`` times another checkout's
 ``src`` (e.g. a worktree of an older commit) with the same script, for before/after tables:

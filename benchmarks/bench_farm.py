@@ -123,14 +123,16 @@ def main() -> int:
 
         base = rows[0][2]
         print(f"Films of {lengths[0]} and {lengths[1]} frames, {WIDTH}×{HEIGHT}, full colour, PNG; {cores} cores. "
-              "Frames byte-identical in every run. Per frame: the difference of the two films; start: the rest.\n")  # fmt: skip
+              "Frames byte-identical in every run. "
+              "Per frame: the difference of the two films; start: the rest.\n")  # fmt: skip
         print("| run | render threads | s per frame | frames/s | per frame vs in-process | start (s) |")
         print("| --- | --- | ---: | ---: | ---: | ---: |")
         for name, threads, cost, start in rows:
             print(f"| {name} | {threads} | {cost:.3f} | {1 / cost:.2f} | {cost / base:.2f}× | {start:.2f} |")
         one = next(cost for name, _, cost, _ in rows if name == "--workers 1")
         print(
-            f"\nFarm overhead per frame (--workers 1 with 2 threads against in-process): {100 * (one / base - 1):+.1f} % (target ≤ 10 %)"
+            "\nFarm overhead per frame (--workers 1 with 2 threads against in-process): "
+            f"{100 * (one / base - 1):+.1f} % (target ≤ 10 %)"
         )
         print(
             "Cluster start, before the above: "
@@ -145,17 +147,17 @@ def main() -> int:
         frame_bytes = sum(len(b) for b in expected.values()) / len(expected)
         best = min(cost for name, _, cost, _ in rows if name != "in-process")
         cap = args.storage_mb_s * 1e6 / (frame_bytes + job_bytes + 200)
-        print(f"\nPer frame: ~{job_bytes / 1e3:.1f} kB of task, {frame_bytes / 1e6:.2f} MB of PNG to the shared folder, ~0.2 kB of reply; "
-              f"the panorama is read once per worker.\n")  # fmt: skip
+        print(f"\nPer frame: ~{job_bytes / 1e3:.1f} kB of task, {frame_bytes / 1e6:.2f} MB of PNG to the shared "
+              "folder, ~0.2 kB of reply; the panorama is read once per worker.\n")  # fmt: skip
         print(
-            f"| machines like this one | expected frames/s (best farm layout, {1 / best:.2f} frames/s each) | limited by |"
+            "| machines like this one "
+            f"| expected frames/s (best farm layout, {1 / best:.2f} frames/s each) | limited by |"
         )
         print("| ---: | ---: | --- |")
         for k in (1, 2, 4, 8, 16, 32, 64):
             rate = min(k / best, cap)
-            print(
-                f"| {k} | {rate:.1f} | {'the shared folder (' + format(args.storage_mb_s, 'g') + ' MB/s)' if rate == cap else 'rendering'} |"
-            )
+            limit = f"the shared folder ({args.storage_mb_s:g} MB/s)" if rate == cap else "rendering"
+            print(f"| {k} | {rate:.1f} | {limit} |")
     finally:
         shutil.rmtree(root, ignore_errors=True)
     return 0

@@ -114,7 +114,8 @@ def main() -> None:
     print()
     extra = f" {other} geometry (MiB) | ratio |" if other else ""
     print(
-        f"| panorama (JPEG) | py360convert e2p (MiB) | terrell render, geometry (MiB) | ratio | terrell render, full colour (MiB) | ratio |{extra}"
+        "| panorama (JPEG) | py360convert e2p (MiB) | terrell render, geometry (MiB) | ratio "
+        f"| terrell render, full colour (MiB) | ratio |{extra}"
     )
     print("| --- | ---: | ---: | ---: | ---: | ---: |" + (" ---: | ---: |" if other else ""))
     for name, e2p, geometry, full, before in rows:

@@ -40,7 +40,9 @@ import hashlib, json, sys, time
 import terrell
 from terrell.sources import panorama_from_tiled
 path, paged, view = sys.argv[1], sys.argv[2] == "paged", json.loads(sys.argv[3])
-view["heading_deg"] = tuple(view["heading_deg"]); view["look_deg"] = tuple(view["look_deg"]); view["size"] = tuple(view["size"])
+view["heading_deg"] = tuple(view["heading_deg"])
+view["look_deg"] = tuple(view["look_deg"])
+view["size"] = tuple(view["size"])
 started = time.perf_counter()
 panorama = panorama_from_tiled(path, paged=True) if paged else terrell.load_panorama(path)
 loaded = time.perf_counter()
@@ -49,14 +51,15 @@ first = time.perf_counter()
 terrell.render(panorama, **view)
 again = time.perf_counter()
 pages = panorama.pyramid.pages_decoded if panorama.paged else 0
-print(json.dumps(dict(load=loaded - started, first=first - loaded, again=again - first, paged=panorama.paged, pages=pages,
-                      sha=hashlib.sha256(image.tobytes()).hexdigest())))
+print(json.dumps(dict(load=loaded - started, first=first - loaded, again=again - first, paged=panorama.paged,
+                      pages=pages, sha=hashlib.sha256(image.tobytes()).hexdigest())))
 """
 
 
 def child(path: Path, mode: str, view: dict) -> tuple[dict, float]:
     """(the child's timings, its peak RSS in MiB)."""
-    process = subprocess.Popen([sys.executable, "-c", _CHILD, str(path), mode, json.dumps(view)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    process = subprocess.Popen([sys.executable, "-c", _CHILD, str(path), mode, json.dumps(view)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                env=dict(os.environ, TERRELL_PROGRESS="0"))  # fmt: skip
     _, status, usage = os.wait4(process.pid, 0)
     out, err = process.stdout.read().decode(), process.stderr.read().decode()
@@ -103,10 +106,12 @@ def main() -> None:
     base = statistics.median(r["first"] for r, _ in results["in-memory 8K"])
     base_rss = statistics.median(m for _, m in results["in-memory 8K"])
     print(
-        f"\nview: 1920x1080, 90°, looking back at β = 0.99, effects {args.effects}; {os.cpu_count()} cores; {args.runs} runs (medians)\n"
+        f"\nview: 1920x1080, 90°, looking back at β = 0.99, effects {args.effects}; {os.cpu_count()} cores; "
+        f"{args.runs} runs (medians)\n"
     )
     print(
-        "| case | load (s) | first view (s) | again (s) | pages read | peak RSS (MiB) | first view / in-memory 8K | peak RSS / in-memory 8K |"
+        "| case | load (s) | first view (s) | again (s) | pages read | peak RSS (MiB) "
+        "| first view / in-memory 8K | peak RSS / in-memory 8K |"
     )
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name, rows in results.items():
@@ -116,7 +121,8 @@ def main() -> None:
         rss = statistics.median(m for _, m in rows)
         pages = rows[0][0]["pages"]
         print(
-            f"| {name} | {load:.2f} | {first:.2f} | {again:.2f} | {pages} | {rss:.0f} | {first / base:.2f} | {rss / base_rss:.2f} |"
+            f"| {name} | {load:.2f} | {first:.2f} | {again:.2f} | {pages} | {rss:.0f} "
+            f"| {first / base:.2f} | {rss / base_rss:.2f} |"
         )
     same = {r["sha"] for r, _ in results["in-memory 8K"]} == {r["sha"] for r, _ in results["paged 8K"]}
     print(f"\npaged 8K image {'==' if same else '!='} in-memory 8K image (bit for bit)")

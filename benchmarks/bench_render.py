@@ -100,7 +100,10 @@ def main() -> int:
     for case in CASES:
         r = results[case]
         to_geometry = f"{r['median_s'] / geometry:.2f}×" if " full " in case else ""
-        row = f"| {case} | {r['median_s'] * 1e3:.0f} | {r['median_s'] / base:.2f}× | {to_geometry} | {r['peak_mib']:.0f} |"
+        row = (
+            f"| {case} | {r['median_s'] * 1e3:.0f} | {r['median_s'] / base:.2f}× | {to_geometry} "
+            f"| {r['peak_mib']:.0f} |"
+        )
         if baseline:
             old = baseline.get(case)
             row += f" {old['median_s'] * 1e3:.0f} | {r['median_s'] / old['median_s']:.2f}× |" if old else " | |"
@@ -147,9 +150,11 @@ def _interleaved(repeat: int) -> int:
         )
         # The median over rounds of each round's own ratio: the calls of one round run within a second
         # of each other, so a machine whose speed drifts over minutes moves both sides of it alike.
-        per_round_peer = statistics.median(t / p for t, p in zip(times[case], times[peer]))
+        per_round_peer = statistics.median(t / p for t, p in zip(times[case], times[peer], strict=True))
         per_round_geometry = (
-            statistics.median(t / g for t, g in zip(times[case], times[cases[1]])) if case != peer else None
+            statistics.median(t / g for t, g in zip(times[case], times[cases[1]], strict=True))
+            if case != peer
+            else None
         )
         print(
             f"| {case} | {median * 1e3:.0f} | {median / median_peer:.2f}× | {to_geometry[0]} | {fastest * 1e3:.0f} | "

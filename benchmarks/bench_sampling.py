@@ -57,8 +57,8 @@ def main() -> int:
             print(f"wrote {path} ({path.stat().st_size // 1024} KiB)")
         return 0
     print(
-        f"terrell {terrell.__version__}, {platform.machine()} {os.cpu_count()} cores, {size[0]}×{size[1]} from the 4096×2048 summit, "
-        f"{args.repeat} interleaved rounds\n"
+        f"terrell {terrell.__version__}, {platform.machine()} {os.cpu_count()} cores, "
+        f"{size[0]}×{size[1]} from the 4096×2048 summit, {args.repeat} interleaved rounds\n"
     )
     print("| view | filter | median ms | × anisotropic (median of rounds) | × bilinear |")
     print("| --- | --- | ---: | ---: | ---: |")
@@ -71,14 +71,15 @@ def main() -> int:
                 terrell.render(panorama, size=size, sampling=f, **view)
                 times[f].append(time.perf_counter() - start)
         for f in FILTERS:
-            to_aniso = statistics.median(t / a for t, a in zip(times[f], times["anisotropic"]))
-            to_bilinear = statistics.median(t / b for t, b in zip(times[f], times["bilinear"]))
+            to_aniso = statistics.median(t / a for t, a in zip(times[f], times["anisotropic"], strict=True))
+            to_bilinear = statistics.median(t / b for t, b in zip(times[f], times["bilinear"], strict=True))
             print(f"| {name} | {f} | {1e3 * statistics.median(times[f]):.0f} | {to_aniso:.2f} | {to_bilinear:.2f} |")
         changed = {
             f: float(np.mean(np.any(images[f] != images["anisotropic"], axis=-1))) for f in ("bicubic", "lanczos")
         }
         print(
-            f"| {name} | pixels that differ from anisotropic | | bicubic {100 * changed['bicubic']:.1f} %, lanczos {100 * changed['lanczos']:.1f} % | |"
+            f"| {name} | pixels that differ from anisotropic | "
+            f"| bicubic {100 * changed['bicubic']:.1f} %, lanczos {100 * changed['lanczos']:.1f} % | |"
         )
     return 0
 

@@ -54,14 +54,16 @@ def main() -> None:
             out = np.zeros((HEIGHT, WIDTH, 3), dtype=np.float32)
             drawn = []
 
-            def call():
+            # This iteration's values bound now (the call runs within the iteration anyway).
+            def call(out=out, drawn=drawn, loop_motion=loop_motion, gamma=motion.gamma, code=code, focal=focal):
                 out[...] = 0.0
-                drawn.append(splat_stars(directions, stars.temperature_k, stars.solid_angle_sr, math.inf, loop_motion, motion.gamma,
-                                         orientation_matrix(0.0, 0.0, 0.0), code, focal, 1.0, out))  # fmt: skip
+                drawn.append(splat_stars(directions, stars.temperature_k, stars.solid_angle_sr, math.inf, loop_motion,
+                                         gamma, orientation_matrix(0.0, 0.0, 0.0), code, focal, 1.0, out))  # fmt: skip
 
             rows.append((f"star loop, {projection}, β = {beta}", _median_ms(call), drawn[-1]))
     rows.append(("terrell.render(None, stars=…), perspective, β = 0.9, full",
-                 _median_ms(lambda: terrell.render(None, stars=stars, beta=0.9, effects="full", size=(WIDTH, HEIGHT), exposure_ev=20.0)),
+                 _median_ms(lambda: terrell.render(None, stars=stars, beta=0.9, effects="full", size=(WIDTH, HEIGHT),
+                                                   exposure_ev=20.0)),
                  None))  # fmt: skip
     # The CMB alone at γ = 1008, 1280×720, 100° (the sky film's last frame): its spot at the apex is a
     # third of a pixel, and the loop takes each pixel's mean there (terrell.render.apex); the same

@@ -69,7 +69,8 @@ def main() -> int:
         for case in CASES:
             r = results[case]
             print(
-                f"| {name} | {case} | {r['median_s']:.2f} | {r['median_s'] / base:.2f}× | {r['output']} | {r['peak_mib']:.0f} |"
+                f"| {name} | {case} | {r['median_s']:.2f} | {r['median_s'] / base:.2f}× | {r['output']} "
+                f"| {r['peak_mib']:.0f} |"
             )
     return 0
 

@@ -80,7 +80,8 @@ def main() -> None:
             "import": [python, "-c", "import terrell.sources"],
             "load": [python, "-c", f"from terrell.sources import load_panorama; load_panorama({str(source)!r})"],
             "tile": [python, "-m", "terrell", "tile", str(source), "-o", str(Path(folder) / "out.tif"), "--force"],
-            "levels": [python, "-c", "import numpy as np; from terrell.io.tiled import open_tiled, with_levels; from terrell.sources import BoxFilter; "
+            "levels": [python, "-c", "import numpy as np; from terrell.io.tiled import open_tiled, with_levels; "
+                       "from terrell.sources import BoxFilter; "
                        f"s = open_tiled({str(source)!r}); with_levels(s, BoxFilter(np.uint8, {args.height})).close()"],
         }  # fmt: skip
         results: dict[str, list[tuple[float, float]]] = {name: [] for name in cases}
@@ -93,9 +94,8 @@ def main() -> None:
             for name, rows in results.items()
         }
         load_time, load_rss = medians["load"]
-        print(
-            "\n| case | time (s) | peak RSS (MiB) | time / load | peak RSS / load |\n| --- | ---: | ---: | ---: | ---: |"
-        )
+        print("\n| case | time (s) | peak RSS (MiB) | time / load | peak RSS / load |")
+        print("| --- | ---: | ---: | ---: | ---: |")
         for name, (seconds, rss) in medians.items():
             print(f"| {name} | {seconds:.2f} | {rss:.0f} | {seconds / load_time:.2f} | {rss / load_rss:.2f} |")
         raw = 2 * args.height * args.height * 3 / 2**20

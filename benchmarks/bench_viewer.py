@@ -5,10 +5,11 @@ against the server-backed viewer; with ``--site``, what an exported site weighs.
 Run by hand (``python benchmarks/bench_viewer.py``), not in the tests. One Chromium, one page, one
 panorama (the bundled summit, 4096×2048, or ``--panorama``), canvas ``--size`` (default 1920×1080),
 β = 0.9 looking along the motion. Each case is rendered ``--repeat`` times with ``terrell.renderNow()``
-(draw + ``gl.finish`` + a one-pixel ``readPixels`` that waits for the frame, timed with ``performance.now`` inside the page) after two warm-up frames (which
-also fetch the colour tables); the table prints medians and the ratio to ``geometry``. The target is
-full ≤ 1.5× geometry. ``--sky`` adds the sky's cases (the panorama and the CMB into a float target, the
-stars added as point sprites, a last pass to tone-map).
+(draw + ``gl.finish`` + a one-pixel ``readPixels`` that waits for the frame, timed with
+``performance.now`` inside the page) after two warm-up frames (which also fetch the colour tables);
+the table prints medians and the ratio to ``geometry``. The target is full ≤ 1.5× geometry.
+``--sky`` adds the sky's cases (the panorama and the CMB into a float target, the stars added as
+point sprites, a last pass to tone-map).
 
 By default Chromium runs WebGL2 in software (SwiftShader through ANGLE), so the numbers are a CPU's;
 ``--gpu`` drops the SwiftShader flags so Chromium uses the machine's GPU if it has one. The renderer
@@ -213,7 +214,8 @@ def _first_frame(source: Path, chromium, flags, repeat, sync_playwright, ViewerS
     for name in cases:
         step = {key: statistics.median(t[key] for t in steps[name]) / 1000 for key in ("shaders", "panorama", "tables")}
         print(
-            f"| {name} | {statistics.median(times[name]):.2f} | {step['shaders']:.2f} | {step['panorama']:.2f} | {step['tables']:.2f} |"
+            f"| {name} | {statistics.median(times[name]):.2f} | {step['shaders']:.2f} | {step['panorama']:.2f} "
+            f"| {step['tables']:.2f} |"
         )
     ratio = statistics.median(times["static site (python's http.server)"]) / statistics.median(
         times["terrell view (server)"]
@@ -226,7 +228,10 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
     """The headset's frame (both eyes, each (W/2)×H) beside the desktop's (W×H), per case."""
     tests = Path(__file__).resolve().parents[1] / "tests" / "viewer"
     iwer = tests / "vendor" / "iwer" / "iwer.min.js"
-    install = "window.xrDevice = new IWER.XRDevice(IWER.metaQuest3); xrDevice.installRuntime({forceInstall: true}); xrDevice.stereoEnabled = true;"
+    install = (
+        "window.xrDevice = new IWER.XRDevice(IWER.metaQuest3); xrDevice.installRuntime({forceInstall: true}); "
+        "xrDevice.stereoEnabled = true;"
+    )
     server = ViewerServer(source, port=0)
     threading.Thread(target=server.serve_forever, daemon=True).start()
     cases = [("geometry", {"effects": "geometry"}), ("full, dominant-wavelength", {"effects": "full", "exposure": -6}),
@@ -298,7 +303,8 @@ def _vr(source: Path, chromium, flags, args, width, height, sync_playwright, Vie
         f"({width}×{height}), β = {args.beta}; renderer: {renderer}\n"
     )
     print(
-        "| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) | CPU's part of a VR frame (ms) |"
+        "| case | desktop frame (ms) | VR frame, both eyes (ms) | VR / desktop | VR frame interval (ms) "
+        "| CPU's part of a VR frame (ms) |"
     )
     print("|---|---:|---:|---:|---:|---:|")
     for name, desktop, vr, interval, cpu in rows:

@@ -60,7 +60,8 @@ def main() -> int:
         identity = np.abs(doppler_shift_rgb_fast(colours, 1.0, spectrum=spectrum, searchlight=False) - colours).max()
         where = f"({', '.join(f'{v:.2f}' for v in rgb[worst])}), {doppler[worst]:.3g}"
         print(
-            f"| {spectrum} | {errors[worst]:.3g} | {np.percentile(errors, 99):.3g} | {np.median(errors):.2g} | {where} | "
+            f"| {spectrum} | {errors[worst]:.3g} | {np.percentile(errors, 99):.3g} | {np.median(errors):.2g} "
+            f"| {where} | "
             f"{identity:.1e} |  ({time.perf_counter() - t0:.0f} s)"
         )
     return 0

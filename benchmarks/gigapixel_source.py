@@ -92,8 +92,8 @@ def _chart(height: int) -> tuple[tuple[int, int], np.ndarray]:
     y = 40
     for size in (48, 32, 24, 16, 12, 8, 6):
         scale = size / 22.0
-        cv2.putText(chart, f"{size} px: terrell {2 * full}", (40, y + size), cv2.FONT_HERSHEY_SIMPLEX, scale, (200, 30, 30),
-                    max(1, round(scale * 1.5)), cv2.LINE_AA)  # fmt: skip
+        cv2.putText(chart, f"{size} px: terrell {2 * full}", (40, y + size), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                    (200, 30, 30), max(1, round(scale * 1.5)), cv2.LINE_AA)  # fmt: skip
         y += int(size * 1.8) + 8
     y = side_y - 200
     x = 40
