@@ -42,13 +42,16 @@ def main() -> int:
             "stills",
         )
         sources = FilmSources(scene.source)
-        exposures = film_exposures(scene, plans, lambda runs: [measure_exposure(job, sources, plan) for plan in runs])
+        # This scene's job and sources bound now (film_exposures calls it at once, in this iteration).
+        exposures = film_exposures(
+            scene, plans, lambda runs, job=job, sources=sources: [measure_exposure(job, sources, p) for p in runs]
+        )
         tiles = []
         for k in (0, len(plans) // 3, 2 * len(plans) // 3, len(plans) - 1):
             plan = plans[k]
             seen = sources.panorama(plan.source[0] if plan.source is not None else None)
-            image = terrell.render_view(seen, frame_view(job.view, plan), size=size, exposure_ev=exposures[k], tonemap=job.tonemap,
-                                        sky=film_sky(scene.sky))  # fmt: skip
+            image = terrell.render_view(seen, frame_view(job.view, plan), size=size, exposure_ev=exposures[k],
+                                        tonemap=job.tonemap, sky=film_sky(scene.sky))  # fmt: skip
             strip = np.full((_CAPTION, size[0], 3), 24, dtype=np.uint8)
             text = f"tau = {_duration(plan.tau_s)}   beta = {plan.beta:.3f}   gamma = {plan.gamma:.4g}"
             cv2.putText(strip, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (235, 235, 235), 1, cv2.LINE_AA)

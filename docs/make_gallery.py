@@ -14,7 +14,8 @@ searchlight):
   2000) — β = 0.3, full colour, intensity halved (−1 EV, clipped), looking ahead — next to the same
   view at rest. Its right half is the image of the command line::
 
-      python -m terrell render src/terrell/data/summit-4096x2048.jpg -o fig4.png --beta 0.3 --effects full --exposure=-1 --size 960x540
+      python -m terrell render src/terrell/data/summit-4096x2048.jpg -o fig4.png \\
+          --beta 0.3 --effects full --exposure=-1 --size 960x540
 
   (every other option at its default: fov 90°, perspective, anisotropic sampling, dominant-wavelength
   spectra, clip). ``--check-cli`` runs that command and checks the two images are bit-identical.

@@ -14,8 +14,9 @@ Convention (:mod:`terrell.colour.equal_energy`): a spectrum S per nm stands for 
 integral of S times the CIE 1931 2° table's piecewise-linear interpolant over 360–830 nm, taken by
 the 3-point Gauss–Legendre rule on each of the table's 1 nm intervals (the 1 nm trapezoid would be
 off by up to 9e-5 relative for these smooth but curved spectra; see ``_grid``). Each node is
-fitted by Levenberg–Marquardt (Gauss–Newton with Marquardt's diagonal damping) on the residual in CIELAB, with the white of the flat
-spectrum (E, as the table integrates it) as the Lab reference white, as Jakob & Hanika fit in Lab.
+fitted by Levenberg–Marquardt (Gauss–Newton with Marquardt's diagonal damping) on the residual in
+CIELAB, with the white of the flat spectrum (E, as the table integrates it) as the Lab reference
+white, as Jakob & Hanika fit in Lab.
 The grey node a = b = 1 (target ½, ½, ½) is c = (0, 0, 0) exactly (S ≡ ½); the fit walks outward
 from it, each node starting from an already fitted neighbour, and falls back to a continuation in
 smaller steps of the target if a start does not converge.
@@ -231,8 +232,8 @@ def node_targets(resolution: int) -> np.ndarray:
     out = np.empty((3, resolution, resolution, 3))
     for channel in range(3):
         for k, a in enumerate(axis):
-            for l, b in enumerate(axis):
-                out[channel, k, l] = _target_rgb(channel, a, b)
+            for j, b in enumerate(axis):
+                out[channel, k, j] = _target_rgb(channel, a, b)
     return out
 
 
@@ -291,11 +292,11 @@ def fit_table(resolution: int) -> np.ndarray:
                 model,
             )
         for k in range(last, -1, -1):
-            for l in range(last - 1, -1, -1):
-                scaled[channel, k, l] = _fit_node(
-                    scaled[channel, k, l + 1],
-                    _target_rgb(channel, axis[k], axis[l + 1]),
-                    _target_rgb(channel, axis[k], axis[l]),
+            for j in range(last - 1, -1, -1):
+                scaled[channel, k, j] = _fit_node(
+                    scaled[channel, k, j + 1],
+                    _target_rgb(channel, axis[k], axis[j + 1]),
+                    _target_rgb(channel, axis[k], axis[j]),
                     model,
                 )
     coefficients = np.apply_along_axis(_to_nm, -1, scaled)
@@ -355,9 +356,9 @@ def _rows(coefficients: np.ndarray) -> list[str]:
     rows = []
     for channel in range(3):
         for k in range(resolution):
-            for l in range(resolution):
-                c = coefficients[channel, k, l].tolist()
-                rows.append(f"{channel},{k},{l},{c[0]!r},{c[1]!r},{c[2]!r}")
+            for j in range(resolution):
+                c = coefficients[channel, k, j].tolist()
+                rows.append(f"{channel},{k},{j},{c[0]!r},{c[1]!r},{c[2]!r}")
     return rows
 
 
@@ -407,16 +408,17 @@ def read_table(path: Path, resolution: int) -> np.ndarray:
         fields = line.split(",")
         if len(fields) != 6 or fields[:3] != template.split(",")[:3]:
             raise ValueError(f"data row {number} ({line!r}) does not start with {','.join(template.split(',')[:3])}")
-        channel, k, l = _divmod_index(number - 1, resolution)
-        out[channel, k, l] = [float(v) for v in fields[3:]]
+        channel, k, j = _divmod_index(number - 1, resolution)
+        out[channel, k, j] = [float(v) for v in fields[3:]]
     return out
 
 
 def _divmod_index(row: int, resolution: int) -> tuple[int, int, int]:
-    """(channel, k, l) of data row number ``row`` (0-based)."""
+    """(channel, k, l) of data row number ``row`` (0-based): the node's indices along a and b (the
+    file's columns k and l; j in the code)."""
     channel, rest = divmod(row, resolution * resolution)
-    k, l = divmod(rest, resolution)
-    return channel, k, l
+    k, j = divmod(rest, resolution)
+    return channel, k, j
 
 
 def _row_scale(coefficients: np.ndarray) -> np.ndarray:
