@@ -24,7 +24,7 @@ import numba
 import numpy as np
 import pytest
 from PIL import Image
-from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF
+from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
 
 from terrell.sampling.kernels import (
     sample_anisotropic,
@@ -37,15 +37,25 @@ from terrell.sampling.kernels import (
 )
 from terrell.sampling.mipmap import MipPyramid
 
-#: Compiled (float64 weights on float32 texels) against numpy in float64: only the order of a 16- or
-#: 36-term sum and of the weights' arithmetic differs.
-SAMPLE_TOLERANCE = 1e-12
+# Compiled (float64 weights on float32 texels) against numpy in float64: only the order of a 16- or
+# 36-term sum and of the weights' arithmetic differs (ROUNDOFF).
 #: Against Pillow, which keeps its horizontal pass's result as float32 before the vertical one: the
 #: float32 rounding of values in [0, 1] (FLOAT32_ROUNDOFF; measured ≤ 7e-8).
 PILLOW_TOLERANCE = FLOAT32_ROUNDOFF
 #: Lanczos-3's weights, normalised, have a first moment Σ w_m (x_m − x) of up to 0.01998 texels
 #: (0 at texel centres and midpoints, by symmetry): how far it moves a linear ramp (Catmull–Rom: 0).
 LANCZOS_RAMP_TEXELS = 0.02
+#: On the ramp at least half that moment shows (the Lanczos case is not the bicubic one again).
+LANCZOS_RAMP_SEEN = 0.01
+#: Pillow's upscale of the unpadded image differs from ours at its edges by more than this: the padded
+#: comparison is not passing by accident.
+UNPADDED_DIFFERENCE = 1e-3
+#: Both kernels dip below −LOBE_DEPTH on their negative lobe (and overshoot white by as much), so the
+#: clamp below 0 and the overshoot above 1 are exercised.
+LOBE_DEPTH = 0.01
+#: The filter of one bright texel against the raw kernel product: Lanczos-3's weights, normalised over
+#: its window, are ~1e-3 off the raw product (Catmull–Rom's sum to 1 already).
+NORMALISED_KERNEL_ATOL = 0.01
 #: Texels of padding round an image for Pillow: more than Lanczos-3's reach (3 texels).
 PAD = 4
 
@@ -213,7 +223,8 @@ def test_panorama_upscale_matches_pillow_round_the_seam_and_over_the_poles(name,
         ],
         axis=-1,
     )
-    assert np.abs(ours[0] - unpadded[0]).max() > 1e-3 and np.abs(ours[:, 0] - unpadded[:, 0]).max() > 1e-3
+    assert np.abs(ours[0] - unpadded[0]).max() > UNPADDED_DIFFERENCE
+    assert np.abs(ours[:, 0] - unpadded[:, 0]).max() > UNPADDED_DIFFERENCE
 
 
 @pytest.mark.parametrize("name", MODES)
@@ -260,7 +271,7 @@ def test_panorama_lookups_match_the_kernel_anywhere(name, texel_format):
     mode = MODES[name][0]
     ours = _run(pyramid, mode, points)
     reference = np.array([_separable_reference(level, u, v, name, _wrapped_any) for u, v in points])
-    np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ours, reference, atol=ROUNDOFF, rtol=0)
 
 
 @pytest.mark.parametrize("name", MODES)
@@ -271,7 +282,7 @@ def test_image_lookups_clamp_anywhere(name):
     points = np.array([(0.0, 0.0), (4.0, 6.0), (-2.0, 7.5), (2.2, 0.1), (3.9, 3.3), (1.7, 2.9), (10.0, -4.0)])
     ours = _run(pyramid, MODES[name][1], points, image=1)
     reference = np.array([_separable_reference(image, u, v, name, _clamped) for u, v in points])
-    np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ours, reference, atol=ROUNDOFF, rtol=0)
 
 
 @pytest.mark.parametrize("name", MODES)
@@ -283,7 +294,7 @@ def test_small_panoramas_reflect_over_the_poles_as_often_as_it_takes(name):
         points = rng.uniform((0.0, 0.0), (2.0 * height, float(height)), (12, 2))
         ours = _run(MipPyramid.from_image(image), MODES[name][0], points)
         reference = np.array([_separable_reference(image, u, v, name, _wrapped_any) for u, v in points])
-        np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
+        np.testing.assert_allclose(ours, reference, atol=ROUNDOFF, rtol=0)
 
 
 # --- the filters' own properties ----------------------------------------------------------------
@@ -312,13 +323,13 @@ def test_linear_ramps_are_reproduced(name):
     points = np.stack([u, np.full_like(u, 3.2)], axis=1)
     ours = _run(pyramid, MODES[name][1], points)[:, 0] * 32  # in texels
     if name == "bicubic":
-        np.testing.assert_allclose(ours, u, atol=1e-12, rtol=0)
+        np.testing.assert_allclose(ours, u, atol=ROUNDOFF, rtol=0)
     else:
         np.testing.assert_allclose(ours, u, atol=LANCZOS_RAMP_TEXELS, rtol=0)
         exact = np.isclose((u * 2) % 1.0, 0.0)  # centres (x.5) and midpoints (whole x)
         assert exact.sum() >= 9
-        np.testing.assert_allclose(ours[exact], u[exact], atol=1e-12, rtol=0)
-        assert np.abs(ours - u).max() > 0.01  # the moment is real: this is not the bicubic test again
+        np.testing.assert_allclose(ours[exact], u[exact], atol=ROUNDOFF, rtol=0)
+        assert np.abs(ours - u).max() > LANCZOS_RAMP_SEEN  # the moment is real: this is not the bicubic test again
 
 
 def test_minified_footprints_are_the_anisotropic_filter_bit_for_bit():
@@ -368,8 +379,8 @@ def test_undershoot_below_zero_is_clamped_and_overshoot_kept(name):
     kernel, reach = KERNELS[name]
     # Unclamped, the filter of the bright texel is the kernel itself, negative on its second lobe.
     raw = kernel(points[:, 0] - 8.5) * kernel(points[:, 1] - 4.5)
-    assert raw.min() < -0.01
+    assert raw.min() < -LOBE_DEPTH
     seen = _run(MipPyramid.from_image(bright), mode, points)
     assert seen.min() == 0.0 and np.all(seen[raw < 0] == 0.0)
-    np.testing.assert_allclose(seen[raw >= 0, 0], raw[raw >= 0], atol=0.01, rtol=0)  # Lanczos normalised: ~1e-3 off
-    assert _run(MipPyramid.from_image(dark), mode, points).max() > 1.01
+    np.testing.assert_allclose(seen[raw >= 0, 0], raw[raw >= 0], atol=NORMALISED_KERNEL_ATOL, rtol=0)
+    assert _run(MipPyramid.from_image(dark), mode, points).max() > 1.0 + LOBE_DEPTH

@@ -17,15 +17,14 @@ from sampler_reference import bilinear_reference as _bilinear_reference
 from sampler_reference import lookups
 from sampler_reference import run_samplers as _run
 from sampler_reference import wrapped_texel as _wrapped
+from tolerances import CODE16_LINEAR_ATOL, FLOAT32_ROUNDOFF, ROUNDOFF
 
 from terrell.sampling.mipmap import MipPyramid
 
-#: Compiled (float64 weights on float32 texels) against numpy (float64 throughout): float32 texels are
-#: read exactly, so only the float64 rounding of a four-term sum differs.
-SAMPLE_TOLERANCE = 1e-12
-#: Mips made by the pyramid (OpenCV in float32, level by level) against OpenCV in float32 here: the same
-#: operations, so equal up to how the buffer was filled.
-MIP_TOLERANCE = 1e-6
+# Compiled (float64 weights on float32 texels) against numpy (float64 throughout): float32 texels are
+# read exactly, so only the float64 rounding of a four-term sum differs (ROUNDOFF). Mips made by the
+# pyramid (OpenCV in float32, level by level) against OpenCV in float32 here: the same operations, so
+# equal up to how the buffer was filled (FLOAT32_ROUNDOFF).
 
 
 def _clamped(level: np.ndarray, i: int, j: int) -> np.ndarray:
@@ -62,7 +61,7 @@ def test_wrap_addressing_at_the_seam_and_over_the_poles():
     )
     ours = _run(pyramid, 0, points)
     reference = np.array([_bilinear_reference(image, u, v, _wrapped) for u, v, _ in points])
-    np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ours, reference, atol=ROUNDOFF, rtol=0)
 
 
 def test_panorama_trilinear_blends_the_area_averaged_levels():
@@ -71,7 +70,7 @@ def test_panorama_trilinear_blends_the_area_averaged_levels():
     pyramid = MipPyramid.from_image(image)
     levels = _area_mips(image, wrap=True)
     for k, level in enumerate(levels):
-        np.testing.assert_allclose(pyramid.level(k), level, atol=MIP_TOLERANCE, rtol=0)
+        np.testing.assert_allclose(pyramid.level(k), level, atol=FLOAT32_ROUNDOFF, rtol=0)
     points = np.array(
         [(u, v, lod) for u, v in [(0.3, 0.4), (17.2, 9.9), (31.8, 15.7)] for lod in (0.0, 0.6, 1.0, 2.25, 9.0)]
     )
@@ -87,7 +86,7 @@ def test_panorama_trilinear_blends_the_area_averaged_levels():
             scale1 = levels[k + 1].shape[1] / 32
             value = value + t * (_bilinear_reference(levels[k + 1], u * scale1, v * scale1, _wrapped) - value)
         reference.append(value)
-    np.testing.assert_allclose(ours, np.array(reference), atol=MIP_TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ours, np.array(reference), atol=FLOAT32_ROUNDOFF, rtol=0)
 
 
 def test_image_stacks_have_their_own_level_chains_down_to_one_texel():
@@ -130,7 +129,7 @@ def test_clamp_addressing_repeats_the_edge_texels():
         )
         ours = _run(pyramid, 2, points, image=m)
         reference = np.array([_bilinear_reference(image, u, v, _clamped) for u, v, _ in points])
-        np.testing.assert_allclose(ours, reference, atol=SAMPLE_TOLERANCE, rtol=0)
+        np.testing.assert_allclose(ours, reference, atol=ROUNDOFF, rtol=0)
 
 
 @pytest.mark.parametrize("texel_format", ["float32", "srgb8"])
@@ -148,7 +147,7 @@ def test_image_trilinear_scales_width_and_height_apart(texel_format):
     first = int(pyramid.first_levels[1])
     # 16-bit mips of 8-bit sources round each level to a 16-bit sRGB code (≤ 1/65535 in encoded units,
     # below 1e-4 in linear): compare the float32 pyramid exactly and the compact one to that rounding.
-    tolerance = MIP_TOLERANCE if texel_format == "float32" else 1e-4
+    tolerance = FLOAT32_ROUNDOFF if texel_format == "float32" else CODE16_LINEAR_ATOL
     for k, level in enumerate(levels):
         np.testing.assert_allclose(pyramid.linear_level(first + k), level, atol=tolerance, rtol=0)
     points = np.array(
@@ -161,7 +160,7 @@ def test_image_trilinear_scales_width_and_height_apart(texel_format):
         k = min(int(lod), top)
         t = 0.0 if lod >= top else lod - k
 
-        def at(level):
+        def at(level, u=u, v=v):
             sx, sy = level.shape[1] / size[1], level.shape[0] / size[0]
             return _bilinear_reference(level, u * sx, v * sy, _clamped)
 

@@ -14,7 +14,7 @@ import colour
 import cv2
 import numpy as np
 import pytest
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import CODE16, CODE16_LINEAR_ATOL, FLOAT32_ROUNDOFF, NEAR_ZERO_ATOL
 
 import terrell
 from terrell.colour.models import SPECTRA
@@ -24,17 +24,16 @@ DATA = Path(__file__).parents[1] / "data"
 
 #: Half floats round to 11 significant bits: relative error at most 2⁻¹¹ of a normal value.
 HALF_RELATIVE = 2.0**-11
-#: One 16-bit sRGB code, in encoded units: the mips of 8- and 16-bit sources are rounded to it once per
-#: level (a level is made from the already rounded level above it).
-CODE16 = 1.0 / 65535.0
-#: What one level's average and re-encoding in float32 adds to the rounding (float32 epsilon-sized
-#: sums of four terms, in encoded units).
-FLOAT32_SLACK = 1e-6
+#: Half's subnormals are spaced 2⁻²⁴ (in units of the scale): rounding to them is at most half that.
+HALF_SUBNORMAL_ROUNDING = 2.0**-25
 #: 8-bit output of compact and float32 storage: at most one code apart (the issue's bound; the mips'
 #: 16-bit rounding is 1/257 of an 8-bit code, so only values at a rounding boundary can step).
 OUTPUT_CODES = 1
 #: Linear HDR output from half-float storage against float32 storage (the issue's bound).
 HDR_RELATIVE = 1e-3
+#: The floor under that relative bound, as a share of the view's brightest pixel: where a pixel is 0 in
+#: both, or nearly, a relative comparison means nothing.
+HDR_FLOOR = 1e-3
 
 
 def _box_mips(level0: np.ndarray) -> list[np.ndarray]:
@@ -57,14 +56,16 @@ def test_srgb_codes_decode_exactly_and_mips_average_in_linear_light(bits):
     # Level 0 keeps the codes themselves, and decodes to the IEC 61966-2-1 curve.
     np.testing.assert_array_equal(panorama.pyramid.level(0), codes)
     reference0 = colour.models.eotf_sRGB(codes / top)
-    np.testing.assert_allclose(panorama.pyramid.linear_level(0), reference0, rtol=FLOAT32_ROUNDOFF, atol=1e-9)
+    np.testing.assert_allclose(panorama.pyramid.linear_level(0), reference0, rtol=FLOAT32_ROUNDOFF, atol=NEAR_ZERO_ATOL)
     # The mips: area averages of the *linear* float64 values, held as 16-bit sRGB codes.
     for k, reference in enumerate(_box_mips(reference0)[1:], start=1):
         assert panorama.pyramid.level(k).dtype == np.uint16
         encoded = colour.models.eotf_inverse_sRGB(panorama.pyramid.linear_level(k).astype(np.float64))
         expected = colour.models.eotf_inverse_sRGB(reference)
-        # Each level rounds once to the nearest code; the errors of the levels above it average.
-        assert np.max(np.abs(encoded - expected)) <= k * 0.5 * CODE16 + 0.5 * CODE16 + FLOAT32_SLACK
+        # Each level rounds once to the nearest code (a level is made from the already rounded level above
+        # it); the errors of the levels above it average. The average and re-encoding in float32 add float32
+        # rounding, in encoded units.
+        assert np.max(np.abs(encoded - expected)) <= k * 0.5 * CODE16 + 0.5 * CODE16 + FLOAT32_ROUNDOFF
 
 
 def test_srgb8_mips_are_not_averaged_codes():
@@ -73,7 +74,7 @@ def test_srgb8_mips_are_not_averaged_codes():
     codes[0, 0::2] = 255
     codes[1, 1::2] = 255
     level1 = terrell.Panorama(codes).pyramid.linear_level(1)
-    np.testing.assert_allclose(level1, 0.5, atol=1e-4)
+    np.testing.assert_allclose(level1, 0.5, atol=CODE16_LINEAR_ATOL)
 
 
 def test_half_floats_hold_a_sun_and_the_shadows_with_one_scale():
@@ -91,11 +92,11 @@ def test_half_floats_hold_a_sun_and_the_shadows_with_one_scale():
     subnormal[30, 40] = True
     np.testing.assert_allclose(decoded[~subnormal], image.astype(np.float32)[~subnormal], rtol=HALF_RELATIVE)
     # Half's subnormals are spaced 2⁻²⁴ (times the scale): rounding to them is at most half that.
-    assert np.max(np.abs(decoded[subnormal] - image[subnormal])) <= 2.0**-25 * scale
+    assert np.max(np.abs(decoded[subnormal] - image[subnormal])) <= HALF_SUBNORMAL_ROUNDING * scale
     for k, reference in enumerate(_box_mips(image.astype(np.float32).astype(np.float64))[1:], start=1):
         got = panorama.pyramid.linear_level(k).astype(np.float64)
         # One rounding per level, relative to each value (the sun's neighbours included).
-        np.testing.assert_allclose(got, reference, rtol=(k + 1) * HALF_RELATIVE, atol=2.0**-25 * scale)
+        np.testing.assert_allclose(got, reference, rtol=(k + 1) * HALF_RELATIVE, atol=HALF_SUBNORMAL_ROUNDING * scale)
 
 
 def test_half_scale_is_a_power_of_two_that_puts_the_brightest_just_below_two_to_the_fifteen():
@@ -212,8 +213,8 @@ def test_hdr_half_storage_renders_within_1e_3_of_float32_storage():
         kwargs = dict(beta=0.9, size=(128, 72), effects=effects, encoding="linear")
         a = terrell.render(linear, **kwargs).astype(np.float64)
         b = terrell.render(exact, **kwargs).astype(np.float64)
-        # Relative to each pixel, with a floor of 1e-3 of the view's brightest against 0/0.
-        np.testing.assert_allclose(a, b, rtol=HDR_RELATIVE, atol=HDR_RELATIVE * 1e-3 * b.max())
+        # Relative to each pixel, with a floor against 0/0.
+        np.testing.assert_allclose(a, b, rtol=HDR_RELATIVE, atol=HDR_RELATIVE * HDR_FLOOR * b.max())
 
 
 def test_two_compiled_render_loops_serve_every_mode_and_format(summit_pair, tmp_path):

@@ -9,16 +9,13 @@ import colour
 import numpy as np
 import pytest
 from sampler_reference import bilinear_reference, run_samplers, wrapped_texel
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import CODE16, CODE16_LINEAR_ATOL, FLOAT32_ROUNDOFF, NEAR_ZERO_ATOL
 
 from terrell.sampling.mipmap import VIRTUAL_LEVEL_BYTES, MipPyramid
 from terrell.viewer.payloads import pyramid_level_bytes, upload_format
 
-#: A lookup of the unstored level (float32 decoded texels; their means and weights in float64) against
-#: the float64 reference of the same codes: the decode table's float32 rounding.
-LOOKUP_TOLERANCE = 1e-6
-#: One 16-bit sRGB code in encoded units (the stored levels' rounding).
-CODE16 = 1.0 / 65535.0
+# A lookup of the unstored level (float32 decoded texels; their means and weights in float64) against
+# the float64 reference of the same codes: the decode table's float32 rounding (FLOAT32_ROUNDOFF).
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +31,7 @@ def test_large_8bit_panoramas_leave_level_one_unstored():
     assert MipPyramid.allocate(below, 2 * below, 3, "srgb8").virtual_levels == ()
     big = MipPyramid.allocate(below + 2, 2 * (below + 2), 3, "srgb8")
     assert big.virtual_levels == (1,) and big.offsets[1] == -1
-    assert big.mip_data.size == 3 * sum(int(h * w) for h, w in zip(big.heights[2:], big.widths[2:]))
+    assert big.mip_data.size == 3 * sum(int(h * w) for h, w in zip(big.heights[2:], big.widths[2:], strict=True))
     # 12000×6000 and 16384×8192 JPEGs do; 16-bit, half and float32 storage never do.
     assert MipPyramid.allocate(6000, 12000, 3, "srgb8").virtual_levels == (1,)
     assert MipPyramid.allocate(8192, 16384, 3, "srgb8").virtual_levels == (1,)
@@ -56,8 +53,10 @@ def test_the_unstored_level_is_the_2x2_means_of_level_zero(height):
         virtual.level(1)
     linear0 = colour.models.eotf_sRGB(codes / 255.0)
     means = 0.25 * (linear0[0::2, 0::2] + linear0[1::2, 0::2] + linear0[0::2, 1::2] + linear0[1::2, 1::2])
-    np.testing.assert_allclose(virtual.linear_level(1), means, rtol=FLOAT32_ROUNDOFF, atol=1e-9)
-    np.testing.assert_allclose(virtual.linear_level(1, slice(5, 9)), means[5:9], rtol=FLOAT32_ROUNDOFF, atol=1e-9)
+    np.testing.assert_allclose(virtual.linear_level(1), means, rtol=FLOAT32_ROUNDOFF, atol=NEAR_ZERO_ATOL)
+    np.testing.assert_allclose(
+        virtual.linear_level(1, slice(5, 9)), means[5:9], rtol=FLOAT32_ROUNDOFF, atol=NEAR_ZERO_ATOL
+    )
     assert virtual.linear_level(1, slice(20, 30)).shape == (0, height, 3)
     with pytest.raises(ValueError, match="contiguous"):
         virtual.linear_level(1, slice(None, None, 2))
@@ -74,7 +73,10 @@ def test_the_unstored_level_is_the_2x2_means_of_level_zero(height):
             reference[0::2, 0::2] + reference[1::2, 0::2] + reference[0::2, 1::2] + reference[1::2, 1::2]
         )
         encoded = colour.models.eotf_inverse_sRGB(virtual.linear_level(k).astype(np.float64))
-        assert np.max(np.abs(encoded - colour.models.eotf_inverse_sRGB(reference))) <= (k - 1) * 0.5 * CODE16 + 1e-6
+        assert (
+            np.max(np.abs(encoded - colour.models.eotf_inverse_sRGB(reference)))
+            <= (k - 1) * 0.5 * CODE16 + FLOAT32_ROUNDOFF
+        )
 
 
 def test_lookups_in_the_unstored_level_across_the_seam_and_over_the_poles(codes):
@@ -88,11 +90,13 @@ def test_lookups_in_the_unstored_level_across_the_seam_and_over_the_poles(codes)
                        (63.9, 31.9, 1.0), (31.0, 15.0, 1.0), (64.0, 8.0, 1.0)])  # fmt: skip
     ours = run_samplers(virtual, 1, points)
     reference = np.array([bilinear_reference(means, u / 2, v / 2, wrapped_texel) for u, v, _ in points])
-    np.testing.assert_allclose(ours, reference, atol=LOOKUP_TOLERANCE, rtol=0)
+    np.testing.assert_allclose(ours, reference, atol=FLOAT32_ROUNDOFF, rtol=0)
     # Between levels 1 and 2 (and 0 and 1) the blend is the stored pyramid's, within its 16-bit rounding.
     stored = MipPyramid.adopt(codes.copy(), "srgb8", virtual_level=False)
     blended = np.array([(u, v, lod) for u, v, _ in points for lod in (0.5, 1.5)])
-    np.testing.assert_allclose(run_samplers(virtual, 1, blended), run_samplers(stored, 1, blended), atol=1e-4, rtol=0)
+    np.testing.assert_allclose(
+        run_samplers(virtual, 1, blended), run_samplers(stored, 1, blended), atol=CODE16_LINEAR_ATOL, rtol=0
+    )
 
 
 def test_the_viewer_gets_the_unstored_level_as_8bit_codes(codes):
@@ -106,5 +110,5 @@ def test_the_viewer_gets_the_unstored_level_as_8bit_codes(codes):
     # level 0 the same codes; the levels below within a code (built from the means or the codes).
     np.testing.assert_array_equal(a[0], b[0])
     assert np.max(np.abs(a[1].astype(int) - b[1].astype(int))) <= 1
-    for x, y in zip(a[2:], b[2:]):
+    for x, y in zip(a[2:], b[2:], strict=True):
         assert np.max(np.abs(x.astype(int) - y.astype(int))) <= 1
