@@ -28,10 +28,11 @@ import warnings
 from collections.abc import Callable, Sequence
 from importlib.resources import files
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import DTypeLike, NDArray
 
 from terrell.colour.transfer import srgb_decode_lut, srgb_encode
 from terrell.errors import InputError
@@ -115,7 +116,8 @@ def load_panorama(
             return spectral_panorama_from_file(source)
         return panorama_from_file(source)
     raise TypeError(
-        "panorama must be a Panorama, a SpectralPanorama, a TemperaturePanorama, a Rig, an array, a (bands, wavelengths_nm) pair or a path, "
+        "panorama must be a Panorama, a SpectralPanorama, a TemperaturePanorama, a Rig, an array, "
+        "a (bands, wavelengths_nm) pair or a path, "
         f"got {type(source).__name__}"
     )
 
@@ -177,7 +179,7 @@ class BoxFilter:
     where the in-memory pyramid leaves level 1 unstored. So every level is bit for bit the
     in-memory pyramid's."""
 
-    def __init__(self, dtype: np.dtype, height: int) -> None:
+    def __init__(self, dtype: DTypeLike, height: int) -> None:
         self._dtype = np.dtype(dtype)
         self._unstored = (
             self._dtype == np.uint8
@@ -194,13 +196,15 @@ class BoxFilter:
 
     def linear(self, level: int, stored: NDArray) -> NDArray[np.float32]:
         if stored.dtype == np.uint8:
-            return cv2.LUT(np.ascontiguousarray(stored), self._decode8).reshape(stored.shape)
+            # (OpenCV's stubs type every result as a matrix of any number type: this one is float32.)
+            return cast(NDArray[np.float32], cv2.LUT(np.ascontiguousarray(stored), self._decode8).reshape(stored.shape))
         if stored.dtype == np.uint16:
             return self._decode16[stored]
         return np.maximum(stored, np.float32(0.0)) if level == 0 else stored
 
     def reduce(self, linear: NDArray[np.float32], width: int, height: int) -> NDArray[np.float32]:
-        return cv2.resize(linear, (width, height), interpolation=cv2.INTER_AREA).reshape(height, width, linear.shape[2])
+        reduced = cv2.resize(linear, (width, height), interpolation=cv2.INTER_AREA)
+        return cast(NDArray[np.float32], reduced).reshape(height, width, linear.shape[2])  # float32, as linear
 
     def store(self, level: int, linear: NDArray[np.float32]) -> NDArray:
         if self._dtype.kind == "f":
@@ -249,7 +253,8 @@ def panorama_from_tiled(
         if not fits:
             w, h = sizes[usable[-1]]
             raise InputError(
-                f"'{p}': not even its level {usable[-1]} ({w}x{h}) fits the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})"
+                f"'{p}': not even its level {usable[-1]} ({w}x{h}) fits the {format_bytes(limit)} texture budget "
+                f"({TEXTURE_BUDGET_VARIABLE})"
             )
         level = fits[0]
         if level > 0 and not own:
@@ -262,7 +267,8 @@ def panorama_from_tiled(
         w, h = sizes[level]
         warnings.warn(
             f"'{p}' ({width}x{height}) is rendered from its level {level}, {w}x{h}: the finest whose texture "
-            f"({format_bytes(_texture_bytes(w, h, dtypes[level]))}) fits the {format_bytes(limit)} budget ({TEXTURE_BUDGET_VARIABLE})",
+            f"({format_bytes(_texture_bytes(w, h, dtypes[level]))}) fits the {format_bytes(limit)} budget "
+            f"({TEXTURE_BUDGET_VARIABLE})",
             CoarserLevelWarning,
             stacklevel=2,
         )
@@ -276,7 +282,7 @@ class _TiledPages:
     :data:`~terrell.io.tiled.DEFAULT_TILE_SIZE` read through the cache (strips, Deep Zoom tiles)."""
 
     def __init__(self, source: TiledSource) -> None:
-        levels = []
+        levels: list[tuple[int, int]] = []
         for width, height in source.levels:
             if width != 2 * height or (levels and height != max(1, levels[-1][1] // 2)):
                 break
@@ -324,7 +330,8 @@ def _panorama_of_cube(
         return _paged_panorama(p, equirect)
     if not fits:
         raise InputError(
-            f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget ({TEXTURE_BUDGET_VARIABLE})"
+            f"'{p}': not even its coarsest faces fit the {format_bytes(limit)} texture budget "
+            f"({TEXTURE_BUDGET_VARIABLE})"
         )
     level = fits[0]
     table = srgb_decode_lut(8 if np.dtype(source.dtype) == np.uint8 else 16)
@@ -332,8 +339,8 @@ def _panorama_of_cube(
     if level > 0:
         side = source.levels[level]
         warnings.warn(
-            f"'{p}' (faces of {source.levels[0]} px) is rendered from its level {level}, faces of {side} px: the finest "
-            f"whose panorama fits the {format_bytes(limit)} budget ({TEXTURE_BUDGET_VARIABLE})",
+            f"'{p}' (faces of {source.levels[0]} px) is rendered from its level {level}, faces of {side} px: "
+            f"the finest whose panorama fits the {format_bytes(limit)} budget ({TEXTURE_BUDGET_VARIABLE})",
             CoarserLevelWarning,
             stacklevel=3,
         )

@@ -45,7 +45,7 @@ The levels of all images are numbered one after the other: image m's level k is 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import cv2
 import numpy as np
@@ -95,7 +95,7 @@ VIRTUAL_LEVEL_BYTES = 64 << 20
 _MIP_ROWS = 64
 
 #: Stand-ins for the buffers and tables a pyramid does not use (one argument signature for all).
-_EMPTY = {np.dtype(t): np.zeros(1, dtype=t) for t in (np.uint8, np.uint16, np.float32)}
+_EMPTY: dict[np.dtype, NDArray] = {np.dtype(t): np.zeros(1, dtype=t) for t in (np.uint8, np.uint16, np.float32)}
 _EMPTY_INT = np.zeros(1, dtype=np.int64)
 for _array in (*_EMPTY.values(), _EMPTY_INT):
     _array.flags.writeable = False
@@ -162,17 +162,18 @@ class MipPyramid:
         if self.first_levels is None:
             object.__setattr__(self, "first_levels", np.zeros(1, dtype=np.int64))
             object.__setattr__(self, "level_counts", np.array([len(self.offsets)], dtype=np.int64))
-        if self.addressing == "wrap" and len(self.first_levels) != 1:
-            raise ValueError(f"a wrap-addressed pyramid holds one panorama, got {len(self.first_levels)} images")
+        first_levels, level_counts = self._image_entries()
+        if self.addressing == "wrap" and len(first_levels) != 1:
+            raise ValueError(f"a wrap-addressed pyramid holds one panorama, got {len(first_levels)} images")
+        halves = len(self.offsets) > 2 and self.heights[0] == 2 * self.heights[1]
         if self.virtual_levels not in ((), (1,)) or (
-            self.virtual_levels and not (self.texel_format == "srgb8" and self.addressing == "wrap" and len(self.offsets) > 2
-                                         and self.heights[0] == 2 * self.heights[1])
-        ):  # fmt: skip
+            self.virtual_levels and not (self.texel_format == "srgb8" and self.addressing == "wrap" and halves)
+        ):
             raise ValueError(
                 f"only an srgb8 panorama of even height can leave its level 1 unstored, got {self.virtual_levels!r}"
             )
         # Each entry's image level 0, for the scales.
-        base = np.repeat(self.first_levels, self.level_counts)
+        base = np.repeat(first_levels, level_counts)
         object.__setattr__(self, "scales", self.widths / self.widths[base].astype(np.float64))
         object.__setattr__(self, "scales_v", self.heights / self.heights[base].astype(np.float64))
 
@@ -253,7 +254,7 @@ class MipPyramid:
     @property
     def images(self) -> int:
         """Number of images (1 for a panorama)."""
-        return len(self.first_levels)
+        return len(self._image_entries()[0])
 
     @property
     def nbytes(self) -> int:
@@ -295,9 +296,10 @@ class MipPyramid:
 
     def image_level(self, image: int, k: int = 0) -> NDArray:
         """View of level ``k`` of image ``image`` (see :meth:`level`)."""
-        if not 0 <= k < int(self.level_counts[image]):
-            raise IndexError(f"image {image} has {int(self.level_counts[image])} levels, asked for level {k}")
-        return self.level(int(self.first_levels[image]) + k)
+        first_levels, level_counts = self._image_entries()
+        if not 0 <= k < int(level_counts[image]):
+            raise IndexError(f"image {image} has {int(level_counts[image])} levels, asked for level {k}")
+        return self.level(int(first_levels[image]) + k)
 
     def linear_level(self, k: int, rows: slice = slice(None)) -> NDArray[np.float32]:
         """Rows of level entry ``k`` as linear float32 (n, W_k, C): a view of float32 texels, a decoded
@@ -324,24 +326,31 @@ class MipPyramid:
             return stored
         if stored.dtype == np.uint8:
             # OpenCV's table lookup (vectorised, 3× numpy's indexing on 8-bit codes); same values.
-            return cv2.LUT(stored, self.decode8).reshape(stored.shape)
+            # (OpenCV's stubs type every result as a matrix of any number type: this one is float32.)
+            return cast(NDArray[np.float32], cv2.LUT(stored, self.decode8).reshape(stored.shape))
         return self.decode16[stored]
 
     def build(self) -> None:
         """Fill every image's levels 1… from its level 0 by successive area averaging in linear light."""
-        for first, count in zip(self.first_levels.tolist(), self.level_counts.tolist()):
+        first_levels, level_counts = self._image_entries()
+        for first, count in zip(first_levels.tolist(), level_counts.tolist(), strict=True):
             for k in range(first + 1, first + count):
                 if k not in self.virtual_levels:
                     self._build_level(k)
 
     # --- private ------------------------------------------------------------------------------------
 
+    def _image_entries(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``first_levels`` and ``level_counts``, never None once made (``__post_init__`` fills them)."""
+        assert self.first_levels is not None and self.level_counts is not None
+        return self.first_levels, self.level_counts
+
     @classmethod
     def _allocate(cls, shapes, channels, texel_format, addressing, half_scale, virtual_level=None) -> MipPyramid:
         level_type, mip_type = TEXEL_FORMATS[_check_format(texel_format)]
         virtual = _virtual_levels(shapes[0][0], channels, texel_format, virtual_level) if addressing == "wrap" else ()
         layout = _layout(shapes, channels, _check_addressing(addressing), level_type is mip_type, virtual)
-        level_data = np.empty(layout.base_size, dtype=level_type)
+        level_data: NDArray = np.empty(layout.base_size, dtype=level_type)
         mip_data = level_data if level_type is mip_type else np.empty(layout.mip_size, dtype=mip_type)
         return cls._from_layout(layout, level_data, mip_data, channels, texel_format, addressing, half_scale, virtual)
 
@@ -373,7 +382,7 @@ class MipPyramid:
         return pyramid
 
     def _buffer(self, k: int) -> NDArray:
-        return self.level_data if k in self.first_levels else self.mip_data
+        return self.level_data if k in self._image_entries()[0] else self.mip_data
 
     def _build_level(self, k: int) -> None:
         """Level entry ``k`` from entry k − 1 (the next larger level of the same image)."""
@@ -390,6 +399,7 @@ class MipPyramid:
             for row in range(0, target.shape[0], _MIP_ROWS // 2):
                 band = self.linear_level(k - 1, slice(2 * row, 2 * row + _MIP_ROWS))
                 averaged = cv2.resize(band, (target.shape[1], band.shape[0] // 2), interpolation=cv2.INTER_AREA)
+                averaged = cast(NDArray[np.float32], averaged)  # float32 (OpenCV's stubs: any number type)
                 target[row : row + band.shape[0] // 2] = self._encode(
                     averaged.reshape(-1, target.shape[1], self.channels)
                 )
@@ -398,6 +408,7 @@ class MipPyramid:
             averaged = cv2.resize(
                 self.linear_level(k - 1), (target.shape[1], target.shape[0]), interpolation=cv2.INTER_AREA
             )
+            averaged = cast(NDArray[np.float32], averaged)  # float32 (OpenCV's stubs: any number type)
             target[...] = self._encode(averaged.reshape(target.shape))
 
     def _encode(self, linear: NDArray[np.float32]) -> NDArray[np.uint16]:
@@ -409,8 +420,8 @@ class MipPyramid:
 
 
 def texture_tuple(
-    reads, buffers, decode8, decode16, offsets, widths, heights, scales, first_levels, level_counts, scales_v, addressing,
-    pages=None,
+    reads, buffers, decode8, decode16, offsets, widths, heights, scales, first_levels, level_counts, scales_v,
+    addressing, pages=None,
 ) -> tuple:  # fmt: skip
     """The compiled samplers' view of a texture: ``(read codes per level, uint8 texels, uint16 texels,
     float32 texels, 8-bit table, 16-bit table, offsets, widths, heights, scales, first_levels,
@@ -425,8 +436,8 @@ def texture_tuple(
     if pages is None:
         pages = (_EMPTY_INT, _EMPTY_INT, _EMPTY_INT, _NO_MISSES, 0)
     arrays = (
-        reads, buffers[np.dtype(np.uint8)], buffers[np.dtype(np.uint16)], buffers[np.dtype(np.float32)], decode8, decode16,
-        offsets, widths, heights, scales, first_levels, level_counts, scales_v,
+        reads, buffers[np.dtype(np.uint8)], buffers[np.dtype(np.uint16)], buffers[np.dtype(np.float32)],
+        decode8, decode16, offsets, widths, heights, scales, first_levels, level_counts, scales_v,
     )  # fmt: skip
     page_first, page_columns, page_table, misses, page_shift = pages
     # All read-only but the misses (numba types a read-only array apart from a writable one).
@@ -490,7 +501,8 @@ def _virtual_levels(height: int, channels: int, texel_format: str, virtual_level
         virtual_level = possible and (height // 2) * height * channels * 2 > VIRTUAL_LEVEL_BYTES
     if virtual_level and not possible:
         raise ValueError(
-            f"only an srgb8 panorama of even height ≥ 4 can leave its level 1 unstored, got {texel_format} of height {height}"
+            "only an srgb8 panorama of even height ≥ 4 can leave its level 1 unstored, "
+            f"got {texel_format} of height {height}"
         )
     return (1,) if virtual_level and possible else ()
 

@@ -262,7 +262,8 @@ class PagedPyramid:
         if not slots:
             return 0
         with concurrent.futures.ThreadPoolExecutor(max_workers=min(_DECODE_THREADS, len(slots))) as pool:
-            for (page, dtype, slot), texels in zip(slots, pool.map(lambda item: self._read(item[0]), slots)):
+            decoded = pool.map(lambda item: self._read(item[0]), slots)
+            for (page, dtype, slot), texels in zip(slots, decoded, strict=True):
                 self._store(page, dtype, slot, texels)
         self.pages_decoded += len(slots)
         return len(slots)
@@ -276,7 +277,8 @@ class PagedPyramid:
         pages = (self.page_first, self.page_columns, table, self.misses, self.shift)
         return texture_tuple(
             self._reads, buffers, self.decode8, self.decode16, offsets, self.widths, self.heights, self.scales,
-            np.zeros(1, dtype=np.int64), np.array([self.levels], dtype=np.int64), self.scales_v, PAGED_ADDRESSING_CODE, pages,
+            np.zeros(1, dtype=np.int64), np.array([self.levels], dtype=np.int64), self.scales_v,
+            PAGED_ADDRESSING_CODE, pages,
         )  # fmt: skip
 
     def _locate(self, page: int) -> tuple[int, int, int]:
@@ -322,7 +324,8 @@ class PagedPyramid:
         expected = (min(side, height - row * side), min(side, width - column * side), 3)
         if texels.shape != expected or texels.dtype != self._dtypes[level]:
             raise ValueError(
-                f"page ({column}, {row}) of level {level} should be {expected} {self._dtypes[level]}, got {texels.shape} {texels.dtype}"
+                f"page ({column}, {row}) of level {level} should be {expected} {self._dtypes[level]}, "
+                f"got {texels.shape} {texels.dtype}"
             )
         return texels
 

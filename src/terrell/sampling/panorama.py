@@ -46,8 +46,9 @@ class Panorama:
     storage : {"auto", "half", "float32"}
         How the texels are held (:mod:`terrell.sampling.mipmap`): ``"auto"`` keeps the source's
         precision (sRGB uint8 → 8-bit codes, sRGB uint16 → 16-bit codes, float16 → half floats, other
-        floats and linear integers → float32); ``"half"`` holds floats as half floats (HDR files are loaded so); ``"float32"`` decodes
-        everything to linear float32 (4 bytes a channel: exact, and the most memory).
+        floats and linear integers → float32); ``"half"`` holds floats as half floats (HDR files are
+        loaded so); ``"float32"`` decodes everything to linear float32 (4 bytes a channel: exact, and
+        the most memory).
 
     Attributes
     ----------
@@ -97,9 +98,9 @@ class Panorama:
             pyramid = MipPyramid.allocate(arr.shape[0], arr.shape[1], 3, texel_format)
             pyramid.level(0)[...] = arr
         pyramid.build()
-        self.pyramid = pyramid
-        self.coverage = None
-        self.tiled = None
+        self.pyramid: MipPyramid | PagedPyramid = pyramid
+        self.coverage: Panorama | None = None
+        self.tiled: object = None
 
     @classmethod
     def from_pyramid(cls, pyramid: MipPyramid | PagedPyramid, tiled: object = None) -> Panorama:
@@ -155,7 +156,7 @@ class Panorama:
     def image(self) -> NDArray[np.float32]:
         """The full-resolution linear image, float32 (H, 2H, 3): a view of float32 texels (do not
         modify), a decoded copy of compact ones. A paged panorama has none (it is not held whole)."""
-        if self.paged:
+        if isinstance(self.pyramid, PagedPyramid):  # (self.paged, spelled so that mypy narrows the type)
             raise InputError(
                 f"a {self.width}x{self.height} panorama held in pages is not held whole: it has no whole image"
             )

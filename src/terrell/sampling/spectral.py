@@ -147,8 +147,8 @@ class TemperaturePanorama:
         if scale is None:
             if hottest < _COLDEST_NORMALISED_K:
                 raise ValueError(
-                    f"a map whose hottest texel is below {_COLDEST_NORMALISED_K:g} K (got {hottest:g} K) is black at rest "
-                    "and cannot be normalised to it; give scale= (1.0 for W·m⁻²·sr⁻¹·nm⁻¹)"
+                    f"a map whose hottest texel is below {_COLDEST_NORMALISED_K:g} K (got {hottest:g} K) "
+                    "is black at rest and cannot be normalised to it; give scale= (1.0 for W·m⁻²·sr⁻¹·nm⁻¹)"
                 )
             # ln of the factor that makes the hottest texel's rest luminance 1, kept as a logarithm:
             # the factor itself overflows a double below ~25 K.
@@ -247,6 +247,7 @@ def _temperature_map(temperature_k: float | ArrayLike, height: int) -> NDArray[n
         raise ValueError(f"temperature_k must be a number or an (H, 2H) map, got shape {temperature.shape}")
     if temperature.shape[1] != 2 * temperature.shape[0]:
         raise InputError(
-            f"an equirectangular panorama must be 2:1 (width = 2 × height), got {temperature.shape[1]}x{temperature.shape[0]}"
+            "an equirectangular panorama must be 2:1 (width = 2 × height), "
+            f"got {temperature.shape[1]}x{temperature.shape[0]}"
         )
     return temperature
