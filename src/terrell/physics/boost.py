@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -68,7 +69,9 @@ class Velocity:
     @classmethod
     def from_rapidity(cls, rapidity: float, direction: ArrayLike = (0.0, 0.0, 1.0)) -> Velocity:
         """Rapidity η ≥ 0 along ``direction`` (normalised here)."""
-        return cls(tuple(np.asarray(direction, dtype=np.float64).reshape(-1)), rapidity)
+        # Any length here: __post_init__ checks that it is one 3-vector, and says so if not.
+        components = cast(tuple[float, float, float], tuple(np.asarray(direction, dtype=np.float64).reshape(-1)))
+        return cls(components, rapidity)
 
     @classmethod
     def from_beta(cls, beta: ArrayLike) -> Velocity:

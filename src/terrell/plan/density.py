@@ -200,13 +200,13 @@ def view_points(
     The inverse of :func:`pixel_rays`; "inside" is the image's rectangle [0, W] × [0, H] (and, for
     a perspective view, in front of the camera).
     """
-    l = np.asarray(rays, dtype=np.float64)
+    ray = np.asarray(rays, dtype=np.float64)
     width, height = geometry.size
     if geometry.projection == "equirect":
-        x, y = direction_to_equirect(l, width, height)
+        x, y = direction_to_equirect(ray, width, height)
         return x, y, np.ones(x.shape, dtype=bool)
     focal_x, focal_y, centre_x, centre_y = geometry.intrinsics
-    lx, ly, lz = l[..., 0], l[..., 1], l[..., 2]
+    lx, ly, lz = ray[..., 0], ray[..., 1], ray[..., 2]
     if geometry.projection == "perspective":
         ahead = lz > 0.0
         safe = np.where(ahead, lz, 1.0)
@@ -233,8 +233,8 @@ def output_density(geometry: ViewGeometry, rays: ArrayLike) -> NDArray[np.float6
     ndarray, shape (...)
         ρ′ ≥ 0 in pixels per radian (inf where a perspective ray is not in front of the camera).
     """
-    l = np.asarray(rays, dtype=np.float64)
-    lx, ly, lz = l[..., 0], l[..., 1], l[..., 2]
+    ray = np.asarray(rays, dtype=np.float64)
+    lx, ly, lz = ray[..., 0], ray[..., 1], ray[..., 2]
     width, height = geometry.size
     if geometry.projection == "equirect":
         return np.full(lx.shape, max(width / (2.0 * math.pi), height / math.pi))
@@ -290,10 +290,10 @@ def required_along(geometry: ViewGeometry, rays: ArrayLike) -> tuple[NDArray[np.
     directions : ndarray, shape (..., 3)
         The object-frame view directions the rays see.
     """
-    l = np.asarray(rays, dtype=np.float64)
+    ray = np.asarray(rays, dtype=np.float64)
     motion = geometry.motion
-    directions, q = _boost(l @ geometry.rotation.T, np.array(motion.direction), motion)
-    return motion.gamma * q * output_density(geometry, l), directions
+    directions, q = _boost(ray @ geometry.rotation.T, np.array(motion.direction), motion)
+    return motion.gamma * q * output_density(geometry, ray), directions
 
 
 def sample_view(
@@ -386,9 +386,11 @@ def plan_views(
         key = geometry.key()
         if key not in cache:
             density, directions = sample_view(geometry, samples)
-            k = int(np.argmax(density)) if density.size else 0
-            peak = float(density[k]) if density.size else 0.0
-            where = tuple(float(c) for c in directions[k]) if density.size else (0.0, 0.0, 1.0)
+            peak, where = 0.0, (0.0, 0.0, 1.0)  # an empty view's
+            if density.size:
+                k = int(np.argmax(density))
+                x, y, z = (float(c) for c in directions[k])
+                peak, where = float(density[k]), (x, y, z)
             over = int(np.count_nonzero(density > source_density)) if source_density else 0
             over_2x = int(np.count_nonzero(density > 2.0 * source_density)) if source_density else 0
             cache[key] = (peak, where, int(density.size), over, over_2x)

@@ -101,11 +101,12 @@ class ShotCamera:
             raise ValueError(f"sensor must be two positive sizes in millimetres, got {self.sensor_mm!r}")
         if len(self.sensor_px) != 2 or not all(int(s) == s and s > 0 for s in self.sensor_px):
             raise ValueError(f"sensor pixels must be two positive whole numbers, got {self.sensor_px!r}")
-        pitch_x, pitch_y = (mm / px for mm, px in zip(self.sensor_mm, self.sensor_px))
+        pitch_x, pitch_y = (mm / px for mm, px in zip(self.sensor_mm, self.sensor_px, strict=True))
         if abs(pitch_x / pitch_y - 1.0) > 0.05:
             raise ValueError(
-                f"sensor {self.sensor_mm[0]:g}x{self.sensor_mm[1]:g} mm and {self.sensor_px[0]}x{self.sensor_px[1]} pixels "
-                "do not have square pixels (is one of them turned to portrait and the other not?)"
+                f"sensor {self.sensor_mm[0]:g}x{self.sensor_mm[1]:g} mm and "
+                f"{self.sensor_px[0]}x{self.sensor_px[1]} pixels do not have square pixels "
+                "(is one of them turned to portrait and the other not?)"
             )
 
     @property
@@ -220,7 +221,7 @@ def sweep_order(shots: Sequence[Shot]) -> tuple[Shot, ...]:
     rows: dict[float, list[float]] = {}
     for shot in shots:
         rows.setdefault(shot.pitch, []).append(mean + math.remainder(shot.yaw - mean, 2.0 * math.pi))
-    ordered = []
+    ordered: list[Shot] = []
     for k, pitch in enumerate(sorted(rows, reverse=True)):
         yaws = sorted(rows[pitch], reverse=k % 2 == 1)
         ordered.extend(Shot(yaw, pitch) for yaw in yaws)
@@ -253,9 +254,11 @@ def _row(pitch: float, half_height: float, half_x: float, half_y: float) -> list
 
     def holds(yaw: float) -> bool:
         d = np.stack([np.cos(band) * math.sin(yaw), np.sin(band), np.cos(band) * math.cos(yaw)], axis=-1)
-        l = d @ rotation
+        ray = d @ rotation  # in the camera's frame
         return bool(
-            np.all((l[:, 2] > 0.0) & (np.abs(l[:, 0]) <= tan_x * l[:, 2]) & (np.abs(l[:, 1]) <= tan_y * l[:, 2]))
+            np.all(
+                (ray[:, 2] > 0.0) & (np.abs(ray[:, 0]) <= tan_x * ray[:, 2]) & (np.abs(ray[:, 1]) <= tan_y * ray[:, 2])
+            )
         )
 
     low, high = 0.0, math.pi
@@ -278,9 +281,9 @@ def _row(pitch: float, half_height: float, half_x: float, half_y: float) -> list
 def _inside(camera: ShotCamera, shot: Shot, d: NDArray[np.float64]) -> NDArray[np.bool_]:
     """Whether unit directions fall inside one shot's (whole, unshrunk) frame."""
     tan_x, tan_y = (math.tan(a) for a in camera.half_angles)
-    l = d @ orientation_matrix(shot.yaw, shot.pitch, 0.0)
-    lz = l[..., 2]
-    return (lz > 0.0) & (np.abs(l[..., 0]) <= tan_x * lz) & (np.abs(l[..., 1]) <= tan_y * lz)
+    ray = d @ orientation_matrix(shot.yaw, shot.pitch, 0.0)  # in the shot's camera frame
+    lz = ray[..., 2]
+    return (lz > 0.0) & (np.abs(ray[..., 0]) <= tan_x * lz) & (np.abs(ray[..., 1]) <= tan_y * lz)
 
 
 def _degrees(angle: float) -> str:
