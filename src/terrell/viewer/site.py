@@ -49,6 +49,7 @@ entry in ``site.json`` says which, and its decoded length.
 
 from __future__ import annotations
 
+import functools
 import gzip
 import json
 import os
@@ -173,7 +174,7 @@ def static_manifest(static_dir: str | os.PathLike[str] = STATIC_DIR) -> dict[str
 def encode_file(data: bytes | np.ndarray, encoding: str, element_bytes: int) -> bytes:
     """A data file's bytes as stored with ``encoding`` (one of :data:`ENCODINGS`): as they are, or
     each element's bytes regrouped by significance (``element_bytes`` a value) and gzipped."""
-    raw = memoryview(np.ascontiguousarray(data)).cast("B") if isinstance(data, np.ndarray) else memoryview(data)
+    raw = np.ascontiguousarray(data).data.cast("B") if isinstance(data, np.ndarray) else memoryview(data)
     if encoding == "raw":
         return bytes(raw)
     if encoding != "shuffle-gzip":
@@ -290,8 +291,12 @@ class Site:
         levels = []
         for k in range(pyramid.levels):
             url = f"{prefix}/level-{k}.bin"
-            level = {"width": int(pyramid.widths[k]), "height": int(pyramid.heights[k]), "format": texel_format}
-            level.update(self._entry(url, lambda k=k: pyramid_level_bytes(pyramid, k), element))
+            level: dict[str, Any] = {
+                "width": int(pyramid.widths[k]),
+                "height": int(pyramid.heights[k]),
+                "format": texel_format,
+            }
+            level.update(self._entry(url, functools.partial(pyramid_level_bytes, pyramid, k), element))
             level["length"] = level["width"] * level["height"] * 3 * element
             levels.append(level)
         entry["levels"] = levels
@@ -365,7 +370,7 @@ class Site:
             raise ValueError(f"'{source.path}' has no equirectangular (2:1) level")
         base = next((k for k in usable if source.levels[k][0] <= BASE_MAX_WIDTH), usable[-1])
         width, height = source.levels[usable[0]]
-        tiled_levels = []
+        tiled_levels: list[tuple[int, ...]] = []
         for k in [k for k in usable if k < base]:
             w, h = source.levels[k]
             tw, th = source.tile_sizes[k]
@@ -374,8 +379,8 @@ class Site:
         for count, k in enumerate(k for k in usable if k >= base):
             w, h = source.levels[k]
             url = f"{prefix}/level-{len(tiled_levels) + count}.bin"
-            level = {"width": w, "height": h, "format": texel_format}
-            level.update(self._entry(url, lambda k=k, w=w, h=h: tiled_region_bytes(source, k, 0, 0, w, h), element))
+            level: dict[str, Any] = {"width": w, "height": h, "format": texel_format}
+            level.update(self._entry(url, functools.partial(tiled_region_bytes, source, k, 0, 0, w, h), element))
             level["length"] = w * h * 3 * element
             whole.append(level)
         entry = {"name": str(name), "width": width, "height": height, "levels": whole}
@@ -408,8 +413,8 @@ class Site:
         if it names no tile the site has."""
         prefix, _, rest = path.partition("/tiles/")
         entry = self._tile_sets.get(prefix)
-        match = _TILE_PATH.fullmatch("tiles/" + rest) if entry is not None else None
-        if match is None:
+        match = _TILE_PATH.fullmatch("tiles/" + rest)
+        if entry is None or match is None:
             return None
         source, levels = entry
         level, x, y = (int(g) for g in match.groups())
@@ -445,7 +450,7 @@ class Site:
             for k, start in enumerate(range(first, last + 1, nodes)):
                 stop = min(start + nodes - 1, last)
                 chunk = self._entry(
-                    f"data/tables/{spectrum}/{k}.bin", lambda s=spectrum, a=start, b=stop: _node_major(s, a, b), 4
+                    f"data/tables/{spectrum}/{k}.bin", functools.partial(_node_major, spectrum, start, stop), 4
                 )
                 chunks.append({**chunk, "first": start, "count": stop - start + 1})
             node_shape = list(layout.node_shape)
@@ -526,8 +531,16 @@ def _site_files(site: Site, static_dir: str | os.PathLike[str]) -> Iterator[tupl
             yield f"static/{rel}", file.read_bytes
     yield "static/options.js", options_script
     for path in site.data_paths():
-        yield path, lambda p=path: site.data_file(p)
+        yield path, functools.partial(_data_file, site, path)
     yield SITE_JSON, site.description_bytes
+
+
+def _data_file(site: Site, path: str) -> bytes:
+    """The bytes of one of the data files the site lists (:meth:`Site.data_paths`)."""
+    data = site.data_file(path)
+    if data is None:
+        raise ValueError(f"expected one of the site's data files, got {path!r}")
+    return data
 
 
 def _check_export_target(target: Path) -> None:
