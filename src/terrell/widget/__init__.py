@@ -27,7 +27,9 @@ import numpy as np
 import traitlets
 
 from terrell import options
+from terrell.errors import InputError
 from terrell.options import SKY_FRAMES, VIEWER_MAX_BETA
+from terrell.sampling.panorama import Panorama
 from terrell.sky.star_field import StarField
 from terrell.sources import bundled_panorama_path, load_panorama
 from terrell.viewer.site import Site
@@ -94,7 +96,8 @@ def _rapidity(value: Any) -> float:
     eta = options.check_rapidity("rapidity", value)
     if eta > _MAX_RAPIDITY:
         raise ValueError(
-            f"rapidity must be in [0, {_MAX_RAPIDITY:.6g}] (the viewer's top speed, β = {VIEWER_MAX_BETA:g}), got {value!r}"
+            f"rapidity must be in [0, {_MAX_RAPIDITY:.6g}] (the viewer's top speed, β = {VIEWER_MAX_BETA:g}), "
+            f"got {value!r}"
         )
     return eta
 
@@ -181,14 +184,22 @@ class Viewer(anywidget.AnyWidget):
         unknown = sorted(set(view) - set(self.VIEW_TRAITS))
         if unknown:
             raise TypeError(
-                f"Viewer() got unexpected keyword argument(s) {', '.join(unknown)} (the view's are: {', '.join(self.VIEW_TRAITS)})"
+                f"Viewer() got unexpected keyword argument(s) {', '.join(unknown)} "
+                f"(the view's are: {', '.join(self.VIEW_TRAITS)})"
             )
         if "beta" in view and "rapidity" in view:
             raise TypeError("Viewer() takes beta or rapidity, not both")
         source = bundled_panorama_path() if panorama is None else panorama
         path = source if isinstance(source, (str, os.PathLike)) else None
         name = os.path.basename(os.fspath(path)) if path is not None else "panorama"
-        self._site = Site(load_panorama(source), name=name, source=path)
+        loaded = load_panorama(source)
+        if not isinstance(loaded, Panorama):
+            # The page draws RGB texels: spectral and temperature maps are the CPU renderer's alone.
+            what = f"'{path}'" if path is not None else "the panorama"
+            raise InputError(
+                f"{what}: the viewer shows RGB panoramas, got a {type(loaded).__name__} (terrell.render renders it)"
+            )
+        self._site = Site(loaded, name=name, source=path)
         #: The last frame a view sent: (the traits it shows, its pixels), or None.
         self._frame: tuple[dict, np.ndarray] | None = None
         self._linking = False
@@ -306,7 +317,8 @@ class Viewer(anywidget.AnyWidget):
         traits, pixels = self._frame
         if traits != self._drawn_traits():
             raise RuntimeError(
-                "the widget has not drawn the view as it is now (it draws once the cell that changed it has run): call screenshot() in a later cell"
+                "the widget has not drawn the view as it is now (it draws once the cell that changed it has run): "
+                "call screenshot() in a later cell"
             )
         return pixels.copy()
 
