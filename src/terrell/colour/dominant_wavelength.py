@@ -273,10 +273,11 @@ def kernel_tables(band_nm: tuple[float, float] = DEFAULT_BAND_NM) -> DominantTab
     """The arrays the compiled loop's dominant-wavelength stage reads (:mod:`terrell.colour.kernels`).
 
     A :class:`DominantTables` ``(locus_psi, bin_start, segment_inverse, cmf_nodes, cmf_rgb, cumulative,
-    to_xyz, to_rgb, purple_inverse, params, block_inverse)``: ``locus_psi`` is the locus's hue as a *pseudo-angle* around the white
-    (a monotonic stand-in for the angle that needs one division instead of an arctangent, in [0, 4)),
-    increasing from the first locus wavelength; ``bin_start[k]`` is the last locus node whose ψ is at
-    most k·ψ_last/K (K bins), where a short walk finds a colour's segment; ``segment_inverse[i]`` is
+    to_xyz, to_rgb, purple_inverse, params, block_inverse)``: ``locus_psi`` is the locus's hue as a
+    *pseudo-angle* around the white (a monotonic stand-in for the angle that needs one division
+    instead of an arctangent, in [0, 4)), increasing from the first locus wavelength;
+    ``bin_start[k]`` is the last locus node whose ψ is at most k·ψ_last/K (K bins), where a short
+    walk finds a colour's segment; ``segment_inverse[i]`` is
     the inverse of the matrix with columns cmf(λ_i), cmf(λ_i + 1 nm) and Φ, which splits a colour in
     that segment's cone into the two CMF nodes and the flat part; ``cmf_nodes`` are the CMFs at the
     1 nm nodes 360…830, ``cmf_rgb`` the same as linear sRGB (a spike's colour with no XYZ → RGB step
