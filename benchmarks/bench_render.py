@@ -228,16 +228,16 @@ def _make_calls(case, panorama, np, cv2, terrell):
     if case.startswith("terrell prepare"):
         return [lambda: terrell.Panorama(panorama)]
     if case.endswith("table for β=0.9 (once)"):
-        from terrell.colour import models
+        from terrell.colour import shift_tables
+        from terrell.physics.boost import Velocity
 
         model = case.split()[1]
-        cache = models._sigmoid_table if model == "sigmoid" else models._matrix_table
+        cache = shift_tables._sigmoid_table if model == "sigmoid" else shift_tables._matrix_table
+        low, high = Velocity.from_rapidity(math.atanh(BETA)).doppler_range
 
         def build():
             cache.cache_clear()
-            models.ColourShift(
-                model, doppler_min=models.doppler_range(BETA)[0], doppler_max=models.doppler_range(BETA)[1]
-            )
+            shift_tables.ColourShift(model, doppler_min=low, doppler_max=high)
 
         return [build]
     prepared = terrell.Panorama(panorama)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from tolerances import FEW_ULPS, ROUNDOFF
 
-from terrell.colour import dominant_wavelength, linear_models, models
+from terrell.colour import dominant_wavelength, linear_models, shift_tables
 from terrell.colour.cmf import cmf_table
 from terrell.colour.equal_energy import (
     EQUAL_ENERGY_WHITE_XYZ,
@@ -164,13 +164,13 @@ def test_sigmoid_tables_integrate_each_node_of_the_grid_once(monkeypatch):
         integrated.append(np.asarray(doppler_factors).copy())
         return node_shift_table(doppler_factors)
 
-    monkeypatch.setattr(models, "node_shift_table", counting)
-    monkeypatch.setattr(models, "_SIGMOID_COLUMNS", {})
-    models._sigmoid_table.cache_clear()
-    step = models._CHROMA_LOG_STEP
-    models._sigmoid_table(-30, 10)
-    second = models._sigmoid_table(-20, 25)
-    models._sigmoid_table.cache_clear()
+    monkeypatch.setattr(shift_tables, "node_shift_table", counting)
+    monkeypatch.setattr(shift_tables, "_SIGMOID_COLUMNS", {})
+    shift_tables._sigmoid_table.cache_clear()
+    step = shift_tables._CHROMA_LOG_STEP
+    shift_tables._sigmoid_table(-30, 10)
+    second = shift_tables._sigmoid_table(-20, 25)
+    shift_tables._sigmoid_table.cache_clear()
     np.testing.assert_array_equal(integrated[1], np.exp(np.arange(11, 26) * step))
     np.testing.assert_array_equal(second, node_shift_table(np.exp(np.arange(-20, 26) * step)))
     assert not second.flags.writeable

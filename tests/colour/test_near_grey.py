@@ -23,7 +23,8 @@ from near_grey import (
 )
 from tolerances import ROUNDOFF
 
-from terrell.colour.models import DOPPLER_TABLE_RANGE, SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
+from terrell.colour.models import SPECTRA, doppler_shift_rgb, doppler_shift_rgb_fast, gamut_map
+from terrell.colour.shift_tables import DOPPLER_TABLE_RANGE
 from terrell.colour.transfer import srgb_decode
 from terrell.constants import REC709_LUMA
 

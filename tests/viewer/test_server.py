@@ -34,7 +34,8 @@ import terrell.options
 import terrell.sky.celestial
 from terrell.cli.main import main
 from terrell.colour.blackbody import planck_table
-from terrell.colour.models import SPECTRA, ColourShift
+from terrell.colour.models import SPECTRA
+from terrell.colour.shift_tables import ColourShift
 from terrell.constants import CMB_TEMPERATURE_K
 from terrell.physics.boost import Velocity
 from terrell.render.stars import STAR_PSF_RADIUS_PX, STAR_PSF_SIGMA_PX

@@ -36,7 +36,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from terrell import options
-from terrell.colour.models import DOPPLER_TABLE_RANGE
+from terrell.colour.shift_tables import DOPPLER_TABLE_RANGE
 from terrell.constants import SPEED_OF_LIGHT_M_S
 from terrell.options import (
     DEFAULT_EXPOSURE_EV,

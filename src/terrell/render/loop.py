@@ -24,7 +24,7 @@ import types
 import numba
 
 from terrell.colour.kernels import gamut_map_scalar, log_scalar
-from terrell.colour.models import (
+from terrell.colour.shift_stage import (
     no_preparation,
     planck_colour,
     prepare_colour_row,
@@ -95,7 +95,7 @@ _TILE = 16
 #: Values the row pass (:func:`_footprint_row`) keeps per sample: u0, v0, P_max, taps, axis_u, axis_v,
 #: step_u, step_v, D (fields 0–8); per pixel, the sums r, g, b of its samples (9–11); each sample's
 #: image x (12), ln D (13), filtered colour r, g, b (14–16), the colour stage's first steps
-#: (17–21, :func:`~terrell.colour.models.prepare_colour_row`) and the taps' mip level (22).
+#: (17–21, :func:`~terrell.colour.shift_stage.prepare_colour_row`) and the taps' mip level (22).
 _ROW_FIELDS = 23
 
 
@@ -178,7 +178,7 @@ def _render_tiles(
     projection's intrinsics (f_x, f_y, p_x, p_y) in pixels (:func:`~terrell.projections.camera.camera_intrinsics`;
     equirect ignores them). ``scratch`` is
     the call's own (:func:`scratch_shape`). ``colour_code`` … ``table_params`` are a
-    :class:`~terrell.colour.models.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
+    :class:`~terrell.colour.shift_tables.ColourShift`'s arguments; ``keep_luminance`` rescales each shifted
     sample to its luminance at rest (the colour change alone); ``gamut`` maps each sample into the
     sRGB gamut. In the temperature kernel, tiles that may look within ``apex_reach`` (radians) of the
     direction of motion are sampled finely enough for a radiance that changes over the angle
@@ -850,7 +850,7 @@ render_colour_kernel = _compiled_loop(
     shift_prepared_scalar,
     prepare_colour_row,
     """:func:`_render_tiles` with the Doppler colour shift of the spectral model ``colour_code``
-    (:func:`~terrell.colour.models.shift_colour_scalar`, in two parts): compiled at the first colour
+    (:func:`~terrell.colour.shift_stage.shift_colour_scalar`, in two parts): compiled at the first colour
     view, with the samplers and the physics the first image compiled (their own functions are cached
     and shared).""",
 )
@@ -859,7 +859,7 @@ render_planck_kernel = _compiled_loop(
     planck_colour,
     no_preparation,
     """:func:`_render_tiles` of a temperature panorama: each sample's temperature becomes the colour
-    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.models.planck_colour`), with the
+    of its blackbody, Doppler-shifted exactly (:func:`~terrell.colour.shift_stage.planck_colour`), with the
     tiles near the apex sampled finely enough for their pixels' mean (:mod:`terrell.render.apex`).
     Compiled on the first temperature view only.""",
     refines_apex=True,

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from terrell import options
 from terrell.colour.linear_models import band_matrix_exact
-from terrell.colour.models import MATRIX_LOG_STEP, ColourShift, log_grid
+from terrell.colour.shift_tables import MATRIX_LOG_STEP, ColourShift, log_grid
 from terrell.colour.transfer import srgb8_tables
 from terrell.constants import REC709_LUMA
 from terrell.errors import InputError

@@ -32,8 +32,8 @@ The files (paths relative to the site's root):
     the level chosen from the aberration's local scale there (``static/tiles.js``). An export writes
     every tile: a gigapixel panorama's site is as large as its pyramid.
 ``data/tables/MODEL.bin``, ``data/tables/MODEL/N.bin``
-    The colour tables of the CPU renderer's Doppler stage (:class:`terrell.colour.models.ColourShift`):
-    a model's fixed arrays, and its table over ln D (:func:`terrell.colour.models.log_table`) over the
+    The colour tables of the CPU renderer's Doppler stage (:class:`terrell.colour.shift_tables.ColourShift`):
+    a model's fixed arrays, and its table over ln D (:func:`terrell.colour.shift_tables.log_table`) over the
     whole range the speed slider reaches (D in [1/1024, 1024]), in files of :data:`CHUNK_NODES` nodes
     of the global ln D grid, node-major. The page fetches the files its speed needs, so a view sees the
     very nodes the CPU interpolates between; no table depends on the speed it was fetched for.
@@ -65,8 +65,9 @@ from typing import Any
 import numpy as np
 
 from terrell.colour.blackbody import planck_table
-from terrell.colour.models import SPECTRA, ColourShift, log_table, log_table_layout, model_code
+from terrell.colour.shift_tables import ColourShift, log_table, log_table_layout, model_code
 from terrell.errors import OutputError
+from terrell.options import SPECTRA
 from terrell.sampling.panorama import Panorama
 from terrell.sky.star_field import StarField
 from terrell.viewer.payloads import (

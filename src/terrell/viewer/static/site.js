@@ -94,7 +94,7 @@ export class Site {
 
   /** The colour stage's arrays of `spectrum` for Doppler factors in [lo, hi]: `{spectrum, code,
    * arrays: {name: {shape, data}}}`, with its table over ln D on the nodes that cover the range and
-   * `table_params` = [ln D of the first node, 1/step], as terrell.colour.models.ColourShift holds them. */
+   * `table_params` = [ln D of the first node, 1/step], as terrell.colour.shift_tables.ColourShift holds them. */
   async tables(spectrum, lo, hi) {
     const model = this.description.tables[spectrum];
     if (!model) throw new Error(`the site has no tables for ${spectrum}`);
@@ -156,7 +156,7 @@ export class Site {
 }
 
 /** Nodes [first, last] of the global ln D grid (k·step, |k| ≤ limit) that cover [lo, hi], at least two
- * (colour/models.py log_grid). */
+ * (colour/shift_tables.py log_grid). */
 export function logGrid(lo, hi, table) {
   const { step, first: start, last: end } = table;
   const first = Math.max(start, Math.min(end - 1, Math.floor(Math.log(Math.max(lo, 1e-300)) / step)));

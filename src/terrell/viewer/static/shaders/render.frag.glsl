@@ -8,7 +8,7 @@
 //         → object frame (physics/kernels.py rest_direction_scalar), Doppler factor D
 //         → panorama lookup filtered by the footprint carried through the exact Jacobian of the
 //           aberration (rest_direction_differential_scalar, _texel_derivative)
-//         → colour stage (colour/kernels.py, colour/models.py shift_colour_scalar), reading the
+//         → colour stage (colour/kernels.py, colour/shift_stage.py shift_colour_scalar), reading the
 //           very tables the CPU renderer reads (exported by the Python server as float textures)
 //         → D^radiance_power → gamut map → exposure → tone map → 8-bit sRGB (IEC 61966-2-1).
 //
@@ -60,7 +60,7 @@ uniform vec2 level0_size;       // (widths[0], heights[0])
 uniform float top_level;        // index of the last uploaded level
 // (A tiled panorama's uniforms follow terrell's constants, whose sizes they read: below.)
 
-// --- colour tables (colour/dominant_wavelength.py kernel_tables, colour/models.py ColourShift) ---
+// --- colour tables (colour/dominant_wavelength.py kernel_tables, colour/shift_tables.py ColourShift) ---
 // Every table is a 2D texture holding the flat array in row-major order, TABLE_WIDTH texels a row.
 uniform sampler2D locus_psi;        // R32F (N,)
 uniform isampler2D bin_start;       // R32I (K,)
@@ -602,7 +602,7 @@ vec3 chroma_table_shift_scalar(vec3 rgb, float doppler) {
     return m * sum;
 }
 
-// --- colour/models.py -------------------------------------------------------------------------
+// --- colour/shift_stage.py --------------------------------------------------------------------
 
 vec3 shift_colour_scalar(vec3 rgb, float doppler, int code) {
     if (code == COLOUR_DOMINANT_WAVELENGTH) return dominant_wavelength_shift_scalar(rgb, doppler);
