@@ -47,6 +47,7 @@ __all__ = [
     "gamut_map",
 ]
 
+
 def doppler_shift_rgb(
     rgb: ArrayLike,
     doppler_factor: ArrayLike,
