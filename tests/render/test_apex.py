@@ -28,6 +28,12 @@ from terrell.render.apex import APEX_REACH, apex_sampling
 #: How far a pixel's value may be from the oracle's mean, as a share of the window's brightest pixel:
 #: render/apex.py spaces the samples for ~4e-3 of the peak (under one 8-bit code); measured ≤ 1e-3.
 APEX_MEAN_TOLERANCE = 4e-3
+#: The apex scales (bisected on Planck's law) against Wien's closed form at x ≈ 38: Planck is Wien's to
+#: e⁻³⁸, hc/k is written to 10 digits and the bisection ends at π/2⁶⁰, all below 1e-9; the bound is wide.
+WIEN_ANGLE_RTOL = 1e-6
+#: The searchlight's scales against their closed form: acos(1 − δ) with δ ~ 1e-5 turns the rounding of
+#: 1 − δ (ε/δ relative in δ) into ~1e-11 in the angle; the bisection's end is far below.
+SEARCHLIGHT_ANGLE_RTOL = 1e-9
 
 #: The oracle's rays per pixel side (spacing 1/128 of a pixel: at γ × pixel angle ≤ 12 below a tenth
 #: of the spot's scale, converged to ~1e-5 of the peak).
@@ -113,8 +119,16 @@ def test_the_spot_across_the_equirect_seam_is_refined_on_both_sides(log_luminanc
     # Heading yaw 180°: the apex is on the left and right edges of the image at once.
     width, height, gamma = 2048, 1024, 1008.0
     eta = math.acosh(gamma)
-    image = terrell.render(None, cmb=True, rapidity=eta, heading_deg=(180.0, 0.0), size=(width, height), projection="equirect",
-                           effects="full", encoding="linear").astype(np.float64)  # fmt: skip
+    image = terrell.render(
+        None,
+        cmb=True,
+        rapidity=eta,
+        heading_deg=(180.0, 0.0),
+        size=(width, height),
+        projection="equirect",
+        effects="full",
+        encoding="linear",
+    ).astype(np.float64)
     heading = forward_vector(math.pi, 0.0)
     columns, rows = np.r_[0:4, width - 4 : width], np.arange(height // 2 - 4, height // 2 + 4)
     expected = _oracle(log_luminance, "equirect", width, height, 1.0, eta, heading, columns, rows)
@@ -137,13 +151,15 @@ def test_the_apex_scales_are_the_wien_tails_closed_form():
         return math.acos(1.0 - fall / (x * beta * (1.0 + beta) * gamma**2))
 
     scale, reach = apex_sampling(CMB_TEMPERATURE_K, Velocity.from_rapidity(eta), -4, True)
-    assert scale == pytest.approx(angle(1.0), rel=1e-6)
-    assert reach == pytest.approx(angle(math.log(1.0 / APEX_REACH)), rel=1e-6)
+    assert scale == pytest.approx(angle(1.0), rel=WIEN_ANGLE_RTOL)
+    assert reach == pytest.approx(angle(math.log(1.0 / APEX_REACH)), rel=WIEN_ANGLE_RTOL)
     # The searchlight alone (no colour shift): f = D⁻⁴, so D/D_apex = e^{1/4} and APEX_REACH^{−1/4}.
     scale, reach = apex_sampling(CMB_TEMPERATURE_K, Velocity.from_rapidity(eta), -4, False)
-    assert scale == pytest.approx(math.acos(1.0 - (math.exp(0.25) - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9)
+    assert scale == pytest.approx(
+        math.acos(1.0 - (math.exp(0.25) - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=SEARCHLIGHT_ANGLE_RTOL
+    )
     assert reach == pytest.approx(
-        math.acos(1.0 - (APEX_REACH**-0.25 - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=1e-9
+        math.acos(1.0 - (APEX_REACH**-0.25 - 1.0) / (beta * (1.0 + beta) * gamma**2)), rel=SEARCHLIGHT_ANGLE_RTOL
     )
 
 

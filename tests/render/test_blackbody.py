@@ -30,7 +30,7 @@ with warnings.catch_warnings():
 #: The temperature path against the reference, per channel relative to the pixel's luminance: the
 #: reference's own quadrature error (REFERENCE_RTOL, 1.2e-5 at 300 K) and float32 output (6e-8); the
 #: Planck table's interpolation adds ≤ 1e-8 (measured in all: 3e-7 at β = 0.99, ahead and behind).
-TEMPERATURE_PATH_RTOL = REFERENCE_RTOL + 1e-6
+TEMPERATURE_PATH_RTOL = REFERENCE_RTOL + FLOAT32_ROUNDOFF
 #: The band path's bound, from the issue: luminance within 1e-3 of the exact colour, and ΔE2000 ≤ 0.1.
 BAND_LUMINANCE_RTOL = 1e-3
 BAND_DELTA_E = 0.1

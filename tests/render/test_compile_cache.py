@@ -50,7 +50,8 @@ def test_is_cached_is_false_on_an_empty_cache(tmp_path):
     # A fresh process on an empty numba cache: nothing compiled, nothing cached (and nothing compiles
     # to find that out).
     script = (
-        "from terrell.render import compile_cache; from terrell.render.loop import render_kernel, render_colour_kernel; "
+        "from terrell.render import compile_cache; "
+        "from terrell.render.loop import render_kernel, render_colour_kernel; "
         "print(compile_cache.is_cached(render_kernel), compile_cache.is_cached(render_colour_kernel))"
     )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))

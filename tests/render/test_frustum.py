@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pytest
 from planck_reference import REFERENCE_RTOL, reference_xyz
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF, SAME_EV_ATOL, SPLAT_ACCUMULATION_RTOL
 
 import terrell
 from terrell import options
@@ -69,11 +69,20 @@ APEX_RAPIDITY = math.acosh(1000.0)
 
 #: A star's flux read back against the reference: the reference's own quadrature error plus float32
 #: accumulation over the 25 pixels of a splat (as tests/render/test_stars.py).
-STAR_FLUX_RTOL = REFERENCE_RTOL + 5e-6
+STAR_FLUX_RTOL = REFERENCE_RTOL + SPLAT_ACCUMULATION_RTOL
 #: The solid angle at a pixel's centre against the pixel's exact solid angle, for the Quest eye (a
 #: pixel ~1/50 of the tangent plane): the midpoint rule errs by ~(Δ²/24)·|∇²g|/g with
 #: g = (1 + X² + Y²)^(−3/2), measured ≤ 1.3e-4 over the image.
 CENTRE_RULE_RTOL = 2e-4
+#: The Quest view differs from its own quarter turn by more than this (linear units): the comparison of
+#: a turned frustum with the turned image can fail.
+QUARTER_TURN_DIFFERENCE = 0.1
+#: A star's splat centroid (radiance-weighted) against where the star lands, in pixels: the pixels'
+#: solid angles differ only slightly over the splat's 5 px.
+NON_SQUARE_CENTROID_PX = 0.1
+#: The frustum's exposure differs from the ordinary view's by more than this (EV): the test tells which
+#: view was measured.
+FRUSTUM_EXPOSURE_DIFFERENCE_EV = 0.25
 
 _LUMA = np.array(REC709_LUMA)
 _XYZ_TO_RGB = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
@@ -151,16 +160,27 @@ def test_a_crop_of_a_wide_view_is_the_frustum_of_its_edges(summit, effects, crop
 
 def test_stars_in_a_crop_are_the_wide_views_stars(summit):
     i0, i1, j0, j1 = crop = (10, 50, 5, 37)
-    common = dict(MOTION, look_deg=LOOK_DEG, stars=StarField.hipparcos(), magnitude_limit=MAGNITUDE_LIMIT, effects="full",
-                  encoding="linear", exposure_ev=0.0)  # fmt: skip
+    common = dict(
+        MOTION,
+        look_deg=LOOK_DEG,
+        stars=StarField.hipparcos(),
+        magnitude_limit=MAGNITUDE_LIMIT,
+        effects="full",
+        encoding="linear",
+        exposure_ev=0.0,
+    )
     wide = terrell.render(None, size=WIDE_SIZE, fov_deg=WIDE_FOV_DEG, **common)
     frustum = _crop_frustum_deg(*crop)
     seen = terrell.render(None, size=(i1 - i0, j1 - j0), frustum_deg=frustum, **common)
     wide_crop = wide[j0:j1, i0:i1]
     # Some splat crosses the crop's edge: lit pixels on both sides of it, side by side.
     lit = wide.max(axis=-1) > 0.0
-    across = [lit[j0:j1, i0 - 1] & lit[j0:j1, i0], lit[j0:j1, i1 - 1] & lit[j0:j1, i1], lit[j0 - 1, i0:i1] & lit[j0, i0:i1],
-              lit[j1 - 1, i0:i1] & lit[j1, i0:i1]]  # fmt: skip
+    across = [
+        lit[j0:j1, i0 - 1] & lit[j0:j1, i0],
+        lit[j0:j1, i1 - 1] & lit[j0:j1, i1],
+        lit[j0 - 1, i0:i1] & lit[j0, i0:i1],
+        lit[j1 - 1, i0:i1] & lit[j1, i0:i1],
+    ]
     assert any(a.any() for a in across)
     # Away from the border by the splat's radius, pixel for pixel: splats wholly inside the crop.
     r = STAR_PSF_RADIUS_PX
@@ -169,8 +189,11 @@ def test_stars_in_a_crop_are_the_wide_views_stars(summit):
     # And the flux within the crop, border included, each image's pixels by their own solid angles.
     # (The wide view's pixels are those of its own edges' frustum, the whole view as a crop.)
     wide_solid = _pixel_solid_angles(_crop_frustum_deg(0, WIDE_SIZE[0], 0, WIDE_SIZE[1]), *WIDE_SIZE)
-    np.testing.assert_allclose(_flux(seen, _pixel_solid_angles(frustum, i1 - i0, j1 - j0)), _flux(wide_crop, wide_solid[j0:j1, i0:i1]),
-                               rtol=PIXEL_RTOL)  # fmt: skip
+    np.testing.assert_allclose(
+        _flux(seen, _pixel_solid_angles(frustum, i1 - i0, j1 - j0)),
+        _flux(wide_crop, wide_solid[j0:j1, i0:i1]),
+        rtol=PIXEL_RTOL,
+    )
 
 
 @pytest.mark.parametrize("where", ["inside", "on the first column", "on the last row"])
@@ -182,8 +205,15 @@ def test_the_cmb_apex_in_a_crop_is_the_wide_views(where):
     crop = {"inside": (ia - 9, ia + 8, ja - 5, ja + 12), "on the first column": (ia, ia + 20, ja - 10, ja + 10),
             "on the last row": (ia - 13, ia + 7, ja - 18, ja + 1)}[where]  # fmt: skip
     i0, i1, j0, j1 = crop
-    common = dict(cmb=True, rapidity=APEX_RAPIDITY, heading_deg=MOTION["heading_deg"], look_deg=LOOK_DEG, effects="full",
-                  encoding="linear", exposure_ev=0.0)  # fmt: skip
+    common = dict(
+        cmb=True,
+        rapidity=APEX_RAPIDITY,
+        heading_deg=MOTION["heading_deg"],
+        look_deg=LOOK_DEG,
+        effects="full",
+        encoding="linear",
+        exposure_ev=0.0,
+    )
     wide = terrell.render(None, size=WIDE_SIZE, fov_deg=WIDE_FOV_DEG, **common)
     seen = terrell.render(None, size=(i1 - i0, j1 - j0), frustum_deg=_crop_frustum_deg(*crop), **common)
     # The spot is in the crop, and is the wide view's brightest pixel.
@@ -206,8 +236,13 @@ def test_a_quarter_turn_exchanges_the_axes_of_a_frustum(summit, effects):
     first, turned = _quarter_turn_pair(summit, **MOTION, effects=effects, encoding="linear")
     _assert_same_pixels(turned, np.rot90(first))
     # Not a symmetry of any image: the view itself is not its own quarter turn.
-    assert np.abs(first[: QUEST_SIZE[0] // 2, : QUEST_SIZE[1] // 2].astype(np.float64)
-                  - np.rot90(first)[: QUEST_SIZE[0] // 2, : QUEST_SIZE[1] // 2]).max() > 0.1  # fmt: skip
+    assert (
+        np.abs(
+            first[: QUEST_SIZE[0] // 2, : QUEST_SIZE[1] // 2].astype(np.float64)
+            - np.rot90(first)[: QUEST_SIZE[0] // 2, : QUEST_SIZE[1] // 2]
+        ).max()
+        > QUARTER_TURN_DIFFERENCE
+    )
 
 
 def test_stars_and_the_cmb_apex_turn_with_a_frustum():
@@ -247,7 +282,7 @@ def test_the_pixel_solid_angle_of_a_frustum_is_the_tangent_planes():
     whole = (
         corner(tan_right, tan_up) - corner(tan_left, tan_up) - corner(tan_right, tan_down) + corner(tan_left, tan_down)
     )
-    assert exact.sum() == pytest.approx(whole, rel=1e-12)
+    assert exact.sum() == pytest.approx(whole, rel=ROUNDOFF)
 
 
 def test_a_star_keeps_its_flux_through_pixels_that_are_not_square():
@@ -264,12 +299,11 @@ def test_a_star_keeps_its_flux_through_pixels_that_are_not_square():
             None, stars=star, size=(width, height), frustum_deg=QUEST_FRUSTUM_DEG, encoding="linear", exposure_ev=0.0
         )
         np.testing.assert_allclose(_flux(image, solid), expected * star.solid_angle_sr[0], rtol=STAR_FLUX_RTOL)
-        # Where the star lands: the splat's centroid is at (x, y) (its pixels' solid angles differ
-        # only slightly over 5 px, so the radiance-weighted centroid is within a tenth of a pixel).
+        # Where the star lands: the splat's centroid is at (x, y).
         weights = image.astype(np.float64) @ _LUMA
         jj, ii = np.mgrid[0:height, 0:width]
         centroid = ((weights * (ii + 0.5)).sum() / weights.sum(), (weights * (jj + 0.5)).sum() / weights.sum())
-        assert math.dist(centroid, (x, y)) < 0.1
+        assert math.dist(centroid, (x, y)) < NON_SQUARE_CENTROID_PX
 
 
 # --- automatic exposure, and the fov's part ------------------------------------------------------
@@ -286,14 +320,14 @@ def test_automatic_exposure_measures_the_frustums_view(summit):
         summit, beta=0.5, frustum_deg=frustum, size=(width, height), encoding="linear", exposure_ev=0.0
     )
     log_average = math.exp(float(np.mean(np.log(options.LOG_AVERAGE_DELTA + preview.astype(np.float64) @ _LUMA))))
-    assert ev == pytest.approx(math.log2(options.AUTO_EXPOSURE_KEY / log_average), abs=1e-9)
-    assert abs(ev - terrell.auto_exposure_ev(summit, terrell.View(beta=0.5))) > 0.25
+    assert ev == pytest.approx(math.log2(options.AUTO_EXPOSURE_KEY / log_average), abs=SAME_EV_ATOL)
+    assert abs(ev - terrell.auto_exposure_ev(summit, terrell.View(beta=0.5))) > FRUSTUM_EXPOSURE_DIFFERENCE_EV
     # With a sky the composite is measured through the same frustum (at rest the CMB adds nothing
     # visible: the panorama's exposure less log2 of its radiance).
     radiance = 2.5e-8
     at_rest = terrell.View(frustum_deg=frustum)
     with_sky = terrell.auto_exposure_ev(summit, at_rest, sky=Sky(cmb=True, panorama_radiance=radiance))
-    assert with_sky == pytest.approx(terrell.auto_exposure_ev(summit, at_rest) - math.log2(radiance), abs=1e-9)
+    assert with_sky == pytest.approx(terrell.auto_exposure_ev(summit, at_rest) - math.log2(radiance), abs=SAME_EV_ATOL)
 
 
 def test_a_symmetric_frustum_is_the_ordinary_view(summit):

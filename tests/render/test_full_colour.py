@@ -14,7 +14,7 @@ import warnings
 
 import numpy as np
 import pytest
-from tolerances import FLOAT32_ROUNDOFF, ROUNDOFF
+from tolerances import FLOAT32_ATOL, FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.colour.blackbody import planck_radiance, wien_peak_nm
@@ -41,6 +41,20 @@ EXACT_C2 = _H * _C / _K
 ONE_CODE = 1
 #: float32 output of a float64 computation (a few roundings of 6e-8).
 FLOAT32_RTOL = 2e-6
+#: Planck's law coded here and by colour-science (with the exact constants): exp(c2/λT), c2/λT up to
+#: ~700, turns the argument's rounding into ~700ε ≈ 1.5e-13; a wide margin.
+PLANCK_LAW_RTOL = 1e-10
+#: The peak found on a grid against Wien's law: within half the grid's step (7.5e-6 and 6.8e-6 of the
+#: peak).
+WIEN_GRID_RTOL = 1e-5
+#: At β = 0.6 the Doppler effect moves the summit's mean chromaticity by more than this.
+CHROMATICITY_SHIFT = 0.02
+#: A spectral panorama's band path against the RGB path of its colour, at rest: float32 sums over the
+#: bands against one float32 colour (a few float32 roundings per band), relative and for dark pixels.
+BAND_PATH_RTOL = 1e-5
+BAND_PATH_ATOL = 1e-6
+#: Where no band reaches the visible, the image is black but for rounding.
+BLACK_ATOL = 1e-9
 
 
 def _equirect_dopplers(width: int, height: int, beta: float) -> np.ndarray:
@@ -90,10 +104,12 @@ def test_planck_and_wien_against_independent_references():
         # matter in the Wien tail (e^(c2/λT) with c2/λT ~ 500); given the exact 2019 SI values it is
         # the same law.
         reference = colour.colorimetry.planck_law(wavelengths * 1e-9, temperature, c1=EXACT_C1, c2=EXACT_C2) * 1e-9
-        np.testing.assert_allclose(planck_radiance(wavelengths, temperature), reference, rtol=1e-10)
+        np.testing.assert_allclose(planck_radiance(wavelengths, temperature), reference, rtol=PLANCK_LAW_RTOL)
         # Wien: the peak of B_λ on a fine grid.
         grid = np.linspace(0.5, 2.0, 200_001) * wien_peak_nm(temperature)
-        assert grid[np.argmax(planck_radiance(grid, temperature))] == pytest.approx(wien_peak_nm(temperature), rel=1e-5)
+        assert grid[np.argmax(planck_radiance(grid, temperature))] == pytest.approx(
+            wien_peak_nm(temperature), rel=WIEN_GRID_RTOL
+        )
 
 
 @pytest.mark.parametrize("doppler", [0.3, 0.8, 1.7, 4.0])
@@ -102,7 +118,7 @@ def test_wien_peak_of_the_seen_spectrum_moves_by_d(doppler):
     temperature = 5000.0
     grid = np.linspace(0.3, 3.0, 400_001) * doppler * wien_peak_nm(temperature)
     seen = doppler**-5 * planck_radiance(grid / doppler, temperature)
-    assert grid[np.argmax(seen)] == pytest.approx(doppler * wien_peak_nm(temperature), rel=1e-5)
+    assert grid[np.argmax(seen)] == pytest.approx(doppler * wien_peak_nm(temperature), rel=WIEN_GRID_RTOL)
     np.testing.assert_allclose(seen, planck_radiance(grid, temperature / doppler), rtol=ROUNDOFF)
 
 
@@ -133,13 +149,13 @@ def test_doppler_effect_changes_colour_and_keeps_the_rest_luminance(summit):
     geometry = terrell.render(summit, **kwargs)
     shifted = terrell.render(summit, effects="doppler", **kwargs)
     luma = np.array([0.2126, 0.7152, 0.0722])
-    np.testing.assert_allclose(shifted @ luma, geometry @ luma, rtol=FLOAT32_RTOL, atol=1e-7)
+    np.testing.assert_allclose(shifted @ luma, geometry @ luma, rtol=FLOAT32_RTOL, atol=FLOAT32_ATOL)
 
     # … but not its chromaticity.
     def chromaticity(image):
         return image[..., :2] / np.maximum(image.sum(-1, keepdims=True), 1e-12)
 
-    assert np.mean(np.abs(chromaticity(shifted) - chromaticity(geometry))) > 0.02
+    assert np.mean(np.abs(chromaticity(shifted) - chromaticity(geometry))) > CHROMATICITY_SHIFT
 
 
 @pytest.mark.parametrize("look_yaw", [0.0, 180.0], ids=["ahead", "behind"])
@@ -176,11 +192,11 @@ def test_spectral_panorama_at_rest_renders_as_its_rgb():
     # A (bands, wavelengths) pair is the same panorama.
     np.testing.assert_array_equal(terrell.render((bands, wavelengths), **kwargs), spectral_image)
     rgb_image = terrell.render(np.ascontiguousarray(rgb), **kwargs)
-    np.testing.assert_allclose(spectral_image, rgb_image, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(spectral_image, rgb_image, rtol=BAND_PATH_RTOL, atol=BAND_PATH_ATOL)
     # With a shift the bands move: seen with D = 1/3 (ahead at β = 0.8) the visible window shows
     # rest wavelengths 1080–2490 nm, beyond the last band, so full colour ahead is black.
     ahead = terrell.render(spectral, beta=0.8, size=(8, 8), fov_deg=2.0, effects="full", encoding="linear")
-    np.testing.assert_allclose(ahead, 0.0, atol=1e-9)
+    np.testing.assert_allclose(ahead, 0.0, atol=BLACK_ATOL)
 
 
 def test_every_effect_renders_a_spectral_panorama_as_its_definition_says():

@@ -20,6 +20,9 @@ import terrell
 
 #: Pillow's float32 intermediate and the render's float32 output (values in [0, 1]).
 PILLOW_TOLERANCE = FLOAT32_ROUNDOFF
+#: The magnification filter changes the view from the plain bilinear one by more than this (the
+#: comparison with Pillow is about the filter).
+FILTER_CHANGE = 0.05
 #: Padding for Pillow: more than Lanczos-3's reach of 3 texels.
 PAD = 4
 
@@ -61,7 +64,7 @@ def test_an_equirect_view_at_rest_is_pillows_upscale(sampling):
     )
     # And the anisotropic view there is bilinear: the magnification filter is what changed it.
     plain = terrell.render(terrell.Panorama(image), beta=0.0, projection="equirect", size=(64, 32), encoding="linear")
-    assert np.abs(seen - plain).max() > 0.05
+    assert np.abs(seen - plain).max() > FILTER_CHANGE
 
 
 @pytest.mark.parametrize("sampling", ["bicubic", "lanczos"])

@@ -13,13 +13,16 @@ import math
 
 import numpy as np
 import pytest
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import FLOAT32_ATOL, FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.options import MAX_RAPIDITY
 from terrell.physics.boost import Velocity
 
 GREY = 0.18
+#: e^{±4η}·2^EV with EV = ∓4η/ln 2 against 1, for η ≤ 25: the exponents' rounding (~100 ε) made
+#: relative, ~2e-14; a wide margin.
+EXPOSURE_UNDO_RTOL = 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +37,18 @@ def test_the_searchlight_ahead_and_behind_is_e_to_the_4_eta(grey, eta, where):
     # With β from tanh η this was 30 % off at η = 18.5, and failed at η ≥ 19.07 where β = 1.
     sign = 1.0 if where == "ahead" else -1.0
     exposure_ev = -sign * 4.0 * eta / math.log(2.0)
-    image = terrell.render(grey, rapidity=eta, heading_deg=(0.0, 0.0), look_deg=(0.0 if where == "ahead" else 180.0, 0.0, 0.0),
-                           size=(3, 3), effects="searchlight", encoding="linear", exposure_ev=exposure_ev)  # fmt: skip
+    image = terrell.render(
+        grey,
+        rapidity=eta,
+        heading_deg=(0.0, 0.0),
+        look_deg=(0.0 if where == "ahead" else 180.0, 0.0, 0.0),
+        size=(3, 3),
+        effects="searchlight",
+        encoding="linear",
+        exposure_ev=exposure_ev,
+    )
     expected = GREY * math.exp(sign * 4.0 * eta) * 2.0**exposure_ev
-    assert expected == pytest.approx(GREY, rel=1e-9)
+    assert expected == pytest.approx(GREY, rel=EXPOSURE_UNDO_RTOL)
     np.testing.assert_allclose(image[1, 1], expected, rtol=FLOAT32_ROUNDOFF)
 
 
@@ -45,10 +56,10 @@ def test_the_searchlight_ahead_and_behind_is_e_to_the_4_eta(grey, eta, where):
 def test_the_views_doppler_range_is_e_to_the_minus_and_plus_eta(eta):
     view = terrell.View(rapidity=eta, heading_deg=(30.0, 10.0))
     low, high = view.motion.doppler_range
-    assert low == pytest.approx(math.exp(-eta), rel=1e-12, abs=0.0)
-    assert high == pytest.approx(math.exp(eta), rel=1e-12, abs=0.0)
+    assert low == pytest.approx(math.exp(-eta), rel=ROUNDOFF, abs=0.0)
+    assert high == pytest.approx(math.exp(eta), rel=ROUNDOFF, abs=0.0)
     # D = γ(1 ∓ β) from the exact parts agrees (what the compiled loop computes along the axis).
-    assert view.motion.gamma * view.motion.one_minus_speed == pytest.approx(math.exp(-eta), rel=1e-12, abs=0.0)
+    assert view.motion.gamma * view.motion.one_minus_speed == pytest.approx(math.exp(-eta), rel=ROUNDOFF, abs=0.0)
 
 
 def test_rapidity_beta_and_velocity_give_the_same_view():
@@ -61,8 +72,8 @@ def test_rapidity_beta_and_velocity_give_the_same_view():
     velocity = Velocity.from_rapidity(eta, heading)
     kwargs.pop("heading_deg")
     by_velocity = terrell.render(summit, beta=velocity, **kwargs)
-    np.testing.assert_allclose(by_beta, by_rapidity, rtol=FLOAT32_ROUNDOFF, atol=1e-7)
-    np.testing.assert_allclose(by_velocity, by_rapidity, rtol=FLOAT32_ROUNDOFF, atol=1e-7)
+    np.testing.assert_allclose(by_beta, by_rapidity, rtol=FLOAT32_ROUNDOFF, atol=FLOAT32_ATOL)
+    np.testing.assert_allclose(by_velocity, by_rapidity, rtol=FLOAT32_ROUNDOFF, atol=FLOAT32_ATOL)
 
 
 def test_a_rapidity_beyond_the_float_speed_renders_finite(grey):

@@ -14,6 +14,7 @@ import erfa
 import numpy as np
 import pytest
 from planck_reference import REFERENCE_RTOL, reference_xyz
+from tolerances import FLOAT32_ROUNDOFF, SAME_EV_ATOL, SPLAT_ACCUMULATION_RTOL
 
 import terrell
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
@@ -26,7 +27,10 @@ from terrell.sky.celestial import CELESTIAL_TO_WORLD, sky_to_world
 CENTROID_PX = 0.5
 #: A star's seen flux against the reference: the reference's own quadrature error plus float32
 #: accumulation over the 25 pixels of a splat (a few 1e-7).
-STAR_FLUX_RTOL = REFERENCE_RTOL + 5e-6
+STAR_FLUX_RTOL = REFERENCE_RTOL + SPLAT_ACCUMULATION_RTOL
+#: One star's flux in two renders (other projections, positions or views): each to its float32
+#: accumulation, so twice that.
+TWO_RENDERS_FLUX_RTOL = 2 * SPLAT_ACCUMULATION_RTOL
 
 _LUMA = np.array(REC709_LUMA)
 _XYZ_TO_RGB = XYZ_E_TO_LINEAR_SRGB / SPECTRUM_NORMALISATION
@@ -69,8 +73,16 @@ def test_bright_stars_land_where_erfa_puts_them(beta):
     )
     width, height = 2048, 1024
     heading = (30.0, 10.0)
-    image = terrell.render(None, stars=stars, beta=beta, heading_deg=heading, projection="equirect", size=(width, height),
-                           encoding="linear", exposure_ev=0.0)  # fmt: skip
+    image = terrell.render(
+        None,
+        stars=stars,
+        beta=beta,
+        heading_deg=heading,
+        projection="equirect",
+        size=(width, height),
+        encoding="linear",
+        exposure_ev=0.0,
+    )
     weights = (image.astype(np.float64) @ _LUMA) * _equirect_solid_angles(width, height)
     to_world = sky_to_world("icrs")
     yaw, pitch = (math.radians(a) for a in heading)
@@ -97,8 +109,17 @@ def test_a_star_has_the_flux_and_colour_of_d2_omega_b_at_t_over_d(beta, yaw, lab
     direction = [math.sin(math.radians(yaw + 10.0)), 0.2, math.cos(math.radians(yaw + 10.0))]
     direction = np.array(direction) / np.linalg.norm(direction)
     star = _one_star(direction, temperature=6500.0, magnitude=1.0)
-    image = terrell.render(None, stars=star, beta=beta, heading_deg=(0.0, 0.0), projection="equirect", size=(width, height),
-                           effects="full", encoding="linear", exposure_ev=0.0)  # fmt: skip
+    image = terrell.render(
+        None,
+        stars=star,
+        beta=beta,
+        heading_deg=(0.0, 0.0),
+        projection="equirect",
+        size=(width, height),
+        effects="full",
+        encoding="linear",
+        exposure_ev=0.0,
+    )
     flux = _seen_flux(image, _equirect_solid_angles(width, height))
     # D = 1/(γ(1 + β·d)) for the star's object-frame direction d (design §3), motion along the heading.
     heading = np.array([0.0, 0.0, 1.0])
@@ -124,7 +145,7 @@ def test_a_star_keeps_its_flux_at_every_sub_pixel_position_and_in_every_projecti
             None, stars=star_at(yaw), projection="equirect", size=(width, height), encoding="linear", exposure_ev=0.0
         )
         fluxes.append(_seen_flux(image, _equirect_solid_angles(width, height)) @ _LUMA)
-    np.testing.assert_allclose(fluxes, fluxes[0], rtol=1e-6)
+    np.testing.assert_allclose(fluxes, fluxes[0], rtol=FLOAT32_ROUNDOFF)
     # Perspective and fisheye: Σ radiance × the pixel's solid angle (f/|q|³; sin α/(f² α)) is the same flux.
     for projection, fov in (("perspective", 60.0), ("fisheye", 180.0)):
         image = terrell.render(None, stars=star_at(12.0), projection=projection, fov_deg=fov, size=(width, height),
@@ -139,7 +160,7 @@ def test_a_star_keeps_its_flux_at_every_sub_pixel_position_and_in_every_projecti
             focal = 0.5 * width / math.radians(fov / 2)
             alpha = np.hypot(x, y) / focal
             solid = np.sin(alpha) / (focal * focal * alpha)
-        assert _seen_flux(image, solid) @ _LUMA == pytest.approx(fluxes[0], rel=1e-5), projection
+        assert _seen_flux(image, solid) @ _LUMA == pytest.approx(fluxes[0], rel=TWO_RENDERS_FLUX_RTOL), projection
 
 
 def test_the_magnitude_limit_applies_to_the_magnitude_seen():
@@ -191,14 +212,23 @@ def test_there_is_no_starbow():
     temperature, beta = 5800.0, 0.99
     stars = StarField(directions @ CELESTIAL_TO_WORLD, np.full(20000, temperature), np.full(20000, 4.0))
     width, height = 512, 256
-    image = terrell.render(None, stars=stars, beta=beta, heading_deg=(0.0, 0.0), projection="equirect", size=(width, height),
-                           effects="full", encoding="linear", exposure_ev=0.0).astype(np.float64)  # fmt: skip
+    image = terrell.render(
+        None,
+        stars=stars,
+        beta=beta,
+        heading_deg=(0.0, 0.0),
+        projection="equirect",
+        size=(width, height),
+        effects="full",
+        encoding="linear",
+        exposure_ev=0.0,
+    ).astype(np.float64)
     longitude = (np.arange(width) + 0.5) / width * 2 * math.pi - math.pi
     latitude = math.pi / 2 - (np.arange(height) + 0.5) / height * math.pi
     theta = np.degrees(np.arccos(np.cos(latitude)[:, None] * np.cos(longitude)[None, :]))
     flux = image * _equirect_solid_angles(width, height)[..., None]
     edges = np.arange(0.0, 181.0, 15.0)
-    rings = np.array([flux[(theta >= a) & (theta < b)].sum(axis=0) for a, b in zip(edges[:-1], edges[1:])])
+    rings = np.array([flux[(theta >= a) & (theta < b)].sum(axis=0) for a, b in zip(edges[:-1], edges[1:], strict=True)])
     blue, red = rings[:, 2] / rings.sum(axis=1), rings[:, 0] / rings.sum(axis=1)
     # The rings whose stars are all in gamut: T/D at the ring's outer edge, D = γ(1 − β cos θ′).
     outer_doppler = (1.0 - beta * np.cos(np.radians(edges[1:]))) / math.sqrt(1.0 - beta * beta)
@@ -235,7 +265,7 @@ def test_a_star_at_the_edge_of_the_image_keeps_only_the_share_that_falls_inside(
     # The Gaussian's share right of x = 0 for a centre at −0.5 px (σ = 0.7 px, over the 5×5 stamp).
     weights = np.exp(-((np.arange(-3, 2) + 0.5 + 0.5) ** 2) / (2 * 0.7**2))
     inside = weights[np.arange(-3, 2) >= 0].sum() / weights.sum()
-    assert seen == pytest.approx(whole * inside, rel=1e-5) and 0.1 < inside < 0.5
+    assert seen == pytest.approx(whole * inside, rel=TWO_RENDERS_FLUX_RTOL) and 0.1 < inside < 0.5
 
 
 def test_a_star_over_a_pole_keeps_its_flux_in_an_equirect_view():
@@ -250,7 +280,7 @@ def test_a_star_over_a_pole_keeps_its_flux_in_an_equirect_view():
     solid = _equirect_solid_angles(width, height)
     polar = _seen_flux(terrell.render(None, stars=star, **kwargs), solid) @ _LUMA
     equatorial = _seen_flux(terrell.render(None, stars=at_equator, **kwargs), solid) @ _LUMA
-    assert polar == pytest.approx(equatorial, rel=1e-5)
+    assert polar == pytest.approx(equatorial, rel=TWO_RENDERS_FLUX_RTOL)
 
 
 def test_automatic_exposure_with_a_sky_is_the_panoramas_in_absolute_units():
@@ -261,7 +291,7 @@ def test_automatic_exposure_with_a_sky_is_the_panoramas_in_absolute_units():
     radiance = 2.5e-8
     own = terrell.auto_exposure_ev(panorama, view)
     with_sky = terrell.auto_exposure_ev(panorama, view, sky=Sky(cmb=True, panorama_radiance=radiance))
-    assert with_sky == pytest.approx(own - math.log2(radiance), abs=1e-9)
+    assert with_sky == pytest.approx(own - math.log2(radiance), abs=SAME_EV_ATOL)
 
 
 def test_a_star_field_copies_what_it_is_given():

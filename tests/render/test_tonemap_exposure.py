@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import FLOAT32_ROUNDOFF, SAME_EV_ATOL
 
 import terrell
 from terrell.constants import REC709_LUMA
@@ -27,12 +27,19 @@ CODE_TOLERANCE = 1
 # Reinhard et al.'s δ in the log-average (terrell.options.LOG_AVERAGE_DELTA), exp(mean ln(δ + L)): for
 # constant L it gives L + δ, so the EV is off log2(0.18/L) by log2(1 + δ/L) ≤ δ/(L ln 2); the bound
 # below uses L ≥ 0.5.
-#: float32 filtering of a constant panorama: the filter weights sum to 1 only to float32 rounding.
-FILTER_RELATIVE = 1e-6
+# float32 filtering of a constant panorama: the filter weights sum to 1 only to float32 rounding
+# (FLOAT32_ROUNDOFF).
 #: EV tolerance of the log-average on a constant panorama of luminance ≥ 0.5: the δ bias plus filtering.
-LOG_AVERAGE_EV_TOLERANCE = LOG_AVERAGE_DELTA / (0.5 * math.log(2.0)) + 2 * FILTER_RELATIVE
+LOG_AVERAGE_EV_TOLERANCE = LOG_AVERAGE_DELTA / (0.5 * math.log(2.0)) + 2 * FLOAT32_ROUNDOFF
 #: EV tolerance of the percentile on a constant panorama: float32 filtering only (no δ there).
-PERCENTILE_EV_TOLERANCE = 2 * FILTER_RELATIVE
+PERCENTILE_EV_TOLERANCE = 2 * FLOAT32_ROUNDOFF
+#: What 0.4 % of pixels 2·10⁴ times brighter pull the log-average down by, at least (ln 2·10⁴ ≈ 9.9 times
+#: 0.4 %: ~0.06 stops).
+BRIGHT_PULL_EV = 0.05
+#: A covered panorama's exposure by hand (its coverage rendered as an image through the same view) against
+#: auto_exposure_ev's own: the two routes' float32 rounding of the coverage and the preview. Not measured,
+#: and much looser than SAME_EV_ATOL.
+COVERAGE_EV_ATOL = 1e-4
 
 #: Rec.709 luminance weights (the Y row of the sRGB → XYZ matrix, IEC 61966-2-1).
 LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -192,7 +199,7 @@ def test_auto_exposure_of_constant_luminance(luminance):
     log_average = auto_exposure_ev(pano, beta=0.0)
     assert log_average == pytest.approx(math.log2(0.18 / luminance), abs=LOG_AVERAGE_EV_TOLERANCE)
     # … and the bias is the δ of the definition, not more.
-    assert log_average == pytest.approx(math.log2(0.18 / (luminance + LOG_AVERAGE_DELTA)), abs=2 * FILTER_RELATIVE)
+    assert log_average == pytest.approx(math.log2(0.18 / (luminance + LOG_AVERAGE_DELTA)), abs=2 * FLOAT32_ROUNDOFF)
     percentile = auto_exposure_ev(pano, beta=0.0, method="percentile")
     assert percentile == pytest.approx(math.log2(1.0 / luminance), abs=PERCENTILE_EV_TOLERANCE)
 
@@ -214,7 +221,7 @@ def test_percentile_ignores_a_few_bright_pixels():
     assert percentile == pytest.approx(math.log2(1.0 / 0.5), abs=PERCENTILE_EV_TOLERANCE)
     # The log-average is pulled down by them (ln 2·10⁴ ≈ 9.9, times 0.4 %: ~0.06 stops at least).
     log_average = auto_exposure_ev(pano, **view)
-    assert log_average < math.log2(0.18 / 0.5) - 0.05
+    assert log_average < math.log2(0.18 / 0.5) - BRIGHT_PULL_EV
 
 
 def test_percentile_is_the_99th_percentile_of_the_preview():
@@ -225,7 +232,7 @@ def test_percentile_is_the_99th_percentile_of_the_preview():
     preview = terrell.render(pano, beta=0.0, projection="equirect", size=(256, 128), encoding="linear")
     reference = float(np.percentile(preview.astype(np.float64) @ LUMA, 99.0))
     got = auto_exposure_ev(pano, beta=0.0, projection="equirect", aspect=2.0, method="percentile")
-    assert got == pytest.approx(math.log2(1.0 / reference), abs=1e-9)
+    assert got == pytest.approx(math.log2(1.0 / reference), abs=SAME_EV_ATOL)
     assert reference > 100.0  # i.e. set by the bright block
 
 
@@ -383,7 +390,7 @@ def test_auto_exposure_leaves_out_what_no_camera_covered():
     luminance = (preview @ np.array(REC709_LUMA))[coverage >= 0.5]
     assert 0.2 < (coverage >= 0.5).mean() < 0.8  # the view does straddle the edge
     expected = math.log2(AUTO_EXPOSURE_KEY / math.exp(np.mean(np.log(LOG_AVERAGE_DELTA + luminance))))
-    assert ev == pytest.approx(expected, abs=1e-4)
+    assert ev == pytest.approx(expected, abs=COVERAGE_EV_ATOL)
     # Without the coverage the black half counts, and the view is exposed far brighter.
     assert terrell.auto_exposure_ev(plain, view, aspect=16 / 9) > ev + 3.0
 
