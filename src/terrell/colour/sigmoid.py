@@ -62,7 +62,7 @@ from terrell.colour.cmf import cmf_table, cumulative_cmf
 from terrell.colour.equal_energy import SPECTRUM_NORMALISATION, XYZ_E_TO_LINEAR_SRGB
 from terrell.colour.kernels import cumulative_cmf_scalar
 from terrell.constants import CMF_RANGE_NM
-from terrell.jit import INTERNAL, LOOP, run_tiles
+from terrell.jit import CALLABLE, INTERNAL, LOOP, run_tiles
 
 __all__ = [
     "SIGMOID_DOMAIN_NM",
@@ -466,7 +466,7 @@ def _node_shift_table(first, last, coefficients, doppler, cmfs, cumulative, doma
         )  # fmt: skip
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(**CALLABLE)
 def _integrate_many(coefficients, lows, highs, cmfs, cumulative, gauss_nodes, gauss_weights, steepness_per_step,
                     max_subdivision, out):  # fmt: skip
     """out[e] = :func:`_clamped_integral` of shifted coefficients e over [lows[e], highs[e]]."""

@@ -14,13 +14,15 @@ import { OPTIONS } from "./options.js";
 
 const fround = Math.fround;
 
-/** IEC 61966-2-1's curve (colour/transfer.py srgb_decode, srgb_encode), float64. */
+/** IEC 61966-2-1's curve (colour/transfer.py srgb_decode, srgb_encode), float64; its constants are
+ * terrell's (OPTIONS.curves.srgb, from colour/transfer.py's SRGB_*). */
+const SRGB = OPTIONS.curves.srgb;
 export function srgbDecode(v) {
-  return v <= 0.04045 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4;
+  return v <= SRGB.encoded_knee ? v / SRGB.slope : ((v + SRGB.offset) / SRGB.scale) ** SRGB.exponent;
 }
 export function srgbEncode(v) {
   v = Math.min(Math.max(v, 0), 1);
-  return v <= 0.0031308 ? 12.92 * v : 1.055 * v ** (1 / 2.4) - 0.055;
+  return v <= SRGB.linear_knee ? SRGB.slope * v : SRGB.scale * v ** (1 / SRGB.exponent) - SRGB.offset;
 }
 
 /**
