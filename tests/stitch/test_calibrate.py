@@ -22,6 +22,17 @@ VIEW_W, VIEW_H, FOV = 640, 480, 90.0
 FOCAL = VIEW_W / 2 / math.tan(math.radians(FOV / 2))  # 320 px
 VIEWS = ((0.0, 0.0), (45.0, 0.0), (90.0, 0.0), (135.0, 0.0), (30.0, 30.0))  # (yaw, pitch) in degrees
 
+#: A calibrated camera's orientation against the true one, in degrees: the feature matches' sub-pixel
+#: noise, compounded along the chain of yaws (measured ≤ 0.119° for stills, 0.131° for H.264 frames).
+ORIENTATION_DEG = 0.2
+#: The estimated focal length against the true 320 px (measured 319.1–320.2 px, within 0.3 %).
+FOCAL_RTOL = 0.01
+#: The share of the sphere a calibrated rig covers against the true rig's (29 %): the borders move with
+#: the small errors in orientation and focal length.
+COVERAGE_SHARE_ATOL = 0.01
+#: The mean difference of the two stitches where both cover (linear units): the same small errors.
+STITCH_MEAN_DIFFERENCE = 0.01
+
 
 @pytest.fixture(scope="module")
 def views(tmp_path_factory) -> list[Path]:
@@ -65,10 +76,9 @@ def test_orientations_and_focal_are_recovered(estimated):
     np.testing.assert_allclose(rig.cameras[0].matrix, np.eye(3), atol=ROUNDOFF)  # relative calibration
     errors = _errors_deg(rig)
     # Measured 0, 0.011, 0.035, 0.119, 0.015 degrees (the error grows along the chain of yaws).
-    assert max(errors) < 0.2, errors
+    assert max(errors) < ORIENTATION_DEG, errors
     for cam in rig.cameras:
-        # Measured 319.1–320.2 px (within 0.3 %).
-        assert cam.focal_px == pytest.approx(FOCAL, rel=0.01)
+        assert cam.focal_px == pytest.approx(FOCAL, rel=FOCAL_RTOL)
         assert (cam.width, cam.height) == (VIEW_W, VIEW_H)
         assert (cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2)  # terrell's convention: the image centre
         assert (cam.k1, cam.k2, cam.exposure_ev) == (0.0, 0.0, 0.0)
@@ -83,7 +93,7 @@ def test_known_focal_is_kept(views):
     assert all((cam.cx, cam.cy) == (VIEW_W / 2, VIEW_H / 2) for cam in rig.cameras)
     errors = _errors_deg(rig)
     # Measured 0, 0.030, 0.050, 0.068, 0.017 degrees.
-    assert max(errors) < 0.2, errors
+    assert max(errors) < ORIENTATION_DEG, errors
 
 
 def test_calibrated_rig_stitches(estimated):
@@ -98,9 +108,9 @@ def test_calibrated_rig_stitches(estimated):
     )
     reference, true_coverage = stitch_equirect(true_rig, 128)
     # The views cover 29 % of the sphere; the coverage maps differ only along the borders.
-    assert (coverage > 0).mean() == pytest.approx((true_coverage > 0).mean(), abs=0.01)
+    assert (coverage > 0).mean() == pytest.approx((true_coverage > 0).mean(), abs=COVERAGE_SHARE_ATOL)
     both = (coverage > 0) & (true_coverage > 0)
-    assert np.mean(np.abs(panorama[both] - reference[both])) < 0.01
+    assert np.mean(np.abs(panorama[both] - reference[both])) < STITCH_MEAN_DIFFERENCE
 
 
 def test_unrelated_images_give_one_line(views, tmp_path):
@@ -132,7 +142,7 @@ def test_cli_calibrate_then_stitch(views, tmp_path, capsys):
     rig_file = tmp_path / "rig.toml"
     assert main(["calibrate", *map(str, views), "-o", str(rig_file)]) == 0
     rig = load_rig(rig_file)
-    assert max(_errors_deg(rig)) < 0.2
+    assert max(_errors_deg(rig)) < ORIENTATION_DEG
     pano = tmp_path / "pano.png"
     assert main(["stitch", str(rig_file), "-o", str(pano), "--height", "64"]) == 0
     image = read_image(pano)
@@ -164,7 +174,7 @@ def test_calibrating_a_rig_of_videos(views, tmp_path, capsys):
     rig = load_rig(rig_file)
     assert rig.is_video and [c.image_path.name for c in rig.cameras] == [v.name for v in videos]
     # H.264 at crf 0 keeps the luma: measured 0, 0.008, 0.037, 0.131, 0.013 degrees (stills: up to 0.119).
-    assert max(_errors_deg(rig)) < 0.2
+    assert max(_errors_deg(rig)) < ORIENTATION_DEG
     capsys.readouterr()
     # Frame 0 is black: nothing to match, one line.
     assert main(["calibrate", *map(str, videos), "-o", str(tmp_path / "none.toml")]) == 2

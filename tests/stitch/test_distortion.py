@@ -25,6 +25,13 @@ FLIP = np.diag([1.0, -1.0, 1.0])
 
 #: Agreement with OpenCV's projectPoints, in pixels: float64 rounding of the same polynomial.
 PROJECTION_TOLERANCE_PX = 1e-9
+#: OpenCV's iterative undistortion, projected back, against the pixels, in pixels: the iteration
+#: converged (its criterion is 1e-12 in normalised units; one that stopped early is off by far more).
+UNDISTORT_CONVERGED_PX = 1e-6
+#: The stitch of distorted views with their model against the source, in dB (measured 40.2 dB)…
+DISTORTED_PSNR_DB = 37.0
+#: … and by how much it beats the stitch that leaves the distortion out (measured 22.5 dB).
+DISTORTION_GAIN_DB = 10.0
 
 VIEW_W, VIEW_H, FOCAL = 512, 400, 256.0  # 90° wide without distortion
 YAWS = (0, 60, 120, 180, 240, 300)
@@ -79,15 +86,20 @@ def _distorted_view(source_small, yaw_deg, k1, k2):
     # The iteration converged: the undistorted rays project back onto the pixels.
     rays = np.column_stack([normalised, np.ones(len(normalised))])
     back, _ = cv2.projectPoints(rays.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), k, dist)
-    assert np.max(np.abs(back.reshape(-1, 2) - pixels.reshape(-1, 2))) < 1e-6
+    assert np.max(np.abs(back.reshape(-1, 2) - pixels.reshape(-1, 2))) < UNDISTORT_CONVERGED_PX
     local = np.column_stack([normalised[:, 0], -normalised[:, 1], np.ones(len(normalised))])
     world = local @ orientation_matrix(math.radians(yaw_deg), 0.0, 0.0).T
     h, w = source_small.shape[:2]
     x, y = direction_to_equirect(world, w, h)
     # Wrap the longitude seam by padding one column each side, then sample bilinearly.
     padded = np.concatenate([source_small[:, -1:], source_small, source_small[:, :1]], axis=1)
-    view = cv2.remap(padded, (x + 0.5).astype(np.float32).reshape(VIEW_H, VIEW_W), (y - 0.5).astype(np.float32).reshape(VIEW_H, VIEW_W),
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    view = cv2.remap(
+        padded,
+        (x + 0.5).astype(np.float32).reshape(VIEW_H, VIEW_W),
+        (y - 0.5).astype(np.float32).reshape(VIEW_H, VIEW_W),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
     return view
 
 
@@ -111,7 +123,7 @@ def distorted_rig(tmp_path_factory):
         ]
     (folder / "rig.toml").write_text("\n".join(lines), encoding="utf-8")
     (folder / "ignored.toml").write_text(
-        "\n".join(l for l in lines if not l.startswith(("k1", "k2"))), encoding="utf-8"
+        "\n".join(line for line in lines if not line.startswith(("k1", "k2"))), encoding="utf-8"
     )
     return folder, source
 
@@ -130,9 +142,8 @@ def test_distorted_views_stitch_back_to_the_panorama(distorted_rig):
     ignored, ignored_coverage = stitch_equirect(load_rig(folder / "ignored.toml"), PANO_H)
     both = seen & (ignored_coverage > 0)
     psnr_ignored = _psnr(ignored[both], reference[both])
-    # Measured 40.2 dB with the model, 22.5 dB without.
-    assert psnr > 37.0, psnr
-    assert psnr > psnr_ignored + 10.0, (psnr, psnr_ignored)
+    assert psnr > DISTORTED_PSNR_DB, psnr
+    assert psnr > psnr_ignored + DISTORTION_GAIN_DB, (psnr, psnr_ignored)
     # Barrel distortion lets each 512-px image see wider than 90°: the rig covers more of the sphere
     # (measured 46.5 % against 40.8 %).
     assert seen.mean() > (ignored_coverage > 0).mean() + 0.03

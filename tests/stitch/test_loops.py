@@ -53,7 +53,7 @@ def _reference(rig: Rig, images, gains, background):
     d = equirect_to_direction(x, y, 2 * PANO_H, PANO_H).reshape(-1, 3)
     total = np.zeros(len(d))
     colour = np.zeros((len(d), 3))
-    for cam, image, gain in zip(rig.cameras, images, gains):
+    for cam, image, gain in zip(rig.cameras, images, gains, strict=True):
         local = d @ cam.matrix  # Rᵀd, as rows
         front = local[:, 2] > 0
         # Beyond the turning point of r·(1 + k1 r² + k2 r⁴), d r_d/d r = 1 + 3 k1 r² + 5 k2 r⁴ ≤ 0, the

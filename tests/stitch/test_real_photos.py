@@ -136,7 +136,7 @@ def test_overlaps_agree_geometrically(photo_set):
 def _singles(rig, images, gains):
     return [
         stitch_equirect(Rig((cam,), rig.stitch), OVERLAP_HEIGHT, images=[im], gains=[g])
-        for cam, im, g in zip(rig.cameras, images, gains)
+        for cam, im, g in zip(rig.cameras, images, gains, strict=True)
     ]
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from tolerances import FEW_ULPS, FLOAT32_ROUNDOFF, ROUNDOFF
+from tolerances import FEW_ULPS, FLOAT32_ATOL, FLOAT32_ROUNDOFF, ROUNDOFF
 
 import terrell
 from terrell.errors import InputError
@@ -22,6 +22,35 @@ from terrell.stitch import Rig, load_rig, stitch_equirect, write_rig
 VIEW_W, VIEW_H, FOV = 512, 400, 90.0
 YAWS = (0, 60, 120, 180, 240, 300)
 PANO_H = 512
+
+#: Directions within this of a camera's frame border (in tangent units) are left out of the coverage
+#: check: the stitch and the check may put them on either side.
+BORDER_MARGIN = 1e-6
+#: A camera exposed +1 EV that says so against the evenly exposed pair: float32 blending of the same
+#: values in another order (the factor 2 itself is exact).
+EXPOSURE_RTOL = 1e-5
+#: The luminance ratio to the reference across the seam stays 1 within this (with the matching
+#: exposure_ev).
+SEAM_RATIO_ATOL = 1e-4
+#: Without it, the feathered ratio climbs from 1 to 2 as a ramp: its largest step per texel (measured
+#: 0.078) stays below this …
+FEATHERED_STEP = 0.15
+#: … where the unfeathered blend jumps by at least 0.5 at camera 1's border: more than this.
+HARD_STEP = 0.45
+#: Feathered and hard blends differ in the overlaps by more than this.
+BLEND_DIFFERENCE = 1e-3
+#: A stitch against the area-downscaled original, in dB (linear values, peak 1; measured 38.9 and
+#: 37.7 dB): the views are filtered once by the renderer and again by the stitch (about 1.6 camera pixels
+#: per texel), so the stitch is a slightly blurred copy.
+STITCH_PSNR_DB = 36.0
+#: The filtered stitch beats the point-sampled one (measured 24.0 dB) by more than this.
+FILTER_GAIN_DB = 6.0
+#: With exposure compensation the luminance ratio across the seam is one global gain: its spread.
+COMPENSATED_RATIO_SPREAD = 0.05
+#: A camera with its principal point where the rig says against the source, in dB (measured 34.5 dB)…
+CENTRED_PSNR_DB = 33.0
+#: … and what half a pixel off either way loses, at least (measured 31.2–31.3 dB).
+OFF_CENTRE_LOSS_DB = 2.0
 
 
 def _rig_text(entries: list[dict]) -> str:
@@ -73,10 +102,7 @@ def test_stitch_reproduces_panorama(stitched, source):
     reference = cv2.resize(source, (2 * PANO_H, PANO_H), interpolation=cv2.INTER_AREA)
     seen = coverage > 0
     psnr = _psnr(panorama[seen], reference[seen])
-    # Measured 38.9 dB (linear values, peak 1): the views are filtered once by the renderer and again
-    # here (about 1.6 camera pixels per texel), so the stitch is a slightly blurred copy of the
-    # area-downscaled original.
-    assert psnr > 36.0, psnr
+    assert psnr > STITCH_PSNR_DB, psnr
 
 
 def test_coarse_stitch_is_filtered_not_aliased(rig_dir, source):
@@ -112,9 +138,8 @@ def test_coarse_stitch_is_filtered_not_aliased(rig_dir, source):
         point[facing] = sample[facing]
     filtered_psnr = _psnr(panorama[seen], reference[seen])
     point_psnr = _psnr(point[seen], reference[seen])
-    # Measured 37.7 dB filtered, 24.0 dB point-sampled.
-    assert filtered_psnr > 36.0, filtered_psnr
-    assert filtered_psnr > point_psnr + 6.0, (filtered_psnr, point_psnr)
+    assert filtered_psnr > STITCH_PSNR_DB, filtered_psnr
+    assert filtered_psnr > point_psnr + FILTER_GAIN_DB, (filtered_psnr, point_psnr)
 
 
 def test_coverage_is_exactly_where_cameras_look(stitched):
@@ -133,7 +158,7 @@ def test_coverage_is_exactly_where_cameras_look(stitched):
         with np.errstate(divide="ignore", invalid="ignore"):
             m = np.minimum(tan_x - np.abs(x / z), tan_y - np.abs(d[..., 1] / z))
         margin = np.maximum(margin, np.where(z > 0, m, -np.inf))
-    sure_in, sure_out = margin > 1e-6, margin < -1e-6
+    sure_in, sure_out = margin > BORDER_MARGIN, margin < -BORDER_MARGIN
     assert np.all(coverage[sure_in] > 0) and np.all(coverage[sure_out] == 0)
     assert sure_out[:20].all() and sure_out[-20:].all()  # the poles: no up/down views
     assert np.all(panorama[coverage == 0] == np.array([0.25, 0.5, 0.75], dtype=np.float32))
@@ -154,7 +179,7 @@ def test_exposure_offset_leaves_no_seam(rig_dir, tmp_path):
     ref, cov = stitch_equirect(load_rig(tmp_path / "even.toml"), 256, exposure_compensation=False)
     out, cov2 = stitch_equirect(load_rig(tmp_path / "bright.toml"), 256, exposure_compensation=False)
     np.testing.assert_array_equal(cov, cov2)
-    np.testing.assert_allclose(out, ref, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(out, ref, rtol=EXPOSURE_RTOL, atol=FLOAT32_ATOL)
 
     # Across the seam (the equator row, through the overlap from camera 0 only to camera 1 only), the
     # luminance ratio to the reference stays 1 with the matching exposure_ev; without it, it climbs to 2.
@@ -162,21 +187,21 @@ def test_exposure_offset_leaves_no_seam(rig_dir, tmp_path):
     row = 128
     cols = np.nonzero(cov[row] > 0)[0]
     ratio_ok = (out[row, cols] @ luma) / (ref[row, cols] @ luma)
-    assert np.max(np.abs(ratio_ok - 1.0)) < 1e-4
+    assert np.max(np.abs(ratio_ok - 1.0)) < SEAM_RATIO_ATOL
     wrong, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, exposure_compensation=False)
     ratio_bad = (wrong[row, cols] @ luma) / (ref[row, cols] @ luma)
     assert ratio_bad.min() < 1.01 and ratio_bad.max() > 1.99
     # Feathered: a ramp over the 30° overlap (measured largest step 0.078 per texel), where the
     # unfeathered blend jumps at the border of camera 1 (average of 1 and 2 → a step of ≥ 0.5).
-    assert np.max(np.abs(np.diff(ratio_bad))) < 0.15
+    assert np.max(np.abs(np.diff(ratio_bad))) < FEATHERED_STEP
     hard, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, feather=False, exposure_compensation=False)
     ratio_hard = (hard[row, cols] @ luma) / (ref[row, cols] @ luma)
-    assert np.max(np.abs(np.diff(ratio_hard))) > 0.45
+    assert np.max(np.abs(np.diff(ratio_hard))) > HARD_STEP
 
     # Exposure compensation recovers the unknown factor 2 up to a global gain.
     comp, _ = stitch_equirect(load_rig(tmp_path / "unknown.toml"), 256, exposure_compensation=True)
     ratio_comp = (comp[row, cols] @ luma) / (ref[row, cols] @ luma)
-    assert ratio_comp.max() / ratio_comp.min() < 1.05
+    assert ratio_comp.max() / ratio_comp.min() < 1.0 + COMPENSATED_RATIO_SPREAD
 
 
 def test_rig_round_trip(rig_dir, tmp_path):
@@ -206,7 +231,7 @@ def test_rig_round_trip(rig_dir, tmp_path):
 def _assert_same_rig(got: Rig, want: Rig) -> None:
     """Equal rigs, the rotations within float64 rounding (the file holds yaw/pitch/roll in degrees)."""
     assert got.stitch == want.stitch and len(got.cameras) == len(want.cameras)
-    for a, b in zip(got.cameras, want.cameras):
+    for a, b in zip(got.cameras, want.cameras, strict=True):
         np.testing.assert_allclose(a.matrix, b.matrix, rtol=0, atol=FEW_ULPS)
         assert dataclasses.replace(a, rotation=b.rotation) == b
 
@@ -289,9 +314,8 @@ def test_pixel_convention_matches_perspective_render(source, tmp_path):
         panorama, coverage = stitch_equirect(load_rig(tmp_path / "r.toml"), 1024)
         full = coverage >= 1
         psnr[dx] = _psnr(panorama[full], reference[full])
-    # Measured 34.5 dB centred, 31.2–31.3 dB half a pixel off either way.
-    assert psnr[0.0] > 33.0
-    assert psnr[0.0] > psnr[0.5] + 2.0 and psnr[0.0] > psnr[-0.5] + 2.0
+    assert psnr[0.0] > CENTRED_PSNR_DB
+    assert psnr[0.0] > psnr[0.5] + OFF_CENTRE_LOSS_DB and psnr[0.0] > psnr[-0.5] + OFF_CENTRE_LOSS_DB
 
 
 def test_a_rig_file_is_accepted_wherever_a_panorama_is(rig_dir, tmp_path, capsys):
@@ -362,7 +386,7 @@ def test_stitch_settings_round_trip_and_apply(rig_dir, tmp_path):
     assert feathered.shape == (48, 96, 3)
     np.testing.assert_array_equal(feathered_coverage > 0, hard_coverage > 0)
     assert np.all(feathered[feathered_coverage == 0] == 0.0)
-    assert np.max(np.abs(feathered - hard)[hard_coverage > 0]) > 1e-3  # the overlaps blend differently
+    assert np.max(np.abs(feathered - hard)[hard_coverage > 0]) > BLEND_DIFFERENCE  # the overlaps blend differently
 
 
 @pytest.mark.parametrize(
