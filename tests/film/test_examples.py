@@ -21,14 +21,23 @@ from terrell.options import AUTO_EXPOSURE_KEY, LOG_AVERAGE_DELTA
 
 #: Stops by which the float32 preview's log-average and a float64 one may differ (1e-6 relative).
 EV_ROUNDOFF = 1e-5
+#: The one-g flight's proper time, quoted as 6.69 years: a unit in its last decimal.
+QUOTED_YEARS_ATOL = 0.01
+#: The first frame's yaw, interpolated from the keyframes, in degrees: float64 rounding of the angle's
+#: arithmetic (degrees ↔ radians), far below.
+LOOK_DEG_ATOL = 1e-9
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("*.toml"))
 
 
 def test_the_five_examples_are_there():
     assert [p.name for p in EXAMPLES] == [
-        "milky-way-cruise.toml", "one-g-milky-way.toml", "one-g-sky-to-gamma-1000.toml", "summit-flight-360.toml", "summit-flight.toml",
-    ]  # fmt: skip
+        "milky-way-cruise.toml",
+        "one-g-milky-way.toml",
+        "one-g-sky-to-gamma-1000.toml",
+        "summit-flight-360.toml",
+        "summit-flight.toml",
+    ]
 
 
 #: The examples with a photograph (the sky-only one has none).
@@ -41,8 +50,8 @@ def test_the_one_g_flight_reaches_gamma_500_in_years_shown_in_seconds():
     plans = plan_frames(scene)
     c, g = 299_792_458.0, 9.80665
     assert len(plans) == 600 and len(plans) / scene.film.fps == pytest.approx(20.0)
-    assert plans[-1].gamma == pytest.approx(math.cosh(g * plans[-1].tau_s / c), rel=1e-12)
-    assert 490.0 < plans[-1].gamma < 510.0 and plans[-1].tau_s / 3.15576e7 == pytest.approx(6.69, abs=0.01)
+    assert plans[-1].gamma == pytest.approx(math.cosh(g * plans[-1].tau_s / c), rel=ROUNDOFF)
+    assert 490.0 < plans[-1].gamma < 510.0 and plans[-1].tau_s / 3.15576e7 == pytest.approx(6.69, abs=QUOTED_YEARS_ATOL)
     assert scene.sky is not None and scene.sky.stars and scene.sky.cmb and scene.sky.frame == "galactic"
 
 
@@ -87,7 +96,7 @@ def test_summit_flight_reaches_beta_0_99_in_ten_seconds():
 
 def test_milky_way_cruise_turns():
     plans = plan_frames(load_scene(next(p for p in EXAMPLES if p.stem == "milky-way-cruise")))
-    assert plans[0].look_deg[0] == pytest.approx(0.0, abs=1e-9)
+    assert plans[0].look_deg[0] == pytest.approx(0.0, abs=LOOK_DEG_ATOL)
     assert plans[-1].look_deg[0] == pytest.approx(120.0) and plans[-1].look_deg[1] == pytest.approx(20.0)
     assert all(p.beta == 0.9 for p in plans)
 

@@ -31,6 +31,17 @@ MP4_MEAN_ABS_ERROR = 6.0
 
 SIZE = (64, 36)
 
+#: pytest.approx's absolute floor, set to (almost) nothing: the relative tolerance alone decides, also at
+#: τ = 0 where the value is 0.
+NO_ABS = 1e-300
+#: x = (c²/α)(cosh η − 1) computed here cancels at small η: ε/(η²/2) relative.
+POSITION_RTOL = 1e-9
+#: ffmpeg's reported duration of 8 frames at 8 fps against 1 s: containers count the last frame's
+#: duration or not, about a frame (0.125 s).
+DURATION_ATOL_S = 0.15
+#: 2^EV scales every pixel alike: the frame and the unexposed render in float32 storage, a few ulps each.
+EXPOSURE_SCALE_RTOL = 1e-5
+
 
 def _scene(
     tmp_path, output="frames/f-%03d.png", extra_colour="", camera="", motion=None, film="duration_s = 1.0\nfps = 4"
@@ -70,10 +81,10 @@ def test_frame_kinematics_follow_hyperbolic_motion(tmp_path):
     assert [p.tau_s for p in plans] == [0.0, 0.25, 0.5, 0.75]
     for p in plans:
         eta = alpha * p.tau_s / c
-        assert p.beta == pytest.approx(math.tanh(eta), rel=ROUNDOFF, abs=1e-300)
+        assert p.beta == pytest.approx(math.tanh(eta), rel=ROUNDOFF, abs=NO_ABS)
         assert p.gamma == pytest.approx(math.cosh(eta), rel=ROUNDOFF)
-        assert p.t_s == pytest.approx(c / alpha * math.sinh(eta), rel=ROUNDOFF, abs=1e-300)
-        assert p.x_m == pytest.approx(c * c / alpha * (math.cosh(eta) - 1.0), rel=1e-9, abs=1e-300)
+        assert p.t_s == pytest.approx(c / alpha * math.sinh(eta), rel=ROUNDOFF, abs=NO_ABS)
+        assert p.x_m == pytest.approx(c * c / alpha * (math.cosh(eta) - 1.0), rel=POSITION_RTOL, abs=NO_ABS)
         np.testing.assert_allclose(p.velocity, [0.0, 0.0, p.beta], atol=FEW_ULPS)
 
 
@@ -151,7 +162,7 @@ def test_a_film_past_the_float_speed_of_light_is_exact_and_complete(tmp_path, su
     assert len(frames) == 8
     with open(tmp_path / "frames" / "f.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    for k, (frame, row) in enumerate(zip(frames, rows)):
+    for k, (frame, row) in enumerate(zip(frames, rows, strict=True)):
         eta = FAST_RATE * k
         assert float(row["doppler_min"]) == pytest.approx(math.exp(-eta), rel=ROUNDOFF, abs=0.0)
         assert float(row["doppler_max"]) == pytest.approx(math.exp(eta), rel=ROUNDOFF, abs=0.0)
@@ -222,7 +233,7 @@ def test_mp4_decodes_to_the_frames(tmp_path, summit):
     frames = [np.frombuffer(f, dtype=np.uint8).reshape(SIZE[1], SIZE[0], 3) for f in reader]
     assert len(frames) == 8
     assert meta["fps"] == pytest.approx(8.0)
-    assert meta["duration"] == pytest.approx(1.0, abs=0.15)
+    assert meta["duration"] == pytest.approx(1.0, abs=DURATION_ATOL_S)
     beta = math.tanh(3.0e8 * (5 / 8) / 299_792_458.0)
     expected = terrell.render(summit, beta=beta, heading_deg=(0.0, 0.0), size=SIZE, effects="full", exposure_ev=-1.0)
     assert np.abs(frames[5].astype(float) - expected).mean() <= MP4_MEAN_ABS_ERROR
@@ -265,8 +276,7 @@ def test_automatic_exposure_is_smoothed_in_proper_time(tmp_path, summit):
         unexposed = terrell.render_view(summit, view, size=SIZE, encoding="linear").astype(np.float64)
         frame = read_image(tmp_path / "frames" / f"f-{plan.index:03d}.exr").astype(np.float64)
         lit = unexposed > 1e-3
-        # 2^EV scales every pixel alike (float32 storage: a few ulps).
-        np.testing.assert_allclose(frame[lit] / unexposed[lit], 2.0 ** expected[-1], rtol=1e-5)
+        np.testing.assert_allclose(frame[lit] / unexposed[lit], 2.0 ** expected[-1], rtol=EXPOSURE_SCALE_RTOL)
     assert expected[1] != expected[0]  # the view changed enough to show the smoothing
 
 
@@ -367,9 +377,21 @@ path = "{tmp_path / "f-%d.exr"}"
     assert [p.tau_s for p in plans] == [0.0, 5.0e7, 1.0e8]
     stars = terrell.StarField.hipparcos()
     for plan in plans:
-        expected = terrell.render(terrell.bundled_panorama_path(), beta=plan.motion, look_deg=plan.look_deg, projection="equirect",
-                                  size=(64, 32), effects="full", exposure_ev=20.0, encoding="linear", stars=stars, cmb=True,
-                                  sky_frame="galactic", magnitude_limit=5.0, panorama_radiance=1e-6)  # fmt: skip
+        expected = terrell.render(
+            terrell.bundled_panorama_path(),
+            beta=plan.motion,
+            look_deg=plan.look_deg,
+            projection="equirect",
+            size=(64, 32),
+            effects="full",
+            exposure_ev=20.0,
+            encoding="linear",
+            stars=stars,
+            cmb=True,
+            sky_frame="galactic",
+            magnitude_limit=5.0,
+            panorama_radiance=1e-6,
+        )
         np.testing.assert_array_equal(read_image(tmp_path / f"f-{plan.index}.exr"), expected)
 
 
@@ -404,8 +426,19 @@ path = "{tmp_path / "f-%d.exr"}"
     assert len(plans) == 3 and plans[-1].rapidity > 6.93 and 990.0 < plans[-1].gamma < 1010.0
     stars = terrell.StarField.hipparcos()
     for plan in plans:
-        expected = terrell.render(None, beta=plan.motion, look_deg=plan.look_deg, size=(64, 32), effects="full", exposure_ev=30.0,
-                                  encoding="linear", stars=stars, cmb=True, sky_frame="galactic", magnitude_limit=4.0)  # fmt: skip
+        expected = terrell.render(
+            None,
+            beta=plan.motion,
+            look_deg=plan.look_deg,
+            size=(64, 32),
+            effects="full",
+            exposure_ev=30.0,
+            encoding="linear",
+            stars=stars,
+            cmb=True,
+            sky_frame="galactic",
+            magnitude_limit=4.0,
+        )
         np.testing.assert_array_equal(read_image(tmp_path / f"f-{plan.index}.exr"), expected)
     # A scene with neither a [source] nor a sky to show is one line.
     (tmp_path / "empty.toml").write_text(text.replace("stars = 4.0\ncmb = true", "stars = false"), encoding="utf-8")

@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from tolerances import FEW_ULPS, ROUNDOFF
+from tolerances import FEW_ULPS, ROUNDOFF, VIDEO_CODES
 
 from terrell.colour.transfer import srgb_decode
 from terrell.film import load_scene
@@ -35,8 +35,6 @@ COLOURS = [
 ]
 #: An 8-bit code of rounding either way.
 ONE_CODE = 1
-#: H.264 (crf 18, yuv420p) on solid colours: a few codes.
-VIDEO_CODES = 6
 
 
 def _write_frames(folder):

@@ -13,7 +13,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from tolerances import FLOAT32_ROUNDOFF
+from tolerances import FLOAT32_ATOL, FLOAT32_ROUNDOFF, VIDEO_CODES
 
 import terrell
 from terrell.cli.main import main
@@ -30,8 +30,16 @@ from terrell.stitch.blend import read_rig_images
 COLOURS = [(200, 40, 40), (40, 200, 40), (40, 40, 200), (200, 200, 40), (40, 200, 200), (200, 40, 200)]
 #: Four cameras looking around the horizon, 90° wide and high (square images).
 YAWS = (0, 90, 180, 270)
-#: H.264 (crf 18, yuv420p) on solid colours: a few codes (as tests/film/test_recording.py).
-VIDEO_CODES = 6
+#: The horizon band's mean colour against the filmed one, in linear light: 8-bit sRGB through H.264
+#: (VIDEO_CODES) and two resamplings (the views' render, the stitch).
+BAND_MEAN_ATOL = 0.03
+#: The stitched instants against the reference stitch, in dB (measured 35.5–36.9 dB, peak = the
+#: instant's white): 8-bit sRGB, 4:2:0 chroma of H.264 and two resamplings at about one camera pixel
+#: per texel.
+MIN_PSNR_DB = 33.0
+#: Held gains: the instants' mean brightness ratios against the ratios they were filmed with (the same
+#: H.264 and resampling errors, on means).
+HELD_GAIN_RTOL = 0.02
 
 
 def _write_rig(folder, frames_of_camera, *, offsets=(0, 0, 0, 0), fps=10, size=32, extra="") -> None:
@@ -101,7 +109,7 @@ def test_each_film_frame_shows_the_instant_the_rig_filmed_there(tmp_path):
         image = recording.panorama(n).image
         band = image[12:20]  # ±22° of latitude: inside every camera's 90° square
         expected = terrell.colour.transfer.srgb_decode(np.array(colour) / 255.0)
-        np.testing.assert_allclose(band.reshape(-1, 3).mean(axis=0), expected, atol=0.03)
+        np.testing.assert_allclose(band.reshape(-1, 3).mean(axis=0), expected, atol=BAND_MEAN_ATOL)
 
     # The film: looking ahead at yaw 0, each frame shows the instant nearest the camera's distance.
     render_movie(scene, progress=_Sink())
@@ -136,12 +144,10 @@ def test_stitched_instants_reproduce_the_panorama_they_were_filmed_in(tmp_path):
         got = np.clip(image[band], 0, 1)
         want = np.clip(reference[band] * s, 0, 1)
         psnr = 10 * math.log10(s * s / float(np.mean((got - want) ** 2)))
-        # Measured 35.5–36.9 dB (peak = the instant's white): 8-bit sRGB, 4:2:0 chroma of H.264 and two
-        # resamplings (render of the views, stitch) at about one camera pixel per texel.
-        assert psnr > 33.0, (n, psnr)
+        assert psnr > MIN_PSNR_DB, (n, psnr)
     # Held gains: the instants keep the brightness ratios they were filmed with.
     means = [float(recording.panorama(n).image[band].mean()) for n in range(len(scales))]
-    np.testing.assert_allclose(np.array(means) / means[-1], scales, rtol=0.02)
+    np.testing.assert_allclose(np.array(means) / means[-1], scales, rtol=HELD_GAIN_RTOL)
 
     # Used as one panorama, a video rig is its frame 0; terrell stitch --frame picks another instant.
     frame0 = terrell.load_panorama(tmp_path / "rig.toml").image
@@ -166,7 +172,7 @@ def test_stitched_instants_reproduce_the_panorama_they_were_filmed_in(tmp_path):
         images=read_rig_images(load_rig(tmp_path / "rig.toml"), 2),
         exposure_compensation=False,
     )
-    np.testing.assert_allclose(third, expected, rtol=FLOAT32_ROUNDOFF, atol=1e-7)
+    np.testing.assert_allclose(third, expected, rtol=FLOAT32_ROUNDOFF, atol=FLOAT32_ATOL)
 
 
 def test_rig_source_errors_are_one_line(tmp_path, capsys):
@@ -193,7 +199,9 @@ def test_video_rig_validation(tmp_path):
         "cameras[4].video": base + '[[cameras]]\nimage = "still.png"\nvideo = "fast.mp4"\nfov_deg = 90.0\n',
         "cameras[0].frame_offset": '[[cameras]]\nimage = "still.png"\nfov_deg = 90.0\nframe_offset = 1\n',
         "cameras[0].frame_offset ": '[[cameras]]\nvideo = "cam0.mp4"\nfov_deg = 90.0\nframe_offset = -1\n',
-        "cameras[1].video ": '[[cameras]]\nimage = "still.png"\nfov_deg = 90.0\n[[cameras]]\nvideo = "cam0.mp4"\nfov_deg = 90.0\n',
+        "cameras[1].video ": (
+            '[[cameras]]\nimage = "still.png"\nfov_deg = 90.0\n[[cameras]]\nvideo = "cam0.mp4"\nfov_deg = 90.0\n'
+        ),
         "cameras[0].video": '[[cameras]]\nvideo = "still.png"\nfov_deg = 90.0\n',
         "stitch.height": "[stitch]\nheight = 0\n" + base,
         "stitch.background": "[stitch]\nbackground = [1, 2]\n" + base,

@@ -251,7 +251,8 @@ def test_unreadable_scene_files(tmp_path):
 def test_load_scene_errors_name_the_file(tmp_path):
     f = write(
         tmp_path / "s.toml",
-        '[source]\npanorama = "a.jpg"\n[motion]\nkind = "uniform"\nbeta = 1\n[film]\nduration_s = 1\n[output]\npath = "o.mp4"\n',
+        '[source]\npanorama = "a.jpg"\n[motion]\nkind = "uniform"\nbeta = 1\n'
+        '[film]\nduration_s = 1\n[output]\npath = "o.mp4"\n',
     )
     with pytest.raises(InputError) as info:
         load_scene(f)
