@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import OpenEXR
 import pytest
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.cli.main import main
@@ -23,9 +24,9 @@ from terrell.render import AUTO_EXPOSURES, EFFECTS, SPECTRA, TONEMAPS
 
 W, H = 32, 18
 SMALL = ["--size", f"{W}x{H}"]
-#: "full" at β = 0 against "geometry": D = 1 everywhere, and every model is the identity there
-#: (docs/design.md §4); float32 rounding of the spectral round trip (~1e-7) is all that may differ.
-IDENTITY_RELATIVE = 1e-6
+# "full" at β = 0 against "geometry": D = 1 everywhere, and every model is the identity there
+# (docs/design.md §4); float32 rounding of the spectral round trip (~1e-7) is all that may differ
+# (FLOAT32_ROUNDOFF).
 #: A spectral panorama's colour at rest, rendered, against its band → colour sum: float32 filtering
 #: and the accumulation over 32 groups of three bands.
 SPECTRAL_RELATIVE = 1e-5
@@ -137,7 +138,7 @@ def test_full_effect_at_rest_is_geometry_in_linear_exr(capsys, pano, tmp_path, s
     )
     assert full.dtype == np.float32 and full.shape == (H, W, 3)
     assert geometry.max() > 0.5  # a real picture, so the comparison means something
-    np.testing.assert_allclose(full, geometry, rtol=IDENTITY_RELATIVE, atol=0.0)
+    np.testing.assert_allclose(full, geometry, rtol=FLOAT32_ROUNDOFF, atol=0.0)
 
 
 def test_paper_figure_4_setting_equals_the_library(capsys, tmp_path):
@@ -287,10 +288,40 @@ def test_bad_colour_values_give_one_error_line(capsys, pano, tmp_path, arguments
 def test_stars_and_the_cmb_on_black_are_the_library_render(capsys, tmp_path):
     # No panorama: the catalogue's stars brighter than magnitude 5 as seen, and the CMB, at β = 0.99
     # in full colour, in the galactic frame; the EXR is terrell.render of the same sky.
-    out = render_ok(capsys, ["-o", str(tmp_path / "sky.exr"), "--stars", "5", "--cmb", "--sky-frame", "galactic", "--beta", "0.99",
-                             "--effects", "full", "--projection", "equirect", "--exposure", "20", *SMALL])  # fmt: skip
-    expected = terrell.render(None, stars=terrell.StarField.hipparcos(), cmb=True, sky_frame="galactic", magnitude_limit=5.0,
-                              beta=0.99, effects="full", projection="equirect", exposure_ev=20.0, size=(W, H), encoding="linear")  # fmt: skip
+    out = render_ok(
+        capsys,
+        [
+            "-o",
+            str(tmp_path / "sky.exr"),
+            "--stars",
+            "5",
+            "--cmb",
+            "--sky-frame",
+            "galactic",
+            "--beta",
+            "0.99",
+            "--effects",
+            "full",
+            "--projection",
+            "equirect",
+            "--exposure",
+            "20",
+            *SMALL,
+        ],
+    )
+    expected = terrell.render(
+        None,
+        stars=terrell.StarField.hipparcos(),
+        cmb=True,
+        sky_frame="galactic",
+        magnitude_limit=5.0,
+        beta=0.99,
+        effects="full",
+        projection="equirect",
+        exposure_ev=20.0,
+        size=(W, H),
+        encoding="linear",
+    )
     np.testing.assert_array_equal(read_exr(out), expected)
     assert expected.max() > 0.0
 

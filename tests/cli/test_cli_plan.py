@@ -31,6 +31,15 @@ SUMMIT = str(terrell.bundled_panorama_path())
 BACK = ["--beta", "0.99", "--look", "180,0,0", "--heading", "0,0"]
 HD = ["--size", "1920x1080", "--fov", "90"]
 
+#: The report's worst direction lies within this (degrees) of straight back, on the panorama a few degrees
+#: round yaw 180°.
+WORST_DIRECTION_DEG = 5.0
+#: A film frame's requirement against the closed form at β = tanh η: β from the rapidity carries ~γ²ε,
+#: which D and γ amplify; a wide margin.
+TANH_REQUIREMENT_RTOL = 1e-9
+#: The detail preset's shots lie within this of straight back (degrees), where the view needs most.
+DETAIL_SPREAD_DEG = 20.0
+
 
 def _plan(capsys, argv: list[str]) -> str:
     code = main(["plan", *argv])
@@ -73,10 +82,11 @@ def test_json_of_the_summit_looking_back(capsys):
     assert report["frames"] == 1
     assert report["source"]["size"] == [4096, 2048]
     # The worst direction is on the panorama a few degrees round yaw 180°.
-    assert abs(abs(report["worst"]["yaw_deg"]) - 180.0) < 5.0 and abs(report["worst"]["pitch_deg"]) < 5.0
+    assert abs(abs(report["worst"]["yaw_deg"]) - 180.0) < WORST_DIRECTION_DEG
+    assert abs(report["worst"]["pitch_deg"]) < WORST_DIRECTION_DEG
     # The centre: D = √((1 + β)/(1 − β)) behind, times f.
     centre = math.sqrt(1.99 / 0.01) * 960.0 * math.pi / 180
-    assert report["centre_px_per_deg"] == pytest.approx(centre, rel=1e-12)
+    assert report["centre_px_per_deg"] == pytest.approx(centre, rel=ROUNDOFF)
     assert report["short_fraction"] == report["short_fraction_2x"] == 1.0
     width, height = report["equirect_needed"]
     assert width == 2 * height and width / 360 >= report["required_px_per_deg"]
@@ -136,14 +146,30 @@ def test_papywizard_presets(capsys, tmp_path):
     assert [len(p.find("shoot").findall("pict")) for p in presets] == [p["shots"] for p in shots["presets"]]
     assert all(p.find("tooltip").text for p in presets)
     detail = [(float(p.get("yaw")), float(p.get("pitch"))) for p in presets[1].find("shoot").findall("pict")]
-    assert all(abs(yaw - 180.0) < 20.0 and abs(pitch) < 20.0 for yaw, pitch in detail)
+    assert all(abs(yaw - 180.0) < DETAIL_SPREAD_DEG and abs(pitch) < DETAIL_SPREAD_DEG for yaw, pitch in detail)
     _no_temporaries(tmp_path)
 
 
 def test_papywizard_with_a_lens_long_enough(capsys, tmp_path):
     target = tmp_path / "shots.xml"
-    report = _plan_json(capsys, [SUMMIT, "--beta", "0", "--size", "640x360", "--papywizard", str(target), "--focal-mm", "35",
-                                 "--sensor", "aps-c", "--sensor-px", "6000x3990"])  # fmt: skip
+    report = _plan_json(
+        capsys,
+        [
+            SUMMIT,
+            "--beta",
+            "0",
+            "--size",
+            "640x360",
+            "--papywizard",
+            str(target),
+            "--focal-mm",
+            "35",
+            "--sensor",
+            "aps-c",
+            "--sensor-px",
+            "6000x3990",
+        ],
+    )
     assert len(report["papywizard"]["presets"]) == 1
     assert len(ElementTree.parse(target).getroot().findall("preset")) == 1
 
@@ -182,7 +208,7 @@ def test_film_maximum_is_the_fastest_frame(capsys, tmp_path):
 
     last = plan_frames(load_scene(scene))[-1]
     assert report["required_px_per_deg"] == pytest.approx(
-        _corner_requirement(math.tanh(last.rapidity), 640, 360, 90.0), rel=1e-9
+        _corner_requirement(math.tanh(last.rapidity), 640, 360, 90.0), rel=TANH_REQUIREMENT_RTOL
     )
 
 
@@ -191,8 +217,23 @@ def test_film_maximum_is_the_fastest_frame(capsys, tmp_path):
 
 def _render(tmp_path: Path, beta: str) -> subprocess.CompletedProcess:
     output = tmp_path / f"view-{beta}.png"
-    argv = [sys.executable, "-m", "terrell", "render", SUMMIT, "-o", str(output), "--beta", beta, "--look", "180,0,0", "--heading", "0,0",
-            "--size", "480x270"]  # fmt: skip
+    argv = [
+        sys.executable,
+        "-m",
+        "terrell",
+        "render",
+        SUMMIT,
+        "-o",
+        str(output),
+        "--beta",
+        beta,
+        "--look",
+        "180,0,0",
+        "--heading",
+        "0,0",
+        "--size",
+        "480x270",
+    ]
     # No heartbeat lines (TERRELL_PROGRESS=0) and no warning filters from outside.
     env = {k: v for k, v in os.environ.items() if k != "PYTHONWARNINGS"} | {"TERRELL_PROGRESS": "0"}
     return subprocess.run(argv, capture_output=True, text=True, timeout=300, check=False, env=env)

@@ -22,6 +22,12 @@ GREY = 0.18
 #: The grey as the renderer holds it: an EXR's texels are half floats (docs: texel formats), and 0.18
 #: rounds to 0.1800537 there (11 significant bits, the pyramid's power-of-two scale changes nothing).
 GREY_HELD = float(np.float16(GREY))
+#: A uniform grey rendered in float32 and written as a float32 EXR, against its float64 value (D⁻⁴ with
+#: D's float32 rounding taken to the 4th power): some float32 roundings.
+FLOAT32_RENDER_RTOL = 1e-5
+#: Linear light differs from the PNG's codes / 255 by more than this somewhere (a mid-grey code 128 is
+#: 0.22 in linear light).
+NOT_ENCODED_ATOL = 0.05
 
 
 # --- fixtures and helpers --------------------------------------------------------------------------
@@ -121,7 +127,7 @@ def test_render_exr_is_linear_float32(capsys, panos, tmp_path):
     encoded = np.rint(255.0 * srgb_encode(linear)).astype(int)
     assert np.abs(encoded - read_8bit(png).astype(int)).max() <= 1
     # … and is not itself sRGB-encoded: mid-tones of the picture are well below their code values.
-    assert not np.allclose(linear, read_8bit(png) / 255.0, atol=0.05)
+    assert not np.allclose(linear, read_8bit(png) / 255.0, atol=NOT_ENCODED_ATOL)
 
 
 def test_render_replaces_existing_output(capsys, panos, tmp_path):
@@ -412,11 +418,11 @@ def test_searchlight_factor_at_the_centre(capsys, panos, tmp_path, beta, options
     )
     image = read_exr(out)
     expected = GREY_HELD * ((1.0 + beta) / (1.0 - beta)) ** power
-    np.testing.assert_allclose(image[9, 16], expected, rtol=1e-5)
+    np.testing.assert_allclose(image[9, 16], expected, rtol=FLOAT32_RENDER_RTOL)
     # Geometry alone leaves a uniform world uniform.
     geometry = tmp_path / "geometry.exr"
     render_ok(capsys, [str(panos["grey"]), "-o", str(geometry), "--size", "33x19", "--beta", str(beta), *options])
-    np.testing.assert_allclose(read_exr(geometry), GREY_HELD, rtol=1e-5)
+    np.testing.assert_allclose(read_exr(geometry), GREY_HELD, rtol=FLOAT32_RENDER_RTOL)
 
 
 def test_searchlight_is_d_to_the_minus_4_at_every_pixel(capsys, panos, tmp_path):
