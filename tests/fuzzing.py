@@ -92,6 +92,10 @@ KILL_AFTER_S = 30.0
 #: need (a few kB of pixels), a tenth of what a header claiming 65535 × 65535 RGB pixels (12 GiB) asks.
 MEMORY_BUDGET_MIB = 1024
 
+#: A loaded rig's rotations are orthonormal to the loader's own check (terrell.stitch.rig's
+#: ROTATION_TOLERANCE, 1e-6): a matrix written in the file may be off by as much.
+ROTATION_ATOL = 1e-6
+
 
 def fuzz_settings(max_examples: int) -> settings:
     """Hypothesis settings of the suite's fuzz tests: derandomized (the seed comes from the test's
@@ -163,7 +167,8 @@ class Verdict:
 
     def report(self) -> str:
         lines = [
-            f"target {self.case.target!r}: {self.outcome} {self.message!r}, {len(self.problems)} rule(s) broken ({self.seconds:.2f} s)"
+            f"target {self.case.target!r}: {self.outcome} {self.message!r}, "
+            f"{len(self.problems)} rule(s) broken ({self.seconds:.2f} s)"
         ]
         lines += [f"- {problem}" for problem in self.problems]
         lines.append(f"case: {self.case!r}")
@@ -1666,18 +1671,52 @@ def seed_scenes() -> tuple[dict, ...]:
     scenes = list(_doc_scenes().values())
     base = {"source": {"panorama": "pano.jpg"}, "film": {"duration_s": 2.0}, "output": {"path": "out.mp4"}}
     scenes += [
-        {**base, "motion": {"kind": "keyframes", "tau_s": [0, 1, 2.5], "beta": [0, 0.5, 0.9]},
-         "direction": {"heading_keyframes": {"tau_s": [0, 2], "yaw_deg": [0, 90], "pitch_deg": [0, 10]}},
-         "camera": {"projection": "fisheye", "fov_deg": 200, "fisheye_model": "equisolid", "size": [640, 640],
-                    "look_deg": [0, 10, 5], "sampling": "trilinear", "supersample": 2}},
-        {**base, "motion": {"kind": "accelerate", "proper_acceleration_m_s2": 9.81, "cruise_beta": 0.5, "speed_of_light_m_s": 10},
-         "direction": {"heading_deg": [45, -10]},
-         "colour": {"effects": "doppler", "spectrum": "primaries", "exposure_ev": 1.5, "tonemap": "reinhard"}},
-        {"source": {"frames": "walk/f-%04d.jpg", "speed_m_s": 1.4, "first": 3, "last": 90, "recorded_fps": 30, "select": "blend"},
-         "motion": {"kind": "uniform", "beta": 0.7, "speed_of_light_m_s": 2.0},
-         "colour": {"effects": "full", "spectrum": "dominant-wavelength", "band_nm": [100, 1000], "exposure_ev": "auto", "auto_exposure": "percentile"},
-         "film": {"duration_s": 1.0, "fps": 24}, "output": {"path": "frames/", "format": "exr"}},
-    ]  # fmt: skip
+        {
+            **base,
+            "motion": {"kind": "keyframes", "tau_s": [0, 1, 2.5], "beta": [0, 0.5, 0.9]},
+            "direction": {"heading_keyframes": {"tau_s": [0, 2], "yaw_deg": [0, 90], "pitch_deg": [0, 10]}},
+            "camera": {
+                "projection": "fisheye",
+                "fov_deg": 200,
+                "fisheye_model": "equisolid",
+                "size": [640, 640],
+                "look_deg": [0, 10, 5],
+                "sampling": "trilinear",
+                "supersample": 2,
+            },
+        },
+        {
+            **base,
+            "motion": {
+                "kind": "accelerate",
+                "proper_acceleration_m_s2": 9.81,
+                "cruise_beta": 0.5,
+                "speed_of_light_m_s": 10,
+            },
+            "direction": {"heading_deg": [45, -10]},
+            "colour": {"effects": "doppler", "spectrum": "primaries", "exposure_ev": 1.5, "tonemap": "reinhard"},
+        },
+        {
+            "source": {
+                "frames": "walk/f-%04d.jpg",
+                "speed_m_s": 1.4,
+                "first": 3,
+                "last": 90,
+                "recorded_fps": 30,
+                "select": "blend",
+            },
+            "motion": {"kind": "uniform", "beta": 0.7, "speed_of_light_m_s": 2.0},
+            "colour": {
+                "effects": "full",
+                "spectrum": "dominant-wavelength",
+                "band_nm": [100, 1000],
+                "exposure_ev": "auto",
+                "auto_exposure": "percentile",
+            },
+            "film": {"duration_s": 1.0, "fps": 24},
+            "output": {"path": "frames/", "format": "exr"},
+        },
+    ]
     return tuple(scenes)
 
 
@@ -1868,12 +1907,35 @@ def seed_rigs() -> tuple[dict, ...]:
     key and a rotation matrix, and of two synchronised videos."""
     identity = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     return (
-        {"cameras": [{"image": "cam0.png", "fov_deg": 90.0, "yaw_deg": 0.0}, {"image": "cam1.exr", "fov_deg": 90.0, "yaw_deg": 180.0}]},
-        {"stitch": {"height": 16, "exposure_compensation": False, "feather": True, "background": [0.1, 0.2, 0.3]},
-         "cameras": [{"image": "cam2.jpg", "focal_px": 8.0, "cx": 8.0, "cy": 4.0, "k1": -0.1, "k2": 0.01, "rotation": identity, "exposure_ev": 0.5},
-                     {"image": "cam0.png", "focal_px": 8.0, "yaw_deg": 90.0, "pitch_deg": 10.0, "roll_deg": -5.0}]},
-        {"cameras": [{"video": "video0.mp4", "fov_deg": 100.0}, {"video": "video1.mp4", "frame_offset": 1, "fov_deg": 100.0, "yaw_deg": 120.0}]},
-    )  # fmt: skip
+        {
+            "cameras": [
+                {"image": "cam0.png", "fov_deg": 90.0, "yaw_deg": 0.0},
+                {"image": "cam1.exr", "fov_deg": 90.0, "yaw_deg": 180.0},
+            ]
+        },
+        {
+            "stitch": {"height": 16, "exposure_compensation": False, "feather": True, "background": [0.1, 0.2, 0.3]},
+            "cameras": [
+                {
+                    "image": "cam2.jpg",
+                    "focal_px": 8.0,
+                    "cx": 8.0,
+                    "cy": 4.0,
+                    "k1": -0.1,
+                    "k2": 0.01,
+                    "rotation": identity,
+                    "exposure_ev": 0.5,
+                },
+                {"image": "cam0.png", "focal_px": 8.0, "yaw_deg": 90.0, "pitch_deg": 10.0, "roll_deg": -5.0},
+            ],
+        },
+        {
+            "cameras": [
+                {"video": "video0.mp4", "fov_deg": 100.0},
+                {"video": "video1.mp4", "frame_offset": 1, "fov_deg": 100.0, "yaw_deg": 120.0},
+            ]
+        },
+    )
 
 
 def _rig_files() -> dict[str, bytes]:
@@ -1922,7 +1984,7 @@ def _run_rig(folder: Path, payload: None) -> None:
     for camera in rig.cameras:
         assert camera.width > 0 and camera.height > 0 and math.isfinite(camera.focal_px) and camera.focal_px > 0, camera
         matrix = camera.matrix
-        assert np.allclose(matrix.T @ matrix, np.eye(3), atol=1e-6), matrix
+        assert np.allclose(matrix.T @ matrix, np.eye(3), atol=ROTATION_ATOL), matrix
 
 
 def _rig_seed(target: str, index: int) -> Callable[[], Case]:
@@ -1976,29 +2038,99 @@ TARGETS: dict[str, Target] = {
     for target in (
         Target("scene", "parse_scene on mutated scene mappings", scene_cases, _scene_seed, _run_scene),
         Target("scene-text", "load_scene on edited TOML text", scene_text_cases, _scene_text_seed, _run_scene_text),
-        Target("positions-csv", "parse_scene and Recording on fuzzed positions CSVs", positions_cases, _positions_seed, _run_positions),
+        Target(
+            "positions-csv",
+            "parse_scene and Recording on fuzzed positions CSVs",
+            positions_cases,
+            _positions_seed,
+            _run_positions,
+        ),
         Target("rig", "load_rig on mutated rig documents", rig_cases, _rig_seed("rig", 2), _run_rig),
         Target("rig-text", "load_rig on edited TOML text", rig_text_cases, _rig_seed("rig-text", 1), _run_rig),
-        Target("jpeg", "read_image, load_panorama: JPEG segments, frame size, truncation",
-               lambda: image_cases("jpeg", (".jpg",)), _image_seed("jpeg", "rgb.jpg"), _run_images),
-        Target("png", "read_image, load_panorama: PNG header, chunks and CRCs",
-               lambda: image_cases("png", (".png",)), _image_seed("png", "rgb16.png"), _run_images),
-        Target("tiff", "read_image, load_panorama: TIFF directory entries",
-               lambda: image_cases("tiff", (".tif",)), _image_seed("tiff", "float.tif"), _run_images),
-        Target("exr", "read_image, load_panorama: OpenEXR bytes",
-               lambda: image_cases("exr", (".exr",)), _image_seed("exr", "ap1.exr"), _run_images),
-        Target("hdr", "read_image, load_panorama: Radiance .hdr bytes",
-               lambda: image_cases("hdr", (".hdr",)), _image_seed("hdr", "rle.hdr"), _run_images),
-        Target("hdr-header", "read_image, load_panorama: Radiance .hdr header lines and resolution",
-               radiance_cases, _image_seed("hdr-header", "flat.hdr"), _run_images),
-        Target("spectral-name", "parse_spectral_channel_name", lambda: st.builds(lambda n: Case("spectral-name", {}, n), SPECTRAL_NAMES),
-               lambda: Case("spectral-name", {}, "S0.550,000000nm"), _run_spectral_name),
-        Target("spectral-exr", "read_spectral_exr on EXRs with fuzzed channels", spectral_exr_cases,
-               lambda: Case("spectral-exr", {"bands.exr": seed_images()["spectral.exr"]}, "bands.exr"), _run_spectral_exr),
-        Target("mp4-read", "read_spherical_metadata on mangled MP4s", lambda: mp4_cases("mp4-read"), _mp4_seed("mp4-read"), _run_mp4_read),
-        Target("mp4-inject", "inject_spherical_metadata on mangled MP4s", lambda: mp4_cases("mp4-inject"), _mp4_seed("mp4-inject"), _run_mp4_inject),
-        Target("mp4-info", "read_video_info (ffmpeg) on mangled MP4s", lambda: mp4_cases("mp4-info"), _mp4_seed("mp4-info"), _run_video_info),
-        Target("paths", "every reader on file names of every shape", path_cases,
-               lambda: Case("paths", {"pano.jpg": seed_images()["rgb.jpg"]}, "pano.jpg"), _run_paths, seed_reads=False),
+        Target(
+            "jpeg",
+            "read_image, load_panorama: JPEG segments, frame size, truncation",
+            lambda: image_cases("jpeg", (".jpg",)),
+            _image_seed("jpeg", "rgb.jpg"),
+            _run_images,
+        ),
+        Target(
+            "png",
+            "read_image, load_panorama: PNG header, chunks and CRCs",
+            lambda: image_cases("png", (".png",)),
+            _image_seed("png", "rgb16.png"),
+            _run_images,
+        ),
+        Target(
+            "tiff",
+            "read_image, load_panorama: TIFF directory entries",
+            lambda: image_cases("tiff", (".tif",)),
+            _image_seed("tiff", "float.tif"),
+            _run_images,
+        ),
+        Target(
+            "exr",
+            "read_image, load_panorama: OpenEXR bytes",
+            lambda: image_cases("exr", (".exr",)),
+            _image_seed("exr", "ap1.exr"),
+            _run_images,
+        ),
+        Target(
+            "hdr",
+            "read_image, load_panorama: Radiance .hdr bytes",
+            lambda: image_cases("hdr", (".hdr",)),
+            _image_seed("hdr", "rle.hdr"),
+            _run_images,
+        ),
+        Target(
+            "hdr-header",
+            "read_image, load_panorama: Radiance .hdr header lines and resolution",
+            radiance_cases,
+            _image_seed("hdr-header", "flat.hdr"),
+            _run_images,
+        ),
+        Target(
+            "spectral-name",
+            "parse_spectral_channel_name",
+            lambda: st.builds(lambda n: Case("spectral-name", {}, n), SPECTRAL_NAMES),
+            lambda: Case("spectral-name", {}, "S0.550,000000nm"),
+            _run_spectral_name,
+        ),
+        Target(
+            "spectral-exr",
+            "read_spectral_exr on EXRs with fuzzed channels",
+            spectral_exr_cases,
+            lambda: Case("spectral-exr", {"bands.exr": seed_images()["spectral.exr"]}, "bands.exr"),
+            _run_spectral_exr,
+        ),
+        Target(
+            "mp4-read",
+            "read_spherical_metadata on mangled MP4s",
+            lambda: mp4_cases("mp4-read"),
+            _mp4_seed("mp4-read"),
+            _run_mp4_read,
+        ),
+        Target(
+            "mp4-inject",
+            "inject_spherical_metadata on mangled MP4s",
+            lambda: mp4_cases("mp4-inject"),
+            _mp4_seed("mp4-inject"),
+            _run_mp4_inject,
+        ),
+        Target(
+            "mp4-info",
+            "read_video_info (ffmpeg) on mangled MP4s",
+            lambda: mp4_cases("mp4-info"),
+            _mp4_seed("mp4-info"),
+            _run_video_info,
+        ),
+        Target(
+            "paths",
+            "every reader on file names of every shape",
+            path_cases,
+            lambda: Case("paths", {"pano.jpg": seed_images()["rgb.jpg"]}, "pano.jpg"),
+            _run_paths,
+            seed_reads=False,
+        ),
     )
-}  # fmt: skip
+}

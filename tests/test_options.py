@@ -123,8 +123,15 @@ def test_render_and_view_defaults_are_the_options():
 def test_command_line_choices_and_defaults_are_the_options():
     parser = build_parser()
     args = parser.parse_args(["render", "in.jpg", "-o", "out.png"])
-    for option in (options.effects, options.spectrum, options.tonemap, options.projection, options.fisheye_model, options.sampling,
-                   options.auto_exposure):  # fmt: skip
+    for option in (
+        options.effects,
+        options.spectrum,
+        options.tonemap,
+        options.projection,
+        options.fisheye_model,
+        options.sampling,
+        options.auto_exposure,
+    ):
         assert getattr(args, option.name) == option.default, option.name
     assert (args.beta, args.fov, args.size, args.look) == (
         options.DEFAULT_BETA,

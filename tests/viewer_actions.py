@@ -60,7 +60,8 @@ class ViewerPage:
         """The canvas as (H, W, 3) uint8, top row first (``terrell.readPixels``)."""
         encoded = self.page.evaluate(
             """() => { const p = terrell.readPixels(); let s = "";
-                for (let i = 0; i < p.data.length; i += 8192) s += String.fromCharCode.apply(null, p.data.subarray(i, i + 8192));
+                for (let i = 0; i < p.data.length; i += 8192)
+                    s += String.fromCharCode.apply(null, p.data.subarray(i, i + 8192));
                 return [p.width, p.height, btoa(s)]; }"""
         )
         import base64
@@ -103,7 +104,8 @@ def drop_file(page, data: bytes, name: str, mime: str = "image/png") -> None:
             const transfer = new DataTransfer();
             transfer.items.add(new File([bytes], name, { type: mime }));
             const canvas = document.getElementById("view");
-            const fire = (type) => canvas.dispatchEvent(new DragEvent(type, { dataTransfer: transfer, bubbles: true, cancelable: true }));
+            const fire = (type) =>
+                canvas.dispatchEvent(new DragEvent(type, { dataTransfer: transfer, bubbles: true, cancelable: true }));
             window.__dragenter = fire("dragenter");
             window.__overlay = !document.getElementById("drop").hidden;
             window.__dragover = fire("dragover");

@@ -200,7 +200,7 @@ def radiance(header_lines: list[bytes], resolution: bytes = b"-Y 1 +X 2") -> byt
     pixels = bytes([128, 64, 32, 129, 10, 200, 90, 130])
     return (
         b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n"
-        + b"".join(l + b"\n" for l in header_lines)
+        + b"".join(line + b"\n" for line in header_lines)
         + b"\n"
         + resolution
         + b"\n"

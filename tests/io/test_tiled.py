@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 import pytest
 import tifffile
+from tolerances import FLOAT32_ROUNDOFF
 
 import terrell
 from terrell.errors import InputError
@@ -118,7 +119,7 @@ def test_levels_built_for_a_tiff_without_a_pyramid_are_the_in_memory_mips(tmp_pa
             assert (
                 source.levels
                 == level_sizes(192, 96)
-                == [(int(w), int(h)) for w, h in zip(reference.widths, reference.heights)]
+                == [(int(w), int(h)) for w, h in zip(reference.widths, reference.heights, strict=True)]
             )
             for k in range(1, len(source.levels)):
                 level = source.read_level(k)
@@ -250,7 +251,7 @@ def test_a_deep_zoom_tile_of_the_wrong_size_is_refused(tmp_path, cache):
 def write_pannellum(folder, faces_gl, tile, levels):
     """A Pannellum multires folder (config.json and %l/%s%y_%x tiles) of six faces in terrell's order."""
     side = faces_gl[0].shape[0]
-    letters = dict(zip(PANNELLUM_FACES, faces_gl))
+    letters = dict(zip(PANNELLUM_FACES, faces_gl, strict=True))
     folder.mkdir()
     (folder / "config.json").write_text(json.dumps({"type": "multires", "multiRes": {
         "basePath": "./tiles", "path": "/%l/%s%y_%x", "extension": "png", "tileResolution": tile,
@@ -275,7 +276,7 @@ def test_pannellum_faces_land_where_terrells_cube_faces_do(tmp_path, cache):
     # order (docs/design.md §2), and the marks land where terrell's convention puts them.
     side = 32
     faces = []
-    for k, name in enumerate(CUBE_FACE_ORDER):
+    for k in range(len(CUBE_FACE_ORDER)):
         face = np.full((side, side, 3), 40 * k + 20, dtype=np.uint8)
         face[:8, :8] = (255, 0, 0)
         faces.append(face)
@@ -283,7 +284,7 @@ def test_pannellum_faces_land_where_terrells_cube_faces_do(tmp_path, cache):
     assert is_tiled_source(tmp_path / "multires")
     with open_tiled(tmp_path / "multires", cache) as source:
         assert source.levels == [32, 16]
-        for got, face in zip(source.read_faces(0), faces):
+        for got, face in zip(source.read_faces(0), faces, strict=True):
             assert np.array_equal(got, face)
     panorama = load_panorama(tmp_path / "multires")
     table = terrell.colour.transfer.srgb_decode_lut(8)
@@ -291,19 +292,31 @@ def test_pannellum_faces_land_where_terrells_cube_faces_do(tmp_path, cache):
     assert np.array_equal(panorama.image, expected.image)
     # Ahead (posz, "f") is the panorama's centre, the zenith (posy, "u") its top row.
     centre = panorama.image[panorama.height // 2, panorama.width // 2]
-    assert np.allclose(centre, table[np.full(3, 40 * 4 + 20)], atol=1e-6)
+    assert np.allclose(centre, table[np.full(3, 40 * 4 + 20)], atol=FLOAT32_ROUNDOFF)
     top = panorama.image[0, panorama.width // 4]
-    assert np.allclose(top, table[np.full(3, 40 * 2 + 20)], atol=1e-6)
+    assert np.allclose(top, table[np.full(3, 40 * 2 + 20)], atol=FLOAT32_ROUNDOFF)
     # Right (yaw +90°, posx, "r") at three quarters of the width.
     right = panorama.image[panorama.height // 2, 3 * panorama.width // 4]
-    assert np.allclose(right, table[np.full(3, 20)], atol=1e-6)
+    assert np.allclose(right, table[np.full(3, 20)], atol=FLOAT32_ROUNDOFF)
 
 
 def test_pannellum_errors_are_one_line(tmp_path, cache):
     folder = tmp_path / "remote"
     folder.mkdir()
-    (folder / "config.json").write_text(json.dumps({"multiRes": {"basePath": "https://example.org/x", "path": "/%l/%s%y_%x",
-                                                                  "extension": "jpg", "tileResolution": 512, "maxLevel": 3, "cubeResolution": 2048}}))  # fmt: skip
+    (folder / "config.json").write_text(
+        json.dumps(
+            {
+                "multiRes": {
+                    "basePath": "https://example.org/x",
+                    "path": "/%l/%s%y_%x",
+                    "extension": "jpg",
+                    "tileResolution": 512,
+                    "maxLevel": 3,
+                    "cubeResolution": 2048,
+                }
+            }
+        )
+    )
     with pytest.raises(InputError, match="is a URL"):
         open_tiled(folder, cache)
     (folder / "config.json").write_text("{}")

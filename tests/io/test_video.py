@@ -34,6 +34,19 @@ WIDTH, HEIGHT = 64, 32
 N_FRAMES = 12
 ACCURATE_DECODE = ["-sws_flags", "accurate_rnd+full_chroma_int"]
 
+#: The container's duration in seconds against N/fps: the MP4 timescale's whole ticks turned to seconds
+#: in float64.
+CONTAINER_DURATION_ATOL_S = 1e-9
+#: imageio-ffmpeg reads the fps and the duration from ffmpeg's printed text, to two decimals.
+FFMPEG_PRINTED_ATOL = 0.01
+#: Mean error per frame at crf 18, in 8-bit levels: twice the measured 0.84–1.01 (crf 0 gives 0.37, the
+#: 4:2:0 and 8-bit limited-range quantisation alone).
+CRF18_MEAN_LEVELS = 2.0
+#: Mean error per frame of solid colours, in 8-bit levels (measured: 0 for greys, at most 0.67).
+SOLID_MEAN_LEVELS = 1.0
+#: A code rounded to the nearest: half a code, and float64 slack for the formula's own rounding.
+ROUNDED_CODE = 0.5 + 1e-9
+
 
 def smooth_frames() -> list[np.ndarray]:
     """Twelve smooth RGB gradients that drift from frame to frame (no channel clipped)."""
@@ -106,17 +119,17 @@ def test_round_trip_frames_size_rate_and_duration(tmp_path, fps, exact, duration
     assert (info["width"], info["height"]) == (WIDTH, HEIGHT)
     assert info["fps_rational"] == exact
     assert info["fps"] == pytest.approx(float(exact), rel=ROUNDOFF)
-    assert info["duration_s"] == pytest.approx(duration, abs=1e-9)
+    assert info["duration_s"] == pytest.approx(duration, abs=CONTAINER_DURATION_ATOL_S)
 
     meta, decoded = decode(path)
     assert meta["size"] == (WIDTH, HEIGHT)
-    assert meta["fps"] == pytest.approx(float(exact), abs=0.01)
-    assert meta["duration"] == pytest.approx(duration, abs=0.01)
+    assert meta["fps"] == pytest.approx(float(exact), abs=FFMPEG_PRINTED_ATOL)
+    assert meta["duration"] == pytest.approx(duration, abs=FFMPEG_PRINTED_ATOL)
     assert len(decoded) == N_FRAMES
     # Measured at crf 18: 0.84-1.01 levels (mean) per frame; lossless (crf 0) gives 0.37, the 4:2:0 and
-    # 8-bit limited-range quantisation alone. Bound: twice the measured crf 18 error.
-    errors = [mean_abs_error(got, want) for got, want in zip(decoded, frames)]
-    assert max(errors) <= 2.0, errors
+    # 8-bit limited-range quantisation alone.
+    errors = [mean_abs_error(got, want) for got, want in zip(decoded, frames, strict=True)]
+    assert max(errors) <= CRF18_MEAN_LEVELS, errors
 
 
 def test_solid_colours_survive_within_a_level(tmp_path):
@@ -126,8 +139,8 @@ def test_solid_colours_survive_within_a_level(tmp_path):
     assert len(decoded) == N_FRAMES
     # Measured: 0 for greys, at most 0.67 (one channel of a saturated colour off by 1-2 levels, the
     # rounding of 8-bit BT.709 Y'CbCr).
-    errors = [mean_abs_error(got, want) for got, want in zip(decoded, frames)]
-    assert max(errors) <= 1.0, errors
+    errors = [mean_abs_error(got, want) for got, want in zip(decoded, frames, strict=True)]
+    assert max(errors) <= SOLID_MEAN_LEVELS, errors
 
 
 def test_float_ntsc_rate_becomes_exact_fraction(tmp_path):
@@ -168,8 +181,8 @@ def test_bt709_limited_range_conversion_and_colour_tags(tmp_path):
             128 + 224 * (blue - luma) / 1.8556,
             128 + 224 * (red - luma) / 1.5748,
         )
-        for got, want in zip((y_code, cb_code, cr_code), expected):
-            assert abs(got - want) <= 0.5 + 1e-9, (colour, (y_code, cb_code, cr_code), expected)
+        for got, want in zip((y_code, cb_code, cr_code), expected, strict=True):
+            assert abs(got - want) <= ROUNDED_CODE, (colour, (y_code, cb_code, cr_code), expected)
     text = ffmpeg_probe_text(path)
     assert "yuv420p(tv, bt709/bt709/iec61966-2-1" in text
     assert "Video: h264" in text
@@ -324,7 +337,7 @@ def test_spherical_film_decodes_cleanly_and_identically(films):
     _, want = decode(plain)
     _, got = decode(spherical)
     assert len(got) == N_FRAMES
-    assert all(np.array_equal(a, b) for a, b in zip(got, want))
+    assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
     assert read_video_info(spherical) == read_video_info(plain)
 
 
