@@ -31,6 +31,9 @@ SLOPE_RTOL = 1e-6
 #: Far above the visible the slope is 1 + x/2 with x = hc/λkT ≤ 4e-5 at 1e9 K: the Rayleigh–Jeans limit
 #: to its first correction.
 RAYLEIGH_JEANS_RTOL = 4e-5
+#: Margin over the linear interpolation's peak error (1.5 times the average that BLACKBODY_BAND_ERROR
+#: bounds): the curvature varies over a gap, so the peak is 1.5 times the average only nearly.
+BAND_PEAK_MARGIN = 0.05
 
 
 def test_blackbody_integrals_match_colour_science_from_300_k_to_1e12_k():
@@ -83,7 +86,7 @@ def test_band_wavelengths_cover_the_window_and_meet_their_error_bound(temperatur
     for temperature in temperature_range:
         exact = planck_law_nm(fine, temperature)[0]
         linear = np.interp(fine, wavelengths, planck_law_nm(wavelengths, temperature)[0])
-        assert np.max(np.abs(linear / exact - 1.0)) <= 1.5 * BLACKBODY_BAND_ERROR * 1.05
+        assert np.max(np.abs(linear / exact - 1.0)) <= 1.5 * BLACKBODY_BAND_ERROR * (1.0 + BAND_PEAK_MARGIN)
 
 
 def test_band_wavelengths_are_validated():
