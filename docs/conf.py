@@ -14,6 +14,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import pkgutil
+import re
 import sys
 from pathlib import Path
 
@@ -257,7 +258,8 @@ def _has_instance_attribute(cls: type, attr: str) -> bool:
     if attr in getattr(cls, "__annotations__", {}) or attr in getattr(cls, "__slots__", ()):
         return True
     try:
-        return f"self.{attr} =" in inspect.getsource(cls)
+        # set in a method: self.x = ... or, annotated, self.x: T = ...
+        return re.search(rf"\bself\.{attr}\s*(:|=(?!=))", inspect.getsource(cls)) is not None
     except (OSError, TypeError):
         return False
 

@@ -110,8 +110,11 @@ def _exists(name: str) -> bool:
             try:
                 obj = inspect.getattr_static(obj, attr)
             except AttributeError:
-                fields = getattr(obj, "__annotations__", {})
-                return inspect.isclass(obj) and (attr in fields or f"self.{attr} =" in inspect.getsource(obj))
+                if not inspect.isclass(obj):
+                    return False
+                # a field, or set in a method: self.x = ... or, annotated, self.x: T = ...
+                assigned = re.search(rf"\bself\.{attr}\s*(:|=(?!=))", inspect.getsource(obj))
+                return attr in getattr(obj, "__annotations__", {}) or assigned is not None
         return True
     return False
 
