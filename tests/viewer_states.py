@@ -8,7 +8,16 @@ import numpy as np
 
 import terrell
 
-__all__ = ["view_fields", "gpu_render", "cpu_render", "mae", "DEFAULT_STATE", "SIZE", "FULL_MAE_BOUND"]
+__all__ = [
+    "view_fields",
+    "gpu_render",
+    "cpu_render",
+    "mae",
+    "DEFAULT_STATE",
+    "SIZE",
+    "FULL_MAE_BOUND",
+    "GEOMETRY_MAE_BOUND",
+]
 
 #: The drawing buffer of the render comparisons.
 SIZE = (256, 144)
@@ -36,6 +45,12 @@ DEFAULT_STATE = {
 #: β = 0.9); 0.5 leaves room for other GPUs' filtering (8-bit bilinear weights on most hardware) —
 #: still far below one code.
 FULL_MAE_BOUND = 0.5
+
+#: Bound on the MAE (×255) of the GPU against the CPU without the colour shift (geometry, searchlight,
+#: the magnification filters, tiles, XR eyes): the GPU's half-float texels, float32 arithmetic and
+#: hardware bilinear weights against float32 texels in float64. Measured on SwiftShader ≤ 0.011 for
+#: geometry (test_viewer_browser.py), ≤ 0.17 for a tiled base (test_viewer_tiles.py).
+GEOMETRY_MAE_BOUND = 2.0
 
 
 def view_fields(state: dict) -> dict:

@@ -18,10 +18,22 @@ import urllib.parse
 
 import numpy as np
 import pytest
-from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
+from tolerances import GESTURE_DEG_ATOL, GPU_EXPOSURE_EV_ATOL
+from viewer_states import DEFAULT_STATE, FULL_MAE_BOUND, GEOMETRY_MAE_BOUND, SIZE, cpu_render, gpu_render, mae
 
 import terrell
 from terrell.physics.boost import Velocity
+
+#: The heading shift-clicked at the view's centre against the look (degrees): the click lands within a
+#: pixel of the centre (0.1° in a 90° view 800 px wide); half a degree is a wide margin.
+CENTRE_CLICK_DEG_ATOL = 0.5
+#: β from the rapidity slider (JavaScript's Math.tanh of the slider's value) against numpy's tanh: a few
+#: ulps; a wide margin.
+SLIDER_BETA_RTOL = 1e-9
+#: Near β = 1 one slider step is a change of rapidity 1e-4, Δβ = (1 − β²)·1e-4 ≈ 2.5e-9: below this.
+FINE_STEP_MAX = 1e-8
+#: Each option of the panel changes the picture by more than this MAE (×255).
+OPTION_CHANGE_MAE = 1.0
 
 # --- loading ------------------------------------------------------------------------------------------
 
@@ -71,7 +83,7 @@ def test_geometry_and_searchlight_match_cpu(render_page, small_panorama, case):
     gpu = gpu_render(render_page, state)
     cpu = cpu_render(small_panorama, state)
     assert gpu.shape == cpu.shape
-    assert mae(gpu, cpu) <= 2.0, mae(gpu, cpu)
+    assert mae(gpu, cpu) <= GEOMETRY_MAE_BOUND, mae(gpu, cpu)
     if state["exposure"] == "auto":
         # The GPU measures its own 256-px preview: the same EV as terrell's auto_exposure_ev.
         ev = terrell.auto_exposure_ev(
@@ -82,7 +94,7 @@ def test_geometry_and_searchlight_match_cpu(render_page, small_panorama, case):
             heading_deg=tuple(state["heading"]) if state["heading"] else None,
             effects=state["effects"],
         )
-        assert render_page.page.evaluate("terrell.exposureEv()") == pytest.approx(ev, abs=0.01)
+        assert render_page.page.evaluate("terrell.exposureEv()") == pytest.approx(ev, abs=GPU_EXPOSURE_EV_ATOL)
 
 
 FULL_CASES = [
@@ -129,7 +141,10 @@ def test_tables_follow_beta(render_page):
 
 
 def test_url_round_trip(viewer):
-    query = "beta=0.7&look=10,5,-3&heading=20,-3&fov=70&effects=full&spectrum=sigmoid&exposure=-2.5&tonemap=aces&projection=fisheye"
+    query = (
+        "beta=0.7&look=10,5,-3&heading=20,-3&fov=70&effects=full&spectrum=sigmoid&exposure=-2.5&tonemap=aces"
+        "&projection=fisheye"
+    )
     viewer.open(query)
     assert viewer.state() == {
         "beta": 0.7,
@@ -181,13 +196,13 @@ def test_drag_wheel_and_keys(viewer):
     page.mouse.move(x + 100, y, steps=5)
     page.mouse.up()
     # Dragging right turns the view left: 100 px of a 90° view 800 px wide is 11.25°.
-    assert viewer.state()["look"][0] == pytest.approx(-11.25, abs=0.01)
+    assert viewer.state()["look"][0] == pytest.approx(-11.25, abs=GESTURE_DEG_ATOL)
     page.mouse.wheel(0, 200)
     fov = viewer.state()["fov"]
     assert fov > 90
     page.locator("#view").focus()
     page.keyboard.press("ArrowRight")
-    assert viewer.state()["look"][0] == pytest.approx(-11.25 + fov / 18, abs=0.01)
+    assert viewer.state()["look"][0] == pytest.approx(-11.25 + fov / 18, abs=GESTURE_DEG_ATOL)
     page.keyboard.press("+")
     assert viewer.state()["fov"] < fov
     # Shift-click fixes the heading on what is seen there (the centre: along the view).
@@ -195,7 +210,7 @@ def test_drag_wheel_and_keys(viewer):
     page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.keyboard.up("Shift")
     heading = viewer.state()["heading"]
-    assert heading is not None and heading[0] == pytest.approx(viewer.state()["look"][0], abs=0.5)
+    assert heading is not None and heading[0] == pytest.approx(viewer.state()["look"][0], abs=CENTRE_CLICK_DEG_ATOL)
     assert page.is_checked("#lock-heading")
     page.uncheck("#lock-heading")
     assert viewer.state()["heading"] is None
@@ -208,12 +223,12 @@ def test_rapidity_slider_has_fine_steps_near_one(viewer):
     slider = page.locator("#rapidity")
     slider.evaluate("(el) => { el.value = '6'; el.dispatchEvent(new Event('input', {bubbles: true})); }")
     beta = viewer.state()["beta"]
-    assert beta == pytest.approx(np.tanh(6.0), rel=1e-9)
+    assert beta == pytest.approx(np.tanh(6.0), rel=SLIDER_BETA_RTOL)
     slider.focus()
     page.keyboard.press("ArrowRight")
     step = viewer.state()["beta"] - beta
     # One slider step near β = 1 is a change of rapidity 1e-4: Δβ = (1 − β²)·1e-4 ≈ 2.5e-9.
-    assert 0 < step < 1e-8
+    assert 0 < step < FINE_STEP_MAX
     assert viewer.state()["beta"] < 1
     assert page.inner_text("#hud-beta").startswith("0.99998")
     assert viewer.errors == []
@@ -236,8 +251,8 @@ def test_toggles_change_the_image(viewer):
         viewer.render()
         images[key] = viewer.pixels()
     names = list(images)
-    for before, after in zip(names, names[1:]):
-        assert mae(images[before], images[after]) > 1.0, (before, after)
+    for before, after in zip(names, names[1:], strict=False):
+        assert mae(images[before], images[after]) > OPTION_CHANGE_MAE, (before, after)
     state = viewer.state()
     assert (state["effects"], state["spectrum"], state["projection"], state["tonemap"]) == (
         "full",

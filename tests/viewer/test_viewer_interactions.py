@@ -15,6 +15,7 @@ import colour
 import cv2
 import numpy as np
 import pytest
+from tolerances import GESTURE_DEG_ATOL
 from viewer_actions import drop_file, poll, solid_png
 
 # --- helpers ----------------------------------------------------------------------------------------------
@@ -77,6 +78,11 @@ def test_screenshot_downloads_the_frame_as_png(viewer):
 # --- opening a panorama -------------------------------------------------------------------------------
 
 COLOUR = (200, 120, 40)
+#: The URL writes numbers to four decimals (trailing zeros dropped): a unit in the last.
+URL_FOUR_DECIMALS_ATOL = 1e-4
+#: The heading picked at a clicked pixel (degrees): the click lands within half a pixel of the point aimed
+#: at (0.06° in a 90° view 800 px wide).
+CLICKED_HEADING_DEG_ATOL = 0.1
 
 
 def assert_solid(pixels: np.ndarray, rgb) -> None:
@@ -143,7 +149,9 @@ def test_dropping_a_bad_file_shows_an_error_and_keeps_the_panorama(upload_viewer
         # The page reports the error in its message box (class "error"), naming the file.
         poll(page, "document.getElementById('message').className", lambda kind: kind == "error")
         message = poll(
-            page, "document.getElementById('message').textContent", lambda text: text.startswith(f"cannot open {name}:")
+            page,
+            "document.getElementById('message').textContent",
+            lambda text, name=name: text.startswith(f"cannot open {name}:"),
         )
         assert page.is_visible("#message")
         assert len(message) > len(f"cannot open {name}: ")  # with the decoder's reason
@@ -209,7 +217,7 @@ def test_arrow_and_zoom_keys(viewer):
     page.keyboard.press("-")
     page.keyboard.press("-")
     assert viewer.state()["fov"] == pytest.approx(90 * 1.1)
-    assert float(query_params(page)["fov"][0]) == pytest.approx(99, abs=1e-4)
+    assert float(query_params(page)["fov"][0]) == pytest.approx(99, abs=URL_FOUR_DECIMALS_ATOL)
     # Keys typed into a field of the panel are the field's, not the view's.
     state = viewer.state()
     page.locator("#exposure").focus()
@@ -239,7 +247,7 @@ def test_pinch_zooms(viewer):
     touch(cdp, "touchMove", [(250, 300), (450, 300)])
     touch(cdp, "touchEnd", [])
     state = poll(page, "terrell.state()", lambda s: s["fov"] != 90)
-    assert state["fov"] == pytest.approx(45, abs=0.01)
+    assert state["fov"] == pytest.approx(45, abs=GESTURE_DEG_ATOL)
     assert state["look"] == [0, 0, 0]  # a pinch is no drag
     assert query_params(page)["fov"] == ["45"]
     # Pinching them together (216 → 72 px apart) zooms out, by the ratio of the distances.
@@ -247,15 +255,15 @@ def test_pinch_zooms(viewer):
     touch(cdp, "touchMove", [(320, 260), (360, 320)])
     touch(cdp, "touchEnd", [])
     state = poll(page, "terrell.state()", lambda s: s["fov"] > 45)
-    assert state["fov"] == pytest.approx(135, abs=0.01)
+    assert state["fov"] == pytest.approx(135, abs=GESTURE_DEG_ATOL)
     assert state["look"] == [0, 0, 0]
     # One finger drags the view as the mouse does: 80 px of a 135° view 800 px wide is 13.5°.
     touch(cdp, "touchStart", [(300, 300)])
     touch(cdp, "touchMove", [(380, 300)])
     touch(cdp, "touchEnd", [])
     state = poll(page, "terrell.state()", lambda s: s["look"][0] != 0)
-    assert state["look"][0] == pytest.approx(-13.5, abs=0.01)
-    assert state["fov"] == pytest.approx(135, abs=0.01)
+    assert state["look"][0] == pytest.approx(-13.5, abs=GESTURE_DEG_ATOL)
+    assert state["fov"] == pytest.approx(135, abs=GESTURE_DEG_ATOL)
     assert viewer.errors == []
 
 
@@ -309,9 +317,11 @@ def test_shift_click_sets_the_heading_and_the_lock_holds_it(viewer):
     # At the centre, along the view: aberration leaves the direction of motion where it is.
     shift_click(page, cx, cy)
     state = viewer.state()
-    assert state["heading"] == pytest.approx([30, 0], abs=0.1)
+    assert state["heading"] == pytest.approx([30, 0], abs=CLICKED_HEADING_DEG_ATOL)
     assert state["look"] == [30, 0, 0]  # a shift-click does not drag
-    assert [float(v) for v in query_params(page)["heading"][0].split(",")] == pytest.approx([30, 0], abs=0.1)
+    assert [float(v) for v in query_params(page)["heading"][0].split(",")] == pytest.approx(
+        [30, 0], abs=CLICKED_HEADING_DEG_ATOL
+    )
     assert page.is_checked("#lock-heading")
     assert "yaw 30.0°" in page.inner_text("#heading-text")
     # Dragging the view with the heading locked turns the view, not the heading.
@@ -320,10 +330,12 @@ def test_shift_click_sets_the_heading_and_the_lock_holds_it(viewer):
     page.mouse.move(cx + 60, cy + 40, steps=4)
     page.mouse.up()
     state = viewer.state()
-    assert state["look"][0] == pytest.approx(30 - 160 * 90 / box["width"], abs=0.01)
-    assert state["look"][1] == pytest.approx(40 * 90 / box["width"], abs=0.01)
-    assert state["heading"] == pytest.approx([30, 0], abs=0.1)
-    assert [float(v) for v in query_params(page)["heading"][0].split(",")] == pytest.approx([30, 0], abs=0.1)
+    assert state["look"][0] == pytest.approx(30 - 160 * 90 / box["width"], abs=GESTURE_DEG_ATOL)
+    assert state["look"][1] == pytest.approx(40 * 90 / box["width"], abs=GESTURE_DEG_ATOL)
+    assert state["heading"] == pytest.approx([30, 0], abs=CLICKED_HEADING_DEG_ATOL)
+    assert [float(v) for v in query_params(page)["heading"][0].split(",")] == pytest.approx(
+        [30, 0], abs=CLICKED_HEADING_DEG_ATOL
+    )
     assert viewer.errors == []
 
 
@@ -336,5 +348,5 @@ def test_shift_click_off_centre_at_rest_heads_at_the_clicked_direction(viewer):
     dx, dy = -150, 0
     shift_click(page, box["x"] + box["width"] / 2 + dx, box["y"] + box["height"] / 2 + dy)
     heading = viewer.state()["heading"]
-    assert heading == pytest.approx([30 + np.degrees(np.arctan(dx / focal)), 0], abs=0.1)
+    assert heading == pytest.approx([30 + np.degrees(np.arctan(dx / focal)), 0], abs=CLICKED_HEADING_DEG_ATOL)
     assert viewer.errors == []

@@ -12,16 +12,13 @@ import re
 from pathlib import Path
 
 import pytest
-from viewer_states import DEFAULT_STATE, cpu_render, gpu_render, mae
+from viewer_states import DEFAULT_STATE, GEOMETRY_MAE_BOUND, cpu_render, gpu_render, mae
 
 import terrell
 from terrell.sampling import kernels
 
 SHADER = Path(terrell.__file__).parent / "viewer" / "static" / "shaders" / "render.frag.glsl"
 
-#: The bound of the geometry comparisons (test_viewer_browser.py): the GPU's half-float texels and
-#: float32 arithmetic against float32 texels in float64.
-MAE_BOUND = 2.0
 #: How much closer the GPU's filter is to the CPU's same filter than to the CPU's anisotropic one, in
 #: the magnified views: it really is that filter (the filters differ by ~1 code there, the GPU from
 #: the CPU by ~0.01).
@@ -46,7 +43,7 @@ def test_magnification_filters_match_cpu(render_page, small_panorama, sampling, 
     gpu = gpu_render(render_page, state)
     cpu = cpu_render(small_panorama, state)
     assert gpu.shape == cpu.shape
-    assert mae(gpu, cpu) <= MAE_BOUND, mae(gpu, cpu)
+    assert mae(gpu, cpu) <= GEOMETRY_MAE_BOUND, mae(gpu, cpu)
     if index in MAGNIFIED:
         anisotropic = cpu_render(small_panorama, {**state, "sampling": "anisotropic"})
         assert mae(gpu, anisotropic) > DISTINCT * max(mae(gpu, cpu), 0.01), (mae(gpu, anisotropic), mae(gpu, cpu))

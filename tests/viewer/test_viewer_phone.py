@@ -16,8 +16,9 @@ import math
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
+from tolerances import GESTURE_DEG_ATOL
 from viewer_actions import ViewerPage, poll
-from viewer_states import DEFAULT_STATE, cpu_render, gpu_render, mae
+from viewer_states import DEFAULT_STATE, GEOMETRY_MAE_BOUND, cpu_render, gpu_render, mae
 
 from terrell.projections.camera import orientation_angles
 
@@ -28,11 +29,22 @@ PHONE = {
     "device_scale_factor": 2.625,
     "is_mobile": True,
     "has_touch": True,
-    "user_agent": "Mozilla/5.0 (Linux; Android 14; Pixel 7) AppleWebKit/537.36 (KHTML, like Gecko) Chrome/156.0.0.0 Mobile Safari/537.36",
+    "user_agent": (
+        "Mozilla/5.0 (Linux; Android 14; Pixel 7) AppleWebKit/537.36 (KHTML, like Gecko) "
+        "Chrome/156.0.0.0 Mobile Safari/537.36"
+    ),
 }
 
 #: A drawing buffer for the render comparisons (small: software WebGL).
 SIZE = (128, 160)
+#: The look the URL holds at the end of a drag against the drag's (degrees): the URL's rounding.
+URL_LOOK_DEG_ATOL = 1e-3
+#: The page's look from a device orientation against expected_look's, in degrees: both float64, by
+#: different formulas (a few ulps of 360°), with a wide margin.
+DEVICE_LOOK_DEG_ATOL = 1e-6
+#: Pitch and roll, which a sideways drag leaves to the device, before and after it (degrees): the same
+#: reading, rounding only.
+HELD_ANGLES_DEG_ATOL = 1e-9
 
 
 @pytest.fixture
@@ -95,19 +107,19 @@ def test_one_finger_drags_two_fingers_pinch(phone):
     touch(phone, "touchEnd", [])
     # Dragging right turns the view left: 100 px of a 90° view as wide as the screen.
     expected = -100 * 90 / view["width"]
-    assert phone.state()["look"][0] == pytest.approx(expected, abs=0.01)
+    assert phone.state()["look"][0] == pytest.approx(expected, abs=GESTURE_DEG_ATOL)
     # The URL holds the end of the drag.
     poll(
         phone.page,
         "new URLSearchParams(location.search).get('look')",
-        lambda look: look and abs(float(look.split(",")[0]) - expected) < 1e-3,
+        lambda look: look and abs(float(look.split(",")[0]) - expected) < URL_LOOK_DEG_ATOL,
     )
     # Two fingers moving apart from 100 to 200 px: the field of view halves (90° → 45°).
     touch(phone, "touchStart", [(x - 50, y), (x + 50, y)])
     for step in range(1, 6):
         touch(phone, "touchMove", [(x - 50 - 10 * step, y), (x + 50 + 10 * step, y)])
     touch(phone, "touchEnd", [])
-    assert phone.state()["fov"] == pytest.approx(45, abs=0.01)
+    assert phone.state()["fov"] == pytest.approx(45, abs=GESTURE_DEG_ATOL)
     assert phone.errors == []
 
 
@@ -122,7 +134,8 @@ def expected_look(alpha: float, beta: float, gamma: float) -> tuple[float, float
 
 def orientation(page, alpha: float, beta: float, gamma: float) -> None:
     page.page.evaluate(
-        "([a, b, g]) => window.dispatchEvent(new DeviceOrientationEvent('deviceorientation', {alpha: a, beta: b, gamma: g, absolute: false}))",
+        "([a, b, g]) => window.dispatchEvent(new DeviceOrientationEvent('deviceorientation', "
+        "{alpha: a, beta: b, gamma: g, absolute: false}))",
         [alpha, beta, gamma],
     )
 
@@ -136,20 +149,20 @@ def test_the_magic_window_follows_the_device(phone, small_panorama):
     start = (30.0, 80.0, 5.0)
     orientation(phone, *start)
     yaw0, pitch0, roll0 = expected_look(*start)
-    assert phone.state()["look"] == pytest.approx([25, pitch0, roll0], abs=1e-6)
+    assert phone.state()["look"] == pytest.approx([25, pitch0, roll0], abs=DEVICE_LOOK_DEG_ATOL)
     for reading in [(70.0, 60.0, -20.0), (-40.0, 110.0, 10.0), (200.0, 30.0, 45.0)]:
         orientation(phone, *reading)
         yaw, pitch, roll = expected_look(*reading)
         look = phone.state()["look"]
         # The yaw turns as the device does; pitch and roll are the device's own.
-        assert math.remainder(look[0] - (25 + yaw - yaw0), 360) == pytest.approx(0, abs=1e-6), reading
-        assert look[1:] == pytest.approx([pitch, roll], abs=1e-6), reading
+        assert math.remainder(look[0] - (25 + yaw - yaw0), 360) == pytest.approx(0, abs=DEVICE_LOOK_DEG_ATOL), reading
+        assert look[1:] == pytest.approx([pitch, roll], abs=DEVICE_LOOK_DEG_ATOL), reading
         # And the view is terrell's render of that look.
         page.evaluate(f"terrell.setCanvasSize({SIZE[0]}, {SIZE[1]})")
         state = {**DEFAULT_STATE, "beta": 0.6, "look": look}
         gpu = gpu_render(phone, state)
         cpu = cpu_render(small_panorama, state, size=SIZE)
-        assert mae(gpu, cpu) <= 2.0, (reading, mae(gpu, cpu))
+        assert mae(gpu, cpu) <= GEOMETRY_MAE_BOUND, (reading, mae(gpu, cpu))
     # A sideways drag turns the view about the vertical while the device holds the rest.
     before = phone.state()["look"]
     view = box(phone, "#view")
@@ -159,8 +172,10 @@ def test_the_magic_window_follows_the_device(phone, small_panorama):
     touch(phone, "touchEnd", [])
     orientation(phone, 200.0, 30.0, 45.0)
     after = phone.state()["look"]
-    assert math.remainder(after[0] - before[0] + 41.2 * 90 / view["width"], 360) == pytest.approx(0, abs=1e-6)
-    assert after[1:] == pytest.approx(before[1:], abs=1e-9)
+    assert math.remainder(after[0] - before[0] + 41.2 * 90 / view["width"], 360) == pytest.approx(
+        0, abs=DEVICE_LOOK_DEG_ATOL
+    )
+    assert after[1:] == pytest.approx(before[1:], abs=HELD_ANGLES_DEG_ATOL)
     # Off again: the device no longer moves the view. (Clicked: after the synthetic touches above,
     # headless Chromium takes a tap on another element for part of their gesture.)
     page.click("#motion")

@@ -14,7 +14,13 @@ import urllib.parse
 
 import numpy as np
 import pytest
-from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
+from tolerances import (
+    GPU_EXPOSURE_EV_ATOL,
+    ROUNDOFF,
+    STAR_PIXEL_CODES,
+    STAR_PIXEL_SHARE,
+    STAR_PIXEL_TOLERANCE_CODES,
+)
 from viewer_states import gpu_render, view_fields
 
 import terrell
@@ -32,6 +38,9 @@ STAR_PIXEL_MAE = 0.5
 #: one side and a code off it on the other. Measured 0–4 per case; a spurious star is ~25 pixels.
 STAR_MASK_MISMATCH = 0.001
 STAR_MASK_MISMATCH_PIXELS = 5
+#: The sky rotation built here brings a star to the latitude asked for (degrees): float64 through
+#: atan2 and arcsin, far below.
+TURN_DEG_ATOL = 1e-6
 
 BASE_STATE = {
     "beta": 0.0,
@@ -131,7 +140,7 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
             magnitude_limit=state["stars"] if isinstance(state["stars"], (int, float)) else None,
         )
         expected_ev = terrell.auto_exposure_ev(small_panorama, aspect=SIZE[0] / SIZE[1], sky=sky, **view_fields(state))
-        assert ev == pytest.approx(expected_ev, abs=0.01)
+        assert ev == pytest.approx(expected_ev, abs=GPU_EXPOSURE_EV_ATOL)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     mask = star_pixels(cpu, cpu_render(small_panorama, stars, state, with_stars=False, exposure_ev=ev))
     assert mask.sum() >= 20, f"only {mask.sum()} star pixels"
@@ -144,7 +153,9 @@ def test_stars_match_cpu_at_star_positions(render_page, small_panorama, stars, c
     # 3 on the other).
     gpu_mask = star_pixels(gpu, gpu_without_stars(render_page, state, ev))
     print(
-        f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, ±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}, star pixels on one side only {(gpu_mask ^ mask).sum()}"
+        f"{case}: {mask.sum()} star pixels, within ±{STAR_PIXEL_TOLERANCE_CODES}: {share:.4f}, "
+        f"±1: {(diff <= 1).mean():.4f}, MAE {diff.mean():.3f}, max {diff.max()}, "
+        f"star pixels on one side only {(gpu_mask ^ mask).sum()}"
     )
     assert (gpu_mask ^ mask).sum() <= STAR_MASK_MISMATCH * mask.sum() + STAR_MASK_MISMATCH_PIXELS, (
         (gpu_mask & ~mask).sum(),
@@ -165,11 +176,11 @@ def _turn_to_latitude(direction: np.ndarray, latitude_deg: float) -> list[float]
     x, y, _ = direction
     roll = float(np.degrees(np.arctan2(-x, y)))  # R_z(−roll) takes x to 0
     rolled = orientation_matrix(0.0, 0.0, np.radians(roll)) @ direction
-    assert abs(rolled[0]) < 1e-12
+    assert abs(rolled[0]) < ROUNDOFF
     pitch = latitude_deg - float(np.degrees(np.arctan2(rolled[1], rolled[2])))
     # R_x(−pitch) turns the angle atan2(y, z) of a direction in that plane by pitch.
     turned = orientation_matrix(0.0, np.radians(pitch), np.radians(roll)) @ direction
-    assert abs(np.degrees(np.arcsin(turned[1])) - latitude_deg) < 1e-6, np.degrees(np.arcsin(turned[1]))
+    assert abs(np.degrees(np.arcsin(turned[1])) - latitude_deg) < TURN_DEG_ATOL, np.degrees(np.arcsin(turned[1]))
     return [0.0, pitch, roll]
 
 
@@ -255,7 +266,7 @@ def test_the_cmb_ahead_at_the_top_speed_matches_cpu(render_page, small_panorama,
         spectrum="gaussian",
         sky=Sky(cmb=True, panorama_radiance=1e-12),
     )
-    assert ev == pytest.approx(expected_ev, abs=0.01)
+    assert ev == pytest.approx(expected_ev, abs=GPU_EXPOSURE_EV_ATOL)
     cpu = cpu_render(small_panorama, stars, state, exposure_ev=ev)
     assert cpu.mean() > 20  # the glow is there
     diff = np.abs(gpu.astype(np.int16) - cpu.astype(np.int16))
@@ -279,7 +290,7 @@ def test_the_cmb_spot_smaller_than_a_pixel_matches_cpu(render_page, small_panora
         effects="full",
         sky=Sky(cmb=True, panorama_radiance=1e-12),
     )
-    assert ev == pytest.approx(expected_ev, abs=0.01)  # the previews are refined alike
+    assert ev == pytest.approx(expected_ev, abs=GPU_EXPOSURE_EV_ATOL)  # the previews are refined alike
     # Compared at an exposure that puts the spot's pixels at about half scale: the automatic one
     # (+57 EV, for a frame dark but for four pixels) is past the shader's tone-map input limit.
     linear = terrell.render(

@@ -99,7 +99,9 @@ def test_the_pages_mips_are_terrells(static_page, jpeg_panorama):
             const site = await Site.load();
             const { levels } = await site.panorama();
             const hex = (buffer) => [...new Uint8Array(buffer)].map((b) => b.toString(16).padStart(2, "0")).join("");
-            return Promise.all(levels.map(async (level) => [level.width, hex(await crypto.subtle.digest("SHA-256", level.data))]));
+            return Promise.all(
+                levels.map(async (level) => [level.width, hex(await crypto.subtle.digest("SHA-256", level.data))])
+            );
         }"""
     )
     pyramid = jpeg_panorama.pyramid
@@ -114,6 +116,9 @@ def test_the_pages_mips_are_terrells(static_page, jpeg_panorama):
 
 #: Speeds across the slider, to its top (η = 7.25, D from 1/1414 to 1414, beyond the tables' 1024).
 SLIDER_BETAS = (0.3, 0.9, 0.99, 0.99999, VIEWER_MAX_BETA)
+#: The static and the served page's pictures: the share of pixels that may differ (by one code), where
+#: the two hold a model's table from different first nodes (seen at 2 pixels of 110 592).
+DIFFERING_SHARE = 1e-3
 
 
 @pytest.mark.parametrize("spectrum", SPECTRA)
@@ -165,7 +170,10 @@ def test_the_static_site_shows_what_the_server_shows(static_page, server_page, c
     # interpolation's position then rounded differently in float32 — at most one code (the issue's
     # bound), seen at 2 pixels of 110 592.
     difference = np.abs(static.astype(int) - served.astype(int))
-    assert difference.max() <= 1 and (difference > 0).mean() < 1e-3, (difference.max(), (difference > 0).mean())
+    assert difference.max() <= 1 and (difference > 0).mean() < DIFFERING_SHARE, (
+        difference.max(),
+        (difference > 0).mean(),
+    )
 
 
 def test_a_screenshot_of_the_static_site(static_page):

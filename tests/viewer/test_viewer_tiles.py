@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from playwright.sync_api import Error as PlaywrightError
 from viewer_actions import ViewerPage, poll, running_server
-from viewer_states import DEFAULT_STATE, SIZE, cpu_render, mae
+from viewer_states import DEFAULT_STATE, GEOMETRY_MAE_BOUND, SIZE, cpu_render, mae
 
 import terrell
 from terrell.io.tiled import open_tiled
@@ -30,9 +30,6 @@ from terrell.render.renderer import View
 from terrell.sources import panorama_from_tiled, tile_panorama
 from terrell.viewer.payloads import TILE_CELL_SAMPLES, TILE_CELLS
 
-#: The geometry comparisons' bound (test_viewer_browser.py): the GPU's float32 arithmetic and
-#: hardware bilinear weights against the CPU in float64.
-MAE_BOUND = 2.0
 #: The view: sideways at β = 0.9.
 STATE = {**DEFAULT_STATE, "beta": 0.9, "look": [60, 0, 0], "heading": [0, 0]}
 QUERY = "beta=0.9&look=60,0,0&heading=0,0"
@@ -102,7 +99,7 @@ def required_levels(state: dict, size: tuple[int, int], tiles: dict, base_width:
                 ty = np.clip(np.floor(v * info["height"] / height0 / info["tile_height"]), 0, info["rows"] - 1).astype(
                     int
                 )
-                for x, y in zip(tx.tolist(), ty.tolist()):
+                for x, y in zip(tx.tolist(), ty.tolist(), strict=True):
                     wanted.setdefault((k, x, y), set()).add((cy, cx))
     return levels, margin, wanted
 
@@ -143,7 +140,7 @@ def test_tiles_stream_where_the_aberration_needs_them(browser, tiled_server, sum
 
         # Before any tile arrives the picture is the base (level 2 rendered by the CPU), not black.
         base = terrell.Panorama(summit_tiles.read_level(2))
-        assert mae(fallback, cpu_render(base, STATE)) <= MAE_BOUND
+        assert mae(fallback, cpu_render(base, STATE)) <= GEOMETRY_MAE_BOUND
         assert fallback.mean() > 40 and (fallback.max(axis=2) == 0).mean() < 0.01
 
         # Let the tiles through, and draw until every wanted tile is in the atlas.
@@ -170,7 +167,7 @@ def test_tiles_stream_where_the_aberration_needs_them(browser, tiled_server, sum
         page.render()
         final = page.pixels()
         cpu = cpu_render(terrell.Panorama(summit_tiles.read_level(0)), STATE)
-        assert mae(final, cpu) <= MAE_BOUND, mae(final, cpu)
+        assert mae(final, cpu) <= GEOMETRY_MAE_BOUND, mae(final, cpu)
         # Sharper than the base where level 0 is needed.
         cells = np.kron(levels == 0, np.ones((SIZE[1] // rows, SIZE[0] // columns), dtype=bool))
         assert mae(final[cells], cpu[cells]) * SHARPENED < mae(fallback[cells], cpu[cells])

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tolerances import STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
+from tolerances import ROUNDOFF, STAR_PIXEL_CODES, STAR_PIXEL_SHARE, STAR_PIXEL_TOLERANCE_CODES
 from viewer_actions import ViewerPage, poll
-from viewer_states import FULL_MAE_BOUND, mae
+from viewer_states import FULL_MAE_BOUND, GEOMETRY_MAE_BOUND, mae
 
 import terrell
 
@@ -32,6 +32,20 @@ RAPIDITY_PER_S = 1.0
 MAX_FRAME_S = 0.1
 #: Frame time over which an eased speed that has settled moves less than 1e-3 in rapidity.
 SETTLE_S = 0.3
+#: Settled is the rapidity moving less than this over the last SETTLE_S of frame time.
+SETTLED_RAPIDITY = 1e-3
+#: Slack on the rapidity's largest step per frame (the stick's rate times the longest frame): rounding.
+RATE_SLACK = 1e-9
+#: The eyes' tangents read back from their projection matrices (float32 in WebXR) against IWER's.
+TANGENT_RTOL = 1e-5
+#: The flight's first look against the desktop's (degrees): the head pose at rest, rounding only.
+HEAD_START_DEG_ATOL = 1e-6
+#: The look after a head turn, set as a quaternion, which WebXR carries in float32 (degrees).
+HEAD_TURN_DEG_ATOL = 1e-3
+#: The two eyes see different things: their pictures differ by more than this MAE (×255).
+EYES_DIFFER_MAE = 1
+#: The rest of an eye's view (but the star pixels) against the CPU's: within a code on average (×255).
+NON_STAR_MAE = 1.0
 
 #: The window, CSS pixels: IWER renders the session into it, both eyes side by side (80×90 each).
 WINDOW = (160, 90)
@@ -118,29 +132,29 @@ def eye_render(panorama, shot: dict, view: dict) -> np.ndarray:
 def assert_eyes_match(panorama, shot: dict, full: bool) -> None:
     assert [v["eye"] for v in shot["views"]] == ["left", "right"]
     for view in shot["views"]:
-        assert view["tangents"] == pytest.approx(TANGENTS[view["eye"]], rel=1e-5)
+        assert view["tangents"] == pytest.approx(TANGENTS[view["eye"]], rel=TANGENT_RTOL)
         gpu, cpu = view["image"], eye_render(panorama, shot, view)
         assert gpu.std() > 1
         if full:
             assert mae(gpu, cpu) <= FULL_MAE_BOUND, (view["eye"], mae(gpu, cpu))
             assert np.percentile(np.abs(gpu.astype(int) - cpu.astype(int)), 99) <= 1
         else:
-            assert mae(gpu, cpu) <= 2.0, (view["eye"], mae(gpu, cpu))
+            assert mae(gpu, cpu) <= GEOMETRY_MAE_BOUND, (view["eye"], mae(gpu, cpu))
     # The two eyes see different things (their frusta differ): a swapped pair would fail above.
-    assert mae(shot["views"][0]["image"], shot["views"][1]["image"]) > 1
+    assert mae(shot["views"][0]["image"], shot["views"][1]["image"]) > EYES_DIFFER_MAE
 
 
 def test_each_eye_is_terrells_render_of_its_pose_and_frustum(headset, small_panorama):
     enter(headset, "beta=0.9&look=30,0,0&effects=full&exposure=-5")
     shot = capture(headset)
     # The flight starts where the desktop view was: the head's yaw is the desktop's.
-    assert shot["state"]["look"] == pytest.approx([30, 0, 0], abs=1e-6)
+    assert shot["state"]["look"] == pytest.approx([30, 0, 0], abs=HEAD_START_DEG_ATOL)
     assert_eyes_match(small_panorama, shot, full=True)
     # Turn the head: right and up. The view follows as the CPU render of the new look says.
     headset.page.evaluate("q => xrDevice.quaternion.set(...q)", quaternion(40, 15))
-    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw - 70) < 1e-3)
+    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw - 70) < HEAD_TURN_DEG_ATOL)
     shot = capture(headset)
-    assert shot["state"]["look"][:2] == pytest.approx([70, 15], abs=1e-3)
+    assert shot["state"]["look"][:2] == pytest.approx([70, 15], abs=HEAD_TURN_DEG_ATOL)
     assert_eyes_match(small_panorama, shot, full=True)
     assert headset.errors == []
 
@@ -166,10 +180,16 @@ def test_geometry_and_the_sky_in_the_headset(headset, small_panorama):
         state = shot["state"]
         _, _, w, h = view["viewport"]
         seen = dict(
-            size=(w, h), beta=state["beta"], look_deg=tuple(view["look_deg"]), heading_deg=(state["look"][0], state["look"][1]),
-            frustum_deg=tuple(math.degrees(math.atan(t)) for t in view["tangents"]), effects="full", exposure_ev=shot["exposure"],
-            cmb=True, panorama_radiance=1e-10,
-        )  # fmt: skip
+            size=(w, h),
+            beta=state["beta"],
+            look_deg=tuple(view["look_deg"]),
+            heading_deg=(state["look"][0], state["look"][1]),
+            frustum_deg=tuple(math.degrees(math.atan(t)) for t in view["tangents"]),
+            effects="full",
+            exposure_ev=shot["exposure"],
+            cmb=True,
+            panorama_radiance=1e-10,
+        )
         cpu = terrell.render(small_panorama, stars=stars, **seen)
         starless = terrell.render(small_panorama, **seen)
         # The star pixels (those the CPU's stars change), as the desktop's sky tests bound them
@@ -178,7 +198,7 @@ def test_geometry_and_the_sky_in_the_headset(headset, small_panorama):
         assert lit.sum() > 100, lit.sum()
         close = np.abs(view["image"].astype(int) - cpu.astype(int)).max(axis=2) <= STAR_PIXEL_TOLERANCE_CODES
         assert close[lit].mean() >= STAR_PIXEL_SHARE, (view["eye"], close[lit].mean())
-        assert mae(view["image"][~lit], cpu[~lit]) <= 1.0
+        assert mae(view["image"][~lit], cpu[~lit]) <= NON_STAR_MAE
     assert headset.errors == []
 
 
@@ -195,7 +215,9 @@ def test_controllers_change_the_rapidity_eased_and_lock_the_heading(headset):
     # the longest step a frame takes (0.1 s), whatever the frame rate.
     etas = [frame[2] for frame in headset.page.evaluate("terrell.xr.frames()")[start:]]
     steps = np.diff(etas)
-    assert len(etas) > 3 and steps.min() >= -1e-12 and steps.max() <= RAPIDITY_PER_S * MAX_FRAME_S + 1e-9, steps.max()
+    assert len(etas) > 3 and steps.min() >= -ROUNDOFF and steps.max() <= RAPIDITY_PER_S * MAX_FRAME_S + RATE_SLACK, (
+        steps.max()
+    )
     # Let go, the speed eases on to its target and settles there, below the slider's top. The easing
     # runs on the frames' time (each step at most MAX_FRAME_S), not the wall clock, which a loaded
     # machine's slow frames stretch: settled is the rapidity moving less than 1e-3 over the last
@@ -209,7 +231,7 @@ def test_controllers_change_the_rapidity_eased_and_lock_the_heading(headset):
             if isinstance(interval_ms, (int, float)) and math.isfinite(interval_ms):
                 elapsed += min(interval_ms / 1000.0, MAX_FRAME_S)
             if elapsed >= SETTLE_S:
-                return abs(frames[-1][2] - eta) < 1e-3
+                return abs(frames[-1][2] - eta) < SETTLED_RAPIDITY
         return False
 
     frames = poll(headset.page, "terrell.xr.frames()", settled, timeout_ms=60_000)
@@ -226,7 +248,7 @@ def test_controllers_change_the_rapidity_eased_and_lock_the_heading(headset):
     headset.page.evaluate(f"{right}.setButtonValueImmediate('a-button', 0)")
     heading = headset.page.evaluate("terrell.xr.state().heading")
     headset.page.evaluate("q => xrDevice.quaternion.set(...q)", quaternion(-60, 0))
-    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw + 60) < 1e-3)
+    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw + 60) < HEAD_TURN_DEG_ATOL)
     assert headset.page.evaluate("terrell.xr.state().heading") == heading
     # Pressed again, it unlocks.
     headset.page.wait_for_timeout(100)
@@ -244,7 +266,7 @@ def test_the_hud_shows_the_speed_and_leaving_returns_to_the_desktop(headset):
     headset.page.evaluate("terrell.xr.setHud(false)")
     without = capture(headset)
     # The HUD covers a small part of each eye, below the view's centre.
-    for a, b in zip(with_hud["views"], without["views"]):
+    for a, b in zip(with_hud["views"], without["views"], strict=True):
         changed = np.abs(a["image"].astype(int) - b["image"].astype(int)).max(axis=2) > 8
         rows = np.nonzero(changed.any(axis=1))[0]
         assert 0 < changed.mean() < 0.25 and rows.min() > changed.shape[0] // 2
@@ -253,7 +275,7 @@ def test_the_hud_shows_the_speed_and_leaving_returns_to_the_desktop(headset):
     poll(headset.page, "terrell.xr.state().beta", lambda b: b > 0.95)
     headset.page.evaluate("xrDevice.controllers.right.updateAxes('thumbstick', 0, 0)")
     headset.page.evaluate("q => xrDevice.quaternion.set(...q)", quaternion(50, -20))
-    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw - 60) < 1e-3)
+    poll(headset.page, "terrell.xr.state().look[0]", lambda yaw: abs(yaw - 60) < HEAD_TURN_DEG_ATOL)
     flown = headset.page.evaluate("terrell.xr.state().beta")
     headset.page.evaluate("terrell.xr.exit()")
     poll(headset.page, "terrell.xr.active()", lambda active: not active)

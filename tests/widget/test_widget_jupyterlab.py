@@ -160,8 +160,10 @@ def test_widget_in_jupyterlab_matches_cpu_render(lab, browser, panorama):
         page.goto(f"{url}/lab/tree/widget.ipynb?token={TOKEN}", timeout=START_S * 1000)
         # The notebook open, its kernel ready: run its cell as the user would.
         page.wait_for_function(
-            "() => window.jupyterapp && window.jupyterapp.shell.currentWidget && window.jupyterapp.shell.currentWidget.sessionContext"
-            " && window.jupyterapp.shell.currentWidget.sessionContext.session && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel"
+            "() => window.jupyterapp && window.jupyterapp.shell.currentWidget"
+            " && window.jupyterapp.shell.currentWidget.sessionContext"
+            " && window.jupyterapp.shell.currentWidget.sessionContext.session"
+            " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel"
             " && window.jupyterapp.shell.currentWidget.sessionContext.session.kernel.connectionStatus === 'connected'",
             timeout=START_S * 1000,
         )

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import FEW_ULPS
 
 import terrell
 from terrell import options
@@ -98,7 +99,7 @@ def test_rapidity_and_beta_follow_each_other(panorama):
     w = Viewer(panorama, rapidity=2.0)
     assert w.beta == math.tanh(2.0)
     w.beta = 0.6
-    assert w.rapidity == pytest.approx(math.atanh(0.6), rel=1e-15)
+    assert w.rapidity == pytest.approx(math.atanh(0.6), rel=FEW_ULPS)
     w.rapidity = 0.0
     assert w.beta == 0.0
 
@@ -171,7 +172,7 @@ def test_page_changes_reach_python(panorama):
     comm.page_sets(fov_deg=75.0)  # the wheel
     comm.page_sets(beta=0.9)
     assert (w.look_deg, w.fov_deg, w.beta) == ((20.5, -5.0, 0.0), 75.0, 0.9)
-    assert w.rapidity == pytest.approx(math.atanh(0.9), rel=1e-15)
+    assert w.rapidity == pytest.approx(math.atanh(0.9), rel=FEW_ULPS)
     assert ("look_deg", (20.5, -5.0, 0.0)) in seen and ("fov_deg", 75.0) in seen
 
 
@@ -226,7 +227,10 @@ def test_the_bundle_holds_the_viewers_own_modules():
 
 def test_the_bundler_inlines_imports_and_exports():
     files = {
-        "a.js": 'import { b as bee, c } from "./b.js";\nexport const A = bee + c;\nexport function f() { return A; }\nexport { bee };\n',
+        "a.js": (
+            'import { b as bee, c } from "./b.js";\nexport const A = bee + c;\n'
+            "export function f() { return A; }\nexport { bee };\n"
+        ),
         "b.js": "export const b = 1;\nexport const c = 2;\n",
     }
     text = bundle('import { A, f, bee } from "./a.js";\nexport default { A, f, bee };\n', files.__getitem__)
