@@ -54,6 +54,22 @@ BRUTE_FORCE_RTOL = 1e-6
 #: The dominant-wavelength fast path evaluates the same closed form as the exact one with a
 #: different segment search and solve; they agree to rounding (measured ≤ 5e-11 relative).
 DOMINANT_FAST_RTOL = 1e-9
+#: float64 results a handful of operations apart (a 3×3 product of the white, D⁻⁴ applied by the model
+#: and here, a power of D times a difference): some tens of ulps.
+ARITHMETIC_RTOL = 1e-14
+#: Our sRGB → equal-energy matrix against colour-science's Bradford adaptation of the sRGB matrix: two
+#: routes through a matrix inverse each, and colour-science's XYZ of the white from its xy.
+ADAPTATION_RTOL = 1e-9
+#: The shifted colour of 1000·rgb against 1000 times that of rgb: the models' float64 rounding at two
+#: scales (their logarithms and roots are not exactly homogeneous in floating point).
+HOMOGENEITY_RTOL = 1e-10
+#: An absolute floor of (almost) nothing: the relative tolerance alone decides, also where a channel is 0.
+NO_ABS = 1e-300
+#: A colour rebuilt from its dominant-wavelength parts with colour-science's CMFs against the colour:
+#: float64 rounding of the decomposition's solve and of the rebuild (other code, other order of sums).
+DECOMPOSITION_RTOL = 1e-9
+#: colour-science's dominant wavelength snaps to its 1 nm samples: half a sample.
+SNAPPED_NM_ATOL = 0.5
 
 #: Doppler factors of the table test: the issue's range [0.05, 20], 73 values off the ln D nodes.
 DOPPLER_GRID = np.geomspace(0.05, 20.0, 73) * 1.000731
@@ -90,8 +106,10 @@ def test_flat_spectrum_is_white_and_the_adaptation_matches_colour_science():
     adaptation = colour.adaptation.matrix_chromatic_adaptation_VonKries(
         colour.xy_to_XYZ(D65_WHITE_XY), EQUAL_ENERGY_WHITE_XYZ, transform="Bradford"
     )
-    np.testing.assert_allclose(LINEAR_SRGB_TO_XYZ_E, adaptation @ LINEAR_SRGB_TO_XYZ, rtol=1e-9, atol=ROUNDOFF)
-    np.testing.assert_allclose(XYZ_E_TO_LINEAR_SRGB @ EQUAL_ENERGY_WHITE_XYZ, [1.0, 1.0, 1.0], rtol=1e-14)
+    np.testing.assert_allclose(
+        LINEAR_SRGB_TO_XYZ_E, adaptation @ LINEAR_SRGB_TO_XYZ, rtol=ADAPTATION_RTOL, atol=ROUNDOFF
+    )
+    np.testing.assert_allclose(XYZ_E_TO_LINEAR_SRGB @ EQUAL_ENERGY_WHITE_XYZ, [1.0, 1.0, 1.0], rtol=ARITHMETIC_RTOL)
 
 
 # --- every model: identity at rest, homogeneity, the searchlight -------------------------------------------
@@ -114,7 +132,7 @@ def test_shifted_colour_is_homogeneous_of_degree_one(spectrum):
     doppler = np.array([0.4, 1.3, 2.5])
     once = doppler_shift_rgb(rgb, doppler, spectrum=spectrum)
     np.testing.assert_allclose(
-        doppler_shift_rgb(1000.0 * rgb, doppler, spectrum=spectrum), 1000.0 * once, rtol=1e-10, atol=1e-300
+        doppler_shift_rgb(1000.0 * rgb, doppler, spectrum=spectrum), 1000.0 * once, rtol=HOMOGENEITY_RTOL, atol=NO_ABS
     )
     np.testing.assert_array_equal(doppler_shift_rgb(np.zeros((2, 3)), doppler[:2], spectrum=spectrum), 0.0)
 
@@ -125,7 +143,7 @@ def test_searchlight_is_d_to_the_minus_four_on_top_of_the_colour_change(spectrum
     doppler = np.array([0.6, 1.7])
     colour_only = doppler_shift_rgb(rgb, doppler, spectrum=spectrum, searchlight=False)
     full = doppler_shift_rgb(rgb, doppler, spectrum=spectrum)
-    np.testing.assert_allclose(full, colour_only * doppler[:, None] ** -4.0, rtol=1e-14)
+    np.testing.assert_allclose(full, colour_only * doppler[:, None] ** -4.0, rtol=ARITHMETIC_RTOL)
 
 
 # --- the fast path against the exact path (the issue's ΔE statement) ----------------------------------------
@@ -209,7 +227,9 @@ def test_decomposition_reproduces_the_colour_with_non_negative_parts():
         + parts.second_weight[:, None] * cmf_cs(parts.second_wavelength_nm)
         + parts.flat[:, None] * flat
     )
-    np.testing.assert_allclose(xyz / SPECTRUM_NORMALISATION, rgb @ LINEAR_SRGB_TO_XYZ_E.T, rtol=1e-9, atol=ROUNDOFF)
+    np.testing.assert_allclose(
+        xyz / SPECTRUM_NORMALISATION, rgb @ LINEAR_SRGB_TO_XYZ_E.T, rtol=DECOMPOSITION_RTOL, atol=ROUNDOFF
+    )
 
 
 def test_dominant_wavelengths_of_the_primaries_match_colour_science():
@@ -220,7 +240,7 @@ def test_dominant_wavelengths_of_the_primaries_match_colour_science():
     for k in range(3):
         xy = colour.XYZ_to_xy(LINEAR_SRGB_TO_XYZ_E @ np.eye(3)[k])
         reference = colour.dominant_wavelength(xy, white_xy)[0]
-        assert ours[k] == pytest.approx(float(reference), abs=0.5)  # colour-science snaps to its 1 nm samples
+        assert ours[k] == pytest.approx(float(reference), abs=SNAPPED_NM_ATOL)
 
 
 def test_purples_get_two_spikes_at_the_ends_of_the_line_of_purples():
@@ -277,7 +297,7 @@ def test_flat_spectrum_keeps_its_shape_and_its_total_power_scales_as_d_to_the_mi
         np.testing.assert_allclose(out, doppler**-5, rtol=ROUNDOFF)
         power_rest = high - low
         power_seen = doppler**-5 * (doppler * high - doppler * low)
-        assert power_seen == pytest.approx(doppler**-4 * power_rest, rel=1e-14)
+        assert power_seen == pytest.approx(doppler**-4 * power_rest, rel=ARITHMETIC_RTOL)
     # Beyond D = 10 the band's blue end enters the visible: the colour reddens (no light below 36D nm).
     far = doppler_shift_rgb(np.array([1.0, 1.0, 1.0]), 20.0)
     assert far[2] < far[0]

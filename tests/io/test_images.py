@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import OpenEXR
 import pytest
+from tolerances import FLOAT32_ROUNDOFF, NEAR_ZERO_ATOL
 
 from terrell.errors import InputError, OutputError
 from terrell.io import (
@@ -29,11 +30,8 @@ from terrell.io import (
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "hdr"
 
-#: float32 has a 24-bit significand: values computed in float64 and rounded agree to this relative
-#: error (half an ulp, with margin).
-FLOAT32_RTOL = 1e-6
-#: A float32 3×3 matrix product of values ~1 carries a few float32 ulps of rounding.
-FLOAT32_MATRIX_ATOL = 1e-6
+# float32 has a 24-bit significand: values computed in float64 and rounded, or a float32 3×3 matrix
+# product of values ~1, agree with the float64 reference to a few float32 ulps (FLOAT32_ROUNDOFF).
 #: JPEG at quality 95 on a smooth image: per-sample error in 8-bit code values (measured max 7, mean
 #: 0.79 with OpenCV's default 4:2:0 chroma subsampling; the bounds leave room for other libjpeg builds).
 JPEG_MAX_CODE_ERROR = 10
@@ -117,7 +115,7 @@ def test_png_8bit_round_trip_decodes_srgb(tmp_path):
     image = read_image(tmp_path / "a.png")
     assert image.dtype == np.float32 and image.shape == (6, 7, 3)
     assert image.flags.c_contiguous
-    np.testing.assert_allclose(image, srgb_decode_reference(codes, 255), rtol=FLOAT32_RTOL, atol=0)
+    np.testing.assert_allclose(image, srgb_decode_reference(codes, 255), rtol=FLOAT32_ROUNDOFF, atol=0)
 
 
 def test_srgb_code_128_decodes_to_iec_value(tmp_path):
@@ -125,7 +123,7 @@ def test_srgb_code_128_decodes_to_iec_value(tmp_path):
     write_image(tmp_path / "grey.png", grey)
     image = read_image(tmp_path / "grey.png")
     assert image.shape == (2, 3, 3)  # grey becomes three equal channels
-    np.testing.assert_allclose(image, SRGB_CODE_128_LINEAR, rtol=FLOAT32_RTOL, atol=0)
+    np.testing.assert_allclose(image, SRGB_CODE_128_LINEAR, rtol=FLOAT32_ROUNDOFF, atol=0)
 
 
 def test_png_16bit_round_trip(tmp_path):
@@ -136,7 +134,7 @@ def test_png_16bit_round_trip(tmp_path):
     assert raw.dtype == np.uint16
     np.testing.assert_array_equal(raw[:, :, ::-1], codes)
     image = read_image(tmp_path / "b.png")
-    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9)
+    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_ROUNDOFF, atol=NEAR_ZERO_ATOL)
 
 
 def test_jpeg_round_trip_within_jpeg_error(tmp_path):
@@ -163,7 +161,7 @@ def test_tiff_16bit_read_with_channel_order(tmp_path):
     # Written with OpenCV directly (BGR order), as any 16-bit TIFF from elsewhere.
     assert cv2.imwrite(str(tmp_path / "d.tif"), codes[:, :, ::-1].copy())
     image = read_image(tmp_path / "d.tif")
-    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_RTOL, atol=1e-9)
+    np.testing.assert_allclose(image, srgb_decode_reference(codes, 65535), rtol=FLOAT32_ROUNDOFF, atol=NEAR_ZERO_ATOL)
     np.testing.assert_array_equal(image[0, 0], [1.0, 0.0, 0.0])
 
 
@@ -177,7 +175,7 @@ def test_alpha_is_dropped(tmp_path):
     rgba = random_codes((3, 4, 4), np.uint8, seed=5)
     assert cv2.imwrite(str(tmp_path / "rgba.png"), rgba[:, :, [2, 1, 0, 3]].copy())
     image = read_image(tmp_path / "rgba.png")
-    np.testing.assert_allclose(image, srgb_decode_reference(rgba[:, :, :3], 255), rtol=FLOAT32_RTOL, atol=0)
+    np.testing.assert_allclose(image, srgb_decode_reference(rgba[:, :, :3], 255), rtol=FLOAT32_ROUNDOFF, atol=0)
 
 
 def test_float_to_png_is_srgb_encoded_and_clipped(tmp_path):
@@ -213,7 +211,7 @@ def test_exr_header_is_zip_and_rec709(tmp_path):
     write_image(tmp_path / "h.exr", np.ones((2, 3, 3)))
     header = OpenEXR.File(str(tmp_path / "h.exr"), header_only=True).header()
     assert header["compression"] == OpenEXR.ZIP_COMPRESSION
-    np.testing.assert_allclose(header["chromaticities"], REC709_CHROMATICITIES, rtol=FLOAT32_RTOL)
+    np.testing.assert_allclose(header["chromaticities"], REC709_CHROMATICITIES, rtol=FLOAT32_ROUNDOFF)
     channels = OpenEXR.File(str(tmp_path / "h.exr"), separate_channels=True).channels()
     assert sorted(channels) == ["B", "G", "R"]
     assert channels["R"].pixels.dtype == np.float32
@@ -246,7 +244,7 @@ def test_exr_ap0_white_becomes_srgb_white(tmp_path):
     linear = np.full((2, 2, 3), 4.0, dtype=np.float32)
     write_exr_directly(tmp_path / "ap0.exr", rgb_planes(linear), {"chromaticities": AP0_CHROMATICITIES})
     image = read_image(tmp_path / "ap0.exr")
-    np.testing.assert_allclose(image, 4.0, rtol=0, atol=4 * FLOAT32_MATRIX_ATOL)
+    np.testing.assert_allclose(image, 4.0, rtol=0, atol=4 * FLOAT32_ROUNDOFF)
 
 
 def test_exr_acescg_primaries_convert_to_published_matrix(tmp_path):
@@ -287,7 +285,7 @@ def write_hdr_with_header_lines(path, linear_rgb, extra_lines):
     assert cv2.imwrite(str(path), np.ascontiguousarray(linear_rgb[:, :, ::-1], dtype=np.float32))
     data = path.read_bytes()
     start = data.index(b"\n") + 1
-    path.write_bytes(data[:start] + b"".join(l + b"\n" for l in extra_lines) + data[start:])
+    path.write_bytes(data[:start] + b"".join(line + b"\n" for line in extra_lines) + data[start:])
 
 
 def hdr_values(seed=9):
@@ -324,7 +322,7 @@ def test_hdr_exposures_are_cumulative(tmp_path):
     write_hdr_with_header_lines(tmp_path / "plain.hdr", values, [])
     write_hdr_with_header_lines(tmp_path / "exp.hdr", values, [b"EXPOSURE=2", b"# a comment", b"EXPOSURE= 1.5e0"])
     plain = read_image(tmp_path / "plain.hdr")
-    np.testing.assert_allclose(read_image(tmp_path / "exp.hdr"), plain / 3.0, rtol=FLOAT32_RTOL)
+    np.testing.assert_allclose(read_image(tmp_path / "exp.hdr"), plain / 3.0, rtol=FLOAT32_ROUNDOFF)
 
 
 def test_hdr_colorcorr_is_divided_out_per_channel(tmp_path):

@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 from loopback import running
 from site_files import assembled_log_table, decoded_file
+from tolerances import FEW_ULPS, ROUNDOFF
 
 import terrell
 import terrell.constants
@@ -71,6 +72,12 @@ CONTENT_TYPES = {
 #: How long a test waits for an answer: a colour table file takes a fraction of a second to make, but
 #: the sigmoid's first, with its compile on a cold cache and two busy cores, more than 10 s.
 ANSWER_TIMEOUT_S = 120
+
+#: A level served as half floats against the float32 pyramid: 11 significant bits, relative error at most
+#: 2⁻¹¹ = 4.9e-4.
+HALF_FLOAT_RTOL = 1e-3
+#: Values below half's normal range (6.1e-5) round to its subnormals, spaced 6e-8 apart.
+HALF_SUBNORMAL_ATOL = 1e-7
 
 
 # --- helpers -------------------------------------------------------------------------------------
@@ -480,7 +487,7 @@ def test_panorama_levels_round_trip_in_float16(server):
     assert [lv["url"] for lv in entry["levels"]] == [f"data/panorama/level-{k}.bin" for k in range(pyramid.levels)]
     for k, level in enumerate(_decode_levels(server, entry)):
         expected = np.minimum(pyramid.linear_level(k), 65504.0)
-        np.testing.assert_allclose(level, expected, rtol=1e-3, atol=0)
+        np.testing.assert_allclose(level, expected, rtol=HALF_FLOAT_RTOL, atol=0)
         assert np.isfinite(level).all()
 
 
@@ -535,8 +542,8 @@ def test_tables_are_the_cpu_renderers(server, spectrum):
         table, first = assembled_log_table(lambda url: data(server, url), model, lo, hi)
         np.testing.assert_array_equal(table, tables[name].astype(np.float32), err_msg=f"{spectrum} at β = {beta}")
         # The same first node, so the page's table_params are the CPU's.
-        assert first * model["log_table"]["step"] == pytest.approx(tables["table_params"][0], abs=1e-12)
-        assert 1.0 / model["log_table"]["step"] == pytest.approx(tables["table_params"][1], rel=1e-15)
+        assert first * model["log_table"]["step"] == pytest.approx(tables["table_params"][0], abs=ROUNDOFF)
+        assert 1.0 / model["log_table"]["step"] == pytest.approx(tables["table_params"][1], rel=FEW_ULPS)
 
 
 def test_table_files_cover_the_whole_slider(server):
@@ -572,7 +579,7 @@ def test_upload_adds_a_panorama(upload_server, tmp_path):
     # The decoded file, exactly as terrell reads it from disk: a 16-bit PNG goes up in half floats.
     reference = terrell.load_panorama(path).pyramid
     for k, level in enumerate(_decode_levels(s, entry)):
-        np.testing.assert_allclose(level, reference.linear_level(k), rtol=1e-3, atol=1e-7)
+        np.testing.assert_allclose(level, reference.linear_level(k), rtol=HALF_FLOAT_RTOL, atol=HALF_SUBNORMAL_ATOL)
     # The site's own panorama is still there, and the two uploads before the latest are kept.
     assert get(s, "/data/panorama/level-0.bin")[0] == 200
     urls = [entry["levels"][0]["url"]]
