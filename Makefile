@@ -59,5 +59,5 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_render.py
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info terrell-demo docs/_build docs/api
+	rm -rf $(VENV) build dist src/*.egg-info terrell-demo docs/_build docs/api docs/examples/*.md
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

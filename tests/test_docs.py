@@ -17,8 +17,13 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 NOTEBOOKS = sorted((DOCS / "examples").glob("*.ipynb"))
 #: The pages whose prose is checked: the site's own (the changelog's history names old modules, and
-#: the generated pages of the notebooks are checked above) and the README.
-PROSE = [*sorted(DOCS.glob("*.md")), *sorted((DOCS / "guide").glob("*.md")), ROOT / "README.md"]
+#: the generated pages of the notebooks are checked above), the README and the contributing notes.
+PROSE = [
+    *sorted(DOCS.glob("*.md")),
+    *sorted((DOCS / "guide").glob("*.md")),
+    ROOT / "README.md",
+    ROOT / "CONTRIBUTING.md",
+]
 
 _spec = importlib.util.spec_from_file_location("notebook_pages", DOCS / "notebook_pages.py")
 assert _spec is not None and _spec.loader is not None
